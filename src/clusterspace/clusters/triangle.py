@@ -1,0 +1,126 @@
+"""The paper's 3-robot cluster (Mas et al., Sec. II): frame at the centroid, Y_c toward robot 1.
+
+Cluster vector (eq. 2): ``(xc, yc, θc, φ1, φ2, φ3, p, q, β)``.
+
+- ``xc, yc`` (m): the centroid (eqs. 3-4).
+- ``θc`` (rad): eq. 5, ``θc = atan2(2x1 - x2 - x3, 2y1 - y2 - y3)``. The direction from the centroid to
+  robot 1 is ``(sin θc, cos θc)``: θc is measured *clockwise* from global +y, and the cluster frame's
+  X_c axis points at the counter-clockwise angle ``-θc`` from global +x. θc = 0 puts robot 1 due +y of
+  the centroid.
+- ``φi`` (rad): eqs. 6-8, ``φi = θi + θc``, the yaw of robot i measured counter-clockwise from the
+  cluster's X_c axis. It is invariant under rigid motions of the whole formation.
+- ``p, q`` (m): distances from robot 1 to robots 2 and 3 (eqs. 9-10).
+- ``β`` (rad): the *signed* angle at robot 1 from the direction of robot 2 to the direction of robot 3,
+  counter-clockwise positive, in [-π, π). The paper's eq. 11 (``acos``) gives only ``|β|`` and so cannot
+  tell a triangle from its mirror image; the signed angle is the one that the paper's own inverse
+  kinematics (eqs. 18-19, robot 3 at angle ``β + γ`` from robot 1) assume.
+
+Inverse kinematics follow eqs. 12-22 with one correction: eq. 22 has the sign of γ reversed. With
+``δ = atan2(q sin β, p + q cos β)`` (the angle from robot 1's side p to the median through robot 1), the
+direction of robot 2 from robot 1 is ``γ = atan2(-cos θc, -sin θc) - δ``; the paper prints ``δ - atan2(...)``.
+See ``docs/kinematics.md`` for the derivations and the tests that prove them.
+
+Singular configurations: ``p = 0`` or ``q = 0`` (β undefined) and robot 1 at the centroid
+(``κ = p² + q² + 2pq cos β = 0``, θc undefined).
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from clusterspace.clusters.codegen import SymbolicCluster
+from clusterspace.clusters.definition import SINGULAR_TOLERANCE, ClusterDefinition
+
+__all__ = ["VARIABLES", "definition", "symbolic"]
+
+VARIABLES = ("xc", "yc", "thetac", "phi1", "phi2", "phi3", "p", "q", "beta")
+UNITS = ("m", "m", "rad", "rad", "rad", "rad", "m", "m", "rad")
+
+
+def symbolic() -> SymbolicCluster:
+    """The triangle's forward (eqs. 3-11, β signed) and inverse (eqs. 12-22, γ corrected) in sympy."""
+    import sympy as sp
+
+    x1, y1, t1, x2, y2, t2, x3, y3, t3 = robot = sp.symbols("x1 y1 theta1 x2 y2 theta2 x3 y3 theta3",
+                                                            real=True)
+    xc, yc, tc, f1, f2, f3, p, q, b = cluster = sp.symbols(" ".join(VARIABLES), real=True)
+
+    # Forward kinematics, eqs. 3-11.
+    theta_c = sp.atan2(2 * x1 - x2 - x3, 2 * y1 - y2 - y3)          # eq. 5
+    ax, ay, bx, by = x2 - x1, y2 - y1, x3 - x1, y3 - y1              # robot 1 -> robots 2 and 3
+    forward = [
+        (x1 + x2 + x3) / 3,                                           # eq. 3
+        (y1 + y2 + y3) / 3,                                           # eq. 4
+        theta_c,
+        t1 + theta_c, t2 + theta_c, t3 + theta_c,                     # eqs. 6-8
+        sp.sqrt(ax**2 + ay**2),                                       # eq. 9
+        sp.sqrt(bx**2 + by**2),                                       # eq. 10
+        sp.atan2(ax * by - ay * bx, ax * bx + ay * by),               # eq. 11, signed (see module doc)
+    ]
+
+    # Inverse kinematics, eqs. 12-22.
+    kappa = p**2 + q**2 + 2 * p * q * sp.cos(b)                       # eq. 21
+    delta = sp.atan2(q * sp.sin(b), p + q * sp.cos(b))
+    # eq. 22 corrected: γ = atan2(-cos θc, -sin θc) - δ, and atan2(-cos θc, -sin θc) = -θc - π/2 (mod 2π).
+    gamma = -tc - sp.pi / 2 - delta
+    cx = xc + sp.sqrt(kappa) / 3 * sp.sin(tc)                         # eq. 12
+    cy = yc + sp.sqrt(kappa) / 3 * sp.cos(tc)                         # eq. 13
+    inverse = [
+        cx, cy, f1 - tc,                                              # eqs. 12-14
+        cx + p * sp.cos(gamma), cy + p * sp.sin(gamma), f2 - tc,      # eqs. 15-17
+        cx + q * sp.cos(b + gamma), cy + q * sp.sin(b + gamma), f3 - tc,  # eqs. 18-20
+    ]
+    return SymbolicCluster(robot=robot, cluster=cluster, forward=forward, inverse=inverse,
+                           source="clusterspace.clusters.triangle.symbolic")
+
+
+def _robot_singularities(R: NDArray[np.float64]) -> Sequence[tuple[str, NDArray[np.bool_]]]:
+    r1, r2, r3 = R[..., 0:2], R[..., 3:5], R[..., 6:8]
+    centroid = (r1 + r2 + r3) / 3
+    tol = SINGULAR_TOLERANCE
+    return [
+        ("p = 0 (robots 1 and 2 coincide)", np.hypot(*np.moveaxis(r2 - r1, -1, 0)) <= tol),
+        ("q = 0 (robots 1 and 3 coincide)", np.hypot(*np.moveaxis(r3 - r1, -1, 0)) <= tol),
+        ("robot 1 at the centroid (κ = 0, θc undefined)",
+         np.hypot(*np.moveaxis(r1 - centroid, -1, 0)) <= tol),
+    ]
+
+
+def _cluster_singularities(C: NDArray[np.float64]) -> Sequence[tuple[str, NDArray[np.bool_]]]:
+    p, q, b = C[..., 6], C[..., 7], C[..., 8]
+    kappa = p**2 + q**2 + 2 * p * q * np.cos(b)
+    tol = SINGULAR_TOLERANCE
+    return [
+        ("p <= 0 (p is the distance from robot 1 to robot 2 and must be positive)", p <= tol),
+        ("q <= 0 (q is the distance from robot 1 to robot 3 and must be positive)", q <= tol),
+        ("robot 1 at the centroid (κ = p² + q² + 2pq cos β = 0, θc undefined)",
+         np.sqrt(np.maximum(kappa, 0.0)) / 3 <= tol),
+    ]
+
+
+@functools.cache
+def definition() -> ClusterDefinition:
+    """The triangle cluster definition (built once)."""
+    from clusterspace.clusters._generated import triangle as gen
+
+    return ClusterDefinition(
+        name="triangle",
+        n_robots=3,
+        variables=VARIABLES,
+        units=UNITS,
+        shape_variables=("p", "q", "beta"),
+        description="The paper's 3-robot cluster: frame at the centroid, Y_c toward robot 1; "
+                    "shape (p, q, β) at robot 1.",
+        raw_forward=gen.forward,
+        raw_inverse=gen.inverse,
+        raw_jacobian=gen.jacobian,
+        raw_inverse_jacobian=gen.inverse_jacobian,
+        robot_singularities=_robot_singularities,
+        cluster_singularities=_cluster_singularities,
+    )
+
+

@@ -1,0 +1,49 @@
+"""The command line, in process: output, and one-line errors with exit status 2."""
+
+from __future__ import annotations
+
+import pytest
+
+from clusterspace.cli import main
+
+
+def test_kinematics_from_poses_prints_named_variables(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["kinematics", "--poses", "0,1.1547005,0; -1,-0.5773503,0; 1,-0.5773503,90deg"]) == 0
+    out = capsys.readouterr().out
+    lines = {line.split()[0]: line.split()[1:] for line in out.splitlines() if line.startswith("  ")}
+    assert float(lines["p"][0]) == pytest.approx(2.0, abs=1e-6)
+    assert lines["p"][1] == "m"
+    assert float(lines["beta"][0]) == pytest.approx(1.047198, abs=1e-6)
+    assert lines["phi3"][-2] == "90.000"
+    assert "condition number" in out
+
+
+def test_kinematics_from_cluster_inverts(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["kinematics", "--cluster", "1,2,0,0,0,0,2,2,60deg"]) == 0
+    out = capsys.readouterr().out
+    lines = {line.split()[0]: line.split()[1:] for line in out.splitlines() if line.startswith("  ")}
+    assert float(lines["x1"][0]) == pytest.approx(1.0)
+    assert float(lines["y1"][0]) == pytest.approx(2 + 2 / 3**0.5, abs=1e-6)
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["kinematics", "--poses", "0,0,0;1,1"], "needs 9"),
+    (["kinematics", "--poses", "0,0,0;0,0,0;1,1,0"], "singular triangle configuration: p = 0"),
+    (["kinematics", "--poses", "0,0,0;a,0,0;1,1,0"], "'a' is not a number"),
+    (["kinematics", "--cluster", "0,0,0,0,0,0,2,2,sixty"], "expected an angle"),
+    (["kinematics", "--cluster", "0,0,0,0,0,0,2,2,180deg"], "robot 1 at the centroid"),
+])
+def test_bad_input_is_one_line_and_exit_2(argv: list[str], message: str,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert err.count("\n") == 1
+    assert "Traceback" not in err
+
+
+def test_usage_errors_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as excinfo:
+        main(["kinematics"])
+    assert excinfo.value.code == 2
+    assert capsys.readouterr().err.count("\n") == 1
