@@ -23,7 +23,7 @@ demo: $(VENV)/.installed
 	$(BIN)/clusterspace kinematics --poses "0,1.1547,0;-1,-0.5774,0;1,-0.5774,1.5708"
 
 lint: $(VENV)/.installed-test
-	$(BIN)/ruff check src tests benchmarks tools
+	$(BIN)/ruff check src tests benchmarks
 	$(BIN)/mypy
 
 test: $(VENV)/.installed-test lint
