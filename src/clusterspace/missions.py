@@ -1,0 +1,228 @@
+"""Missions: the paper's Table I profiles, paths of moving bodies, and the whole mission description.
+
+The *profile manager* of Fig. 2 turns the mission type, its parameters, the time and the estimated
+target state into the desired cluster state ``C_d`` ``(B, 3n)`` and velocity ``Ċ_d`` ``(B, 3n)``:
+
+=================  =====================  ==============================  ==========================
+mission            centroid (xc, yc)      orientation θc                  shape
+=================  =====================  ==============================  ==========================
+``escort``         at the target          constant                        constant
+``patrol``         at the target          θ0 + ω·t                        constant
+``oriented_escort`` at the target         along the target velocity       constant
+``entrapment``     at the target          constant                        shape -> final_shape
+``move``           to a goal / waypoints  goal's θc                       constant
+=================  =====================  ==============================  ==========================
+
+Oriented escort: θc is measured clockwise from +y (eq. 5, see ``docs/kinematics.md``), so robot 1 leads
+along the target velocity ``(Vx, Vy)`` when ``θc = atan2(Vx, Vy)`` — the paper's Table I prints
+``atan2(Vy, Vx)``, which matches eq. 5 only at 45° headings. Below ``min_speed`` the last orientation holds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from clusterspace.angles import wrap
+from clusterspace.avoidance import AvoidanceParams
+from clusterspace.control import ControlParams
+from clusterspace.metrics import MetricsParams
+from clusterspace.robots import RobotParams
+from clusterspace.sensing import TrackerParams
+
+__all__ = [
+    "MISSION_TYPES",
+    "Mission",
+    "MissionSpec",
+    "ProfileState",
+    "WaypointPath",
+    "desired_state",
+]
+
+Array = NDArray[np.float64]
+MissionType = Literal["escort", "patrol", "oriented_escort", "entrapment", "move"]
+MISSION_TYPES: tuple[MissionType, ...] = ("escort", "patrol", "oriented_escort", "entrapment", "move")
+
+
+@dataclasses.dataclass(frozen=True)
+class WaypointPath:
+    """A body that waits at its first waypoint until ``start_time``, then moves through the waypoints at
+    constant ``speed`` and stops at the last one. One waypoint: a static body."""
+
+    waypoints: tuple[tuple[float, float], ...]   # m
+    speed: float = 0.0                           # m/s
+    start_time: float = 0.0                      # s
+
+    def __post_init__(self) -> None:
+        if len(self.waypoints) == 0:
+            raise ValueError("a path needs at least one waypoint")
+        if len(self.waypoints) > 1 and not (math.isfinite(self.speed) and self.speed > 0):
+            raise ValueError(f"speed must be positive for a path with several waypoints, got {self.speed!r}")
+
+    @property
+    def _arrays(self) -> tuple[Array, Array]:
+        points = np.asarray(self.waypoints, dtype=np.float64).reshape(-1, 2)
+        lengths = np.hypot(*np.diff(points, axis=0).T) if len(points) > 1 else np.zeros(0)
+        return points, np.concatenate([[0.0], np.cumsum(lengths)])
+
+    @property
+    def end_time(self) -> float:
+        """When the body reaches its last waypoint (s)."""
+        _, s = self._arrays
+        return self.start_time + (float(s[-1]) / self.speed if s[-1] > 0 else 0.0)
+
+    def state(self, t: Array | float) -> tuple[Array, Array]:
+        """Position ``(..., 2)`` and velocity ``(..., 2)`` at times ``t`` (any shape)."""
+        points, s = self._arrays
+        t = np.asarray(t, dtype=np.float64)
+        if len(points) == 1 or s[-1] == 0:
+            return np.broadcast_to(points[0], (*t.shape, 2)).copy(), np.zeros((*t.shape, 2))
+        travelled = np.clip((t - self.start_time) * self.speed, 0.0, s[-1])
+        seg = np.clip(np.searchsorted(s, travelled, side="right") - 1, 0, len(points) - 2)
+        seg_len = s[seg + 1] - s[seg]
+        direction = (points[seg + 1] - points[seg]) / np.maximum(seg_len, 1e-300)[..., None]
+        position = points[seg] + (travelled - s[seg])[..., None] * direction
+        moving = (t >= self.start_time) & (travelled < s[-1])
+        return position, np.where(moving[..., None], self.speed * direction, 0.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class MissionSpec:
+    """What the cluster is asked to do: a Table I mission (or ``move``) and its parameters."""
+
+    type: MissionType
+    shape: tuple[float, ...]                        # the cluster's shape variables, in its order
+    orientation: float = 0.0                        # rad: θc (escort, entrapment), θ0 (patrol), initial
+    rate: float = 0.0                               # rad/s: patrol ω
+    final_shape: tuple[float, ...] | None = None    # entrapment: contract to this shape ...
+    contract_time: float | None = None              # s: ... over this long ...
+    contract_start: float = 0.0                     # s: ... starting at this time
+    goal: tuple[float, float, float] | None = None  # move: (xc, yc, θc), m, m, rad
+    waypoints: tuple[tuple[float, float], ...] | None = None  # move: centroid waypoints, m
+    speed: float | None = None                      # move: centroid speed along the path, m/s
+    headings: tuple[float, ...] | None = None       # φi for holonomic robots (rad); default 0
+    min_speed: float = 0.02                         # m/s: oriented escort holds θc below this speed
+
+    def __post_init__(self) -> None:
+        if self.type not in MISSION_TYPES:
+            raise ValueError(f"mission type must be one of {', '.join(MISSION_TYPES)}, got {self.type!r}")
+        if self.type == "move" and self.goal is None and not self.waypoints:
+            raise ValueError("a move mission needs a goal or waypoints")
+        if self.waypoints and self.speed is None:
+            raise ValueError("move waypoints need a speed")
+        if self.speed is not None and not (math.isfinite(self.speed) and self.speed > 0):
+            raise ValueError(f"speed must be positive, got {self.speed!r}")
+        if (self.final_shape is None) != (self.contract_time is None):
+            raise ValueError("entrapment contraction needs both final_shape and contract_time")
+        if self.contract_time is not None and not self.contract_time > 0:
+            raise ValueError(f"contract_time must be positive, got {self.contract_time!r}")
+        if self.final_shape is not None and len(self.final_shape) != len(self.shape):
+            raise ValueError("final_shape must give the same variables as shape")
+
+
+@dataclasses.dataclass(frozen=True)
+class Mission:
+    """Everything a run needs, as parsed from a mission file (see ``docs/missions.md``)."""
+
+    name: str
+    cluster: str
+    initial_poses: tuple[tuple[float, float, float], ...]   # per robot (x, y, yaw): m, m, rad
+    mission: MissionSpec
+    duration: float = 60.0                                   # s
+    description: str = ""
+    seed: int = 0
+    robots: RobotParams = RobotParams()
+    target: WaypointPath | None = None
+    tracker: TrackerParams = TrackerParams()
+    avoidance: AvoidanceParams = AvoidanceParams()
+    control: ControlParams = ControlParams()
+    metrics: MetricsParams = MetricsParams()
+    physics_rate: float = 100.0                              # Hz: at least the tracker rate
+    source: str = "<python>"                                 # the file it came from
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise ValueError(f"duration must be a positive number of seconds, got {self.duration!r}")
+        if not (math.isfinite(self.physics_rate) and self.physics_rate > 0):
+            raise ValueError(f"physics_rate must be positive, got {self.physics_rate!r}")
+        if self.mission.type != "move" and self.target is None:
+            raise ValueError(f"a {self.mission.type} mission needs a target")
+
+    def replace(self, **changes: object) -> Mission:
+        """A copy with some fields changed (``dataclasses.replace``)."""
+        return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
+
+
+@dataclasses.dataclass
+class ProfileState:
+    """Memory of the profile manager per episode: the held orientation and the move path's origin."""
+
+    orientation: Array                 # (B,) rad
+    origin: Array | None = None        # (B, 3): measured (xc, yc, θc) when a move mission started
+
+
+def _move_centroid(spec: MissionSpec, origin: Array, t: float) -> tuple[Array, Array]:
+    """Desired centroid and its velocity ``(B, 2)`` along the move path that starts at ``origin``."""
+    points = [tuple(p) for p in (spec.waypoints or ())]
+    if spec.goal is not None:
+        points.append((spec.goal[0], spec.goal[1]))
+    target = np.asarray(points[-1], dtype=np.float64)
+    if spec.speed is None:  # a step to the goal
+        return np.broadcast_to(target, origin[:, :2].shape).copy(), np.zeros_like(origin[:, :2])
+    positions, velocities = [], []
+    for b in range(origin.shape[0]):  # per episode only at set-up scale: paths differ by origin
+        path = WaypointPath(((float(origin[b, 0]), float(origin[b, 1])), *points), spec.speed, 0.0)
+        p, v = path.state(t)
+        positions.append(p)
+        velocities.append(v)
+    return np.stack(positions), np.stack(velocities)
+
+
+def desired_state(spec: MissionSpec, shape_index: NDArray[np.intp], n_robots: int, size: int, t: float,
+                  target_position: Array, target_velocity: Array, state: ProfileState
+                  ) -> tuple[Array, Array]:
+    """The profile manager: desired cluster state and velocity ``(B, 3n)`` at time ``t``.
+
+    ``shape_index`` gives the positions of the shape variables in the cluster vector; ``target_position``
+    and ``target_velocity`` ``(B, 2)`` are the filter's estimates (ignored by ``move``). Updates the held
+    orientation in ``state``.
+    """
+    batch = target_position.shape[0]
+    C = np.zeros((batch, size))
+    Cdot = np.zeros((batch, size))
+    if spec.type == "move":
+        assert state.origin is not None, "a move profile needs its origin"
+        C[:, :2], Cdot[:, :2] = _move_centroid(spec, state.origin, t)
+        C[:, 2] = spec.goal[2] if spec.goal is not None else spec.orientation
+    else:
+        C[:, :2] = target_position
+        Cdot[:, :2] = target_velocity
+        if spec.type == "patrol":
+            C[:, 2] = wrap(spec.orientation + spec.rate * t)
+            Cdot[:, 2] = spec.rate
+        elif spec.type == "oriented_escort":
+            speed = np.hypot(target_velocity[:, 0], target_velocity[:, 1])
+            heading = np.arctan2(target_velocity[:, 0], target_velocity[:, 1])  # clockwise from +y
+            state.orientation = np.where(speed >= spec.min_speed, heading, state.orientation)
+            C[:, 2] = state.orientation
+        else:
+            C[:, 2] = spec.orientation
+    shape = np.asarray(spec.shape, dtype=np.float64)
+    shape_rate = np.zeros_like(shape)
+    if spec.final_shape is not None and spec.contract_time is not None:
+        final = np.asarray(spec.final_shape, dtype=np.float64)
+        progress = (t - spec.contract_start) / spec.contract_time
+        if progress >= 1:
+            shape = final
+        elif progress > 0:
+            shape_rate = (final - shape) / spec.contract_time
+            shape = shape + progress * (final - shape)
+    C[:, shape_index] = shape
+    Cdot[:, shape_index] = shape_rate
+    if spec.headings is not None:
+        C[:, 3:3 + n_robots] = np.asarray(spec.headings)
+    return C, Cdot
