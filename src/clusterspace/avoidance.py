@@ -114,7 +114,8 @@ def potential_gradient(position: Array, center: Array, field: ObstacleField) -> 
     active = (d2 > r2) & (d2 < R2)
     w = np.where(active, d2 - r2, 1.0)
     dV_dd2 = np.where(active, 2.0 * (d2 - R2) * (R2 - r2) / w**3, 0.0)
-    return (2.0 * dV_dd2)[..., None] * rel * scale
+    gradient: Array = (2.0 * dV_dd2)[..., None] * rel * scale
+    return gradient
 
 
 def avoidance_velocity(position: Array, center: Array, field: ObstacleField,

@@ -53,19 +53,23 @@ class Gains:
 class ControlParams:
     """Controller settings: gains per group, anti-windup, filters and singularity handling."""
 
-    position: Gains = Gains(kp=0.6, ki=0.05, kd=0.0)
+    position: Gains = Gains(kp=0.8, ki=0.05, kd=0.0)
     orientation: Gains = Gains(kp=0.6, ki=0.02, kd=0.0)
     shape: Gains = Gains(kp=0.6, ki=0.02, kd=0.0)
     integral_limit: float = 0.3          # |Ki ∫e| at most this (units of the variable per second)
     derivative_filter: float = 0.5       # s: time constant of the derivative's low-pass filter
     condition_threshold: float = 200.0   # κ_F(J) above which commands are scaled down
-    target_process_noise: float = 0.01   # m²/s³: white-acceleration density of the target filter
+    target_process_noise: float = 1e-6   # m²/s³: white-acceleration density of the target filter
+    estimator_time_constant: float = 1.0  # s: robot pose observer (0: use raw measurements)
 
     def __post_init__(self) -> None:
         for name in ("integral_limit", "derivative_filter", "condition_threshold", "target_process_noise"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if not (math.isfinite(self.estimator_time_constant) and self.estimator_time_constant >= 0):
+            raise ValueError(f"estimator_time_constant must be a non-negative number of seconds, "
+                             f"got {self.estimator_time_constant!r}")
 
 
 def gain_vector(params: ControlParams, variables: tuple[str, ...], shape_variables: tuple[str, ...],
@@ -141,10 +145,10 @@ def pid_step(state: PIDState, error: Array, desired_velocity: Array, gains: tupl
 def formation_scale(cluster_velocity: Array, extra: Array, max_speed: float) -> Array:
     """The largest ``s`` in [0, 1] per episode with ``|s·u_i + a_i| <= max_speed`` for every robot.
 
-    ``cluster_velocity`` ``(B, n, 2)`` are the robots' inverse-Jacobian velocities u_i, ``extra`` ``(B, n, 2)``
-    velocities added unscaled (avoidance, already at most ``max_speed``). Scaling every robot's cluster
-    velocity by one ``s`` keeps the commanded cluster motion's direction: the formation is preserved
-    rather than distorted by clipping robots one by one. Returns ``(B,)``.
+    ``cluster_velocity`` ``(B, n, 2)`` are the robots' inverse-Jacobian velocities u_i, ``extra``
+    ``(B, n, 2)`` velocities added unscaled (avoidance, already at most ``max_speed``). Scaling every
+    robot's cluster velocity by one ``s`` keeps the commanded cluster motion's direction: the formation
+    is preserved rather than distorted by clipping robots one by one. Returns ``(B,)``.
     """
     u, a = cluster_velocity, extra
     uu = np.sum(u * u, axis=-1)

@@ -4,8 +4,18 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["MetricsParams"]
+import numpy as np
+from numpy.typing import NDArray
+
+from clusterspace.angles import wrap
+
+if TYPE_CHECKING:
+    from clusterspace.clusters import ClusterDefinition
+    from clusterspace.result import SimResult
+
+__all__ = ["MetricsParams", "compute_metrics"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -23,3 +33,84 @@ class MetricsParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be positive, got {value!r}")
+
+
+def _rms(x: NDArray[np.float64]) -> float | None:
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(x * x))) if x.size else None
+
+
+def _min(x: NDArray[np.float64]) -> float | None:
+    x = x[np.isfinite(x)]
+    return float(np.min(x)) if x.size else None
+
+
+def compute_metrics(result: SimResult) -> dict[str, Any]:
+    """The run's figures (the keys of ``metrics.json``), from truth unless named ``measured_``.
+
+    Tracking statistics leave out ``t < metrics.transient``. Distances are between robot centres (m).
+    """
+    mission, d = result.mission, result.definition
+    params = mission.metrics
+    after = result.t >= params.transient
+    n = d.n_robots
+    poses = result.robots.reshape(len(result.t), n, 3)
+    error = result.desired - result.cluster
+    error[:, d.angular] = wrap(error[:, d.angular])
+
+    metrics: dict[str, Any] = {"duration": float(result.t[-1]) if result.t.size else 0.0,
+                               "ticks": int(result.t.size)}
+    has_target = bool(np.any(np.isfinite(result.target)))
+    if has_target:
+        track = result.cluster[:, :2] - result.target
+        metrics["tracking_rmse_x"] = _rms(track[after, 0])
+        metrics["tracking_rmse_y"] = _rms(track[after, 1])
+        both = [metrics["tracking_rmse_x"], metrics["tracking_rmse_y"]]
+        metrics["tracking_rmse"] = math.hypot(*both) if None not in both else None
+        measured_xy = result.measured_robots.reshape(len(result.t), n, 3)[..., :2]
+        measured_centroid = np.mean(measured_xy, axis=1)  # NaN where any robot was lost
+        mtrack = measured_centroid - result.measured_target
+        metrics["measured_tracking_rmse_x"] = _rms(mtrack[after, 0])
+        metrics["measured_tracking_rmse_y"] = _rms(mtrack[after, 1])
+        distance = np.hypot(*(poses[..., :2] - result.target[:, None, :]).transpose(2, 0, 1))
+        metrics["min_target_distance"] = _min(distance)
+    else:
+        for key in ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "measured_tracking_rmse_x",
+                    "measured_tracking_rmse_y", "min_target_distance"):
+            metrics[key] = None
+        final = error[-1, :2] if result.t.size else np.full(2, np.nan)
+        metrics["final_position_error"] = float(np.hypot(*final)) if np.all(np.isfinite(final)) else None
+    metrics["position_rmse"] = _rms(np.hypot(error[after, 0], error[after, 1]))
+    metrics["orientation_rmse"] = _rms(error[after, 2])
+    metrics["shape_rmse"] = {v: _rms(error[after, d.index(v)]) for v in d.shape_variables}
+    metrics["min_obstacle_distance"] = None
+    i, j = np.triu_indices(n, k=1)
+    gaps = np.hypot(*(poses[:, i, :2] - poses[:, j, :2]).transpose(2, 0, 1))
+    metrics["min_robot_separation"] = _min(gaps)
+    metrics["settling_time"] = _settling_time(result.t, error, d, params)
+    names = ("ok", "held", "stale", "near_singular", "singular")
+    counts = np.bincount(result.status.astype(np.int64), minlength=len(names))
+    metrics["status_ticks"] = {name: int(c) for name, c in zip(names, counts, strict=False)}
+    metrics["max_condition_number"] = _max_finite(result.condition)
+    metrics["failure"] = result.failure
+    return metrics
+
+
+def _max_finite(x: NDArray[np.float64]) -> float | None:
+    x = x[np.isfinite(x)]
+    return float(np.max(x)) if x.size else None
+
+
+def _settling_time(t: NDArray[np.float64], error: NDArray[np.float64], d: ClusterDefinition,
+                   params: MetricsParams) -> float | None:
+    """First time after which the regulated errors stay within tolerance (None if they never do)."""
+    if t.size == 0:
+        return None
+    regulated = [0, 1, 2, *(d.index(v) for v in d.shape_variables)]
+    tolerance = np.array([params.settling_position if d.units[k] == "m" else params.settling_angle
+                          for k in regulated])
+    inside = np.all(np.abs(np.nan_to_num(error[:, regulated], nan=np.inf)) <= tolerance, axis=1)
+    if not inside[-1]:
+        return None
+    outside = np.flatnonzero(~inside)
+    return float(t[outside[-1] + 1]) if outside.size else float(t[0])

@@ -166,20 +166,28 @@ class ProfileState:
 
 
 def _move_centroid(spec: MissionSpec, origin: Array, t: float) -> tuple[Array, Array]:
-    """Desired centroid and its velocity ``(B, 2)`` along the move path that starts at ``origin``."""
+    """Desired centroid and its velocity ``(B, 2)`` along the move path that starts at ``origin``.
+
+    The path runs from each episode's origin ``(B, ≥2)`` to the first point, then along the waypoints
+    (and the goal) shared by all episodes, at ``spec.speed``; without a speed it is a step to the end.
+    """
     points = [tuple(p) for p in (spec.waypoints or ())]
     if spec.goal is not None:
         points.append((spec.goal[0], spec.goal[1]))
-    target = np.asarray(points[-1], dtype=np.float64)
+    first = np.asarray(points[0], dtype=np.float64)
     if spec.speed is None:  # a step to the goal
-        return np.broadcast_to(target, origin[:, :2].shape).copy(), np.zeros_like(origin[:, :2])
-    positions, velocities = [], []
-    for b in range(origin.shape[0]):  # per episode only at set-up scale: paths differ by origin
-        path = WaypointPath(((float(origin[b, 0]), float(origin[b, 1])), *points), spec.speed, 0.0)
-        p, v = path.state(t)
-        positions.append(p)
-        velocities.append(v)
-    return np.stack(positions), np.stack(velocities)
+        end = np.asarray(points[-1], dtype=np.float64)
+        return np.broadcast_to(end, origin[:, :2].shape).copy(), np.zeros_like(origin[:, :2])
+    lead = first - origin[:, :2]                                   # (B, 2) first leg
+    lead_length = np.hypot(lead[:, 0], lead[:, 1])
+    lead_time = lead_length / spec.speed
+    rest = WaypointPath(tuple((float(x), float(y)) for x, y in points), spec.speed, 0.0)
+    shared_p, shared_v = rest.state(t - lead_time)                 # (B, 2) once past the first leg
+    on_lead = t < lead_time
+    direction = lead / np.maximum(lead_length, 1e-300)[:, None]
+    position = np.where(on_lead[:, None], origin[:, :2] + spec.speed * t * direction, shared_p)
+    velocity = np.where(on_lead[:, None], spec.speed * direction, shared_v)
+    return position, velocity
 
 
 def desired_state(spec: MissionSpec, shape_index: NDArray[np.intp], n_robots: int, size: int, t: float,

@@ -19,8 +19,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace.angles import wrap
+from clusterspace.robots import RobotParams, integrate, limit_commands
 
-__all__ = ["MeasurementNoise", "TargetFilter", "TrackerParams", "TruthHistory"]
+__all__ = ["MeasurementNoise", "PoseFilter", "TargetFilter", "TrackerParams", "TruthHistory"]
 
 Array = NDArray[np.float64]
 
@@ -49,7 +50,8 @@ class TrackerParams:
         if not 0 <= self.dropout < 1:
             raise ValueError(f"dropout must be a probability in [0, 1), got {self.dropout!r}")
         if not (math.isfinite(self.stale_timeout) and self.stale_timeout > 0):
-            raise ValueError(f"stale_timeout must be a positive number of seconds, got {self.stale_timeout!r}")
+            raise ValueError(f"stale_timeout must be a positive number of seconds, "
+                             f"got {self.stale_timeout!r}")
 
     @property
     def period(self) -> float:
@@ -68,7 +70,7 @@ class TruthHistory:
     def __init__(self, initial: Array, dt: float, latency: float) -> None:
         self.dt = dt
         lag = latency / dt
-        self._whole = int(math.floor(lag + 1e-9))
+        self._whole = math.floor(lag + 1e-9)
         self._frac = max(lag - self._whole, 0.0)
         size = self._whole + 2
         self._buffer = np.repeat(np.asarray(initial, dtype=np.float64)[None], size, axis=0)
@@ -84,9 +86,10 @@ class TruthHistory:
         size = self._buffer.shape[0]
         a = self._buffer[(self._newest - self._whole) % size]
         if self._frac == 0.0:
-            return a.copy()
+            same: Array = a.copy()
+            return same
         b = self._buffer[(self._newest - self._whole - 1) % size]
-        out = a + self._frac * (b - a)
+        out: Array = a + self._frac * (b - a)
         out[..., 2] = wrap(a[..., 2] + self._frac * wrap(b[..., 2] - a[..., 2]))
         return out
 
@@ -125,26 +128,36 @@ class MeasurementNoise:
 
 
 class TargetFilter:
-    """Constant-velocity Kalman filter of a tracked body's position and velocity (batch ``B``).
+    """Constant-velocity Kalman filter of a tracked body's position and velocity (batch ``B``), with
+    manoeuvre detection.
 
     State ``(x, y, vx, vy)`` per episode. ``process_noise`` is the white-acceleration spectral density
-    (m²/s³); ``measurement_noise`` the position σ (m). :meth:`update` takes position measurements
-    ``(B, 2)`` and a mask of which are valid; :meth:`estimate` extrapolates to ``ahead`` seconds past the
-    last measurement time (the controller uses the tracker latency, so the estimate is for *now*).
+    (m²/s³) and is kept small, so that a target at constant velocity is estimated smoothly; a target that
+    starts, stops or turns is caught by a manoeuvre detector: an exponentially weighted mean of the
+    normalised innovations (time constant ``window``, s) per axis. When it exceeds ``threshold`` the
+    velocity variance is raised by ``(manoeuvre_speed)²`` so that the filter re-learns the velocity within a
+    few measurements. ``measurement_noise`` is the position σ (m). :meth:`estimate` extrapolates past the
+    last measurement time (the controller passes the tracker latency, so the estimate is for *now*).
     """
 
-    def __init__(self, batch: int, process_noise: float, measurement_noise: float) -> None:
+    def __init__(self, batch: int, process_noise: float, measurement_noise: float, *,
+                 window: float = 0.5, threshold: float = 1.0, manoeuvre_speed: float = 0.2) -> None:
         self.q = process_noise
         self.r = max(measurement_noise, 1e-4) ** 2
+        self.window = window
+        self.threshold = threshold
+        self.boost = manoeuvre_speed**2
         self.x = np.zeros((batch, 4))
         self.P = np.zeros((batch, 4, 4))
+        self.bias = np.zeros((batch, 2))
         self.initialised = np.zeros(batch, dtype=bool)
+        self._dt = 0.0
 
     def predict(self, dt: float) -> None:
         """Propagate the state and covariance by ``dt`` seconds."""
+        self._dt = dt
         F = np.array([[1, 0, dt, 0], [0, 1, 0, dt], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=np.float64)
-        q = self.q
-        Q1 = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]]) * q
+        Q1 = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]]) * self.q
         Q = np.zeros((4, 4))
         Q[np.ix_([0, 2], [0, 2])] = Q1
         Q[np.ix_([1, 3], [1, 3])] = Q1
@@ -156,18 +169,78 @@ class TargetFilter:
         new = valid & ~self.initialised
         if new.any():
             self.x[new] = np.concatenate([z[new], np.zeros((int(new.sum()), 2))], axis=1)
-            self.P[new] = np.diag([self.r, self.r, 0.25, 0.25])  # start at rest, ±0.5 m/s
+            self.P[new] = np.diag([self.r, self.r, self.boost, self.boost])
             self.initialised |= new
         fuse = valid & ~new
         if not fuse.any():
             return
         P = self.P[fuse]
-        S = P[:, :2, :2] + self.r * np.eye(2)
-        K = P[:, :, :2] @ np.linalg.inv(S)                       # (b, 4, 2)
         innovation = z[fuse] - self.x[fuse, :2]
+        S = P[:, :2, :2] + self.r * np.eye(2)
+        # Manoeuvre detection on the normalised innovation of each axis.
+        beta = min(1.0, self._dt / self.window) if self._dt > 0 else 1.0
+        normalised = innovation / np.sqrt(np.stack([S[:, 0, 0], S[:, 1, 1]], axis=-1))
+        bias = (1 - beta) * self.bias[fuse] + beta * normalised
+        manoeuvre = np.abs(bias) > self.threshold                          # (b, 2)
+        if manoeuvre.any():
+            P[:, 2, 2] += np.where(manoeuvre[:, 0], self.boost, 0.0)
+            P[:, 3, 3] += np.where(manoeuvre[:, 1], self.boost, 0.0)
+            bias = np.where(manoeuvre, 0.0, bias)
+            S = P[:, :2, :2] + self.r * np.eye(2)
+        self.bias[fuse] = bias
+        K = P[:, :, :2] @ np.linalg.inv(S)                                 # (b, 4, 2)
         self.x[fuse] += np.einsum("bij,bj->bi", K, innovation)
         self.P[fuse] = P - K @ P[:, :2, :]
 
     def estimate(self, ahead: float) -> tuple[Array, Array]:
         """Position ``(B, 2)`` extrapolated ``ahead`` seconds, and velocity ``(B, 2)``."""
         return self.x[:, :2] + ahead * self.x[:, 2:], self.x[:, 2:].copy()
+
+
+class PoseFilter:
+    """A fixed-gain observer of the robots' poses that predicts with the commands it sent.
+
+    Between measurements the estimate moves as the robots were told to (with their speed and acceleration
+    limits); each measurement corrects it by a fraction ``1 - exp(-dt/τ)`` of the innovation. The
+    innovation compares a measurement with the estimate of ``latency`` ago (rounded to whole ticks), so a
+    late measurement does not pull the estimate back in time. With ``τ = 0`` the estimate is the latest
+    measurement. Poses are ``(B, n, 3)``; commands are body velocities ``(B, n, 3)``.
+    """
+
+    def __init__(self, batch: int, n: int, robots: RobotParams, dt: float, latency: float,
+                 time_constant: float) -> None:
+        self.robots = robots
+        self.dt = dt
+        self.gain = 1.0 if time_constant <= 0 else 1.0 - math.exp(-dt / time_constant)
+        self.lag = round(latency / dt)
+        self.estimate = np.zeros((batch, n, 3))
+        self.velocity = np.zeros((batch, n, 3))
+        self.history = np.zeros((self.lag + 1, batch, n, 3))
+        self.newest = 0
+        self.initialised = np.zeros((batch, n), dtype=bool)
+
+    def predict(self, command: Array) -> None:
+        """Advance the estimate over one tick in which the robots were sent ``command``."""
+        self.velocity = limit_commands(command, self.velocity, self.robots, self.dt)
+        self.estimate = integrate(self.estimate, self.velocity, self.dt)
+        self.newest = (self.newest + 1) % self.history.shape[0]
+        self.history[self.newest] = self.estimate
+
+    def correct(self, measured: Array, fresh: NDArray[np.bool_]) -> Array:
+        """Fuse measurements ``(B, n, 3)`` where ``fresh`` ``(B, n)``; return the estimate now."""
+        new = fresh & ~self.initialised
+        if new.any():
+            self.estimate[new] = measured[new]
+            self.history[:, new] = measured[new]
+            self.initialised |= new
+        update = fresh & ~new
+        if update.any():
+            past = self.history[(self.newest - self.lag) % self.history.shape[0]]
+            innovation = np.where(update[..., None], measured - past, 0.0)
+            innovation[..., 2] = wrap(innovation[..., 2])
+            self.estimate = self.estimate + self.gain * innovation
+            self.estimate[..., 2] = wrap(self.estimate[..., 2])
+            # Shift the stored past by the same correction, so later innovations stay consistent.
+            self.history += self.gain * innovation
+            self.history[..., 2] = wrap(self.history[..., 2])
+        return self.estimate
