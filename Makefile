@@ -20,7 +20,9 @@ $(VENV)/.installed-test: $(VENV)/.installed pyproject.toml
 	touch $@
 
 demo: $(VENV)/.installed
-	$(BIN)/clusterspace kinematics --poses "0,1.1547,0;-1,-0.5774,0;1,-0.5774,1.5708"
+	$(BIN)/clusterspace run escort --out runs/escort
+	$(BIN)/clusterspace run patrol --out runs/patrol
+	@echo "Results (metrics.json, trajectory.csv, run.log, paths.png, errors.png) are in runs/escort/ and runs/patrol/"
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks

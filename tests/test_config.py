@@ -427,7 +427,9 @@ def test_unknown_name_lists_the_builtin_missions() -> None:
     assert "\n" not in message
     assert message.startswith("escrot: no built-in mission")
     assert "does not exist" in message
-    assert "built-in missions: escort" in message
+    listed = message.split("built-in missions: ")[1].split(", ")
+    assert "escort" in listed
+    assert "patrol" in listed
 
 
 def test_missing_file_says_it_does_not_exist(tmp_path: Path) -> None:

@@ -8,8 +8,12 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import sys
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,6 +21,9 @@ from clusterspace import __version__
 from clusterspace.angles import parse_angle
 from clusterspace.clusters import available, cluster
 from clusterspace.errors import ClusterspaceError
+
+if TYPE_CHECKING:
+    from clusterspace.result import SimResult
 
 __all__ = ["main"]
 
@@ -84,6 +91,103 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
     return 0
 
 
+def _progress_bar(enabled: bool) -> Callable[[int, int], None] | None:
+    """A one-line progress bar on stderr (only on a terminal, never in CI)."""
+    if not enabled:
+        return None
+    start = time.perf_counter()
+    shown = [-1]
+
+    def update(done: int, total: int) -> None:
+        if time.perf_counter() - start < 1.0 and done < total:
+            return
+        percent = 100 * done // total
+        if percent == shown[0]:
+            return
+        shown[0] = percent
+        bar = "#" * (percent // 4)
+        sys.stderr.write(f"\r[{bar:<25}] {percent:3d}%")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    return update
+
+
+def _summary(result: SimResult) -> str:
+    m = result.metrics
+    rows = [("tracking RMSE x / y", "tracking_rmse_x", "tracking_rmse_y", "m"),
+            ("measured tracking RMSE x / y", "measured_tracking_rmse_x", "measured_tracking_rmse_y", "m")]
+    lines = [f"mission {result.mission.name} ({result.definition.name}, seed {result.mission.seed}): "
+             f"{m['duration']:.1f} s simulated"]
+
+    def fmt(value: object, unit: str) -> str:
+        return f"{value:.4f} {unit}" if isinstance(value, float) else "n/a"
+
+    for label, kx, ky, unit in rows:
+        if m.get(kx) is not None:
+            lines.append(f"  {label:<30} {fmt(m[kx], unit)} / {fmt(m[ky], unit)}")
+    lines.append(f"  {'orientation RMSE':<30} {fmt(m['orientation_rmse'], 'rad')}")
+    shape = ", ".join(f"{k} {fmt(v, result.definition.units[result.definition.index(k)])}"
+                      for k, v in m["shape_rmse"].items())
+    lines.append(f"  {'shape RMSE':<30} {shape}")
+    for label, key in (("min target distance", "min_target_distance"),
+                       ("min obstacle distance", "min_obstacle_distance"),
+                       ("min robot separation", "min_robot_separation")):
+        if m.get(key) is not None:
+            lines.append(f"  {label:<30} {fmt(m[key], 'm')}")
+    settling = m.get("settling_time")
+    lines.append(f"  {'settling time':<30} {fmt(settling, 's') if settling is not None else 'not settled'}")
+    abnormal = {k: v for k, v in m["status_ticks"].items() if k != "ok" and v}
+    if abnormal:
+        counts = ", ".join(f"{k} {v}" for k, v in abnormal.items())
+        lines.append(f"  {'controller status ticks':<30} {counts}")
+    return "\n".join(lines)
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from clusterspace.config import load_mission, mission_path
+    from clusterspace.runlog import write_run
+    from clusterspace.sim import simulate
+
+    mission = load_mission(args.mission)
+    if args.duration is not None and not args.duration > 0:
+        raise ValueError(f"--duration must be positive, got {args.duration}")
+    out = Path(args.out) if args.out else Path("runs") / mission.name
+    show_progress = sys.stderr.isatty() and not os.environ.get("CI")
+    result = simulate(mission, seed=args.seed, duration=args.duration,
+                      progress=_progress_bar(show_progress))
+    text = mission_path(args.mission).read_text()
+    written = write_run(result, out, plots=not args.no_plots, animate=args.animate, mission_text=text)
+    print(_summary(result))
+    print(f"wrote {len(written)} files to {out}/: " + ", ".join(p.name for p in written))
+    if result.failure:
+        print(f"clusterspace: error: run failed: {result.failure} (partial results in {out}/)",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    from clusterspace.config import load_mission
+
+    for name in args.missions:
+        m = load_mission(name)
+        print(f"{m.source}: ok ({m.mission.type} mission {m.name!r}, {m.cluster}, "
+              f"{len(m.initial_poses)} robots, {m.duration:g} s)")
+    return 0
+
+
+def _cmd_list(args: argparse.Namespace) -> int:
+    from clusterspace.config import builtin_missions
+
+    missions = builtin_missions()
+    width = max(map(len, missions), default=0)
+    for name, description in missions.items():
+        print(f"{name:<{width}}  {description}")
+    return 0
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="clusterspace",
                      description="Cluster space control for teams of mobile robots.")
@@ -103,6 +207,28 @@ def _build_parser() -> argparse.ArgumentParser:
     kin.add_argument("--cluster-name", default="triangle", choices=available(),
                      help="cluster definition (default: triangle)")
     kin.set_defaults(func=_cmd_kinematics)
+
+    run = sub.add_parser(
+        "run", help="simulate a mission and write its results",
+        description="Simulate a mission (a built-in name or a YAML file) and write metrics.json, "
+                    "trajectory.csv, run.log, mission.yaml, paths.png and errors.png to the output "
+                    "directory. A run that fails part-way still writes what it has, and exits 1.")
+    run.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
+    run.add_argument("--out", metavar="DIR", help="output directory (default: runs/<mission name>/)")
+    run.add_argument("--seed", type=int, help="random seed (default: the mission file's)")
+    run.add_argument("--duration", type=float, metavar="S", help="simulated time in s (default: the file's)")
+    run.add_argument("--no-plots", action="store_true", help="skip paths.png and errors.png")
+    run.add_argument("--animate", action="store_true", help="also write animation.gif")
+    run.set_defaults(func=_cmd_run)
+
+    val = sub.add_parser("validate", help="check mission files without running them",
+                         description="Parse and validate mission files; print one line per file.")
+    val.add_argument("missions", nargs="+", metavar="FILE", help="mission files or built-in names")
+    val.set_defaults(func=_cmd_validate)
+
+    lst = sub.add_parser("list", help="list the built-in missions", description="List the built-in "
+                         "missions with their descriptions.")
+    lst.set_defaults(func=_cmd_list)
     return parser
 
 

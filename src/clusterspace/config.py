@@ -51,7 +51,7 @@ _ROBOT_KEYS = ("model", "max_speed", "max_turn_rate", "max_acceleration", "max_a
 _TARGET_KEYS = ("position", "waypoints", "speed", "start_time")
 _TRACKER_KEYS = ("rate", "position_noise", "heading_noise", "latency", "dropout", "stale_timeout")
 _MISSION_KEYS = ("type", "shape", "orientation", "rate", "final_shape", "contract_time", "contract_start",
-                 "goal", "waypoints", "speed", "headings", "min_speed")
+                 "goal", "waypoints", "speed", "headings", "min_speed", "turn_rate")
 #: Mission keys that only some mission types take.
 _MISSION_ONLY: dict[str, tuple[str, ...]] = {
     "rate": ("patrol",),
@@ -62,6 +62,7 @@ _MISSION_ONLY: dict[str, tuple[str, ...]] = {
     "waypoints": ("move",),
     "speed": ("move",),
     "min_speed": ("oriented_escort",),
+    "turn_rate": ("oriented_escort",),
 }
 _GOAL_KEYS = ("xc", "yc", "thetac")
 _AVOIDANCE_KEYS = ("target", "gain", "margin", "barrier_rate")
@@ -483,6 +484,8 @@ def _mission_spec(sec: _Section, definition: ClusterDefinition, robots: RobotPar
             headings=headings,
             min_speed=sec.number("min_speed", "m/s", sign="positive",
                                  default=_field_default(MissionSpec, "min_speed")),
+            turn_rate=sec.angle("turn_rate", sign="positive", rate=True,
+                                default=_field_default(MissionSpec, "turn_rate")),
         )
 
 

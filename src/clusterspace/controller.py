@@ -130,9 +130,10 @@ class ClusterController:
         C[:, self.angular] = wrap(C[:, self.angular])
 
         position, velocity = self.target_filter.estimate(m.tracker.latency)
+        moving = self.target_filter.moving()
         target_estimate = np.concatenate([position, velocity], axis=1)
-        Cd, Cd_dot = desired_state(m.mission, self.shape_index, self.n, d.size, t, position, velocity,
-                                   self.profile)
+        Cd, Cd_dot = desired_state(m.mission, self.shape_index, self.n, d.size, t, self.dt, position,
+                                   velocity, moving, self.profile)
         error = Cd - C
         error[:, self.angular] = wrap(error[:, self.angular])
         if not self.holonomic:

@@ -15,7 +15,9 @@ mission            centroid (xc, yc)      orientation θc                  shape
 
 Oriented escort: θc is measured clockwise from +y (eq. 5, see ``docs/kinematics.md``), so robot 1 leads
 along the target velocity ``(Vx, Vy)`` when ``θc = atan2(Vx, Vy)`` — the paper's Table I prints
-``atan2(Vy, Vx)``, which matches eq. 5 only at 45° headings. Below ``min_speed`` the last orientation holds.
+``atan2(Vy, Vx)``, which matches eq. 5 only at 45° headings. The desired θc turns toward that heading at
+most at ``turn_rate`` (with that rate as feed-forward), and holds while the target is not known to move:
+its estimated speed is below ``min_speed`` or within two standard deviations of zero.
 """
 
 from __future__ import annotations
@@ -106,6 +108,7 @@ class MissionSpec:
     speed: float | None = None                      # move: centroid speed along the path, m/s
     headings: tuple[float, ...] | None = None       # φi for holonomic robots (rad); default 0
     min_speed: float = 0.02                         # m/s: oriented escort holds θc below this speed
+    turn_rate: float = math.radians(10.0)           # rad/s: oriented escort turns θc at most this fast
 
     def __post_init__(self) -> None:
         if self.type not in MISSION_TYPES:
@@ -191,13 +194,14 @@ def _move_centroid(spec: MissionSpec, origin: Array, t: float) -> tuple[Array, A
 
 
 def desired_state(spec: MissionSpec, shape_index: NDArray[np.intp], n_robots: int, size: int, t: float,
-                  target_position: Array, target_velocity: Array, state: ProfileState
-                  ) -> tuple[Array, Array]:
+                  dt: float, target_position: Array, target_velocity: Array,
+                  target_moving: NDArray[np.bool_], state: ProfileState) -> tuple[Array, Array]:
     """The profile manager: desired cluster state and velocity ``(B, 3n)`` at time ``t``.
 
     ``shape_index`` gives the positions of the shape variables in the cluster vector; ``target_position``
-    and ``target_velocity`` ``(B, 2)`` are the filter's estimates (ignored by ``move``). Updates the held
-    orientation in ``state``.
+    and ``target_velocity`` ``(B, 2)`` are the filter's estimates (ignored by ``move``), ``target_moving``
+    ``(B,)`` whether the target's motion is significant. ``dt`` (s) is the time since the previous call.
+    Updates the held orientation in ``state``.
     """
     batch = target_position.shape[0]
     C = np.zeros((batch, size))
@@ -215,8 +219,12 @@ def desired_state(spec: MissionSpec, shape_index: NDArray[np.intp], n_robots: in
         elif spec.type == "oriented_escort":
             speed = np.hypot(target_velocity[:, 0], target_velocity[:, 1])
             heading = np.arctan2(target_velocity[:, 0], target_velocity[:, 1])  # clockwise from +y
-            state.orientation = np.where(speed >= spec.min_speed, heading, state.orientation)
+            follow = target_moving & (speed >= spec.min_speed)
+            step = np.clip(wrap(heading - state.orientation), -spec.turn_rate * dt, spec.turn_rate * dt)
+            step = np.where(follow, step, 0.0)
+            state.orientation = wrap(state.orientation + step)
             C[:, 2] = state.orientation
+            Cdot[:, 2] = step / dt if dt > 0 else 0.0
         else:
             C[:, 2] = spec.orientation
     shape = np.asarray(spec.shape, dtype=np.float64)

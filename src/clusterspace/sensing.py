@@ -196,6 +196,13 @@ class TargetFilter:
         """Position ``(B, 2)`` extrapolated ``ahead`` seconds, and velocity ``(B, 2)``."""
         return self.x[:, :2] + ahead * self.x[:, 2:], self.x[:, 2:].copy()
 
+    def moving(self, sigmas: float = 2.0) -> NDArray[np.bool_]:
+        """``(B,)``: the estimated speed exceeds ``sigmas`` standard deviations of its uncertainty."""
+        speed = np.hypot(self.x[:, 2], self.x[:, 3])
+        spread = np.sqrt(np.maximum(self.P[:, 2, 2] + self.P[:, 3, 3], 0.0) / 2)
+        result: NDArray[np.bool_] = self.initialised & (speed > sigmas * spread)
+        return result
+
 
 class PoseFilter:
     """A fixed-gain observer of the robots' poses that predicts with the commands it sent.

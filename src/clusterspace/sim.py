@@ -91,7 +91,7 @@ def run_episodes(mission: Mission, seeds: Sequence[int], *, duration: float | No
         failure = f"interrupted at t = {k * dt:.2f} s"
     except (FloatingPointError, ValueError, ArithmeticError) as exc:
         failure = f"stopped at t = {k * dt:.2f} s: {type(exc).__name__}: {exc}"
-    return rec.results(mission, definition, k, failure)
+    return rec.results(mission, seeds, definition, k, failure)
 
 
 def simulate(mission: Mission, seed: int | None = None, *, duration: float | None = None,
@@ -142,15 +142,16 @@ class _Recorder:
         self.status[k] = out.status
         self.condition[k] = out.condition
 
-    def results(self, mission: Mission, definition: ClusterDefinition, ticks: int,
+    def results(self, mission: Mission, seeds: Sequence[int], definition: ClusterDefinition, ticks: int,
                 failure: str | None) -> list[SimResult]:
         out = []
-        for b in range(self.robots.shape[1]):
+        for b, seed in enumerate(seeds):
             robots = self.robots[:ticks, b]
             with np.errstate(all="ignore"):
                 cluster_state = definition.wrap_cluster(definition.raw_forward(robots))
             res = SimResult(
-                mission=mission, definition=definition, t=self.t[:ticks].copy(), robots=robots.copy(),
+                mission=mission if seed == mission.seed else mission.replace(seed=int(seed)),
+                definition=definition, t=self.t[:ticks].copy(), robots=robots.copy(),
                 target=self.target[:ticks, b].copy(), cluster=cluster_state,
                 desired=self.desired[:ticks, b].copy(),
                 desired_velocity=self.desired_velocity[:ticks, b].copy(),

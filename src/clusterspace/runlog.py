@@ -1,0 +1,124 @@
+"""Writing a run to disk: ``metrics.json``, ``trajectory.csv``, ``run.log``, the mission and the figures.
+
+This and :mod:`clusterspace.cli` are the only modules that write files. :func:`write_run` writes whatever
+the result holds — a run that failed part-way is written too, with the reason in ``metrics.json``
+(``failure``) and ``run.log``.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from clusterspace import __version__
+from clusterspace.result import STATUS_NAMES, SimResult
+
+__all__ = ["status_events", "trajectory_columns", "write_metrics", "write_run", "write_trajectory"]
+
+
+def _clean(value: Any) -> Any:
+    """JSON-safe copy: NaN and inf become null, numpy scalars become Python numbers."""
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_clean(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def write_metrics(result: SimResult, path: Path) -> Path:
+    """``metrics.json``: the run's metrics plus the mission name, seed and source."""
+    payload = {"mission": result.mission.name, "source": result.mission.source,
+               "seed": result.mission.seed, **result.metrics}
+    path.write_text(json.dumps(_clean(payload), indent=2) + "\n")
+    return path
+
+
+def trajectory_columns(result: SimResult) -> list[str]:
+    """Column names of ``trajectory.csv``."""
+    d = result.definition
+    cols = ["t", "status"]
+    for i in range(1, d.n_robots + 1):
+        cols += [f"x{i}", f"y{i}", f"theta{i}"]
+    for i in range(1, d.n_robots + 1):
+        cols += [f"measured_x{i}", f"measured_y{i}", f"measured_theta{i}"]
+    for i in range(1, d.n_robots + 1):
+        cols += [f"cmd_v{i}", f"cmd_vlateral{i}", f"cmd_omega{i}"]
+    cols += ["target_x", "target_y", "measured_target_x", "measured_target_y",
+             "estimated_target_x", "estimated_target_y", "estimated_target_vx", "estimated_target_vy"]
+    cols += list(d.variables) + [f"desired_{v}" for v in d.variables] + ["condition"]
+    return cols
+
+
+def write_trajectory(result: SimResult, path: Path) -> Path:
+    """``trajectory.csv``: one row per control tick (truth, measurements, commands, cluster states)."""
+    T = len(result.t)
+    columns = [result.t[:, None], result.status[:, None].astype(float), result.robots,
+               result.measured_robots, result.commands.reshape(T, -1), result.target,
+               result.measured_target, result.target_estimate, result.cluster, result.desired,
+               result.condition[:, None]]
+    table = np.hstack(columns) if T else np.zeros((0, len(trajectory_columns(result))))
+    header = ",".join(trajectory_columns(result))
+    with path.open("w") as fh:
+        fh.write(header + "\n")
+        for row in table:
+            status = STATUS_NAMES[int(row[1])]
+            fh.write(f"{row[0]:.4f},{status}," + ",".join(f"{v:.6g}" for v in row[2:]) + "\n")
+    return path
+
+
+def status_events(result: SimResult) -> list[str]:
+    """Lines "t = …: <status>" each time the controller's status changes."""
+    events = []
+    previous = 0
+    for t, code in zip(result.t, result.status, strict=True):
+        if code != previous:
+            events.append(f"t = {t:8.2f} s: {STATUS_NAMES[int(code)]}")
+            previous = int(code)
+    return events
+
+
+def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate: bool = False,
+              mission_text: str | None = None) -> list[Path]:
+    """Write the run into ``directory`` (created); return the files written.
+
+    Always ``metrics.json``, ``trajectory.csv`` and ``run.log`` (plus ``mission.yaml`` when the mission's
+    text is given); ``paths.png`` and ``errors.png`` unless ``plots`` is false; ``animation.gif`` when
+    ``animate``.
+    """
+    directory.mkdir(parents=True, exist_ok=True)
+    written = [write_metrics(result, directory / "metrics.json"),
+               write_trajectory(result, directory / "trajectory.csv")]
+    if mission_text is not None:
+        (directory / "mission.yaml").write_text(mission_text)
+        written.append(directory / "mission.yaml")
+    figure_error = None
+    if plots and len(result.t) > 1:
+        from clusterspace import viz
+
+        try:
+            written += viz.save_figures(result, directory)
+            if animate:
+                written.append(viz.animate(result, directory / "animation.gif"))
+        except (ValueError, RuntimeError, OSError) as exc:  # a figure must not lose the run's data
+            figure_error = f"figures not written: {type(exc).__name__}: {exc}"
+    log = [f"clusterspace {__version__}, {datetime.datetime.now(datetime.UTC).isoformat(timespec='seconds')}",
+           f"mission {result.mission.name} from {result.mission.source}, seed {result.mission.seed}",
+           f"cluster {result.definition.name}, {result.n_robots} robots, {result.mission.robots.model}",
+           f"simulated {result.metrics.get('duration', 0.0):.2f} s in {len(result.t)} ticks",
+           "status changes:", *(f"  {e}" for e in status_events(result) or ["  none: ok throughout"])]
+    if result.failure:
+        log.append(f"FAILED: {result.failure}")
+    if figure_error:
+        log.append(figure_error)
+    (directory / "run.log").write_text("\n".join(log) + "\n")
+    written.append(directory / "run.log")
+    return written
