@@ -70,7 +70,7 @@ _FIELD_KEYS = ("detection", "avoidance", "nu", "xi")
 _CONTROL_KEYS = ("position", "orientation", "shape", "integral_limit", "derivative_filter",
                  "condition_threshold", "target_process_noise", "estimator_time_constant")
 _GAIN_KEYS = ("kp", "ki", "kd")
-_METRICS_KEYS = ("transient", "settling_position", "settling_angle")
+_METRICS_KEYS = ("transient", "settling_position", "settling_angle", "settling_hold")
 
 
 # -- reading YAML ------------------------------------------------------------------------------------
@@ -565,6 +565,7 @@ def _metrics(sec: _Section, duration: float) -> MetricsParams:
             settling_position=sec.number("settling_position", "m", sign="positive",
                                          default=d.settling_position),
             settling_angle=sec.angle("settling_angle", sign="positive", default=d.settling_angle),
+            settling_hold=sec.number("settling_hold", "s", sign="positive", default=d.settling_hold),
         )
 
 

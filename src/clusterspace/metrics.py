@@ -25,11 +25,12 @@ class MetricsParams:
     transient: float = 0.0              # s: left out of the tracking statistics
     settling_position: float = 0.1      # m: |centroid error| and |shape length error| tolerance
     settling_angle: float = 0.1         # rad: orientation and shape angle tolerance
+    settling_hold: float = 10.0         # s: how long the errors must stay inside to count as settled
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.transient) and self.transient >= 0):
             raise ValueError(f"transient must be a non-negative number of seconds, got {self.transient!r}")
-        for name in ("settling_position", "settling_angle"):
+        for name in ("settling_position", "settling_angle", "settling_hold"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be positive, got {value!r}")
@@ -103,14 +104,20 @@ def _max_finite(x: NDArray[np.float64]) -> float | None:
 
 def _settling_time(t: NDArray[np.float64], error: NDArray[np.float64], d: ClusterDefinition,
                    params: MetricsParams) -> float | None:
-    """First time after which the regulated errors stay within tolerance (None if they never do)."""
+    """Formation acquisition: the first time from which the regulated errors (position, θc, shape) stay
+    within tolerance for ``settling_hold`` seconds, or to the end of the run if that is sooner and the
+    run ends inside. None if that never happens. Later excursions (a target manoeuvre) do not count."""
     if t.size == 0:
         return None
     regulated = [0, 1, 2, *(d.index(v) for v in d.shape_variables)]
     tolerance = np.array([params.settling_position if d.units[k] == "m" else params.settling_angle
                           for k in regulated])
     inside = np.all(np.abs(np.nan_to_num(error[:, regulated], nan=np.inf)) <= tolerance, axis=1)
-    if not inside[-1]:
-        return None
-    outside = np.flatnonzero(~inside)
-    return float(t[outside[-1] + 1]) if outside.size else float(t[0])
+    # Start of each run of consecutive inside ticks, and where that run ends.
+    edges = np.diff(np.concatenate([[0], inside.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)  # ends: exclusive indices
+    for a, b in zip(starts, ends, strict=True):
+        lasted = t[b - 1] - t[a]
+        if lasted >= params.settling_hold - 1e-9 or b == t.size:
+            return float(t[a])
+    return None

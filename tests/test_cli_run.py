@@ -1,0 +1,114 @@
+"""The run, validate and list commands, in process."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from clusterspace.cli import main
+from clusterspace.config import mission_path
+from clusterspace.controller import ClusterController
+
+
+def test_run_writes_metrics_trajectory_log_and_figures(tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "escort"
+    assert main(["run", "escort", "--duration", "50", "--out", str(out), "--seed", "7"]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert names == {"metrics.json", "trajectory.csv", "run.log", "mission.yaml", "paths.png", "errors.png"}
+    metrics = json.loads((out / "metrics.json").read_text())
+    for key in ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "measured_tracking_rmse_x",
+                "measured_tracking_rmse_y", "orientation_rmse", "shape_rmse", "min_target_distance",
+                "min_obstacle_distance", "min_robot_separation", "settling_time"):
+        assert key in metrics
+    assert set(metrics["shape_rmse"]) == {"p", "q", "beta"}
+    assert metrics["seed"] == 7
+    lines = (out / "trajectory.csv").read_text().splitlines()
+    assert lines[0].startswith("t,status,x1,y1,theta1")
+    assert len(lines) == 1 + 501
+    assert lines[1].split(",")[1] == "ok"
+    stdout = capsys.readouterr().out
+    assert "tracking RMSE x / y" in stdout
+    assert str(out) in stdout
+    assert (out / "mission.yaml").read_text() == mission_path("escort").read_text()
+
+
+def test_run_without_plots_and_with_animation(tmp_path: Path) -> None:
+    assert main(["run", "move", "--duration", "3", "--out", str(tmp_path / "a"), "--no-plots"]) == 0
+    assert not (tmp_path / "a" / "paths.png").exists()
+    assert main(["run", "move", "--duration", "3", "--out", str(tmp_path / "b"), "--animate"]) == 0
+    assert (tmp_path / "b" / "animation.gif").stat().st_size > 0
+
+
+def test_run_defaults_to_runs_directory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "move", "--duration", "2", "--no-plots"]) == 0
+    assert (tmp_path / "runs" / "move" / "metrics.json").exists()
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("name: x\nduration: 10\nrobots: {initial_poses: [[0, 0, 0]]}\n", "initial_poses"),
+    ("name: x\nduration: -1\n", "duration"),
+    ("name: [unclosed\n", "line"),
+])
+def test_bad_mission_file_is_one_line_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                             text: str, message: str) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "bad.yaml" in err
+    assert message in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_missing_file_and_bad_duration_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", str(tmp_path / "nope.yaml")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert main(["run", "escort", "--duration", "0", "--out", str(tmp_path)]) == 2
+    assert "--duration" in capsys.readouterr().err
+
+
+def test_failure_part_way_writes_partial_results_and_exits_1(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    original = ClusterController.step
+
+    def failing(self: ClusterController, t: float, *args: object) -> object:
+        if t >= 2.0:
+            raise ValueError("singular matrix in a user callback")
+        return original(self, t, *args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(ClusterController, "step", failing)
+    out = tmp_path / "partial"
+    assert main(["run", "escort", "--out", str(out)]) == 1
+    assert "run failed" in capsys.readouterr().err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert "singular matrix" in metrics["failure"]
+    assert "FAILED" in (out / "run.log").read_text()
+    assert len((out / "trajectory.csv").read_text().splitlines()) == 1 + 20
+
+
+def test_validate_and_list(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["validate", "escort", "patrol"]) == 0
+    out = capsys.readouterr().out
+    assert out.count(": ok (") == 2
+    assert main(["list"]) == 0
+    listing = capsys.readouterr().out
+    for name in ("escort", "patrol", "oriented_escort", "entrapment", "move"):
+        assert any(line.startswith(name + " ") for line in listing.splitlines())
+    bad = tmp_path / "m.yaml"
+    bad.write_text(mission_path("escort").read_text().replace("max_speed", "max_sped"))
+    assert main(["validate", str(bad)]) == 2
+    assert "did you mean 'max_speed'" in capsys.readouterr().err
+
+
+def test_help_lists_commands(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["--help"])
+    assert info.value.code == 0
+    out = capsys.readouterr().out
+    for command in ("kinematics", "run", "validate", "list"):
+        assert command in out
