@@ -27,12 +27,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
     "AvoidanceParams",
+    "FieldArray",
     "ObstacleField",
     "avoidance_velocity",
     "barrier_speed_limit",
@@ -71,8 +73,11 @@ class AvoidanceParams:
 
     target: ObstacleField | None = ObstacleField(detection=1.0, avoidance=0.4)  # around the target
     gain: tuple[float, float] = (0.5, 0.5)   # (k_ax, k_ay), m²/s: eqs. 29-30
-    margin: float = 0.1                      # m: the safety layer keeps d >= r + margin as measured
-    barrier_rate: float = 2.0                # 1/s: how fast the safety margin may be used up
+    margin: float = 0.15                     # m: the safety layer keeps d >= r + margin as measured
+    barrier_rate: float = 1.0                # 1/s: how fast the safety margin may be used up
+    robots: ObstacleField | None = None      # robot-robot avoidance field around every robot (optional)
+    stall_time: float = 3.0                  # s: a robot held this long in a field is in a local minimum
+    escape: bool = True                      # resolve local minima by circulating round the obstacle
 
     def __post_init__(self) -> None:
         if len(self.gain) != 2 or not all(math.isfinite(g) and g >= 0 for g in self.gain):
@@ -81,9 +86,38 @@ class AvoidanceParams:
             raise ValueError(f"margin must be a non-negative distance, got {self.margin!r}")
         if not (math.isfinite(self.barrier_rate) and self.barrier_rate > 0):
             raise ValueError(f"barrier_rate must be positive, got {self.barrier_rate!r}")
+        if not (math.isfinite(self.stall_time) and self.stall_time > 0):
+            raise ValueError(f"stall_time must be a positive number of seconds, got {self.stall_time!r}")
 
 
-def ellipsoidal_distance(position: Array, center: Array, nu: float, xi: float) -> Array:
+@dataclasses.dataclass(frozen=True, eq=False)
+class FieldArray:
+    """Several fields stacked for broadcasting: each attribute ``(m,)`` (or any shape that broadcasts
+    against the batch of distances). Every function that takes an :class:`ObstacleField` takes this too,
+    so all obstacles are handled in one vectorised call."""
+
+    detection: Array
+    avoidance: Array
+    nu: Array
+    xi: Array
+
+    @classmethod
+    def stack(cls, fields: Sequence[ObstacleField]) -> FieldArray:
+        return cls(*(np.array([getattr(f, name) for f in fields], dtype=np.float64)
+                     for name in ("detection", "avoidance", "nu", "xi")))
+
+
+Field = ObstacleField | FieldArray
+
+
+def _inverse_squares(field: Field) -> Array:
+    """``(1/ν², 1/ξ²)`` with a trailing axis of 2, broadcastable against positions ``(..., 2)``."""
+    result: Array = np.stack(np.broadcast_arrays(1.0 / np.asarray(field.nu) ** 2,
+                                                 1.0 / np.asarray(field.xi) ** 2), axis=-1)
+    return result
+
+
+def ellipsoidal_distance(position: Array, center: Array, nu: float | Array, xi: float | Array) -> Array:
     """Eq. 27: ``d_ai`` (...,) of positions ``(..., 2)`` from obstacle centres ``(..., 2)``."""
     dx = (position[..., 0] - center[..., 0]) / nu
     dy = (position[..., 1] - center[..., 1]) / xi
@@ -91,16 +125,16 @@ def ellipsoidal_distance(position: Array, center: Array, nu: float, xi: float) -
     return result
 
 
-def potential(d: Array, detection: float, avoidance: float) -> Array:
+def potential(d: Array, detection: float | Array, avoidance: float | Array) -> Array:
     """Eq. 28: ``V = (min{0, (d² - R²)/(d² - r²)})²``; ``inf`` at and inside r (see module doc)."""
     d2 = np.asarray(d, dtype=np.float64) ** 2
-    R2, r2 = detection**2, avoidance**2
+    R2, r2 = np.asarray(detection) ** 2, np.asarray(avoidance) ** 2
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.minimum(0.0, (d2 - R2) / (d2 - r2))
     return np.where(d2 <= r2, np.inf, ratio * ratio)
 
 
-def potential_gradient(position: Array, center: Array, field: ObstacleField) -> Array:
+def potential_gradient(position: Array, center: Array, field: Field) -> Array:
     """Analytic ``(∂V/∂x, ∂V/∂y)`` ``(..., 2)`` of eq. 28 for robots strictly between r and R; 0 outside R.
 
     With ``u = d² - R²`` and ``w = d² - r²``: ``∂V/∂(d²) = 2 (u/w) (R² - r²)/w²`` and
@@ -108,9 +142,9 @@ def potential_gradient(position: Array, center: Array, field: ObstacleField) -> 
     meaningless (set to 0); :func:`avoidance_velocity` handles that region.
     """
     rel = position - center
-    scale = np.array([1.0 / field.nu**2, 1.0 / field.xi**2])
+    scale = _inverse_squares(field)
     d2 = np.sum(rel * rel * scale, axis=-1)
-    R2, r2 = field.detection**2, field.avoidance**2
+    R2, r2 = np.asarray(field.detection) ** 2, np.asarray(field.avoidance) ** 2
     active = (d2 > r2) & (d2 < R2)
     w = np.where(active, d2 - r2, 1.0)
     dV_dd2 = np.where(active, 2.0 * (d2 - R2) * (R2 - r2) / w**3, 0.0)
@@ -118,7 +152,7 @@ def potential_gradient(position: Array, center: Array, field: ObstacleField) -> 
     return gradient
 
 
-def avoidance_velocity(position: Array, center: Array, field: ObstacleField,
+def avoidance_velocity(position: Array, center: Array, field: Field,
                        gain: tuple[float, float], max_speed: float) -> Array:
     """Avoidance velocity ``(..., 2)`` (m/s) of robots at ``position`` from one obstacle at ``center``.
 
@@ -131,7 +165,7 @@ def avoidance_velocity(position: Array, center: Array, field: ObstacleField,
     speed = np.hypot(push[..., 0], push[..., 1])
     push = push * np.minimum(1.0, max_speed / np.maximum(speed, 1e-300))[..., None]
     rel = position - center
-    normal = rel * np.array([1.0 / field.nu**2, 1.0 / field.xi**2])
+    normal = rel * _inverse_squares(field)
     size = np.hypot(normal[..., 0], normal[..., 1])
     outward = np.where((size > 0)[..., None], normal / np.maximum(size, 1e-300)[..., None],
                        np.array([1.0, 0.0]))
@@ -139,7 +173,7 @@ def avoidance_velocity(position: Array, center: Array, field: ObstacleField,
     return np.where(inside[..., None], max_speed * outward, push)
 
 
-def barrier_speed_limit(position: Array, center: Array, field: ObstacleField, margin: float,
+def barrier_speed_limit(position: Array, center: Array, field: Field, margin: float,
                         rate: float) -> tuple[Array, Array]:
     """The safety layer's constraint on a robot's velocity near one obstacle.
 
@@ -150,7 +184,7 @@ def barrier_speed_limit(position: Array, center: Array, field: ObstacleField, ma
     out. ``b`` is ``-inf`` outside the detection radius (no constraint).
     """
     rel = position - center
-    inv2 = np.array([1.0 / field.nu**2, 1.0 / field.xi**2])
+    inv2 = _inverse_squares(field)
     d = ellipsoidal_distance(position, center, field.nu, field.xi)
     grad = rel * inv2 / np.maximum(d, 1e-12)[..., None]      # ∇d
     gnorm = np.hypot(grad[..., 0], grad[..., 1])

@@ -33,7 +33,7 @@ from clusterspace.clusters import ClusterDefinition, available, cluster
 from clusterspace.control import ControlParams, Gains
 from clusterspace.errors import MissionError, SingularConfigurationError
 from clusterspace.metrics import MetricsParams
-from clusterspace.missions import MISSION_TYPES, Mission, MissionSpec, WaypointPath
+from clusterspace.missions import MISSION_TYPES, Mission, MissionSpec, Obstacle, WaypointPath
 from clusterspace.robots import MODELS, RobotParams
 from clusterspace.sensing import TrackerParams
 
@@ -45,7 +45,7 @@ _SIGN_WORDS: dict[Sign, str] = {"any": "a number", "positive": "a positive numbe
                                 "non-negative": "a non-negative number"}
 
 _TOP_KEYS = ("name", "description", "duration", "seed", "cluster", "physics_rate", "robots", "target",
-             "tracker", "mission", "avoidance", "control", "metrics")
+             "obstacles", "tracker", "mission", "avoidance", "control", "metrics")
 _ROBOT_KEYS = ("model", "max_speed", "max_turn_rate", "max_acceleration", "max_angular_acceleration",
                "heading_gain", "allow_reverse", "initial_poses")
 _TARGET_KEYS = ("position", "waypoints", "speed", "start_time")
@@ -65,8 +65,9 @@ _MISSION_ONLY: dict[str, tuple[str, ...]] = {
     "turn_rate": ("oriented_escort",),
 }
 _GOAL_KEYS = ("xc", "yc", "thetac")
-_AVOIDANCE_KEYS = ("target", "gain", "margin", "barrier_rate")
+_AVOIDANCE_KEYS = ("target", "gain", "margin", "barrier_rate", "robots", "stall_time", "escape")
 _FIELD_KEYS = ("detection", "avoidance", "nu", "xi")
+_OBSTACLE_KEYS = ("position", "velocity", "waypoints", "speed", "start_time", *_FIELD_KEYS)
 _CONTROL_KEYS = ("position", "orientation", "shape", "integral_limit", "derivative_filter",
                  "condition_threshold", "target_process_noise", "estimator_time_constant")
 _GAIN_KEYS = ("kp", "ki", "kd")
@@ -504,12 +505,44 @@ def _obstacle_field(sec: _Section) -> ObstacleField:
         )
 
 
+def _obstacle(sec: _Section) -> Obstacle:
+    field = _obstacle_field(sec)
+    if sec.has("position") == sec.has("waypoints"):
+        raise sec.place.error("either position: [x, y] (with an optional velocity) or waypoints: "
+                              "[[x, y], ...] with a speed", "both" if sec.has("position") else "neither")
+    if sec.has("waypoints"):
+        if sec.has("velocity"):
+            raise sec.at("velocity").bad("no velocity with waypoints (give speed)", sec.data["velocity"])
+        path = _target(_Section({k: v for k, v in sec.data.items() if k in _TARGET_KEYS}, sec.place,
+                                _TARGET_KEYS))
+        with _dataclass_errors(sec.place):
+            return Obstacle(field=field, position=path.waypoints[0], path=path)
+    for key in ("speed", "start_time"):
+        if sec.has(key):
+            raise sec.at(key).bad("it only with waypoints (use velocity: [vx, vy] for a straight line)",
+                                  sec.data[key])
+    position = _point(sec.get("position", "[x, y] (m)"), sec.at("position"))
+    velocity = _point(sec.data["velocity"], sec.at("velocity")) if sec.has("velocity") else (0.0, 0.0)
+    with _dataclass_errors(sec.place):
+        return Obstacle(field=field, position=position, velocity=velocity)
+
+
+def _obstacles(data: object, place: _Place) -> tuple[Obstacle, ...]:
+    expected = "a list of obstacles (each a mapping with position, detection, avoidance, ...)"
+    items = _items(data, place, expected, minimum=0)
+    return tuple(_obstacle(_Section(item, place.child(i), _OBSTACLE_KEYS)) for i, item in enumerate(items))
+
+
 def _avoidance(sec: _Section) -> AvoidanceParams:
     d = AvoidanceParams()
     target = d.target
     if sec.has("target"):
         raw = sec.data["target"]
         target = None if raw is None else _obstacle_field(_Section(raw, sec.at("target"), _FIELD_KEYS))
+    robots = d.robots
+    if sec.has("robots"):
+        raw = sec.data["robots"]
+        robots = None if raw is None else _obstacle_field(_Section(raw, sec.at("robots"), _FIELD_KEYS))
     gain = d.gain
     if sec.has("gain"):
         expected = "two non-negative gains [k_ax, k_ay] (m²/s)"
@@ -523,6 +556,9 @@ def _avoidance(sec: _Section) -> AvoidanceParams:
             gain=gain,
             margin=sec.number("margin", "m", sign="non-negative", default=d.margin),
             barrier_rate=sec.number("barrier_rate", "1/s", sign="positive", default=d.barrier_rate),
+            robots=robots,
+            stall_time=sec.number("stall_time", "s", sign="positive", default=d.stall_time),
+            escape=sec.boolean("escape", default=d.escape),
         )
 
 
@@ -609,6 +645,7 @@ def _mission(data: object, file: str) -> Mission:
             seed=sec.integer("seed", default=_field_default(Mission, "seed")),
             robots=robots,
             target=target,
+            obstacles=_obstacles(sec.data.get("obstacles", []), sec.at("obstacles")),
             tracker=tracker,
             avoidance=_avoidance(sec.section("avoidance", _AVOIDANCE_KEYS)),
             control=_control(sec.section("control", _CONTROL_KEYS)),

@@ -9,7 +9,8 @@ The PID is velocity-level, like the paper's: it outputs a commanded cluster velo
     Ċ_cmd = Ċ_d + Kp e + Ki ∫e dt + Kd ė_f,    e = C_d - C (angles wrapped),
 
 where Ċ_d is the desired cluster velocity (feed-forward) and ė_f the error derivative through a first-order
-low-pass filter. The integrator is clamped (anti-windup) and frozen while the command is saturated.
+low-pass filter. The integrator is clamped (anti-windup) and frozen while the command is saturated (and,
+in the controller, while a robot is inside an avoidance field).
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ class ControlParams:
     position: Gains = Gains(kp=0.8, ki=0.05, kd=0.0)
     orientation: Gains = Gains(kp=0.6, ki=0.02, kd=0.0)
     shape: Gains = Gains(kp=0.6, ki=0.02, kd=0.0)
-    integral_limit: float = 0.3          # |Ki ∫e| at most this (units of the variable per second)
+    integral_limit: float = 0.05         # |Ki ∫e| at most this (units of the variable per second)
     derivative_filter: float = 0.5       # s: time constant of the derivative's low-pass filter
     condition_threshold: float = 200.0   # κ_F(J) above which commands are scaled down
     target_process_noise: float = 1e-6   # m²/s³: white-acceleration density of the target filter

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace.angles import wrap
-from clusterspace.avoidance import ObstacleField, avoidance_velocity, barrier_speed_limit
+from clusterspace.avoidance import FieldArray, avoidance_velocity, barrier_speed_limit, ellipsoidal_distance
 from clusterspace.clusters import ClusterDefinition, cluster
 from clusterspace.control import PIDState, formation_scale, gain_vector, pid_step
 from clusterspace.missions import Mission, ProfileState, desired_state
@@ -35,7 +35,7 @@ __all__ = ["ClusterController", "ControlOutput"]
 
 Array = NDArray[np.float64]
 
-OK, HELD, STALE, NEAR_SINGULAR, SINGULAR = range(5)
+OK, HELD, STALE, NEAR_SINGULAR, SINGULAR, STALLED = range(6)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,17 +50,20 @@ class ControlOutput:
     target_estimate: Array      # (B, 4) filtered target (x, y, vx, vy) now
     status: NDArray[np.int8]    # (B,) see clusterspace.result.STATUS_NAMES
     condition: Array            # (B,) κ_F = ||J||_F ||J⁻¹||_F at the measured configuration
+    stalled: NDArray[np.bool_]  # (B, n) robots held in a local minimum of the avoidance field
 
 
 class ClusterController:
     """The controller of one mission for ``batch`` episodes, run at the tracker rate.
 
-    ``step`` takes measured robot poses ``(B, n, 3)`` and, when the mission has a target, its measured
-    position ``(B, 2)``; entries that are NaN count as lost this tick.
+    ``step`` takes measured robot poses ``(B, n, 3)``, the target's measured position ``(B, 2)`` when the
+    mission has a target, and the obstacles' measured positions ``(B, k, 2)`` when it has obstacles;
+    entries that are NaN count as lost this tick. ``goals`` ``(B, 3)`` optionally gives each episode its
+    own move goal.
     """
 
-    def __init__(self, mission: Mission, batch: int = 1,
-                 definition: ClusterDefinition | None = None) -> None:
+    def __init__(self, mission: Mission, batch: int = 1, definition: ClusterDefinition | None = None,
+                 *, initial_poses: Array | None = None, goals: Array | None = None) -> None:
         self.mission = mission
         self.definition = definition or cluster(mission.cluster)
         d = self.definition
@@ -73,6 +76,7 @@ class ClusterController:
         self.shape_index = np.array([d.index(v) for v in d.shape_variables], dtype=np.intp)
         self.pid = PIDState.zeros(batch, d.size)
         self.saturated = np.zeros(batch, dtype=bool)
+        self.avoiding: NDArray[np.bool_] = np.zeros(batch, dtype=bool)
         self.poses = np.full((batch, self.n, 3), np.nan)
         self.observer = PoseFilter(batch, self.n, mission.robots, self.dt, mission.tracker.latency,
                                    mission.control.estimator_time_constant)
@@ -80,41 +84,126 @@ class ClusterController:
         self.pose_age = np.full((batch, self.n), np.inf)
         self.target_age = np.full(batch, np.inf)
         self.has_target = mission.target is not None
-        self.target_filter = TargetFilter(batch, mission.control.target_process_noise,
-                                          mission.tracker.position_noise)
+        control = mission.control
+        self.target_filter = TargetFilter(batch, control.target_process_noise, mission.tracker.position_noise)
+        self.k = len(mission.obstacles)
+        self.obstacle_filter = TargetFilter(batch * self.k, control.target_process_noise,
+                                            mission.tracker.position_noise)
         self.profile = ProfileState(orientation=np.full(batch, mission.mission.orientation))
         if mission.mission.type == "move":
-            start = np.asarray(mission.initial_poses, dtype=np.float64).reshape(1, -1)
+            start = (np.asarray(mission.initial_poses, dtype=np.float64).reshape(1, -1)
+                     if initial_poses is None else np.asarray(initial_poses).reshape(batch, -1))
             origin = d.raw_forward(np.broadcast_to(start, (batch, d.size)))
             self.profile.origin = origin[:, :3].copy()
-        self.fields: list[ObstacleField] = []
-        if self.has_target and mission.avoidance.target is not None:
-            self.fields.append(mission.avoidance.target)
+            self.profile.goal = None if goals is None else np.asarray(goals, dtype=np.float64)
+        fields = []
+        self.target_field = self.has_target and mission.avoidance.target is not None
+        if self.target_field:
+            fields.append(mission.avoidance.target)
+        fields += [ob.field for ob in mission.obstacles]
+        self.fields = FieldArray.stack([f for f in fields if f is not None])
+        self.stall_clock = np.zeros((batch, self.n))
+        self.progress_speed = np.full((batch, self.n), np.inf)   # smoothed speed over ground (m/s)
+        self.previous_xy = np.full((batch, self.n, 2), np.nan)
 
     # -- measurement bookkeeping -----------------------------------------------------------------
-    def _hold(self, robots: Array, target: Array | None) -> Array:
-        """Update held measurements and ages; returns the target positions fed to the filter."""
+    def _hold(self, robots: Array, target: Array | None, obstacles: Array | None) -> None:
+        """Update the pose observer, the target and obstacle filters, and the measurement ages."""
         fresh = np.all(np.isfinite(robots), axis=-1)                   # (B, n)
         self.observer.predict(self.last_body)
         estimate = self.observer.correct(np.where(fresh[..., None], robots, 0.0), fresh)
         self.poses = np.where(self.observer.initialised[..., None], estimate, np.nan)
         self.pose_age = np.where(fresh, 0.0, self.pose_age + self.dt)
-        if not self.has_target:
-            return np.zeros((self.batch, 2))
-        assert target is not None, "this mission has a target: pass its measurement"
-        seen = np.all(np.isfinite(target), axis=-1)
-        self.target_age = np.where(seen, 0.0, self.target_age + self.dt)
-        self.target_filter.predict(self.dt)
-        self.target_filter.update(np.where(seen[:, None], target, 0.0), seen)
-        return target
+        if self.has_target:
+            if target is None:
+                raise ValueError("this mission has a target: pass its measured position (B, 2)")
+            seen = np.all(np.isfinite(target), axis=-1)
+            self.target_age = np.where(seen, 0.0, self.target_age + self.dt)
+            self.target_filter.predict(self.dt)
+            self.target_filter.update(np.where(seen[:, None], target, 0.0), seen)
+        if self.k:
+            if obstacles is None:
+                raise ValueError(f"this mission has {self.k} obstacles: pass their positions (B, k, 2)")
+            flat = obstacles.reshape(-1, 2)
+            seen = np.all(np.isfinite(flat), axis=-1)
+            self.obstacle_filter.predict(self.dt)
+            self.obstacle_filter.update(np.where(seen[:, None], flat, 0.0), seen)
 
-    def step(self, t: float, robots: Array, target: Array | None = None) -> ControlOutput:
+    def _centers(self, target_position: Array) -> Array:
+        """Field centres ``(B, m, 2)``: the target (if it has a field), then the obstacles (NaN if unseen)."""
+        parts = [target_position[:, None, :]] if self.target_field else []
+        if self.k:
+            position, _ = self.obstacle_filter.estimate(self.mission.tracker.latency)
+            known = self.obstacle_filter.initialised[:, None]
+            parts.append(np.where(known, position, np.nan).reshape(self.batch, self.k, 2))
+        return np.concatenate(parts, axis=1) if parts else np.zeros((self.batch, 0, 2))
+
+    def _avoidance(self, xy: Array, centers: Array) -> tuple[Array, Array, Array, NDArray[np.bool_]]:
+        """Avoidance push ``(B, n, 2)`` and the safety constraints (normals ``(B, n, M, 2)``, bounds
+        ``(B, n, M)``) from every field; also whether each robot is inside any detection region."""
+        m = self.mission
+        vmax, gain = m.robots.max_speed, m.avoidance.gain
+        own = xy[:, :, None, :]                                       # (B, n, 1, 2)
+        known = np.all(np.isfinite(centers), axis=-1)[:, None, :]     # (B, 1, m)
+        c = np.where(known[..., None], centers[:, None, :, :], 1e9)   # unseen obstacles: far away
+        push = avoidance_velocity(own, c, self.fields, gain, vmax)    # (B, n, m, 2)
+        normal, bound = barrier_speed_limit(own, c, self.fields, m.avoidance.margin, m.avoidance.barrier_rate)
+        inside = ellipsoidal_distance(own, c, self.fields.nu, self.fields.xi) < self.fields.detection
+        near: NDArray[np.bool_] = np.any(inside, axis=-1)
+        total = push.sum(axis=2)
+        robots = m.avoidance.robots
+        if robots is not None:
+            others = xy[:, None, :, :]                                # (B, 1, n, 2)
+            self_pair = np.eye(self.n, dtype=bool)[None, :, :, None]
+            rpush = avoidance_velocity(own, others, robots, gain, vmax)
+            total += np.where(self_pair, 0.0, rpush).sum(axis=2)
+            rnormal, rbound = barrier_speed_limit(own, others, robots, m.avoidance.margin,
+                                                  m.avoidance.barrier_rate)
+            normal = np.concatenate([normal, rnormal], axis=2)
+            bound = np.concatenate([bound, np.where(self_pair[..., 0], -np.inf, rbound)], axis=2)
+        speed = np.hypot(total[..., 0], total[..., 1])
+        total *= np.minimum(1.0, vmax / np.maximum(speed, 1e-300))[..., None]
+        return total, normal, bound, near
+
+    def _escape(self, xy: Array, push: Array, world: Array, goal_xy: Array,
+                near: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        """Detect robots held in a local minimum of the field and make them circulate round it.
+
+        A robot inside a detection region that has almost stopped making ground (its speed, smoothed over
+        about a second, below 10 % of its top speed) while it is far from its place in the formation is
+        stalled; after ``stall_time`` it gets a tangential velocity (the push turned by ±90°, toward the
+        side of its goal) of half its top speed until it is free.
+        """
+        m = self.mission
+        vmax = m.robots.max_speed
+        moved = np.hypot(*np.moveaxis(xy - self.previous_xy, -1, 0)) / self.dt
+        beta = min(1.0, self.dt / 1.0)
+        self.progress_speed = np.where(np.isfinite(moved), np.where(np.isfinite(self.progress_speed),
+                                       (1 - beta) * self.progress_speed + beta * moved, moved), np.inf)
+        self.previous_xy = xy.copy()
+        to_goal = goal_xy - xy
+        far = np.hypot(to_goal[..., 0], to_goal[..., 1]) > 0.3
+        held = near & far & (self.progress_speed < 0.1 * vmax)
+        self.stall_clock = np.where(held, self.stall_clock + self.dt, 0.0)
+        stalled: NDArray[np.bool_] = self.stall_clock >= m.avoidance.stall_time
+        if not (m.avoidance.escape and stalled.any()):
+            return stalled
+        tangent = np.stack([-push[..., 1], push[..., 0]], axis=-1)
+        side = np.sign(np.sum(tangent * to_goal, axis=-1))
+        side = np.where(side == 0, 1.0, side)
+        size = np.maximum(np.hypot(tangent[..., 0], tangent[..., 1]), 1e-300)
+        escape = 0.5 * vmax * side[..., None] * tangent / size[..., None]
+        world[..., :2] += np.where(stalled[..., None], escape, 0.0)
+        return stalled
+
+    def step(self, t: float, robots: Array, target: Array | None = None,
+             obstacles: Array | None = None) -> ControlOutput:
         """One control tick at time ``t`` (s) from measurements; see the module docstring."""
         d, m = self.definition, self.mission
         lost_any = ~np.all(np.isfinite(robots), axis=(-1, -2))
-        self._hold(robots, target)
-        if self.has_target:
-            lost_any |= ~np.all(np.isfinite(target), axis=-1)  # type: ignore[arg-type]
+        self._hold(robots, target, obstacles)
+        if target is not None and self.has_target:
+            lost_any |= ~np.all(np.isfinite(target), axis=-1)
         timeout = m.tracker.stale_timeout
         stale = np.any(self.pose_age > timeout, axis=-1)
         if self.has_target:
@@ -130,8 +219,8 @@ class ClusterController:
         C[:, self.angular] = wrap(C[:, self.angular])
 
         position, velocity = self.target_filter.estimate(m.tracker.latency)
-        moving = self.target_filter.moving()
         target_estimate = np.concatenate([position, velocity], axis=1)
+        moving = self.target_filter.moving()
         Cd, Cd_dot = desired_state(m.mission, self.shape_index, self.n, d.size, t, self.dt, position,
                                    velocity, moving, self.profile)
         error = Cd - C
@@ -141,31 +230,29 @@ class ClusterController:
             Cd_dot = Cd_dot.copy()
             Cd_dot[:, 3:3 + self.n] = 0.0
         active = ~(stale | singular)
+        # The integrator pauses while the command saturates and while any robot is inside an avoidance
+        # field (a deliberate deformation, not a steady-state error to integrate away).
         cmd = pid_step(self.pid, error, Cd_dot, self.gains, self.angular, self.dt, m.control, active,
-                       self.saturated)
+                       self.saturated | self.avoiding)
 
         with np.errstate(all="ignore"):
             Ji = d.raw_inverse_jacobian(C)
             J = d.raw_jacobian(R)
             condition = np.sqrt(np.sum(J * J, axis=(-1, -2)) * np.sum(Ji * Ji, axis=(-1, -2)))
         condition = np.where(np.isfinite(condition), condition, np.inf)
-        near = condition > m.control.condition_threshold
-        cmd = cmd * np.where(near, m.control.condition_threshold / condition, 1.0)[:, None]
-        status[near & (status == OK)] = NEAR_SINGULAR
+        near_singular = condition > m.control.condition_threshold
+        cmd = cmd * np.where(near_singular, m.control.condition_threshold / condition, 1.0)[:, None]
+        status[near_singular & (status == OK)] = NEAR_SINGULAR
         with np.errstate(all="ignore"):
             rdot = np.einsum("bij,bj->bi", Ji, cmd).reshape(self.batch, self.n, 3)
 
         # Avoidance (eqs. 29-30, sign corrected), capped at the robots' top speed.
         vmax = m.robots.max_speed
         xy = self.poses[..., :2]
-        push = np.zeros((self.batch, self.n, 2))
-        centers = [position] * len(self.fields)
-        for center, field in zip(centers, self.fields, strict=True):
-            push += avoidance_velocity(xy, center[:, None, :], field, m.avoidance.gain, vmax)
-        push_speed = np.hypot(push[..., 0], push[..., 1])
-        push *= np.minimum(1.0, vmax / np.maximum(push_speed, 1e-300))[..., None]
+        push, normal, bound, near = self._avoidance(xy, self._centers(position))
+        self.avoiding = np.asarray(near.any(axis=-1))
 
-        # One scale for the whole cluster command keeps the formation (Sec. "Saturation").
+        # One scale for the whole cluster command keeps the formation (docs/missions.md, "Saturation").
         scale = formation_scale(rdot[..., :2], push, vmax)
         if self.holonomic:
             spin = np.max(np.abs(rdot[..., 2]), axis=-1)
@@ -175,26 +262,18 @@ class ClusterController:
         world = np.empty((self.batch, self.n, 3))
         world[..., :2] = scale[:, None, None] * rdot[..., :2] + push
         world[..., 2] = scale[:, None] * rdot[..., 2]
+        with np.errstate(all="ignore"):
+            goal_xy = d.raw_inverse(Cd).reshape(self.batch, self.n, 3)[..., :2]
+        stalled = self._escape(xy, push, world, goal_xy, near)
+        status[stalled.any(axis=-1) & (status == OK)] = STALLED
 
-        barriers = [barrier_speed_limit(xy, center[:, None, :], field, m.avoidance.margin,
-                                        m.avoidance.barrier_rate)
-                    for center, field in zip(centers, self.fields, strict=True)]
         if self.holonomic:
-            for normal, bound in barriers:
-                along = np.sum(normal * world[..., :2], axis=-1)
-                world[..., :2] += np.maximum(bound - along, 0.0)[..., None] * normal
+            for _ in range(3):  # the safety layer: push velocities back into every half-plane n·u >= b
+                along = np.sum(normal * world[:, :, None, :2], axis=-1)
+                world[..., :2] += np.sum(np.maximum(bound - along, 0.0)[..., None] * normal, axis=2)
         body = heading_control(self.poses, world, m.robots)
         if not self.holonomic:
-            heading = np.stack([np.cos(self.poses[..., 2]), np.sin(self.poses[..., 2])], axis=-1)
-            v = body[..., 0]
-            for normal, bound in barriers:
-                # The robot moves along its heading: keep v (h·n) >= bound.
-                hn = np.sum(heading * normal, axis=-1)
-                limit = bound / np.where(np.abs(hn) > 1e-6, hn, 1.0)
-                v = np.where(hn > 1e-6, np.maximum(v, limit), v)
-                v = np.where(hn < -1e-6, np.minimum(v, limit), v)
-                v = np.where((np.abs(hn) <= 1e-6) & (bound > 0), 0.0, v)
-            body[..., 0] = v
+            body[..., 0] = _barrier_forward_speed(body[..., 0], self.poses[..., 2], normal, bound)
         body[..., :2] *= np.minimum(1.0, vmax / np.maximum(np.hypot(body[..., 0], body[..., 1]),
                                                             1e-300))[..., None]
         body[..., 2] = np.clip(body[..., 2], -m.robots.max_turn_rate, m.robots.max_turn_rate)
@@ -208,4 +287,20 @@ class ClusterController:
         C = np.where(singular[:, None], np.nan, C)
         self.last_body = body
         return ControlOutput(body=body, velocity=world, cluster=C, desired=Cd, desired_velocity=Cd_dot,
-                             target_estimate=target_estimate, status=status, condition=condition)
+                             target_estimate=target_estimate, status=status, condition=condition,
+                             stalled=stalled)
+
+
+def _barrier_forward_speed(v: Array, theta: Array, normal: Array, bound: Array) -> Array:
+    """A differential-drive robot moves along its heading h, so its velocity is v·h: keep every
+    constraint ``v (h·n) >= b`` by clipping v (``(B, n)``; constraints ``(B, n, M)``)."""
+    heading = np.stack([np.cos(theta), np.sin(theta)], axis=-1)[:, :, None, :]
+    hn = np.sum(heading * normal, axis=-1)
+    eps = 1e-6
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = bound / np.where(np.abs(hn) > eps, hn, 1.0)
+    lower = np.max(np.where(hn > eps, ratio, -np.inf), axis=-1, initial=-np.inf)
+    upper = np.min(np.where(hn < -eps, ratio, np.inf), axis=-1, initial=np.inf)
+    blocked = np.any((np.abs(hn) <= eps) & (bound > 0), axis=-1) | (lower > upper)
+    result: Array = np.where(blocked, 0.0, np.clip(v, lower, upper))
+    return result

@@ -84,14 +84,18 @@ def compute_metrics(result: SimResult) -> dict[str, Any]:
     metrics["position_rmse"] = _rms(np.hypot(error[after, 0], error[after, 1]))
     metrics["orientation_rmse"] = _rms(error[after, 2])
     metrics["shape_rmse"] = {v: _rms(error[after, d.index(v)]) for v in d.shape_variables}
-    metrics["min_obstacle_distance"] = None
+    metrics.update(_obstacle_metrics(result, poses))
     i, j = np.triu_indices(n, k=1)
     gaps = np.hypot(*(poses[:, i, :2] - poses[:, j, :2]).transpose(2, 0, 1))
     metrics["min_robot_separation"] = _min(gaps)
-    metrics["settling_time"] = _settling_time(result.t, error, d, params)
-    names = ("ok", "held", "stale", "near_singular", "singular")
-    counts = np.bincount(result.status.astype(np.int64), minlength=len(names))
-    metrics["status_ticks"] = {name: int(c) for name, c in zip(names, counts, strict=False)}
+    settling = _settling_time(result.t, error, d, params)
+    metrics["settling_time"] = settling
+    metrics.update(_deformation(result.t, error, d, params, settling))
+    from clusterspace.result import STATUS_NAMES
+
+    counts = np.bincount(result.status.astype(np.int64), minlength=len(STATUS_NAMES))
+    metrics["status_ticks"] = {name: int(c) for name, c in zip(STATUS_NAMES, counts, strict=True)}
+    metrics["stalled_time"] = float(np.sum(np.any(result.stalled, axis=-1))) * mission.tracker.period
     metrics["max_condition_number"] = _max_finite(result.condition)
     metrics["failure"] = result.failure
     return metrics
@@ -121,3 +125,60 @@ def _settling_time(t: NDArray[np.float64], error: NDArray[np.float64], d: Cluste
         if lasted >= params.settling_hold - 1e-9 or b == t.size:
             return float(t[a])
     return None
+
+
+def _inside(error: NDArray[np.float64], d: ClusterDefinition, params: MetricsParams,
+            columns: list[int]) -> NDArray[np.bool_]:
+    tolerance = np.array([params.settling_position if d.units[k] == "m" else params.settling_angle
+                          for k in columns])
+    result: NDArray[np.bool_] = np.all(np.abs(np.nan_to_num(error[:, columns], nan=np.inf)) <= tolerance,
+                                       axis=1)
+    return result
+
+
+def _deformation(t: NDArray[np.float64], error: NDArray[np.float64], d: ClusterDefinition,
+                 params: MetricsParams, settling: float | None) -> dict[str, float | None]:
+    """After formation acquisition: total time the shape is outside tolerance (``deformed_time``) and the
+    longest single excursion, i.e. the time to recover from it (``recovery_time``)."""
+    if settling is None:
+        return {"deformed_time": None, "recovery_time": None}
+    shape = _inside(error, d, params, [d.index(v) for v in d.shape_variables])
+    out = ~shape & (t >= settling)
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    edges = np.diff(np.concatenate([[0], out.astype(np.int8), [0]]))
+    lengths = (np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)) * dt
+    return {"deformed_time": float(out.sum() * dt),
+            "recovery_time": float(lengths.max()) if lengths.size else 0.0}
+
+
+def _obstacle_metrics(result: SimResult, poses: NDArray[np.float64]) -> dict[str, Any]:
+    """Per-obstacle minimum centre distance and clearance, and whether any avoidance region was entered.
+
+    ``obstacle_clearance`` is ``min (d_ai - r)`` over time and robots with d_ai the eq. 27 distance (m when
+    ν = ξ = 1); negative means a robot was inside that obstacle's avoidance region.
+    """
+    mission = result.mission
+    xy = poses[..., :2]                                          # (T, n, 2)
+    distances, clearances = [], []
+    for i, obstacle in enumerate(mission.obstacles):
+        center = result.obstacles[:, i][:, None, :]              # (T, 1, 2)
+        rel = xy - center
+        distances.append(_min(np.hypot(rel[..., 0], rel[..., 1])))
+        f = obstacle.field
+        d = np.hypot(rel[..., 0] / f.nu, rel[..., 1] / f.xi)
+        clearances.append(_min(d - f.avoidance))
+    entered = any(c is not None and c <= 0 for c in clearances)
+    field = mission.avoidance.target
+    if field is not None and np.any(np.isfinite(result.target)):
+        rel = xy - result.target[:, None, :]
+        d = np.hypot(rel[..., 0] / field.nu, rel[..., 1] / field.xi)
+        target_clearance = _min(d - field.avoidance)
+        entered |= target_clearance is not None and target_clearance <= 0
+    else:
+        target_clearance = None
+    known = [x for x in distances if x is not None]
+    return {"min_obstacle_distance": min(known) if known else None,
+            "obstacle_min_distance": distances,
+            "obstacle_clearance": clearances,
+            "target_clearance": target_clearance,
+            "entered_avoidance_region": bool(entered)}

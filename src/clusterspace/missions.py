@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace.angles import wrap
-from clusterspace.avoidance import AvoidanceParams
+from clusterspace.avoidance import AvoidanceParams, ObstacleField
 from clusterspace.control import ControlParams
 from clusterspace.metrics import MetricsParams
 from clusterspace.robots import RobotParams
@@ -40,6 +40,7 @@ __all__ = [
     "MISSION_TYPES",
     "Mission",
     "MissionSpec",
+    "Obstacle",
     "ProfileState",
     "WaypointPath",
     "desired_state",
@@ -93,6 +94,29 @@ class WaypointPath:
 
 
 @dataclasses.dataclass(frozen=True)
+class Obstacle:
+    """An obstacle: its eq. 27-28 field and its motion — static at ``position``, moving with constant
+    ``velocity`` from there, or along ``path``."""
+
+    field: ObstacleField
+    position: tuple[float, float] = (0.0, 0.0)   # m, at t = 0 (ignored with a path)
+    velocity: tuple[float, float] = (0.0, 0.0)   # m/s
+    path: WaypointPath | None = None
+
+    @property
+    def moving(self) -> bool:
+        return self.path is not None or any(v != 0.0 for v in self.velocity)
+
+    def state(self, t: Array | float) -> tuple[Array, Array]:
+        """Position ``(..., 2)`` and velocity ``(..., 2)`` at times ``t``."""
+        if self.path is not None:
+            return self.path.state(t)
+        t = np.asarray(t, dtype=np.float64)
+        v = np.asarray(self.velocity, dtype=np.float64)
+        return np.asarray(self.position) + t[..., None] * v, np.broadcast_to(v, (*t.shape, 2)).copy()
+
+
+@dataclasses.dataclass(frozen=True)
 class MissionSpec:
     """What the cluster is asked to do: a Table I mission (or ``move``) and its parameters."""
 
@@ -140,6 +164,7 @@ class Mission:
     seed: int = 0
     robots: RobotParams = RobotParams()
     target: WaypointPath | None = None
+    obstacles: tuple[Obstacle, ...] = ()
     tracker: TrackerParams = TrackerParams()
     avoidance: AvoidanceParams = AvoidanceParams()
     control: ControlParams = ControlParams()
@@ -165,16 +190,26 @@ class ProfileState:
     """Memory of the profile manager per episode: the held orientation and the move path's origin."""
 
     orientation: Array                 # (B,) rad
-    origin: Array | None = None        # (B, 3): measured (xc, yc, θc) when a move mission started
+    origin: Array | None = None        # (B, 3): (xc, yc, θc) where a move mission starts
+    goal: Array | None = None          # (B, 3): per-episode move goal (overrides spec.goal)
 
 
-def _move_centroid(spec: MissionSpec, origin: Array, t: float) -> tuple[Array, Array]:
+def _move_centroid(spec: MissionSpec, origin: Array, goal: Array | None, t: float) -> tuple[Array, Array]:
     """Desired centroid and its velocity ``(B, 2)`` along the move path that starts at ``origin``.
 
     The path runs from each episode's origin ``(B, ≥2)`` to the first point, then along the waypoints
     (and the goal) shared by all episodes, at ``spec.speed``; without a speed it is a step to the end.
     """
     points = [tuple(p) for p in (spec.waypoints or ())]
+    if goal is not None and not points:  # per-episode goals: a straight path (or step) to each
+        if spec.speed is None:
+            return goal[:, :2].copy(), np.zeros_like(origin[:, :2])
+        lead = goal[:, :2] - origin[:, :2]
+        length = np.hypot(lead[:, 0], lead[:, 1])
+        travelled = np.minimum(spec.speed * t, length)
+        direction = lead / np.maximum(length, 1e-300)[:, None]
+        moving = (spec.speed * t < length)[:, None]
+        return origin[:, :2] + travelled[:, None] * direction, np.where(moving, spec.speed * direction, 0.0)
     if spec.goal is not None:
         points.append((spec.goal[0], spec.goal[1]))
     first = np.asarray(points[0], dtype=np.float64)
@@ -208,8 +243,11 @@ def desired_state(spec: MissionSpec, shape_index: NDArray[np.intp], n_robots: in
     Cdot = np.zeros((batch, size))
     if spec.type == "move":
         assert state.origin is not None, "a move profile needs its origin"
-        C[:, :2], Cdot[:, :2] = _move_centroid(spec, state.origin, t)
-        C[:, 2] = spec.goal[2] if spec.goal is not None else spec.orientation
+        C[:, :2], Cdot[:, :2] = _move_centroid(spec, state.origin, state.goal, t)
+        if state.goal is not None:
+            C[:, 2] = state.goal[:, 2]
+        else:
+            C[:, 2] = spec.goal[2] if spec.goal is not None else spec.orientation
     else:
         C[:, :2] = target_position
         Cdot[:, :2] = target_velocity

@@ -26,6 +26,7 @@ STATUS_NAMES: tuple[str, ...] = (
     "stale",          # 2: a measurement is older than tracker.stale_timeout: robots stopped
     "near_singular",  # 3: κ_F(J) above control.condition_threshold: commands scaled down
     "singular",       # 4: the measured configuration is singular: robots stopped
+    "stalled",        # 5: a robot is held in a local minimum of the avoidance field: escaping
 )
 
 
@@ -43,10 +44,13 @@ class SimResult:
     desired_velocity: Array      # (T, 3n) desired cluster velocity (feed-forward)
     measured_robots: Array       # (T, 3n) measured poses (NaN where lost)
     measured_target: Array       # (T, 2) measured target position (NaN where lost / no target)
+    obstacles: Array             # (T, k, 2) true obstacle positions
+    measured_obstacles: Array    # (T, k, 2) measured obstacle positions (NaN where lost)
     target_estimate: Array       # (T, 4) filtered target (x, y, vx, vy) for now (latency compensated)
     commands: Array              # (T, n, 3) body commands (v_forward, v_lateral, ω) sent to the robots
     status: NDArray[np.int8]     # (T,) index into STATUS_NAMES
     condition: Array             # (T,) κ_F of J at the measured configuration
+    stalled: NDArray[np.bool_]   # (T, n) robots held in a local minimum of the avoidance field
     metrics: dict[str, Any]
     failure: str | None = None   # why the run stopped early, if it did
 

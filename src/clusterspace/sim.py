@@ -1,16 +1,18 @@
-"""The simulation loop: robots, target, tracker and controller wired together (paper Sec. IV).
+"""The simulation loop: robots, target, obstacles, tracker and controller wired together (paper Sec. IV).
 
 :func:`simulate` runs one mission and returns a :class:`~clusterspace.result.SimResult` of arrays. The
 world advances at the physics rate (exact unicycle/holonomic integration with speed and acceleration
 limits); the tracker samples the truth with latency, noise and dropouts at the control rate; the
 controller sees only the measurements.
 
-Internally every array carries a leading batch axis of episodes, so the same loop serves one episode and
-many (see :func:`run_episodes`).
+Every array carries a leading batch axis of episodes, so the same loop serves one episode and many:
+:func:`run_episodes` steps episodes that differ in seed — and, optionally, in their initial poses,
+obstacle placements and move goals — together.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 
@@ -18,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace.clusters import ClusterDefinition, cluster
-from clusterspace.controller import ClusterController
+from clusterspace.controller import ClusterController, ControlOutput
 from clusterspace.metrics import compute_metrics
 from clusterspace.missions import Mission
 from clusterspace.result import SimResult
@@ -31,67 +33,124 @@ Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
 
 
-def _target_bodies(mission: Mission, t: float, batch: int) -> Array:
-    """True target pose ``(B, 1, 3)`` at ``t``: position, and heading along its velocity."""
-    assert mission.target is not None
-    position, velocity = mission.target.state(t)
-    heading = math.atan2(velocity[1], velocity[0]) if np.any(velocity) else 0.0
-    body = np.array([position[0], position[1], heading])
-    return np.broadcast_to(body, (batch, 1, 3))
+@dataclasses.dataclass(frozen=True)
+class _World:
+    """What may differ between the episodes of one batch, as arrays over episodes."""
+
+    initial_poses: Array          # (B, n, 3)
+    obstacle_start: Array         # (B, k, 2) static / constant-velocity obstacles at t = 0
+    obstacle_velocity: Array      # (B, k, 2)
+    goals: Array | None           # (B, 3) move goals, or None to use the mission's
 
 
-def run_episodes(mission: Mission, seeds: Sequence[int], *, duration: float | None = None,
-                 progress: Progress | None = None) -> list[SimResult]:
-    """Simulate ``mission`` once per seed, all episodes stepping together; one result per seed."""
-    definition = cluster(mission.cluster)
-    batch = len(seeds)
-    n = definition.n_robots
-    if len(mission.initial_poses) != n:
-        raise ValueError(f"{mission.cluster} needs {n} initial poses, got {len(mission.initial_poses)}")
-    duration = mission.duration if duration is None else duration
-    tracker = mission.tracker
+def _batch_world(base: Mission, missions: Sequence[Mission]) -> _World:
+    """Check that ``missions`` differ only in what a batch can vary, and stack those parts."""
+    variable = {"initial_poses", "obstacles", "mission", "seed", "name", "description", "source"}
+    for other in missions:
+        for field in dataclasses.fields(Mission):
+            if field.name not in variable and getattr(other, field.name) != getattr(base, field.name):
+                raise ValueError(f"episodes of one batch must share {field.name!r}; mission "
+                                 f"{other.name!r} differs from {base.name!r}")
+        if dataclasses.replace(other.mission, goal=base.mission.goal) != base.mission:
+            raise ValueError("episodes of one batch may differ in the move goal only, not the mission spec")
+        if len(other.obstacles) != len(base.obstacles) or any(
+                a.field != b.field or (a.path != b.path) for a, b in zip(other.obstacles, base.obstacles,
+                                                                          strict=True)):
+            raise ValueError("episodes of one batch may move obstacles (position, velocity) but must share "
+                             "their number, fields and paths")
+    poses = np.array([m.initial_poses for m in missions], dtype=np.float64)
+    k = len(base.obstacles)
+    start = np.array([[ob.position for ob in m.obstacles] for m in missions],
+                     dtype=np.float64).reshape(len(missions), k, 2)
+    velocity = np.array([[ob.velocity for ob in m.obstacles] for m in missions],
+                        dtype=np.float64).reshape(len(missions), k, 2)
+    goals = None
+    if base.mission.type == "move" and base.mission.goal is not None and any(
+            m.mission.goal != base.mission.goal for m in missions):
+        goals = np.array([m.mission.goal for m in missions], dtype=np.float64)
+    return _World(poses, start, velocity, goals)
+
+
+def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
+                 duration: float | None = None, progress: Progress | None = None) -> list[SimResult]:
+    """Simulate episodes together, one per seed; returns one result per seed.
+
+    ``mission`` is one mission for every episode, or one per episode differing only in initial poses,
+    obstacle positions/velocities and move goal (anything else raises ``ValueError``).
+    """
+    missions = [mission] * len(seeds) if isinstance(mission, Mission) else list(mission)
+    if len(missions) != len(seeds):
+        raise ValueError(f"got {len(missions)} missions for {len(seeds)} seeds")
+    base = missions[0]
+    definition = cluster(base.cluster)
+    batch, n, k = len(seeds), definition.n_robots, len(base.obstacles)
+    for m in missions:
+        if len(m.initial_poses) != n:
+            raise ValueError(f"{m.cluster} needs {n} initial poses, got {len(m.initial_poses)}")
+    world = _batch_world(base, missions)
+    duration = base.duration if duration is None else duration
+    tracker = base.tracker
     dt = tracker.period
-    substeps = max(1, math.ceil(mission.physics_rate / tracker.rate - 1e-9))
+    substeps = max(1, math.ceil(base.physics_rate / tracker.rate - 1e-9))
     dt_phys = dt / substeps
     ticks = math.floor(duration * tracker.rate + 1e-9) + 1
-    has_target = mission.target is not None
+    has_target = base.target is not None
+    moving_paths = [i for i, ob in enumerate(base.obstacles) if ob.path is not None]
 
-    poses = np.broadcast_to(np.asarray(mission.initial_poses, dtype=np.float64), (batch, n, 3)).copy()
+    poses = world.initial_poses.copy()
     body_velocity = np.zeros((batch, n, 3))
 
+    def target_body(t: float) -> Array:
+        assert base.target is not None
+        position, velocity = base.target.state(t)
+        heading = math.atan2(velocity[1], velocity[0]) if np.any(velocity) else 0.0
+        return np.broadcast_to(np.array([position[0], position[1], heading]), (batch, 1, 3))
+
+    def obstacle_positions(t: float) -> Array:
+        positions = world.obstacle_start + t * world.obstacle_velocity
+        for i in moving_paths:
+            positions[:, i] = base.obstacles[i].state(t)[0]
+        return positions
+
     def bodies(t: float) -> Array:
-        return np.concatenate([poses, _target_bodies(mission, t, batch)], axis=1) if has_target else poses
+        parts = [poses]
+        if has_target:
+            parts.append(target_body(t))
+        if k:
+            parts.append(np.concatenate([obstacle_positions(t), np.zeros((batch, k, 1))], axis=-1))
+        return np.concatenate(parts, axis=1)
 
     history = TruthHistory(bodies(0.0), dt_phys, tracker.latency)
-    generators = [np.random.default_rng(seed) for seed in seeds]
-    noise = MeasurementNoise(generators, n + int(has_target), tracker)
-    controller = ClusterController(mission, batch, definition)
-
-    rec = _Recorder(ticks, batch, definition)
+    noise = MeasurementNoise([np.random.default_rng(seed) for seed in seeds], n + int(has_target) + k,
+                             tracker)
+    controller = ClusterController(base, batch, definition, initial_poses=world.initial_poses,
+                                   goals=world.goals)
+    rec = _Recorder(ticks, batch, definition, k)
     failure: str | None = None
-    k = 0
+    k_tick = 0
     try:
-        for k in range(ticks):
-            t = k * dt
-            measured = history.delayed()
+        for k_tick in range(ticks):
+            t = k_tick * dt
             offsets, lost = noise.next()
-            measured = measured + offsets
+            measured = history.delayed() + offsets
             measured[lost] = np.nan
             target_meas = measured[:, n, :2] if has_target else None
-            out = controller.step(t, measured[:, :n], target_meas)
-            rec.record(k, t, poses, bodies(t)[:, n, :2] if has_target else None, measured, out)
+            obstacle_meas = measured[:, n + int(has_target):, :2] if k else None
+            out = controller.step(t, measured[:, :n], target_meas, obstacle_meas)
+            truth = bodies(t)
+            rec.record(k_tick, t, truth, measured, out, has_target)
             for s in range(substeps):
-                body_velocity = limit_commands(out.body, body_velocity, mission.robots, dt_phys)
+                body_velocity = limit_commands(out.body, body_velocity, base.robots, dt_phys)
                 poses = integrate(poses, body_velocity, dt_phys)
                 history.push(bodies(t + (s + 1) * dt_phys))
             if progress is not None:
-                progress(k + 1, ticks)
-        k = ticks
+                progress(k_tick + 1, ticks)
+        k_tick = ticks
     except KeyboardInterrupt:
-        failure = f"interrupted at t = {k * dt:.2f} s"
-    except (FloatingPointError, ValueError, ArithmeticError) as exc:
-        failure = f"stopped at t = {k * dt:.2f} s: {type(exc).__name__}: {exc}"
-    return rec.results(mission, seeds, definition, k, failure)
+        failure = f"interrupted at t = {k_tick * dt:.2f} s"
+    except (ValueError, ArithmeticError) as exc:
+        failure = f"stopped at t = {k_tick * dt:.2f} s: {type(exc).__name__}: {exc}"
+    return rec.results(missions, seeds, definition, k_tick, failure)
 
 
 def simulate(mission: Mission, seed: int | None = None, *, duration: float | None = None,
@@ -108,58 +167,65 @@ def simulate(mission: Mission, seed: int | None = None, *, duration: float | Non
 class _Recorder:
     """Preallocated per-tick arrays of a batch of episodes."""
 
-    def __init__(self, ticks: int, batch: int, definition: ClusterDefinition) -> None:
+    def __init__(self, ticks: int, batch: int, definition: ClusterDefinition, k: int) -> None:
         n, size = definition.n_robots, definition.size
+        self.n, self.k = n, k
         self.t = np.zeros(ticks)
         self.robots = np.zeros((ticks, batch, size))
         self.target = np.full((ticks, batch, 2), np.nan)
+        self.obstacles = np.zeros((ticks, batch, k, 2))
         self.desired = np.zeros((ticks, batch, size))
         self.desired_velocity = np.zeros((ticks, batch, size))
         self.measured_robots = np.zeros((ticks, batch, size))
         self.measured_target = np.full((ticks, batch, 2), np.nan)
+        self.measured_obstacles = np.zeros((ticks, batch, k, 2))
         self.target_estimate = np.zeros((ticks, batch, 4))
         self.commands = np.zeros((ticks, batch, n, 3))
         self.status = np.zeros((ticks, batch), dtype=np.int8)
         self.condition = np.zeros((ticks, batch))
-        self.n = n
+        self.stalled = np.zeros((ticks, batch, n), dtype=bool)
 
-    def record(self, k: int, t: float, poses: Array, target: Array | None, measured: Array,
-               out: object) -> None:
-        from clusterspace.controller import ControlOutput
+    def record(self, i: int, t: float, truth: Array, measured: Array, out: ControlOutput,
+               has_target: bool) -> None:
+        n, batch = self.n, truth.shape[0]
+        self.t[i] = t
+        self.robots[i] = truth[:, :n].reshape(batch, -1)
+        self.measured_robots[i] = measured[:, :n].reshape(batch, -1)
+        if has_target:
+            self.target[i] = truth[:, n, :2]
+            self.measured_target[i] = measured[:, n, :2]
+        if self.k:
+            self.obstacles[i] = truth[:, -self.k:, :2]
+            self.measured_obstacles[i] = measured[:, -self.k:, :2]
+        self.desired[i] = out.desired
+        self.desired_velocity[i] = out.desired_velocity
+        self.target_estimate[i] = out.target_estimate
+        self.commands[i] = out.body
+        self.status[i] = out.status
+        self.condition[i] = out.condition
+        self.stalled[i] = out.stalled
 
-        assert isinstance(out, ControlOutput)
-        batch = poses.shape[0]
-        self.t[k] = t
-        self.robots[k] = poses.reshape(batch, -1)
-        if target is not None:
-            self.target[k] = target
-            self.measured_target[k] = measured[:, self.n, :2]
-        self.measured_robots[k] = measured[:, :self.n].reshape(batch, -1)
-        self.desired[k] = out.desired
-        self.desired_velocity[k] = out.desired_velocity
-        self.target_estimate[k] = out.target_estimate
-        self.commands[k] = out.body
-        self.status[k] = out.status
-        self.condition[k] = out.condition
-
-    def results(self, mission: Mission, seeds: Sequence[int], definition: ClusterDefinition, ticks: int,
-                failure: str | None) -> list[SimResult]:
+    def results(self, missions: Sequence[Mission], seeds: Sequence[int], definition: ClusterDefinition,
+                ticks: int, failure: str | None) -> list[SimResult]:
         out = []
-        for b, seed in enumerate(seeds):
-            robots = self.robots[:ticks, b]
+        for b, (mission, seed) in enumerate(zip(missions, seeds, strict=True)):
+            robots = self.robots[:ticks, b].copy()
             with np.errstate(all="ignore"):
                 cluster_state = definition.wrap_cluster(definition.raw_forward(robots))
             res = SimResult(
                 mission=mission if seed == mission.seed else mission.replace(seed=int(seed)),
-                definition=definition, t=self.t[:ticks].copy(), robots=robots.copy(),
+                definition=definition, t=self.t[:ticks].copy(), robots=robots,
                 target=self.target[:ticks, b].copy(), cluster=cluster_state,
                 desired=self.desired[:ticks, b].copy(),
                 desired_velocity=self.desired_velocity[:ticks, b].copy(),
                 measured_robots=self.measured_robots[:ticks, b].copy(),
                 measured_target=self.measured_target[:ticks, b].copy(),
+                obstacles=self.obstacles[:ticks, b].copy(),
+                measured_obstacles=self.measured_obstacles[:ticks, b].copy(),
                 target_estimate=self.target_estimate[:ticks, b].copy(),
                 commands=self.commands[:ticks, b].copy(), status=self.status[:ticks, b].copy(),
-                condition=self.condition[:ticks, b].copy(), metrics={}, failure=failure)
+                condition=self.condition[:ticks, b].copy(), stalled=self.stalled[:ticks, b].copy(),
+                metrics={}, failure=failure)
             res.metrics.update(compute_metrics(res))
             out.append(res)
         return out

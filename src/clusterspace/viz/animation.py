@@ -95,6 +95,8 @@ def animate(result: SimResult, path: str | os.PathLike[str], *, fps: int = 10, m
                        zorder=8.0, label="target")[0]
         if field is not None:
             regions = draw_field(ax, first, field)
+    obstacle_regions = [draw_field(ax, result.obstacles[0, i], ob.field, edgecolor="0.25")
+                        for i, ob in enumerate(result.mission.obstacles)]
     clock = ax.text(0.02, 0.98, "", transform=ax.transAxes, ha="left", va="top", fontsize=9,
                     bbox={"facecolor": "white", "edgecolor": "0.8", "alpha": 0.8})
     fig.legend(*ax.get_legend_handles_labels(), loc="outside right upper", fontsize=8)
@@ -125,6 +127,10 @@ def animate(result: SimResult, path: str | os.PathLike[str], *, fps: int = 10, m
                     star.set_data([here[0]], [here[1]])
                     for region in regions:
                         region.set_center((float(here[0]), float(here[1])))
+            for i, shapes in enumerate(obstacle_regions):
+                for region in shapes:
+                    x, y = result.obstacles[index, i]
+                    region.set_center((float(x), float(y)))
             code = int(result.status[index])
             clock.set_text(f"t = {t[index]:.1f} s" + ("" if code == 0 else f"  [{status_name(code)}]"))
             writer.grab_frame()

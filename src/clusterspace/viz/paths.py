@@ -155,6 +155,20 @@ def plot_paths(result: SimResult, *, instants: Sequence[float] | ArrayLike | Non
                 markersize=15, markerfacecolor=TARGET_FACE, markeredgecolor=TARGET_COLOR,
                 markeredgewidth=0.8, zorder=8.0, label="target", gid="target-marker")
 
+    for i, obstacle in enumerate(result.mission.obstacles):
+        track = result.obstacles[:, i]
+        shown = [int(index) for index in indices] if obstacle.moving else [0]
+        if obstacle.moving:
+            ax.plot(track[:, 0], track[:, 1], color="0.35", linewidth=0.8, linestyle=":", zorder=2.0,
+                    label="obstacle path" if i == 0 else None, gid="obstacle-trail")
+        for k, index in enumerate(shown):
+            detection, avoidance = draw_field(ax, track[index], obstacle.field, edgecolor="0.25")
+            if i == 0 and k == 0:
+                detection.set_label("obstacle detection region (R)")
+                avoidance.set_label("obstacle avoidance region (r)")
+        ax.plot(track[shown, 0], track[shown, 1], linestyle="none", marker="X", markersize=8,
+                color="0.2", zorder=8.0, label="obstacle" if i == 0 else None, gid="obstacle-marker")
+
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_aspect("equal", adjustable="datalim")

@@ -1,0 +1,33 @@
+name: obstacle_split
+description: The obstacle lies dead ahead of robot 1; an elliptical field sends robot 2 past it on the left, robots 1 and 3 on the right (paper Fig. 4).
+duration: 90                     # s
+seed: 1
+cluster: triangle
+robots:
+  model: differential_drive
+  max_speed: 0.5                 # m/s
+  max_turn_rate: 2.0             # rad/s
+  initial_poses:
+    - [-5.85, -0.1, 0.0]
+    - [-7.0, 0.9, 0.0]
+    - [-7.0, -1.1, 0.0]
+obstacles:
+  - position: [0.0, 0.0]         # m
+    detection: 1.5               # R, m
+    avoidance: 0.5               # r, m
+    nu: 1.0                      # eq. 27: an ellipse, longer across the path than along it
+    xi: 1.2
+tracker:
+  rate: 10
+  position_noise: 0.05
+  heading_noise: 0.02
+  latency: 0.1
+mission:
+  type: move
+  shape: {p: 2.0, q: 2.0, beta: 60deg}
+  goal: {xc: 6.0, yc: -0.1, thetac: 90deg}
+  speed: 0.25                    # m/s
+avoidance:
+  gain: [0.5, 0.5]
+metrics:
+  transient: 0
