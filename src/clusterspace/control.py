@@ -61,7 +61,7 @@ class ControlParams:
     derivative_filter: float = 0.5       # s: time constant of the derivative's low-pass filter
     condition_threshold: float = 200.0   # κ_F(J) above which commands are scaled down
     target_process_noise: float = 1e-6   # m²/s³: white-acceleration density of the target filter
-    estimator_time_constant: float = 1.0  # s: robot pose observer (0: use raw measurements)
+    estimator_time_constant: float = 1.0  # s: robot pose observer (0: measurements + latency compensation)
 
     def __post_init__(self) -> None:
         for name in ("integral_limit", "derivative_filter", "condition_threshold", "target_process_noise"):
@@ -138,7 +138,7 @@ def pid_step(state: PIDState, error: Array, desired_velocity: Array, gains: tupl
     state.integral = np.where(keep, integral, state.integral)
     state.derivative = np.where(keep, derivative, state.derivative)
     state.previous_error = np.where(keep, error, state.previous_error)
-    state.started = state.started | active
+    state.started = active.copy()  # a paused episode restarts its derivative from zero (no kick)
     result: Array = np.where(keep, command, 0.0)
     return result
 

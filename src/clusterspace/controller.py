@@ -102,9 +102,10 @@ class ClusterController:
             fields.append(mission.avoidance.target)
         fields += [ob.field for ob in mission.obstacles]
         self.fields = FieldArray.stack([f for f in fields if f is not None])
-        self.stall_clock = np.zeros((batch, self.n))
-        self.progress_speed = np.full((batch, self.n), np.inf)   # smoothed speed over ground (m/s)
-        self.previous_xy = np.full((batch, self.n, 2), np.nan)
+        # Where each robot was over the last stall_time (a ring of estimated positions).
+        window = max(1, round(mission.avoidance.stall_time / self.dt))
+        self.trail = np.full((window, batch, self.n, 2), np.nan)
+        self.trail_index = 0
 
     # -- measurement bookkeeping -----------------------------------------------------------------
     def _hold(self, robots: Array, target: Array | None, obstacles: Array | None) -> None:
@@ -129,18 +130,27 @@ class ClusterController:
             self.obstacle_filter.predict(self.dt)
             self.obstacle_filter.update(np.where(seen[:, None], flat, 0.0), seen)
 
-    def _centers(self, target_position: Array) -> Array:
-        """Field centres ``(B, m, 2)``: the target (if it has a field), then the obstacles (NaN if unseen)."""
-        parts = [target_position[:, None, :]] if self.target_field else []
+    def _centers(self, target_position: Array, target_velocity: Array) -> tuple[Array, Array]:
+        """Field centres and their velocities ``(B, m, 2)``: the target (if it has a field), then the
+        obstacles (NaN where never seen)."""
+        positions = [target_position[:, None, :]] if self.target_field else []
+        velocities = [target_velocity[:, None, :]] if self.target_field else []
         if self.k:
-            position, _ = self.obstacle_filter.estimate(self.mission.tracker.latency)
+            position, velocity = self.obstacle_filter.estimate(self.mission.tracker.latency)
             known = self.obstacle_filter.initialised[:, None]
-            parts.append(np.where(known, position, np.nan).reshape(self.batch, self.k, 2))
-        return np.concatenate(parts, axis=1) if parts else np.zeros((self.batch, 0, 2))
+            positions.append(np.where(known, position, np.nan).reshape(self.batch, self.k, 2))
+            velocities.append(np.where(known, velocity, 0.0).reshape(self.batch, self.k, 2))
+        if not positions:
+            return np.zeros((self.batch, 0, 2)), np.zeros((self.batch, 0, 2))
+        return np.concatenate(positions, axis=1), np.concatenate(velocities, axis=1)
 
-    def _avoidance(self, xy: Array, centers: Array) -> tuple[Array, Array, Array, NDArray[np.bool_]]:
+    def _avoidance(self, xy: Array, centers: Array, center_velocity: Array
+                   ) -> tuple[Array, Array, Array, NDArray[np.bool_]]:
         """Avoidance push ``(B, n, 2)`` and the safety constraints (normals ``(B, n, M, 2)``, bounds
-        ``(B, n, M)``) from every field; also whether each robot is inside any detection region."""
+        ``(B, n, M)``) from every field; also whether each robot is inside any detection region.
+
+        The constraints are on the velocity relative to a moving obstacle: ``n·(u - v_obstacle) >= b``,
+        i.e. ``n·u >= b + n·v_obstacle``."""
         m = self.mission
         vmax, gain = m.robots.max_speed, m.avoidance.gain
         own = xy[:, :, None, :]                                       # (B, n, 1, 2)
@@ -148,6 +158,7 @@ class ClusterController:
         c = np.where(known[..., None], centers[:, None, :, :], 1e9)   # unseen obstacles: far away
         push = avoidance_velocity(own, c, self.fields, gain, vmax)    # (B, n, m, 2)
         normal, bound = barrier_speed_limit(own, c, self.fields, m.avoidance.margin, m.avoidance.barrier_rate)
+        bound = bound + np.sum(normal * center_velocity[:, None, :, :], axis=-1)
         inside = ellipsoidal_distance(own, c, self.fields.nu, self.fields.xi) < self.fields.detection
         near: NDArray[np.bool_] = np.any(inside, axis=-1)
         total = push.sum(axis=2)
@@ -169,23 +180,23 @@ class ClusterController:
                 near: NDArray[np.bool_]) -> NDArray[np.bool_]:
         """Detect robots held in a local minimum of the field and make them circulate round it.
 
-        A robot inside a detection region that has almost stopped making ground (its speed, smoothed over
-        about a second, below 10 % of its top speed) while it is far from its place in the formation is
-        stalled; after ``stall_time`` it gets a tangential velocity (the push turned by ±90°, toward the
-        side of its goal) of half its top speed until it is free.
+        A robot inside a detection region that has made almost no ground over the last ``stall_time``
+        (net displacement below 5 % of what its top speed would cover) while it is far from its place in
+        the formation is stalled; it gets a tangential velocity (the push turned by ±90°, toward the side
+        of its goal) of half its top speed until it is free.
         """
         m = self.mission
         vmax = m.robots.max_speed
-        moved = np.hypot(*np.moveaxis(xy - self.previous_xy, -1, 0)) / self.dt
-        beta = min(1.0, self.dt / 1.0)
-        self.progress_speed = np.where(np.isfinite(moved), np.where(np.isfinite(self.progress_speed),
-                                       (1 - beta) * self.progress_speed + beta * moved, moved), np.inf)
-        self.previous_xy = xy.copy()
+        window = self.trail.shape[0]
+        past = self.trail[self.trail_index]                            # stall_time ago (NaN at first)
+        self.trail[self.trail_index] = xy
+        self.trail_index = (self.trail_index + 1) % window
+        with np.errstate(invalid="ignore"):
+            ground = np.hypot(*np.moveaxis(xy - past, -1, 0))
+            slow = ground < 0.05 * vmax * window * self.dt
         to_goal = goal_xy - xy
-        far = np.hypot(to_goal[..., 0], to_goal[..., 1]) > 0.3
-        held = near & far & (self.progress_speed < 0.1 * vmax)
-        self.stall_clock = np.where(held, self.stall_clock + self.dt, 0.0)
-        stalled: NDArray[np.bool_] = self.stall_clock >= m.avoidance.stall_time
+        far = np.hypot(to_goal[..., 0], to_goal[..., 1]) > 0.5
+        stalled: NDArray[np.bool_] = near & far & slow
         if not (m.avoidance.escape and stalled.any()):
             return stalled
         tangent = np.stack([-push[..., 1], push[..., 0]], axis=-1)
@@ -249,7 +260,7 @@ class ClusterController:
         # Avoidance (eqs. 29-30, sign corrected), capped at the robots' top speed.
         vmax = m.robots.max_speed
         xy = self.poses[..., :2]
-        push, normal, bound, near = self._avoidance(xy, self._centers(position))
+        push, normal, bound, near = self._avoidance(xy, *self._centers(position, velocity))
         self.avoiding = np.asarray(near.any(axis=-1))
 
         # One scale for the whole cluster command keeps the formation (docs/missions.md, "Saturation").

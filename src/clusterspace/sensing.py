@@ -211,7 +211,9 @@ class PoseFilter:
     limits); each measurement corrects it by a fraction ``1 - exp(-dt/τ)`` of the innovation. The
     innovation compares a measurement with the estimate of ``latency`` ago (rounded to whole ticks), so a
     late measurement does not pull the estimate back in time. With ``τ = 0`` the estimate is the latest
-    measurement. Poses are ``(B, n, 3)``; commands are body velocities ``(B, n, 3)``.
+    measurement plus the motion commanded since it was taken (pure latency compensation); with no latency
+    either, it is the latest measurement. Poses are ``(B, n, 3)``; commands are body velocities
+    ``(B, n, 3)``.
     """
 
     def __init__(self, batch: int, n: int, robots: RobotParams, dt: float, latency: float,
