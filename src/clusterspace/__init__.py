@@ -5,22 +5,33 @@ The few names a user needs::
     import clusterspace as cs
     tri = cs.cluster("triangle")
     C = tri.forward(R)          # robot poses (..., 9) -> cluster state (..., 9)
+    res = cs.simulate(cs.load_mission("escort"))
+    res.metrics["tracking_rmse_x"]
 """
 
 from __future__ import annotations
 
 from clusterspace.angles import parse_angle, wrap
 from clusterspace.clusters import ClusterDefinition, cluster
+from clusterspace.config import load_mission
 from clusterspace.errors import ClusterspaceError, MissionError, SingularConfigurationError
+from clusterspace.missions import Mission
+from clusterspace.result import SimResult
+from clusterspace.sim import run_episodes, simulate
 
 __all__ = [
     "ClusterDefinition",
     "ClusterspaceError",
+    "Mission",
     "MissionError",
+    "SimResult",
     "SingularConfigurationError",
     "__version__",
     "cluster",
+    "load_mission",
     "parse_angle",
+    "run_episodes",
+    "simulate",
     "wrap",
 ]
 

@@ -160,6 +160,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
     text = mission_path(args.mission).read_text()
     written = write_run(result, out, plots=not args.no_plots, animate=args.animate, mission_text=text)
     print(_summary(result))
+    if result.t.size and result.t[-1] < mission.metrics.transient:
+        print(f"note: the run ({result.t[-1]:g} s) ended inside metrics.transient "
+              f"({mission.metrics.transient:g} s), so the tracking statistics are empty")
     print(f"wrote {len(written)} files to {out}/: " + ", ".join(p.name for p in written))
     if result.failure:
         print(f"clusterspace: error: run failed: {result.failure} (partial results in {out}/)",

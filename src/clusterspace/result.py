@@ -22,7 +22,7 @@ Array = NDArray[np.float64]
 #: Controller status codes, per tick (``SimResult.status``).
 STATUS_NAMES: tuple[str, ...] = (
     "ok",             # 0: fresh measurements, normal control
-    "held",           # 1: a measurement was lost; its last value is used
+    "held",           # 1: a measurement was lost; the observer and filters predict through it
     "stale",          # 2: a measurement is older than tracker.stale_timeout: robots stopped
     "near_singular",  # 3: κ_F(J) above control.condition_threshold: commands scaled down
     "singular",       # 4: the measured configuration is singular: robots stopped

@@ -101,11 +101,12 @@ def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate
         (directory / "mission.yaml").write_text(mission_text)
         written.append(directory / "mission.yaml")
     figure_error = None
-    if plots and len(result.t) > 1:
+    if (plots or animate) and len(result.t) > 1:
         from clusterspace import viz
 
         try:
-            written += viz.save_figures(result, directory)
+            if plots:
+                written += viz.save_figures(result, directory)
             if animate:
                 written.append(viz.animate(result, directory / "animation.gif"))
         except (ValueError, RuntimeError, OSError) as exc:  # a figure must not lose the run's data

@@ -1,5 +1,5 @@
 name: move
-description: The cluster drives to a goal pose 12 m away, turning the formation by 90 degrees on the way.
+description: The cluster drives to a goal 12 m away along a straight path, turning the formation by 90 degrees as it sets off.
 duration: 90                     # s
 seed: 1
 cluster: triangle

@@ -1,0 +1,51 @@
+"""The eq. 27-30 avoidance field around one obstacle: potential contours and avoidance velocities."""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from clusterspace.avoidance import ObstacleField, avoidance_velocity, ellipsoidal_distance, potential
+from clusterspace.viz.paths import draw_field
+
+__all__ = ["plot_field"]
+
+
+def plot_field(field: ObstacleField, *, gain: tuple[float, float] = (0.5, 0.5), max_speed: float = 0.5,
+               extent: float | None = None, ax: Axes | None = None) -> Figure:
+    """Contours of the potential V (eq. 28, log scale) and arrows of the avoidance velocity
+    ``-(k_ax ∂V/∂x, k_ay ∂V/∂y)`` capped at ``max_speed`` (eqs. 29-30, sign corrected), for an obstacle at
+    the origin. The detection (R) and avoidance (r) regions are drawn as in :func:`plot_paths`."""
+    if ax is None:
+        fig = Figure(figsize=(6.0, 5.0), layout="constrained")
+        ax = fig.add_subplot()
+    else:
+        fig = ax.figure  # type: ignore[assignment]
+    half = extent or 1.3 * field.detection * max(field.nu, field.xi)
+    grid = np.linspace(-half, half, 241)
+    X, Y = np.meshgrid(grid, grid)
+    points = np.stack([X, Y], axis=-1)
+    center = np.zeros(2)
+    d = ellipsoidal_distance(points, center, field.nu, field.xi)
+    V = potential(d, field.detection, field.avoidance)
+    shown = np.where((V > 0) & np.isfinite(V), V, np.nan)
+    levels = np.logspace(-3, 3, 13)
+    contours = ax.contourf(X, Y, np.clip(shown, levels[0], levels[-1]), levels=levels, cmap="Blues",
+                           norm="log", alpha=0.8)
+    fig.colorbar(contours, ax=ax, label="potential V (eq. 28)")
+    coarse = np.linspace(-half, half, 21)
+    CX, CY = np.meshgrid(coarse, coarse)
+    samples = np.stack([CX, CY], axis=-1)
+    velocity = avoidance_velocity(samples, center, field, gain, max_speed)
+    active = ellipsoidal_distance(samples, center, field.nu, field.xi) < field.detection
+    ax.quiver(CX[active], CY[active], velocity[active][:, 0], velocity[active][:, 1], angles="xy",
+              scale_units="xy", scale=max_speed / (coarse[1] - coarse[0]), color="0.15", width=0.004)
+    draw_field(ax, center, field, edgecolor="0.1")
+    ax.plot([0], [0], marker="X", color="0.1", markersize=8, linestyle="none")
+    ax.set_xlabel("x - x_a (m)")
+    ax.set_ylabel("y - y_a (m)")
+    ax.set_aspect("equal")
+    ax.set_title(f"avoidance field: R = {field.detection:g} m, r = {field.avoidance:g} m, "
+                 f"ν = {field.nu:g}, ξ = {field.xi:g}")
+    return fig

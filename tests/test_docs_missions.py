@@ -1,0 +1,266 @@
+"""docs/missions.md stays true to the code: its keys, defaults and examples are the parser's."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from clusterspace import config
+from clusterspace.avoidance import AvoidanceParams, ObstacleField
+from clusterspace.config import builtin_missions, mission_path, parse_mission
+from clusterspace.control import ControlParams
+from clusterspace.errors import MissionError
+from clusterspace.metrics import MetricsParams
+from clusterspace.missions import MISSION_TYPES, Mission, MissionSpec, Obstacle, WaypointPath
+from clusterspace.robots import RobotParams
+from clusterspace.sensing import TrackerParams
+from clusterspace.sim import simulate
+
+DOC = Path(__file__).resolve().parents[1] / "docs" / "missions.md"
+SOURCE = "docs/missions.md"
+REFERENCE = "2. Reference"
+EXAMPLES = "4. Worked examples"
+
+#: Reference section heading -> (the parser's keys, nested mappings documented as ``key.sub``).
+SECTIONS: dict[str, tuple[tuple[str, ...], dict[str, tuple[str, ...]]]] = {
+    "Top level": (config._TOP_KEYS, {}),
+    "robots": (config._ROBOT_KEYS, {}),
+    "target": (config._TARGET_KEYS, {}),
+    "obstacles": (config._OBSTACLE_KEYS, {}),
+    "tracker": (config._TRACKER_KEYS, {}),
+    "mission": (config._MISSION_KEYS, {"goal": config._GOAL_KEYS}),
+    "avoidance": (config._AVOIDANCE_KEYS, {"target": config._FIELD_KEYS, "robots": config._FIELD_KEYS}),
+    "control": (config._CONTROL_KEYS, {group: config._GAIN_KEYS
+                                       for group in ("position", "orientation", "shape")}),
+    "metrics": (config._METRICS_KEYS, {}),
+}
+
+
+def _defaults(cls: Any) -> dict[str, Any]:
+    """Field defaults of a dataclass (those it has)."""
+    return {f.name: f.default for f in dataclasses.fields(cls) if f.default is not dataclasses.MISSING}
+
+
+#: Reference section heading -> the object whose attributes are that section's defaults.
+DEFAULTS: dict[str, Any] = {
+    "Top level": {**_defaults(Mission), "cluster": "triangle"},
+    "robots": RobotParams(),
+    "target": _defaults(WaypointPath),
+    "obstacles": {**_defaults(WaypointPath), **_defaults(ObstacleField), **_defaults(Obstacle)},
+    "tracker": TrackerParams(),
+    "mission": _defaults(MissionSpec),
+    "avoidance": AvoidanceParams(),
+    "control": ControlParams(),
+    "metrics": MetricsParams(),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class Row:
+    section: str
+    key: str
+    kind: str
+    default: str
+    meaning: str
+
+
+@dataclasses.dataclass(frozen=True)
+class Block:
+    chapter: str      # the "## " heading it is under
+    heading: str      # the "### " heading it is under
+    text: str
+
+
+def _parse_doc() -> tuple[list[Row], list[Block]]:
+    rows: list[Row] = []
+    blocks: list[Block] = []
+    chapter = heading = ""
+    fence: list[str] | None = None
+    fence_lang = ""
+    for line in DOC.read_text(encoding="utf-8").splitlines():
+        if fence is not None:
+            if line.startswith("```"):
+                if fence_lang == "yaml":
+                    blocks.append(Block(chapter, heading, "\n".join(fence) + "\n"))
+                fence = None
+            else:
+                fence.append(line)
+        elif line.startswith("```"):
+            fence, fence_lang = [], line[3:].strip()
+        elif line.startswith("## "):
+            chapter, heading = line[3:].strip(), ""
+        elif line.startswith("### "):
+            heading = line[4:].strip().strip("`")
+        elif chapter == REFERENCE and line.startswith("| `"):
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            assert len(cells) == 4, f"a reference row needs 4 cells (no '|' inside a cell): {line}"
+            key = re.fullmatch(r"`([a-z_.]+)`", cells[0])
+            assert key is not None, f"the first cell must be one key in backticks: {line}"
+            rows.append(Row(heading, key.group(1), *cells[1:]))
+    assert fence is None, "unclosed code fence in docs/missions.md"
+    return rows, blocks
+
+
+ROWS, BLOCKS = _parse_doc()
+
+
+def _rows(section: str) -> dict[str, Row]:
+    found = [r for r in ROWS if r.section == section]
+    keys = [r.key for r in found]
+    assert len(keys) == len(set(keys)), f"{section}: a key is listed twice"
+    return {r.key: r for r in found}
+
+
+def _example_type(block: Block) -> str:
+    assert block.chapter == EXAMPLES, f"a yaml block outside '{EXAMPLES}' (under {block.chapter!r})"
+    assert block.heading in MISSION_TYPES, f"a yaml block under {block.heading!r}, not a mission type"
+    return block.heading
+
+
+# -- worked examples ---------------------------------------------------------------------------------
+
+def test_every_mission_type_has_a_worked_example() -> None:
+    assert {_example_type(b) for b in BLOCKS} == set(MISSION_TYPES)
+
+
+@pytest.mark.parametrize("block", BLOCKS, ids=lambda b: f"{b.heading}-{b.text.split()[1]}")
+def test_example_parses_with_the_type_of_its_section(block: Block) -> None:
+    mission = parse_mission(block.text, source=SOURCE)
+    assert mission.mission.type == _example_type(block)
+
+
+BUILTIN_BLOCKS = [b for b in BLOCKS if yaml.safe_load(b.text)["name"] in builtin_missions()]
+
+
+@pytest.mark.parametrize("block", BUILTIN_BLOCKS, ids=lambda b: b.text.split()[1])
+def test_example_named_after_a_builtin_is_that_builtin(block: Block) -> None:
+    name = yaml.safe_load(block.text)["name"]
+    assert yaml.safe_load(block.text) == yaml.safe_load(mission_path(name).read_text(encoding="utf-8"))
+
+
+def test_every_builtin_mission_type_is_shown_as_a_builtin() -> None:
+    assert {yaml.safe_load(b.text)["mission"]["type"] for b in BUILTIN_BLOCKS} == set(MISSION_TYPES)
+
+
+@pytest.mark.parametrize("block", BLOCKS, ids=lambda b: f"{b.heading}-{b.text.split()[1]}")
+def test_example_runs_and_gives_finite_metrics(block: Block) -> None:
+    mission = parse_mission(block.text, source=SOURCE)
+    # Score from t = 0: five seconds are shorter than the examples' transients.
+    mission = mission.replace(metrics=dataclasses.replace(mission.metrics, transient=0.0))
+    result = simulate(mission, duration=5.0)
+    assert result.failure is None
+    m = result.metrics
+    figures = [m["position_rmse"], m["orientation_rmse"], *m["shape_rmse"].values(),
+               m["min_robot_separation"], m["max_condition_number"]]
+    if mission.target is not None:
+        figures += [m["tracking_rmse"], m["measured_tracking_rmse_x"], m["measured_tracking_rmse_y"],
+                    m["min_target_distance"]]
+    else:
+        figures.append(m["final_position_error"])
+    assert all(isinstance(x, float) and math.isfinite(x) for x in figures), figures
+    assert m["min_robot_separation"] > 0
+
+
+# -- reference tables --------------------------------------------------------------------------------
+
+def test_reference_has_one_table_per_section() -> None:
+    assert {r.section for r in ROWS} == set(SECTIONS)
+    # Every section with a table is a top-level key of a mission file.
+    assert set(SECTIONS) - {"Top level"} <= set(config._TOP_KEYS)
+
+
+@pytest.mark.parametrize("section", SECTIONS)
+def test_reference_table_names_exactly_the_keys_the_parser_accepts(section: str) -> None:
+    keys, nested = SECTIONS[section]
+    dotted = {f"{parent}.{sub}" for parent, subs in nested.items() for sub in subs}
+    documented = set(_rows(section))
+    assert documented <= set(keys) | dotted, f"not parser keys: {documented - set(keys) - dotted}"
+    missing = (set(keys) - set(nested)) | dotted
+    assert missing <= documented, f"parser keys not documented: {missing - documented}"
+
+
+def _lookup(source: Any, key: str) -> Any:
+    """The default of ``key`` (``a.b`` for nested) in a dataclass instance or a mapping; None if none."""
+    value = source
+    for part in key.split("."):
+        value = value.get(part) if isinstance(value, dict) else getattr(value, part, None)
+        if value is None:
+            return None
+    return value
+
+
+def _numbers(text: str) -> list[float]:
+    return [float(x) for x in re.findall(r"[-+]?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?", text)]
+
+
+def _states(cell: str, value: Any) -> bool:
+    """Whether a default cell states ``value`` (numbers to 2e-3 relative, as printed, e.g. 5.236)."""
+    if isinstance(value, bool):
+        return ("true" if value else "false") in cell
+    if isinstance(value, str):
+        return "empty" in cell if value == "" else f"`{value}`" in cell
+    if isinstance(value, tuple):
+        return all(_states(cell, v) for v in value)
+    if isinstance(value, int | float):
+        return any(math.isclose(x, value, rel_tol=2e-3, abs_tol=1e-12) for x in _numbers(cell))
+    return True  # a nested section: described in its own rows
+
+
+@pytest.mark.parametrize("section", SECTIONS)
+def test_stated_defaults_are_the_code_defaults(section: str) -> None:
+    checked = 0
+    for key, row in _rows(section).items():
+        if "required" in row.default:
+            continue  # see test_keys_said_to_be_required_are_required
+        value = _lookup(DEFAULTS[section], key)
+        if value is None:
+            continue
+        assert _states(row.default, value), f"{section}.{key}: the doc says {row.default!r}, code {value!r}"
+        checked += 1
+    assert checked > 0
+
+
+REQUIRED_ROWS = [r for r in ROWS if r.default == "required"]
+
+
+def _builtin_with(section: str) -> dict[str, Any]:
+    """A built-in mission (as a mapping) that has ``section``."""
+    for name in builtin_missions():
+        data: dict[str, Any] = yaml.safe_load(mission_path(name).read_text(encoding="utf-8"))
+        if section == "Top level" or data.get(section):
+            return data
+    raise AssertionError(f"no built-in mission has a {section!r} section")
+
+
+@pytest.mark.parametrize("row", REQUIRED_ROWS, ids=lambda r: f"{r.section}.{r.key}")
+def test_keys_said_to_be_required_are_required(row: Row) -> None:
+    data = _builtin_with(row.section)
+    parse_mission(data, source=SOURCE)
+    if row.section == "Top level":
+        node, path = data, row.key
+    elif row.section == "obstacles":  # a list: the key of its first item
+        node, path = data["obstacles"][0], f"obstacles[0].{row.key}"
+    else:
+        node, path = data[row.section], f"{row.section}.{row.key}"
+    del node[row.key]
+    with pytest.raises(MissionError, match=re.escape(f"{SOURCE}: {path}")):
+        parse_mission(data, source=SOURCE)
+
+
+def test_type_only_keys_name_their_mission_types() -> None:
+    rows = _rows("mission")
+    for key, row in rows.items():
+        parent = key.split(".")[0]
+        types = config._MISSION_ONLY.get(parent)
+        if types is None:
+            assert "Only in" not in row.meaning, f"mission.{key} is accepted by every mission type"
+            continue
+        assert row.meaning.startswith("Only in"), f"mission.{key}: say which mission types take it"
+        named = set(re.findall(r"`([a-z_]+)`", row.meaning.split(":")[0]))
+        assert named == set(types), f"mission.{key}: the doc says {named}, the parser {set(types)}"
