@@ -61,3 +61,20 @@ def triangle_states(min_size: float = 0.05) -> st.SearchStrategy[NDArray[np.floa
 
     return st.tuples(coordinate, coordinate, angle, angle, angle, angle, length, length,
                      angle).map(np.array).filter(ok)
+
+
+def make_controller_fail(monkeypatch: object, after: float, message: str) -> None:
+    """Make every ``ClusterController.step`` at ``t >= after`` (s) raise ``ValueError(message)``."""
+    import pytest
+
+    from clusterspace.controller import ClusterController
+
+    assert isinstance(monkeypatch, pytest.MonkeyPatch)
+    original = ClusterController.step
+
+    def failing(self: ClusterController, t: float, *args: object) -> object:
+        if t >= after:
+            raise ValueError(message)
+        return original(self, t, *args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(ClusterController, "step", failing)

@@ -9,7 +9,7 @@ import pytest
 
 from clusterspace.cli import main
 from clusterspace.config import mission_path
-from clusterspace.controller import ClusterController
+from helpers import make_controller_fail
 
 
 def test_run_writes_metrics_trajectory_log_and_figures(tmp_path: Path,
@@ -74,14 +74,7 @@ def test_missing_file_and_bad_duration_exit_2(tmp_path: Path, capsys: pytest.Cap
 
 def test_failure_part_way_writes_partial_results_and_exits_1(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    original = ClusterController.step
-
-    def failing(self: ClusterController, t: float, *args: object) -> object:
-        if t >= 2.0:
-            raise ValueError("singular matrix in a user callback")
-        return original(self, t, *args)  # type: ignore[arg-type]
-
-    monkeypatch.setattr(ClusterController, "step", failing)
+    make_controller_fail(monkeypatch, 2.0, "singular matrix in a user callback")
     out = tmp_path / "partial"
     assert main(["run", "escort", "--out", str(out)]) == 1
     assert "run failed" in capsys.readouterr().err

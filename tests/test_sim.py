@@ -10,11 +10,11 @@ import pytest
 
 import clusterspace as cs
 from clusterspace.config import load_mission
-from clusterspace.controller import ClusterController
 from clusterspace.result import STATUS_NAMES
 from clusterspace.robots import RobotParams
 from clusterspace.sensing import TrackerParams
 from clusterspace.sim import run_episodes, simulate
+from helpers import make_controller_fail
 
 TRI = cs.cluster("triangle")
 
@@ -214,14 +214,7 @@ def test_batched_episodes_equal_single_runs() -> None:
 
 
 def test_a_run_that_fails_part_way_keeps_what_it_has(monkeypatch: pytest.MonkeyPatch) -> None:
-    original = ClusterController.step
-
-    def failing(self: ClusterController, t: float, *args: object) -> object:
-        if t >= 5.0:
-            raise ValueError("tracker sent garbage")
-        return original(self, t, *args)  # type: ignore[arg-type]
-
-    monkeypatch.setattr(ClusterController, "step", failing)
+    make_controller_fail(monkeypatch, 5.0, "tracker sent garbage")
     res = simulate(load_mission("escort"))
     assert res.failure is not None
     assert "t = 5.00 s" in res.failure
