@@ -138,7 +138,7 @@ BAD: list[tuple[dict[str, Any], str]] = [
     (variant(robots__allow_reverse="yes"), "robots.allow_reverse: expected true or false, got 'yes'"),
     (variant(robots__model="tracked"),
      "robots.model: expected one of differential_drive, holonomic, got 'tracked'"),
-    (variant(cluster="square"), "cluster: expected one of the clusters triangle, got 'square'"),
+    (variant(cluster="hexagram"), "cluster: expected one of the clusters "),
     (variant(mission__type="escrot"), "mission.type: expected one of escort, patrol, oriented_escort, "
                                       "entrapment, move, got 'escrot' (did you mean 'escort'?)"),
     # non-positive speeds, rates and durations; negative noise; probabilities

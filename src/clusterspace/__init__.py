@@ -14,7 +14,12 @@ from __future__ import annotations
 from clusterspace.angles import parse_angle, wrap
 from clusterspace.clusters import ClusterDefinition, cluster
 from clusterspace.config import load_mission
-from clusterspace.errors import ClusterspaceError, MissionError, SingularConfigurationError
+from clusterspace.errors import (
+    ClusterspaceError,
+    InverseKinematicsError,
+    MissionError,
+    SingularConfigurationError,
+)
 from clusterspace.missions import Mission
 from clusterspace.result import SimResult
 from clusterspace.sim import run_episodes, simulate
@@ -22,6 +27,7 @@ from clusterspace.sim import run_episodes, simulate
 __all__ = [
     "ClusterDefinition",
     "ClusterspaceError",
+    "InverseKinematicsError",
     "Mission",
     "MissionError",
     "SimResult",

@@ -72,22 +72,22 @@ def _format_rows(names: Sequence[str], values: Sequence[float], units: Sequence[
 
 
 def _cmd_kinematics(args: argparse.Namespace) -> int:
-    tri = cluster(args.cluster_name)
+    definition = cluster(args.cluster_name, n=args.robots)
     if args.poses is not None:
-        angular = [k % 3 == 2 for k in range(tri.size)]
-        R = np.array(_parse_numbers(args.poses, tri.size, "--poses", angular))
-        C = tri.forward(R)
+        angular = [k % 3 == 2 for k in range(definition.size)]
+        R = np.array(_parse_numbers(args.poses, definition.size, "--poses", angular))
+        C = definition.forward(R)
     else:
-        C_in = np.array(_parse_numbers(args.cluster, tri.size, "--cluster", list(tri.angular)))
-        R = tri.inverse(C_in)
-        C = tri.forward(R)
-    robot_units = ["m", "m", "rad"] * tri.n_robots
-    print(f"cluster {tri.name} ({tri.n_robots} robots)")
+        C_in = np.array(_parse_numbers(args.cluster, definition.size, "--cluster", list(definition.angular)))
+        R = definition.inverse(C_in)
+        C = definition.forward(R)
+    robot_units = ["m", "m", "rad"] * definition.n_robots
+    print(f"cluster {definition.name} ({definition.n_robots} robots)")
     print("robot space:")
-    print(_format_rows(tri.robot_labels, list(R), robot_units))
+    print(_format_rows(definition.robot_labels, list(R), robot_units))
     print("cluster space:")
-    print(_format_rows(tri.variables, list(C), tri.units))
-    print(f"condition number of J: {float(tri.condition_number(R)):.3f}")
+    print(_format_rows(definition.variables, list(C), definition.units))
+    print(f"condition number of J: {float(definition.condition_number(R)):.3f}")
     return 0
 
 
@@ -204,11 +204,13 @@ def _build_parser() -> argparse.ArgumentParser:
                     "like 60deg.")
     group = kin.add_mutually_exclusive_group(required=True)
     group.add_argument("--poses", metavar="POSES",
-                       help='robot poses "x1,y1,θ1;x2,y2,θ2;x3,y3,θ3" (m, m, rad)')
+                       help='robot poses "x1,y1,θ1;x2,y2,θ2;..." (m, m, rad)')
     group.add_argument("--cluster", metavar="STATE",
-                       help='cluster state "xc,yc,θc,φ1,φ2,φ3,p,q,β" (m and rad)')
+                       help="cluster state in the definition's variable order, e.g. "
+                            '"xc,yc,θc,φ1,φ2,φ3,p,q,β" for the triangle (m and rad)')
     kin.add_argument("--cluster-name", default="triangle", choices=available(),
                      help="cluster definition (default: triangle)")
+    kin.add_argument("--robots", type=int, metavar="N", help="number of robots, for sized clusters (polygon)")
     kin.set_defaults(func=_cmd_kinematics)
 
     run = sub.add_parser(

@@ -605,6 +605,26 @@ def _metrics(sec: _Section, duration: float) -> MetricsParams:
         )
 
 
+def _cluster(sec: _Section) -> tuple[str, int | None, ClusterDefinition]:
+    """``cluster: NAME`` or ``cluster: {name: NAME, n: N}`` (for definitions that take a size)."""
+    raw = sec.data.get("cluster", "triangle")
+    size: int | None = None
+    if isinstance(raw, Mapping):
+        inner = _Section(raw, sec.at("cluster"), ("name", "n"))
+        name = inner.string("name")
+        if inner.has("n"):
+            size = inner.integer("n", default=0)
+    else:
+        name = sec.string("cluster", default="triangle")
+    try:
+        definition = cluster(name, n=size)
+    except KeyError:
+        raise sec.at("cluster").bad(f"one of the clusters {', '.join(available())}", name) from None
+    except (TypeError, ValueError) as exc:
+        raise sec.at("cluster").problem(str(exc)) from None
+    return name, size, definition
+
+
 def _mission(data: object, file: str) -> Mission:
     top = _Place(file, "")
     if data is None:
@@ -612,11 +632,7 @@ def _mission(data: object, file: str) -> Mission:
     sec = _Section(data, top, _TOP_KEYS)
 
     name = sec.string("name")
-    cluster_name = sec.string("cluster", default="triangle")
-    try:
-        definition = cluster(cluster_name)
-    except KeyError:
-        raise sec.at("cluster").bad(f"one of the clusters {', '.join(available())}", cluster_name) from None
+    _, cluster_size, definition = _cluster(sec)
     duration = sec.number("duration", "s", sign="positive")
     tracker = _tracker(sec.section("tracker", _TRACKER_KEYS))
     physics_rate = sec.number("physics_rate", "Hz", sign="positive",
@@ -652,6 +668,7 @@ def _mission(data: object, file: str) -> Mission:
             metrics=_metrics(sec.section("metrics", _METRICS_KEYS), duration),
             physics_rate=physics_rate,
             source=file,
+            cluster_size=cluster_size,
         )
 
 

@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from clusterspace.angles import wrap
 from clusterspace.avoidance import FieldArray, avoidance_velocity, barrier_speed_limit, ellipsoidal_distance
-from clusterspace.clusters import ClusterDefinition, cluster
+from clusterspace.clusters import ClusterDefinition
 from clusterspace.control import PIDState, formation_scale, gain_vector, pid_step
 from clusterspace.missions import Mission, ProfileState, desired_state
 from clusterspace.robots import heading_control
@@ -65,7 +65,7 @@ class ClusterController:
     def __init__(self, mission: Mission, batch: int = 1, definition: ClusterDefinition | None = None,
                  *, initial_poses: Array | None = None, goals: Array | None = None) -> None:
         self.mission = mission
-        self.definition = definition or cluster(mission.cluster)
+        self.definition = definition or mission.definition()
         d = self.definition
         self.batch = batch
         self.dt = mission.tracker.period

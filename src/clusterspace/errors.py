@@ -6,7 +6,7 @@ message that says what was expected, and is printed by the CLI as one line with 
 
 from __future__ import annotations
 
-__all__ = ["ClusterspaceError", "MissionError", "SingularConfigurationError"]
+__all__ = ["ClusterspaceError", "InverseKinematicsError", "MissionError", "SingularConfigurationError"]
 
 
 class ClusterspaceError(Exception):
@@ -25,4 +25,12 @@ class MissionError(ClusterspaceError, ValueError):
     """A mission file or mission specification that cannot be run.
 
     The message names the file, the key and what was expected.
+    """
+
+
+class InverseKinematicsError(ClusterspaceError, ValueError):
+    """Newton's method found no robot poses for a cluster state (not reachable, or too far from the guess).
+
+    Raised by user-defined clusters without a closed-form inverse. The message gives the number of
+    configurations that failed, the largest residual and the first failing batch index.
     """

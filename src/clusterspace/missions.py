@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from clusterspace.angles import wrap
 from clusterspace.avoidance import AvoidanceParams, ObstacleField
+from clusterspace.clusters import ClusterDefinition
 from clusterspace.control import ControlParams
 from clusterspace.metrics import MetricsParams
 from clusterspace.robots import RobotParams
@@ -171,6 +172,7 @@ class Mission:
     metrics: MetricsParams = MetricsParams()
     physics_rate: float = 100.0                              # Hz: at least the tracker rate
     source: str = "<python>"                                 # the file it came from
+    cluster_size: int | None = None                          # n, for definitions that take one (polygon)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.duration) and self.duration > 0):
@@ -179,6 +181,12 @@ class Mission:
             raise ValueError(f"physics_rate must be positive, got {self.physics_rate!r}")
         if self.mission.type != "move" and self.target is None:
             raise ValueError(f"a {self.mission.type} mission needs a target")
+
+    def definition(self) -> ClusterDefinition:
+        """The mission's cluster definition (``cs.cluster(cluster, n=cluster_size)``)."""
+        from clusterspace.clusters import cluster
+
+        return cluster(self.cluster, n=self.cluster_size)
 
     def replace(self, **changes: object) -> Mission:
         """A copy with some fields changed (``dataclasses.replace``)."""

@@ -19,7 +19,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-from clusterspace.clusters import ClusterDefinition, cluster
+from clusterspace.clusters import ClusterDefinition
 from clusterspace.controller import ClusterController, ControlOutput
 from clusterspace.metrics import compute_metrics
 from clusterspace.missions import Mission
@@ -82,7 +82,7 @@ def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
     if len(missions) != len(seeds):
         raise ValueError(f"got {len(missions)} missions for {len(seeds)} seeds")
     base = missions[0]
-    definition = cluster(base.cluster)
+    definition = base.definition()
     batch, n, k = len(seeds), definition.n_robots, len(base.obstacles)
     for m in missions:
         if len(m.initial_poses) != n:

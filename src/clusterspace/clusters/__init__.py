@@ -1,35 +1,56 @@
-"""Cluster definitions and the registry that :func:`clusterspace.cluster` reads."""
+"""Cluster definitions and the registry that :func:`clusterspace.cluster` reads.
+
+Built-ins (each documented in its module and in ``docs/clusters.md``):
+
+- ``pair`` (2 robots), ``triangle`` (the paper's), ``triangle_leader`` (frame at robot 1), ``square``
+  (4 robots): fixed size, kinematics generated from sympy and committed under ``_generated/``;
+- ``polygon`` (n robots, ``n=`` required): hand-written vectorised kinematics for any n >= 3.
+
+User-defined clusters (:mod:`clusterspace.clusters.user`) are found by name once registered.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import importlib
 
 from clusterspace.clusters.definition import SINGULAR_TOLERANCE, ClusterDefinition
 
 __all__ = ["SINGULAR_TOLERANCE", "ClusterDefinition", "available", "cluster"]
 
-
-def _triangle() -> ClusterDefinition:
-    from clusterspace.clusters import triangle
-
-    return triangle.definition()
-
-
-_BUILTINS: dict[str, Callable[[], ClusterDefinition]] = {"triangle": _triangle}
+#: Built-ins of one size: name -> module with a cached ``definition()``.
+_FIXED = ("pair", "square", "triangle", "triangle_leader")
+#: Built-ins sized by ``n``: name -> module with a cached ``definition(n)``.
+_SIZED = ("polygon",)
 
 
 def available() -> tuple[str, ...]:
-    """Names of the cluster definitions :func:`cluster` knows."""
-    return tuple(sorted(_BUILTINS))
+    """Names of the cluster definitions :func:`cluster` knows (built-in and registered)."""
+    from clusterspace.clusters.user import registered
+
+    return tuple(sorted({*_FIXED, *_SIZED, *registered()}))
 
 
-def cluster(name: str) -> ClusterDefinition:
-    """The cluster definition called ``name`` (e.g. ``"triangle"``, the paper's 3-robot cluster).
+def cluster(name: str, n: int | None = None) -> ClusterDefinition:
+    """The cluster definition called ``name``, e.g. ``cluster("triangle")``, ``cluster("polygon", n=6)``.
 
-    Raises ``KeyError`` listing the known names when ``name`` is unknown.
+    ``n`` (the number of robots) is required for sized definitions and, for the others, must match their
+    size when given. Raises ``KeyError`` listing the known names when ``name`` is unknown, ``ValueError``
+    for a bad ``n``.
     """
-    try:
-        factory = _BUILTINS[name]
-    except KeyError:
-        raise KeyError(f"unknown cluster {name!r}; known clusters: {', '.join(available())}") from None
-    return factory()
+    if name in _SIZED:
+        if n is None:
+            raise ValueError(f"cluster {name!r} needs the number of robots: cluster({name!r}, n=...)")
+        definition: ClusterDefinition = importlib.import_module(f"clusterspace.clusters.{name}").definition(n)
+        return definition
+    if name in _FIXED:
+        definition = importlib.import_module(f"clusterspace.clusters.{name}").definition()
+    else:
+        from clusterspace.clusters.user import registered
+
+        try:
+            definition = registered()[name]
+        except KeyError:
+            raise KeyError(f"unknown cluster {name!r}; known clusters: {', '.join(available())}") from None
+    if n is not None and n != definition.n_robots:
+        raise ValueError(f"cluster {name!r} has {definition.n_robots} robots, not n = {n}")
+    return definition
