@@ -302,3 +302,37 @@ def test_registry_rules(tutorial: dict[str, Any]) -> None:
         user.unregister_cluster("nope")
     with pytest.raises(TypeError):
         user.registered()["x"] = leader  # type: ignore[index]
+
+
+def test_a_registered_cluster_runs_from_a_mission_file() -> None:
+    """A user cluster, once registered, is found by name from a mission file and flies a mission."""
+    import sympy as sp
+
+    from clusterspace.clusters.user import define_cluster, register_cluster, unregister_cluster
+    from clusterspace.config import mission_path, parse_mission
+    from clusterspace.sim import simulate
+
+    x1, y1, t1, x2, y2, t2 = robot = sp.symbols("x1 y1 theta1 x2 y2 theta2", real=True)
+    xc, yc, tc, f1, f2, d = cluster = sp.symbols("xc yc thetac phi1 phi2 d", real=True)
+    heading = sp.atan2(x1 - x2, y1 - y2)
+    mine = define_cluster(
+        "my_pair", robot, cluster,
+        forward=[(x1 + x2) / 2, (y1 + y2) / 2, heading, t1 + heading, t2 + heading,
+                 sp.sqrt((x1 - x2) ** 2 + (y1 - y2) ** 2)],
+        inverse=[xc + d / 2 * sp.sin(tc), yc + d / 2 * sp.cos(tc), f1 - tc,
+                 xc - d / 2 * sp.sin(tc), yc - d / 2 * sp.cos(tc), f2 - tc],
+        units=("m", "m", "rad", "rad", "rad", "m"), shape_variables=("d",))
+    register_cluster(mine)
+    try:
+        text = mission_path("escort").read_text()
+        text = text.replace("cluster: triangle", "cluster: my_pair")
+        text = text.replace("    - [1.0, -2.5, 1.57]\n", "")
+        text = text.replace("shape: {p: 2.0, q: 2.0, beta: 60deg}", "shape: {d: 2.6}")
+        mission = parse_mission(text, source="my_pair.yaml")
+        res = simulate(mission, duration=80)
+        assert res.definition is mine
+        assert res.metrics["tracking_rmse"] < 0.05
+        assert abs(res.cluster[-1, 5] - 2.6) < 0.05
+        assert res.metrics["min_target_distance"] > 0.4
+    finally:
+        unregister_cluster("my_pair")
