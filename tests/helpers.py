@@ -78,3 +78,4 @@ def make_controller_fail(monkeypatch: object, after: float, message: str) -> Non
         return original(self, t, *args)  # type: ignore[arg-type]
 
     monkeypatch.setattr(ClusterController, "step", failing)
+    monkeypatch.setattr("clusterspace.sim._use_compiled", lambda engine, mission: False)  # the plain loop

@@ -17,7 +17,8 @@ def test_run_writes_metrics_trajectory_log_and_figures(tmp_path: Path,
     out = tmp_path / "escort"
     assert main(["run", "escort", "--duration", "50", "--out", str(out), "--seed", "7"]) == 0
     names = {p.name for p in out.iterdir()}
-    assert names == {"metrics.json", "trajectory.csv", "run.log", "mission.yaml", "paths.png", "errors.png"}
+    assert names == {"metrics.json", "trajectory.csv", "run.log", "mission.yaml", "run.mcap", "paths.png",
+                     "errors.png"}
     metrics = json.loads((out / "metrics.json").read_text())
     for key in ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "measured_tracking_rmse_x",
                 "measured_tracking_rmse_y", "orientation_rmse", "shape_rmse", "min_target_distance",

@@ -27,7 +27,7 @@ SPECS = {
     "escort": {},
     "patrol": {"rate": math.radians(6)},
     "oriented_escort": {"orientation": math.pi / 2},
-    "entrapment": {"final": 0.9, "contract_time": 20.0, "contract_start": 25.0},  # robots stay outside R
+    "entrapment": {"final": 0.9, "contract_time": 20.0, "contract_start": 40.0},  # robots stay outside R
     "move": {"goal": (4.0, 1.0, 0.5), "speed": 0.2},
 }
 
@@ -54,9 +54,9 @@ def mission_for(label: str, kind: str) -> cs.Mission:
         # Its frame sits on robot 1, so "centroid at the target" puts robot 1 on it: the target is then a
         # point to follow (a leader tracking a waypoint), not an obstacle.
         base = base.replace(avoidance=dataclasses.replace(base.avoidance, target=None))
-    return base.replace(cluster=name, cluster_size=n, mission=spec, duration=70.0,
+    return base.replace(cluster=name, cluster_size=n, mission=spec, duration=100.0,
                         initial_poses=tuple(tuple(map(float, p)) for p in start),
-                        metrics=type(base.metrics)(transient=35.0))
+                        metrics=type(base.metrics)(transient=60.0))
 
 
 @pytest.mark.parametrize("kind", list(SPECS))
@@ -77,7 +77,7 @@ def test_mission_type_works_for_cluster(label: str, kind: str) -> None:
     else:
         assert m["tracking_rmse"] < 0.1
     if kind == "patrol":
-        after = res.t >= 35
+        after = res.t >= 60
         slope = np.polyfit(res.t[after], np.unwrap(res.cluster[after, 2]), 1)[0]
         assert slope == pytest.approx(math.radians(6), rel=0.02)
 

@@ -442,3 +442,27 @@ def test_missing_file_says_it_does_not_exist(tmp_path: Path) -> None:
         load_mission(str(missing))
     with pytest.raises(MissionError, match="expected a mission file, got a directory"):
         load_mission(tmp_path)
+
+
+@pytest.mark.parametrize("name", sorted(builtin_missions()))
+def test_dump_and_parse_round_trip(name: str) -> None:
+    from clusterspace.config import dump_mission
+
+    mission = load_mission(name)
+    assert parse_mission(dump_mission(mission), source=mission.source) == mission
+
+
+def test_dump_round_trips_a_mission_built_in_python() -> None:
+    import dataclasses
+
+    from clusterspace.avoidance import ObstacleField
+    from clusterspace.config import dump_mission
+    from clusterspace.missions import Obstacle, WaypointPath
+
+    base = load_mission("escort")
+    mission = base.replace(
+        obstacles=(Obstacle(ObstacleField(1.5, 0.5, 1.0, 1.2), (3.0, 1.0), (0.1, -0.05)),
+                   Obstacle(ObstacleField(1.2, 0.4), path=WaypointPath(((0.0, 5.0), (5.0, 5.0)), 0.2, 3.0))),
+        avoidance=dataclasses.replace(base.avoidance, robots=ObstacleField(0.8, 0.3), escape=False),
+        seed=42)
+    assert parse_mission(dump_mission(mission), source=mission.source) == mission

@@ -21,6 +21,7 @@ from clusterspace import __version__
 from clusterspace.angles import parse_angle
 from clusterspace.clusters import available, cluster
 from clusterspace.errors import ClusterspaceError
+from clusterspace.ros2.commands import add_commands as _add_ros2_commands
 
 if TYPE_CHECKING:
     from clusterspace.result import SimResult
@@ -159,6 +160,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                       progress=_progress_bar(show_progress))
     text = mission_path(args.mission).read_text()
     written = write_run(result, out, plots=not args.no_plots, animate=args.animate, mission_text=text)
+    if args.live:
+        _play_live(result, args.port, args.speed)
     print(_summary(result))
     if result.t.size and result.t[-1] < mission.metrics.transient:
         print(f"note: the run ({result.t[-1]:g} s) ended inside metrics.transient "
@@ -168,6 +171,108 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"clusterspace: error: run failed: {result.failure} (partial results in {out}/)",
               file=sys.stderr)
         return 1
+    return 0
+
+
+def _parse_vary(items: Sequence[str]) -> dict[str, list[float]]:
+    """``["tracker.latency=0,0.1,0.2", ...]`` -> ``{"tracker.latency": [0.0, 0.1, 0.2], ...}``."""
+    vary: dict[str, list[float]] = {}
+    for item in items:
+        key, sep, values = item.partition("=")
+        if not sep or not key.strip() or not values.strip():
+            raise ValueError(f"--vary expects KEY=V1,V2,... (e.g. tracker.latency=0,0.1), got {item!r}")
+        try:
+            vary[key.strip()] = [float(v) for v in values.split(",") if v.strip()]
+        except ValueError:
+            raise ValueError(f"--vary {key.strip()}: values must be numbers, got {values!r}") from None
+    return vary
+
+
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from clusterspace.batch import simulate_batch
+    from clusterspace.config import load_mission
+    from clusterspace.runlog import write_batch
+
+    mission = load_mission(args.mission)
+    if args.seeds < 1:
+        raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
+    if args.duration is not None and not args.duration > 0:
+        raise ValueError(f"--duration must be positive, got {args.duration}")
+    vary = _parse_vary(args.vary or [])
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    out = Path(args.out) if args.out else Path("runs") / f"{mission.name}-batch"
+    show_progress = sys.stderr.isatty() and not os.environ.get("CI")
+    client = None
+    executor = None
+    if args.scheduler:
+        try:
+            from distributed import Client
+        except ImportError:
+            raise ValueError("--scheduler needs dask.distributed: pip install 'clusterspace[dask]'") from None
+        client = Client(args.scheduler, timeout="10s")
+        executor = client.get_executor()
+    start = time.perf_counter()
+    try:
+        batch = simulate_batch(mission, list(seeds), vary=vary, duration=args.duration, executor=executor,
+                               chunk_size=args.chunk_size, engine=args.engine,
+                               progress=_progress_bar(show_progress))
+    finally:
+        if client is not None:
+            client.close()
+    elapsed = time.perf_counter() - start
+    written = write_batch(batch, out)
+    summary = batch.summary()
+    print(f"batch {mission.name}: {summary['episodes']} episodes in {elapsed:.1f} s, "
+          f"{summary['failures']} failed")
+    print(f"  {'metric':<32}{'mean':>10}{'std':>10}{'p5':>10}{'p50':>10}{'p95':>10}")
+    for name in _BATCH_SUMMARY:
+        s = summary["metrics"].get(name)
+        if s:
+            print(f"  {name:<32}" + "".join(f"{s[k]:>10.4f}" for k in ("mean", "std", "p5", "p50", "p95")))
+    print(f"wrote {', '.join(p.name for p in written)} to {out}/")
+    return 1 if summary["failures"] else 0
+
+
+_BATCH_SUMMARY = ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "orientation_rmse",
+                  "min_target_distance", "min_obstacle_distance", "min_robot_separation", "settling_time",
+                  "final_position_error")
+
+
+def _play_live(result: SimResult, port: int, speed: float) -> None:
+    """Serve the run on a Foxglove WebSocket and play it at ``speed`` times real time."""
+    from clusterspace.recording import LiveView, RunRecorder
+
+    if not speed > 0:
+        raise ValueError(f"--speed must be positive, got {speed}")
+    view = LiveView(port=port)
+    try:
+        print(f"live view: connect Foxglove to ws://127.0.0.1:{view.port} (Ctrl-C stops)", flush=True)
+        recorder = RunRecorder(result.mission, result.definition, live=view)
+        start = time.perf_counter()
+        for i, t in enumerate(result.t):
+            delay = t / speed - (time.perf_counter() - start)
+            if delay > 0:
+                time.sleep(delay)
+            recorder.log(i, result)
+    except KeyboardInterrupt:
+        print("live view stopped", file=sys.stderr)
+    finally:
+        view.stop()
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    from clusterspace.recording import read_mcap
+    from clusterspace.runlog import write_run
+
+    path = Path(args.log)
+    if not path.is_file():
+        raise ValueError(f"{path}: no such run log")
+    result, text = read_mcap(path)
+    out = Path(args.out) if args.out else path.parent
+    written = write_run(result, out, plots=not args.no_plots, mission_text=text, mcap=False,
+                        trajectory=args.trajectory)
+    print(_summary(result))
+    print(f"re-created {', '.join(p.name for p in written)} in {out}/ from {path}")
     return 0
 
 
@@ -216,15 +321,53 @@ def _build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser(
         "run", help="simulate a mission and write its results",
         description="Simulate a mission (a built-in name or a YAML file) and write metrics.json, "
-                    "trajectory.csv, run.log, mission.yaml, paths.png and errors.png to the output "
-                    "directory. A run that fails part-way still writes what it has, and exits 1.")
+                    "trajectory.csv, run.log, run.mcap (opens in Foxglove), mission.yaml, paths.png and "
+                    "errors.png to the output directory. A run that fails part-way still writes what it "
+                    "has, and exits 1.")
     run.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
     run.add_argument("--out", metavar="DIR", help="output directory (default: runs/<mission name>/)")
     run.add_argument("--seed", type=int, help="random seed (default: the mission file's)")
     run.add_argument("--duration", type=float, metavar="S", help="simulated time in s (default: the file's)")
     run.add_argument("--no-plots", action="store_true", help="skip paths.png and errors.png")
     run.add_argument("--animate", action="store_true", help="also write animation.gif")
+    run.add_argument("--live", action="store_true",
+                     help="after simulating, play the run on a Foxglove WebSocket (ws://127.0.0.1:PORT)")
+    run.add_argument("--port", type=int, default=8765, help="port of the live view (default 8765)")
+    run.add_argument("--speed", type=float, default=1.0, help="live playback speed (default: real time)")
     run.set_defaults(func=_cmd_run)
+
+    rep = sub.add_parser(
+        "replay", help="re-create metrics.json and the figures from a run.mcap",
+        description="Read a run.mcap written by `clusterspace run` and write metrics.json, run.log and the "
+                    "figures again (recomputed from the logged arrays).")
+    rep.add_argument("log", metavar="RUN.mcap", help="the run log")
+    rep.add_argument("--out", metavar="DIR", help="output directory (default: the log's directory)")
+    rep.add_argument("--no-plots", action="store_true", help="skip paths.png and errors.png")
+    rep.add_argument("--trajectory", action="store_true", help="also write trajectory.csv")
+    rep.set_defaults(func=_cmd_replay)
+
+    bat = sub.add_parser(
+        "batch", help="run many seeded episodes of a mission (Monte Carlo)",
+        description="Run --seeds episodes of a mission for every combination of --vary values and write "
+                    "episodes.csv (one row per episode: seed, varied values, metrics), episodes.parquet "
+                    "(with pyarrow installed), summary.json and summary.txt. Exits 1 if any episode "
+                    "failed.")
+    bat.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
+    bat.add_argument("--seeds", type=int, required=True, metavar="N", help="episodes per parameter point")
+    bat.add_argument("--first-seed", type=int, default=0, metavar="S",
+                     help="seeds are S .. S+N-1 (default 0)")
+    bat.add_argument("--vary", action="append", metavar="KEY=V1,V2,...",
+                     help="vary a numeric mission field (dotted, e.g. tracker.latency=0,0.2 or "
+                          "control.position.kp=0.5,1) or initial_jitter (m); repeat for a grid")
+    bat.add_argument("--duration", type=float, metavar="S", help="simulated time per episode (s)")
+    bat.add_argument("--out", metavar="DIR", help="output directory (default: runs/<mission name>-batch/)")
+    bat.add_argument("--scheduler", metavar="ADDRESS",
+                     help="run the chunks on a Dask cluster (e.g. tcp://127.0.0.1:8786)")
+    bat.add_argument("--chunk-size", type=int, default=100, metavar="N",
+                     help="episodes per task (default 100)")
+    bat.add_argument("--engine", choices=("auto", "plain", "compiled"), default="auto",
+                     help="simulation engine (default auto: compiled where supported)")
+    bat.set_defaults(func=_cmd_batch)
 
     val = sub.add_parser("validate", help="check mission files without running them",
                          description="Parse and validate mission files; print one line per file.")
@@ -234,6 +377,7 @@ def _build_parser() -> argparse.ArgumentParser:
     lst = sub.add_parser("list", help="list the built-in missions", description="List the built-in "
                          "missions with their descriptions.")
     lst.set_defaults(func=_cmd_list)
+    _add_ros2_commands(sub, _Parser)
     return parser
 
 

@@ -37,7 +37,8 @@ from clusterspace.missions import MISSION_TYPES, Mission, MissionSpec, Obstacle,
 from clusterspace.robots import MODELS, RobotParams
 from clusterspace.sensing import TrackerParams
 
-__all__ = ["builtin_missions", "load_mission", "mission_path", "parse_mission"]
+__all__ = ["builtin_missions", "dump_mission", "load_mission", "mission_path", "mission_to_dict",
+           "parse_mission"]
 
 _S = TypeVar("_S", bound=str)
 Sign = Literal["any", "positive", "non-negative"]
@@ -745,3 +746,76 @@ def builtin_missions() -> dict[str, str]:
         description = data.get("description", "") if isinstance(data, Mapping) else ""
         result[name] = str(description)
     return result
+
+
+# -- writing --------------------------------------------------------------------------------------------
+
+def _field(field: ObstacleField) -> dict[str, float]:
+    return {"detection": field.detection, "avoidance": field.avoidance, "nu": field.nu, "xi": field.xi}
+
+
+def _path(path: WaypointPath) -> dict[str, object]:
+    if len(path.waypoints) == 1:
+        return {"position": list(path.waypoints[0])}
+    return {"waypoints": [list(p) for p in path.waypoints], "speed": path.speed,
+            "start_time": path.start_time}
+
+
+def mission_to_dict(mission: Mission) -> dict[str, object]:
+    """The mission as the mapping of a mission file (every key explicit, angles in radians), such that
+    ``parse_mission(mission_to_dict(m), m.source)`` equals ``m``."""
+    definition = mission.definition()
+    spec = mission.mission
+    shape_names = definition.shape_variables
+    robots = dataclasses.asdict(mission.robots)
+    robots["initial_poses"] = [list(p) for p in mission.initial_poses]
+    data: dict[str, object] = {
+        "name": mission.name, "description": mission.description, "duration": mission.duration,
+        "seed": mission.seed,
+        "cluster": mission.cluster if mission.cluster_size is None
+        else {"name": mission.cluster, "n": mission.cluster_size},
+        "physics_rate": mission.physics_rate, "robots": robots}
+    if mission.target is not None:
+        data["target"] = _path(mission.target)
+    if mission.obstacles:
+        obstacles: list[dict[str, object]] = []
+        for ob in mission.obstacles:
+            entry: dict[str, object] = dict(_path(ob.path)) if ob.path is not None else {
+                "position": list(ob.position), "velocity": list(ob.velocity)}
+            entry.update(_field(ob.field))
+            obstacles.append(entry)
+        data["obstacles"] = obstacles
+    data["tracker"] = dataclasses.asdict(mission.tracker)
+    section: dict[str, object] = {"type": spec.type, "shape": dict(zip(shape_names, spec.shape, strict=True)),
+                                  "orientation": spec.orientation}
+    if spec.type == "patrol":
+        section["rate"] = spec.rate
+    if spec.type == "entrapment" and spec.final_shape is not None:
+        section.update(final_shape=dict(zip(shape_names, spec.final_shape, strict=True)),
+                       contract_time=spec.contract_time, contract_start=spec.contract_start)
+    if spec.type == "oriented_escort":
+        section.update(min_speed=spec.min_speed, turn_rate=spec.turn_rate)
+    if spec.type == "move":
+        if spec.goal is not None:
+            section["goal"] = dict(zip(_GOAL_KEYS, spec.goal, strict=True))
+        if spec.waypoints:
+            section["waypoints"] = [list(p) for p in spec.waypoints]
+        if spec.speed is not None:
+            section["speed"] = spec.speed
+    if spec.headings is not None:
+        section["headings"] = list(spec.headings)
+    data["mission"] = section
+    avoidance = mission.avoidance
+    data["avoidance"] = {
+        "target": None if avoidance.target is None else _field(avoidance.target),
+        "gain": list(avoidance.gain), "margin": avoidance.margin, "barrier_rate": avoidance.barrier_rate,
+        "robots": None if avoidance.robots is None else _field(avoidance.robots),
+        "stall_time": avoidance.stall_time, "escape": avoidance.escape}
+    data["control"] = dataclasses.asdict(mission.control)
+    data["metrics"] = dataclasses.asdict(mission.metrics)
+    return data
+
+
+def dump_mission(mission: Mission) -> str:
+    """The mission as YAML text that :func:`parse_mission` reads back to an equal mission."""
+    return yaml.safe_dump(mission_to_dict(mission), sort_keys=False, allow_unicode=True)

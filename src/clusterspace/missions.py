@@ -104,6 +104,12 @@ class Obstacle:
     velocity: tuple[float, float] = (0.0, 0.0)   # m/s
     path: WaypointPath | None = None
 
+    def __post_init__(self) -> None:
+        if self.path is not None:  # the path decides where it is: keep position consistent with it
+            if any(v != 0.0 for v in self.velocity):
+                raise ValueError("an obstacle moves either with a velocity or along a path, not both")
+            object.__setattr__(self, "position", self.path.waypoints[0])
+
     @property
     def moving(self) -> bool:
         return self.path is not None or any(v != 0.0 for v in self.velocity)

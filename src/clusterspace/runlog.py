@@ -11,14 +11,18 @@ import datetime
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from clusterspace import __version__
 from clusterspace.result import STATUS_NAMES, SimResult
 
-__all__ = ["status_events", "trajectory_columns", "write_metrics", "write_run", "write_trajectory"]
+if TYPE_CHECKING:
+    from clusterspace.batch import BatchResult
+
+__all__ = ["status_events", "trajectory_columns", "write_batch", "write_metrics", "write_run",
+           "write_trajectory"]
 
 
 def _clean(value: Any) -> Any:
@@ -87,19 +91,25 @@ def status_events(result: SimResult) -> list[str]:
 
 
 def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate: bool = False,
-              mission_text: str | None = None) -> list[Path]:
+              mission_text: str | None = None, mcap: bool = True, trajectory: bool = True) -> list[Path]:
     """Write the run into ``directory`` (created); return the files written.
 
-    Always ``metrics.json``, ``trajectory.csv`` and ``run.log`` (plus ``mission.yaml`` when the mission's
-    text is given); ``paths.png`` and ``errors.png`` unless ``plots`` is false; ``animation.gif`` when
-    ``animate``.
+    Always ``metrics.json`` and ``run.log``; ``trajectory.csv`` unless ``trajectory`` is false;
+    ``run.mcap`` (the Foxglove log, :mod:`clusterspace.recording`) unless ``mcap`` is false;
+    ``mission.yaml`` when the mission's text is given; ``paths.png`` and ``errors.png`` unless ``plots`` is
+    false; ``animation.gif`` when ``animate``.
     """
     directory.mkdir(parents=True, exist_ok=True)
-    written = [write_metrics(result, directory / "metrics.json"),
-               write_trajectory(result, directory / "trajectory.csv")]
+    written = [write_metrics(result, directory / "metrics.json")]
+    if trajectory:
+        written.append(write_trajectory(result, directory / "trajectory.csv"))
     if mission_text is not None:
         (directory / "mission.yaml").write_text(mission_text)
         written.append(directory / "mission.yaml")
+    if mcap:
+        from clusterspace.recording import write_mcap
+
+        written.append(write_mcap(result, directory / "run.mcap", mission_text))
     figure_error = None
     if (plots or animate) and len(result.t) > 1:
         from clusterspace import viz
@@ -123,3 +133,45 @@ def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate
     (directory / "run.log").write_text("\n".join(log) + "\n")
     written.append(directory / "run.log")
     return written
+
+
+def write_batch(batch: BatchResult, directory: Path) -> list[Path]:
+    """Write a batch: ``episodes.csv``, ``episodes.parquet`` (when pyarrow is installed),
+    ``summary.json`` and ``summary.txt``; return the files written."""
+    directory.mkdir(parents=True, exist_ok=True)
+    table = batch.table()
+    names = list(table)
+    rows = len(batch)
+    csv = directory / "episodes.csv"
+    with csv.open("w") as fh:
+        fh.write(",".join(names) + "\n")
+        for i in range(rows):
+            fh.write(",".join(_cell(table[name][i]) for name in names) + "\n")
+    written = [csv]
+    try:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+    except ImportError:
+        pass
+    else:
+        pq.write_table(pa.table({name: table[name] for name in names}), directory / "episodes.parquet")
+        written.append(directory / "episodes.parquet")
+    summary = batch.summary()
+    payload = {"mission": batch.mission.name, "source": batch.mission.source, **summary}
+    (directory / "summary.json").write_text(json.dumps(_clean(payload), indent=2) + "\n")
+    lines = [f"{batch.mission.name}: {summary['episodes']} episodes, {summary['failures']} failed",
+             f"{'metric':<36}{'count':>7}{'mean':>11}{'std':>11}{'p5':>11}{'p50':>11}{'p95':>11}"]
+    for name, s in summary["metrics"].items():
+        lines.append(f"{name:<36}{s['count']:>7}" + "".join(f"{s[k]:>11.4g}" for k in
+                                                            ("mean", "std", "p5", "p50", "p95")))
+    for failure in summary["failed_episodes"]:
+        lines.append(f"episode {failure['episode']} failed: {failure['reason']}")
+    (directory / "summary.txt").write_text("\n".join(lines) + "\n")
+    return [*written, directory / "summary.json", directory / "summary.txt"]
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, float | np.floating):
+        return "" if not math.isfinite(value) else f"{value:.10g}"
+    text = str(value)
+    return f'"{text}"' if "," in text or '"' in text else text

@@ -8,13 +8,20 @@ controller sees only the measurements.
 Every array carries a leading batch axis of episodes, so the same loop serves one episode and many:
 :func:`run_episodes` steps episodes that differ in seed — and, optionally, in their initial poses,
 obstacle placements and move goals — together.
+
+Two engines run the same loop: ``"plain"`` (this module, numpy broadcasting over the batch: the
+reference) and ``"compiled"`` (:mod:`clusterspace.compiled`, numba kernels over episodes in parallel,
+imported only when used). ``engine="auto"`` (the default) takes the compiled one when numba is installed
+and the mission is supported, else the plain one; both return the same results to rounding.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib.util
 import math
 from collections.abc import Callable, Sequence
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,6 +38,27 @@ __all__ = ["run_episodes", "simulate"]
 
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
+Engine = Literal["auto", "plain", "compiled"]
+ENGINES: tuple[Engine, ...] = ("auto", "plain", "compiled")
+
+
+def _use_compiled(engine: str, mission: Mission) -> bool:
+    """Whether ``engine`` runs ``mission`` compiled; ``"compiled"`` raises ``ValueError`` naming what
+    the compiled engine does not support."""
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    if engine == "plain":
+        return False
+    if importlib.util.find_spec("numba") is None:
+        if engine == "compiled":
+            raise ValueError("engine 'compiled' needs numba (pip install numba)")
+        return False
+    from clusterspace.compiled import unsupported
+
+    reason = unsupported(mission)
+    if reason is not None and engine == "compiled":
+        raise ValueError(f"engine 'compiled' does not support {reason}; use engine='plain' or 'auto'")
+    return reason is None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,11 +100,14 @@ def _batch_world(base: Mission, missions: Sequence[Mission]) -> _World:
 
 
 def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
-                 duration: float | None = None, progress: Progress | None = None) -> list[SimResult]:
+                 duration: float | None = None, progress: Progress | None = None,
+                 engine: Engine = "auto") -> list[SimResult]:
     """Simulate episodes together, one per seed; returns one result per seed.
 
     ``mission`` is one mission for every episode, or one per episode differing only in initial poses,
-    obstacle positions/velocities and move goal (anything else raises ``ValueError``).
+    obstacle positions/velocities and move goal (anything else raises ``ValueError``). ``engine``
+    chooses the loop (see the module docstring); the compiled one calls ``progress`` once per block of
+    :data:`~clusterspace.sensing.NOISE_BLOCK` ticks rather than every tick.
     """
     missions = [mission] * len(seeds) if isinstance(mission, Mission) else list(mission)
     if len(missions) != len(seeds):
@@ -96,6 +127,8 @@ def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
     ticks = math.floor(duration * tracker.rate + 1e-9) + 1
     has_target = base.target is not None
     moving_paths = [i for i, ob in enumerate(base.obstacles) if ob.path is not None]
+    if _use_compiled(engine, base):
+        return _run_compiled(base, missions, seeds, world, definition, ticks, substeps, progress)
 
     poses = world.initial_poses.copy()
     body_velocity = np.zeros((batch, n, 3))
@@ -154,14 +187,53 @@ def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
 
 
 def simulate(mission: Mission, seed: int | None = None, *, duration: float | None = None,
-             progress: Progress | None = None) -> SimResult:
+             progress: Progress | None = None, engine: Engine = "auto") -> SimResult:
     """Run ``mission`` once. ``seed`` overrides the mission's; ``duration`` (s) overrides its duration.
 
     Returns a :class:`SimResult`; ``result.metrics`` holds the figures written to ``metrics.json``. A run
-    that fails part-way returns what it has, with the reason in ``result.failure``.
+    that fails part-way returns what it has, with the reason in ``result.failure``. ``engine`` as in
+    :func:`run_episodes`.
     """
     return run_episodes(mission, [mission.seed if seed is None else seed], duration=duration,
-                        progress=progress)[0]
+                        progress=progress, engine=engine)[0]
+
+
+def _run_compiled(base: Mission, missions: Sequence[Mission], seeds: Sequence[int], world: _World,
+                  definition: ClusterDefinition, ticks: int, substeps: int,
+                  progress: Progress | None) -> list[SimResult]:
+    """run_episodes on the compiled engine: the kernels record episode-major arrays, viewed per episode."""
+    from clusterspace.compiled import run_compiled
+
+    rec, t, done, failure = run_compiled(base, missions, seeds, ticks=ticks, substeps=substeps,
+                                         initial_poses=world.initial_poses,
+                                         obstacle_start=world.obstacle_start,
+                                         obstacle_velocity=world.obstacle_velocity, goals=world.goals,
+                                         progress=progress)
+    out = []
+    for b, (mission, seed) in enumerate(zip(missions, seeds, strict=True)):
+        out.append(_result(mission, seed, definition, t[:done], failure, robots=rec.robots[b, :done],
+                           target=rec.target[b, :done], desired=rec.desired[b, :done],
+                           desired_velocity=rec.desired_velocity[b, :done],
+                           measured_robots=rec.measured_robots[b, :done],
+                           measured_target=rec.measured_target[b, :done],
+                           obstacles=rec.obstacles[b, :done],
+                           measured_obstacles=rec.measured_obstacles[b, :done],
+                           target_estimate=rec.target_estimate[b, :done], commands=rec.commands[b, :done],
+                           status=rec.status[b, :done], condition=rec.condition[b, :done],
+                           stalled=rec.stalled[b, :done]))
+    return out
+
+
+def _result(mission: Mission, seed: int, definition: ClusterDefinition, t: Array, failure: str | None,
+            **arrays: Any) -> SimResult:
+    """One episode's :class:`SimResult` (with its metrics) from its recorded arrays."""
+    with np.errstate(all="ignore"):
+        cluster_state = definition.wrap_cluster(definition.raw_forward(arrays["robots"]))
+    res = SimResult(mission=mission if seed == mission.seed else mission.replace(seed=int(seed)),
+                    definition=definition, t=t, cluster=cluster_state, metrics={}, failure=failure,
+                    **arrays)
+    res.metrics.update(compute_metrics(res))
+    return res
 
 
 class _Recorder:
@@ -209,13 +281,9 @@ class _Recorder:
                 ticks: int, failure: str | None) -> list[SimResult]:
         out = []
         for b, (mission, seed) in enumerate(zip(missions, seeds, strict=True)):
-            robots = self.robots[:ticks, b].copy()
-            with np.errstate(all="ignore"):
-                cluster_state = definition.wrap_cluster(definition.raw_forward(robots))
-            res = SimResult(
-                mission=mission if seed == mission.seed else mission.replace(seed=int(seed)),
-                definition=definition, t=self.t[:ticks].copy(), robots=robots,
-                target=self.target[:ticks, b].copy(), cluster=cluster_state,
+            out.append(_result(
+                mission, seed, definition, self.t[:ticks].copy(), failure,
+                robots=self.robots[:ticks, b].copy(), target=self.target[:ticks, b].copy(),
                 desired=self.desired[:ticks, b].copy(),
                 desired_velocity=self.desired_velocity[:ticks, b].copy(),
                 measured_robots=self.measured_robots[:ticks, b].copy(),
@@ -224,8 +292,5 @@ class _Recorder:
                 measured_obstacles=self.measured_obstacles[:ticks, b].copy(),
                 target_estimate=self.target_estimate[:ticks, b].copy(),
                 commands=self.commands[:ticks, b].copy(), status=self.status[:ticks, b].copy(),
-                condition=self.condition[:ticks, b].copy(), stalled=self.stalled[:ticks, b].copy(),
-                metrics={}, failure=failure)
-            res.metrics.update(compute_metrics(res))
-            out.append(res)
+                condition=self.condition[:ticks, b].copy(), stalled=self.stalled[:ticks, b].copy()))
         return out

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
+from types import ModuleType
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -86,6 +87,19 @@ class ClusterDefinition:
         unknown = set(self.shape_variables) - set(self.variables)
         if unknown:
             raise ValueError(f"cluster {self.name!r}: shape variables {sorted(unknown)} are not variables")
+
+    @classmethod
+    def from_generated(cls, module: ModuleType, *, name: str, n_robots: int, variables: tuple[str, ...],
+                       units: tuple[str, ...], shape_variables: tuple[str, ...], description: str,
+                       robot_singularities: SingularityCheck,
+                       cluster_singularities: SingularityCheck) -> ClusterDefinition:
+        """A definition whose four raw transforms are the functions of a generated module
+        (:mod:`clusterspace.clusters.codegen`)."""
+        return cls(name=name, n_robots=n_robots, variables=variables, units=units,
+                   shape_variables=shape_variables, description=description,
+                   raw_forward=module.forward, raw_inverse=module.inverse, raw_jacobian=module.jacobian,
+                   raw_inverse_jacobian=module.inverse_jacobian, robot_singularities=robot_singularities,
+                   cluster_singularities=cluster_singularities)
 
     # -- derived descriptions -------------------------------------------------------------------
     @property

@@ -81,17 +81,14 @@ def definition() -> ClusterDefinition:
     """The pair cluster definition (built once)."""
     from clusterspace.clusters._generated import pair as gen
 
-    return ClusterDefinition(
+    return ClusterDefinition.from_generated(
+        gen,
         name="pair",
         n_robots=2,
         variables=VARIABLES,
         units=UNITS,
         shape_variables=("d",),
         description="2-robot cluster: frame at the midpoint, Y_c toward robot 1; shape d, the separation.",
-        raw_forward=gen.forward,
-        raw_inverse=gen.inverse,
-        raw_jacobian=gen.jacobian,
-        raw_inverse_jacobian=gen.inverse_jacobian,
         robot_singularities=_robot_singularities,
         cluster_singularities=_cluster_singularities,
     )

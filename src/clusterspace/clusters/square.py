@@ -116,7 +116,8 @@ def definition() -> ClusterDefinition:
     """The 4-robot cluster definition (built once)."""
     from clusterspace.clusters._generated import square as gen
 
-    return ClusterDefinition(
+    return ClusterDefinition.from_generated(
+        gen,
         name="square",
         n_robots=4,
         variables=VARIABLES,
@@ -124,10 +125,6 @@ def definition() -> ClusterDefinition:
         shape_variables=("r1", "r2", "a2", "r3", "a3"),
         description="4-robot cluster: frame at the centroid, Y_c toward robot 1; shape r1 and the polar "
                     "coordinates (r2, a2), (r3, a3) of robots 2 and 3 about the centroid.",
-        raw_forward=gen.forward,
-        raw_inverse=gen.inverse,
-        raw_jacobian=gen.jacobian,
-        raw_inverse_jacobian=gen.inverse_jacobian,
         robot_singularities=_robot_singularities,
         cluster_singularities=_cluster_singularities,
     )

@@ -107,7 +107,8 @@ def definition() -> ClusterDefinition:
     """The triangle cluster definition (built once)."""
     from clusterspace.clusters._generated import triangle as gen
 
-    return ClusterDefinition(
+    return ClusterDefinition.from_generated(
+        gen,
         name="triangle",
         n_robots=3,
         variables=VARIABLES,
@@ -115,10 +116,6 @@ def definition() -> ClusterDefinition:
         shape_variables=("p", "q", "beta"),
         description="The paper's 3-robot cluster: frame at the centroid, Y_c toward robot 1; "
                     "shape (p, q, β) at robot 1.",
-        raw_forward=gen.forward,
-        raw_inverse=gen.inverse,
-        raw_jacobian=gen.jacobian,
-        raw_inverse_jacobian=gen.inverse_jacobian,
         robot_singularities=_robot_singularities,
         cluster_singularities=_cluster_singularities,
     )

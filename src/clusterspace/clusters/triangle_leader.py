@@ -108,7 +108,8 @@ def definition() -> ClusterDefinition:
     """The leader-follower triangle cluster definition (built once)."""
     from clusterspace.clusters._generated import triangle_leader as gen
 
-    return ClusterDefinition(
+    return ClusterDefinition.from_generated(
+        gen,
         name="triangle_leader",
         n_robots=3,
         variables=VARIABLES,
@@ -116,10 +117,6 @@ def definition() -> ClusterDefinition:
         shape_variables=("p", "q", "beta"),
         description="Leader-follower 3-robot cluster: frame at robot 1, Y_c toward the midpoint of "
                     "robots 2 and 3; shape (p, q, β) at robot 1.",
-        raw_forward=gen.forward,
-        raw_inverse=gen.inverse,
-        raw_jacobian=gen.jacobian,
-        raw_inverse_jacobian=gen.inverse_jacobian,
         robot_singularities=_robot_singularities,
         cluster_singularities=_cluster_singularities,
     )

@@ -5,7 +5,8 @@
 - :func:`animate`: an animated GIF of the run;
 - :func:`save_figures`: ``paths.png`` and ``errors.png`` into a directory;
 - :func:`draw_field`: the detection and avoidance regions of an eq. 27-28 field;
-- :func:`plot_field`: the potential and avoidance velocities around one obstacle.
+- :func:`plot_field`: the potential and avoidance velocities around one obstacle;
+- :func:`plot_sweep`: a Monte Carlo batch's metric against a varied parameter.
 
 The figures are :class:`matplotlib.figure.Figure` objects that pyplot does not manage, so nothing here
 selects a backend or needs a display; save them with ``fig.savefig``, display them in a notebook, or pass
@@ -22,8 +23,9 @@ from clusterspace.viz.animation import animate
 from clusterspace.viz.errors import plot_errors
 from clusterspace.viz.field import plot_field
 from clusterspace.viz.paths import draw_field, plot_paths
+from clusterspace.viz.sweep import plot_sweep
 
-__all__ = ["animate", "draw_field", "plot_errors", "plot_field", "plot_paths", "save_figures"]
+__all__ = ["animate", "draw_field", "plot_errors", "plot_field", "plot_paths", "plot_sweep", "save_figures"]
 
 #: Resolution of the files :func:`save_figures` writes.
 DPI = 150

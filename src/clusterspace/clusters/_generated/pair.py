@@ -4,10 +4,21 @@ Regenerate with ``python -m clusterspace.clusters.codegen``; tests/test_codegen.
 up to date. Inputs are not validated here: the cluster definition wrapping these functions does that.
 """
 
+import math
+
 import numpy
 from numpy.typing import NDArray
 
-__all__ = ["forward", "inverse", "inverse_jacobian", "jacobian"]
+__all__ = [
+    "forward",
+    "forward_one",
+    "inverse",
+    "inverse_jacobian",
+    "inverse_jacobian_one",
+    "inverse_one",
+    "jacobian",
+    "jacobian_one",
+]
 
 
 def forward(V: NDArray[numpy.float64]) -> NDArray[numpy.float64]:
@@ -126,3 +137,111 @@ def inverse_jacobian(V: NDArray[numpy.float64]) -> NDArray[numpy.float64]:
     out[..., 5, 2] = -1
     out[..., 5, 4] = 1
     return out
+
+
+def forward_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
+    """Forward kinematics of one configuration: robot space (6,) -> out (6,), angles unwrapped."""
+    x1 = V[0]
+    y1 = V[1]
+    theta1 = V[2]
+    x2 = V[3]
+    y2 = V[4]
+    theta2 = V[5]
+    _t0 = x1 - x2
+    _t1 = y1 - y2
+    _t2 = math.atan2(_t0, _t1)
+    out[0] = (1/2)*(x1 + x2)
+    out[1] = (1/2)*(y1 + y2)
+    out[2] = _t2
+    out[3] = _t2 + theta1
+    out[4] = _t2 + theta2
+    out[5] = math.sqrt(_t0**2 + _t1**2)
+
+
+def inverse_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
+    """Inverse kinematics of one configuration: cluster space (6,) -> out (6,), angles unwrapped."""
+    xc = V[0]
+    yc = V[1]
+    thetac = V[2]
+    phi1 = V[3]
+    phi2 = V[4]
+    d = V[5]
+    _t0 = (1/2)*d
+    _t1 = _t0*math.sin(thetac)
+    _t2 = _t0*math.cos(thetac)
+    _t3 = -thetac
+    out[0] = _t1 + xc
+    out[1] = _t2 + yc
+    out[2] = _t3 + phi1
+    out[3] = -_t1 + xc
+    out[4] = -_t2 + yc
+    out[5] = _t3 + phi2
+
+
+def jacobian_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
+    """Jacobian dC/dR of one configuration: robot poses (6,) -> out (6, 6)."""
+    x1 = V[0]
+    y1 = V[1]
+    x2 = V[3]
+    y2 = V[4]
+    _t0 = y1 - y2
+    _t1 = x1 - x2
+    _t2 = _t0**2 + _t1**2
+    _t3 = 1/_t2
+    _t4 = _t0*_t3
+    _t5 = _t1*_t3
+    _t6 = -_t5
+    _t7 = -_t4
+    _t8 = 1/math.sqrt(_t2)
+    _t9 = _t1*_t8
+    _t10 = _t0*_t8
+    out[:, :] = 0.0
+    out[0, 0] = 1/2
+    out[0, 3] = 1/2
+    out[1, 1] = 1/2
+    out[1, 4] = 1/2
+    out[2, 0] = _t4
+    out[2, 1] = _t6
+    out[2, 3] = _t7
+    out[2, 4] = _t5
+    out[3, 0] = _t4
+    out[3, 1] = _t6
+    out[3, 2] = 1
+    out[3, 3] = _t7
+    out[3, 4] = _t5
+    out[4, 0] = _t4
+    out[4, 1] = _t6
+    out[4, 3] = _t7
+    out[4, 4] = _t5
+    out[4, 5] = 1
+    out[5, 0] = _t9
+    out[5, 1] = _t10
+    out[5, 3] = -_t9
+    out[5, 4] = -_t10
+
+
+def inverse_jacobian_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
+    """Inverse Jacobian dR/dC of one configuration: cluster state (6,) -> out (6, 6)."""
+    thetac = V[2]
+    d = V[5]
+    _t0 = (1/2)*math.cos(thetac)
+    _t1 = _t0*d
+    _t2 = (1/2)*math.sin(thetac)
+    _t3 = _t2*d
+    out[:, :] = 0.0
+    out[0, 0] = 1
+    out[0, 2] = _t1
+    out[0, 5] = _t2
+    out[1, 1] = 1
+    out[1, 2] = -_t3
+    out[1, 5] = _t0
+    out[2, 2] = -1
+    out[2, 3] = 1
+    out[3, 0] = 1
+    out[3, 2] = -_t1
+    out[3, 5] = -_t2
+    out[4, 1] = 1
+    out[4, 2] = _t3
+    out[4, 5] = -_t0
+    out[5, 2] = -1
+    out[5, 4] = 1

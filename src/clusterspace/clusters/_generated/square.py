@@ -4,10 +4,21 @@ Regenerate with ``python -m clusterspace.clusters.codegen``; tests/test_codegen.
 up to date. Inputs are not validated here: the cluster definition wrapping these functions does that.
 """
 
+import math
+
 import numpy
 from numpy.typing import NDArray
 
-__all__ = ["forward", "inverse", "inverse_jacobian", "jacobian"]
+__all__ = [
+    "forward",
+    "forward_one",
+    "inverse",
+    "inverse_jacobian",
+    "inverse_jacobian_one",
+    "inverse_one",
+    "jacobian",
+    "jacobian_one",
+]
 
 
 def forward(V: NDArray[numpy.float64]) -> NDArray[numpy.float64]:
@@ -338,3 +349,323 @@ def inverse_jacobian(V: NDArray[numpy.float64]) -> NDArray[numpy.float64]:
     out[..., 11, 2] = -1
     out[..., 11, 6] = 1
     return out
+
+
+def forward_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
+    """Forward kinematics of one configuration: robot space (12,) -> out (12,), angles unwrapped."""
+    x1 = V[0]
+    y1 = V[1]
+    theta1 = V[2]
+    x2 = V[3]
+    y2 = V[4]
+    theta2 = V[5]
+    x3 = V[6]
+    y3 = V[7]
+    theta3 = V[8]
+    x4 = V[9]
+    y4 = V[10]
+    theta4 = V[11]
+    _t0 = x2 + x3 + x4
+    _t1 = y2 + y3 + y4
+    _t2 = _t0 - 3*x1
+    _t3 = _t1 - 3*y1
+    _t4 = math.atan2(-_t2, -_t3)
+    _t5 = x1 + x4
+    _t6 = _t5 - 3*x2 + x3
+    _t7 = y1 + y4
+    _t8 = _t7 - 3*y2 + y3
+    _t9 = _t5 + x2 - 3*x3
+    _t10 = _t7 + y2 - 3*y3
+    out[0] = (1/4)*_t0 + (1/4)*x1
+    out[1] = (1/4)*_t1 + (1/4)*y1
+    out[2] = _t4
+    out[3] = _t4 + theta1
+    out[4] = _t4 + theta2
+    out[5] = _t4 + theta3
+    out[6] = _t4 + theta4
+    out[7] = (1/4)*math.sqrt(_t2**2 + _t3**2)
+    out[8] = (1/4)*math.sqrt(_t6**2 + _t8**2)
+    out[9] = math.atan2(_t2*_t8 - _t3*_t6, _t2*_t6 + _t3*_t8)
+    out[10] = (1/4)*math.sqrt(_t10**2 + _t9**2)
+    out[11] = math.atan2(_t10*_t2 - _t3*_t9, _t10*_t3 + _t2*_t9)
+
+
+def inverse_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
+    """Inverse kinematics of one configuration: cluster space (12,) -> out (12,), angles unwrapped."""
+    xc = V[0]
+    yc = V[1]
+    thetac = V[2]
+    phi1 = V[3]
+    phi2 = V[4]
+    phi3 = V[5]
+    phi4 = V[6]
+    r1 = V[7]
+    r2 = V[8]
+    a2 = V[9]
+    r3 = V[10]
+    a3 = V[11]
+    _t0 = r1*math.sin(thetac)
+    _t1 = r1*math.cos(thetac)
+    _t2 = -thetac
+    _t3 = -xc
+    _t4 = _t2 + a2
+    _t5 = r2*math.sin(_t4)
+    _t6 = r2*math.cos(_t4)
+    _t7 = _t2 + a3
+    _t8 = r3*math.sin(_t7)
+    _t9 = r3*math.cos(_t7)
+    out[0] = _t0 + xc
+    out[1] = _t1 + yc
+    out[2] = _t2 + phi1
+    out[3] = -_t3 - _t5
+    out[4] = _t6 + yc
+    out[5] = _t2 + phi2
+    out[6] = -_t3 - _t8
+    out[7] = _t9 + yc
+    out[8] = _t2 + phi3
+    out[9] = -_t0 + _t5 + _t8 + xc
+    out[10] = -_t1 - _t6 - _t9 + yc
+    out[11] = _t2 + phi4
+
+
+def jacobian_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
+    """Jacobian dC/dR of one configuration: robot poses (12,) -> out (12, 12)."""
+    x1 = V[0]
+    y1 = V[1]
+    x2 = V[3]
+    y2 = V[4]
+    x3 = V[6]
+    y3 = V[7]
+    x4 = V[9]
+    y4 = V[10]
+    _t0 = 3*y1
+    _t1 = y3 + y4
+    _t2 = -_t0 + _t1 + y2
+    _t3 = 3*x1
+    _t4 = x3 + x4
+    _t5 = -_t3 + _t4 + x2
+    _t6 = _t2**2 + _t5**2
+    _t7 = 1/_t6
+    _t8 = _t2*_t7
+    _t9 = -3*_t8
+    _t10 = _t5*_t7
+    _t11 = 3*_t10
+    _t12 = -_t10
+    _t13 = 1/math.sqrt(_t6)
+    _t14 = (3/4)*_t13
+    _t15 = (1/4)*_t13
+    _t16 = _t15*_t5
+    _t17 = _t15*_t2
+    _t18 = 3*x2
+    _t19 = -_t18 + _t4 + x1
+    _t20 = 3*y2
+    _t21 = _t1 - _t20 + y1
+    _t22 = 1/math.sqrt(_t19**2 + _t21**2)
+    _t23 = (1/4)*_t22
+    _t24 = _t19*_t23
+    _t25 = _t21*_t23
+    _t26 = (3/4)*_t22
+    _t27 = _t19*_t5 + _t2*_t21
+    _t28 = 2*_t27
+    _t29 = -_t19*_t2 + _t21*_t5
+    _t30 = -_t29
+    _t31 = _t27**2
+    _t32 = -_t2
+    _t33 = -_t5
+    _t34 = 2/(_t31 + (-_t19*_t32 + _t21*_t33)**2)
+    _t35 = 2/(_t30**2 + _t31)
+    _t36 = -2*y1
+    _t37 = -5*x1
+    _t38 = -2*x1
+    _t39 = -5*y1
+    _t40 = y1 - y2
+    _t41 = -x4
+    _t42 = x1 - x3
+    _t43 = _t35*(_t28*_t40 + _t29*(_t41 + _t42 + x2))
+    _t44 = x1 - x2
+    _t45 = -y4
+    _t46 = y1 - y3
+    _t47 = -_t34*(_t28*_t44 + _t30*(_t45 + _t46 + y2))
+    _t48 = 3*x3
+    _t49 = x2 + x4
+    _t50 = -_t48 + _t49 + x1
+    _t51 = 3*y3
+    _t52 = y2 + y4
+    _t53 = -_t51 + _t52 + y1
+    _t54 = 1/math.sqrt(_t50**2 + _t53**2)
+    _t55 = (1/4)*_t54
+    _t56 = _t50*_t55
+    _t57 = _t53*_t55
+    _t58 = (3/4)*_t54
+    _t59 = _t2*_t53 + _t5*_t50
+    _t60 = 2*_t59
+    _t61 = -_t2*_t50 + _t5*_t53
+    _t62 = -_t61
+    _t63 = _t59**2
+    _t64 = 2/(_t63 + (-_t32*_t50 + _t33*_t53)**2)
+    _t65 = 2/(_t62**2 + _t63)
+    _t66 = _t65*(_t46*_t60 + _t61*(_t41 + _t44 + x3))
+    _t67 = -_t64*(_t42*_t60 + _t62*(_t40 + _t45 + y3))
+    out[:, :] = 0.0
+    out[0, 0] = 1/4
+    out[0, 3] = 1/4
+    out[0, 6] = 1/4
+    out[0, 9] = 1/4
+    out[1, 1] = 1/4
+    out[1, 4] = 1/4
+    out[1, 7] = 1/4
+    out[1, 10] = 1/4
+    out[2, 0] = _t9
+    out[2, 1] = _t11
+    out[2, 3] = _t8
+    out[2, 4] = _t12
+    out[2, 6] = _t8
+    out[2, 7] = _t12
+    out[2, 9] = _t8
+    out[2, 10] = _t12
+    out[3, 0] = _t9
+    out[3, 1] = _t11
+    out[3, 2] = 1
+    out[3, 3] = _t8
+    out[3, 4] = _t12
+    out[3, 6] = _t8
+    out[3, 7] = _t12
+    out[3, 9] = _t8
+    out[3, 10] = _t12
+    out[4, 0] = _t9
+    out[4, 1] = _t11
+    out[4, 3] = _t8
+    out[4, 4] = _t12
+    out[4, 5] = 1
+    out[4, 6] = _t8
+    out[4, 7] = _t12
+    out[4, 9] = _t8
+    out[4, 10] = _t12
+    out[5, 0] = _t9
+    out[5, 1] = _t11
+    out[5, 3] = _t8
+    out[5, 4] = _t12
+    out[5, 6] = _t8
+    out[5, 7] = _t12
+    out[5, 8] = 1
+    out[5, 9] = _t8
+    out[5, 10] = _t12
+    out[6, 0] = _t9
+    out[6, 1] = _t11
+    out[6, 3] = _t8
+    out[6, 4] = _t12
+    out[6, 6] = _t8
+    out[6, 7] = _t12
+    out[6, 9] = _t8
+    out[6, 10] = _t12
+    out[6, 11] = 1
+    out[7, 0] = -_t14*_t5
+    out[7, 1] = -_t14*_t2
+    out[7, 3] = _t16
+    out[7, 4] = _t17
+    out[7, 6] = _t16
+    out[7, 7] = _t17
+    out[7, 9] = _t16
+    out[7, 10] = _t17
+    out[8, 0] = _t24
+    out[8, 1] = _t25
+    out[8, 3] = -_t19*_t26
+    out[8, 4] = -_t21*_t26
+    out[8, 6] = _t24
+    out[8, 7] = _t25
+    out[8, 9] = _t24
+    out[8, 10] = _t25
+    out[9, 0] = -_t34*(_t28*(_t1 - 2*y2) + _t30*(_t3 + _t4 - 5*x2))
+    out[9, 1] = _t35*(_t28*(_t4 - 2*x2) + _t29*(_t0 + _t1 - 5*y2))
+    out[9, 3] = _t35*(_t28*(_t1 + _t36) + _t29*(_t18 + _t37 + _t4))
+    out[9, 4] = -_t34*(_t28*(_t38 + _t4) + _t30*(_t1 + _t20 + _t39))
+    out[9, 6] = _t43
+    out[9, 7] = _t47
+    out[9, 9] = _t43
+    out[9, 10] = _t47
+    out[10, 0] = _t56
+    out[10, 1] = _t57
+    out[10, 3] = _t56
+    out[10, 4] = _t57
+    out[10, 6] = -_t50*_t58
+    out[10, 7] = -_t53*_t58
+    out[10, 9] = _t56
+    out[10, 10] = _t57
+    out[11, 0] = -_t64*(_t60*(_t52 - 2*y3) + _t62*(_t3 + _t49 - 5*x3))
+    out[11, 1] = _t65*(_t60*(_t49 - 2*x3) + _t61*(_t0 + _t52 - 5*y3))
+    out[11, 3] = _t66
+    out[11, 4] = _t67
+    out[11, 6] = _t65*(_t60*(_t36 + _t52) + _t61*(_t37 + _t48 + _t49))
+    out[11, 7] = -_t64*(_t60*(_t38 + _t49) + _t62*(_t39 + _t51 + _t52))
+    out[11, 9] = _t66
+    out[11, 10] = _t67
+
+
+def inverse_jacobian_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
+    """Inverse Jacobian dR/dC of one configuration: cluster state (12,) -> out (12, 12)."""
+    thetac = V[2]
+    r1 = V[7]
+    r2 = V[8]
+    a2 = V[9]
+    r3 = V[10]
+    a3 = V[11]
+    _t0 = math.cos(thetac)
+    _t1 = _t0*r1
+    _t2 = math.sin(thetac)
+    _t3 = -_t2*r1
+    _t4 = -thetac
+    _t5 = _t4 + a2
+    _t6 = math.cos(_t5)
+    _t7 = _t6*r2
+    _t8 = math.sin(_t5)
+    _t9 = _t8*r2
+    _t10 = _t4 + a3
+    _t11 = math.cos(_t10)
+    _t12 = _t11*r3
+    _t13 = math.sin(_t10)
+    _t14 = _t13*r3
+    out[:, :] = 0.0
+    out[0, 0] = 1
+    out[0, 2] = _t1
+    out[0, 7] = _t2
+    out[1, 1] = 1
+    out[1, 2] = _t3
+    out[1, 7] = _t0
+    out[2, 2] = -1
+    out[2, 3] = 1
+    out[3, 0] = 1
+    out[3, 2] = _t7
+    out[3, 8] = -_t8
+    out[3, 9] = -_t7
+    out[4, 1] = 1
+    out[4, 2] = _t9
+    out[4, 8] = _t6
+    out[4, 9] = -_t9
+    out[5, 2] = -1
+    out[5, 4] = 1
+    out[6, 0] = 1
+    out[6, 2] = _t12
+    out[6, 10] = -_t13
+    out[6, 11] = -_t12
+    out[7, 1] = 1
+    out[7, 2] = _t14
+    out[7, 10] = _t11
+    out[7, 11] = -_t14
+    out[8, 2] = -1
+    out[8, 5] = 1
+    out[9, 0] = 1
+    out[9, 2] = -_t1 - _t12 - _t7
+    out[9, 7] = -_t2
+    out[9, 8] = _t8
+    out[9, 9] = _t7
+    out[9, 10] = _t13
+    out[9, 11] = _t12
+    out[10, 1] = 1
+    out[10, 2] = -_t14 - _t3 - _t9
+    out[10, 7] = -_t0
+    out[10, 8] = -_t6
+    out[10, 9] = _t9
+    out[10, 10] = -_t11
+    out[10, 11] = _t14
+    out[11, 2] = -1
+    out[11, 6] = 1

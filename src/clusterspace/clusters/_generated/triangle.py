@@ -4,10 +4,21 @@ Regenerate with ``python -m clusterspace.clusters.codegen``; tests/test_codegen.
 up to date. Inputs are not validated here: the cluster definition wrapping these functions does that.
 """
 
+import math
+
 import numpy
 from numpy.typing import NDArray
 
-__all__ = ["forward", "inverse", "inverse_jacobian", "jacobian"]
+__all__ = [
+    "forward",
+    "forward_one",
+    "inverse",
+    "inverse_jacobian",
+    "inverse_jacobian_one",
+    "inverse_one",
+    "jacobian",
+    "jacobian_one",
+]
 
 
 def forward(V: NDArray[numpy.float64]) -> NDArray[numpy.float64]:
@@ -247,3 +258,232 @@ def inverse_jacobian(V: NDArray[numpy.float64]) -> NDArray[numpy.float64]:
     out[..., 8, 2] = -1
     out[..., 8, 5] = 1
     return out
+
+
+def forward_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
+    """Forward kinematics of one configuration: robot space (9,) -> out (9,), angles unwrapped."""
+    x1 = V[0]
+    y1 = V[1]
+    theta1 = V[2]
+    x2 = V[3]
+    y2 = V[4]
+    theta2 = V[5]
+    x3 = V[6]
+    y3 = V[7]
+    theta3 = V[8]
+    _t0 = x2 + x3
+    _t1 = y2 + y3
+    _t2 = math.atan2(-_t0 + 2*x1, -_t1 + 2*y1)
+    _t3 = x1 - x2
+    _t4 = y1 - y2
+    _t5 = x1 - x3
+    _t6 = y1 - y3
+    out[0] = (1/3)*_t0 + (1/3)*x1
+    out[1] = (1/3)*_t1 + (1/3)*y1
+    out[2] = _t2
+    out[3] = _t2 + theta1
+    out[4] = _t2 + theta2
+    out[5] = _t2 + theta3
+    out[6] = math.sqrt(_t3**2 + _t4**2)
+    out[7] = math.sqrt(_t5**2 + _t6**2)
+    out[8] = math.atan2(_t3*_t6 - _t4*_t5, _t3*_t5 + _t4*_t6)
+
+
+def inverse_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
+    """Inverse kinematics of one configuration: cluster space (9,) -> out (9,), angles unwrapped."""
+    xc = V[0]
+    yc = V[1]
+    thetac = V[2]
+    phi1 = V[3]
+    phi2 = V[4]
+    phi3 = V[5]
+    p = V[6]
+    q = V[7]
+    beta = V[8]
+    _t0 = q*math.cos(beta)
+    _t1 = (1/3)*math.sqrt(2*_t0*p + p**2 + q**2)
+    _t2 = _t1*math.sin(thetac) + xc
+    _t3 = _t1*math.cos(thetac) + yc
+    _t4 = -thetac
+    _t5 = thetac + math.atan2(q*math.sin(beta), _t0 + p)
+    _t6 = _t5 - beta
+    out[0] = _t2
+    out[1] = _t3
+    out[2] = _t4 + phi1
+    out[3] = _t2 - p*math.sin(_t5)
+    out[4] = _t3 - p*math.cos(_t5)
+    out[5] = _t4 + phi2
+    out[6] = _t2 - q*math.sin(_t6)
+    out[7] = _t3 - q*math.cos(_t6)
+    out[8] = _t4 + phi3
+
+
+def jacobian_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
+    """Jacobian dC/dR of one configuration: robot poses (9,) -> out (9, 9)."""
+    x1 = V[0]
+    y1 = V[1]
+    x2 = V[3]
+    y2 = V[4]
+    x3 = V[6]
+    y3 = V[7]
+    _t0 = -2*y1 + y2 + y3
+    _t1 = -2*x1 + x2 + x3
+    _t2 = 1/(_t0**2 + _t1**2)
+    _t3 = _t0*_t2
+    _t4 = -2*_t3
+    _t5 = _t1*_t2
+    _t6 = 2*_t5
+    _t7 = -_t5
+    _t8 = x1 - x2
+    _t9 = y1 - y2
+    _t10 = 1/math.sqrt(_t8**2 + _t9**2)
+    _t11 = _t10*_t8
+    _t12 = _t10*_t9
+    _t13 = -x3
+    _t14 = _t13 + x1
+    _t15 = -y3
+    _t16 = _t15 + y1
+    _t17 = 1/math.sqrt(_t14**2 + _t16**2)
+    _t18 = _t14*_t17
+    _t19 = _t16*_t17
+    _t20 = _t14*_t8 + _t16*_t9
+    _t21 = -_t14*_t9 + _t16*_t8
+    _t22 = 1/(_t20**2 + _t21**2)
+    _t23 = -_t14*_t9 + _t16*_t8
+    out[:, :] = 0.0
+    out[0, 0] = 1/3
+    out[0, 3] = 1/3
+    out[0, 6] = 1/3
+    out[1, 1] = 1/3
+    out[1, 4] = 1/3
+    out[1, 7] = 1/3
+    out[2, 0] = _t4
+    out[2, 1] = _t6
+    out[2, 3] = _t3
+    out[2, 4] = _t7
+    out[2, 6] = _t3
+    out[2, 7] = _t7
+    out[3, 0] = _t4
+    out[3, 1] = _t6
+    out[3, 2] = 1
+    out[3, 3] = _t3
+    out[3, 4] = _t7
+    out[3, 6] = _t3
+    out[3, 7] = _t7
+    out[4, 0] = _t4
+    out[4, 1] = _t6
+    out[4, 3] = _t3
+    out[4, 4] = _t7
+    out[4, 5] = 1
+    out[4, 6] = _t3
+    out[4, 7] = _t7
+    out[5, 0] = _t4
+    out[5, 1] = _t6
+    out[5, 3] = _t3
+    out[5, 4] = _t7
+    out[5, 6] = _t3
+    out[5, 7] = _t7
+    out[5, 8] = 1
+    out[6, 0] = _t11
+    out[6, 1] = _t12
+    out[6, 3] = -_t11
+    out[6, 4] = -_t12
+    out[7, 0] = _t18
+    out[7, 1] = _t19
+    out[7, 6] = -_t18
+    out[7, 7] = -_t19
+    out[8, 0] = _t22*(_t1*_t21 + _t20*(_t15 + y2))
+    out[8, 1] = _t22*(_t0*_t23 - _t20*(_t13 + x2))
+    out[8, 3] = _t22*(_t14*_t21 - _t16*_t20)
+    out[8, 4] = _t22*(_t14*_t20 + _t16*_t21)
+    out[8, 6] = _t22*(_t20*_t9 + _t21*_t8)
+    out[8, 7] = _t22*(-_t20*_t8 + _t23*_t9)
+
+
+def inverse_jacobian_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
+    """Inverse Jacobian dR/dC of one configuration: cluster state (9,) -> out (9, 9)."""
+    thetac = V[2]
+    p = V[6]
+    q = V[7]
+    beta = V[8]
+    _t0 = math.cos(thetac)
+    _t1 = p**2
+    _t2 = q**2
+    _t3 = math.cos(beta)
+    _t4 = _t3*q
+    _t5 = math.sqrt(_t1 + _t2 + 2*_t4*p)
+    _t6 = (1/3)*_t5
+    _t7 = _t4 + p
+    _t8 = math.sin(thetac)
+    _t9 = 1/_t5
+    _t10 = (1/3)*_t9
+    _t11 = _t10*_t8
+    _t12 = _t11*_t7
+    _t13 = _t3*p + q
+    _t14 = math.sin(beta)
+    _t15 = _t14*q
+    _t16 = _t15*p
+    _t17 = -_t6*_t8
+    _t18 = _t0*_t10
+    _t19 = _t13*_t18
+    _t20 = thetac + math.atan2(_t15, _t7)
+    _t21 = math.cos(_t20)
+    _t22 = _t21*p
+    _t23 = -1/3*_t0*_t5
+    _t24 = math.sin(_t20)
+    _t25 = _t14**2
+    _t26 = _t2*_t25
+    _t27 = 1/(_t26 + _t7**2)
+    _t28 = _t15*_t27
+    _t29 = -1/3*_t13*_t8*_t9
+    _t30 = _t14*_t27
+    _t31 = _t1*_t30
+    _t32 = _t11*_t14
+    _t33 = _t27*(_t25*q + _t3*_t7)
+    _t34 = p*q
+    _t35 = _t24*p
+    _t36 = -1/3*_t0*_t7*_t9
+    _t37 = _t14*_t18
+    _t38 = _t20 - beta
+    _t39 = math.cos(_t38)
+    _t40 = _t2*_t30
+    _t41 = math.sin(_t38)
+    _t42 = _t28*p
+    _t43 = _t26*_t27 + _t27*_t4*_t7 - 1
+    out[:, :] = 0.0
+    out[0, 0] = 1
+    out[0, 2] = _t0*_t6
+    out[0, 6] = _t12
+    out[0, 7] = _t11*_t13
+    out[0, 8] = -_t11*_t16
+    out[1, 1] = 1
+    out[1, 2] = _t17
+    out[1, 6] = _t18*_t7
+    out[1, 7] = _t19
+    out[1, 8] = -_t16*_t18
+    out[2, 2] = -1
+    out[2, 3] = 1
+    out[3, 0] = 1
+    out[3, 2] = -_t22 - _t23
+    out[3, 6] = _t12 + _t22*_t28 - _t24
+    out[3, 7] = -_t21*_t31 - _t29
+    out[3, 8] = -_t34*(_t21*_t33 + _t32)
+    out[4, 1] = 1
+    out[4, 2] = _t17 + _t35
+    out[4, 6] = -_t21 - _t28*_t35 - _t36
+    out[4, 7] = _t19 + _t24*_t31
+    out[4, 8] = _t34*(_t24*_t33 - _t37)
+    out[5, 2] = -1
+    out[5, 4] = 1
+    out[6, 0] = 1
+    out[6, 2] = -_t23 - _t39*q
+    out[6, 6] = _t12 + _t39*_t40
+    out[6, 7] = -_t29 - _t39*_t42 - _t41
+    out[6, 8] = -q*(_t32*p + _t39*_t43)
+    out[7, 1] = 1
+    out[7, 2] = _t17 + _t41*q
+    out[7, 6] = -_t36 - _t40*_t41
+    out[7, 7] = _t19 - _t39 + _t41*_t42
+    out[7, 8] = q*(-_t37*p + _t41*_t43)
+    out[8, 2] = -1
+    out[8, 5] = 1

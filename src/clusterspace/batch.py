@@ -1,0 +1,235 @@
+"""Monte Carlo batches: many seeded episodes of one mission, optionally over a grid of parameter values.
+
+:func:`simulate_batch` runs ``len(seeds)`` episodes for every point of the parameter grid ``vary`` and
+returns a :class:`BatchResult` of per-episode metrics (the keys of ``metrics.json``), optionally with each
+episode's trajectories. An episode's figures equal those of ``cs.simulate(mission, seed)`` for the same
+varied mission: episodes never share random streams.
+
+Episodes are split into chunks (``chunk_size``, about 100) that run as one batched simulation each; pass
+any :class:`concurrent.futures.Executor` to spread the chunks — a process pool, or a Dask cluster through
+``distributed.Client(address).get_executor()``. Without one the chunks run here, one after another.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from concurrent.futures import Executor, Future
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from clusterspace.missions import Mission
+from clusterspace.result import SimResult
+from clusterspace.sim import run_episodes
+
+__all__ = ["BatchResult", "apply_parameters", "flatten_metrics", "simulate_batch"]
+
+Engine = Literal["auto", "plain", "compiled"]
+#: A parameter that is not a mission field: the 1σ (m) of a Gaussian offset added to every robot's initial
+#: position, drawn per episode from its own stream (``numpy.random.default_rng([seed, 1])``).
+INITIAL_JITTER = "initial_jitter"
+
+
+def _replace_path(obj: Any, path: Sequence[str], value: object, full: str) -> Any:
+    """``obj`` (a frozen dataclass) with the field at ``path`` set to ``value``."""
+    if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
+        raise KeyError(f"cannot vary {full!r}: {'.'.join(path)} is not inside a parameter section")
+    names = [f.name for f in dataclasses.fields(obj)]
+    head = path[0]
+    if head not in names:
+        raise KeyError(f"cannot vary {full!r}: {type(obj).__name__} has no field {head!r}; "
+                       f"its fields are {', '.join(names)}")
+    if len(path) == 1:
+        current = getattr(obj, head)
+        if isinstance(current, bool) or not isinstance(current, int | float) or current is None:
+            raise KeyError(f"cannot vary {full!r}: only numeric fields can be varied "
+                           f"(it is {type(current).__name__})")
+        number = float(value)  # type: ignore[arg-type]
+        new = int(number) if isinstance(current, int) and number.is_integer() else number
+        return dataclasses.replace(obj, **{head: new})
+    return dataclasses.replace(obj, **{head: _replace_path(getattr(obj, head), path[1:], value, full)})
+
+
+def apply_parameters(mission: Mission, values: Mapping[str, float]) -> Mission:
+    """``mission`` with dotted fields changed, e.g. ``{"tracker.latency": 0.3, "control.position.kp": 1}``.
+
+    Raises ``KeyError`` naming the field for an unknown path and ``ValueError`` for a value the
+    parameter's own validation rejects. :data:`INITIAL_JITTER` is handled by :func:`simulate_batch`.
+    """
+    for key, value in values.items():
+        if key == INITIAL_JITTER:
+            continue
+        mission = _replace_path(mission, key.split("."), value, key)
+    return mission
+
+
+def _jittered(mission: Mission, seed: int, sigma: float) -> Mission:
+    if sigma == 0.0:
+        return mission
+    rng = np.random.default_rng([seed, 1])
+    offsets = rng.normal(0.0, sigma, (len(mission.initial_poses), 2))
+    poses = tuple((x + float(dx), y + float(dy), a)
+                  for (x, y, a), (dx, dy) in zip(mission.initial_poses, offsets, strict=True))
+    return mission.replace(initial_poses=poses)
+
+
+def flatten_metrics(metrics: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested metrics as flat columns: ``shape_rmse.p``, ``obstacle_clearance.0``, ``status_ticks.ok``."""
+    flat: dict[str, Any] = {}
+    for key, value in metrics.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            flat.update(flatten_metrics(value, f"{name}."))
+        elif isinstance(value, list | tuple):
+            flat.update(flatten_metrics({str(i): v for i, v in enumerate(value)}, f"{name}."))
+        else:
+            flat[name] = value
+    return flat
+
+
+@dataclasses.dataclass(frozen=True)
+class _Chunk:
+    missions: tuple[Mission, ...]
+    seeds: tuple[int, ...]
+    duration: float | None
+    engine: Engine
+    keep: bool
+
+
+def _run_chunk(chunk: _Chunk) -> tuple[list[dict[str, Any]], list[SimResult] | None]:
+    """One batched simulation (runs in a worker when an executor is given)."""
+    results = run_episodes(list(chunk.missions), list(chunk.seeds), duration=chunk.duration,
+                           engine=chunk.engine)
+    return [r.metrics for r in results], results if chunk.keep else None
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class BatchResult:
+    """Per-episode figures of a batch: episode ``i`` ran ``seeds[i]`` with ``parameters[i]``."""
+
+    mission: Mission
+    seeds: tuple[int, ...]
+    parameters: tuple[dict[str, float], ...]
+    metrics: tuple[dict[str, Any], ...]
+    results: tuple[SimResult, ...] | None = None   # trajectories, when kept
+
+    def __len__(self) -> int:
+        return len(self.seeds)
+
+    def table(self) -> dict[str, NDArray[Any]]:
+        """Columns of the per-episode table: ``episode``, ``seed``, the varied parameters, the metrics
+        flattened (numbers as float arrays with NaN for missing, text as object arrays)."""
+        rows = [{"episode": i, "seed": s, **p, **flatten_metrics(m)}
+                for i, (s, p, m) in enumerate(zip(self.seeds, self.parameters, self.metrics, strict=True))]
+        names = list(dict.fromkeys(k for row in rows for k in row))
+        columns: dict[str, NDArray[Any]] = {}
+        for name in names:
+            values = [row.get(name) for row in rows]
+            if all(v is None or (isinstance(v, int | float) and not isinstance(v, bool)) for v in values):
+                columns[name] = np.array([np.nan if v is None else v for v in values], dtype=np.float64)
+            elif all(isinstance(v, bool) or v is None for v in values):
+                columns[name] = np.array([np.nan if v is None else float(v) for v in values])
+            else:
+                columns[name] = np.array(["" if v is None else str(v) for v in values], dtype=object)
+        for name in ("episode", "seed"):
+            columns[name] = columns[name].astype(np.int64)
+        return columns
+
+    @property
+    def failures(self) -> list[tuple[int, str]]:
+        """``(episode, reason)`` of every episode that stopped early."""
+        return [(i, m["failure"]) for i, m in enumerate(self.metrics) if m.get("failure")]
+
+    def summary(self) -> dict[str, Any]:
+        """Mean, standard deviation, extremes and 5/50/95th percentiles of every numeric metric (over the
+        episodes where it is defined), and the failures."""
+        stats: dict[str, dict[str, float | int]] = {}
+        skip = {"episode", "seed", *(k for p in self.parameters for k in p)}
+        for name, column in self.table().items():
+            if name in skip or column.dtype == object:
+                continue
+            values = column[np.isfinite(column)]
+            if values.size == 0:
+                continue
+            p5, p50, p95 = np.percentile(values, [5, 50, 95])
+            stats[name] = {"count": int(values.size), "mean": float(values.mean()),
+                           "std": float(values.std(ddof=1)) if values.size > 1 else 0.0,
+                           "min": float(values.min()), "p5": float(p5), "p50": float(p50),
+                           "p95": float(p95), "max": float(values.max())}
+        return {"episodes": len(self), "failures": len(self.failures),
+                "failed_episodes": [{"episode": i, "reason": r} for i, r in self.failures],
+                "metrics": stats}
+
+
+def _grid(vary: Mapping[str, Sequence[float]] | None) -> list[dict[str, float]]:
+    if not vary:
+        return [{}]
+    keys = list(vary)
+    for key, values in vary.items():
+        if len(values) == 0:
+            raise ValueError(f"vary {key!r}: give at least one value")
+    return [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*(vary[k] for k in keys))]
+
+
+def _chunks(items: Sequence[tuple[Mission, int]], size: int) -> Iterator[Sequence[tuple[Mission, int]]]:
+    for start in range(0, len(items), size):
+        yield items[start:start + size]
+
+
+def simulate_batch(mission: Mission, seeds: Sequence[int] | int, *,
+                   vary: Mapping[str, Sequence[float]] | None = None, duration: float | None = None,
+                   executor: Executor | None = None, chunk_size: int = 100,
+                   keep_trajectories: bool = False, engine: Engine = "auto",
+                   progress: Callable[[int, int], None] | None = None) -> BatchResult:
+    """Run ``seeds`` (a sequence, or a count meaning ``0 .. N-1``) for every point of the grid ``vary``.
+
+    ``vary`` maps dotted mission fields (``"tracker.position_noise"``, ``"tracker.latency"``,
+    ``"control.position.kp"``, ``"robots.max_speed"``, ...) or ``"initial_jitter"`` (m) to lists of values;
+    the episodes are the Cartesian product of the values times the seeds. ``executor`` spreads chunks of
+    ``chunk_size`` episodes over workers. Episode order: grid point by grid point, seed by seed.
+    """
+    seed_list = list(range(seeds)) if isinstance(seeds, int) else [int(s) for s in seeds]
+    if not seed_list:
+        raise ValueError("a batch needs at least one seed")
+    if chunk_size < 1:
+        raise ValueError(f"chunk_size must be at least 1, got {chunk_size}")
+    points = _grid(vary)
+    episodes: list[tuple[Mission, int]] = []
+    parameters: list[dict[str, float]] = []
+    for point in points:
+        varied = apply_parameters(mission, point)
+        sigma = float(point.get(INITIAL_JITTER, 0.0))
+        for seed in seed_list:
+            episodes.append((_jittered(varied, seed, sigma), seed))
+            parameters.append(dict(point))
+    # Chunks never mix grid points: a batched simulation shares everything but poses, obstacles and goals.
+    per_point = len(seed_list)
+    chunks = [_Chunk(tuple(m for m, _ in part), tuple(s for _, s in part), duration, engine,
+                     keep_trajectories)
+              for p in range(len(points))
+              for part in _chunks(episodes[p * per_point:(p + 1) * per_point], chunk_size)]
+    outputs: list[tuple[list[dict[str, Any]], list[SimResult] | None] | None] = [None] * len(chunks)
+    done = 0
+    if executor is None:
+        for i, chunk in enumerate(chunks):
+            outputs[i] = _run_chunk(chunk)
+            done += len(chunk.seeds)
+            if progress:
+                progress(done, len(episodes))
+    else:
+        futures: list[Future[tuple[list[dict[str, Any]], list[SimResult] | None]]] = [
+            executor.submit(_run_chunk, chunk) for chunk in chunks]
+        for i, future in enumerate(futures):
+            outputs[i] = future.result()
+            done += len(chunks[i].seeds)
+            if progress:
+                progress(done, len(episodes))
+    metrics = [m for out in outputs if out is not None for m in out[0]]
+    kept = [r for out in outputs if out is not None and out[1] is not None for r in out[1]]
+    return BatchResult(mission=mission, seeds=tuple(s for _, s in episodes), parameters=tuple(parameters),
+                       metrics=tuple(metrics), results=tuple(kept) if keep_trajectories else None)
+
+

@@ -1,0 +1,313 @@
+"""Run logs in MCAP, readable by Foxglove with no set-up, and the live Foxglove WebSocket view.
+
+Every run writes ``run.mcap`` beside ``metrics.json``. Channels (``log_time`` is the run's time, ns):
+
+- ``/robots/truth``, ``/robots/measured`` (``foxglove.PosesInFrame``, frame ``world``): the true robot
+  poses and what the tracker reported (lost measurements omitted);
+- ``/target`` (``foxglove.PoseInFrame``): the true target, with a target;
+- ``/scene`` (``foxglove.SceneUpdate``): robots, the formation polygon, the target, and the obstacle and
+  avoidance regions, as a 3D scene;
+- ``/cluster/state``, ``/cluster/desired`` (JSON, with a JSON Schema): the cluster state with named
+  variables and units;
+- ``/commands`` (JSON): the body commands (v, v_lateral, ω) of every robot and the controller status;
+- ``/clusterspace/tick`` (JSON): every array of the result at that tick, for ``clusterspace replay``.
+
+The file's metadata record ``clusterspace`` holds the version, the mission exactly as run
+(:func:`clusterspace.config.dump_mission`), the text of the mission file it came from, its source and seed,
+so :func:`read_mcap` can rebuild the :class:`~clusterspace.result.SimResult` and its metrics.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from clusterspace import __version__
+from clusterspace.avoidance import ObstacleField
+from clusterspace.clusters import ClusterDefinition
+from clusterspace.missions import Mission
+from clusterspace.result import STATUS_NAMES, SimResult
+
+__all__ = ["TICK_SCHEMA", "LiveView", "RunRecorder", "read_mcap", "write_mcap"]
+
+Array = NDArray[np.float64]
+
+_NUMBERS = {"type": "array", "items": {"type": ["number", "null"]}}
+#: JSON Schema of the ``/clusterspace/tick`` messages (NaN is written as null).
+TICK_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "properties": {
+        "t": {"type": "number"}, "status": {"type": "string", "enum": list(STATUS_NAMES)},
+        "condition": {"type": ["number", "null"]},
+        **{name: _NUMBERS for name in ("robots", "measured_robots", "target", "measured_target",
+                                       "target_estimate", "cluster", "desired", "desired_velocity",
+                                       "commands", "obstacles", "measured_obstacles")},
+        "stalled": {"type": "array", "items": {"type": "boolean"}},
+    },
+    "required": ["t", "status", "robots", "cluster", "desired", "commands"],
+    "additionalProperties": False,
+}
+_STATE_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "properties": {"variables": {"type": "array", "items": {"type": "string"}},
+                   "units": {"type": "array", "items": {"type": "string"}},
+                   "values": _NUMBERS, **{"by_name": {"type": "object"}}},
+    "required": ["variables", "values"],
+}
+_COMMAND_SCHEMA: dict[str, Any] = {
+    "type": "object",
+    "properties": {"v_forward": _NUMBERS, "v_lateral": _NUMBERS, "omega": _NUMBERS,
+                   "status": {"type": "string"}},
+    "required": ["v_forward", "v_lateral", "omega"],
+}
+_COLORS = [(0.84, 0.15, 0.16), (0.17, 0.63, 0.17), (0.12, 0.47, 0.71), (1.0, 0.5, 0.05),
+           (0.58, 0.4, 0.74), (0.55, 0.34, 0.29), (0.89, 0.47, 0.76), (0.5, 0.5, 0.5)]
+
+
+def _list(values: Array) -> list[float | None]:
+    return [None if not math.isfinite(v) else float(v) for v in np.asarray(values, dtype=float).ravel()]
+
+
+class RunRecorder:
+    """Logs a run tick by tick to an MCAP file and/or a live Foxglove server (a context manager).
+
+    ``mcap_path`` None: no file; ``live``: a :class:`LiveView` to publish to as well.
+    """
+
+    def __init__(self, mission: Mission, definition: ClusterDefinition, *, mcap_path: Path | None = None,
+                 live: LiveView | None = None, mission_text: str | None = None) -> None:
+        import foxglove
+        from foxglove.channels import PoseInFrameChannel, PosesInFrameChannel, SceneUpdateChannel
+
+        self.mission, self.definition = mission, definition
+        self.context = live.context if live is not None else foxglove.Context()
+        self.writer = None
+        if mcap_path is not None:
+            from clusterspace.config import dump_mission
+
+            self.writer = foxglove.open_mcap(str(mcap_path), allow_overwrite=True, context=self.context)
+            self.writer.write_metadata("clusterspace", {
+                "version": __version__, "mission": mission.name, "source": mission.source,
+                "seed": str(mission.seed), "mission_yaml": dump_mission(mission),
+                "mission_file": mission_text or ""})
+        ctx = self.context
+        self.truth = PosesInFrameChannel("/robots/truth", context=ctx)
+        self.measured = PosesInFrameChannel("/robots/measured", context=ctx)
+        self.target = PoseInFrameChannel("/target", context=ctx)
+        self.scene = SceneUpdateChannel("/scene", context=ctx)
+        self.state = foxglove.Channel("/cluster/state", schema=_STATE_SCHEMA, context=ctx)
+        self.desired = foxglove.Channel("/cluster/desired", schema=_STATE_SCHEMA, context=ctx)
+        self.commands = foxglove.Channel("/commands", schema=_COMMAND_SCHEMA, context=ctx)
+        self.tick = foxglove.Channel("/clusterspace/tick", schema=TICK_SCHEMA, context=ctx)
+
+    def __enter__(self) -> RunRecorder:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Finish the MCAP file (the live view stays up until it is stopped)."""
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+
+    # -- messages ----------------------------------------------------------------------------------
+    @staticmethod
+    def _pose(x: float, y: float, yaw: float) -> Any:
+        from foxglove.messages import Pose, Quaternion, Vector3
+
+        return Pose(position=Vector3(x=float(x), y=float(y), z=0.0),
+                    orientation=Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2)))
+
+    def _stamp(self, t: float) -> Any:
+        from foxglove.messages import Timestamp
+
+        sec = math.floor(t)
+        return Timestamp(sec=sec, nsec=round((t - sec) * 1e9) % 1_000_000_000)
+
+    def _ring(self, center: Array, field: ObstacleField, radius: float, color: Any) -> Any:
+        from foxglove.messages import LinePrimitive, LinePrimitiveLineType, Point3
+
+        a = np.linspace(0, 2 * math.pi, 48, endpoint=False)
+        points = [Point3(x=float(center[0] + radius * field.nu * math.cos(u)),
+                         y=float(center[1] + radius * field.xi * math.sin(u)), z=0.0) for u in a]
+        return LinePrimitive(type=LinePrimitiveLineType.LineLoop, pose=self._pose(0, 0, 0),
+                             thickness=0.02, scale_invariant=False, points=points, color=color)
+
+    def _scene(self, t: float, poses: Array, target: Array, obstacles: Array, status: int) -> Any:
+        from foxglove.messages import (
+            Color,
+            LinePrimitive,
+            LinePrimitiveLineType,
+            Point3,
+            SceneEntity,
+            SceneUpdate,
+            SpherePrimitive,
+            TextPrimitive,
+            Vector3,
+        )
+
+        stamp = self._stamp(t)
+        entities = []
+        colors = [_COLORS[i % len(_COLORS)] for i in range(len(poses))]
+        spheres = [SpherePrimitive(pose=self._pose(*p), size=Vector3(x=0.4, y=0.4, z=0.2),
+                                   color=Color(r=c[0], g=c[1], b=c[2], a=1.0))
+                   for p, c in zip(poses, colors, strict=True)]
+        polygon = LinePrimitive(type=LinePrimitiveLineType.LineLoop, pose=self._pose(0, 0, 0),
+                                thickness=0.03, scale_invariant=False,
+                                points=[Point3(x=float(x), y=float(y), z=0.0) for x, y, _ in poses],
+                                color=Color(r=0.2, g=0.2, b=0.2, a=1.0))
+        above = self._pose(float(np.mean(poses[:, 0])), float(np.max(poses[:, 1])) + 0.6, 0)
+        label = TextPrimitive(pose=above, billboard=True, font_size=14, scale_invariant=True,
+                              color=Color(r=0.1, g=0.1, b=0.1, a=1.0),
+                              text=f"t = {t:.1f} s  {STATUS_NAMES[status]}")
+        entities.append(SceneEntity(timestamp=stamp, frame_id="world", id="formation", spheres=spheres,
+                                    lines=[polygon], texts=[label]))
+        soft, hard = Color(r=0.4, g=0.4, b=0.4, a=0.6), Color(r=0.8, g=0.1, b=0.1, a=0.9)
+        field = self.mission.avoidance.target
+        if np.all(np.isfinite(target)):
+            lines = [] if field is None else [self._ring(target, field, field.detection, soft),
+                                              self._ring(target, field, field.avoidance, hard)]
+            star = SpherePrimitive(pose=self._pose(target[0], target[1], 0),
+                                   size=Vector3(x=0.3, y=0.3, z=0.3),
+                                   color=Color(r=1.0, g=0.84, b=0.0, a=1.0))
+            entities.append(SceneEntity(timestamp=stamp, frame_id="world", id="target", spheres=[star],
+                                        lines=lines))
+        for i, obstacle in enumerate(self.mission.obstacles):
+            c = obstacles[i]
+            entities.append(SceneEntity(
+                timestamp=stamp, frame_id="world", id=f"obstacle{i + 1}",
+                lines=[self._ring(c, obstacle.field, obstacle.field.detection, soft),
+                       self._ring(c, obstacle.field, obstacle.field.avoidance, hard)]))
+        return SceneUpdate(entities=entities)
+
+    def log(self, i: int, result: SimResult) -> None:
+        """Log tick ``i`` of ``result``."""
+        self.log_tick(t=float(result.t[i]), robots=result.robots[i], measured=result.measured_robots[i],
+                      target=result.target[i], measured_target=result.measured_target[i],
+                      target_estimate=result.target_estimate[i], cluster=result.cluster[i],
+                      desired=result.desired[i], desired_velocity=result.desired_velocity[i],
+                      commands=result.commands[i], status=int(result.status[i]),
+                      condition=float(result.condition[i]), obstacles=result.obstacles[i],
+                      measured_obstacles=result.measured_obstacles[i], stalled=result.stalled[i])
+
+    def log_tick(self, *, t: float, robots: Array, measured: Array, target: Array, measured_target: Array,
+                 target_estimate: Array, cluster: Array, desired: Array, desired_velocity: Array,
+                 commands: Array, status: int, condition: float, obstacles: Array,
+                 measured_obstacles: Array, stalled: NDArray[np.bool_]) -> None:
+        """Log one tick (arrays of one episode, shapes as in :class:`SimResult`)."""
+        from foxglove.messages import PoseInFrame, PosesInFrame
+
+        ns = round(t * 1e9)
+        stamp = self._stamp(t)
+        poses = np.asarray(robots, dtype=float).reshape(-1, 3)
+        self.truth.log(PosesInFrame(timestamp=stamp, frame_id="world",
+                                    poses=[self._pose(*p) for p in poses]), log_time=ns)
+        seen = np.asarray(measured, dtype=float).reshape(-1, 3)
+        self.measured.log(PosesInFrame(timestamp=stamp, frame_id="world",
+                                       poses=[self._pose(*p) for p in seen if np.all(np.isfinite(p))]),
+                          log_time=ns)
+        if np.all(np.isfinite(target)):
+            self.target.log(PoseInFrame(timestamp=stamp, frame_id="world",
+                                        pose=self._pose(target[0], target[1], 0.0)), log_time=ns)
+        self.scene.log(self._scene(t, poses, np.asarray(target), np.asarray(obstacles), status), log_time=ns)
+        d = self.definition
+        for channel, values in ((self.state, cluster), (self.desired, desired)):
+            listed = _list(values)
+            channel.log({"variables": list(d.variables), "units": list(d.units), "values": listed,
+                         "by_name": dict(zip(d.variables, listed, strict=True))}, log_time=ns)
+        body = np.asarray(commands, dtype=float).reshape(-1, 3)
+        self.commands.log({"v_forward": _list(body[:, 0]), "v_lateral": _list(body[:, 1]),
+                           "omega": _list(body[:, 2]), "status": STATUS_NAMES[status]}, log_time=ns)
+        self.tick.log({
+            "t": t, "status": STATUS_NAMES[status], "condition": _list(np.array([condition]))[0],
+            "robots": _list(robots), "measured_robots": _list(measured), "target": _list(target),
+            "measured_target": _list(measured_target), "target_estimate": _list(target_estimate),
+            "cluster": _list(cluster), "desired": _list(desired), "desired_velocity": _list(desired_velocity),
+            "commands": _list(commands), "obstacles": _list(obstacles),
+            "measured_obstacles": _list(measured_obstacles), "stalled": [bool(s) for s in stalled]},
+            log_time=ns)
+
+
+class LiveView:
+    """A Foxglove WebSocket server on ``host:port`` (127.0.0.1 by default) that a RunRecorder publishes
+    to; open Foxglove and connect to ``ws://host:port``. Stop it with :meth:`stop`."""
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 8765, name: str = "clusterspace") -> None:
+        import foxglove
+
+        self.context = foxglove.Context()
+        self.server = foxglove.start_server(name=name, host=host, port=port, context=self.context)
+        self.port = int(self.server.port)
+
+    def stop(self) -> None:
+        self.server.stop()
+
+
+def write_mcap(result: SimResult, path: Path, mission_text: str | None = None) -> Path:
+    """Write ``result`` as ``run.mcap`` (see the module doc)."""
+    with RunRecorder(result.mission, result.definition, mcap_path=path, mission_text=mission_text) as rec:
+        for i in range(len(result.t)):
+            rec.log(i, result)
+    return path
+
+
+def _array(values: Sequence[float | None]) -> Array:
+    return np.array([np.nan if v is None else v for v in values], dtype=np.float64)
+
+
+def read_mcap(path: Path) -> tuple[SimResult, str]:
+    """Rebuild the result of a run from its ``run.mcap``: returns the result (with metrics recomputed
+    from the log) and the text of the mission file (the mission as run, when there was no file)."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+
+    from clusterspace.config import parse_mission
+    from clusterspace.errors import MissionError
+    from clusterspace.metrics import compute_metrics
+
+    ticks: list[dict[str, Any]] = []
+    meta: dict[str, str] = {}
+    try:
+        with open(path, "rb") as fh:
+            reader = make_reader(fh)
+            for record in reader.iter_metadata():
+                if record.name == "clusterspace":
+                    meta = dict(record.metadata)
+            for _, _, message in reader.iter_messages(topics=["/clusterspace/tick"]):
+                ticks.append(json.loads(message.data))
+    except (McapError, OSError, ValueError, EOFError) as exc:
+        raise MissionError(f"{path}: not a readable MCAP run log ({type(exc).__name__}: {exc})") from None
+    if not meta.get("mission_yaml"):
+        raise MissionError(f"{path}: not a clusterspace run log (no mission in its metadata)")
+    if not ticks:
+        raise MissionError(f"{path}: the log has no /clusterspace/tick messages")
+    mission = parse_mission(meta["mission_yaml"], source=meta.get("source", str(path)))
+    mission = mission.replace(seed=int(meta.get("seed", mission.seed)))
+    definition = mission.definition()
+    n, k = definition.n_robots, len(mission.obstacles)
+
+    def stack(name: str, shape: tuple[int, ...]) -> Array:
+        return np.stack([_array(tick[name]).reshape(shape) if tick.get(name) else np.full(shape, np.nan)
+                         for tick in ticks])
+
+    status = np.array([STATUS_NAMES.index(tick["status"]) for tick in ticks], dtype=np.int8)
+    result = SimResult(
+        mission=mission, definition=definition, t=_array([tick["t"] for tick in ticks]),
+        robots=stack("robots", (3 * n,)), target=stack("target", (2,)), cluster=stack("cluster", (3 * n,)),
+        desired=stack("desired", (3 * n,)), desired_velocity=stack("desired_velocity", (3 * n,)),
+        measured_robots=stack("measured_robots", (3 * n,)), measured_target=stack("measured_target", (2,)),
+        obstacles=stack("obstacles", (k, 2)) if k else np.zeros((len(ticks), 0, 2)),
+        measured_obstacles=stack("measured_obstacles", (k, 2)) if k else np.zeros((len(ticks), 0, 2)),
+        target_estimate=stack("target_estimate", (4,)), commands=stack("commands", (n, 3)), status=status,
+        condition=_array([tick.get("condition") for tick in ticks]),
+        stalled=np.array([tick.get("stalled", [False] * n) for tick in ticks], dtype=bool), metrics={})
+    result.metrics.update(compute_metrics(result))
+    return result, meta.get("mission_file") or meta["mission_yaml"]

@@ -1,0 +1,304 @@
+"""The live bridge: a mission's :class:`~clusterspace.controller.ClusterController` driving ROS 2 robots.
+
+At the mission's control rate (``tracker.rate``) the bridge takes the newest pose of every robot, of the
+target and of the obstacles that arrived since the previous tick (bodies with no new pose are NaN: the
+controller holds and ages them, exactly as in the simulator), calls ``ClusterController(mission, 1).step``
+and publishes each robot's ``geometry_msgs/Twist``, clipped to the robot limits and slew-limited with
+:func:`~clusterspace.robots.limit_commands`, once per tick. It also publishes the measured and desired
+cluster states for monitoring (``std_msgs/Float64MultiArray``, see :func:`monitoring_labels`).
+
+Safety (the ``safety`` code of every tick, :data:`SAFETY_NAMES`): every robot gets a zero Twist while
+any pose has not arrived yet or is older than ``watchdog.pose_timeout`` (wall clock), when a tick
+publishes later than ``watchdog.max_lag`` after its schedule (the controller fell behind), while the
+e-stop topic (``std_msgs/Bool``) last said ``true``, and if the controller raises. On leaving — the
+duration is over, Ctrl-C or SIGTERM (set ``stop``) — it sends zero commands before closing the session.
+
+Run it with ``clusterspace bridge MISSION --robots bridge.yaml`` or ``python -m clusterspace.ros2.bridge``.
+"""
+
+from __future__ import annotations
+
+import collections
+import csv
+import dataclasses
+import logging
+import math
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import IO, TYPE_CHECKING, TextIO
+
+import numpy as np
+from numpy.typing import NDArray
+
+from clusterspace.controller import ClusterController, ControlOutput
+from clusterspace.missions import Mission
+from clusterspace.robots import limit_commands
+from clusterspace.ros2.config import BridgeConfig
+from clusterspace.ros2.node import Callback, Node, Publisher
+from clusterspace.ros2.wire import Attachment, Codec, QoS
+
+if TYPE_CHECKING:
+    from clusterspace.recording import RunRecorder
+
+__all__ = ["SAFETY_NAMES", "BridgeSummary", "monitoring_labels", "run_bridge"]
+
+Array = NDArray[np.float64]
+log = logging.getLogger("clusterspace.ros2")
+
+#: Why the bridge sent what it sent, per tick (``safety`` in the log and the monitoring topics).
+SAFETY_NAMES: tuple[str, ...] = (
+    "ok",        # 0: controller commands (clipped and slew-limited)
+    "waiting",   # 1: some pose has not arrived yet: all robots stopped
+    "stale",     # 2: some pose is older than watchdog.pose_timeout: all robots stopped
+    "behind",    # 3: the tick published later than watchdog.max_lag: all robots stopped
+    "estop",     # 4: the e-stop topic says true: all robots stopped
+    "fault",     # 5: the controller raised: all robots stopped
+)
+OK, WAITING, STALE, BEHIND, ESTOP, FAULT = range(6)
+#: Zero commands sent on shutdown (a few, in case one is lost).
+SHUTDOWN_REPEATS = 3
+
+
+def monitoring_labels(variables: Sequence[str]) -> str:
+    """The label of the monitoring arrays' one dimension: ``"t,status,safety,<variables>"``.
+
+    ``data`` holds the mission time (s), the controller status (index into
+    ``clusterspace.result.STATUS_NAMES``), the bridge safety code (index into :data:`SAFETY_NAMES`), then
+    the 3n cluster variables in the cluster definition's order (SI units, radians).
+    """
+    return ",".join(("t", "status", "safety", *variables))
+
+
+class _Inbox:
+    """The newest pose of each tracked body and when it arrived (monotonic s), filled by Zenoh threads."""
+
+    def __init__(self, count: int) -> None:
+        self._lock = threading.Lock()
+        self._poses = np.full((count, 3), np.nan)
+        self._arrived = np.full(count, -np.inf)
+        self._fresh = np.zeros(count, dtype=bool)
+
+    def put(self, index: int, pose: tuple[float, float, float]) -> None:
+        with self._lock:
+            self._poses[index] = pose
+            self._arrived[index] = time.monotonic()
+            self._fresh[index] = True
+
+    def take(self, now: float) -> tuple[Array, Array]:
+        """Poses ``(m, 3)`` that arrived since the last call (NaN otherwise) and every pose's age ``(m,)``."""
+        with self._lock:
+            poses = np.where(self._fresh[:, None], self._poses, np.nan)
+            ages = now - self._arrived
+            self._fresh[:] = False
+        return poses, ages
+
+
+@dataclasses.dataclass(frozen=True)
+class BridgeSummary:
+    """What a bridge run did."""
+
+    ticks: int
+    duration: float                      # s of mission time run
+    safety_ticks: dict[str, int]         # ticks per SAFETY_NAMES entry
+    tracking_rmse: tuple[float, float] | None  # (x, y) m: measured centroid vs desired after the transient
+    errors: str                          # rejected messages per topic and reason
+
+    def text(self, name: str) -> str:
+        rmse = ("n/a" if self.tracking_rmse is None
+                else f"{self.tracking_rmse[0]:.4f} m / {self.tracking_rmse[1]:.4f} m")
+        stops = ", ".join(f"{k} {v}" for k, v in self.safety_ticks.items() if v) or "none"
+        return (f"bridge {name}: {self.ticks} ticks, {self.duration:.1f} s\n"
+                f"  {'tracking RMSE x / y':<24} {rmse}\n"
+                f"  {'ticks by safety state':<24} {stops}\n"
+                f"  {'rejected messages':<24} {self.errors}")
+
+
+class _Bridge:
+    """The per-run state: node entities, inbox, controller and the last commands sent."""
+
+    def __init__(self, mission: Mission, config: BridgeConfig, node: Node) -> None:
+        self.mission, self.config, self.node = mission, config, node
+        self.controller = ClusterController(mission, 1)
+        self.n = self.controller.n
+        self.bodies = [*config.robots, *([config.target] if config.target else []), *config.obstacles]
+        self.inbox = _Inbox(len(self.bodies))
+        self.estop = False
+        for i, body in enumerate(self.bodies):
+            node.subscribe(body.pose_topic, body.pose_type, self._pose_callback(i), QoS(depth=5))
+        node.subscribe(config.estop_topic, "std_msgs/msg/Bool", self._on_estop, QoS(depth=5))
+        self.commands: list[Publisher] = []
+        for body in config.robots:
+            assert body.cmd_vel_topic is not None
+            self.commands.append(node.publisher(body.cmd_vel_topic, "geometry_msgs/msg/Twist"))
+        self.cluster_pub = node.publisher(config.cluster_topic, "std_msgs/msg/Float64MultiArray")
+        self.desired_pub = node.publisher(config.desired_topic, "std_msgs/msg/Float64MultiArray")
+        self.labels = monitoring_labels(self.controller.definition.variables)
+        self.sent = np.zeros((self.n, 3))
+
+    def _pose_callback(self, index: int) -> Callback:
+        def on_pose(message: object, attachment: Attachment | None) -> None:
+            self.inbox.put(index, Codec.pose_of(message))
+        return on_pose
+
+    def _on_estop(self, message: object, attachment: Attachment | None) -> None:
+        value = getattr(message, "data", None)
+        if not isinstance(value, bool):
+            raise TypeError(f"expected std_msgs/Bool, got {type(message).__name__}")
+        if value != self.estop:
+            log.warning("e-stop %s", "engaged: stopping every robot" if value else "released")
+        self.estop = value
+
+    def send(self, body: Array) -> None:
+        codec = self.node.codec
+        for publisher, (v, vl, w) in zip(self.commands, body, strict=True):
+            publisher.publish(codec.twist(v, vl, w))
+        self.sent = body
+
+    def stop_all(self) -> None:
+        self.send(np.zeros((self.n, 3)))
+
+    def monitor(self, t: float, out: ControlOutput | None, safety: int) -> None:
+        codec, size = self.node.codec, self.controller.definition.size
+        status = float(out.status[0]) if out is not None else float("nan")
+        cluster = out.cluster[0] if out is not None else np.full(size, np.nan)
+        desired = out.desired[0] if out is not None else np.full(size, np.nan)
+        head = [t, status, float(safety)]
+        self.cluster_pub.publish(codec.float64_array(self.labels, [*head, *cluster]))
+        self.desired_pub.publish(codec.float64_array(self.labels, [*head, *desired]))
+
+
+def _safety(ages: Array, lag: float, estop: bool, config: BridgeConfig) -> tuple[int, str]:
+    """The safety code of a tick and a reason for the log."""
+    if estop:
+        return ESTOP, "e-stop"
+    never = ~np.isfinite(ages)
+    if never.any():
+        return WAITING, f"no pose yet from body {int(np.argmax(never)) + 1}"
+    old = ages > config.watchdog.pose_timeout
+    if old.any():
+        i = int(np.argmax(ages))
+        return STALE, f"pose of body {i + 1} is {ages[i]:.2f} s old"
+    if lag > config.watchdog.max_lag:
+        return BEHIND, f"tick {lag:.3f} s late"
+    return OK, ""
+
+
+def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None = None,
+               log_path: str | Path | None = None, stop: threading.Event | None = None,
+               out: TextIO | None = None, recorder: RunRecorder | None = None) -> BridgeSummary:
+    """Run ``mission`` live against the robots of ``config`` for ``duration`` s (the mission's by
+    default) or until ``stop`` is set; returns a :class:`BridgeSummary` (also printed to ``out``).
+
+    ``log_path`` receives one CSV row per tick: mission time, lag, controller status, safety code, the
+    measured and desired cluster states, and every robot's command. ``recorder`` (a
+    :class:`~clusterspace.recording.RunRecorder`) logs every tick to ``run.mcap`` and/or the live Foxglove
+    view; live, the robots' "truth" channel carries the measured poses (there is no other truth).
+    """
+    if len(config.robots) != len(mission.initial_poses):
+        raise ValueError(f"{config.source}: the bridge configuration has {len(config.robots)} robots, the "
+                         f"mission {len(mission.initial_poses)}")
+    duration = mission.duration if duration is None else duration
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"--duration must be positive, got {duration}")
+    stop = stop or threading.Event()
+    period = mission.tracker.period
+    transient = mission.metrics.transient
+    counts: collections.Counter[int] = collections.Counter()
+    errors: list[Array] = []
+    ticks = 0
+    log_file: IO[str] | None = open(log_path, "w", newline="", encoding="utf-8") if log_path else None  # noqa: SIM115
+    try:
+        with Node(config.node_name, config.transport, config.namespace) as node:
+            bridge = _Bridge(mission, config, node)
+            variables = bridge.controller.definition.variables
+            writer = csv.writer(log_file) if log_file else None
+            if writer:
+                writer.writerow(["t", "lag", "status", "safety", *[f"{v}" for v in variables],
+                                 *[f"{v}_desired" for v in variables],
+                                 *[f"{c}{i + 1}" for i in range(bridge.n) for c in ("v", "vl", "w")]])
+            m = len(bridge.bodies)
+            start = time.monotonic()
+            last_reason = ""
+            try:
+                k = 0
+                while k * period <= duration + 1e-9 and not stop.is_set():
+                    deadline = start + k * period
+                    if stop.wait(max(0.0, deadline - time.monotonic())):
+                        break
+                    t = k * period
+                    poses, ages = bridge.inbox.take(time.monotonic())
+                    robots = poses[None, :bridge.n]
+                    target = poses[None, bridge.n, :2] if config.target else None
+                    first_obstacle = bridge.n + int(config.target is not None)
+                    obstacles = poses[None, first_obstacle:m, :2] if config.obstacles else None
+                    output: ControlOutput | None
+                    try:
+                        output = bridge.controller.step(t, robots, target, obstacles)
+                        fault = ""
+                    except Exception as exc:  # a controller bug must stop the robots, not the loop
+                        output, fault = None, f"{type(exc).__name__}: {exc}"
+                    lag = time.monotonic() - deadline
+                    safety, reason = (FAULT, fault) if fault else _safety(ages, lag, bridge.estop, config)
+                    if safety == OK and output is not None:
+                        body = limit_commands(output.body[0], bridge.sent, mission.robots, period)
+                    else:
+                        body = np.zeros((bridge.n, 3))
+                    bridge.send(body)
+                    bridge.monitor(t, output, safety)
+                    if reason != last_reason and reason:
+                        log.warning("t = %.1f s: stopping every robot: %s", t, reason)
+                    elif last_reason and not reason:
+                        log.warning("t = %.1f s: resuming control", t)
+                    last_reason = reason
+                    counts[safety] += 1
+                    ticks += 1
+                    if output is not None and recorder is not None:
+                        flat = poses[:bridge.n].reshape(-1)
+                        recorder.log_tick(
+                            t=t, robots=flat, measured=flat,
+                            target=target[0] if target is not None else np.full(2, np.nan),
+                            measured_target=target[0] if target is not None else np.full(2, np.nan),
+                            target_estimate=output.target_estimate[0], cluster=output.cluster[0],
+                            desired=output.desired[0], desired_velocity=output.desired_velocity[0],
+                            commands=body, status=int(output.status[0]), condition=float(output.condition[0]),
+                            obstacles=obstacles[0] if obstacles is not None else np.zeros((0, 2)),
+                            measured_obstacles=obstacles[0] if obstacles is not None else np.zeros((0, 2)),
+                            stalled=output.stalled[0])
+                    if output is not None:
+                        if safety == OK and t >= transient:
+                            errors.append(output.desired[0, :2] - output.cluster[0, :2])
+                        if writer:
+                            writer.writerow([f"{t:.3f}", f"{lag:.4f}", int(output.status[0]), safety,
+                                             *[f"{v:.6g}" for v in output.cluster[0]],
+                                             *[f"{v:.6g}" for v in output.desired[0]],
+                                             *[f"{v:.6g}" for v in body.ravel()]])
+                    # After a long stall, skip the ticks that are already past rather than bursting.
+                    k = max(k + 1, math.floor((time.monotonic() - start) / period))
+            finally:
+                for _ in range(SHUTDOWN_REPEATS):
+                    bridge.stop_all()
+                    time.sleep(0.02)
+            error_text = node.error_summary()
+    finally:
+        if log_file:
+            log_file.close()
+    rmse = None
+    finite = [e for e in errors if np.all(np.isfinite(e))]
+    if finite:
+        e = np.asarray(finite)
+        rmse = (float(np.sqrt(np.mean(e[:, 0] ** 2))), float(np.sqrt(np.mean(e[:, 1] ** 2))))
+    summary = BridgeSummary(ticks=ticks, duration=max(ticks - 1, 0) * period,
+                            safety_ticks={name: counts[i] for i, name in enumerate(SAFETY_NAMES)},
+                            tracking_rmse=rmse, errors=error_text)
+    print(summary.text(mission.name), file=out or sys.stdout, flush=True)
+    return summary
+
+
+
+if __name__ == "__main__":  # pragma: no cover - python -m clusterspace.ros2.bridge
+    from clusterspace.ros2.commands import main
+
+    sys.exit(main("bridge"))

@@ -1,0 +1,218 @@
+"""The ``bridge``, ``fleet`` and ``router`` commands: argument parsing, signals and exit codes.
+
+``add_commands(subparsers, parser_class)`` adds ``bridge`` and ``fleet`` to the ``clusterspace``
+command; the same parsers serve ``python -m clusterspace.ros2.bridge`` / ``.fleet`` (see :func:`main`).
+User errors print one line on stderr and exit with status 2. SIGINT (Ctrl-C) and SIGTERM stop the loop
+cleanly: the bridge sends zero commands, every session is closed, and the exit status is 0.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import signal
+import sys
+import threading
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+from clusterspace.errors import ClusterspaceError
+
+__all__ = ["add_commands", "main", "stop_on_signals"]
+
+EXIT_USAGE = 2
+
+
+@contextmanager
+def stop_on_signals() -> Iterator[threading.Event]:
+    """An event set by SIGINT or SIGTERM while inside the block (the previous handlers come back after)."""
+    stop = threading.Event()
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        stop.set()
+
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stop
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def _config(args: argparse.Namespace, mission: Any, path: str | None) -> Any:
+    """The bridge configuration of ``path`` (defaults without one), with --connect/--domain applied."""
+    import dataclasses
+
+    from clusterspace.ros2.config import default_bridge_config, load_bridge_config
+
+    config = load_bridge_config(path, mission) if path else default_bridge_config(mission)
+    transport = config.transport
+    if args.connect:
+        transport = dataclasses.replace(transport, connect=tuple(args.connect), config_file=None)
+    if args.domain is not None:
+        if not 0 <= args.domain <= 232:
+            raise ValueError(f"--domain expects a ROS domain id 0..232, got {args.domain}")
+        transport = dataclasses.replace(transport, domain_id=args.domain)
+    if args.humble:
+        transport = dataclasses.replace(transport, humble=True)
+    return dataclasses.replace(config, transport=transport)
+
+
+def _logging(verbose: bool) -> None:
+    logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, stream=sys.stderr,
+                        format="%(name)s: %(levelname)s: %(message)s")
+
+
+def _cmd_bridge(args: argparse.Namespace) -> int:
+    from clusterspace.config import load_mission
+    from clusterspace.ros2.bridge import run_bridge
+
+    mission = load_mission(args.mission)
+    config = _config(args, mission, args.robots)
+    _logging(args.verbose)
+    from clusterspace.recording import LiveView, RunRecorder
+
+    view = LiveView(port=args.port) if args.live else None
+    if view is not None:
+        print(f"live view: connect Foxglove to ws://127.0.0.1:{view.port}", flush=True)
+    mcap = Path(args.mcap) if args.mcap else None
+    recorder = (RunRecorder(mission, mission.definition(), mcap_path=mcap, live=view)
+                if mcap is not None or view is not None else None)
+    try:
+        with stop_on_signals() as stop:
+            run_bridge(mission, config, duration=args.duration, log_path=args.log, stop=stop,
+                       recorder=recorder)
+    finally:
+        if recorder is not None:
+            recorder.close()
+        if view is not None:
+            view.stop()
+    return 0
+
+
+def _cmd_fleet(args: argparse.Namespace) -> int:
+    from clusterspace.config import load_mission
+    from clusterspace.ros2.fleet import parse_selection, run_fleet
+
+    mission = load_mission(args.mission)
+    config = _config(args, mission, args.config)
+    selection = parse_selection(args.robots, mission)
+    _logging(args.verbose)
+    with stop_on_signals() as stop:
+        run_fleet(mission, config, selection, duration=args.duration, seed=args.seed,
+                  cmd_timeout=args.cmd_timeout, stop=stop)
+    return 0
+
+
+def _transport_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--connect", action="append", metavar="ENDPOINT",
+                   help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable; overrides "
+                        "zenoh.connect of the configuration)")
+    p.add_argument("--domain", type=int, metavar="ID", help="ROS domain id (default: the configuration's, "
+                   "else ROS_DOMAIN_ID, else 0)")
+    p.add_argument("--humble", action="store_true", help="use the Humble wire format (no type hashes)")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+
+
+def add_commands(subparsers: Any, parser_class: type[argparse.ArgumentParser] | None = None) -> None:
+    """Add ``bridge`` and ``fleet`` to an ``add_subparsers()`` object.
+
+    The subcommand parsers are of the class given to ``add_subparsers(parser_class=...)``;
+    ``parser_class`` is only checked against it (so a CLI that passes its one-line-error parser gets it).
+    """
+    made_with = getattr(subparsers, "_parser_class", None)
+    if parser_class is not None and made_with is not None and not issubclass(made_with, parser_class):
+        raise TypeError(f"add_subparsers() was given {made_with.__name__}, not {parser_class.__name__}")
+    bridge = subparsers.add_parser(
+        "bridge", help="run a mission's controller live against ROS 2 robots (rmw_zenoh)",
+        description="Run the mission's cluster-space controller at its control rate against robots on "
+                    "ROS 2 over Zenoh (rmw_zenoh's wire format): subscribe to their poses and the "
+                    "target's, publish geometry_msgs/Twist commands and the cluster state. A watchdog "
+                    "stops every robot on a stale pose, a late tick or the e-stop topic; Ctrl-C and "
+                    "SIGTERM send zero commands before exiting. See docs/ros2.md.")
+    bridge.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
+    bridge.add_argument("--robots", metavar="BRIDGE_YAML",
+                        help="topic mapping and safety settings (default: /robot<i>/odom, /robot<i>/cmd_vel, "
+                             "/target/odom on a router at tcp/localhost:7447)")
+    bridge.add_argument("--log", metavar="FILE", help="write one CSV row per control tick")
+    bridge.add_argument("--mcap", metavar="FILE", help="log every tick to an MCAP file (opens in Foxglove)")
+    bridge.add_argument("--live", action="store_true",
+                        help="serve the run live on a Foxglove WebSocket (ws://127.0.0.1:PORT)")
+    bridge.add_argument("--port", type=int, default=8765, help="port of the live view (default 8765)")
+    _transport_options(bridge)
+    bridge.set_defaults(func=_cmd_bridge)
+
+    fleet = subparsers.add_parser(
+        "fleet", help="simulate a mission's robots and target as ROS 2 nodes",
+        description="Simulate the mission's robots (subscribing to Twist commands) and its target and "
+                    "obstacles, publishing their poses at the tracker rate with the mission's tracker "
+                    "noise and latency, over the same protocol as the bridge. See docs/ros2.md.")
+    fleet.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
+    fleet.add_argument("--robots", default="all", metavar="LIST",
+                       help="bodies to simulate: all (default), or e.g. 1,2,target or 3 or obstacles")
+    fleet.add_argument("--config", metavar="BRIDGE_YAML", help="the bridge's topic mapping (default topics "
+                       "without)")
+    fleet.add_argument("--seed", type=int, help="noise seed (default: the mission's)")
+    fleet.add_argument("--cmd-timeout", type=float, default=0.5, metavar="S",
+                       help="a robot stops when its last command is older (default 0.5 s)")
+    _transport_options(fleet)
+    fleet.set_defaults(func=_cmd_fleet)
+
+
+class _Parser(argparse.ArgumentParser):
+    """Errors are one line and exit status 2."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def _run(args: argparse.Namespace) -> int:
+    try:
+        status: int = args.func(args)
+    except (ClusterspaceError, ValueError, KeyError, OSError) as exc:
+        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+        print(f"clusterspace: error: {message}", file=sys.stderr)
+        return EXIT_USAGE
+    return status
+
+
+def main(command: str, argv: Sequence[str] | None = None) -> int:
+    """``python -m clusterspace.ros2.<command>``: the ``clusterspace <command>`` subcommand on its own."""
+    parser = _Parser(prog=f"python -m clusterspace.ros2.{command}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    add_commands(sub, _Parser)
+    return _run(parser.parse_args([command, *(sys.argv[1:] if argv is None else argv)]))
+
+
+def router_main(argv: Sequence[str] | None = None) -> int:
+    """``python -m clusterspace.ros2.router``: a Zenoh router (what ``ros2 run rmw_zenoh_cpp rmw_zenohd``
+    starts), for machines without ROS 2. Runs until SIGINT or SIGTERM."""
+    import zenoh
+
+    parser = _Parser(prog="python -m clusterspace.ros2.router",
+                     description="A Zenoh router for rmw_zenoh systems, without multicast scouting.")
+    parser.add_argument("--listen", action="append", metavar="ENDPOINT",
+                        help="endpoint to listen on (repeatable; default tcp/[::]:7447, rmw_zenohd's)")
+    args = parser.parse_args(argv)
+    config = zenoh.Config()
+    config.insert_json5("mode", '"router"')
+    config.insert_json5("listen/endpoints", json.dumps(args.listen or ["tcp/[::]:7447"]))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    with stop_on_signals() as stop:
+        try:
+            session = zenoh.open(config)
+        except zenoh.ZError as exc:
+            print(f"clusterspace: error: cannot start the router: {exc}", file=sys.stderr)
+            return EXIT_USAGE
+        try:
+            print(f"router {session.zid()} listening on {', '.join(args.listen or ['tcp/[::]:7447'])}",
+                  flush=True)
+            stop.wait()
+        finally:
+            session.close()  # type: ignore[no-untyped-call]
+    return 0

@@ -1,0 +1,199 @@
+"""Simulated robots, target and obstacles as ROS 2 nodes: the hardware side of the bridge, without hardware.
+
+Each selected robot subscribes to its ``geometry_msgs/Twist`` command topic and moves with the
+simulator's model (:func:`~clusterspace.robots.limit_commands` then :func:`~clusterspace.robots.integrate`
+at the mission's physics rate); the target and the obstacles follow their mission paths. Every body
+publishes its pose (``nav_msgs/Odometry`` or ``geometry_msgs/PoseStamped``, per the bridge
+configuration) at the tracker rate with the mission's tracker model: the pose of ``tracker.latency``
+ago, Gaussian noise and dropouts, drawn from a generator seeded by the mission seed and the selection.
+
+A robot whose last command is older than ``cmd_timeout`` stops, as real robot bases do. Run the bodies
+in one process or several (``--robots 1,2,target`` and ``--robots 3``), e.g. to kill one robot's
+process and watch the bridge's watchdog stop the others. Run it with ``clusterspace fleet MISSION`` or
+``python -m clusterspace.ros2.fleet``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import threading
+import time
+from typing import TextIO
+
+import numpy as np
+from numpy.typing import NDArray
+
+from clusterspace.missions import Mission
+from clusterspace.robots import integrate, limit_commands
+from clusterspace.ros2.config import BodyTopics, BridgeConfig
+from clusterspace.ros2.node import Callback, Node, Publisher
+from clusterspace.ros2.wire import Attachment, Codec, QoS
+from clusterspace.sensing import MeasurementNoise, TruthHistory
+
+__all__ = ["Selection", "parse_selection", "run_fleet"]
+
+Array = NDArray[np.float64]
+
+
+@dataclasses.dataclass(frozen=True)
+class Selection:
+    """Which bodies one fleet process simulates (0-based robot and obstacle indices)."""
+
+    robots: tuple[int, ...]
+    target: bool
+    obstacles: tuple[int, ...]
+
+    @property
+    def label(self) -> str:
+        """``"1_2_target"``: the selection as a node-name suffix."""
+        parts = [str(i + 1) for i in self.robots] + (["target"] if self.target else [])
+        parts += [f"obstacle{j + 1}" for j in self.obstacles]
+        return "_".join(parts)
+
+
+def parse_selection(text: str, mission: Mission) -> Selection:
+    """``"all"`` (default), or a comma-separated list of robot numbers (1-based), ``target``,
+    ``obstacles`` (all of them) and ``obstacle<j>``, e.g. ``"1,2,target"``."""
+    n, k = len(mission.initial_poses), len(mission.obstacles)
+    has_target = mission.target is not None
+    words = [w.strip() for w in text.split(",") if w.strip()]
+    if not words:
+        raise ValueError(f"--robots expects e.g. all, 1,2 or 3,target, got {text!r}")
+    robots: set[int] = set()
+    obstacles: set[int] = set()
+    target = False
+    for word in words:
+        if word == "all":
+            robots |= set(range(n))
+            obstacles |= set(range(k))
+            target = target or has_target
+        elif word == "target":
+            if not has_target:
+                raise ValueError(f"--robots: the {mission.mission.type} mission has no target")
+            target = True
+        elif word == "obstacles":
+            obstacles |= set(range(k))
+        elif word.startswith("obstacle") and word[8:].isdigit() and 1 <= int(word[8:]) <= k:
+            obstacles.add(int(word[8:]) - 1)
+        elif word.isdigit() and 1 <= int(word) <= n:
+            robots.add(int(word) - 1)
+        else:
+            raise ValueError(f"--robots: expected robot numbers 1..{n}, target, obstacles or obstacle1..{k}, "
+                             f"got {word!r}")
+    return Selection(tuple(sorted(robots)), target, tuple(sorted(obstacles)))
+
+
+class _Commands:
+    """The newest Twist per simulated robot and when it arrived (monotonic s)."""
+
+    def __init__(self, count: int) -> None:
+        self._lock = threading.Lock()
+        self.body = np.zeros((count, 3))
+        self.arrived = np.full(count, -np.inf)
+        self.received = np.zeros(count, dtype=np.int64)
+
+    def callback(self, index: int) -> Callback:
+        def on_twist(message: object, attachment: Attachment | None) -> None:
+            command = Codec.twist_of(message)
+            with self._lock:
+                self.body[index] = command
+                self.arrived[index] = time.monotonic()
+                self.received[index] += 1
+        return on_twist
+
+    def current(self, now: float, timeout: float) -> Array:
+        with self._lock:
+            live = (now - self.arrived) <= timeout
+            return np.where(live[:, None], self.body, 0.0)
+
+
+def run_fleet(mission: Mission, config: BridgeConfig, selection: Selection, *,
+              duration: float | None = None, seed: int | None = None, cmd_timeout: float = 0.5,
+              stop: threading.Event | None = None, out: TextIO | None = None) -> int:
+    """Simulate the ``selection`` of the mission's bodies until ``stop`` is set (or ``duration`` s);
+    returns the number of tracker ticks run."""
+    if len(config.robots) != len(mission.initial_poses):
+        raise ValueError(f"{config.source}: the bridge configuration has {len(config.robots)} robots, the "
+                         f"mission {len(mission.initial_poses)}")
+    if not (math.isfinite(cmd_timeout) and cmd_timeout > 0):
+        raise ValueError(f"--cmd-timeout must be positive, got {cmd_timeout}")
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"--duration must be positive, got {duration}")
+    stop = stop or threading.Event()
+    tracker = mission.tracker
+    period = tracker.period
+    substeps = max(1, math.ceil(mission.physics_rate / tracker.rate - 1e-9))
+    dt = period / substeps
+    robots_sel = list(selection.robots)
+    poses = np.array([mission.initial_poses[i] for i in robots_sel], dtype=np.float64).reshape(-1, 3)
+    velocity = np.zeros_like(poses)
+    topics: list[BodyTopics] = [config.robots[i] for i in robots_sel]
+    if selection.target:
+        assert config.target is not None
+        topics.append(config.target)
+    topics += [config.obstacles[j] for j in selection.obstacles]
+
+    def bodies(t: float) -> Array:
+        parts = [poses]
+        if selection.target:
+            assert mission.target is not None
+            position, v = mission.target.state(t)
+            heading = math.atan2(v[1], v[0]) if np.any(v) else 0.0
+            parts.append(np.array([[position[0], position[1], heading]]))
+        for j in selection.obstacles:
+            position, _ = mission.obstacles[j].state(t)
+            parts.append(np.array([[position[0], position[1], 0.0]]))
+        return np.concatenate(parts, axis=0)[None]  # (1, m, 3)
+
+    m = len(topics)
+    base_seed = mission.seed if seed is None else seed
+    rng = np.random.default_rng([base_seed, *[i + 1 for i in robots_sel], 100 * selection.target,
+                                 *[1000 + j for j in selection.obstacles]])
+    noise = MeasurementNoise([rng], m, tracker)
+    history = TruthHistory(bodies(0.0), dt, tracker.latency)
+    commands = _Commands(len(robots_sel))
+    ticks = 0
+    with Node(f"clusterspace_fleet_{selection.label}", config.transport, config.namespace) as node:
+        publishers: list[Publisher] = [node.publisher(b.pose_topic, b.pose_type, QoS(depth=5))
+                                       for b in topics]
+        for index, i in enumerate(robots_sel):
+            cmd_topic = config.robots[i].cmd_vel_topic
+            assert cmd_topic is not None
+            node.subscribe(cmd_topic, "geometry_msgs/msg/Twist", commands.callback(index))
+        start = time.monotonic()
+        t = 0.0
+        k = 0
+        while not stop.is_set() and (duration is None or k * period <= duration + 1e-9):
+            if stop.wait(max(0.0, start + k * period - time.monotonic())):
+                break
+            offsets, lost = noise.next()
+            measured = history.delayed()[0] + offsets[0]
+            stamp = time.time_ns() - round(tracker.latency * 1e9)
+            for b, (publisher, body) in enumerate(zip(publishers, topics, strict=True)):
+                if lost[0, b]:
+                    continue
+                twist = velocity[b] if b < len(robots_sel) else (0.0, 0.0, 0.0)
+                child = body.pose_topic.strip("/")
+                publisher.publish(node.codec.pose_message(body.pose_type, stamp, "map", child, measured[b],
+                                                          twist))
+            command = commands.current(time.monotonic(), cmd_timeout)
+            for _ in range(substeps):
+                velocity = limit_commands(command, velocity, mission.robots, dt)
+                poses = integrate(poses, velocity, dt)
+                t += dt
+                history.push(bodies(t))
+            ticks += 1
+            k = max(k + 1, math.floor((time.monotonic() - start) / period))
+        received = ", ".join(f"robot {i + 1} {int(c)}"
+                             for i, c in zip(robots_sel, commands.received, strict=True)) or "none"
+        print(f"fleet {mission.name} ({selection.label}): {ticks} ticks; commands received: {received}; "
+              f"rejected messages: {node.error_summary()}", file=out or sys.stdout, flush=True)
+    return ticks
+
+
+if __name__ == "__main__":  # pragma: no cover - python -m clusterspace.ros2.fleet
+    from clusterspace.ros2.commands import main
+
+    sys.exit(main("fleet"))

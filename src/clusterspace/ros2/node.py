@@ -1,0 +1,245 @@
+"""A small ROS 2 node over one Zenoh session, speaking rmw_zenoh's wire format (:mod:`.wire`).
+
+:class:`Node` opens the session, announces itself with liveliness tokens (so ``ros2 node list`` and
+``ros2 topic list`` on an ``rmw_zenoh`` system see it), and makes publishers (CDR payload, attachment
+with sequence number, timestamp and GID) and subscriptions (attachment and CDR decoded; malformed,
+duplicated or out-of-order messages are counted and logged, never raised into Zenoh's threads). It is a
+context manager: leaving the ``with`` block closes every entity and the session (an open Zenoh session
+keeps the interpreter from exiting).
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import dataclasses
+import json
+import logging
+import os
+import threading
+import time
+from collections.abc import Callable
+from types import TracebackType
+from typing import Literal
+
+import zenoh
+
+from clusterspace.ros2.wire import (
+    Attachment,
+    Codec,
+    EntityKind,
+    QoS,
+    WireError,
+    decode_attachment,
+    encode_attachment,
+    entity_gid,
+    fully_qualified,
+    liveliness_keyexpr,
+    node_liveliness_keyexpr,
+    topic_keyexpr,
+)
+
+__all__ = ["Callback", "Node", "Publisher", "Transport", "default_domain_id"]
+
+log = logging.getLogger("clusterspace.ros2")
+
+ZenohMode = Literal["peer", "client"]
+
+
+@dataclasses.dataclass(frozen=True)
+class Transport:
+    """How to reach the ROS 2 system: Zenoh session settings and the ROS domain.
+
+    The defaults are rmw_zenoh's session defaults (``DEFAULT_RMW_ZENOH_SESSION_CONFIG.json5``): a peer
+    that connects to the router on ``tcp/localhost:7447``, listens on a free loopback port, and does no
+    multicast scouting. ``config_file`` (a Zenoh JSON5 configuration, e.g. the one rmw_zenoh's
+    ``ZENOH_SESSION_CONFIG_URI`` points to) replaces mode, connect and listen.
+    """
+
+    domain_id: int = 0                              # ROS_DOMAIN_ID
+    humble: bool = False                            # Humble format: no type hashes, Humble messages
+    mode: ZenohMode = "peer"
+    connect: tuple[str, ...] = ("tcp/localhost:7447",)
+    listen: tuple[str, ...] = ("tcp/localhost:0",)  # peers only
+    config_file: str | None = None
+
+    def zenoh_config(self) -> zenoh.Config:
+        """The Zenoh configuration of a session with these settings."""
+        if self.config_file is not None:
+            config = zenoh.Config.from_file(self.config_file)
+        else:
+            config = zenoh.Config()
+            config.insert_json5("mode", json.dumps(self.mode))
+            config.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
+            listen = list(self.listen) if self.mode == "peer" else []
+            config.insert_json5("listen/endpoints", json.dumps(listen))
+            config.insert_json5("scouting/multicast/enabled", "false")
+        return config
+
+
+class Publisher:
+    """A ROS 2 publisher: ``publish(message)`` puts its CDR bytes with rmw_zenoh's attachment."""
+
+    def __init__(self, node: Node, publisher: zenoh.Publisher, token: zenoh.LivelinessToken,
+                 topic: str, typename: str, gid: bytes) -> None:
+        self._node, self._publisher, self._token = node, publisher, token
+        self.topic, self.typename, self.gid = topic, typename, gid
+        self.sequence_number = 0
+        self._lock = threading.Lock()
+
+    def publish(self, message: object) -> None:
+        payload = self._node.codec.serialize(message, self.typename)
+        with self._lock:
+            self.sequence_number += 1
+            attachment = encode_attachment(Attachment(self.sequence_number, time.time_ns(), self.gid))
+            self._publisher.put(payload, attachment=attachment)
+
+    def close(self) -> None:
+        for entity in (self._token, self._publisher):
+            with contextlib.suppress(zenoh.ZError):  # already undeclared, or the session is closed
+                entity.undeclare()  # type: ignore[no-untyped-call]
+
+
+Callback = Callable[[object, "Attachment | None"], None]
+_QOS = QoS()  # reliable, volatile, keep last 10: rclcpp's default
+
+
+class Node:
+    """One ROS 2 node on its own Zenoh session. Use as a context manager.
+
+    ``errors`` counts rejected messages by ``"<topic>: <reason>"`` (reasons: ``attachment``,
+    ``payload``, ``out of order``, ``rejected``); the first few of each kind, and then every 100th, are
+    logged at WARNING on the ``clusterspace.ros2`` logger.
+    """
+
+    def __init__(self, name: str, transport: Transport, namespace: str = "/") -> None:
+        self.name, self.namespace, self.transport = name, namespace, transport
+        self.codec = Codec(transport.humble)
+        self.errors: collections.Counter[str] = collections.Counter()
+        self.received: collections.Counter[str] = collections.Counter()
+        self._lock = threading.Lock()
+        self._entities: list[Publisher | zenoh.Subscriber[None] | zenoh.LivelinessToken] = []
+        self._next_id = 1
+        self._closed = False
+        self.session = zenoh.open(transport.zenoh_config())
+        try:
+            self.zid = str(self.session.zid())
+            self.node_id = 0
+            token = node_liveliness_keyexpr(transport.domain_id, self.zid, self.node_id, namespace, name)
+            self._entities.append(self.session.liveliness().declare_token(token))
+        except BaseException:
+            self.session.close()  # type: ignore[no-untyped-call]
+            raise
+
+    def __enter__(self) -> Node:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
+                 traceback: TracebackType | None) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Undeclare every entity (its liveliness token disappears from the graph) and close the session."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            for entity in reversed(self._entities):
+                with contextlib.suppress(zenoh.ZError):
+                    if isinstance(entity, Publisher):
+                        entity.close()
+                    else:
+                        entity.undeclare()  # type: ignore[no-untyped-call]
+        finally:
+            self.session.close()  # type: ignore[no-untyped-call]
+
+    def _entity(self, kind: EntityKind, topic: str, typename: str, qos: QoS) -> tuple[str, str, str]:
+        """Fully qualified topic, its key expression and a new liveliness token for an entity."""
+        name = fully_qualified(topic, self.namespace)
+        t = self.transport
+        key = topic_keyexpr(t.domain_id, name, typename, t.humble)
+        entity_id = self._next_id
+        self._next_id += 1
+        token = liveliness_keyexpr(t.domain_id, self.zid, self.node_id, entity_id, kind, self.namespace,
+                                   self.name, name, typename, qos, t.humble)
+        return name, key, token
+
+    def publisher(self, topic: str, typename: str, qos: QoS = _QOS) -> Publisher:
+        """A publisher of ``typename`` messages (``"geometry_msgs/msg/Twist"``) on ``topic``."""
+        name, key, token = self._entity("MP", topic, typename, qos)
+        publisher = self.session.declare_publisher(key)
+        try:
+            live = self.session.liveliness().declare_token(token)
+        except BaseException:
+            publisher.undeclare()  # type: ignore[no-untyped-call]
+            raise
+        result = Publisher(self, publisher, live, name, typename, entity_gid(token))
+        self._entities.append(result)
+        return result
+
+    def subscribe(self, topic: str, typename: str, callback: Callback, qos: QoS = _QOS) -> str:
+        """Call ``callback(message, attachment)`` for every valid message on ``topic``; returns the fully
+        qualified topic name. The callback runs on a Zenoh thread; a :class:`WireError` (or any other
+        exception) it raises counts the message as ``rejected``."""
+        name, key, token = self._entity("MS", topic, typename, qos)
+        last: dict[bytes, int] = {}
+
+        def handler(sample: zenoh.Sample) -> None:
+            attachment = None
+            try:
+                if sample.attachment is not None:
+                    attachment = decode_attachment(sample.attachment.to_bytes())
+            except WireError as exc:
+                self._count(name, "attachment", exc)
+                return
+            if attachment is not None:
+                previous = last.get(attachment.gid)
+                if previous is not None and attachment.sequence_number <= previous:
+                    self._count(name, "out of order",
+                                f"sequence {attachment.sequence_number} after {previous}")
+                    return
+                last[attachment.gid] = attachment.sequence_number
+            try:
+                message = self.codec.deserialize(sample.payload.to_bytes(), typename)
+            except WireError as exc:
+                self._count(name, "payload", exc)
+                return
+            try:
+                callback(message, attachment)
+            except Exception as exc:  # never let a bad message kill Zenoh's callback thread
+                self._count(name, "rejected", exc)
+                return
+            with self._lock:
+                self.received[name] += 1
+
+        subscriber = self.session.declare_subscriber(key, handler)
+        try:
+            live = self.session.liveliness().declare_token(token)
+        except BaseException:
+            subscriber.undeclare()  # type: ignore[no-untyped-call]
+            raise
+        self._entities += [subscriber, live]
+        return name
+
+    def _count(self, topic: str, reason: str, detail: object) -> None:
+        key = f"{topic}: {reason}"
+        with self._lock:
+            self.errors[key] += 1
+            count = self.errors[key]
+        if count <= 3 or count % 100 == 0:
+            log.warning("%s: %s message #%d dropped: %s", self.name, key, count, detail)
+
+    def error_summary(self) -> str:
+        """``"none"`` or ``"<topic>: <reason> N, ..."``."""
+        with self._lock:
+            items = sorted(self.errors.items())
+        return ", ".join(f"{k} {v}" for k, v in items) or "none"
+
+
+def default_domain_id() -> int:
+    """``ROS_DOMAIN_ID`` from the environment (0 when unset)."""
+    text = os.environ.get("ROS_DOMAIN_ID", "").strip()
+    try:
+        return int(text) if text else 0
+    except ValueError:
+        raise WireError(f"ROS_DOMAIN_ID: expected an integer 0..232, got {text!r}") from None

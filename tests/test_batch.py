@@ -1,0 +1,161 @@
+"""Monte Carlo batches: equivalence with single runs, parameter grids, executors (threads, processes, a
+local Dask cluster), and the `batch` command."""
+
+from __future__ import annotations
+
+import csv
+import json
+from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import clusterspace as cs
+from clusterspace.batch import apply_parameters, flatten_metrics, simulate_batch
+from clusterspace.cli import main
+from clusterspace.config import load_mission
+
+MISSION = load_mission("escort").replace(duration=60.0)
+
+
+def assert_same_metrics(a: dict[str, object], b: dict[str, object]) -> None:
+    fa, fb = flatten_metrics(a), flatten_metrics(b)
+    assert fa.keys() == fb.keys()
+    for key, value in fa.items():
+        if isinstance(value, float):
+            assert fb[key] == pytest.approx(value, rel=1e-6), key
+        else:
+            assert fb[key] == value, key
+
+
+@pytest.fixture(scope="module")
+def grid() -> cs.batch.BatchResult:
+    return simulate_batch(MISSION, [3, 4, 5], vary={"tracker.latency": [0.0, 0.3],
+                                                     "control.position.kp": [0.5, 1.0]}, chunk_size=2)
+
+
+def test_every_episode_equals_its_single_run(grid: cs.batch.BatchResult) -> None:
+    assert len(grid) == 12
+    assert grid.seeds == (3, 4, 5) * 4
+    assert grid.parameters[4] == {"tracker.latency": 0.0, "control.position.kp": 1.0}
+    for i in (0, 4, 7, 11):
+        mission = apply_parameters(MISSION, grid.parameters[i])
+        single = cs.simulate(mission, seed=grid.seeds[i])
+        assert_same_metrics(single.metrics, grid.metrics[i])
+    assert grid.results is None  # trajectories are not kept unless asked
+
+
+def test_varied_parameters_change_the_outcome(grid: cs.batch.BatchResult) -> None:
+    table = grid.table()
+    slow = table["tracking_rmse"][table["control.position.kp"] == 0.5]
+    fast = table["tracking_rmse"][table["control.position.kp"] == 1.0]
+    assert not np.allclose(slow, fast)
+    assert set(table["tracker.latency"]) == {0.0, 0.3}
+
+
+def test_table_and_summary(grid: cs.batch.BatchResult) -> None:
+    table = grid.table()
+    assert table["episode"].tolist() == list(range(12))
+    assert "shape_rmse.p" in table
+    assert "status_ticks.ok" in table
+    values = [m["tracking_rmse_x"] for m in grid.metrics]
+    stats = grid.summary()["metrics"]["tracking_rmse_x"]
+    assert stats["mean"] == pytest.approx(float(np.mean(values)))
+    assert stats["std"] == pytest.approx(float(np.std(values, ddof=1)))
+    assert stats["p50"] == pytest.approx(float(np.median(values)))
+    assert stats["min"] <= stats["p5"] <= stats["p50"] <= stats["p95"] <= stats["max"]
+    assert grid.summary()["failures"] == 0
+
+
+def test_chunking_and_executors_do_not_change_results() -> None:
+    seeds = [0, 1, 2, 3]
+    local = simulate_batch(MISSION, seeds, duration=20.0, chunk_size=100)
+    with ThreadPoolExecutor(2) as pool:
+        threaded = simulate_batch(MISSION, seeds, duration=20.0, chunk_size=1, executor=pool)
+    with ProcessPoolExecutor(2) as pool:
+        processes = simulate_batch(MISSION, seeds, duration=20.0, chunk_size=2, executor=pool)
+    for other in (threaded, processes):
+        for a, b in zip(local.metrics, other.metrics, strict=True):
+            assert_same_metrics(a, b)
+
+
+def test_on_a_local_dask_cluster() -> None:
+    distributed = pytest.importorskip("distributed")
+    seeds = [7, 8, 9]
+    local = simulate_batch(MISSION, seeds, duration=15.0)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None, host="127.0.0.1") as cluster, \
+            distributed.Client(cluster) as client:
+        remote = simulate_batch(MISSION, seeds, duration=15.0, chunk_size=1, executor=client.get_executor())
+    for a, b in zip(local.metrics, remote.metrics, strict=True):
+        assert_same_metrics(a, b)
+
+
+def test_initial_jitter_moves_the_start_per_episode() -> None:
+    batch = simulate_batch(MISSION, [1, 2], vary={"initial_jitter": [0.5]}, duration=10.0,
+                           keep_trajectories=True)
+    assert batch.results is not None
+    starts = [r.robots[0] for r in batch.results]
+    assert not np.allclose(starts[0], starts[1])
+    base = np.asarray(MISSION.initial_poses).reshape(-1)
+    assert 0 < np.abs(starts[0] - base).max() < 3.0
+    assert np.array_equal(starts[0][2::3], base[2::3])      # yaws are not jittered
+
+
+@pytest.mark.parametrize(("vary", "message"), [
+    ({"tracker.latenzy": [0.1]}, "TrackerParams has no field 'latenzy'"),
+    ({"name": [1.0]}, "only numeric fields"),
+    ({"tracker.latency": []}, "at least one value"),
+])
+def test_bad_variations_are_explained(vary: dict[str, list[float]], message: str) -> None:
+    with pytest.raises((KeyError, ValueError), match=message):
+        simulate_batch(MISSION, 2, vary=vary, duration=1.0)
+
+
+def test_a_variation_the_mission_rejects_is_a_value_error() -> None:
+    with pytest.raises(ValueError, match="position_noise"):
+        simulate_batch(MISSION, 1, vary={"tracker.position_noise": [-1.0]}, duration=1.0)
+
+
+def test_batch_command_writes_the_table_and_summary(tmp_path: Path,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "mc"
+    assert main(["batch", "escort", "--seeds", "3", "--vary", "tracker.position_noise=0.02,0.1",
+                 "--duration", "50", "--out", str(out)]) == 0
+    names = {p.name for p in out.iterdir()}
+    assert {"episodes.csv", "summary.json", "summary.txt", "episodes.parquet"} <= names
+    with (out / "episodes.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 6
+    assert {r["tracker.position_noise"] for r in rows} == {"0.02", "0.1"}
+    assert [r["seed"] for r in rows] == ["0", "1", "2"] * 2
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["episodes"] == 6
+    assert summary["failures"] == 0
+    noisy = [float(r["measured_tracking_rmse_x"]) for r in rows if r["tracker.position_noise"] == "0.1"]
+    quiet = [float(r["measured_tracking_rmse_x"]) for r in rows if r["tracker.position_noise"] == "0.02"]
+    assert min(noisy) > max(quiet)
+    import pyarrow.parquet as pq
+
+    parquet = pq.read_table(out / "episodes.parquet")
+    assert parquet.num_rows == 6
+    assert parquet.column("tracking_rmse_x").to_pylist() == pytest.approx(
+        [float(r["tracking_rmse_x"]) for r in rows])
+    printed = capsys.readouterr().out
+    assert "6 episodes" in printed
+    assert "tracking_rmse_x" in printed
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["batch", "escort", "--seeds", "0"], "--seeds must be at least 1"),
+    (["batch", "escort", "--seeds", "2", "--vary", "tracker.latency"], "KEY=V1,V2"),
+    (["batch", "escort", "--seeds", "2", "--vary", "tracker.latency=a,b"], "must be numbers"),
+    (["batch", "escort", "--seeds", "2", "--vary", "tracker.rat=1"], "no field 'rat'"),
+])
+def test_batch_command_errors_are_one_line(argv: list[str], message: str,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert err.count("\n") == 1

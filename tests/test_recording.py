@@ -1,0 +1,158 @@
+"""run.mcap: every message valid against its schema, the log replays to the same metrics, and the live
+Foxglove WebSocket view serves frames to a subscribing client."""
+
+from __future__ import annotations
+
+import json
+import socket
+import struct
+from pathlib import Path
+
+import jsonschema
+import numpy as np
+import pytest
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from mcap.reader import make_reader
+
+import clusterspace as cs
+from clusterspace.cli import main
+from clusterspace.config import mission_path
+from clusterspace.recording import LiveView, RunRecorder, read_mcap, write_mcap
+
+
+@pytest.fixture(scope="module")
+def logged(tmp_path_factory: pytest.TempPathFactory) -> tuple[cs.SimResult, Path]:
+    mission = cs.load_mission("escort").replace(
+        obstacles=cs.load_mission("obstacle").obstacles)   # a target and an obstacle in one scene
+    result = cs.simulate(mission, duration=20.0)
+    path = tmp_path_factory.mktemp("mcap") / "run.mcap"
+    write_mcap(result, path, mission_path("escort").read_text())
+    return result, path
+
+
+def _protobuf_class(schema_name: str, data: bytes) -> type:
+    files = descriptor_pb2.FileDescriptorSet.FromString(data)
+    pool = descriptor_pool.DescriptorPool()
+    for proto in files.file:
+        pool.Add(proto)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(schema_name))  # type: ignore[no-any-return]
+
+
+def test_every_message_is_valid_against_its_schema(logged: tuple[cs.SimResult, Path]) -> None:
+    result, path = logged
+    counts: dict[str, int] = {}
+    with path.open("rb") as fh:
+        reader = make_reader(fh)
+        for schema, channel, message in reader.iter_messages():
+            assert schema is not None
+            if schema.encoding == "protobuf":
+                assert channel.message_encoding == "protobuf"
+                assert schema.name.startswith("foxglove.")          # Foxglove's well-known schemas
+                decoded = _protobuf_class(schema.name, schema.data).FromString(message.data)
+                assert decoded.SerializeToString(deterministic=True)  # a complete, parseable message
+            else:
+                assert (schema.encoding, channel.message_encoding) == ("jsonschema", "json")
+                jsonschema.validate(json.loads(message.data), json.loads(schema.data))
+            counts[channel.topic] = counts.get(channel.topic, 0) + 1
+    ticks = len(result.t)
+    for topic in ("/robots/truth", "/robots/measured", "/target", "/scene", "/cluster/state",
+                  "/cluster/desired", "/commands", "/clusterspace/tick"):
+        assert counts[topic] == ticks, topic
+
+
+def test_scene_holds_formation_target_and_obstacle(logged: tuple[cs.SimResult, Path]) -> None:
+    _, path = logged
+    with path.open("rb") as fh:
+        reader = make_reader(fh)
+        schema, _, message = next(iter(reader.iter_messages(topics=["/scene"])))
+        assert schema is not None
+        scene = _protobuf_class(schema.name, schema.data).FromString(message.data)
+    ids = {entity.id for entity in scene.entities}
+    assert ids == {"formation", "target", "obstacle1"}
+    formation = next(e for e in scene.entities if e.id == "formation")
+    assert len(formation.spheres) == 3
+    assert len(formation.lines[0].points) == 3
+    obstacle = next(e for e in scene.entities if e.id == "obstacle1")
+    assert len(obstacle.lines) == 2   # detection and avoidance regions
+
+
+def test_truth_poses_in_the_log_are_the_results(logged: tuple[cs.SimResult, Path]) -> None:
+    result, path = logged
+    with path.open("rb") as fh:
+        reader = make_reader(fh)
+        for k, (schema, _, message) in enumerate(reader.iter_messages(topics=["/robots/truth"])):
+            assert schema is not None
+            poses = _protobuf_class(schema.name, schema.data).FromString(message.data).poses
+            xy = np.array([[p.position.x, p.position.y] for p in poses])
+            np.testing.assert_allclose(xy, result.poses[k, :, :2])
+            yaw = 2 * np.arctan2([p.orientation.z for p in poses], [p.orientation.w for p in poses])
+            np.testing.assert_allclose(cs.wrap(yaw - result.poses[k, :, 2]), 0, atol=1e-12)
+            assert message.log_time == round(result.t[k] * 1e9)
+
+
+def test_replay_gives_the_same_result(logged: tuple[cs.SimResult, Path]) -> None:
+    result, path = logged
+    replayed, text = read_mcap(path)
+    assert text == mission_path("escort").read_text()
+    np.testing.assert_array_equal(replayed.robots, result.robots)
+    np.testing.assert_array_equal(replayed.status, result.status)
+    assert replayed.metrics == result.metrics
+
+
+def test_replay_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    run = tmp_path / "run"
+    assert main(["run", "move", "--duration", "10", "--out", str(run)]) == 0
+    original = json.loads((run / "metrics.json").read_text())
+    assert main(["replay", str(run / "run.mcap"), "--out", str(tmp_path / "again")]) == 0
+    again = json.loads((tmp_path / "again" / "metrics.json").read_text())
+    assert again == original
+    assert (tmp_path / "again" / "paths.png").stat().st_size > 0
+    bogus = tmp_path / "bogus.mcap"
+    bogus.write_bytes(b"not an mcap file")
+    capsys.readouterr()
+    assert main(["replay", str(bogus)]) == 2
+    assert capsys.readouterr().err.count("\n") == 1
+    assert main(["replay", str(tmp_path / "missing.mcap")]) == 2
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_live_view_serves_frames_to_a_websocket_client(logged: tuple[cs.SimResult, Path]) -> None:
+    from websockets.sync.client import connect
+
+    result, _ = logged
+    view = LiveView(port=_free_port())
+    try:
+        recorder = RunRecorder(result.mission, result.definition, live=view)
+        with connect(f"ws://127.0.0.1:{view.port}", subprotocols=["foxglove.sdk.v1"],  # type: ignore[list-item]
+                     open_timeout=5) as ws:
+            channels: dict[str, int] = {}
+            while "/robots/truth" not in channels:
+                frame = ws.recv(timeout=5)
+                if isinstance(frame, str):
+                    info = json.loads(frame)
+                    if info.get("op") == "advertise":
+                        channels.update({c["topic"]: c["id"] for c in info["channels"]})
+            ws.send(json.dumps({"op": "subscribe",
+                                "subscriptions": [{"id": 7, "channelId": channels["/robots/truth"]}]}))
+            received = 0
+            for i in range(len(result.t)):   # the server takes the subscription asynchronously: retry
+                recorder.log(i, result)
+                try:
+                    frame = ws.recv(timeout=0.5)
+                except TimeoutError:
+                    continue
+                if isinstance(frame, bytes) and frame[0] == 1:       # opcode 1: message data
+                    subscription, log_time = struct.unpack_from("<IQ", frame, 1)
+                    assert subscription == 7
+                    assert log_time == round(result.t[i] * 1e9)
+                    received += 1
+                if received >= 3:
+                    break
+            assert received >= 3
+    finally:
+        view.stop()

@@ -1,0 +1,125 @@
+"""bridge.yaml parsing: defaults, strict one-line errors, and the commands' error handling."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("zenoh")
+pytest.importorskip("rosbags")
+
+from clusterspace.config import load_mission
+from clusterspace.errors import MissionError
+from clusterspace.ros2 import commands
+from clusterspace.ros2.config import default_bridge_config, load_bridge_config, parse_bridge_config
+from clusterspace.ros2.fleet import parse_selection
+
+ESCORT = load_mission("escort")
+MOVE = load_mission("move")
+
+
+def test_defaults() -> None:
+    config = parse_bridge_config("", ESCORT, "b.yaml")
+    assert [r.pose_topic for r in config.robots] == ["/robot1/odom", "/robot2/odom", "/robot3/odom"]
+    assert [r.cmd_vel_topic for r in config.robots] == [f"/robot{i}/cmd_vel" for i in (1, 2, 3)]
+    assert config.target is not None
+    assert config.target.pose_topic == "/target/odom"
+    assert config.transport.connect == ("tcp/localhost:7447",)
+    assert config.transport.mode == "peer"
+    assert not config.transport.humble
+    assert config.watchdog.pose_timeout == 0.5
+    assert default_bridge_config(MOVE).target is None
+
+
+def test_full_file() -> None:
+    text = """
+ros: {domain_id: 7, humble: true, namespace: /lab, node_name: cs_bridge}
+zenoh: {mode: client, connect: tcp/10.0.0.2:7447}
+robots:
+  - {pose_topic: /vicon/r1, pose_type: pose_stamped, cmd_vel_topic: r1/cmd_vel}
+  - {pose_topic: odom2}
+  - {}
+target: {pose_topic: /vicon/target, pose_type: pose_stamped}
+estop_topic: stop
+watchdog: {pose_timeout: 0.3, max_lag: 0.05}
+"""
+    config = parse_bridge_config(text, ESCORT, "b.yaml")
+    assert (config.transport.domain_id, config.transport.humble, config.transport.mode) == (7, True, "client")
+    assert config.transport.connect == ("tcp/10.0.0.2:7447",)
+    r1, r2, r3 = config.robots
+    assert (r1.pose_topic, r1.pose_type, r1.cmd_vel_topic) == (
+        "/vicon/r1", "geometry_msgs/msg/PoseStamped", "/lab/r1/cmd_vel")
+    assert (r2.pose_topic, r2.pose_type, r2.cmd_vel_topic) == ("/lab/odom2", "nav_msgs/msg/Odometry",
+                                                               "/robot2/cmd_vel")
+    assert r3.pose_topic == "/robot3/odom"
+    assert (config.estop_topic, config.node_name) == ("/lab/stop", "cs_bridge")
+    assert config.watchdog.max_lag == 0.05
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("robot: []", "b.yaml: robot: unknown key; did you mean 'robots'?"),
+    ("robots: [{}, {}]", "b.yaml: robots: expected a list of 3 robots (the mission has 3), got 2 items"),
+    ("robots: [{pose_type: odom}, {}, {}]", "b.yaml: robots[0].pose_type: expected one of odometry, "
+                                            "pose_stamped, got 'odom' (did you mean 'odometry'?)"),
+    ("robots: [{pose_topic: /a b}, {}, {}]", "b.yaml: robots[0].pose_topic: expected a ROS topic name"),
+    ("watchdog: {pose_timeout: 0}", "b.yaml: watchdog.pose_timeout: expected a positive number (s), got 0"),
+    ("ros: {domain_id: 300}", "b.yaml: ros.domain_id: expected a ROS domain id 0..232, got 300"),
+    ("zenoh: {mode: router}", "b.yaml: zenoh.mode: expected one of peer, client, got 'router'"),
+    ("zenoh: {connect: [7447]}", "b.yaml: zenoh.connect[0]: expected an endpoint like tcp/localhost:7447"),
+    ("target: {pose_topic: /t}\nrobots: {}", "b.yaml: robots: expected a list of 3 robots"),
+    ("estop_topic: 3", "b.yaml: estop_topic: expected a string, got 3"),
+])
+def test_errors_are_one_line(text: str, message: str) -> None:
+    with pytest.raises(MissionError) as info:
+        parse_bridge_config(text, ESCORT, "b.yaml")
+    assert str(info.value).startswith(message)
+    assert "\n" not in str(info.value)
+
+
+def test_target_for_a_move_mission_is_an_error() -> None:
+    with pytest.raises(MissionError, match="target: expected no target"):
+        parse_bridge_config("target: {pose_topic: /t}", MOVE, "b.yaml")
+
+
+def test_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(MissionError, match="does not exist"):
+        load_bridge_config(tmp_path / "nope.yaml", ESCORT)
+
+
+def test_selection() -> None:
+    assert parse_selection("all", ESCORT).label == "1_2_3_target"
+    s = parse_selection("3, target", ESCORT)
+    assert (s.robots, s.target, s.obstacles) == ((2,), True, ())
+    with pytest.raises(ValueError, match=r"expected robot numbers 1\.\.3"):
+        parse_selection("4", ESCORT)
+    with pytest.raises(ValueError, match="has no target"):
+        parse_selection("target", MOVE)
+
+
+@pytest.mark.parametrize("command", ["bridge", "fleet"])
+def test_commands_report_user_errors_in_one_line(command: str, tmp_path: Path,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    assert commands.main(command, [str(tmp_path / "missing.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("clusterspace: error: ")
+    assert err.count("\n") == 1
+    bad = tmp_path / "bridge.yaml"
+    bad.write_text("watchdog: {timeout: 1}\n")
+    option = "--robots" if command == "bridge" else "--config"
+    assert commands.main(command, ["escort", option, str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "watchdog.timeout: unknown key; did you mean 'pose_timeout'?" in err
+    assert err.count("\n") == 1
+
+
+def test_add_commands_builds_both_subcommands() -> None:
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="clusterspace")
+    sub = parser.add_subparsers(dest="command", required=True)
+    commands.add_commands(sub, argparse.ArgumentParser)
+    args = parser.parse_args(["fleet", "escort", "--robots", "1,2", "--connect", "tcp/127.0.0.1:1"])
+    assert (args.command, args.robots, args.connect) == ("fleet", "1,2", ["tcp/127.0.0.1:1"])
+    args = parser.parse_args(["bridge", "escort", "--robots", "b.yaml", "--duration", "3"])
+    assert (args.robots, args.duration) == ("b.yaml", 3.0)
