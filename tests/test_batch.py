@@ -159,3 +159,19 @@ def test_batch_command_errors_are_one_line(argv: list[str], message: str,
     err = capsys.readouterr().err
     assert message in err
     assert err.count("\n") == 1
+
+
+def test_the_python_example_in_docs_batch_runs(monkeypatch: pytest.MonkeyPatch) -> None:
+    """docs/batch.md's Python block, with 2 seeds instead of 200 and a 45 s mission."""
+    import re
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "batch.md").read_text()
+    code = re.search(r"```python\n(.*?)```", text, re.S).group(1)  # type: ignore[union-attr]
+    assert "cs.simulate_batch(mission, 200," in code
+    load = cs.load_mission
+    monkeypatch.setattr(cs, "load_mission", lambda name: load(name).replace(duration=45.0))
+    namespace: dict[str, object] = {}
+    exec(code.replace("200", "2"), namespace)
+    batch = namespace["batch"]
+    assert isinstance(batch, cs.BatchResult)
+    assert len(batch) == 8

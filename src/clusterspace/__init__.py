@@ -12,6 +12,7 @@ The few names a user needs::
 from __future__ import annotations
 
 from clusterspace.angles import parse_angle, wrap
+from clusterspace.batch import BatchResult, simulate_batch
 from clusterspace.clusters import ClusterDefinition, cluster
 from clusterspace.config import load_mission
 from clusterspace.errors import (
@@ -25,6 +26,7 @@ from clusterspace.result import SimResult
 from clusterspace.sim import run_episodes, simulate
 
 __all__ = [
+    "BatchResult",
     "ClusterDefinition",
     "ClusterspaceError",
     "InverseKinematicsError",
@@ -38,6 +40,7 @@ __all__ = [
     "parse_angle",
     "run_episodes",
     "simulate",
+    "simulate_batch",
     "wrap",
 ]
 
