@@ -156,3 +156,50 @@ def test_live_view_serves_frames_to_a_websocket_client(logged: tuple[cs.SimResul
             assert received >= 3
     finally:
         view.stop()
+
+
+def test_run_live_serves_the_run_as_it_happens(tmp_path: Path) -> None:
+    """`clusterspace run --live`: a client connects while the mission runs and receives its frames."""
+    import threading
+    import time
+
+    from websockets.sync.client import connect
+
+    port = _free_port()
+    status: list[int] = []
+    runner = threading.Thread(target=lambda: status.append(main(
+        ["run", "move", "--live", "--port", str(port), "--speed", "2", "--duration", "8",
+         "--out", str(tmp_path / "live"), "--no-plots"])))
+    runner.start()
+    try:
+        deadline = time.monotonic() + 10
+        while True:
+            try:
+                ws = connect(f"ws://127.0.0.1:{port}", subprotocols=["foxglove.sdk.v1"],  # type: ignore[list-item]
+                             open_timeout=2)
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.05)
+        with ws:
+            channels: dict[str, int] = {}
+            while "/cluster/state" not in channels:
+                frame = ws.recv(timeout=5)
+                if isinstance(frame, str) and json.loads(frame).get("op") == "advertise":
+                    channels.update({c["topic"]: c["id"] for c in json.loads(frame)["channels"]})
+            ws.send(json.dumps({"op": "subscribe",
+                                "subscriptions": [{"id": 3, "channelId": channels["/cluster/state"]}]}))
+            times = []
+            while len(times) < 5:
+                frame = ws.recv(timeout=5)
+                if isinstance(frame, bytes) and frame[0] == 1:
+                    assert runner.is_alive()   # the frame came while the mission was still running
+                    times.append(struct.unpack_from("<Q", frame, 5)[0] / 1e9)
+                    assert json.loads(frame[13:])["variables"][:3] == ["xc", "yc", "thetac"]
+        assert times == sorted(times)
+        assert times[-1] < 8.0
+    finally:
+        runner.join(timeout=30)
+    assert status == [0]
+    assert (tmp_path / "live" / "run.mcap").stat().st_size > 0

@@ -13,7 +13,7 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -24,6 +24,7 @@ from clusterspace.errors import ClusterspaceError
 from clusterspace.ros2.commands import add_commands as _add_ros2_commands
 
 if TYPE_CHECKING:
+    from clusterspace.missions import Mission
     from clusterspace.result import SimResult
 
 __all__ = ["main"]
@@ -155,13 +156,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.duration is not None and not args.duration > 0:
         raise ValueError(f"--duration must be positive, got {args.duration}")
     out = Path(args.out) if args.out else Path("runs") / mission.name
-    show_progress = sys.stderr.isatty() and not os.environ.get("CI")
-    result = simulate(mission, seed=args.seed, duration=args.duration,
-                      progress=_progress_bar(show_progress))
+    show_progress = sys.stderr.isatty() and not os.environ.get("CI") and not args.live
+    if args.live:
+        result = _simulate_live(mission, args)
+    else:
+        result = simulate(mission, seed=args.seed, duration=args.duration,
+                          progress=_progress_bar(show_progress))
     text = mission_path(args.mission).read_text()
     written = write_run(result, out, plots=not args.no_plots, animate=args.animate, mission_text=text)
-    if args.live:
-        _play_live(result, args.port, args.speed)
     print(_summary(result))
     if result.t.size and result.t[-1] < mission.metrics.transient:
         print(f"note: the run ({result.t[-1]:g} s) ended inside metrics.transient "
@@ -238,24 +240,27 @@ _BATCH_SUMMARY = ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "orient
                   "final_position_error")
 
 
-def _play_live(result: SimResult, port: int, speed: float) -> None:
-    """Serve the run on a Foxglove WebSocket and play it at ``speed`` times real time."""
+def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
+    """Simulate at ``args.speed`` times real time, publishing every tick on a Foxglove WebSocket as it is
+    computed (the plain engine: it calls back every tick). Ctrl-C ends the run early; what ran is kept."""
     from clusterspace.recording import LiveView, RunRecorder
+    from clusterspace.sim import simulate
 
-    if not speed > 0:
-        raise ValueError(f"--speed must be positive, got {speed}")
-    view = LiveView(port=port)
+    if not args.speed > 0:
+        raise ValueError(f"--speed must be positive, got {args.speed}")
+    view = LiveView(port=args.port)
     try:
-        print(f"live view: connect Foxglove to ws://127.0.0.1:{view.port} (Ctrl-C stops)", flush=True)
-        recorder = RunRecorder(result.mission, result.definition, live=view)
+        print(f"live view: connect Foxglove to ws://127.0.0.1:{view.port} (Ctrl-C ends the run)", flush=True)
+        recorder = RunRecorder(mission, mission.definition(), live=view)
         start = time.perf_counter()
-        for i, t in enumerate(result.t):
-            delay = t / speed - (time.perf_counter() - start)
+
+        def publish(tick: dict[str, Any]) -> None:
+            delay = tick["t"] / args.speed - (time.perf_counter() - start)
             if delay > 0:
                 time.sleep(delay)
-            recorder.log(i, result)
-    except KeyboardInterrupt:
-        print("live view stopped", file=sys.stderr)
+            recorder.log_tick(**tick)
+
+        return simulate(mission, seed=args.seed, duration=args.duration, engine="plain", observer=publish)
     finally:
         view.stop()
 
@@ -331,9 +336,11 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-plots", action="store_true", help="skip paths.png and errors.png")
     run.add_argument("--animate", action="store_true", help="also write animation.gif")
     run.add_argument("--live", action="store_true",
-                     help="after simulating, play the run on a Foxglove WebSocket (ws://127.0.0.1:PORT)")
+                     help="simulate in real time and serve the run on a Foxglove WebSocket "
+                          "(ws://127.0.0.1:PORT) as it happens")
     run.add_argument("--port", type=int, default=8765, help="port of the live view (default 8765)")
-    run.add_argument("--speed", type=float, default=1.0, help="live playback speed (default: real time)")
+    run.add_argument("--speed", type=float, default=1.0,
+                     help="with --live, times real time (default 1)")
     run.set_defaults(func=_cmd_run)
 
     rep = sub.add_parser(

@@ -38,6 +38,7 @@ __all__ = ["run_episodes", "simulate"]
 
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
+Observer = Callable[[dict[str, Any]], None]
 Engine = Literal["auto", "plain", "compiled"]
 ENGINES: tuple[Engine, ...] = ("auto", "plain", "compiled")
 
@@ -101,13 +102,15 @@ def _batch_world(base: Mission, missions: Sequence[Mission]) -> _World:
 
 def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
                  duration: float | None = None, progress: Progress | None = None,
-                 engine: Engine = "auto") -> list[SimResult]:
+                 engine: Engine = "auto", observer: Observer | None = None) -> list[SimResult]:
     """Simulate episodes together, one per seed; returns one result per seed.
 
     ``mission`` is one mission for every episode, or one per episode differing only in initial poses,
     obstacle positions/velocities and move goal (anything else raises ``ValueError``). ``engine``
     chooses the loop (see the module docstring); the compiled one calls ``progress`` once per block of
-    :data:`~clusterspace.sensing.NOISE_BLOCK` ticks rather than every tick.
+    :data:`~clusterspace.sensing.NOISE_BLOCK` ticks rather than every tick. ``observer`` is called after
+    every tick with the first episode's arrays of that tick (the keyword arguments of
+    :meth:`clusterspace.recording.RunRecorder.log_tick`); it needs the plain engine.
     """
     missions = [mission] * len(seeds) if isinstance(mission, Mission) else list(mission)
     if len(missions) != len(seeds):
@@ -127,7 +130,9 @@ def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
     ticks = math.floor(duration * tracker.rate + 1e-9) + 1
     has_target = base.target is not None
     moving_paths = [i for i, ob in enumerate(base.obstacles) if ob.path is not None]
-    if _use_compiled(engine, base):
+    if observer is not None and engine == "compiled":
+        raise ValueError("a per-tick observer needs the plain engine (the compiled loop does not call back)")
+    if observer is None and _use_compiled(engine, base):
         return _run_compiled(base, missions, seeds, world, definition, ticks, substeps, progress)
 
     poses = world.initial_poses.copy()
@@ -172,6 +177,8 @@ def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
             out = controller.step(t, measured[:, :n], target_meas, obstacle_meas)
             truth = bodies(t)
             rec.record(k_tick, t, truth, measured, out, has_target)
+            if observer is not None:
+                observer(rec.tick(k_tick, definition))
             for s in range(substeps):
                 body_velocity = limit_commands(out.body, body_velocity, base.robots, dt_phys)
                 poses = integrate(poses, body_velocity, dt_phys)
@@ -187,15 +194,16 @@ def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
 
 
 def simulate(mission: Mission, seed: int | None = None, *, duration: float | None = None,
-             progress: Progress | None = None, engine: Engine = "auto") -> SimResult:
+             progress: Progress | None = None, engine: Engine = "auto",
+             observer: Observer | None = None) -> SimResult:
     """Run ``mission`` once. ``seed`` overrides the mission's; ``duration`` (s) overrides its duration.
 
     Returns a :class:`SimResult`; ``result.metrics`` holds the figures written to ``metrics.json``. A run
-    that fails part-way returns what it has, with the reason in ``result.failure``. ``engine`` as in
-    :func:`run_episodes`.
+    that fails part-way returns what it has, with the reason in ``result.failure``. ``engine`` and
+    ``observer`` as in :func:`run_episodes`.
     """
     return run_episodes(mission, [mission.seed if seed is None else seed], duration=duration,
-                        progress=progress, engine=engine)[0]
+                        progress=progress, engine=engine, observer=observer)[0]
 
 
 def _run_compiled(base: Mission, missions: Sequence[Mission], seeds: Sequence[int], world: _World,
@@ -256,6 +264,18 @@ class _Recorder:
         self.status = np.zeros((ticks, batch), dtype=np.int8)
         self.condition = np.zeros((ticks, batch))
         self.stalled = np.zeros((ticks, batch, n), dtype=bool)
+
+    def tick(self, i: int, definition: ClusterDefinition) -> dict[str, Any]:
+        """Episode 0's arrays of tick ``i``, as keyword arguments of ``RunRecorder.log_tick``."""
+        with np.errstate(all="ignore"):
+            cluster = definition.wrap_cluster(definition.raw_forward(self.robots[i, 0]))
+        return {"t": float(self.t[i]), "robots": self.robots[i, 0], "measured": self.measured_robots[i, 0],
+                "target": self.target[i, 0], "measured_target": self.measured_target[i, 0],
+                "target_estimate": self.target_estimate[i, 0], "cluster": cluster,
+                "desired": self.desired[i, 0], "desired_velocity": self.desired_velocity[i, 0],
+                "commands": self.commands[i, 0], "status": int(self.status[i, 0]),
+                "condition": float(self.condition[i, 0]), "obstacles": self.obstacles[i, 0],
+                "measured_obstacles": self.measured_obstacles[i, 0], "stalled": self.stalled[i, 0]}
 
     def record(self, i: int, t: float, truth: Array, measured: Array, out: ControlOutput,
                has_target: bool) -> None:
