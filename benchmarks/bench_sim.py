@@ -73,6 +73,7 @@ def main() -> None:
     plain_rate = pb * ticks / plain_batch
     print(f"plain, batch of {pb}: {plain_rate:12,.0f} episode-steps/s ({plain_batch:.1f} s)")
     b = args.batch
+    run_episodes(m, [0, 1], duration=1.0, engine="compiled")   # warm up (compile or load) the batch kernel
     compiled_batch = timed(lambda: run_episodes(m, list(range(b)), duration=DURATION, engine="compiled"))
     compiled_rate = b * ticks / compiled_batch
     print(f"compiled, batch of {b}: {compiled_rate:12,.0f} episode-steps/s ({compiled_batch:.1f} s, "
