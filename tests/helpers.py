@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from hypothesis import strategies as st
@@ -79,3 +80,27 @@ def make_controller_fail(monkeypatch: object, after: float, message: str) -> Non
 
     monkeypatch.setattr(ClusterController, "step", failing)
     monkeypatch.setattr("clusterspace.sim._use_compiled", lambda engine, mission: False)  # the plain loop
+
+
+def central_difference(f: Callable[[NDArray[np.float64]], NDArray[np.float64]], x: NDArray[np.float64],
+                       angular: ArrayLike, h: float = 1e-6) -> NDArray[np.float64]:
+    """d f / d x ``(m, m)`` by central differences; ``angular`` outputs are differenced modulo 2π."""
+    mask = np.asarray(angular, dtype=bool)
+    columns = []
+    for k in range(x.size):
+        step = np.zeros_like(x)
+        step[k] = h
+        d = f(x + step) - f(x - step)
+        columns.append(np.where(mask, wrap(d), d) / (2 * h))
+    return np.stack(columns, axis=-1)
+
+
+def rigid_motion(R: NDArray[np.float64], alpha: float, shift: tuple[float, float]) -> NDArray[np.float64]:
+    """Robot poses ``(..., 3n)`` rotated by ``alpha`` (CCW) about the origin, then translated by ``shift``."""
+    c, s = math.cos(alpha), math.sin(alpha)
+    out = R.copy()
+    x, y = R[..., 0::3], R[..., 1::3]
+    out[..., 0::3] = c * x - s * y + shift[0]
+    out[..., 1::3] = s * x + c * y + shift[1]
+    out[..., 2::3] = R[..., 2::3] + alpha
+    return out

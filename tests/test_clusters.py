@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Callable
 
 import numpy as np
 import pytest
@@ -19,7 +18,7 @@ from numpy.typing import NDArray
 
 import clusterspace as cs
 from clusterspace.clusters import ClusterDefinition, available
-from helpers import assert_close
+from helpers import assert_close, central_difference, rigid_motion
 
 SIZES = {"polygon": (4, 7)}   # definitions sized by n: the sizes to test
 NAMES = tuple(f"{name}:{n}" if name in SIZES else name
@@ -86,27 +85,6 @@ def cluster_states(defn: ClusterDefinition, margin: float = 0.3) -> st.SearchStr
     return st.tuples(robot_poses(defn, margin), turns).map(build)
 
 
-def rotate_formation(R: Array, alpha: float, shift: tuple[float, float]) -> Array:
-    """All robots rotated by ``alpha`` about the origin, then translated by ``shift``."""
-    c, s = math.cos(alpha), math.sin(alpha)
-    out = R.copy()
-    x, y = R[0::3], R[1::3]
-    out[0::3] = c * x - s * y + shift[0]
-    out[1::3] = s * x + c * y + shift[1]
-    out[2::3] = R[2::3] + alpha
-    return out
-
-
-def central_difference(f: Callable[[Array], Array], x: Array, angular: NDArray[np.bool_],
-                       h: float = 1e-6) -> Array:
-    """d f / d x (n, n) by central differences; angular outputs differenced modulo 2π."""
-    columns = []
-    for k in range(x.size):
-        step = np.zeros_like(x)
-        step[k] = h
-        d = f(x + step) - f(x - step)
-        columns.append(np.where(angular, cs.wrap(d), d) / (2 * h))
-    return np.stack(columns, axis=-1)
 
 
 # -- every built-in definition ------------------------------------------------------------------------
@@ -189,7 +167,7 @@ def test_rigid_motion_moves_pose_and_keeps_shape_and_relative_yaws(
     defn = get(name)
     R = data.draw(robot_poses(defn))
     C = defn.forward(R)
-    Cm = defn.forward(rotate_formation(R, alpha, (dx, dy)))
+    Cm = defn.forward(rigid_motion(R, alpha, (dx, dy)))
     # φi and the shape are invariant ...
     assert_close(Cm[3:], C[3:], atol=1e-8, angular=defn.angular[3:])
     # ... the cluster position moves with the formation and θc (clockwise) turns by -α.
@@ -350,7 +328,7 @@ def test_square_known_values_of_the_regular_square() -> None:
 
 
 def test_square_theta_c_is_clockwise_from_plus_y_and_shifts_the_centroid() -> None:
-    R = rotate_formation(REGULAR_SQUARE, -math.pi / 2, (3.0, -1.0))  # robot 1 now due +x of (3, -1)
+    R = rigid_motion(REGULAR_SQUARE, -math.pi / 2, (3.0, -1.0))  # robot 1 now due +x of (3, -1)
     C = square.forward(R)
     assert R[0] == pytest.approx(3.0 + A)
     assert_close(C[:3], [3.0, -1.0, math.pi / 2], atol=1e-12)

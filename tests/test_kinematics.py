@@ -10,7 +10,14 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import clusterspace as cs
-from helpers import ROBOT_ANGULAR, assert_close, triangle_poses, triangle_states
+from helpers import (
+    ROBOT_ANGULAR,
+    assert_close,
+    central_difference,
+    rigid_motion,
+    triangle_poses,
+    triangle_states,
+)
 
 tri = cs.cluster("triangle")
 ANG = tri.angular
@@ -20,16 +27,6 @@ EQUILATERAL = np.array([0.0, 2 / math.sqrt(3), 0.0,
                         -1.0, -1 / math.sqrt(3), 0.0,
                         1.0, -1 / math.sqrt(3), 0.0])
 
-
-def rotate_formation(R: np.ndarray, alpha: float, shift: tuple[float, float]) -> np.ndarray:
-    """All robots rotated by ``alpha`` about the origin, then translated by ``shift``."""
-    c, s = math.cos(alpha), math.sin(alpha)
-    out = R.copy()
-    x, y = R[0::3], R[1::3]
-    out[0::3] = c * x - s * y + shift[0]
-    out[1::3] = s * x + c * y + shift[1]
-    out[2::3] = R[2::3] + alpha
-    return out
 
 
 def test_api_names() -> None:
@@ -44,7 +41,7 @@ def test_known_equilateral_values() -> None:
 
 def test_theta_c_convention_is_clockwise_from_plus_y() -> None:
     # Robot 1 due +x of the centroid: eq. 5 gives θc = atan2(+, 0) = +π/2.
-    R = rotate_formation(EQUILATERAL, -math.pi / 2, (0.0, 0.0))
+    R = rigid_motion(EQUILATERAL, -math.pi / 2, (0.0, 0.0))
     C = tri.forward(R)
     assert R[0] > 1.0
     assert abs(R[1]) < 1e-12
@@ -86,16 +83,6 @@ def test_jacobian_times_inverse_jacobian_is_identity(R: np.ndarray) -> None:
     assert_close(product, np.eye(9), atol=1e-8)
 
 
-def central_difference(f, x: np.ndarray, angular: np.ndarray, h: float = 1e-6) -> np.ndarray:
-    """d f / d x (n, n) by central differences; angular outputs differenced modulo 2π."""
-    columns = []
-    for k in range(x.size):
-        step = np.zeros_like(x)
-        step[k] = h
-        d = f(x + step) - f(x - step)
-        columns.append(np.where(angular, cs.wrap(d), d) / (2 * h))
-    return np.stack(columns, axis=-1)
-
 
 @given(triangle_poses(min_separation=0.3))
 def test_jacobian_matches_finite_differences(R: np.ndarray) -> None:
@@ -112,7 +99,7 @@ def test_inverse_jacobian_matches_finite_differences(C: np.ndarray) -> None:
 def test_rigid_motion_moves_pose_and_keeps_shape_and_relative_yaws(
         R: np.ndarray, alpha: float, dx: float, dy: float) -> None:
     C = tri.forward(R)
-    Cm = tri.forward(rotate_formation(R, alpha, (dx, dy)))
+    Cm = tri.forward(rigid_motion(R, alpha, (dx, dy)))
     # φi, p, q, β are invariant ...
     assert_close(Cm[3:], C[3:], atol=1e-8, angular=ANG[3:])
     # ... the centroid moves with the formation and θc (clockwise) turns by -α.

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import numpy as np
 import pytest
 
 import clusterspace as cs
 from clusterspace.clusters import polygon
-from helpers import assert_close
+from helpers import assert_close, central_difference, rigid_motion
 
 SIZES = (3, 4, 6, 12, 24)
 SAMPLES = 8
@@ -44,27 +43,6 @@ def random_states(n: int, rng: np.random.Generator, count: int, min_radius: floa
     return C
 
 
-def central_difference(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, angular: np.ndarray,
-                       h: float = 1e-6) -> np.ndarray:
-    """d f / d x (m, m) by central differences; angular outputs differenced modulo 2π."""
-    columns = []
-    for k in range(x.size):
-        step = np.zeros_like(x)
-        step[k] = h
-        d = f(x + step) - f(x - step)
-        columns.append(np.where(angular, cs.wrap(d), d) / (2 * h))
-    return np.stack(columns, axis=-1)
-
-
-def rigid_motion(R: np.ndarray, alpha: float, shift: tuple[float, float]) -> np.ndarray:
-    """All robots rotated by ``alpha`` (CCW) about the origin, then translated by ``shift``."""
-    c, s = math.cos(alpha), math.sin(alpha)
-    out = R.copy()
-    x, y = R[..., 0::3], R[..., 1::3]
-    out[..., 0::3] = c * x - s * y + shift[0]
-    out[..., 1::3] = s * x + c * y + shift[1]
-    out[..., 2::3] = R[..., 2::3] + alpha
-    return out
 
 
 @pytest.fixture(params=SIZES, ids=lambda n: f"n={n}")

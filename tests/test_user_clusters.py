@@ -21,7 +21,7 @@ import sympy as sp
 
 import clusterspace as cs
 from clusterspace.clusters import polygon, user
-from helpers import ROBOT_ANGULAR, assert_close
+from helpers import ROBOT_ANGULAR, assert_close, central_difference, rigid_motion
 
 DOC = Path(__file__).resolve().parents[1] / "docs" / "clusters.md"
 UNITS9 = ["m", "m", "rad", "rad", "rad", "rad", "m", "m", "m"]
@@ -106,25 +106,6 @@ def case(request: pytest.FixtureRequest, tutorial: dict[str, Any]) -> tuple[
 Case = tuple[cs.ClusterDefinition, Callable[[np.random.Generator, int], np.ndarray]]
 
 
-def central_difference(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, angular: np.ndarray,
-                       h: float) -> np.ndarray:
-    columns = []
-    for k in range(x.size):
-        step = np.zeros_like(x)
-        step[k] = h
-        d = f(x + step) - f(x - step)
-        columns.append(np.where(angular, cs.wrap(d), d) / (2 * h))
-    return np.stack(columns, axis=-1)
-
-
-def rigid_motion(R: np.ndarray, alpha: float, shift: tuple[float, float]) -> np.ndarray:
-    c, s = math.cos(alpha), math.sin(alpha)
-    out = R.copy()
-    x, y = R[..., 0::3], R[..., 1::3]
-    out[..., 0::3] = c * x - s * y + shift[0]
-    out[..., 1::3] = s * x + c * y + shift[1]
-    out[..., 2::3] = R[..., 2::3] + alpha
-    return out
 
 
 # -- the property checks ------------------------------------------------------------------------------
