@@ -22,7 +22,7 @@ $(VENV)/.installed-test: $(VENV)/.installed pyproject.toml
 demo: $(VENV)/.installed
 	$(BIN)/clusterspace run escort --out runs/escort
 	$(BIN)/clusterspace run patrol --out runs/patrol
-	@echo "Results (metrics.json, trajectory.csv, run.log, paths.png, errors.png) are in runs/escort/ and runs/patrol/"
+	@echo "Results (metrics.json, trajectory.csv, run.log, run.mcap for Foxglove, paths.png, errors.png) are in runs/escort/ and runs/patrol/"
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check src tests benchmarks

@@ -292,3 +292,19 @@ def test_animate_rejects_bad_arguments(result: SimResult, tmp_path: Path, kwargs
     path = tmp_path / str(kwargs.pop("path", "run.gif"))
     with pytest.raises(ValueError, match=message):
         viz.animate(result, path, **kwargs)  # type: ignore[arg-type]
+
+
+def test_default_instants_draw_a_resting_formation_once() -> None:
+    """The escort's target stops at t = 200 s: of the evenly spaced instants, t = 208 s and t = 260 s
+    show the same formation at rest, and only the last of them is drawn."""
+    import clusterspace as cs
+    from clusterspace.viz.paths import instant_indices
+
+    res = cs.simulate(cs.load_mission("escort"))
+    picked = instant_indices(res)
+    times = res.t[picked].tolist()
+    assert times[0] == 0.0
+    assert times[-1] == res.t[-1]
+    assert not any(200.0 < t < res.t[-1] for t in times)
+    centroids = res.robots.reshape(len(res.t), -1, 3)[picked, :, :2].mean(axis=1)
+    assert np.min(np.hypot(*np.diff(centroids, axis=0).T)) > 0.25

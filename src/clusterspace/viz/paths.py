@@ -74,7 +74,8 @@ def instant_indices(result: SimResult, instants: Sequence[float] | ArrayLike | N
 
     ``instants`` are times (s), each mapped to the nearest tick; they must lie within the run. ``None``:
     :data:`DEFAULT_INSTANTS` ticks evenly spaced over the ticks with finite robot poses, first and last
-    included.
+    included, leaving out an instant whose formation has barely moved before the next one is drawn
+    (its centroid within a quarter of the formation's size), so that a formation at rest is drawn once.
     """
     t = result.t
     if len(t) == 0:
@@ -84,8 +85,15 @@ def instant_indices(result: SimResult, instants: Sequence[float] | ArrayLike | N
         if len(valid) == 0:
             raise ValueError("the result has no tick with finite robot poses to plot")
         count = min(DEFAULT_INSTANTS, len(valid))
-        picked = valid[np.round(np.linspace(0, len(valid) - 1, count)).astype(np.intp)]
-        return np.unique(picked)
+        picked = np.unique(valid[np.round(np.linspace(0, len(valid) - 1, count)).astype(np.intp)])
+        xy = result.robots.reshape(len(t), -1, 3)[..., :2]
+        centroid = xy.mean(axis=1)
+        size = float(np.nanmax(np.hypot(*(xy[picked[-1]] - centroid[picked[-1]]).T)))
+        keep = [int(picked[-1])]
+        for index in picked[-2::-1]:  # from the end: a later, resting formation wins
+            if np.hypot(*(centroid[index] - centroid[keep[-1]])) > 0.25 * max(size, 1e-9):
+                keep.append(int(index))
+        return np.array(sorted(keep), dtype=np.intp)
     times = np.atleast_1d(np.asarray(instants, dtype=np.float64))
     if times.ndim != 1 or not np.isfinite(times).all():
         raise ValueError(f"instants must be a sequence of finite times in seconds, got {instants!r}")
