@@ -1,4 +1,4 @@
-"""Shared test helpers: tolerances that reject NaN, and hypothesis strategies for formations."""
+"""Hypothesis profiles: "ci" (CI=true, derandomised, 100 examples) and "dev" (random, 60 examples)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,8 @@ import os
 
 from hypothesis import HealthCheck, settings
 
-settings.register_profile("ci", max_examples=100, deadline=None,
+# CI is reproducible (the same examples every run); local runs keep exploring new ones.
+settings.register_profile("ci", max_examples=100, deadline=None, derandomize=True,
                           suppress_health_check=[HealthCheck.too_slow])
 settings.register_profile("dev", max_examples=60, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
