@@ -120,7 +120,7 @@ def test_batch_equals_loop_for_every_function() -> None:
         assert_close(batch, looped, atol=1e-12, rtol=1e-12)
 
 
-def test_large_batch_is_vectorised_shape() -> None:
+def test_large_batch_gives_batch_shapes() -> None:
     R = np.random.default_rng(1).uniform(-5, 5, size=(10000, 9))
     assert tri.forward(R).shape == (10000, 9)
     assert tri.jacobian(R).shape == (10000, 9, 9)

@@ -901,7 +901,11 @@ def _control(b: int, t: float, cfg: _Config, st: _State, wk: _Work) -> None:
         world[i, 1] = scale * rdot[i, 1] + push[i, 1]
         world[i, 2] = scale * rdot[i, 2]
     goal_r = wk.goal_r[b]
-    _inverse(kind, Cd, goal_r)
+    any_near = False
+    for i in range(n):
+        any_near = any_near or near[i]
+    if any_near:  # where each robot belongs: only the stall detector needs it, inside a field
+        _inverse(kind, Cd, goal_r)
 
     # Stall detection and escape (ClusterController._escape): compare each position with the one of
     # stall_time ago (NaN until the window has filled: not slow), then store the new one in its place.
@@ -915,7 +919,7 @@ def _control(b: int, t: float, cfg: _Config, st: _State, wk: _Work) -> None:
         trail[index, i, 0], trail[index, i, 1] = poses[i, 0], poses[i, 1]
         slow = ground < f[F_STALL_FRACTION] * vmax * window * dt
         g0, g1 = goal_r[3 * i] - poses[i, 0], goal_r[3 * i + 1] - poses[i, 1]
-        far = math.hypot(g0, g1) > 0.5
+        far = near[i] and math.hypot(g0, g1) > 0.5   # goal_r is current only when some robot is near
         stalled[i] = near[i] and far and slow
         any_stalled = any_stalled or stalled[i]
         if stalled[i] and q[I_ESCAPE] == 1:

@@ -277,8 +277,11 @@ class ClusterController:
         world = np.empty((self.batch, self.n, 3))
         world[..., :2] = scale[:, None, None] * rdot[..., :2] + push
         world[..., 2] = scale[:, None] * rdot[..., 2]
-        with np.errstate(all="ignore"):
-            goal_xy = d.raw_inverse(Cd).reshape(self.batch, self.n, 3)[..., :2]
+        if near.any():  # where each robot belongs: only the stall detector needs it, inside a field
+            with np.errstate(all="ignore"):
+                goal_xy = d.raw_inverse(Cd).reshape(self.batch, self.n, 3)[..., :2]
+        else:
+            goal_xy = xy
         stalled = self._escape(xy, push, world, goal_xy, near)
         status[stalled.any(axis=-1) & (status == OK)] = STALLED
 

@@ -23,6 +23,7 @@ its estimated speed is below ``min_speed`` or within two standard deviations of 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Literal
 
@@ -67,8 +68,9 @@ class WaypointPath:
         if len(self.waypoints) > 1 and not (math.isfinite(self.speed) and self.speed > 0):
             raise ValueError(f"speed must be positive for a path with several waypoints, got {self.speed!r}")
 
-    @property
+    @functools.cached_property
     def _arrays(self) -> tuple[Array, Array]:
+        """The waypoints ``(k, 2)`` and the path length at each ``(k,)``, computed once."""
         points = np.asarray(self.waypoints, dtype=np.float64).reshape(-1, 2)
         lengths = np.hypot(*np.diff(points, axis=0).T) if len(points) > 1 else np.zeros(0)
         return points, np.concatenate([[0.0], np.cumsum(lengths)])
@@ -208,14 +210,22 @@ class ProfileState:
     goal: Array | None = None          # (B, 3): per-episode move goal (overrides spec.goal)
 
 
+@functools.cache
+def _shared_path(spec: MissionSpec) -> WaypointPath:
+    """The part of a move path that all episodes share: the waypoints (and the goal), at ``spec.speed``."""
+    points = [tuple(p) for p in (spec.waypoints or ())]
+    if spec.goal is not None:
+        points.append((spec.goal[0], spec.goal[1]))
+    return WaypointPath(tuple((float(x), float(y)) for x, y in points), spec.speed or 0.0, 0.0)
+
+
 def _move_centroid(spec: MissionSpec, origin: Array, goal: Array | None, t: float) -> tuple[Array, Array]:
     """Desired centroid and its velocity ``(B, 2)`` along the move path that starts at ``origin``.
 
     The path runs from each episode's origin ``(B, ≥2)`` to the first point, then along the waypoints
     (and the goal) shared by all episodes, at ``spec.speed``; without a speed it is a step to the end.
     """
-    points = [tuple(p) for p in (spec.waypoints or ())]
-    if goal is not None and not points:  # per-episode goals: a straight path (or step) to each
+    if goal is not None and not spec.waypoints:  # per-episode goals: a straight path (or step) to each
         if spec.speed is None:
             return goal[:, :2].copy(), np.zeros_like(origin[:, :2])
         lead = goal[:, :2] - origin[:, :2]
@@ -224,17 +234,14 @@ def _move_centroid(spec: MissionSpec, origin: Array, goal: Array | None, t: floa
         direction = lead / np.maximum(length, 1e-300)[:, None]
         moving = (spec.speed * t < length)[:, None]
         return origin[:, :2] + travelled[:, None] * direction, np.where(moving, spec.speed * direction, 0.0)
-    if spec.goal is not None:
-        points.append((spec.goal[0], spec.goal[1]))
-    first = np.asarray(points[0], dtype=np.float64)
+    path = _shared_path(spec)
     if spec.speed is None:  # a step to the goal
-        end = np.asarray(points[-1], dtype=np.float64)
+        end = np.asarray(path.waypoints[-1], dtype=np.float64)
         return np.broadcast_to(end, origin[:, :2].shape).copy(), np.zeros_like(origin[:, :2])
-    lead = first - origin[:, :2]                                   # (B, 2) first leg
+    lead = np.asarray(path.waypoints[0], dtype=np.float64) - origin[:, :2]   # (B, 2) first leg
     lead_length = np.hypot(lead[:, 0], lead[:, 1])
     lead_time = lead_length / spec.speed
-    rest = WaypointPath(tuple((float(x), float(y)) for x, y in points), spec.speed, 0.0)
-    shared_p, shared_v = rest.state(t - lead_time)                 # (B, 2) once past the first leg
+    shared_p, shared_v = path.state(t - lead_time)                # (B, 2) once past the first leg
     on_lead = t < lead_time
     direction = lead / np.maximum(lead_length, 1e-300)[:, None]
     position = np.where(on_lead[:, None], origin[:, :2] + spec.speed * t * direction, shared_p)
