@@ -160,8 +160,6 @@ class _Work(NamedTuple):
     R: Array
     error: Array
     cmd: Array
-    J: Array                       # (B, 3n, 3n)
-    Ji: Array
     goal_r: Array                  # (B, 3n)
     poses: Array                   # (B, n, 3)
     rdot: Array                    # (B, n, 3)
@@ -237,56 +235,18 @@ def _clip(x: float, lo: float, hi: float) -> float:
     return m if (m < hi or m != m) else hi
 
 
-@njit(cache=True)
-def _pairwise_block(flat: Array, start: int, count: int) -> float:
-    """numpy's pairwise_sum of ``flat[start:start + count]²`` for ``count <= 128``."""
-    if count < 8:
-        partial: float = 0.0
-        for j in range(start, start + count):
-            partial += flat[j] * flat[j]
-        return partial
-    v = flat[start:start + count]
-    r0, r1, r2, r3 = v[0] * v[0], v[1] * v[1], v[2] * v[2], v[3] * v[3]
-    r4, r5, r6, r7 = v[4] * v[4], v[5] * v[5], v[6] * v[6], v[7] * v[7]
-    whole = count - count % 8
-    for j in range(8, whole, 8):
-        r0 += v[j] * v[j]
-        r1 += v[j + 1] * v[j + 1]
-        r2 += v[j + 2] * v[j + 2]
-        r3 += v[j + 3] * v[j + 3]
-        r4 += v[j + 4] * v[j + 4]
-        r5 += v[j + 5] * v[j + 5]
-        r6 += v[j + 6] * v[j + 6]
-        r7 += v[j + 7] * v[j + 7]
-    total: float = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-    for j in range(whole, count):
-        total += flat[start + j] * flat[start + j]
-    return total
-
-
-@njit(cache=True)
-def _pairwise_square_sum(M: Array) -> float:
-    """``np.sum(M * M)`` of a C-contiguous matrix of at most 256 entries, summed in numpy's order."""
-    flat = M.ravel()
-    count = flat.size
-    if count <= 128:
-        return _pairwise_block(flat, 0, count)
-    half = count // 2
-    half -= half % 8
-    return _pairwise_block(flat, 0, half) + _pairwise_block(flat, half, count - half)
-
-
 # -- kinematics of the supported clusters --------------------------------------------------------------
 
 _forward_fns = tuple(njit(cache=True)(m.forward_one) for m in (_pair, _triangle, _triangle_leader, _square))
 _inverse_fns = tuple(njit(cache=True)(m.inverse_one) for m in (_pair, _triangle, _triangle_leader, _square))
-_jacobian_fns = tuple(njit(cache=True)(m.jacobian_one) for m in (_pair, _triangle, _triangle_leader, _square))
-_inverse_jacobian_fns = tuple(njit(cache=True)(m.inverse_jacobian_one)
-                              for m in (_pair, _triangle, _triangle_leader, _square))
+_norm2_fns = tuple(njit(cache=True)(m.jacobian_norm2_one)
+                   for m in (_pair, _triangle, _triangle_leader, _square))
+_apply_fns = tuple(njit(cache=True)(m.inverse_jacobian_apply_one)
+                   for m in (_pair, _triangle, _triangle_leader, _square))
 _pair_forward, _triangle_forward, _leader_forward, _square_forward = _forward_fns
 _pair_inverse, _triangle_inverse, _leader_inverse, _square_inverse = _inverse_fns
-_pair_jacobian, _triangle_jacobian, _leader_jacobian, _square_jacobian = _jacobian_fns
-_pair_ijac, _triangle_ijac, _leader_ijac, _square_ijac = _inverse_jacobian_fns
+_pair_norm2, _triangle_norm2, _leader_norm2, _square_norm2 = _norm2_fns
+_pair_apply, _triangle_apply, _leader_apply, _square_apply = _apply_fns
 
 
 @njit(cache=True)
@@ -314,27 +274,33 @@ def _inverse(kind: int, V: Array, out: Array) -> None:
 
 
 @njit(cache=True)
-def _jacobian(kind: int, V: Array, out: Array) -> None:
+def _jacobian_norm2(kind: int, R: Array) -> float:
+    """‖dC/dR‖²_F at robot poses ``R (3n,)``."""
+    total: float
     if kind == 0:
-        _pair_jacobian(V, out)
+        total = _pair_norm2(R)
     elif kind == 1:
-        _triangle_jacobian(V, out)
+        total = _triangle_norm2(R)
     elif kind == 2:
-        _leader_jacobian(V, out)
+        total = _leader_norm2(R)
     else:
-        _square_jacobian(V, out)
+        total = _square_norm2(R)
+    return total
 
 
 @njit(cache=True)
-def _inverse_jacobian(kind: int, V: Array, out: Array) -> None:
+def _inverse_jacobian_apply(kind: int, C: Array, u: Array, out: Array) -> float:
+    """``out = dR/dC(C) u`` (all ``(3n,)``); returns ‖dR/dC‖²_F."""
+    total: float
     if kind == 0:
-        _pair_ijac(V, out)
+        total = _pair_apply(C, u, out)
     elif kind == 1:
-        _triangle_ijac(V, out)
+        total = _triangle_apply(C, u, out)
     elif kind == 2:
-        _leader_ijac(V, out)
+        total = _leader_apply(C, u, out)
     else:
-        _square_ijac(V, out)
+        total = _square_apply(C, u, out)
+    return total
 
 
 @njit(cache=True)
@@ -645,6 +611,14 @@ def _avoidance(b: int, cfg: _Config, wk: _Work, n_fields: int) -> bool:
             if not (math.isfinite(cx) and math.isfinite(cy)):
                 cx, cy = 1e9, 1e9
             field = cfg.fields[j]
+            rel0, rel1 = x - cx, y - cy
+            dx, dy = rel0 / field[2], rel1 / field[3]
+            R = field[0]
+            if math.sqrt(dx * dx + dy * dy) >= R and rel0 * rel0 * field[4] + rel1 * rel1 * field[5] >= R * R:
+                # Outside the detection region: no push, and an inactive constraint (any unit normal).
+                normal[i, j, 0], normal[i, j, 1] = 1.0, 0.0
+                bound[i, j] = -np.inf
+                continue
             p0, p1 = _push(x, y, cx, cy, field, g0, g1, vmax)
             t0 += p0
             t1 += p1
@@ -674,9 +648,9 @@ def _avoidance(b: int, cfg: _Config, wk: _Work, n_fields: int) -> bool:
 
 
 @njit(cache=True)
-def _barrier_forward_speed(v: float, theta: float, normal: Array, bound: Array) -> float:
-    """controller._barrier_forward_speed for one robot: constraints ``normal (M, 2)``, ``bound (M,)``."""
-    h0, h1 = math.cos(theta), math.sin(theta)
+def _barrier_forward_speed(v: float, h0: float, h1: float, normal: Array, bound: Array) -> float:
+    """controller._barrier_forward_speed for one robot heading ``(h0, h1) = (cos θ, sin θ)``:
+    constraints ``normal (M, 2)``, ``bound (M,)``."""
     eps = 1e-6
     lower, upper = -np.inf, np.inf
     blocked = False
@@ -839,25 +813,19 @@ def _control(b: int, t: float, cfg: _Config, st: _State, wk: _Work) -> None:
             cmd[j] = 0.0
     st.pid_started[b] = active
 
-    J, Ji = wk.J[b], wk.Ji[b]
-    _inverse_jacobian(kind, C, Ji)
-    _jacobian(kind, R, J)
-    condition = math.sqrt(_pairwise_square_sum(J) * _pairwise_square_sum(Ji))
+    # Ṙ = J⁻¹ u and κ_F = ‖J‖_F ‖J⁻¹‖_F from the fused generated functions (no 3n x 3n matrices).
+    rdot = wk.rdot[b]
+    flat = rdot.reshape(size)
+    condition = math.sqrt(_jacobian_norm2(kind, R) * _inverse_jacobian_apply(kind, C, cmd, flat))
     if not math.isfinite(condition):
         condition = np.inf
     threshold = f[F_COND]
     if condition > threshold:
         factor = threshold / condition
         for j in range(size):
-            cmd[j] = cmd[j] * factor
+            flat[j] = flat[j] * factor
         if status == OK:
             status = NEAR_SINGULAR
-    rdot = wk.rdot[b]
-    for r in range(size):
-        total = 0.0
-        for j in range(size):
-            total += Ji[r, j] * cmd[j]
-        rdot[r // 3, r % 3] = total
 
     # Avoidance fields: the target's (if it has one), then the obstacles' (NaN centre: never seen).
     centers, cvel = wk.centers[b], wk.center_velocity[b]
@@ -915,12 +883,13 @@ def _control(b: int, t: float, cfg: _Config, st: _State, wk: _Work) -> None:
     stalled = wk.stalled[b]
     any_stalled = False
     for i in range(n):
-        ground = math.hypot(poses[i, 0] - trail[index, i, 0], poses[i, 1] - trail[index, i, 1])
-        trail[index, i, 0], trail[index, i, 1] = poses[i, 0], poses[i, 1]
-        slow = ground < f[F_STALL_FRACTION] * vmax * window * dt
         g0, g1 = goal_r[3 * i] - poses[i, 0], goal_r[3 * i + 1] - poses[i, 1]
-        far = near[i] and math.hypot(g0, g1) > 0.5   # goal_r is current only when some robot is near
-        stalled[i] = near[i] and far and slow
+        stalled[i] = False
+        if near[i]:  # goal_r is current only when some robot is near
+            ground = math.hypot(poses[i, 0] - trail[index, i, 0], poses[i, 1] - trail[index, i, 1])
+            slow = ground < f[F_STALL_FRACTION] * vmax * window * dt
+            stalled[i] = slow and math.hypot(g0, g1) > 0.5
+        trail[index, i, 0], trail[index, i, 1] = poses[i, 0], poses[i, 1]
         any_stalled = any_stalled or stalled[i]
         if stalled[i] and q[I_ESCAPE] == 1:
             tx, ty = -push[i, 1], push[i, 0]
@@ -964,7 +933,7 @@ def _control(b: int, t: float, cfg: _Config, st: _State, wk: _Work) -> None:
             else:
                 forward = _maximum(forward, 0.0)
             omega = gain * err if math.hypot(wx, wy) > 1e-9 else 0.0
-            forward = _barrier_forward_speed(forward, theta, normal[i], bound[i])
+            forward = _barrier_forward_speed(forward, cos, sin, normal[i], bound[i])
             body[i, 0], body[i, 1], body[i, 2] = forward, 0.0, omega
         factor = _minimum(1.0, vmax / _maximum(math.hypot(body[i, 0], body[i, 1]), 1e-300))
         body[i, 0] *= factor
@@ -1233,7 +1202,7 @@ def _work(cfg: _Config, batch: int, m: int) -> _Work:
         robots=z(n, 3), target=z(2), obstacles=z(k, 2), desired=z(size), desired_velocity=z(size),
         target_estimate=z(4), body=z(n, 3), world=z(n, 3), cluster=z(size),
         stalled=np.zeros((batch, n), dtype=bool), status=np.zeros(batch, dtype=np.int8), condition=z(),
-        measured=z(m, 3), R=z(size), error=z(size), cmd=z(size), J=z(size, size), Ji=z(size, size),
+        measured=z(m, 3), R=z(size), error=z(size), cmd=z(size),
         goal_r=z(size), poses=z(n, 3), rdot=z(n, 3), push=z(n, 2), normal=z(n, constraints, 2),
         bound=z(n, constraints), near=np.zeros((batch, n), dtype=bool), centers=z(fields, 2),
         center_velocity=z(fields, 2), fresh=np.zeros((batch, n), dtype=bool),

@@ -18,6 +18,11 @@ caller preallocates (``math`` functions and ``V[k]`` indexing only, so that numb
     jacobian_one(R, out)           (3n,) -> out (3n, 3n)
     inverse_jacobian_one(C, out)   (3n,) -> out (3n, 3n)
 
+and two fused ones for the control loop, which never form the matrices: ``jacobian_norm2_one(R)``, the
+squared Frobenius norm of dC/dR, and ``inverse_jacobian_apply_one(C, u, out)``, which writes
+``out = J⁻¹(C) u`` from the nonzero entries and returns the squared Frobenius norm of J⁻¹ (κ_F is the
+square root of the product of the two norms).
+
 The generated module imports only numpy and math. Built-in clusters commit their generated module under
 ``clusters/_generated/`` and a test checks that regenerating reproduces it byte for byte. sympy is needed
 only to run this generator, never to use a generated module.
@@ -56,9 +61,11 @@ __all__ = [
     "forward_one",
     "inverse",
     "inverse_jacobian",
+    "inverse_jacobian_apply_one",
     "inverse_jacobian_one",
     "inverse_one",
     "jacobian",
+    "jacobian_norm2_one",
     "jacobian_one",
 ]
 '''
@@ -112,14 +119,29 @@ def _function(name: str, doc: str, symbols: Sequence[Any], exprs: Sequence[Any],
     return "\n".join(lines) + "\n"
 
 
+def _scalar_printer() -> Any:
+    """sympy's Python printer, with ``x**(-k)`` printed as ``1/x**k``: numba raises ZeroDivisionError for a
+    zero base to a negative power whatever its error model, and a division by zero gives inf."""
+    import sympy
+    from sympy.printing.pycode import PythonCodePrinter
+
+    class _Printer(PythonCodePrinter):  # type: ignore[misc]
+        def _print_Pow(self, expr: Any, rational: bool = False) -> str:
+            base, exponent = expr.as_base_exp()
+            if exponent.is_Integer and exponent < -1:
+                return f"(1/({self._print(sympy.Pow(base, -exponent, evaluate=False))}))"
+            result: str = super()._print_Pow(expr, rational=rational)
+            return result
+
+    return _Printer({"fully_qualified_modules": True, "allow_unknown_functions": False})
+
+
 def _scalar_function(name: str, doc: str, symbols: Sequence[Any], exprs: Sequence[Any],
                      matrix_shape: tuple[int, int] | None) -> str:
     """Like :func:`_function` for one configuration: ``V[k]`` inputs, ``math`` functions, results written
     into ``out`` (zeroed first for a matrix)."""
     import sympy
-    from sympy.printing.pycode import PythonCodePrinter
-
-    printer = PythonCodePrinter({"fully_qualified_modules": True, "allow_unknown_functions": False})
+    printer = _scalar_printer()
     lines = [f"def {name}(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:",
              f'    """{doc}"""']
     used = set().union(*(sympy.sympify(e).free_symbols for e in exprs)) if exprs else set()
@@ -140,6 +162,51 @@ def _scalar_function(name: str, doc: str, symbols: Sequence[Any], exprs: Sequenc
             if e != 0:
                 value = printer.doprint(e)
                 lines.append(f"    out[{k // cols}, {k % cols}] = {value}")
+    return "\n".join(lines) + "\n"
+
+
+def _scalar_norm2(name: str, doc: str, symbols: Sequence[Any], matrix: Any) -> str:
+    """A scalar function returning the sum of the squared entries of ``matrix`` (a sympy Matrix)."""
+    import sympy
+    printer = _scalar_printer()
+    total = sympy.Add(*[e**2 for e in matrix if e != 0])
+    lines = [f"def {name}(V: NDArray[numpy.float64]) -> float:", f'    """{doc}"""']
+    for k, s in enumerate(symbols):
+        if s in total.free_symbols:
+            lines.append(f"    {printer.doprint(s)} = V[{k}]")
+    replacements, reduced = sympy.cse([total], symbols=sympy.numbered_symbols("_t"), optimizations="basic")
+    for sym, sub in replacements:
+        lines.append(f"    {printer.doprint(sym)} = {printer.doprint(sub)}")
+    lines.append(f"    return float({printer.doprint(reduced[0])})")
+    return "\n".join(lines) + "\n"
+
+
+def _scalar_apply(name: str, doc: str, symbols: Sequence[Any], matrix: Any) -> str:
+    """A scalar function writing ``out = matrix(V) @ u`` from the nonzero entries of ``matrix`` and
+    returning the sum of its squared entries (one common-subexpression pass over both)."""
+    import sympy
+    printer = _scalar_printer()
+    rows, cols = matrix.shape
+    u = sympy.symbols(f"_u0:{cols}", real=True)
+    products = [sympy.Add(*[matrix[r, c] * u[c] for c in range(cols) if matrix[r, c] != 0])
+                for r in range(rows)]
+    total = sympy.Add(*[e**2 for e in matrix if e != 0])
+    used = set().union(*(sympy.sympify(e).free_symbols for e in [*products, total]))
+    lines = [f"def {name}(V: NDArray[numpy.float64], u: NDArray[numpy.float64], "
+             "out: NDArray[numpy.float64]) -> float:", f'    """{doc}"""']
+    for k, s in enumerate(symbols):
+        if s in used:
+            lines.append(f"    {printer.doprint(s)} = V[{k}]")
+    for k, s in enumerate(u):
+        if s in used:
+            lines.append(f"    {printer.doprint(s)} = u[{k}]")
+    replacements, reduced = sympy.cse([*products, total], symbols=sympy.numbered_symbols("_t"),
+                                      optimizations="basic")
+    for sym, sub in replacements:
+        lines.append(f"    {printer.doprint(sym)} = {printer.doprint(sub)}")
+    for r, e in enumerate(reduced[:-1]):
+        lines.append(f"    out[{r}] = {printer.doprint(e)}")
+    lines.append(f"    return float({printer.doprint(reduced[-1])})")
     return "\n".join(lines) + "\n"
 
 
@@ -171,8 +238,9 @@ def function_sources(robot: Sequence[Any], cluster: Sequence[Any], forward: Sequ
 
 def scalar_function_sources(robot: Sequence[Any], cluster: Sequence[Any], forward: Sequence[Any],
                             inverse: Sequence[Any]) -> list[str]:
-    """Source of ``forward_one``, ``inverse_one``, ``jacobian_one`` and ``inverse_jacobian_one``: the
-    scalar counterparts of :func:`function_sources` for one configuration (numba-compilable)."""
+    """Source of ``forward_one``, ``inverse_one``, ``jacobian_one`` and ``inverse_jacobian_one`` (the
+    scalar counterparts of :func:`function_sources` for one configuration, numba-compilable), then the
+    fused ``jacobian_norm2_one`` and ``inverse_jacobian_apply_one``."""
     import sympy
 
     n = len(robot)
@@ -187,6 +255,11 @@ def scalar_function_sources(robot: Sequence[Any], cluster: Sequence[Any], forwar
                          f"out ({n}, {n}).", robot, list(jac), (n, n)),
         _scalar_function("inverse_jacobian_one", f"Inverse Jacobian dR/dC of one configuration: cluster "
                          f"state ({n},) -> out ({n}, {n}).", cluster, list(ijac), (n, n)),
+        _scalar_norm2("jacobian_norm2_one", f"Squared Frobenius norm of dC/dR at robot poses ({n},).",
+                      robot, jac),
+        _scalar_apply("inverse_jacobian_apply_one", f"Robot velocities out ({n},) = dR/dC at cluster state "
+                      f"({n},) times the cluster velocity u ({n},); returns the squared Frobenius norm of "
+                      "dR/dC.", cluster, ijac),
     ]
 
 

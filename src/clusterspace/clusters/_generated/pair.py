@@ -14,9 +14,11 @@ __all__ = [
     "forward_one",
     "inverse",
     "inverse_jacobian",
+    "inverse_jacobian_apply_one",
     "inverse_jacobian_one",
     "inverse_one",
     "jacobian",
+    "jacobian_norm2_one",
     "jacobian_one",
 ]
 
@@ -245,3 +247,46 @@ def inverse_jacobian_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64])
     out[4, 5] = -_t0
     out[5, 2] = -1
     out[5, 4] = 1
+
+
+def jacobian_norm2_one(V: NDArray[numpy.float64]) -> float:
+    """Squared Frobenius norm of dC/dR at robot poses (6,)."""
+    x1 = V[0]
+    y1 = V[1]
+    x2 = V[3]
+    y2 = V[4]
+    _t0 = (x1 - x2)**2
+    _t1 = (y1 - y2)**2
+    _t2 = _t0 + _t1
+    _t3 = 6/_t2**2
+    _t4 = 2/_t2
+    return float(_t0*_t3 + _t0*_t4 + _t1*_t3 + _t1*_t4 + 3)
+
+
+def inverse_jacobian_apply_one(V: NDArray[numpy.float64], u: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> float:
+    """Robot velocities out (6,) = dR/dC at cluster state (6,) times the cluster velocity u (6,); returns the squared Frobenius norm of dR/dC."""
+    thetac = V[2]
+    d = V[5]
+    _u0 = u[0]
+    _u1 = u[1]
+    _u2 = u[2]
+    _u3 = u[3]
+    _u4 = u[4]
+    _u5 = u[5]
+    _t0 = math.sin(thetac)
+    _t1 = (1/2)*_u5
+    _t2 = math.cos(thetac)
+    _t3 = (1/2)*_u2*d
+    _t4 = _t0*_t1 + _t2*_t3
+    _t5 = _t1*_t2
+    _t6 = _t0*_t3
+    _t7 = (1/2)*_t0**2
+    _t8 = (1/2)*_t2**2
+    _t9 = d**2
+    out[0] = _t4 + _u0
+    out[1] = _t5 - _t6 + _u1
+    out[2] = -_u2 + _u3
+    out[3] = -_t4 + _u0
+    out[4] = -_t5 + _t6 + _u1
+    out[5] = -_u2 + _u4
+    return float(_t7*_t9 + _t7 + _t8*_t9 + _t8 + 8)

@@ -14,9 +14,11 @@ __all__ = [
     "forward_one",
     "inverse",
     "inverse_jacobian",
+    "inverse_jacobian_apply_one",
     "inverse_jacobian_one",
     "inverse_one",
     "jacobian",
+    "jacobian_norm2_one",
     "jacobian_one",
 ]
 
@@ -669,3 +671,142 @@ def inverse_jacobian_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64])
     out[10, 11] = _t14
     out[11, 2] = -1
     out[11, 6] = 1
+
+
+def jacobian_norm2_one(V: NDArray[numpy.float64]) -> float:
+    """Squared Frobenius norm of dC/dR at robot poses (12,)."""
+    x1 = V[0]
+    y1 = V[1]
+    x2 = V[3]
+    y2 = V[4]
+    x3 = V[6]
+    y3 = V[7]
+    x4 = V[9]
+    y4 = V[10]
+    _t0 = 3*x1
+    _t1 = x2 + x4
+    _t2 = -_t0 + _t1 + x3
+    _t3 = _t2**2
+    _t4 = 3*y1
+    _t5 = y2 + y4
+    _t6 = -_t4 + _t5 + y3
+    _t7 = _t6**2
+    _t8 = _t3 + _t7
+    _t9 = 60/_t8**2
+    _t10 = (3/4)/_t8
+    _t11 = 3*x2
+    _t12 = x3 + x4
+    _t13 = -_t11 + _t12 + x1
+    _t14 = _t13**2
+    _t15 = 3*y2
+    _t16 = y3 + y4
+    _t17 = -_t15 + _t16 + y1
+    _t18 = _t17**2
+    _t19 = (3/4)/(_t14 + _t18)
+    _t20 = 3*x3
+    _t21 = _t1 - _t20 + x1
+    _t22 = _t21**2
+    _t23 = 3*y3
+    _t24 = -_t23 + _t5 + y1
+    _t25 = _t24**2
+    _t26 = (3/4)/(_t22 + _t25)
+    _t27 = _t13*_t2 + _t17*_t6
+    _t28 = _t27**2
+    _t29 = -_t13*_t6 + _t17*_t2
+    _t30 = -_t29
+    _t31 = (1/((_t28 + _t30**2)**2))
+    _t32 = y1 - y2
+    _t33 = 2*_t27
+    _t34 = -x4
+    _t35 = x1 - x3
+    _t36 = _t2*_t21 + _t24*_t6
+    _t37 = _t36**2
+    _t38 = _t2*_t24 - _t21*_t6
+    _t39 = -_t38
+    _t40 = (1/((_t37 + _t39**2)**2))
+    _t41 = y1 - y3
+    _t42 = 2*_t36
+    _t43 = x1 - x2
+    _t44 = 4*_t31
+    _t45 = -2*y1
+    _t46 = -5*x1
+    _t47 = 4*_t40
+    _t48 = -y4
+    _t49 = -_t6
+    _t50 = -_t2
+    _t51 = (1/((_t28 + (-_t13*_t49 + _t17*_t50)**2)**2))
+    _t52 = (1/((_t37 + (-_t21*_t49 + _t24*_t50)**2)**2))
+    _t53 = -2*x1
+    _t54 = -5*y1
+    _t55 = 4*_t51
+    _t56 = 4*_t52
+    return float(_t10*_t3 + _t10*_t7 + _t14*_t19 + _t18*_t19 + _t22*_t26 + _t25*_t26 + _t3*_t9 + 8*_t31*(_t29*(_t34 + _t35 + x2) + _t32*_t33)**2 + 8*_t40*(_t38*(_t34 + _t43 + x3) + _t41*_t42)**2 + _t44*(_t29*(_t11 + _t12 + _t46) + _t33*(_t16 + _t45))**2 + _t44*(_t29*(_t16 + _t4 - 5*y2) + _t33*(_t12 - 2*x2))**2 + _t47*(_t38*(_t1 + _t20 + _t46) + _t42*(_t45 + _t5))**2 + _t47*(_t38*(_t4 + _t5 - 5*y3) + _t42*(_t1 - 2*x3))**2 + 8*_t51*(_t30*(_t41 + _t48 + y2) + _t33*_t43)**2 + 8*_t52*(_t35*_t42 + _t39*(_t32 + _t48 + y3))**2 + _t55*(_t30*(_t0 + _t12 - 5*x2) + _t33*(_t16 - 2*y2))**2 + _t55*(_t30*(_t15 + _t16 + _t54) + _t33*(_t12 + _t53))**2 + _t56*(_t39*(_t0 + _t1 - 5*x3) + _t42*(_t5 - 2*y3))**2 + _t56*(_t39*(_t23 + _t5 + _t54) + _t42*(_t1 + _t53))**2 + _t7*_t9 + 9/2)
+
+
+def inverse_jacobian_apply_one(V: NDArray[numpy.float64], u: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> float:
+    """Robot velocities out (12,) = dR/dC at cluster state (12,) times the cluster velocity u (12,); returns the squared Frobenius norm of dR/dC."""
+    thetac = V[2]
+    r1 = V[7]
+    r2 = V[8]
+    a2 = V[9]
+    r3 = V[10]
+    a3 = V[11]
+    _u0 = u[0]
+    _u1 = u[1]
+    _u2 = u[2]
+    _u3 = u[3]
+    _u4 = u[4]
+    _u5 = u[5]
+    _u6 = u[6]
+    _u7 = u[7]
+    _u8 = u[8]
+    _u9 = u[9]
+    _u10 = u[10]
+    _u11 = u[11]
+    _t0 = math.sin(thetac)
+    _t1 = _t0*_u7
+    _t2 = math.cos(thetac)
+    _t3 = _t2*r1
+    _t4 = _t2*_u7
+    _t5 = _t0*r1
+    _t6 = -thetac
+    _t7 = _t6 + a2
+    _t8 = math.sin(_t7)
+    _t9 = _t8*_u8
+    _t10 = math.cos(_t7)
+    _t11 = _t10*r2
+    _t12 = _t11*_u9
+    _t13 = _t8*r2
+    _t14 = _t10*_u8 - _t13*_u9
+    _t15 = _t6 + a3
+    _t16 = math.sin(_t15)
+    _t17 = _t16*_u10
+    _t18 = math.cos(_t15)
+    _t19 = _t18*r3
+    _t20 = _t19*_u11
+    _t21 = _t16*r3
+    _t22 = _t18*_u10 - _t21*_u11
+    _t23 = _t11 + _t19 + _t3
+    _t24 = _t13 + _t21 - _t5
+    _t25 = _t0**2
+    _t26 = _t2**2
+    _t27 = r1**2
+    _t28 = _t8**2
+    _t29 = _t16**2
+    _t30 = _t10**2
+    _t31 = _t18**2
+    _t32 = 3*r2**2
+    _t33 = 3*r3**2
+    out[0] = _t1 + _t3*_u2 + _u0
+    out[1] = _t4 - _t5*_u2 + _u1
+    out[2] = -_u2 + _u3
+    out[3] = _t11*_u2 - _t12 - _t9 + _u0
+    out[4] = _t13*_u2 + _t14 + _u1
+    out[5] = -_u2 + _u4
+    out[6] = -_t17 + _t19*_u2 - _t20 + _u0
+    out[7] = _t21*_u2 + _t22 + _u1
+    out[8] = -_u2 + _u5
+    out[9] = -_t1 + _t12 + _t17 + _t20 - _t23*_u2 + _t9 + _u0
+    out[10] = -_t14 - _t22 - _t24*_u2 - _t4 + _u1
+    out[11] = -_u2 + _u6
+    return float(_t23**2 + _t24**2 + _t25*_t27 + 2*_t25 + _t26*_t27 + 2*_t26 + _t28*_t32 + 2*_t28 + _t29*_t33 + 2*_t29 + _t30*_t32 + 2*_t30 + _t31*_t33 + 2*_t31 + 16)

@@ -14,9 +14,11 @@ __all__ = [
     "forward_one",
     "inverse",
     "inverse_jacobian",
+    "inverse_jacobian_apply_one",
     "inverse_jacobian_one",
     "inverse_one",
     "jacobian",
+    "jacobian_norm2_one",
     "jacobian_one",
 ]
 
@@ -487,3 +489,141 @@ def inverse_jacobian_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64])
     out[7, 8] = q*(-_t37*p + _t41*_t43)
     out[8, 2] = -1
     out[8, 5] = 1
+
+
+def jacobian_norm2_one(V: NDArray[numpy.float64]) -> float:
+    """Squared Frobenius norm of dC/dR at robot poses (9,)."""
+    x1 = V[0]
+    y1 = V[1]
+    x2 = V[3]
+    y2 = V[4]
+    x3 = V[6]
+    y3 = V[7]
+    _t0 = x1 - x2
+    _t1 = _t0**2
+    _t2 = y1 - y2
+    _t3 = _t2**2
+    _t4 = 2/(_t1 + _t3)
+    _t5 = -x3
+    _t6 = _t5 + x1
+    _t7 = _t6**2
+    _t8 = -y3
+    _t9 = _t8 + y1
+    _t10 = _t9**2
+    _t11 = 2/(_t10 + _t7)
+    _t12 = -2*x1 + x2 + x3
+    _t13 = _t12**2
+    _t14 = -2*y1 + y2 + y3
+    _t15 = _t14**2
+    _t16 = 24/(_t13 + _t15)**2
+    _t17 = _t0*_t6 + _t2*_t9
+    _t18 = _t0*_t9 - _t2*_t6
+    _t19 = (1/((_t17**2 + _t18**2)**2))
+    _t20 = _t0*_t9 - _t2*_t6
+    return float(_t1*_t4 + _t10*_t11 + _t11*_t7 + _t13*_t16 + _t15*_t16 + _t19*(_t0*_t17 - _t2*_t20)**2 + _t19*(_t0*_t18 + _t17*_t2)**2 + _t19*(_t12*_t18 + _t17*(_t8 + y2))**2 + _t19*(-_t14*_t20 + _t17*(_t5 + x2))**2 + _t19*(_t17*_t6 + _t18*_t9)**2 + _t19*(-_t17*_t9 + _t18*_t6)**2 + _t3*_t4 + 11/3)
+
+
+def inverse_jacobian_apply_one(V: NDArray[numpy.float64], u: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> float:
+    """Robot velocities out (9,) = dR/dC at cluster state (9,) times the cluster velocity u (9,); returns the squared Frobenius norm of dR/dC."""
+    thetac = V[2]
+    p = V[6]
+    q = V[7]
+    beta = V[8]
+    _u0 = u[0]
+    _u1 = u[1]
+    _u2 = u[2]
+    _u3 = u[3]
+    _u4 = u[4]
+    _u5 = u[5]
+    _u6 = u[6]
+    _u7 = u[7]
+    _u8 = u[8]
+    _t0 = math.cos(thetac)
+    _t1 = p**2
+    _t2 = q**2
+    _t3 = math.cos(beta)
+    _t4 = _t3*q
+    _t5 = _t1 + _t2 + 2*_t4*p
+    _t6 = math.sqrt(_t5)
+    _t7 = _t0*_t6
+    _t8 = (1/3)*_u2
+    _t9 = math.sin(thetac)
+    _t10 = 1/_t6
+    _t11 = _t10*_t9
+    _t12 = math.sin(beta)
+    _t13 = _t12*q
+    _t14 = (1/3)*_u8
+    _t15 = _t13*_t14*p
+    _t16 = _t4 + p
+    _t17 = _t11*_t16
+    _t18 = (1/3)*_u6
+    _t19 = _t3*p + q
+    _t20 = _t11*_t19
+    _t21 = (1/3)*_u7
+    _t22 = _t6*_t9
+    _t23 = _t0*_t10
+    _t24 = _t16*_t23
+    _t25 = _t19*_t23
+    _t26 = -_u0
+    _t27 = thetac + math.atan2(_t13, _t16)
+    _t28 = 3*math.cos(_t27)
+    _t29 = _t28*p
+    _t30 = -_t7
+    _t31 = _t29 + _t30
+    _t32 = -_t20
+    _t33 = _t12**2
+    _t34 = _t2*_t33
+    _t35 = _t16**2
+    _t36 = 1/(_t34 + _t35)
+    _t37 = _t12*_t36
+    _t38 = _t1*_t37
+    _t39 = _t28*_t38 + _t32
+    _t40 = _t11*_t12
+    _t41 = _t36*(_t16*_t3 + _t33*q)
+    _t42 = _t28*_t41 + _t40
+    _t43 = _t14*q
+    _t44 = _t43*p
+    _t45 = 3*math.sin(_t27)
+    _t46 = _t13*_t36
+    _t47 = _t17 + _t29*_t46 - _t45
+    _t48 = _t45*p
+    _t49 = -_t22
+    _t50 = _t48 + _t49
+    _t51 = _t25 + _t38*_t45
+    _t52 = _t0*_t10*_t12 - _t41*_t45
+    _t53 = -_t24
+    _t54 = _t28 + _t46*_t48 + _t53
+    _t55 = _t27 - beta
+    _t56 = math.cos(_t55)
+    _t57 = 3*_t56
+    _t58 = _t30 + _t57*q
+    _t59 = _t2*_t37
+    _t60 = _t17 + _t57*_t59
+    _t61 = 3*math.sin(_t55)
+    _t62 = _t46*p
+    _t63 = _t32 + _t57*_t62 + _t61
+    _t64 = _t16*_t36*_t4 + _t34*_t36 - 1
+    _t65 = _t40*p + _t57*_t64
+    _t66 = _t49 + _t61*q
+    _t67 = _t53 + _t59*_t61
+    _t68 = -_t25 + 3*_t56 - _t61*_t62
+    _t69 = _t12*_t23*p - _t61*_t64
+    _t70 = _t9**2
+    _t71 = (1/9)*_t5
+    _t72 = _t0**2
+    _t73 = (1/9)/_t5
+    _t74 = _t35*_t73
+    _t75 = _t19**2*_t73
+    _t76 = _t1*_t34*_t73
+    _t77 = (1/9)*_t2
+    _t78 = _t1*_t77
+    out[0] = -_t11*_t15 + _t17*_t18 + _t20*_t21 + _t7*_t8 + _u0
+    out[1] = -_t15*_t23 + _t18*_t24 + _t21*_t25 - _t22*_t8 + _u1
+    out[2] = -_u2 + _u3
+    out[3] = -_t21*_t39 - _t26 - _t31*_t8 - _t42*_t44 + (1/3)*_t47*_u6
+    out[4] = -_t18*_t54 + _t21*_t51 - _t44*_t52 + _t50*_t8 + _u1
+    out[5] = -_u2 + _u4
+    out[6] = -_t21*_t63 - _t26 - _t43*_t65 - _t58*_t8 + (1/3)*_t60*_u6
+    out[7] = -_t18*_t67 - _t21*_t68 - _t43*_t69 + (1/3)*_t66*_u2 + _u1
+    out[8] = -_u2 + _u5
+    return float((1/9)*_t31**2 + (1/9)*_t39**2 + _t42**2*_t78 + (1/9)*_t47**2 + (1/9)*_t50**2 + (1/9)*_t51**2 + _t52**2*_t78 + (1/9)*_t54**2 + (1/9)*_t58**2 + (1/9)*_t60**2 + (1/9)*_t63**2 + _t65**2*_t77 + (1/9)*_t66**2 + (1/9)*_t67**2 + (1/9)*_t68**2 + _t69**2*_t77 + _t70*_t71 + _t70*_t74 + _t70*_t75 + _t70*_t76 + _t71*_t72 + _t72*_t74 + _t72*_t75 + _t72*_t76 + 12)

@@ -14,9 +14,11 @@ __all__ = [
     "forward_one",
     "inverse",
     "inverse_jacobian",
+    "inverse_jacobian_apply_one",
     "inverse_jacobian_one",
     "inverse_one",
     "jacobian",
+    "jacobian_norm2_one",
     "jacobian_one",
 ]
 
@@ -417,3 +419,110 @@ def inverse_jacobian_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64])
     out[7, 8] = -_t25*_t26
     out[8, 2] = -1
     out[8, 5] = 1
+
+
+def jacobian_norm2_one(V: NDArray[numpy.float64]) -> float:
+    """Squared Frobenius norm of dC/dR at robot poses (9,)."""
+    x1 = V[0]
+    y1 = V[1]
+    x2 = V[3]
+    y2 = V[4]
+    x3 = V[6]
+    y3 = V[7]
+    _t0 = x1 - x2
+    _t1 = _t0**2
+    _t2 = y1 - y2
+    _t3 = _t2**2
+    _t4 = 2/(_t1 + _t3)
+    _t5 = -x3
+    _t6 = _t5 + x1
+    _t7 = _t6**2
+    _t8 = -y3
+    _t9 = _t8 + y1
+    _t10 = _t9**2
+    _t11 = 2/(_t10 + _t7)
+    _t12 = -2*x1 + x2 + x3
+    _t13 = _t12**2
+    _t14 = -2*y1 + y2 + y3
+    _t15 = _t14**2
+    _t16 = 24/(_t13 + _t15)**2
+    _t17 = _t0*_t6 + _t2*_t9
+    _t18 = _t0*_t9 - _t2*_t6
+    _t19 = (1/((_t17**2 + _t18**2)**2))
+    _t20 = _t0*_t9 - _t2*_t6
+    return float(_t1*_t4 + _t10*_t11 + _t11*_t7 + _t13*_t16 + _t15*_t16 + _t19*(_t0*_t17 - _t2*_t20)**2 + _t19*(_t0*_t18 + _t17*_t2)**2 + _t19*(_t12*_t18 + _t17*(_t8 + y2))**2 + _t19*(-_t14*_t20 + _t17*(_t5 + x2))**2 + _t19*(_t17*_t6 + _t18*_t9)**2 + _t19*(-_t17*_t9 + _t18*_t6)**2 + _t3*_t4 + 5)
+
+
+def inverse_jacobian_apply_one(V: NDArray[numpy.float64], u: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> float:
+    """Robot velocities out (9,) = dR/dC at cluster state (9,) times the cluster velocity u (9,); returns the squared Frobenius norm of dR/dC."""
+    thetac = V[2]
+    p = V[6]
+    q = V[7]
+    beta = V[8]
+    _u0 = u[0]
+    _u1 = u[1]
+    _u2 = u[2]
+    _u3 = u[3]
+    _u4 = u[4]
+    _u5 = u[5]
+    _u6 = u[6]
+    _u7 = u[7]
+    _u8 = u[8]
+    _t0 = math.sin(beta)
+    _t1 = _t0*q
+    _t2 = math.cos(beta)
+    _t3 = _t2*q
+    _t4 = _t3 + p
+    _t5 = thetac + math.atan2(_t1, _t4)
+    _t6 = math.cos(_t5)
+    _t7 = _u2*p
+    _t8 = q**2
+    _t9 = _t0**2
+    _t10 = _t8*_t9
+    _t11 = _t10 + _t4**2
+    _t12 = 1/_t11
+    _t13 = _t12*_t6
+    _t14 = p**2
+    _t15 = _t0*_t14*_u7
+    _t16 = _t2*_t4 + _t9*q
+    _t17 = _u8*q
+    _t18 = _t16*_t17*p
+    _t19 = math.sin(_t5)
+    _t20 = _t1*p
+    _t21 = _t13*_t20 - _t19
+    _t22 = -_u1
+    _t23 = _t12*_t19
+    _t24 = _t20*_t23 + _t6
+    _t25 = _t5 - beta
+    _t26 = math.cos(_t25)
+    _t27 = _u2*q
+    _t28 = _t12*_t26
+    _t29 = math.sin(_t25)
+    _t30 = _t20*_t28 + _t29
+    _t31 = _t10*_t12 + _t12*_t3*_t4 - 1
+    _t32 = _t17*_t31
+    _t33 = _t12*_t20*_t29 - _t26
+    _t34 = _t19**2
+    _t35 = _t14*_t34
+    _t36 = _t6**2
+    _t37 = _t14*_t36
+    _t38 = _t29**2
+    _t39 = _t38*_t8
+    _t40 = _t26**2
+    _t41 = _t40*_t8
+    _t42 = (1/(_t11**2))
+    _t43 = _t42*_t9
+    _t44 = _t43*p**4
+    _t45 = _t43*q**4
+    _t46 = _t16**2*_t42*_t8
+    _t47 = _t31**2
+    out[0] = _u0
+    out[1] = _u1
+    out[2] = -_u2 + _u3
+    out[3] = _t13*_t15 + _t13*_t18 - _t21*_u6 + _t6*_t7 + _u0
+    out[4] = -_t15*_t23 - _t18*_t23 - _t19*_t7 - _t22 + _t24*_u6
+    out[5] = -_u2 + _u4
+    out[6] = -_t0*_t28*_t8*_u6 + _t26*_t27 + _t26*_t32 + _t30*_u7 + _u0
+    out[7] = _t0*_t12*_t29*_t8*_u6 - _t22 - _t27*_t29 - _t29*_t32 - _t33*_u7
+    out[8] = -_u2 + _u5
+    return float(_t21**2 + _t24**2 + _t30**2 + _t33**2 + _t34*_t44 + _t35*_t46 + _t35 + _t36*_t44 + _t37*_t46 + _t37 + _t38*_t45 + _t39*_t47 + _t39 + _t40*_t45 + _t41*_t47 + _t41 + 12)
