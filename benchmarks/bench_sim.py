@@ -1,10 +1,12 @@
 """Simulation speed, plain vs compiled engine: the built-in escort at a 50 Hz control loop for 200 s.
 
 Run: ``.venv/bin/python benchmarks/bench_sim.py [--batch 1000] [--plain-batch 100]``. Prints (never
-asserts) control steps per second for one episode on each engine after a warm-up, episode-steps per
-second for a batch of episodes (the compiled engine runs episodes in parallel over numba's threads; the
-plain one broadcasts over a smaller batch), the ratios, the compiled engine's first call in this process
-(compile or cache load) and its first call in a fresh process (the on-disk cache), and the import times.
+asserts) control steps per second for one episode on each engine after a warm-up; episode-steps per
+second for a batch with ``cs.simulate_batch`` (per-episode metrics only: the compiled engine runs episodes
+in parallel over numba's threads and accumulates the metrics in its loop; the plain one broadcasts over
+a smaller batch) and for a compiled batch that records every tick; the ratios; the compiled engine's
+first call in this process (compile or cache load) and in a fresh process (the on-disk cache); and the
+import times.
 """
 
 from __future__ import annotations
@@ -69,15 +71,19 @@ def main() -> None:
           f"compiled {ticks / compiled:12,.0f} steps/s ({compiled:.3f} s)   ratio {plain / compiled:.0f}x")
 
     pb = args.plain_batch
-    plain_batch = timed(lambda: run_episodes(m, list(range(pb)), duration=DURATION, engine="plain"))
+    plain_batch = timed(lambda: cs.simulate_batch(m, pb, duration=DURATION, engine="plain", chunk_size=pb))
     plain_rate = pb * ticks / plain_batch
     print(f"plain, batch of {pb}: {plain_rate:12,.0f} episode-steps/s ({plain_batch:.1f} s)")
     b = args.batch
-    run_episodes(m, [0, 1], duration=1.0, engine="compiled")   # warm up (compile or load) the batch kernel
-    compiled_batch = timed(lambda: run_episodes(m, list(range(b)), duration=DURATION, engine="compiled"))
+    cs.simulate_batch(m, 2, duration=1.0, engine="compiled")   # warm up (compile or load) the batch kernel
+    compiled_batch = timed(lambda: cs.simulate_batch(m, b, duration=DURATION, engine="compiled"))
     compiled_rate = b * ticks / compiled_batch
-    print(f"compiled, batch of {b}: {compiled_rate:12,.0f} episode-steps/s ({compiled_batch:.1f} s, "
-          f"results and metrics included)   ratio to plain {compiled_rate / plain_rate:.0f}x")
+    print(f"compiled, batch of {b}: {compiled_rate:12,.0f} episode-steps/s ({compiled_batch:.1f} s; "
+          f"cs.simulate_batch, chunks of 100, metrics accumulated in the loop)   "
+          f"ratio to plain {compiled_rate / plain_rate:.0f}x")
+    recorded = timed(lambda: run_episodes(m, list(range(pb)), duration=DURATION, engine="compiled"))
+    print(f"compiled, batch of {pb} with trajectories: {pb * ticks / recorded:12,.0f} episode-steps/s "
+          f"({recorded:.1f} s; run_episodes: every tick recorded, metrics computed from the arrays)")
 
     help_code = ("import sys; from clusterspace.cli import main; sys.argv = ['clusterspace', '--help']\n"
                  "try:\n    main()\nexcept SystemExit:\n    pass")

@@ -23,7 +23,7 @@ from clusterspace.controller import ClusterController
 from clusterspace.missions import Obstacle, WaypointPath
 from clusterspace.robots import RobotParams
 from clusterspace.sensing import TrackerParams
-from clusterspace.sim import run_episodes, simulate
+from clusterspace.sim import episode_metrics, run_episodes, simulate
 
 ARRAYS = ("robots", "cluster", "desired", "desired_velocity", "commands", "target_estimate", "condition")
 
@@ -170,6 +170,71 @@ def test_other_clusters_match() -> None:
     leader = move.replace(cluster="triangle_leader")
     for mission in (pair, leader):
         assert_same_run(*both(mission, duration=25.0))
+
+
+def assert_identical_metrics(actual: dict[str, Any], expected: dict[str, Any]) -> None:
+    """Same keys in the same order (the CSV columns), same types, values to rounding."""
+    assert list(actual) == list(expected)
+    for key, value in expected.items():
+        assert type(actual[key]) is type(value), key
+    assert_same_metrics(actual, expected, rel=1e-9)
+
+
+LOOP_METRICS_CASES = {
+    "escort": (cs.load_mission("escort"), 60.0),        # tracking after the 40 s transient
+    "patrol": (cs.load_mission("patrol"), 60.0),
+    "entrapment": (cs.load_mission("entrapment"), 70.0),
+    "move": (cs.load_mission("move"), 40.0),            # no target: final position error
+    "obstacle": (cs.load_mission("obstacle"), 45.0),    # clearances, deformation and recovery
+    "obstacle_split": (cs.load_mission("obstacle_split"), 45.0),
+    "escort_square": (cs.load_mission("escort_square"), 60.0),
+    "dropouts": (cs.load_mission("escort").replace(tracker=TrackerParams(dropout=0.2)), 50.0),
+    "stale": (cs.load_mission("escort").replace(tracker=TrackerParams(dropout=0.8, stale_timeout=0.3)), 20.0),
+    "never_settles": (cs.load_mission("move"), 4.0),
+    "settles_at_the_end": (cs.load_mission("move"), 12.0),
+}
+
+
+@pytest.mark.parametrize("case", sorted(LOOP_METRICS_CASES))
+def test_metrics_accumulated_in_the_loop_equal_those_of_the_recorded_run(case: str) -> None:
+    """episode_metrics (no per-tick arrays: the kernel accumulates) gives compute_metrics of the run."""
+    mission, duration = LOOP_METRICS_CASES[case]
+    seeds = [1, 2]
+    recorded = run_episodes(mission, seeds, duration=duration, engine="compiled")
+    accumulated = episode_metrics(mission, seeds, duration=duration, engine="compiled")
+    for result, metrics in zip(recorded, accumulated, strict=True):
+        assert_identical_metrics(metrics, result.metrics)
+    first = recorded[0].metrics
+    if case == "never_settles":
+        assert first["settling_time"] is None
+        assert first["deformed_time"] is None
+    if case == "settles_at_the_end":  # inside for less than settling_hold when the run ends
+        assert first["settling_time"] is not None
+        assert first["duration"] - first["settling_time"] < mission.metrics.settling_hold
+    if case == "obstacle":
+        assert first["deformed_time"] > 0
+        assert first["obstacle_clearance"][0] > 0
+    if case == "stale":
+        assert first["status_ticks"]["stale"] > 10
+
+
+def test_the_plain_engine_gives_the_same_metrics_without_trajectories() -> None:
+    mission = cs.load_mission("obstacle")
+    plain = episode_metrics(mission, [3], duration=30.0, engine="plain")[0]
+    assert_same_metrics(episode_metrics(mission, [3], duration=30.0, engine="compiled")[0], plain)
+
+
+def test_metrics_without_trajectories_keep_no_per_tick_arrays() -> None:
+    from clusterspace.compiled import run_compiled
+
+    mission = cs.load_mission("escort")
+    poses = np.array([mission.initial_poses] * 2, dtype=np.float64)
+    run = run_compiled(mission, [mission] * 2, [1, 2], ticks=301, substeps=10, initial_poses=poses,
+                       obstacle_start=np.zeros((2, 0, 2)), obstacle_velocity=np.zeros((2, 0, 2)),
+                       goals=None, record=False)
+    assert all(getattr(run.record, name).shape[1] == 0 for name in run.record._fields)
+    assert run.metrics is not None
+    assert [m["ticks"] for m in run.metrics] == [301, 301]
 
 
 def test_auto_falls_back_to_plain_for_polygon_and_compiled_refuses_it() -> None:

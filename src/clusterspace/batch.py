@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from clusterspace.missions import Mission
 from clusterspace.result import SimResult
-from clusterspace.sim import run_episodes
+from clusterspace.sim import episode_metrics, run_episodes
 
 __all__ = ["BatchResult", "apply_parameters", "flatten_metrics", "simulate_batch"]
 
@@ -100,10 +100,14 @@ class _Chunk:
 
 
 def _run_chunk(chunk: _Chunk) -> tuple[list[dict[str, Any]], list[SimResult] | None]:
-    """One batched simulation (runs in a worker when an executor is given)."""
+    """One batched simulation (runs in a worker when an executor is given); without trajectories the
+    compiled engine accumulates the metrics in its loop and records nothing."""
+    if not chunk.keep:
+        return episode_metrics(list(chunk.missions), list(chunk.seeds), duration=chunk.duration,
+                               engine=chunk.engine), None
     results = run_episodes(list(chunk.missions), list(chunk.seeds), duration=chunk.duration,
                            engine=chunk.engine)
-    return [r.metrics for r in results], results if chunk.keep else None
+    return [r.metrics for r in results], results
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

@@ -26,10 +26,12 @@ and avoidance option. :func:`unsupported` names what is not (``polygon`` and use
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 from collections.abc import Callable, Sequence
-from typing import Any, NamedTuple, TypeVar
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any, NamedTuple, TypeVar, cast
 
 import numba
 import numpy as np
@@ -45,7 +47,7 @@ from clusterspace.controller import STALL_FRACTION
 from clusterspace.missions import Mission, WaypointPath
 from clusterspace.sensing import NOISE_BLOCK, PoseFilter, TargetFilter
 
-__all__ = ["CLUSTERS", "CompiledController", "run_compiled", "unsupported"]
+__all__ = ["CLUSTERS", "CompiledController", "CompiledRun", "run_compiled", "unsupported"]
 
 Array = NDArray[np.float64]
 
@@ -57,8 +59,16 @@ _F = TypeVar("_F", bound=Callable[..., Any])
 
 def njit(**options: Any) -> Callable[[_F], _F]:
     """``numba.njit(**options)`` with numpy's floating-point semantics (x/0 is inf or NaN, never an
-    exception); typed so that mypy sees the decorated function's own signature."""
-    decorator: Callable[[_F], _F] = numba.njit(error_model="numpy", **options)
+    exception) and without numba's runtime (``_nrt=False``); typed so that mypy sees the decorated
+    function's own signature.
+
+    Without the runtime a kernel cannot allocate (every array comes from Python) and numba counts no
+    references: with it, every helper that takes the parameter and state tuples (dozens of arrays each)
+    increments and decrements each array's reference count atomically, which cost more than the
+    arithmetic (the batch kernel runs 1.4x faster without). For the same reason the helpers that take
+    those tuples are inlined (``inline="always"``): a call that is not inlined passes every array's
+    fields as separate arguments."""
+    decorator: Callable[[_F], _F] = cast(Any, numba.njit)(error_model="numpy", _nrt=False, **options)
     return decorator
 
 
@@ -162,7 +172,7 @@ class _Work(NamedTuple):
     cmd: Array
     goal_r: Array                  # (B, 3n)
     poses: Array                   # (B, n, 3)
-    rdot: Array                    # (B, n, 3)
+    rdot: Array                    # (B, 3n) robot velocities from J⁻¹
     push: Array                    # (B, n, 2)
     normal: Array                  # (B, n, M, 2)
     bound: Array                   # (B, n, M)
@@ -171,6 +181,7 @@ class _Work(NamedTuple):
     center_velocity: Array         # (B, F, 2)
     fresh: NDArray[np.bool_]       # (B, n)
     update: NDArray[np.bool_]      # (B, n)
+    truth: Array                   # (B, m, 3)
 
 
 class _Tables(NamedTuple):
@@ -206,6 +217,29 @@ class _Record(NamedTuple):
 
 
 # -- scalar helpers with numpy's NaN semantics --------------------------------------------------------
+
+@njit(cache=True)
+def _hypot(a: float, b: float) -> float:
+    """``sqrt(a² + b²)``: within an ulp of ``np.hypot`` for the magnitudes of a simulation (metres, m/s),
+    at a fraction of the cost of libm's correctly rounded hypot."""
+    return math.sqrt(a * a + b * b)
+
+
+@njit(cache=True)
+def _copy1(dst: Array, src: Array) -> None:
+    """``dst[:] = src`` for vectors (an array assignment needs numba's runtime, which the kernels do
+    without)."""
+    for i in range(src.shape[0]):
+        dst[i] = src[i]
+
+
+@njit(cache=True)
+def _copy2(dst: Array, src: Array) -> None:
+    """``dst[:, :] = src`` for matrices."""
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j] = src[i, j]
+
 
 @njit(cache=True)
 def _wrap(a: float) -> float:
@@ -308,18 +342,18 @@ def _singular(kind: int, R: Array) -> bool:
     """The definitions' ``robot_singularities`` (any condition holds) for one configuration."""
     tol = SINGULAR_TOLERANCE
     if kind == 0:
-        return math.hypot(R[0] - R[3], R[1] - R[4]) <= tol
+        return _hypot(R[0] - R[3], R[1] - R[4]) <= tol
     if kind == 1 or kind == 2:
         x1, y1, x2, y2, x3, y3 = R[0], R[1], R[3], R[4], R[6], R[7]
-        if math.hypot(x2 - x1, y2 - y1) <= tol or math.hypot(x3 - x1, y3 - y1) <= tol:
+        if _hypot(x2 - x1, y2 - y1) <= tol or _hypot(x3 - x1, y3 - y1) <= tol:
             return True
         if kind == 1:
-            return math.hypot(x1 - (x1 + x2 + x3) / 3, y1 - (y1 + y2 + y3) / 3) <= tol
-        return math.hypot((x2 + x3) / 2 - x1, (y2 + y3) / 2 - y1) <= tol
+            return _hypot(x1 - (x1 + x2 + x3) / 3, y1 - (y1 + y2 + y3) / 3) <= tol
+        return _hypot((x2 + x3) / 2 - x1, (y2 + y3) / 2 - y1) <= tol
     cx = (((R[0] + R[3]) + R[6]) + R[9]) / 4
     cy = (((R[1] + R[4]) + R[7]) + R[10]) / 4
     for i in range(3):  # noqa: SIM110 - a plain loop compiles to the tightest code
-        if math.hypot(R[3 * i] - cx, R[3 * i + 1] - cy) <= tol:
+        if _hypot(R[3 * i] - cx, R[3 * i + 1] - cy) <= tol:
             return True
     return False
 
@@ -334,13 +368,13 @@ def _limit(command: Array, velocity: Array, f: Array, dt: float) -> None:
     dw = f[F_ANGACC] * dt
     for i in range(command.shape[0]):
         o0, o1, o2 = command[i, 0], command[i, 1], command[i, 2]
-        factor = _minimum(1.0, vmax / _maximum(math.hypot(o0, o1), 1e-300))
+        factor = _minimum(1.0, vmax / _maximum(_hypot(o0, o1), 1e-300))
         o0 *= factor
         o1 *= factor
         o2 = _clip(o2, -wmax, wmax)
         p0, p1, p2 = velocity[i, 0], velocity[i, 1], velocity[i, 2]
         c0, c1 = o0 - p0, o1 - p1
-        factor = _minimum(1.0, step / _maximum(math.hypot(c0, c1), 1e-300))
+        factor = _minimum(1.0, step / _maximum(_hypot(c0, c1), 1e-300))
         velocity[i, 0] = p0 + c0 * factor
         velocity[i, 1] = p1 + c1 * factor
         velocity[i, 2] = _clip(o2, p2 - dw, p2 + dw)
@@ -455,7 +489,7 @@ def _path_state(points: Array, s: Array, speed: float, t: float) -> tuple[float,
     return p0, p1, 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _profile(b: int, t: float, cfg: _Config, st: _State, px: float, py: float, vx: float, vy: float,
              moving: bool, C: Array, Cdot: Array) -> None:
     """desired_state for episode ``b``: writes C_d and Ċ_d ``(3n,)``; updates the held orientation."""
@@ -474,7 +508,7 @@ def _profile(b: int, t: float, cfg: _Config, st: _State, px: float, py: float, v
                 C[0], C[1] = goal[0], goal[1]
             else:
                 l0, l1 = goal[0] - origin[0], goal[1] - origin[1]
-                length = math.hypot(l0, l1)
+                length = _hypot(l0, l1)
                 travelled = min(speed * t, length)
                 size = _maximum(length, 1e-300)
                 d0, d1 = l0 / size, l1 / size
@@ -490,7 +524,7 @@ def _profile(b: int, t: float, cfg: _Config, st: _State, px: float, py: float, v
                 C[0], C[1] = points[last, 0], points[last, 1]
             else:
                 l0, l1 = points[0, 0] - origin[0], points[0, 1] - origin[1]
-                lead_length = math.hypot(l0, l1)
+                lead_length = _hypot(l0, l1)
                 lead_time = lead_length / speed
                 sp0, sp1, sv0, sv1 = _path_state(points, cfg.move_s, speed, t - lead_time)
                 size = _maximum(lead_length, 1e-300)
@@ -509,7 +543,7 @@ def _profile(b: int, t: float, cfg: _Config, st: _State, px: float, py: float, v
             C[2] = _wrap(f[F_ORIENT] + f[F_RATE] * t)
             Cdot[2] = f[F_RATE]
         elif kind == 2:  # oriented escort
-            speed = math.hypot(vx, vy)
+            speed = _hypot(vx, vy)
             heading = math.atan2(vx, vy)  # clockwise from +y
             limit = f[F_TURN_RATE] * dt
             step = _clip(_wrap(heading - st.orientation[b]), -f[F_TURN_RATE] * dt, limit)
@@ -557,13 +591,13 @@ def _push(x: float, y: float, cx: float, cy: float, field: Array, g0: float, g1:
     grad0 = 2.0 * dV * rel0 * s0
     grad1 = 2.0 * dV * rel1 * s1
     p0, p1 = -g0 * grad0, -g1 * grad1
-    factor = _minimum(1.0, vmax / _maximum(math.hypot(p0, p1), 1e-300))
+    factor = _minimum(1.0, vmax / _maximum(_hypot(p0, p1), 1e-300))
     p0 *= factor
     p1 *= factor
     dx, dy = (x - cx) / nu, (y - cy) / xi
     if math.sqrt(dx * dx + dy * dy) <= r:
         n0, n1 = rel0 * s0, rel1 * s1
-        size = math.hypot(n0, n1)
+        size = _hypot(n0, n1)
         if size > 0:
             return vmax * (n0 / _maximum(size, 1e-300)), vmax * (n1 / _maximum(size, 1e-300))
         return vmax * 1.0, vmax * 0.0
@@ -580,7 +614,7 @@ def _barrier(x: float, y: float, cx: float, cy: float, field: Array, margin: flo
     d = math.sqrt(dx * dx + dy * dy)
     dd = _maximum(d, 1e-12)
     g0, g1 = rel0 * s0 / dd, rel1 * s1 / dd
-    gnorm = math.hypot(g0, g1)
+    gnorm = _hypot(g0, g1)
     if gnorm > 0:
         n0, n1 = g0 / _maximum(gnorm, 1e-300), g1 / _maximum(gnorm, 1e-300)
     else:
@@ -590,7 +624,7 @@ def _barrier(x: float, y: float, cx: float, cy: float, field: Array, margin: flo
     return n0, n1, (bound if inside else -np.inf), inside
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _avoidance(b: int, cfg: _Config, wk: _Work, n_fields: int) -> bool:
     """Pushes, safety constraints and detection of episode ``b``; returns whether any robot is inside a
     detection region (the controller's ``avoiding``)."""
@@ -640,7 +674,7 @@ def _avoidance(b: int, cfg: _Config, wk: _Work, n_fields: int) -> bool:
                 bound[i, n_fields + other] = -np.inf if other == i else bd
             t0 += r0
             t1 += r1
-        factor = _minimum(1.0, vmax / _maximum(math.hypot(t0, t1), 1e-300))
+        factor = _minimum(1.0, vmax / _maximum(_hypot(t0, t1), 1e-300))
         push[i, 0], push[i, 1] = t0 * factor, t1 * factor
         near[i] = near_i
         avoiding = avoiding or near_i
@@ -670,7 +704,7 @@ def _barrier_forward_speed(v: float, h0: float, h1: float, normal: Array, bound:
 
 # -- the controller (Fig. 2) ----------------------------------------------------------------------------
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _hold(b: int, cfg: _Config, st: _State, wk: _Work) -> bool:
     """Observer, filters and measurement ages (ClusterController._hold); returns ``lost_any``."""
     f, q = cfg.f, cfg.i
@@ -684,7 +718,7 @@ def _hold(b: int, cfg: _Config, st: _State, wk: _Work) -> bool:
     size = hist.shape[0]
     newest = (st.ints[b, J_EST_NEWEST] + 1) % size
     st.ints[b, J_EST_NEWEST] = newest
-    hist[newest] = est
+    _copy2(hist[newest], est)
     # Correction.
     fresh, update = wk.fresh[b], wk.update[b]
     lost_any = False
@@ -734,7 +768,7 @@ def _hold(b: int, cfg: _Config, st: _State, wk: _Work) -> bool:
     return lost_any
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _control(b: int, t: float, cfg: _Config, st: _State, wk: _Work) -> None:
     """ClusterController.step for episode ``b`` from ``wk.robots/target/obstacles[b]``; writes the
     outputs ``wk.desired, desired_velocity, target_estimate, body, world, cluster, stalled, status,
@@ -775,7 +809,7 @@ def _control(b: int, t: float, cfg: _Config, st: _State, wk: _Work) -> None:
     test = wk.target_estimate[b]
     test[0], test[1], test[2], test[3] = px, py, vx, vy
     spread = math.sqrt(_maximum(P[2, 2] + P[3, 3], 0.0) / 2)
-    moving = st.tf_init[b, 0] and math.hypot(vx, vy) > 2.0 * spread
+    moving = st.tf_init[b, 0] and _hypot(vx, vy) > 2.0 * spread
     Cd, Cdot = wk.desired[b], wk.desired_velocity[b]
     _profile(b, t, cfg, st, px, py, vx, vy, moving, Cd, Cdot)
     error = wk.error[b]
@@ -815,15 +849,14 @@ def _control(b: int, t: float, cfg: _Config, st: _State, wk: _Work) -> None:
 
     # Ṙ = J⁻¹ u and κ_F = ‖J‖_F ‖J⁻¹‖_F from the fused generated functions (no 3n x 3n matrices).
     rdot = wk.rdot[b]
-    flat = rdot.reshape(size)
-    condition = math.sqrt(_jacobian_norm2(kind, R) * _inverse_jacobian_apply(kind, C, cmd, flat))
+    condition = math.sqrt(_jacobian_norm2(kind, R) * _inverse_jacobian_apply(kind, C, cmd, rdot))
     if not math.isfinite(condition):
         condition = np.inf
     threshold = f[F_COND]
     if condition > threshold:
         factor = threshold / condition
         for j in range(size):
-            flat[j] = flat[j] * factor
+            rdot[j] = rdot[j] * factor
         if status == OK:
             status = NEAR_SINGULAR
 
@@ -849,7 +882,7 @@ def _control(b: int, t: float, cfg: _Config, st: _State, wk: _Work) -> None:
     # One scale for the whole cluster command keeps the formation (formation_scale).
     scale = np.inf
     for i in range(n):
-        u0, u1, a0, a1 = rdot[i, 0], rdot[i, 1], push[i, 0], push[i, 1]
+        u0, u1, a0, a1 = rdot[3 * i], rdot[3 * i + 1], push[i, 0], push[i, 1]
         uu = u0 * u0 + u1 * u1
         ua = u0 * a0 + u1 * a1
         slack = f[F_VMAX2] - (a0 * a0 + a1 * a1)
@@ -860,14 +893,14 @@ def _control(b: int, t: float, cfg: _Config, st: _State, wk: _Work) -> None:
     if holonomic:
         spin = 0.0
         for i in range(n):
-            spin = abs(rdot[i, 2]) if i == 0 else _maximum(spin, abs(rdot[i, 2]))
+            spin = abs(rdot[3 * i + 2]) if i == 0 else _maximum(spin, abs(rdot[3 * i + 2]))
         scale = _minimum(scale, wmax / _maximum(spin, 1e-300) if spin > 0 else 1.0)
     st.saturated[b] = scale < 1.0 - 1e-9
     world = wk.world[b]
     for i in range(n):
-        world[i, 0] = scale * rdot[i, 0] + push[i, 0]
-        world[i, 1] = scale * rdot[i, 1] + push[i, 1]
-        world[i, 2] = scale * rdot[i, 2]
+        world[i, 0] = scale * rdot[3 * i] + push[i, 0]
+        world[i, 1] = scale * rdot[3 * i + 1] + push[i, 1]
+        world[i, 2] = scale * rdot[3 * i + 2]
     goal_r = wk.goal_r[b]
     any_near = False
     for i in range(n):
@@ -886,16 +919,16 @@ def _control(b: int, t: float, cfg: _Config, st: _State, wk: _Work) -> None:
         g0, g1 = goal_r[3 * i] - poses[i, 0], goal_r[3 * i + 1] - poses[i, 1]
         stalled[i] = False
         if near[i]:  # goal_r is current only when some robot is near
-            ground = math.hypot(poses[i, 0] - trail[index, i, 0], poses[i, 1] - trail[index, i, 1])
+            ground = _hypot(poses[i, 0] - trail[index, i, 0], poses[i, 1] - trail[index, i, 1])
             slow = ground < f[F_STALL_FRACTION] * vmax * window * dt
-            stalled[i] = slow and math.hypot(g0, g1) > 0.5
+            stalled[i] = slow and _hypot(g0, g1) > 0.5
         trail[index, i, 0], trail[index, i, 1] = poses[i, 0], poses[i, 1]
         any_stalled = any_stalled or stalled[i]
         if stalled[i] and q[I_ESCAPE] == 1:
             tx, ty = -push[i, 1], push[i, 0]
             along = tx * g0 + ty * g1
             side = 1.0 if along > 0 else (-1.0 if along < 0 else (1.0 if along == 0 else along))
-            length = _maximum(math.hypot(tx, ty), 1e-300)
+            length = _maximum(_hypot(tx, ty), 1e-300)
             world[i, 0] += 0.5 * vmax * side * tx / length
             world[i, 1] += 0.5 * vmax * side * ty / length
     st.ints[b, J_TRAIL] = (index + 1) % window
@@ -932,10 +965,10 @@ def _control(b: int, t: float, cfg: _Config, st: _State, wk: _Work) -> None:
                     err = _wrap(err + math.pi)
             else:
                 forward = _maximum(forward, 0.0)
-            omega = gain * err if math.hypot(wx, wy) > 1e-9 else 0.0
+            omega = gain * err if _hypot(wx, wy) > 1e-9 else 0.0
             forward = _barrier_forward_speed(forward, cos, sin, normal[i], bound[i])
             body[i, 0], body[i, 1], body[i, 2] = forward, 0.0, omega
-        factor = _minimum(1.0, vmax / _maximum(math.hypot(body[i, 0], body[i, 1]), 1e-300))
+        factor = _minimum(1.0, vmax / _maximum(_hypot(body[i, 0], body[i, 1]), 1e-300))
         body[i, 0] *= factor
         body[i, 1] *= factor
         body[i, 2] = _clip(body[i, 2], -wmax, wmax)
@@ -952,9 +985,160 @@ def _control(b: int, t: float, cfg: _Config, st: _State, wk: _Work) -> None:
         world[:, :] = 0.0
     if singular:
         C[:] = np.nan
-    st.last_body[b] = body
+    _copy2(st.last_body[b], body)
     wk.status[b] = status
     wk.condition[b] = condition
+
+
+# -- metrics accumulated in the loop (metrics.compute_metrics without recording) ---------------------------
+
+# Per-episode accumulators: squared sums and counts (index: S_*, then 5 + j for cluster variable j) ...
+S_TRACK_X, S_TRACK_Y, S_MEASURED_X, S_MEASURED_Y, S_POSITION, S_VARIABLE = range(6)
+# ... minima of squared distances (M_*, then a centre distance and an eq. 27 distance per obstacle) ...
+M_TARGET, M_SEPARATION, M_TARGET_CLEARANCE, M_OBSTACLE = range(4)
+# ... integers (the six status counts first) ...
+(K_STALLED, K_RUN_START, K_SETTLED, K_SETTLE_START, K_DEFORMED, K_OUT_RUN, K_LONGEST_OUT,
+ K_SIZE) = range(6, 14)
+# ... and the last tick's values.
+L_ERROR_X, L_ERROR_Y, L_CONDITION, L_SIZE = range(4)
+# Scalar settings: indices into score.f.
+G_TRANSIENT, G_HOLD, G_SIZE = range(3)
+
+
+class _Score(NamedTuple):
+    """What :func:`clusterspace.metrics.compute_metrics` needs, accumulated tick by tick per episode."""
+
+    f: Array                       # (G_SIZE,) settings
+    regulated: NDArray[np.bool_]   # (3n,) position, θc and shape: the settling test
+    shape: NDArray[np.bool_]       # (3n,) shape variables: the deformation test
+    tolerance: Array               # (3n,) settling tolerance of each variable (m or rad)
+    sums: Array                    # (B, 5 + 3n) sums of squares
+    counts: NDArray[np.int64]      # (B, 5 + 3n)
+    mins: Array                    # (B, 3 + 2k) squared distances
+    ints: NDArray[np.int64]        # (B, K_SIZE)
+    last: Array                    # (B, L_SIZE)
+    robots: Array                  # (B, 3n) scratch: true poses, flat
+    cluster: Array                 # (B, 3n) scratch: true cluster state
+    error: Array                   # (B, 3n) scratch: desired - true cluster state
+
+
+@njit(cache=True)
+def _add_square(sums: Array, counts: NDArray[np.int64], slot: int, value: float) -> None:
+    """Add ``value²`` to ``sums[slot]`` and count it, unless it is NaN or infinite (metrics._rms)."""
+    if math.isfinite(value):
+        sums[slot] += value * value
+        counts[slot] += 1
+
+
+@njit(cache=True)
+def _lower(mins: Array, slot: int, value: float) -> None:
+    """``mins[slot] = min(mins[slot], value)``, ignoring NaN (metrics._min)."""
+    if value < mins[slot]:
+        mins[slot] = value
+
+
+@njit(cache=True, inline="always")
+def _score(b: int, tick: int, cfg: _Config, sc: _Score, tb: _Tables, truth: Array, measured: Array,
+           wk: _Work) -> None:
+    """Add tick ``tick`` of episode ``b`` (true bodies ``truth (m, 3)``, the measurements, and the
+    controller's outputs in ``wk``) to the accumulators, as compute_metrics would score it."""
+    q = cfg.i
+    n, k = q[I_N], q[I_K]
+    has_target = q[I_HAS_TARGET] == 1
+    size = 3 * n
+    t = tb.t[tick]
+    after = t >= sc.f[G_TRANSIENT]
+    R, C, error = sc.robots[b], sc.cluster[b], sc.error[b]
+    sums, counts, mins = sc.sums[b], sc.counts[b], sc.mins[b]
+    for i in range(n):
+        for c in range(3):
+            R[3 * i + c] = truth[i, c]
+    _forward(q[I_KIND], R, C)
+    Cd = wk.desired[b]
+    inside = True
+    shape_inside = True
+    for j in range(size):
+        if cfg.angular[j]:
+            C[j] = _wrap(C[j])
+        e = Cd[j] - C[j]
+        if cfg.angular[j]:
+            e = _wrap(e)
+        error[j] = e
+        ok = abs(e) <= sc.tolerance[j]  # False for NaN
+        if sc.regulated[j]:
+            inside = inside and ok
+        if sc.shape[j]:
+            shape_inside = shape_inside and ok
+        if after:
+            _add_square(sums, counts, S_VARIABLE + j, e)
+    if after:
+        position2 = error[0] * error[0] + error[1] * error[1]
+        if math.isfinite(position2):
+            sc.sums[b, S_POSITION] += position2
+            sc.counts[b, S_POSITION] += 1
+    sc.last[b, L_ERROR_X], sc.last[b, L_ERROR_Y] = error[0], error[1]
+
+    # Settling (formation acquisition) and, after it, deformation: metrics._settling_time/_deformation.
+    ints = sc.ints[b]
+    settled = ints[K_SETTLED] >= 0
+    if settled and not shape_inside:
+        ints[K_DEFORMED] += 1
+        ints[K_OUT_RUN] += 1
+        ints[K_LONGEST_OUT] = max(ints[K_LONGEST_OUT], ints[K_OUT_RUN])
+    else:
+        ints[K_OUT_RUN] = 0
+    if inside:
+        if ints[K_RUN_START] < 0:
+            ints[K_RUN_START] = tick
+        if not settled and t - tb.t[ints[K_RUN_START]] >= sc.f[G_HOLD] - 1e-9:
+            ints[K_SETTLED] = tick
+            ints[K_SETTLE_START] = ints[K_RUN_START]
+    else:
+        ints[K_RUN_START] = -1
+
+    # Tracking, distances and clearances.
+    if has_target:
+        tx, ty = truth[n, 0], truth[n, 1]
+        if after:
+            _add_square(sums, counts, S_TRACK_X, C[0] - tx)
+            _add_square(sums, counts, S_TRACK_Y, C[1] - ty)
+            mx, my = 0.0, 0.0
+            for i in range(n):
+                mx += measured[i, 0]
+                my += measured[i, 1]
+            _add_square(sums, counts, S_MEASURED_X, mx / n - measured[n, 0])
+            _add_square(sums, counts, S_MEASURED_Y, my / n - measured[n, 1])
+        for i in range(n):
+            r0, r1 = truth[i, 0] - tx, truth[i, 1] - ty
+            _lower(mins, M_TARGET, r0 * r0 + r1 * r1)
+            if q[I_TARGET_FIELD] == 1:
+                field = cfg.fields[0]
+                e0, e1 = r0 / field[2], r1 / field[3]
+                _lower(mins, M_TARGET_CLEARANCE, e0 * e0 + e1 * e1)
+    first_field = q[I_TARGET_FIELD]
+    for j in range(k):
+        row = n + int(has_target) + j
+        field = cfg.fields[first_field + j]
+        for i in range(n):
+            r0, r1 = truth[i, 0] - truth[row, 0], truth[i, 1] - truth[row, 1]
+            e0, e1 = r0 / field[2], r1 / field[3]
+            _lower(mins, M_OBSTACLE + j, r0 * r0 + r1 * r1)
+            _lower(mins, M_OBSTACLE + k + j, e0 * e0 + e1 * e1)
+    for i in range(n):
+        for other in range(i + 1, n):
+            r0, r1 = truth[i, 0] - truth[other, 0], truth[i, 1] - truth[other, 1]
+            _lower(mins, M_SEPARATION, r0 * r0 + r1 * r1)
+
+    # Controller status, stalls and conditioning.
+    ints[wk.status[b]] += 1
+    any_stalled = False
+    for i in range(n):
+        any_stalled = any_stalled or wk.stalled[b, i]
+    if any_stalled:
+        ints[K_STALLED] += 1
+    condition = wk.condition[b]
+    if math.isfinite(condition) and not condition <= sc.last[b, L_CONDITION]:
+        sc.last[b, L_CONDITION] = condition
 
 
 # -- the simulation loop --------------------------------------------------------------------------------
@@ -965,7 +1149,7 @@ def _delayed(hist: Array, newest: int, whole: int, frac: float, out: Array) -> N
     size = hist.shape[0]
     a = hist[(newest - whole) % size]
     if frac == 0.0:
-        out[:, :] = a
+        _copy2(out, a)
         return
     b = hist[(newest - whole - 1) % size]
     for j in range(out.shape[0]):
@@ -974,16 +1158,16 @@ def _delayed(hist: Array, newest: int, whole: int, frac: float, out: Array) -> N
         out[j, 2] = _wrap(a[j, 2] + frac * _wrap(b[j, 2] - a[j, 2]))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bodies(b: int, tb: _Tables, tick: int, sub: int, poses: Array, has_target: bool,
             out: Array) -> None:
     """The true poses of all tracked bodies ``(m, 3)``: robots, target, obstacles (``sub < 0``: at the
     tick, else after physics substep ``sub``)."""
     n = poses.shape[0]
-    out[:n] = poses
+    _copy2(out[:n], poses)
     row = n
     if has_target:
-        out[row] = tb.target_tick[tick] if sub < 0 else tb.target_phys[tick, sub]
+        _copy1(out[row], tb.target_tick[tick] if sub < 0 else tb.target_phys[tick, sub])
         row += 1
     t = tb.t[tick] if sub < 0 else tb.phys_t[tick, sub]
     for j in range(tb.on_path.size):
@@ -996,20 +1180,46 @@ def _bodies(b: int, tb: _Tables, tick: int, sub: int, poses: Array, has_target: 
         out[row + j, 2] = 0.0
 
 
+@njit(cache=True, inline="always")
+def _record(b: int, tick: int, n: int, k: int, has_target: bool, truth: Array, measured: Array, wk: _Work,
+            rec: _Record) -> None:
+    """sim._Recorder.record for tick ``tick`` of episode ``b``."""
+    for i in range(n):
+        for c in range(3):
+            rec.robots[b, tick, 3 * i + c] = truth[i, c]
+            rec.measured_robots[b, tick, 3 * i + c] = measured[i, c]
+    if has_target:
+        rec.target[b, tick, 0], rec.target[b, tick, 1] = truth[n, 0], truth[n, 1]
+        rec.measured_target[b, tick, 0], rec.measured_target[b, tick, 1] = measured[n, 0], measured[n, 1]
+    for o in range(k):
+        row = n + int(has_target) + o
+        rec.obstacles[b, tick, o, 0], rec.obstacles[b, tick, o, 1] = truth[row, 0], truth[row, 1]
+        rec.measured_obstacles[b, tick, o, 0] = measured[row, 0]
+        rec.measured_obstacles[b, tick, o, 1] = measured[row, 1]
+    _copy1(rec.desired[b, tick], wk.desired[b])
+    _copy1(rec.desired_velocity[b, tick], wk.desired_velocity[b])
+    _copy1(rec.target_estimate[b, tick], wk.target_estimate[b])
+    _copy2(rec.commands[b, tick], wk.body[b])
+    rec.status[b, tick] = wk.status[b]
+    rec.condition[b, tick] = wk.condition[b]
+    _copy1(rec.stalled[b, tick], wk.stalled[b])
+
+
 @njit(cache=True)
 def _episode(b: int, first: int, count: int, cfg: _Config, st: _State, wk: _Work, tb: _Tables,
-             normals: Array, uniforms: Array, rec: _Record) -> None:
-    """Run episode ``b`` over ticks ``first .. first + count`` (one noise block at most)."""
+             normals: Array, uniforms: Array, rec: _Record, sc: _Score, record: bool, score: bool) -> None:
+    """Run episode ``b`` over ticks ``first .. first + count`` (one noise block at most), recording the
+    ticks into ``rec`` and/or accumulating their metrics into ``sc``."""
     f, q = cfg.f, cfg.i
     n, k = q[I_N], q[I_K]
     has_target = q[I_HAS_TARGET] == 1
     dt_phys = f[F_DT_PHYS]
-    scale = np.array([f[F_POS_NOISE], f[F_POS_NOISE], f[F_HEAD_NOISE]])
+    noise_xy, noise_h = f[F_POS_NOISE], f[F_HEAD_NOISE]
     dropout = f[F_DROPOUT]
     hist = st.hist[b]
     size = hist.shape[0]
     measured = wk.measured[b]
-    truth = np.empty_like(measured)
+    truth = wk.truth[b]
     poses, velocity = st.poses[b], st.body_velocity[b]
     for j in range(count):
         tick = first + j
@@ -1017,8 +1227,9 @@ def _episode(b: int, first: int, count: int, cfg: _Config, st: _State, wk: _Work
         for body in range(measured.shape[0]):
             lost = uniforms[b, j, body] < dropout
             for c in range(3):
-                measured[body, c] = np.nan if lost else measured[body, c] + normals[b, j, body, c] * scale[c]
-        wk.robots[b] = measured[:n]
+                sigma = noise_h if c == 2 else noise_xy
+                measured[body, c] = np.nan if lost else measured[body, c] + normals[b, j, body, c] * sigma
+        _copy2(wk.robots[b], measured[:n])
         if has_target:
             wk.target[b, 0], wk.target[b, 1] = measured[n, 0], measured[n, 1]
         for o in range(k):
@@ -1026,27 +1237,11 @@ def _episode(b: int, first: int, count: int, cfg: _Config, st: _State, wk: _Work
             wk.obstacles[b, o, 0], wk.obstacles[b, o, 1] = measured[row, 0], measured[row, 1]
         t = tb.t[tick]
         _control(b, t, cfg, st, wk)
-        # Record (sim._Recorder.record).
         _bodies(b, tb, tick, -1, poses, has_target, truth)
-        for i in range(n):
-            for c in range(3):
-                rec.robots[b, tick, 3 * i + c] = truth[i, c]
-                rec.measured_robots[b, tick, 3 * i + c] = measured[i, c]
-        if has_target:
-            rec.target[b, tick, 0], rec.target[b, tick, 1] = truth[n, 0], truth[n, 1]
-            rec.measured_target[b, tick, 0], rec.measured_target[b, tick, 1] = measured[n, 0], measured[n, 1]
-        for o in range(k):
-            row = n + int(has_target) + o
-            rec.obstacles[b, tick, o, 0], rec.obstacles[b, tick, o, 1] = truth[row, 0], truth[row, 1]
-            rec.measured_obstacles[b, tick, o, 0] = measured[row, 0]
-            rec.measured_obstacles[b, tick, o, 1] = measured[row, 1]
-        rec.desired[b, tick] = wk.desired[b]
-        rec.desired_velocity[b, tick] = wk.desired_velocity[b]
-        rec.target_estimate[b, tick] = wk.target_estimate[b]
-        rec.commands[b, tick] = wk.body[b]
-        rec.status[b, tick] = wk.status[b]
-        rec.condition[b, tick] = wk.condition[b]
-        rec.stalled[b, tick] = wk.stalled[b]
+        if score:
+            _score(b, tick, cfg, sc, tb, truth, measured, wk)
+        if record:
+            _record(b, tick, n, k, has_target, truth, measured, wk, rec)
         # Physics substeps.
         for s in range(q[I_SUBSTEPS]):
             _limit(wk.body[b], velocity, f, dt_phys)
@@ -1058,19 +1253,21 @@ def _episode(b: int, first: int, count: int, cfg: _Config, st: _State, wk: _Work
 
 @njit(cache=True, parallel=True)
 def _run_block(first: int, count: int, cfg: _Config, st: _State, wk: _Work, tb: _Tables, normals: Array,
-               uniforms: Array, rec: _Record) -> None:
+               uniforms: Array, rec: _Record, sc: _Score, record: bool, score: bool) -> None:
     """Every episode over ticks ``first .. first + count``, in parallel."""
     for b in prange(st.poses.shape[0]):
-        _episode(int(b), first, count, cfg, st, wk, tb, normals, uniforms, rec)  # prange gives uint64
+        _episode(int(b), first, count, cfg, st, wk, tb, normals, uniforms, rec, sc, record,  # prange: uint64
+                 score)
 
 
 @njit(cache=True)
 def _run_block_serial(first: int, count: int, cfg: _Config, st: _State, wk: _Work, tb: _Tables,
-                      normals: Array, uniforms: Array, rec: _Record) -> None:
+                      normals: Array, uniforms: Array, rec: _Record, sc: _Score, record: bool,
+                      score: bool) -> None:
     """_run_block on the calling thread: for one episode, and in a process forked from one whose
     numba thread pool had started (numba's default threading layer does not survive a fork)."""
     for b in range(st.poses.shape[0]):
-        _episode(b, first, count, cfg, st, wk, tb, normals, uniforms, rec)
+        _episode(b, first, count, cfg, st, wk, tb, normals, uniforms, rec, sc, record, score)
 
 
 #: The process that first ran the parallel kernel (its forked children must not).
@@ -1089,9 +1286,9 @@ def _block_runner(batch: int) -> Any:
 def _controller_call(t: float, cfg: _Config, st: _State, wk: _Work, robots: Array, target: Array,
                      obstacles: Array) -> None:
     """One controller tick of episode 0 from the caller's measurements."""
-    wk.robots[0] = robots
-    wk.target[0] = target
-    wk.obstacles[0] = obstacles
+    _copy2(wk.robots[0], robots)
+    _copy1(wk.target[0], target)
+    _copy2(wk.obstacles[0], obstacles)
     _control(0, t, cfg, st, wk)
 
 
@@ -1203,10 +1400,10 @@ def _work(cfg: _Config, batch: int, m: int) -> _Work:
         target_estimate=z(4), body=z(n, 3), world=z(n, 3), cluster=z(size),
         stalled=np.zeros((batch, n), dtype=bool), status=np.zeros(batch, dtype=np.int8), condition=z(),
         measured=z(m, 3), R=z(size), error=z(size), cmd=z(size),
-        goal_r=z(size), poses=z(n, 3), rdot=z(n, 3), push=z(n, 2), normal=z(n, constraints, 2),
+        goal_r=z(size), poses=z(n, 3), rdot=z(size), push=z(n, 2), normal=z(n, constraints, 2),
         bound=z(n, constraints), near=np.zeros((batch, n), dtype=bool), centers=z(fields, 2),
         center_velocity=z(fields, 2), fresh=np.zeros((batch, n), dtype=bool),
-        update=np.zeros((batch, n), dtype=bool))
+        update=np.zeros((batch, n), dtype=bool), truth=z(m, 3))
 
 
 def _target_poses(path: WaypointPath, t: Array) -> Array:
@@ -1216,15 +1413,145 @@ def _target_poses(path: WaypointPath, t: Array) -> Array:
     return np.concatenate([position, heading[..., None]], axis=-1)
 
 
+def _new_score(mission: Mission, definition: ClusterDefinition, batch: int) -> _Score:
+    """Empty accumulators for ``batch`` episodes, with the mission's scoring settings."""
+    size, k = definition.size, len(mission.obstacles)
+    params = mission.metrics
+    shape = np.zeros(size, dtype=bool)
+    shape[[definition.index(v) for v in definition.shape_variables]] = True
+    regulated = shape.copy()
+    regulated[:3] = True
+    tolerance = np.array([params.settling_position if unit == "m" else params.settling_angle
+                          for unit in definition.units])
+    ints = np.zeros((batch, K_SIZE), dtype=np.int64)
+    ints[:, [K_RUN_START, K_SETTLED, K_SETTLE_START]] = -1
+    last = np.full((batch, L_SIZE), np.nan)
+    last[:, L_CONDITION] = -np.inf
+    f = np.zeros(G_SIZE)
+    f[[G_TRANSIENT, G_HOLD]] = [params.transient, params.settling_hold]
+    return _Score(f=f, regulated=regulated, shape=shape, tolerance=tolerance,
+                  sums=np.zeros((batch, S_VARIABLE + size)),
+                  counts=np.zeros((batch, S_VARIABLE + size), dtype=np.int64),
+                  mins=np.full((batch, M_OBSTACLE + 2 * k), np.inf), ints=ints, last=last,
+                  robots=np.zeros((batch, size)), cluster=np.zeros((batch, size)),
+                  error=np.zeros((batch, size)))
+
+
+def _episode_metrics(sc: _Score, b: int, mission: Mission, definition: ClusterDefinition, t: Array,
+                     failure: str | None) -> dict[str, Any]:
+    """The metrics of episode ``b`` from its accumulators: the keys, order and values (to rounding) of
+    :func:`clusterspace.metrics.compute_metrics` on the recorded run."""
+    from clusterspace.result import STATUS_NAMES
+
+    sums, counts, mins, ints, last = sc.sums[b], sc.counts[b], sc.mins[b], sc.ints[b], sc.last[b]
+    k = len(mission.obstacles)
+
+    def rms(slot: int) -> float | None:
+        return float(np.sqrt(sums[slot] / counts[slot])) if counts[slot] else None
+
+    def least(slot: int, minus: float = 0.0) -> float | None:   # a distance from its square
+        return float(math.sqrt(mins[slot]) - minus) if np.isfinite(mins[slot]) else None
+
+    metrics: dict[str, Any] = {"duration": float(t[-1]) if t.size else 0.0, "ticks": int(t.size)}
+    if mission.target is not None:
+        metrics["tracking_rmse_x"] = rms(S_TRACK_X)
+        metrics["tracking_rmse_y"] = rms(S_TRACK_Y)
+        both = [metrics["tracking_rmse_x"], metrics["tracking_rmse_y"]]
+        metrics["tracking_rmse"] = math.hypot(*both) if None not in both else None
+        metrics["measured_tracking_rmse_x"] = rms(S_MEASURED_X)
+        metrics["measured_tracking_rmse_y"] = rms(S_MEASURED_Y)
+        metrics["min_target_distance"] = least(M_TARGET)
+    else:
+        for key in ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "measured_tracking_rmse_x",
+                    "measured_tracking_rmse_y", "min_target_distance"):
+            metrics[key] = None
+        final = math.hypot(last[L_ERROR_X], last[L_ERROR_Y])
+        metrics["final_position_error"] = float(final) if t.size and math.isfinite(final) else None
+    metrics["position_rmse"] = rms(S_POSITION)
+    metrics["orientation_rmse"] = rms(S_VARIABLE + 2)
+    metrics["shape_rmse"] = {v: rms(S_VARIABLE + definition.index(v)) for v in definition.shape_variables}
+    distances = [least(M_OBSTACLE + j) for j in range(k)]
+    clearances = [least(M_OBSTACLE + k + j, ob.field.avoidance) for j, ob in enumerate(mission.obstacles)]
+    entered = any(c is not None and c <= 0 for c in clearances)
+    target_clearance = None
+    if mission.target is not None and mission.avoidance.target is not None:
+        target_clearance = least(M_TARGET_CLEARANCE, mission.avoidance.target.avoidance)
+        entered |= target_clearance is not None and target_clearance <= 0
+    known = [x for x in distances if x is not None]
+    metrics.update({"min_obstacle_distance": min(known) if known else None,
+                    "obstacle_min_distance": distances, "obstacle_clearance": clearances,
+                    "target_clearance": target_clearance, "entered_avoidance_region": bool(entered)})
+    metrics["min_robot_separation"] = least(M_SEPARATION)
+    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
+    if ints[K_SETTLED] >= 0:   # settled and held: deformation counted from then on
+        settling: float | None = float(t[ints[K_SETTLE_START]])
+        deformation: dict[str, float | None] = {"deformed_time": float(ints[K_DEFORMED] * dt),
+                       "recovery_time": float(ints[K_LONGEST_OUT] * dt)}
+    elif ints[K_RUN_START] >= 0:   # inside from then to the end of a shorter run: never deformed
+        settling = float(t[ints[K_RUN_START]])
+        deformation = {"deformed_time": 0.0, "recovery_time": 0.0}
+    else:
+        settling = None
+        deformation = {"deformed_time": None, "recovery_time": None}
+    metrics["settling_time"] = settling
+    metrics.update(deformation)
+    metrics["status_ticks"] = {name: int(ints[code]) for code, name in enumerate(STATUS_NAMES)}
+    metrics["stalled_time"] = float(ints[K_STALLED]) * mission.tracker.period
+    condition = last[L_CONDITION]
+    metrics["max_condition_number"] = float(condition) if np.isfinite(condition) else None
+    metrics["failure"] = failure
+    return metrics
+
+
+def _draw_slice(generators: Sequence[np.random.Generator], normals: Array, uniforms: Array, start: int,
+                stop: int) -> None:
+    for b in range(start, stop):
+        generators[b].standard_normal(out=normals[b])
+        generators[b].random(out=uniforms[b])
+
+
+#: Threads that draw the noise (numpy releases the GIL while it fills an array), made on first use in a
+#: process (a forked child has none of its parent's threads), keyed by process id and thread count.
+_noise_pools: dict[tuple[int, int], ThreadPoolExecutor] = {}
+
+
+def _draw_noise(generators: Sequence[np.random.Generator], normals: Array, uniforms: Array) -> None:
+    """The next noise block of every episode, ``normals (B, NOISE_BLOCK, m, 3)`` and ``uniforms (B,
+    NOISE_BLOCK, m)``: what MeasurementNoise draws from each episode's own generator, in its order (a
+    generator fills ``out`` with the same numbers it would return), split over numba's thread count."""
+    batch, workers = len(generators), numba.get_num_threads()
+    if batch < 8 or workers == 1:
+        _draw_slice(generators, normals, uniforms, 0, batch)
+        return
+    key = (os.getpid(), workers)
+    if key not in _noise_pools:
+        _noise_pools[key] = ThreadPoolExecutor(workers, thread_name_prefix="clusterspace-noise")
+    edges = np.linspace(0, batch, workers + 1).astype(int)
+    jobs = [_noise_pools[key].submit(_draw_slice, generators, normals, uniforms, int(a), int(b))
+            for a, b in itertools.pairwise(edges)]
+    for job in jobs:
+        job.result()
+
+
+class CompiledRun(NamedTuple):
+    """What :func:`run_compiled` returns."""
+
+    record: _Record               # episode-major arrays (B, T, ...); T = 0 when not recording
+    t: Array                      # (done,) tick times run
+    failure: str | None           # "interrupted at ..." or None
+    metrics: list[dict[str, Any]] | None   # per episode, when not recording
+
+
 def run_compiled(mission: Mission, missions: Sequence[Mission], seeds: Sequence[int], *, ticks: int,
                  substeps: int, initial_poses: Array, obstacle_start: Array, obstacle_velocity: Array,
-                 goals: Array | None, progress: Callable[[int, int], None] | None = None
-                 ) -> tuple[_Record, Array, int, str | None]:
+                 goals: Array | None, progress: Callable[[int, int], None] | None = None,
+                 record: bool = True) -> CompiledRun:
     """Run the episodes of :func:`clusterspace.sim.run_episodes` compiled.
 
-    Returns the record (episode-major arrays ``(B, T, ...)``), the tick times ``(T,)``, the number of
-    ticks run and the failure (``"interrupted at ..."`` or None). Noise is drawn per episode from
-    ``numpy.random.default_rng(seed)`` exactly as :class:`~clusterspace.sensing.MeasurementNoise` draws it.
+    With ``record`` the kernels fill the record (episode-major arrays ``(B, T, ...)``); without it they
+    keep no per-tick arrays and accumulate each episode's metrics instead (memory independent of the
+    duration). Noise is drawn per episode from ``numpy.random.default_rng(seed)`` exactly as
+    :class:`~clusterspace.sensing.MeasurementNoise` draws it.
     """
     reason = unsupported(mission)
     if reason is not None:
@@ -1266,14 +1593,16 @@ def run_compiled(mission: Mission, missions: Sequence[Mission], seeds: Sequence[
     st = _state(mission, definition, batch, bodies0, history, initial_poses, goals)
     wk = _work(cfg, batch, m)
     size = definition.size
+    kept = ticks if record else 0
     rec = _Record(
-        robots=np.zeros((batch, ticks, size)), target=np.full((batch, ticks, 2), np.nan),
-        obstacles=np.zeros((batch, ticks, k, 2)), desired=np.zeros((batch, ticks, size)),
-        desired_velocity=np.zeros((batch, ticks, size)), measured_robots=np.zeros((batch, ticks, size)),
-        measured_target=np.full((batch, ticks, 2), np.nan), measured_obstacles=np.zeros((batch, ticks, k, 2)),
-        target_estimate=np.zeros((batch, ticks, 4)), commands=np.zeros((batch, ticks, n, 3)),
-        status=np.zeros((batch, ticks), dtype=np.int8), condition=np.zeros((batch, ticks)),
-        stalled=np.zeros((batch, ticks, n), dtype=bool))
+        robots=np.zeros((batch, kept, size)), target=np.full((batch, kept, 2), np.nan),
+        obstacles=np.zeros((batch, kept, k, 2)), desired=np.zeros((batch, kept, size)),
+        desired_velocity=np.zeros((batch, kept, size)), measured_robots=np.zeros((batch, kept, size)),
+        measured_target=np.full((batch, kept, 2), np.nan), measured_obstacles=np.zeros((batch, kept, k, 2)),
+        target_estimate=np.zeros((batch, kept, 4)), commands=np.zeros((batch, kept, n, 3)),
+        status=np.zeros((batch, kept), dtype=np.int8), condition=np.zeros((batch, kept)),
+        stalled=np.zeros((batch, kept, n), dtype=bool))
+    sc = _new_score(mission, definition, batch if not record else 0)
     generators = [np.random.default_rng(seed) for seed in seeds]
     normals = np.empty((batch, NOISE_BLOCK, m, 3))
     uniforms = np.empty((batch, NOISE_BLOCK, m))
@@ -1282,17 +1611,17 @@ def run_compiled(mission: Mission, missions: Sequence[Mission], seeds: Sequence[
     run_block = _block_runner(batch)
     try:
         while done < ticks:
-            for b, g in enumerate(generators):
-                normals[b] = g.standard_normal((NOISE_BLOCK, m, 3))
-                uniforms[b] = g.random((NOISE_BLOCK, m))
+            _draw_noise(generators, normals, uniforms)
             count = min(NOISE_BLOCK, ticks - done)
-            run_block(done, count, cfg, st, wk, tb, normals, uniforms, rec)
+            run_block(done, count, cfg, st, wk, tb, normals, uniforms, rec, sc, record, not record)
             done += count
             if progress is not None:
                 progress(done, ticks)
     except KeyboardInterrupt:
         failure = f"interrupted at t = {done * dt:.2f} s"
-    return rec, t, done, failure
+    metrics = None if record else [_episode_metrics(sc, b, episode, definition, t[:done], failure)
+                                   for b, episode in enumerate(missions)]
+    return CompiledRun(rec, t[:done], failure, metrics)
 
 
 # -- the controller for one episode ----------------------------------------------------------------------

@@ -34,7 +34,7 @@ from clusterspace.result import SimResult
 from clusterspace.robots import integrate, limit_commands
 from clusterspace.sensing import MeasurementNoise, TruthHistory
 
-__all__ = ["run_episodes", "simulate"]
+__all__ = ["episode_metrics", "run_episodes", "simulate"]
 
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
@@ -100,6 +100,46 @@ def _batch_world(base: Mission, missions: Sequence[Mission]) -> _World:
     return _World(poses, start, velocity, goals)
 
 
+def _prepare(mission: Mission | Sequence[Mission], seeds: Sequence[int],
+             duration: float | None) -> tuple[list[Mission], _World, int, int]:
+    """The episodes' missions, what differs between them, the number of control ticks and the physics
+    substeps per tick."""
+    missions = [mission] * len(seeds) if isinstance(mission, Mission) else list(mission)
+    if len(missions) != len(seeds):
+        raise ValueError(f"got {len(missions)} missions for {len(seeds)} seeds")
+    base = missions[0]
+    n = base.definition().n_robots
+    for m in missions:
+        if len(m.initial_poses) != n:
+            raise ValueError(f"{m.cluster} needs {n} initial poses, got {len(m.initial_poses)}")
+    world = _batch_world(base, missions)
+    duration = base.duration if duration is None else duration
+    substeps = max(1, math.ceil(base.physics_rate / base.tracker.rate - 1e-9))
+    ticks = math.floor(duration * base.tracker.rate + 1e-9) + 1
+    return missions, world, ticks, substeps
+
+
+def episode_metrics(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
+                    duration: float | None = None, progress: Progress | None = None,
+                    engine: Engine = "auto") -> list[dict[str, Any]]:
+    """The metrics of :func:`run_episodes` (one dict per seed, the keys of ``metrics.json``) without the
+    trajectories. On the compiled engine the loop accumulates them tick by tick and keeps no per-tick
+    arrays, so memory does not grow with the duration; the plain engine computes them from its results."""
+    missions, world, ticks, substeps = _prepare(mission, seeds, duration)
+    base = missions[0]
+    if not _use_compiled(engine, base):
+        return [r.metrics for r in run_episodes(missions, seeds, duration=duration, progress=progress,
+                                                engine="plain")]
+    from clusterspace.compiled import run_compiled
+
+    run = run_compiled(base, missions, seeds, ticks=ticks, substeps=substeps,
+                       initial_poses=world.initial_poses, obstacle_start=world.obstacle_start,
+                       obstacle_velocity=world.obstacle_velocity, goals=world.goals, progress=progress,
+                       record=False)
+    assert run.metrics is not None
+    return run.metrics
+
+
 def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
                  duration: float | None = None, progress: Progress | None = None,
                  engine: Engine = "auto", observer: Observer | None = None) -> list[SimResult]:
@@ -112,22 +152,13 @@ def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
     every tick with the first episode's arrays of that tick (the keyword arguments of
     :meth:`clusterspace.recording.RunRecorder.log_tick`); it needs the plain engine.
     """
-    missions = [mission] * len(seeds) if isinstance(mission, Mission) else list(mission)
-    if len(missions) != len(seeds):
-        raise ValueError(f"got {len(missions)} missions for {len(seeds)} seeds")
+    missions, world, ticks, substeps = _prepare(mission, seeds, duration)
     base = missions[0]
     definition = base.definition()
     batch, n, k = len(seeds), definition.n_robots, len(base.obstacles)
-    for m in missions:
-        if len(m.initial_poses) != n:
-            raise ValueError(f"{m.cluster} needs {n} initial poses, got {len(m.initial_poses)}")
-    world = _batch_world(base, missions)
-    duration = base.duration if duration is None else duration
     tracker = base.tracker
     dt = tracker.period
-    substeps = max(1, math.ceil(base.physics_rate / tracker.rate - 1e-9))
     dt_phys = dt / substeps
-    ticks = math.floor(duration * tracker.rate + 1e-9) + 1
     has_target = base.target is not None
     moving_paths = [i for i, ob in enumerate(base.obstacles) if ob.path is not None]
     if observer is not None and engine == "compiled":
@@ -212,11 +243,11 @@ def _run_compiled(base: Mission, missions: Sequence[Mission], seeds: Sequence[in
     """run_episodes on the compiled engine: the kernels record episode-major arrays, viewed per episode."""
     from clusterspace.compiled import run_compiled
 
-    rec, t, done, failure = run_compiled(base, missions, seeds, ticks=ticks, substeps=substeps,
-                                         initial_poses=world.initial_poses,
-                                         obstacle_start=world.obstacle_start,
-                                         obstacle_velocity=world.obstacle_velocity, goals=world.goals,
-                                         progress=progress)
+    run = run_compiled(base, missions, seeds, ticks=ticks, substeps=substeps,
+                       initial_poses=world.initial_poses, obstacle_start=world.obstacle_start,
+                       obstacle_velocity=world.obstacle_velocity, goals=world.goals, progress=progress)
+    rec, t, failure = run.record, run.t, run.failure
+    done = t.size
     out = []
     for b, (mission, seed) in enumerate(zip(missions, seeds, strict=True)):
         out.append(_result(mission, seed, definition, t[:done], failure, robots=rec.robots[b, :done],
