@@ -23,7 +23,7 @@ from clusterspace.errors import (
 )
 from clusterspace.missions import Mission
 from clusterspace.result import SimResult
-from clusterspace.sim import run_episodes, simulate
+from clusterspace.sim import episode_metrics, run_episodes, simulate
 
 __all__ = [
     "BatchResult",
@@ -36,6 +36,7 @@ __all__ = [
     "SingularConfigurationError",
     "__version__",
     "cluster",
+    "episode_metrics",
     "load_mission",
     "parse_angle",
     "run_episodes",

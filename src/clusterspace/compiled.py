@@ -12,7 +12,10 @@ history with latency interpolation at the physics rate, tracker noise and dropou
 pose observer, the target and obstacle filters with manoeuvre detection, the profile manager, the PID,
 the condition-number scaling and singularity checks, the avoidance fields, formation-preserving
 saturation, stall escape, the safety layer, the heading loop and the robots' limits and exact
-integration. Episodes run in parallel (``prange``). The plain path is the reference: results agree with
+integration. Episodes run in parallel (``prange``). A run either records every tick (for
+:class:`~clusterspace.result.SimResult`) or accumulates each episode's metrics in the loop, keeping no
+per-tick arrays (:func:`clusterspace.sim.episode_metrics`, what :func:`clusterspace.simulate_batch` uses
+without trajectories). The plain path is the reference: results agree with
 it to rounding (the two differ only in the order of a few floating-point sums and in the last bit of
 some library functions), see ``tests/test_compiled.py``.
 
@@ -65,9 +68,9 @@ def njit(**options: Any) -> Callable[[_F], _F]:
     Without the runtime a kernel cannot allocate (every array comes from Python) and numba counts no
     references: with it, every helper that takes the parameter and state tuples (dozens of arrays each)
     increments and decrements each array's reference count atomically, which cost more than the
-    arithmetic (the batch kernel runs 1.4x faster without). For the same reason the helpers that take
-    those tuples are inlined (``inline="always"``): a call that is not inlined passes every array's
-    fields as separate arguments."""
+    arithmetic. For the same reason the helpers that take those tuples are inlined
+    (``inline="always"``): a call that is not inlined passes every array's fields as separate
+    arguments."""
     decorator: Callable[[_F], _F] = cast(Any, numba.njit)(error_model="numpy", _nrt=False, **options)
     return decorator
 
