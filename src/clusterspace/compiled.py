@@ -1002,7 +1002,7 @@ M_TARGET, M_SEPARATION, M_TARGET_CLEARANCE, M_OBSTACLE = range(4)
 # ... integers (the six status counts first) ...
 (K_STALLED, K_RUN_START, K_SETTLED, K_SETTLE_START, K_DEFORMED, K_OUT_RUN, K_LONGEST_OUT,
  K_SIZE) = range(6, 14)
-# ... and the last tick's values.
+# ... and floats: the last tick's position error, the largest finite condition number.
 L_ERROR_X, L_ERROR_Y, L_CONDITION, L_SIZE = range(4)
 # Scalar settings: indices into score.f.
 G_TRANSIENT, G_HOLD, G_SIZE = range(3)
