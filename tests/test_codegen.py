@@ -61,8 +61,9 @@ def test_fused_scalar_functions_equal_the_matrices(name: str) -> None:
     assert checked > 50
 
 
-def test_scalar_functions_survive_a_zero_base() -> None:
-    """A coincident configuration gives inf or NaN, never ZeroDivisionError (numba raises it for 0.0**-2
-    whatever its error model, so negative powers are printed as divisions)."""
-    text = (GENERATED / "triangle.py").read_text()
+@pytest.mark.parametrize("filename", sorted(codegen.builtin_modules()))
+def test_scalar_functions_print_no_negative_powers(filename: str) -> None:
+    """numba raises ZeroDivisionError for 0.0**-2 whatever its error model, so the scalar functions (from
+    forward_one on) print negative powers as divisions: a coincident configuration gives inf or NaN."""
+    text = (GENERATED / filename).read_text()
     assert "**(-" not in text.split("def forward_one")[1]

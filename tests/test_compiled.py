@@ -29,6 +29,7 @@ ARRAYS = ("robots", "cluster", "desired", "desired_velocity", "commands", "targe
 
 
 def assert_same_metrics(actual: dict[str, Any], expected: dict[str, Any], rel: float = 1e-6) -> None:
+    assert actual.keys() == expected.keys()
     for key, value in expected.items():
         got = actual[key]
         if isinstance(value, float):

@@ -271,6 +271,7 @@ def test_non_move_missions_need_a_target(kind: str) -> None:
     mission = Mission("m", "triangle", POSES, MissionSpec(kind, SHAPE),  # type: ignore[arg-type]
                       target=WaypointPath(((0.0, 0.0),)))
     assert mission.target is not None
+    assert mission.target.waypoints == ((0.0, 0.0),)
 
 
 def test_move_mission_needs_no_target_and_replace_copies() -> None:

@@ -27,6 +27,7 @@ def crossing_y(res: cs.SimResult, robot: int, x: float = 0.0) -> float:
 def assert_safe(res: cs.SimResult) -> None:
     assert res.failure is None
     assert res.metrics["entered_avoidance_region"] is False
+    assert len(res.metrics["obstacle_clearance"]) == len(res.mission.obstacles) > 0
     for clearance in res.metrics["obstacle_clearance"]:
         assert clearance > 0
 

@@ -209,7 +209,8 @@ def test_bad_shape_names_expected_size() -> None:
 
 
 def test_four_robots_match_the_square_cluster() -> None:
-    square = pytest.importorskip("clusterspace.clusters.square")
+    from clusterspace.clusters import square
+
     sq, d = square.definition(), polygon.definition(4)
     assert sq.variables == d.variables
     R = random_poses(4, np.random.default_rng(5), 4)

@@ -78,6 +78,7 @@ def test_scene_holds_formation_target_and_obstacle(logged: tuple[cs.SimResult, P
 
 def test_truth_poses_in_the_log_are_the_results(logged: tuple[cs.SimResult, Path]) -> None:
     result, path = logged
+    k = -1
     with path.open("rb") as fh:
         reader = make_reader(fh)
         for k, (schema, _, message) in enumerate(reader.iter_messages(topics=["/robots/truth"])):
@@ -88,6 +89,7 @@ def test_truth_poses_in_the_log_are_the_results(logged: tuple[cs.SimResult, Path
             yaw = 2 * np.arctan2([p.orientation.z for p in poses], [p.orientation.w for p in poses])
             np.testing.assert_allclose(cs.wrap(yaw - result.poses[k, :, 2]), 0, atol=1e-12)
             assert message.log_time == round(result.t[k] * 1e9)
+    assert k + 1 == len(result.t)   # one truth message per tick
 
 
 def test_replay_gives_the_same_result(logged: tuple[cs.SimResult, Path]) -> None:

@@ -250,7 +250,10 @@ def test_estop_and_sigterm_send_zero_commands(router: str, mission: Path, procs:
         estop.publish(node.codec.bool_message(True))
         pressed = time.monotonic()
         time.sleep(0.5)
-        assert all(c == (0.0, 0.0, 0.0) for i in range(3) for c in watch.since(i, pressed + 0.3))
+        for i in range(3):
+            late = watch.since(i, pressed + 0.3)
+            assert late, f"robot {i + 1} got no command after the e-stop"
+            assert all(c == (0.0, 0.0, 0.0) for c in late)
         estop.publish(node.codec.bool_message(False))
         released = time.monotonic()
         _until(lambda: _moving(watch, range(3), released), 5, "commands after the e-stop is released")

@@ -206,6 +206,7 @@ def test_batched_episodes_equal_single_runs() -> None:
     batch = run_episodes(mission, [3, 4, 5], duration=30)
     single = simulate(mission, seed=4, duration=30)
     np.testing.assert_allclose(batch[1].robots, single.robots, rtol=0, atol=1e-12)
+    assert batch[1].metrics.keys() == single.metrics.keys()
     for key, value in single.metrics.items():
         if isinstance(value, float):
             assert batch[1].metrics[key] == pytest.approx(value, rel=1e-9), key

@@ -210,7 +210,7 @@ def test_plot_paths_any_number_of_robots(n: int, tmp_path: Path) -> None:
     assert len(_patches(ax, "robot")) == 2 * n
     assert [ax.get_ylabel() for ax in viz.plot_errors(result).axes] == [   # no shape angles: no 4th axis
         "position error (m)", "orientation error (°)", "shape error (m)"]
-    viz.animate(result, tmp_path / "ring.gif", max_frames=3)
+    assert viz.animate(result, tmp_path / "ring.gif", max_frames=3).stat().st_size > 0
 
 
 def test_draw_field_ellipses_follow_eq_27() -> None:
@@ -279,7 +279,7 @@ def test_animate_writes_a_gif_with_at_most_max_frames(result: SimResult, tmp_pat
 def test_animate_without_target(move_result: SimResult, tmp_path: Path) -> None:
     out = viz.animate(move_result, tmp_path / "move.gif", max_frames=5)
     with Image.open(out) as gif:
-        assert gif.n_frames <= 5
+        assert 2 <= gif.n_frames <= 5
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [

@@ -13,9 +13,10 @@ any :class:`concurrent.futures.Executor` to spread the chunks — a process pool
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 from collections.abc import Callable, Iterator, Mapping, Sequence
-from concurrent.futures import Executor, Future
+from concurrent.futures import Executor
 from typing import Any, Literal
 
 import numpy as np
@@ -126,6 +127,11 @@ class BatchResult:
     def table(self) -> dict[str, NDArray[Any]]:
         """Columns of the per-episode table: ``episode``, ``seed``, the varied parameters, the metrics
         flattened (numbers as float arrays with NaN for missing, text as object arrays)."""
+        return {name: column.copy() for name, column in self._columns.items()}
+
+    @functools.cached_property
+    def _columns(self) -> dict[str, NDArray[Any]]:
+        """:meth:`table`, built once (write_batch and summary both need it)."""
         rows = [{"episode": i, "seed": s, **p, **flatten_metrics(m)}
                 for i, (s, p, m) in enumerate(zip(self.seeds, self.parameters, self.metrics, strict=True))]
         names = list(dict.fromkeys(k for row in rows for k in row))
@@ -152,7 +158,7 @@ class BatchResult:
         episodes where it is defined), and the failures."""
         stats: dict[str, dict[str, float | int]] = {}
         skip = {"episode", "seed", *(k for p in self.parameters for k in p)}
-        for name, column in self.table().items():
+        for name, column in self._columns.items():
             if name in skip or column.dtype == object:
                 continue
             values = column[np.isfinite(column)]
@@ -215,24 +221,18 @@ def simulate_batch(mission: Mission, seeds: Sequence[int] | int, *,
                      keep_trajectories)
               for p in range(len(points))
               for part in _chunks(episodes[p * per_point:(p + 1) * per_point], chunk_size)]
-    outputs: list[tuple[list[dict[str, Any]], list[SimResult] | None] | None] = [None] * len(chunks)
-    done = 0
     if executor is None:
-        for i, chunk in enumerate(chunks):
-            outputs[i] = _run_chunk(chunk)
-            done += len(chunk.seeds)
-            if progress:
-                progress(done, len(episodes))
+        outputs: Iterator[tuple[list[dict[str, Any]], list[SimResult] | None]] = map(_run_chunk, chunks)
     else:
-        futures: list[Future[tuple[list[dict[str, Any]], list[SimResult] | None]]] = [
-            executor.submit(_run_chunk, chunk) for chunk in chunks]
-        for i, future in enumerate(futures):
-            outputs[i] = future.result()
-            done += len(chunks[i].seeds)
-            if progress:
-                progress(done, len(episodes))
-    metrics = [m for out in outputs if out is not None for m in out[0]]
-    kept = [r for out in outputs if out is not None and out[1] is not None for r in out[1]]
+        futures = [executor.submit(_run_chunk, chunk) for chunk in chunks]   # all submitted at once
+        outputs = (future.result() for future in futures)
+    metrics: list[dict[str, Any]] = []
+    kept: list[SimResult] = []
+    for chunk_metrics, chunk_results in outputs:
+        metrics += chunk_metrics
+        kept += chunk_results or []
+        if progress:
+            progress(len(metrics), len(episodes))
     return BatchResult(mission=mission, seeds=tuple(s for _, s in episodes), parameters=tuple(parameters),
                        metrics=tuple(metrics), results=tuple(kept) if keep_trajectories else None)
 

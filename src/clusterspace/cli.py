@@ -78,11 +78,10 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
     if args.poses is not None:
         angular = [k % 3 == 2 for k in range(definition.size)]
         R = np.array(_parse_numbers(args.poses, definition.size, "--poses", angular))
-        C = definition.forward(R)
     else:
         C_in = np.array(_parse_numbers(args.cluster, definition.size, "--cluster", list(definition.angular)))
         R = definition.inverse(C_in)
-        C = definition.forward(R)
+    C = definition.forward(R)
     robot_units = ["m", "m", "rad"] * definition.n_robots
     print(f"cluster {definition.name} ({definition.n_robots} robots)")
     print("robot space:")
@@ -148,7 +147,7 @@ def _summary(result: SimResult) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from clusterspace.config import load_mission, mission_path
+    from clusterspace.config import load_mission
     from clusterspace.runlog import write_run
     from clusterspace.sim import simulate
 
@@ -162,7 +161,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     else:
         result = simulate(mission, seed=args.seed, duration=args.duration,
                           progress=_progress_bar(show_progress))
-    text = mission_path(args.mission).read_text()
+    text = Path(mission.source).read_text(encoding="utf-8")   # the file load_mission validated
     written = write_run(result, out, plots=not args.no_plots, animate=args.animate, mission_text=text)
     print(_summary(result))
     if result.t.size and result.t[-1] < mission.metrics.transient:

@@ -47,7 +47,9 @@ from clusterspace.clusters._generated import triangle_leader as _triangle_leader
 from clusterspace.clusters.definition import SINGULAR_TOLERANCE, ClusterDefinition
 from clusterspace.control import gain_vector
 from clusterspace.controller import STALL_FRACTION
+from clusterspace.metrics import TARGET_KEYS, obstacle_summary, status_ticks
 from clusterspace.missions import Mission, WaypointPath
+from clusterspace.result import HELD, NEAR_SINGULAR, OK, SINGULAR, STALE, STALLED
 from clusterspace.sensing import NOISE_BLOCK, PoseFilter, TargetFilter
 
 __all__ = ["CLUSTERS", "CompiledController", "CompiledRun", "run_compiled", "unsupported"]
@@ -78,7 +80,6 @@ def njit(**options: Any) -> Callable[[_F], _F]:
 #: The clusters with compiled kinematics, in the order of their kind code.
 CLUSTERS: tuple[str, ...] = ("pair", "triangle", "triangle_leader", "square")
 
-OK, HELD, STALE, NEAR_SINGULAR, SINGULAR, STALLED = range(6)
 MISSION_CODES = {"escort": 0, "patrol": 1, "oriented_escort": 2, "entrapment": 3, "move": 4}
 
 # Scalar parameters: indices into the float vector cfg.f ...
@@ -1444,8 +1445,6 @@ def _episode_metrics(sc: _Score, b: int, mission: Mission, definition: ClusterDe
                      failure: str | None) -> dict[str, Any]:
     """The metrics of episode ``b`` from its accumulators: the keys, order and values (to rounding) of
     :func:`clusterspace.metrics.compute_metrics` on the recorded run."""
-    from clusterspace.result import STATUS_NAMES
-
     sums, counts, mins, ints, last = sc.sums[b], sc.counts[b], sc.mins[b], sc.ints[b], sc.last[b]
     k = len(mission.obstacles)
 
@@ -1465,9 +1464,7 @@ def _episode_metrics(sc: _Score, b: int, mission: Mission, definition: ClusterDe
         metrics["measured_tracking_rmse_y"] = rms(S_MEASURED_Y)
         metrics["min_target_distance"] = least(M_TARGET)
     else:
-        for key in ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "measured_tracking_rmse_x",
-                    "measured_tracking_rmse_y", "min_target_distance"):
-            metrics[key] = None
+        metrics.update(dict.fromkeys(TARGET_KEYS))
         final = math.hypot(last[L_ERROR_X], last[L_ERROR_Y])
         metrics["final_position_error"] = float(final) if t.size and math.isfinite(final) else None
     metrics["position_rmse"] = rms(S_POSITION)
@@ -1475,15 +1472,10 @@ def _episode_metrics(sc: _Score, b: int, mission: Mission, definition: ClusterDe
     metrics["shape_rmse"] = {v: rms(S_VARIABLE + definition.index(v)) for v in definition.shape_variables}
     distances = [least(M_OBSTACLE + j) for j in range(k)]
     clearances = [least(M_OBSTACLE + k + j, ob.field.avoidance) for j, ob in enumerate(mission.obstacles)]
-    entered = any(c is not None and c <= 0 for c in clearances)
     target_clearance = None
     if mission.target is not None and mission.avoidance.target is not None:
         target_clearance = least(M_TARGET_CLEARANCE, mission.avoidance.target.avoidance)
-        entered |= target_clearance is not None and target_clearance <= 0
-    known = [x for x in distances if x is not None]
-    metrics.update({"min_obstacle_distance": min(known) if known else None,
-                    "obstacle_min_distance": distances, "obstacle_clearance": clearances,
-                    "target_clearance": target_clearance, "entered_avoidance_region": bool(entered)})
+    metrics.update(obstacle_summary(distances, clearances, target_clearance))
     metrics["min_robot_separation"] = least(M_SEPARATION)
     dt = float(t[1] - t[0]) if t.size > 1 else 0.0
     if ints[K_SETTLED] >= 0:   # settled and held: deformation counted from then on
@@ -1498,7 +1490,7 @@ def _episode_metrics(sc: _Score, b: int, mission: Mission, definition: ClusterDe
         deformation = {"deformed_time": None, "recovery_time": None}
     metrics["settling_time"] = settling
     metrics.update(deformation)
-    metrics["status_ticks"] = {name: int(ints[code]) for code, name in enumerate(STATUS_NAMES)}
+    metrics["status_ticks"] = status_ticks(ints[:K_STALLED])   # the six status counts
     metrics["stalled_time"] = float(ints[K_STALLED]) * mission.tracker.period
     condition = last[L_CONDITION]
     metrics["max_condition_number"] = float(condition) if np.isfinite(condition) else None

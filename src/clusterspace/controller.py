@@ -24,10 +24,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace.angles import wrap
-from clusterspace.avoidance import FieldArray, avoidance_velocity, barrier_speed_limit, ellipsoidal_distance
+from clusterspace.avoidance import FieldArray, avoidance_velocity, barrier_speed_limit
 from clusterspace.clusters import ClusterDefinition
 from clusterspace.control import PIDState, formation_scale, gain_vector, pid_step
 from clusterspace.missions import Mission, ProfileState, desired_state
+from clusterspace.result import HELD, NEAR_SINGULAR, OK, SINGULAR, STALE, STALLED
 from clusterspace.robots import heading_control
 from clusterspace.sensing import PoseFilter, TargetFilter
 
@@ -35,7 +36,6 @@ __all__ = ["ClusterController", "ControlOutput"]
 
 Array = NDArray[np.float64]
 
-OK, HELD, STALE, NEAR_SINGULAR, SINGULAR, STALLED = range(6)
 #: A robot held in a field that covered less than this fraction of the ground its top speed would cover
 #: in ``avoidance.stall_time`` is in a local minimum (measured on the randomised safety study of
 #: tests/test_obstacles.py: 0.05 left 30 of 200 scenarios short of the goal after 70 s, 0.4 left 7).
@@ -74,6 +74,7 @@ class ClusterController:
         self.batch = batch
         self.dt = mission.tracker.period
         self.n = d.n_robots
+        self._self_pair = np.eye(self.n, dtype=bool)[None, :, :, None]   # robot i vs itself
         self.holonomic = mission.robots.model == "holonomic"
         self.gains = gain_vector(mission.control, d.variables, d.shape_variables, self.n, self.holonomic)
         self.angular = d.angular
@@ -162,14 +163,13 @@ class ClusterController:
         c = np.where(known[..., None], centers[:, None, :, :], 1e9)   # unseen obstacles: far away
         push = avoidance_velocity(own, c, self.fields, gain, vmax)    # (B, n, m, 2)
         normal, bound = barrier_speed_limit(own, c, self.fields, m.avoidance.margin, m.avoidance.barrier_rate)
+        near: NDArray[np.bool_] = np.any(np.isfinite(bound), axis=-1)  # -inf: outside detection
         bound = bound + np.sum(normal * center_velocity[:, None, :, :], axis=-1)
-        inside = ellipsoidal_distance(own, c, self.fields.nu, self.fields.xi) < self.fields.detection
-        near: NDArray[np.bool_] = np.any(inside, axis=-1)
         total = push.sum(axis=2)
         robots = m.avoidance.robots
         if robots is not None:
             others = xy[:, None, :, :]                                # (B, 1, n, 2)
-            self_pair = np.eye(self.n, dtype=bool)[None, :, :, None]
+            self_pair = self._self_pair
             rpush = avoidance_velocity(own, others, robots, gain, vmax)
             total += np.where(self_pair, 0.0, rpush).sum(axis=2)
             rnormal, rbound = barrier_speed_limit(own, others, robots, m.avoidance.margin,

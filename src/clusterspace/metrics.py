@@ -9,13 +9,15 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from clusterspace.angles import wrap
-
 if TYPE_CHECKING:
     from clusterspace.clusters import ClusterDefinition
     from clusterspace.result import SimResult
 
-__all__ = ["MetricsParams", "compute_metrics"]
+__all__ = ["TARGET_KEYS", "MetricsParams", "compute_metrics", "obstacle_summary", "status_ticks"]
+
+#: The metrics that need a target (None without one).
+TARGET_KEYS = ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "measured_tracking_rmse_x",
+               "measured_tracking_rmse_y", "min_target_distance")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -55,9 +57,8 @@ def compute_metrics(result: SimResult) -> dict[str, Any]:
     params = mission.metrics
     after = result.t >= params.transient
     n = d.n_robots
-    poses = result.robots.reshape(len(result.t), n, 3)
-    error = result.desired - result.cluster
-    error[:, d.angular] = wrap(error[:, d.angular])
+    poses = result.poses
+    error = d.wrap_cluster(result.desired - result.cluster)
 
     metrics: dict[str, Any] = {"duration": float(result.t[-1]) if result.t.size else 0.0,
                                "ticks": int(result.t.size)}
@@ -76,9 +77,7 @@ def compute_metrics(result: SimResult) -> dict[str, Any]:
         distance = np.hypot(*(poses[..., :2] - result.target[:, None, :]).transpose(2, 0, 1))
         metrics["min_target_distance"] = _min(distance)
     else:
-        for key in ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "measured_tracking_rmse_x",
-                    "measured_tracking_rmse_y", "min_target_distance"):
-            metrics[key] = None
+        metrics.update(dict.fromkeys(TARGET_KEYS))
         final = error[-1, :2] if result.t.size else np.full(2, np.nan)
         metrics["final_position_error"] = float(np.hypot(*final)) if np.all(np.isfinite(final)) else None
     metrics["position_rmse"] = _rms(np.hypot(error[after, 0], error[after, 1]))
@@ -93,8 +92,8 @@ def compute_metrics(result: SimResult) -> dict[str, Any]:
     metrics.update(_deformation(result.t, error, d, params, settling))
     from clusterspace.result import STATUS_NAMES
 
-    counts = np.bincount(result.status.astype(np.int64), minlength=len(STATUS_NAMES))
-    metrics["status_ticks"] = {name: int(c) for name, c in zip(STATUS_NAMES, counts, strict=True)}
+    metrics["status_ticks"] = status_ticks(np.bincount(result.status.astype(np.int64),
+                                                       minlength=len(STATUS_NAMES)))
     metrics["stalled_time"] = float(np.sum(np.any(result.stalled, axis=-1))) * mission.tracker.period
     metrics["max_condition_number"] = _max_finite(result.condition)
     metrics["failure"] = result.failure
@@ -113,10 +112,7 @@ def _settling_time(t: NDArray[np.float64], error: NDArray[np.float64], d: Cluste
     run ends inside. None if that never happens. Later excursions (a target manoeuvre) do not count."""
     if t.size == 0:
         return None
-    regulated = [0, 1, 2, *(d.index(v) for v in d.shape_variables)]
-    tolerance = np.array([params.settling_position if d.units[k] == "m" else params.settling_angle
-                          for k in regulated])
-    inside = np.all(np.abs(np.nan_to_num(error[:, regulated], nan=np.inf)) <= tolerance, axis=1)
+    inside = _inside(error, d, params, [0, 1, 2, *(d.index(v) for v in d.shape_variables)])
     # Start of each run of consecutive inside ticks, and where that run ends.
     edges = np.diff(np.concatenate([[0], inside.astype(np.int8), [0]]))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)  # ends: exclusive indices
@@ -167,18 +163,30 @@ def _obstacle_metrics(result: SimResult, poses: NDArray[np.float64]) -> dict[str
         f = obstacle.field
         d = np.hypot(rel[..., 0] / f.nu, rel[..., 1] / f.xi)
         clearances.append(_min(d - f.avoidance))
-    entered = any(c is not None and c <= 0 for c in clearances)
     field = mission.avoidance.target
+    target_clearance = None
     if field is not None and np.any(np.isfinite(result.target)):
         rel = xy - result.target[:, None, :]
         d = np.hypot(rel[..., 0] / field.nu, rel[..., 1] / field.xi)
         target_clearance = _min(d - field.avoidance)
-        entered |= target_clearance is not None and target_clearance <= 0
-    else:
-        target_clearance = None
+    return obstacle_summary(distances, clearances, target_clearance)
+
+
+def obstacle_summary(distances: list[float | None], clearances: list[float | None],
+                     target_clearance: float | None) -> dict[str, Any]:
+    """The obstacle keys of the metrics from each obstacle's minimum centre distance and clearance and
+    the target's clearance (None: no such figure)."""
+    entered = any(c is not None and c <= 0 for c in [*clearances, target_clearance])
     known = [x for x in distances if x is not None]
     return {"min_obstacle_distance": min(known) if known else None,
             "obstacle_min_distance": distances,
             "obstacle_clearance": clearances,
             "target_clearance": target_clearance,
             "entered_avoidance_region": bool(entered)}
+
+
+def status_ticks(counts: NDArray[np.int64]) -> dict[str, int]:
+    """``status_ticks``: the number of ticks in each controller status, from counts by status code."""
+    from clusterspace.result import STATUS_NAMES
+
+    return {name: int(c) for name, c in zip(STATUS_NAMES, counts, strict=True)}

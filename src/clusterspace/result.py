@@ -28,6 +28,7 @@ STATUS_NAMES: tuple[str, ...] = (
     "singular",       # 4: the measured configuration is singular: robots stopped
     "stalled",        # 5: a robot is held in a local minimum of the avoidance field: escaping
 )
+OK, HELD, STALE, NEAR_SINGULAR, SINGULAR, STALLED = range(len(STATUS_NAMES))
 
 
 @dataclasses.dataclass(frozen=True, eq=False)

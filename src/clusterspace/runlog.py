@@ -69,8 +69,9 @@ def write_trajectory(result: SimResult, path: Path) -> Path:
                result.measured_robots, result.commands.reshape(T, -1), result.target,
                result.measured_target, result.target_estimate, result.cluster, result.desired,
                result.condition[:, None]]
-    table = np.hstack(columns) if T else np.zeros((0, len(trajectory_columns(result))))
-    header = ",".join(trajectory_columns(result))
+    names = trajectory_columns(result)
+    table = np.hstack(columns) if T else np.zeros((0, len(names)))
+    header = ",".join(names)
     with path.open("w") as fh:
         fh.write(header + "\n")
         for row in table:

@@ -152,15 +152,24 @@ class TargetFilter:
         self.bias = np.zeros((batch, 2))
         self.initialised = np.zeros(batch, dtype=bool)
         self._dt = 0.0
+        self._model: tuple[float, Array, Array] | None = None
+
+    def _transition(self, dt: float) -> tuple[Array, Array]:
+        """The constant-velocity transition ``F`` and process noise ``Q`` for a step of ``dt`` (built
+        once per step length: the control loop always predicts by its period)."""
+        if self._model is None or self._model[0] != dt:
+            F = np.array([[1, 0, dt, 0], [0, 1, 0, dt], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=np.float64)
+            Q1 = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]]) * self.q
+            Q = np.zeros((4, 4))
+            Q[np.ix_([0, 2], [0, 2])] = Q1
+            Q[np.ix_([1, 3], [1, 3])] = Q1
+            self._model = (dt, F, Q)
+        return self._model[1], self._model[2]
 
     def predict(self, dt: float) -> None:
         """Propagate the state and covariance by ``dt`` seconds."""
         self._dt = dt
-        F = np.array([[1, 0, dt, 0], [0, 1, 0, dt], [0, 0, 1, 0], [0, 0, 0, 1]], dtype=np.float64)
-        Q1 = np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]]) * self.q
-        Q = np.zeros((4, 4))
-        Q[np.ix_([0, 2], [0, 2])] = Q1
-        Q[np.ix_([1, 3], [1, 3])] = Q1
+        F, Q = self._transition(dt)
         self.x = self.x @ F.T
         self.P = F @ self.P @ F.T + Q
 

@@ -21,7 +21,7 @@ import dataclasses
 import importlib.util
 import math
 from collections.abc import Callable, Sequence
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -33,6 +33,9 @@ from clusterspace.missions import Mission
 from clusterspace.result import SimResult
 from clusterspace.robots import integrate, limit_commands
 from clusterspace.sensing import MeasurementNoise, TruthHistory
+
+if TYPE_CHECKING:
+    from clusterspace.compiled import CompiledRun
 
 __all__ = ["episode_metrics", "run_episodes", "simulate"]
 
@@ -125,17 +128,12 @@ def episode_metrics(mission: Mission | Sequence[Mission], seeds: Sequence[int], 
     """The metrics of :func:`run_episodes` (one dict per seed, the keys of ``metrics.json``) without the
     trajectories. On the compiled engine the loop accumulates them tick by tick and keeps no per-tick
     arrays, so memory does not grow with the duration; the plain engine computes them from its results."""
-    missions, world, ticks, substeps = _prepare(mission, seeds, duration)
-    base = missions[0]
-    if not _use_compiled(engine, base):
-        return [r.metrics for r in run_episodes(missions, seeds, duration=duration, progress=progress,
+    first = mission if isinstance(mission, Mission) else mission[0]
+    if not _use_compiled(engine, first):
+        return [r.metrics for r in run_episodes(mission, seeds, duration=duration, progress=progress,
                                                 engine="plain")]
-    from clusterspace.compiled import run_compiled
-
-    run = run_compiled(base, missions, seeds, ticks=ticks, substeps=substeps,
-                       initial_poses=world.initial_poses, obstacle_start=world.obstacle_start,
-                       obstacle_velocity=world.obstacle_velocity, goals=world.goals, progress=progress,
-                       record=False)
+    missions, world, ticks, substeps = _prepare(mission, seeds, duration)
+    run = _compiled_run(missions, seeds, world, ticks, substeps, progress, record=False)
     assert run.metrics is not None
     return run.metrics
 
@@ -164,7 +162,7 @@ def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
     if observer is not None and engine == "compiled":
         raise ValueError("a per-tick observer needs the plain engine (the compiled loop does not call back)")
     if observer is None and _use_compiled(engine, base):
-        return _run_compiled(base, missions, seeds, world, definition, ticks, substeps, progress)
+        return _compiled_results(missions, seeds, world, definition, ticks, substeps, progress)
 
     poses = world.initial_poses.copy()
     body_velocity = np.zeros((batch, n, 3))
@@ -237,30 +235,26 @@ def simulate(mission: Mission, seed: int | None = None, *, duration: float | Non
                         progress=progress, engine=engine, observer=observer)[0]
 
 
-def _run_compiled(base: Mission, missions: Sequence[Mission], seeds: Sequence[int], world: _World,
-                  definition: ClusterDefinition, ticks: int, substeps: int,
-                  progress: Progress | None) -> list[SimResult]:
-    """run_episodes on the compiled engine: the kernels record episode-major arrays, viewed per episode."""
+def _compiled_run(missions: Sequence[Mission], seeds: Sequence[int], world: _World, ticks: int,
+                  substeps: int, progress: Progress | None, record: bool) -> CompiledRun:
+    """The episodes on the compiled engine (:func:`clusterspace.compiled.run_compiled`)."""
     from clusterspace.compiled import run_compiled
 
-    run = run_compiled(base, missions, seeds, ticks=ticks, substeps=substeps,
-                       initial_poses=world.initial_poses, obstacle_start=world.obstacle_start,
-                       obstacle_velocity=world.obstacle_velocity, goals=world.goals, progress=progress)
-    rec, t, failure = run.record, run.t, run.failure
-    done = t.size
-    out = []
-    for b, (mission, seed) in enumerate(zip(missions, seeds, strict=True)):
-        out.append(_result(mission, seed, definition, t[:done], failure, robots=rec.robots[b, :done],
-                           target=rec.target[b, :done], desired=rec.desired[b, :done],
-                           desired_velocity=rec.desired_velocity[b, :done],
-                           measured_robots=rec.measured_robots[b, :done],
-                           measured_target=rec.measured_target[b, :done],
-                           obstacles=rec.obstacles[b, :done],
-                           measured_obstacles=rec.measured_obstacles[b, :done],
-                           target_estimate=rec.target_estimate[b, :done], commands=rec.commands[b, :done],
-                           status=rec.status[b, :done], condition=rec.condition[b, :done],
-                           stalled=rec.stalled[b, :done]))
-    return out
+    return run_compiled(missions[0], missions, seeds, ticks=ticks, substeps=substeps,
+                        initial_poses=world.initial_poses, obstacle_start=world.obstacle_start,
+                        obstacle_velocity=world.obstacle_velocity, goals=world.goals, progress=progress,
+                        record=record)
+
+
+def _compiled_results(missions: Sequence[Mission], seeds: Sequence[int], world: _World,
+                      definition: ClusterDefinition, ticks: int, substeps: int,
+                      progress: Progress | None) -> list[SimResult]:
+    """run_episodes on the compiled engine: the kernels record episode-major arrays, viewed per episode."""
+    run = _compiled_run(missions, seeds, world, ticks, substeps, progress, record=True)
+    rec, t = run.record, run.t   # the record's fields are SimResult's array fields, episode-major
+    return [_result(mission, seed, definition, t, run.failure,
+                    **{name: getattr(rec, name)[b, :t.size] for name in rec._fields})
+            for b, (mission, seed) in enumerate(zip(missions, seeds, strict=True))]
 
 
 def _result(mission: Mission, seed: int, definition: ClusterDefinition, t: Array, failure: str | None,

@@ -9,19 +9,17 @@ subexpressions and prints four plain functions that broadcast over leading batch
     jacobian(R)           (..., 3n) -> (..., 3n, 3n)   dC/dR
     inverse_jacobian(C)   (..., 3n) -> (..., 3n, 3n)   dR/dC
 
-and, from the same expressions, four scalar functions of one configuration that write into an array the
-caller preallocates (``math`` functions and ``V[k]`` indexing only, so that numba can compile them; see
-:mod:`clusterspace.compiled`)::
+and, from the same expressions, the scalar functions of one configuration that the compiled control loop
+calls (``math`` functions and ``V[k]`` indexing only, results written into an array the caller
+preallocates, so that numba can compile them; see :mod:`clusterspace.compiled`)::
 
-    forward_one(R, out)            (3n,) -> out (3n,)
-    inverse_one(C, out)            (3n,) -> out (3n,)
-    jacobian_one(R, out)           (3n,) -> out (3n, 3n)
-    inverse_jacobian_one(C, out)   (3n,) -> out (3n, 3n)
+    forward_one(R, out)                    (3n,) -> out (3n,)
+    inverse_one(C, out)                    (3n,) -> out (3n,)
+    jacobian_norm2_one(R)                  (3n,) -> ‖dC/dR‖²_F
+    inverse_jacobian_apply_one(C, u, out)  (3n,), (3n,) -> out = dR/dC · u (3n,); returns ‖dR/dC‖²_F
 
-and two fused ones for the control loop, which never form the matrices: ``jacobian_norm2_one(R)``, the
-squared Frobenius norm of dC/dR, and ``inverse_jacobian_apply_one(C, u, out)``, which writes
-``out = J⁻¹(C) u`` from the nonzero entries and returns the squared Frobenius norm of J⁻¹ (κ_F is the
-square root of the product of the two norms).
+The last two never form the matrices (the product uses the nonzero entries only); κ_F is the square
+root of the product of the two norms.
 
 The generated module imports only numpy and math. Built-in clusters commit their generated module under
 ``clusters/_generated/`` and a test checks that regenerating reproduces it byte for byte. sympy is needed
@@ -62,11 +60,9 @@ __all__ = [
     "inverse",
     "inverse_jacobian",
     "inverse_jacobian_apply_one",
-    "inverse_jacobian_one",
     "inverse_one",
     "jacobian",
     "jacobian_norm2_one",
-    "jacobian_one",
 ]
 '''
 
@@ -136,78 +132,46 @@ def _scalar_printer() -> Any:
     return _Printer({"fully_qualified_modules": True, "allow_unknown_functions": False})
 
 
-def _scalar_function(name: str, doc: str, symbols: Sequence[Any], exprs: Sequence[Any],
-                     matrix_shape: tuple[int, int] | None) -> str:
-    """Like :func:`_function` for one configuration: ``V[k]`` inputs, ``math`` functions, results written
-    into ``out`` (zeroed first for a matrix)."""
+def _scalar_source(name: str, doc: str, inputs: Sequence[tuple[str, Sequence[Any]]],
+                   outputs: Sequence[Any], returned: Any = None) -> str:
+    """A function of one configuration, for numba: each ``(argument, symbols)`` of ``inputs`` is an array
+    read as ``argument[k]``; ``outputs`` are written to ``out[k]`` and ``returned`` (if any) is returned
+    as a float, all from one common-subexpression pass with ``math`` functions."""
     import sympy
+
     printer = _scalar_printer()
-    lines = [f"def {name}(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:",
-             f'    """{doc}"""']
-    used = set().union(*(sympy.sympify(e).free_symbols for e in exprs)) if exprs else set()
-    for k, s in enumerate(symbols):
-        if s in used:
-            lines.append(f"    {printer.doprint(s)} = V[{k}]")
-    replacements, reduced = sympy.cse(list(exprs), symbols=sympy.numbered_symbols("_t"),
-                                      optimizations="basic")
+    exprs = [*outputs, *([] if returned is None else [returned])]
+    arguments = [argument for argument, _ in inputs] + (["out"] if outputs else [])
+    signature = ", ".join(f"{argument}: NDArray[numpy.float64]" for argument in arguments)
+    lines = [f"def {name}({signature}) -> {'None' if returned is None else 'float'}:", f'    """{doc}"""']
+    used = set().union(*(sympy.sympify(e).free_symbols for e in exprs))
+    for argument, symbols in inputs:
+        for k, symbol in enumerate(symbols):
+            if symbol in used:
+                lines.append(f"    {printer.doprint(symbol)} = {argument}[{k}]")
+    replacements, reduced = sympy.cse(exprs, symbols=sympy.numbered_symbols("_t"), optimizations="basic")
     for sym, sub in replacements:
         lines.append(f"    {printer.doprint(sym)} = {printer.doprint(sub)}")
-    if matrix_shape is None:
-        for k, e in enumerate(reduced):
-            lines.append(f"    out[{k}] = {printer.doprint(e)}")
-    else:
-        cols = matrix_shape[1]
-        lines.append("    out[:, :] = 0.0")
-        for k, e in enumerate(reduced):
-            if e != 0:
-                value = printer.doprint(e)
-                lines.append(f"    out[{k // cols}, {k % cols}] = {value}")
+    for k, e in enumerate(reduced[:len(outputs)]):
+        lines.append(f"    out[{k}] = {printer.doprint(e)}")
+    if returned is not None:
+        lines.append(f"    return float({printer.doprint(reduced[-1])})")
     return "\n".join(lines) + "\n"
 
 
-def _scalar_norm2(name: str, doc: str, symbols: Sequence[Any], matrix: Any) -> str:
-    """A scalar function returning the sum of the squared entries of ``matrix`` (a sympy Matrix)."""
+def _squared_norm(matrix: Any) -> Any:
+    """The sum of the squared entries of a sympy Matrix (its squared Frobenius norm)."""
     import sympy
-    printer = _scalar_printer()
-    total = sympy.Add(*[e**2 for e in matrix if e != 0])
-    lines = [f"def {name}(V: NDArray[numpy.float64]) -> float:", f'    """{doc}"""']
-    for k, s in enumerate(symbols):
-        if s in total.free_symbols:
-            lines.append(f"    {printer.doprint(s)} = V[{k}]")
-    replacements, reduced = sympy.cse([total], symbols=sympy.numbered_symbols("_t"), optimizations="basic")
-    for sym, sub in replacements:
-        lines.append(f"    {printer.doprint(sym)} = {printer.doprint(sub)}")
-    lines.append(f"    return float({printer.doprint(reduced[0])})")
-    return "\n".join(lines) + "\n"
+
+    return sympy.Add(*[e**2 for e in matrix if e != 0])
 
 
-def _scalar_apply(name: str, doc: str, symbols: Sequence[Any], matrix: Any) -> str:
-    """A scalar function writing ``out = matrix(V) @ u`` from the nonzero entries of ``matrix`` and
-    returning the sum of its squared entries (one common-subexpression pass over both)."""
+def _product(matrix: Any, u: Sequence[Any]) -> list[Any]:
+    """``matrix @ u`` from the nonzero entries only."""
     import sympy
-    printer = _scalar_printer()
+
     rows, cols = matrix.shape
-    u = sympy.symbols(f"_u0:{cols}", real=True)
-    products = [sympy.Add(*[matrix[r, c] * u[c] for c in range(cols) if matrix[r, c] != 0])
-                for r in range(rows)]
-    total = sympy.Add(*[e**2 for e in matrix if e != 0])
-    used = set().union(*(sympy.sympify(e).free_symbols for e in [*products, total]))
-    lines = [f"def {name}(V: NDArray[numpy.float64], u: NDArray[numpy.float64], "
-             "out: NDArray[numpy.float64]) -> float:", f'    """{doc}"""']
-    for k, s in enumerate(symbols):
-        if s in used:
-            lines.append(f"    {printer.doprint(s)} = V[{k}]")
-    for k, s in enumerate(u):
-        if s in used:
-            lines.append(f"    {printer.doprint(s)} = u[{k}]")
-    replacements, reduced = sympy.cse([*products, total], symbols=sympy.numbered_symbols("_t"),
-                                      optimizations="basic")
-    for sym, sub in replacements:
-        lines.append(f"    {printer.doprint(sym)} = {printer.doprint(sub)}")
-    for r, e in enumerate(reduced[:-1]):
-        lines.append(f"    out[{r}] = {printer.doprint(e)}")
-    lines.append(f"    return float({printer.doprint(reduced[-1])})")
-    return "\n".join(lines) + "\n"
+    return [sympy.Add(*[matrix[r, c] * u[c] for c in range(cols) if matrix[r, c] != 0]) for r in range(rows)]
 
 
 def function_sources(robot: Sequence[Any], cluster: Sequence[Any], forward: Sequence[Any],
@@ -238,28 +202,25 @@ def function_sources(robot: Sequence[Any], cluster: Sequence[Any], forward: Sequ
 
 def scalar_function_sources(robot: Sequence[Any], cluster: Sequence[Any], forward: Sequence[Any],
                             inverse: Sequence[Any]) -> list[str]:
-    """Source of ``forward_one``, ``inverse_one``, ``jacobian_one`` and ``inverse_jacobian_one`` (the
-    scalar counterparts of :func:`function_sources` for one configuration, numba-compilable), then the
-    fused ``jacobian_norm2_one`` and ``inverse_jacobian_apply_one``."""
+    """Source of ``forward_one`` and ``inverse_one`` (the scalar counterparts of
+    :func:`function_sources` for one configuration, numba-compilable), then the fused
+    ``jacobian_norm2_one`` and ``inverse_jacobian_apply_one``."""
     import sympy
 
     n = len(robot)
     jac = sympy.Matrix(forward).jacobian(sympy.Matrix(robot))
     ijac = sympy.Matrix(inverse).jacobian(sympy.Matrix(cluster))
+    u = sympy.symbols(f"_u0:{n}", real=True)
     return [
-        _scalar_function("forward_one", f"Forward kinematics of one configuration: robot space ({n},) -> "
-                         f"out ({n},), angles unwrapped.", robot, forward, None),
-        _scalar_function("inverse_one", f"Inverse kinematics of one configuration: cluster space ({n},) -> "
-                         f"out ({n},), angles unwrapped.", cluster, inverse, None),
-        _scalar_function("jacobian_one", f"Jacobian dC/dR of one configuration: robot poses ({n},) -> "
-                         f"out ({n}, {n}).", robot, list(jac), (n, n)),
-        _scalar_function("inverse_jacobian_one", f"Inverse Jacobian dR/dC of one configuration: cluster "
-                         f"state ({n},) -> out ({n}, {n}).", cluster, list(ijac), (n, n)),
-        _scalar_norm2("jacobian_norm2_one", f"Squared Frobenius norm of dC/dR at robot poses ({n},).",
-                      robot, jac),
-        _scalar_apply("inverse_jacobian_apply_one", f"Robot velocities out ({n},) = dR/dC at cluster state "
-                      f"({n},) times the cluster velocity u ({n},); returns the squared Frobenius norm of "
-                      "dR/dC.", cluster, ijac),
+        _scalar_source("forward_one", f"Forward kinematics of one configuration: robot space ({n},) -> "
+                       f"out ({n},), angles unwrapped.", [("V", robot)], forward),
+        _scalar_source("inverse_one", f"Inverse kinematics of one configuration: cluster space ({n},) -> "
+                       f"out ({n},), angles unwrapped.", [("V", cluster)], inverse),
+        _scalar_source("jacobian_norm2_one", f"Squared Frobenius norm of dC/dR at robot poses ({n},).",
+                       [("V", robot)], [], _squared_norm(jac)),
+        _scalar_source("inverse_jacobian_apply_one", f"Robot velocities out ({n},) = dR/dC at cluster state "
+                       f"({n},) times the cluster velocity u ({n},); returns the squared Frobenius norm of "
+                       "dR/dC.", [("V", cluster), ("u", u)], _product(ijac, u), _squared_norm(ijac)),
     ]
 
 

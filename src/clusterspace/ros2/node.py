@@ -116,7 +116,6 @@ class Node:
         self.name, self.namespace, self.transport = name, namespace, transport
         self.codec = Codec(transport.humble)
         self.errors: collections.Counter[str] = collections.Counter()
-        self.received: collections.Counter[str] = collections.Counter()
         self._lock = threading.Lock()
         self._entities: list[Publisher | zenoh.Subscriber[None] | zenoh.LivelinessToken] = []
         self._next_id = 1
@@ -209,8 +208,6 @@ class Node:
             except Exception as exc:  # never let a bad message kill Zenoh's callback thread
                 self._count(name, "rejected", exc)
                 return
-            with self._lock:
-                self.received[name] += 1
 
         subscriber = self.session.declare_subscriber(key, handler)
         try:

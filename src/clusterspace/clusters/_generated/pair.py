@@ -15,11 +15,9 @@ __all__ = [
     "inverse",
     "inverse_jacobian",
     "inverse_jacobian_apply_one",
-    "inverse_jacobian_one",
     "inverse_one",
     "jacobian",
     "jacobian_norm2_one",
-    "jacobian_one",
 ]
 
 
@@ -178,75 +176,6 @@ def inverse_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
     out[3] = -_t1 + xc
     out[4] = -_t2 + yc
     out[5] = _t3 + phi2
-
-
-def jacobian_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
-    """Jacobian dC/dR of one configuration: robot poses (6,) -> out (6, 6)."""
-    x1 = V[0]
-    y1 = V[1]
-    x2 = V[3]
-    y2 = V[4]
-    _t0 = y1 - y2
-    _t1 = x1 - x2
-    _t2 = _t0**2 + _t1**2
-    _t3 = 1/_t2
-    _t4 = _t0*_t3
-    _t5 = _t1*_t3
-    _t6 = -_t5
-    _t7 = -_t4
-    _t8 = 1/math.sqrt(_t2)
-    _t9 = _t1*_t8
-    _t10 = _t0*_t8
-    out[:, :] = 0.0
-    out[0, 0] = 1/2
-    out[0, 3] = 1/2
-    out[1, 1] = 1/2
-    out[1, 4] = 1/2
-    out[2, 0] = _t4
-    out[2, 1] = _t6
-    out[2, 3] = _t7
-    out[2, 4] = _t5
-    out[3, 0] = _t4
-    out[3, 1] = _t6
-    out[3, 2] = 1
-    out[3, 3] = _t7
-    out[3, 4] = _t5
-    out[4, 0] = _t4
-    out[4, 1] = _t6
-    out[4, 3] = _t7
-    out[4, 4] = _t5
-    out[4, 5] = 1
-    out[5, 0] = _t9
-    out[5, 1] = _t10
-    out[5, 3] = -_t9
-    out[5, 4] = -_t10
-
-
-def inverse_jacobian_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
-    """Inverse Jacobian dR/dC of one configuration: cluster state (6,) -> out (6, 6)."""
-    thetac = V[2]
-    d = V[5]
-    _t0 = (1/2)*math.cos(thetac)
-    _t1 = _t0*d
-    _t2 = (1/2)*math.sin(thetac)
-    _t3 = _t2*d
-    out[:, :] = 0.0
-    out[0, 0] = 1
-    out[0, 2] = _t1
-    out[0, 5] = _t2
-    out[1, 1] = 1
-    out[1, 2] = -_t3
-    out[1, 5] = _t0
-    out[2, 2] = -1
-    out[2, 3] = 1
-    out[3, 0] = 1
-    out[3, 2] = -_t1
-    out[3, 5] = -_t2
-    out[4, 1] = 1
-    out[4, 2] = _t3
-    out[4, 5] = -_t0
-    out[5, 2] = -1
-    out[5, 4] = 1
 
 
 def jacobian_norm2_one(V: NDArray[numpy.float64]) -> float:

@@ -15,11 +15,9 @@ __all__ = [
     "inverse",
     "inverse_jacobian",
     "inverse_jacobian_apply_one",
-    "inverse_jacobian_one",
     "inverse_one",
     "jacobian",
     "jacobian_norm2_one",
-    "jacobian_one",
 ]
 
 
@@ -277,148 +275,6 @@ def inverse_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
     out[6] = q*math.sin(_t2) + xc
     out[7] = q*math.cos(_t2) + yc
     out[8] = _t0 + phi3
-
-
-def jacobian_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
-    """Jacobian dC/dR of one configuration: robot poses (9,) -> out (9, 9)."""
-    x1 = V[0]
-    y1 = V[1]
-    x2 = V[3]
-    y2 = V[4]
-    x3 = V[6]
-    y3 = V[7]
-    _t0 = -2*y1 + y2 + y3
-    _t1 = -2*x1 + x2 + x3
-    _t2 = 1/(_t0**2 + _t1**2)
-    _t3 = _t0*_t2
-    _t4 = -2*_t3
-    _t5 = _t1*_t2
-    _t6 = 2*_t5
-    _t7 = -_t5
-    _t8 = x1 - x2
-    _t9 = y1 - y2
-    _t10 = 1/math.sqrt(_t8**2 + _t9**2)
-    _t11 = _t10*_t8
-    _t12 = _t10*_t9
-    _t13 = -x3
-    _t14 = _t13 + x1
-    _t15 = -y3
-    _t16 = _t15 + y1
-    _t17 = 1/math.sqrt(_t14**2 + _t16**2)
-    _t18 = _t14*_t17
-    _t19 = _t16*_t17
-    _t20 = _t14*_t8 + _t16*_t9
-    _t21 = -_t14*_t9 + _t16*_t8
-    _t22 = 1/(_t20**2 + _t21**2)
-    _t23 = -_t14*_t9 + _t16*_t8
-    out[:, :] = 0.0
-    out[0, 0] = 1
-    out[1, 1] = 1
-    out[2, 0] = _t4
-    out[2, 1] = _t6
-    out[2, 3] = _t3
-    out[2, 4] = _t7
-    out[2, 6] = _t3
-    out[2, 7] = _t7
-    out[3, 0] = _t4
-    out[3, 1] = _t6
-    out[3, 2] = 1
-    out[3, 3] = _t3
-    out[3, 4] = _t7
-    out[3, 6] = _t3
-    out[3, 7] = _t7
-    out[4, 0] = _t4
-    out[4, 1] = _t6
-    out[4, 3] = _t3
-    out[4, 4] = _t7
-    out[4, 5] = 1
-    out[4, 6] = _t3
-    out[4, 7] = _t7
-    out[5, 0] = _t4
-    out[5, 1] = _t6
-    out[5, 3] = _t3
-    out[5, 4] = _t7
-    out[5, 6] = _t3
-    out[5, 7] = _t7
-    out[5, 8] = 1
-    out[6, 0] = _t11
-    out[6, 1] = _t12
-    out[6, 3] = -_t11
-    out[6, 4] = -_t12
-    out[7, 0] = _t18
-    out[7, 1] = _t19
-    out[7, 6] = -_t18
-    out[7, 7] = -_t19
-    out[8, 0] = _t22*(_t1*_t21 + _t20*(_t15 + y2))
-    out[8, 1] = _t22*(_t0*_t23 - _t20*(_t13 + x2))
-    out[8, 3] = _t22*(_t14*_t21 - _t16*_t20)
-    out[8, 4] = _t22*(_t14*_t20 + _t16*_t21)
-    out[8, 6] = _t22*(_t20*_t9 + _t21*_t8)
-    out[8, 7] = _t22*(-_t20*_t8 + _t23*_t9)
-
-
-def inverse_jacobian_one(V: NDArray[numpy.float64], out: NDArray[numpy.float64]) -> None:
-    """Inverse Jacobian dR/dC of one configuration: cluster state (9,) -> out (9, 9)."""
-    thetac = V[2]
-    p = V[6]
-    q = V[7]
-    beta = V[8]
-    _t0 = math.sin(beta)
-    _t1 = _t0*q
-    _t2 = math.cos(beta)
-    _t3 = _t2*q
-    _t4 = _t3 + p
-    _t5 = thetac + math.atan2(_t1, _t4)
-    _t6 = math.cos(_t5)
-    _t7 = _t6*p
-    _t8 = math.sin(_t5)
-    _t9 = q**2
-    _t10 = _t0**2
-    _t11 = _t10*_t9
-    _t12 = 1/(_t11 + _t4**2)
-    _t13 = _t12*_t7
-    _t14 = _t0*_t12
-    _t15 = _t14*p**2
-    _t16 = q*(_t10*q + _t2*_t4)
-    _t17 = _t8*p
-    _t18 = _t12*_t17
-    _t19 = _t5 - beta
-    _t20 = math.cos(_t19)
-    _t21 = _t20*q
-    _t22 = _t14*_t9
-    _t23 = math.sin(_t19)
-    _t24 = _t1*_t12*p
-    _t25 = _t11*_t12 + _t12*_t3*_t4 - 1
-    _t26 = _t23*q
-    out[:, :] = 0.0
-    out[0, 0] = 1
-    out[1, 1] = 1
-    out[2, 2] = -1
-    out[2, 3] = 1
-    out[3, 0] = 1
-    out[3, 2] = _t7
-    out[3, 6] = -_t1*_t13 + _t8
-    out[3, 7] = _t15*_t6
-    out[3, 8] = _t13*_t16
-    out[4, 1] = 1
-    out[4, 2] = -_t17
-    out[4, 6] = _t1*_t18 + _t6
-    out[4, 7] = -_t15*_t8
-    out[4, 8] = -_t16*_t18
-    out[5, 2] = -1
-    out[5, 4] = 1
-    out[6, 0] = 1
-    out[6, 2] = _t21
-    out[6, 6] = -_t20*_t22
-    out[6, 7] = _t20*_t24 + _t23
-    out[6, 8] = _t21*_t25
-    out[7, 1] = 1
-    out[7, 2] = -_t26
-    out[7, 6] = _t22*_t23
-    out[7, 7] = _t20 - _t23*_t24
-    out[7, 8] = -_t25*_t26
-    out[8, 2] = -1
-    out[8, 5] = 1
 
 
 def jacobian_norm2_one(V: NDArray[numpy.float64]) -> float:
