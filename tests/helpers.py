@@ -31,7 +31,12 @@ def assert_close(actual: ArrayLike, expected: ArrayLike, *, atol: float, rtol: f
         f"|diff| {abs(diff[worst]):.3e} > {bound[worst]:.3e}")
 
 
-ROBOT_ANGULAR = np.array([False, False, True] * 3)
+def robot_angular(n: int) -> NDArray[np.bool_]:
+    """Which robot-space entries of ``n`` robots are angles (every third: the headings)."""
+    return np.array([False, False, True] * n)
+
+
+ROBOT_ANGULAR = robot_angular(3)
 
 coordinate = st.floats(-10.0, 10.0, allow_nan=False, allow_infinity=False)
 yaw = st.floats(-4 * math.pi, 4 * math.pi, allow_nan=False, allow_infinity=False)

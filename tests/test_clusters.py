@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 import clusterspace as cs
 from clusterspace.clusters import ClusterDefinition, available
-from helpers import assert_close, central_difference, rigid_motion
+from helpers import assert_close, central_difference, coordinate, rigid_motion, robot_angular, yaw
 
 SIZES = {"polygon": (4, 7)}   # definitions sized by n: the sizes to test
 NAMES = tuple(f"{name}:{n}" if name in SIZES else name
@@ -31,14 +31,6 @@ def get(label: str) -> ClusterDefinition:
     return cs.cluster(name, n=int(n) if n else None)
 
 Array = NDArray[np.float64]
-
-coordinate = st.floats(-10.0, 10.0, allow_nan=False, allow_infinity=False)
-yaw = st.floats(-4 * math.pi, 4 * math.pi, allow_nan=False, allow_infinity=False)
-
-
-def robot_angular(defn: ClusterDefinition) -> NDArray[np.bool_]:
-    return np.array([False, False, True] * defn.n_robots)
-
 
 def well_conditioned(defn: ClusterDefinition, R: Array, margin: float) -> bool:
     """True if ``R`` is at least ``margin`` away from ``defn``'s singularities, in a definition-free sense.
@@ -61,7 +53,7 @@ def well_conditioned(defn: ClusterDefinition, R: Array, margin: float) -> bool:
         J = defn.jacobian(R)
     except cs.SingularConfigurationError:
         return False
-    position_columns = ~robot_angular(defn)
+    position_columns = ~robot_angular(defn.n_robots)
     sensitivity = np.abs(J[defn.angular][:, position_columns])
     return bool(sensitivity.max() <= 1.0 / margin)
 
@@ -111,7 +103,7 @@ def test_variables_follow_the_common_layout(name: str) -> None:
 def test_inverse_of_forward_is_identity(name: str, data: st.DataObject) -> None:
     defn = get(name)
     R = data.draw(robot_poses(defn))
-    assert_close(defn.inverse(defn.forward(R)), R, atol=1e-9, angular=robot_angular(defn))
+    assert_close(defn.inverse(defn.forward(R)), R, atol=1e-9, angular=robot_angular(defn.n_robots))
 
 
 @pytest.mark.parametrize("name", NAMES)
@@ -156,7 +148,7 @@ def test_jacobian_matches_finite_differences(name: str, data: st.DataObject) -> 
 def test_inverse_jacobian_matches_finite_differences(name: str, data: st.DataObject) -> None:
     defn = get(name)
     C = data.draw(cluster_states(defn))
-    numeric = central_difference(defn.inverse, C, robot_angular(defn))
+    numeric = central_difference(defn.inverse, C, robot_angular(defn.n_robots))
     assert_close(defn.inverse_jacobian(C), numeric, atol=1e-6, rtol=1e-6)
 
 
@@ -267,7 +259,7 @@ def test_pair_known_values_midpoint_and_separation() -> None:
     R = np.array([3.0, 1.0, 0.0, 1.0, 1.0, math.pi / 2])  # robot 1 due +x of the midpoint (2, 1)
     C = pair.forward(R)
     assert_close(C, [2, 1, math.pi / 2, math.pi / 2, math.pi, 2], atol=1e-12, angular=pair.angular)
-    assert_close(pair.inverse(C), R, atol=1e-12, angular=robot_angular(pair))
+    assert_close(pair.inverse(C), R, atol=1e-12, angular=robot_angular(pair.n_robots))
 
 
 def test_pair_theta_c_zero_puts_robot_1_due_plus_y() -> None:
@@ -287,7 +279,7 @@ def test_triangle_leader_known_values() -> None:
     R = np.array([1.0, 2.0, 0.1, 2.0, 2.0 + h, 0.2, 0.0, 2.0 + h, -0.3])
     C = leader.forward(R)
     assert_close(C, [1, 2, 0, 0.1, 0.2, -0.3, 2, 2, math.pi / 3], atol=1e-12)
-    assert_close(leader.inverse(C), R, atol=1e-12, angular=robot_angular(leader))
+    assert_close(leader.inverse(C), R, atol=1e-12, angular=robot_angular(leader.n_robots))
 
 
 def test_triangle_leader_theta_c_is_clockwise_from_plus_y() -> None:
@@ -324,7 +316,7 @@ def test_square_known_values_of_the_regular_square() -> None:
     C = square.forward(REGULAR_SQUARE)
     assert_close(C, [0, 0, 0, 0, 0, 0, 0, A, A, math.pi / 2, A, math.pi], atol=1e-12,
                  angular=square.angular)
-    assert_close(square.inverse(C), REGULAR_SQUARE, atol=1e-12, angular=robot_angular(square))
+    assert_close(square.inverse(C), REGULAR_SQUARE, atol=1e-12, angular=robot_angular(square.n_robots))
 
 
 def test_square_theta_c_is_clockwise_from_plus_y_and_shifts_the_centroid() -> None:
@@ -345,5 +337,5 @@ def test_square_robot_4_is_fixed_by_the_centroid() -> None:
 def test_square_robot_4_at_the_centroid_is_not_singular() -> None:
     R = np.array([1.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0, -1.0, 0.0, 0.0, 0.0, 0.0])
     C = square.forward(R)
-    assert_close(square.inverse(C), R, atol=1e-12, angular=robot_angular(square))
+    assert_close(square.inverse(C), R, atol=1e-12, angular=robot_angular(square.n_robots))
     assert_close(square.jacobian(R) @ square.inverse_jacobian(C), np.eye(12), atol=1e-12)

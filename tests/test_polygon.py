@@ -9,14 +9,10 @@ import pytest
 
 import clusterspace as cs
 from clusterspace.clusters import polygon
-from helpers import assert_close, central_difference, rigid_motion
+from helpers import assert_close, central_difference, rigid_motion, robot_angular
 
 SIZES = (3, 4, 6, 12, 24)
 SAMPLES = 8
-
-
-def robot_angular(n: int) -> np.ndarray:
-    return np.array([False, False, True] * n)
 
 
 def random_poses(n: int, rng: np.random.Generator, count: int, min_radius: float = 0.3) -> np.ndarray:

@@ -118,7 +118,7 @@ def test_add_commands_builds_both_subcommands() -> None:
 
     parser = argparse.ArgumentParser(prog="clusterspace")
     sub = parser.add_subparsers(dest="command", required=True)
-    commands.add_commands(sub, argparse.ArgumentParser)
+    commands.add_commands(sub)
     args = parser.parse_args(["fleet", "escort", "--robots", "1,2", "--connect", "tcp/127.0.0.1:1"])
     assert (args.command, args.robots, args.connect) == ("fleet", "1,2", ["tcp/127.0.0.1:1"])
     args = parser.parse_args(["bridge", "escort", "--robots", "b.yaml", "--duration", "3"])

@@ -20,7 +20,7 @@ import numpy as np
 from clusterspace import __version__
 from clusterspace.angles import parse_angle
 from clusterspace.clusters import available, cluster
-from clusterspace.errors import ClusterspaceError
+from clusterspace.errors import USER_ERRORS, OneLineParser, report_user_error
 from clusterspace.ros2.commands import add_commands as _add_ros2_commands
 
 if TYPE_CHECKING:
@@ -28,16 +28,6 @@ if TYPE_CHECKING:
     from clusterspace.result import SimResult
 
 __all__ = ["main"]
-
-EXIT_USAGE = 2
-
-
-class _Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line and exit status 2 (argparse's default status)."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
-
 
 def _parse_numbers(text: str, size: int, what: str, angular: Sequence[bool]) -> list[float]:
     """Parse ``"a,b,c;d,e,f"`` into ``size`` numbers; angle entries may be strings like ``60deg``."""
@@ -301,10 +291,10 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
 
 def _build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="clusterspace",
+    parser = OneLineParser(prog="clusterspace",
                      description="Cluster space control for teams of mobile robots.")
     parser.add_argument("--version", action="version", version=f"clusterspace {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=_Parser)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", parser_class=OneLineParser)
 
     kin = sub.add_parser(
         "kinematics", help="convert robot poses to cluster variables or back",
@@ -383,7 +373,7 @@ def _build_parser() -> argparse.ArgumentParser:
     lst = sub.add_parser("list", help="list the built-in missions", description="List the built-in "
                          "missions with their descriptions.")
     lst.set_defaults(func=_cmd_list)
-    _add_ros2_commands(sub, _Parser)
+    _add_ros2_commands(sub)
     return parser
 
 
@@ -396,10 +386,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # the reader went away (`clusterspace ... | head`): not an error
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
-    except (ClusterspaceError, ValueError, KeyError, OSError) as exc:
-        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"clusterspace: error: {message}", file=sys.stderr)
-        return EXIT_USAGE
+    except USER_ERRORS as exc:
+        return report_user_error(exc)
     return status
 
 

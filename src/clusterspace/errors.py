@@ -6,7 +6,14 @@ message that says what was expected, and is printed by the CLI as one line with 
 
 from __future__ import annotations
 
-__all__ = ["ClusterspaceError", "InverseKinematicsError", "MissionError", "SingularConfigurationError"]
+import argparse
+import sys
+
+__all__ = ["EXIT_USAGE", "USER_ERRORS", "ClusterspaceError", "InverseKinematicsError", "MissionError",
+           "OneLineParser", "SingularConfigurationError", "report_user_error"]
+
+#: The exit status of a usage error (argparse's own), for bad arguments and bad input alike.
+EXIT_USAGE = 2
 
 
 class ClusterspaceError(Exception):
@@ -34,3 +41,21 @@ class InverseKinematicsError(ClusterspaceError, ValueError):
     Raised by user-defined clusters without a closed-form inverse. The message gives the number of
     configurations that failed, the largest residual and the first failing batch index.
     """
+
+
+#: What a command reports as the user's error (one line, exit status 2) rather than as a crash.
+USER_ERRORS: tuple[type[Exception], ...] = (ClusterspaceError, ValueError, KeyError, OSError)
+
+
+def report_user_error(exc: Exception) -> int:
+    """Print ``exc`` as one line on stderr (a KeyError without its quotes) and return EXIT_USAGE."""
+    message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+    print(f"clusterspace: error: {message}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line and exit status 2 (argparse's default status)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 from clusterspace.controller import ClusterController, ControlOutput
 from clusterspace.missions import Mission
 from clusterspace.robots import limit_commands
-from clusterspace.ros2.config import BridgeConfig
+from clusterspace.ros2.config import BridgeConfig, check_run
 from clusterspace.ros2.node import Callback, Node, Publisher
 from clusterspace.ros2.wire import Attachment, Codec, QoS
 
@@ -197,12 +197,8 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
     :class:`~clusterspace.recording.RunRecorder`) logs every tick to ``run.mcap`` and/or the live Foxglove
     view; live, the robots' "truth" channel carries the measured poses (there is no other truth).
     """
-    if len(config.robots) != len(mission.initial_poses):
-        raise ValueError(f"{config.source}: the bridge configuration has {len(config.robots)} robots, the "
-                         f"mission {len(mission.initial_poses)}")
     duration = mission.duration if duration is None else duration
-    if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f"--duration must be positive, got {duration}")
+    check_run(config, mission, duration)
     stop = stop or threading.Event()
     period = mission.tracker.period
     transient = mission.metrics.transient

@@ -1,6 +1,6 @@
 """The ``bridge``, ``fleet`` and ``router`` commands: argument parsing, signals and exit codes.
 
-``add_commands(subparsers, parser_class)`` adds ``bridge`` and ``fleet`` to the ``clusterspace``
+``add_commands(subparsers)`` adds ``bridge`` and ``fleet`` to the ``clusterspace``
 command; the same parsers serve ``python -m clusterspace.ros2.bridge`` / ``.fleet`` (see :func:`main`).
 User errors print one line on stderr and exit with status 2. SIGINT (Ctrl-C) and SIGTERM stop the loop
 cleanly: the bridge sends zero commands, every session is closed, and the exit status is 0.
@@ -20,12 +20,9 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from clusterspace.errors import ClusterspaceError
+from clusterspace.errors import EXIT_USAGE, USER_ERRORS, OneLineParser, report_user_error
 
 __all__ = ["add_commands", "main", "stop_on_signals"]
-
-EXIT_USAGE = 2
-
 
 @contextmanager
 def stop_on_signals() -> Iterator[threading.Event]:
@@ -119,15 +116,9 @@ def _transport_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
 
 
-def add_commands(subparsers: Any, parser_class: type[argparse.ArgumentParser] | None = None) -> None:
-    """Add ``bridge`` and ``fleet`` to an ``add_subparsers()`` object.
-
-    The subcommand parsers are of the class given to ``add_subparsers(parser_class=...)``;
-    ``parser_class`` is only checked against it (so a CLI that passes its one-line-error parser gets it).
-    """
-    made_with = getattr(subparsers, "_parser_class", None)
-    if parser_class is not None and made_with is not None and not issubclass(made_with, parser_class):
-        raise TypeError(f"add_subparsers() was given {made_with.__name__}, not {parser_class.__name__}")
+def add_commands(subparsers: Any) -> None:
+    """Add ``bridge`` and ``fleet`` to an ``add_subparsers()`` object (made with
+    ``parser_class=OneLineParser`` for one-line usage errors)."""
     bridge = subparsers.add_parser(
         "bridge", help="run a mission's controller live against ROS 2 robots (rmw_zenoh)",
         description="Run the mission's cluster-space controller at its control rate against robots on "
@@ -164,28 +155,19 @@ def add_commands(subparsers: Any, parser_class: type[argparse.ArgumentParser] | 
     fleet.set_defaults(func=_cmd_fleet)
 
 
-class _Parser(argparse.ArgumentParser):
-    """Errors are one line and exit status 2."""
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
-
-
 def _run(args: argparse.Namespace) -> int:
     try:
         status: int = args.func(args)
-    except (ClusterspaceError, ValueError, KeyError, OSError) as exc:
-        message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-        print(f"clusterspace: error: {message}", file=sys.stderr)
-        return EXIT_USAGE
+    except USER_ERRORS as exc:
+        return report_user_error(exc)
     return status
 
 
 def main(command: str, argv: Sequence[str] | None = None) -> int:
     """``python -m clusterspace.ros2.<command>``: the ``clusterspace <command>`` subcommand on its own."""
-    parser = _Parser(prog=f"python -m clusterspace.ros2.{command}")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    add_commands(sub, _Parser)
+    parser = OneLineParser(prog=f"python -m clusterspace.ros2.{command}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
+    add_commands(sub)
     return _run(parser.parse_args([command, *(sys.argv[1:] if argv is None else argv)]))
 
 
@@ -194,7 +176,7 @@ def router_main(argv: Sequence[str] | None = None) -> int:
     starts), for machines without ROS 2. Runs until SIGINT or SIGTERM."""
     import zenoh
 
-    parser = _Parser(prog="python -m clusterspace.ros2.router",
+    parser = OneLineParser(prog="python -m clusterspace.ros2.router",
                      description="A Zenoh router for rmw_zenoh systems, without multicast scouting.")
     parser.add_argument("--listen", action="append", metavar="ENDPOINT",
                         help="endpoint to listen on (repeatable; default tcp/[::]:7447, rmw_zenohd's)")

@@ -19,6 +19,7 @@ wrong type or a bad value raises :class:`~clusterspace.errors.MissionError` with
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from collections.abc import Sequence
 from pathlib import Path
@@ -29,8 +30,8 @@ from clusterspace.missions import Mission
 from clusterspace.ros2.node import Transport, default_domain_id
 from clusterspace.ros2.wire import POSE_TYPES, WireError, fully_qualified
 
-__all__ = ["BodyTopics", "BridgeConfig", "Watchdog", "default_bridge_config", "load_bridge_config",
-           "parse_bridge_config"]
+__all__ = ["BodyTopics", "BridgeConfig", "Watchdog", "check_run", "default_bridge_config",
+           "load_bridge_config", "parse_bridge_config"]
 
 _TOP_KEYS = ("ros", "zenoh", "robots", "target", "obstacles", "estop_topic", "monitoring", "watchdog")
 _ROS_KEYS = ("domain_id", "humble", "namespace", "node_name")
@@ -198,3 +199,13 @@ def load_bridge_config(path: str | os.PathLike[str], mission: Mission) -> Bridge
     if not p.is_file():
         raise MissionError(f"{file}: the bridge configuration file does not exist")
     return _config(_load_yaml(_read(p, file), file), file, mission)
+
+
+def check_run(config: BridgeConfig, mission: Mission, duration: float | None) -> None:
+    """Raise ``ValueError`` unless ``config`` has one robot per robot of ``mission`` and ``duration`` (s,
+    None: until stopped) is positive: what the bridge and the fleet both need before they start."""
+    if len(config.robots) != len(mission.initial_poses):
+        raise ValueError(f"{config.source}: the bridge configuration has {len(config.robots)} robots, the "
+                         f"mission {len(mission.initial_poses)}")
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"--duration must be positive, got {duration}")

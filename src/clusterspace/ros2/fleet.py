@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from clusterspace.missions import Mission
 from clusterspace.robots import integrate, limit_commands
-from clusterspace.ros2.config import BodyTopics, BridgeConfig
+from clusterspace.ros2.config import BodyTopics, BridgeConfig, check_run
 from clusterspace.ros2.node import Callback, Node, Publisher
 from clusterspace.ros2.wire import Attachment, Codec, QoS
 from clusterspace.sensing import MeasurementNoise, TruthHistory
@@ -114,13 +114,9 @@ def run_fleet(mission: Mission, config: BridgeConfig, selection: Selection, *,
               stop: threading.Event | None = None, out: TextIO | None = None) -> int:
     """Simulate the ``selection`` of the mission's bodies until ``stop`` is set (or ``duration`` s);
     returns the number of tracker ticks run."""
-    if len(config.robots) != len(mission.initial_poses):
-        raise ValueError(f"{config.source}: the bridge configuration has {len(config.robots)} robots, the "
-                         f"mission {len(mission.initial_poses)}")
+    check_run(config, mission, duration)
     if not (math.isfinite(cmd_timeout) and cmd_timeout > 0):
         raise ValueError(f"--cmd-timeout must be positive, got {cmd_timeout}")
-    if duration is not None and not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f"--duration must be positive, got {duration}")
     stop = stop or threading.Event()
     tracker = mission.tracker
     period = tracker.period
