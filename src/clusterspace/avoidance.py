@@ -32,6 +32,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from clusterspace.robots import cap_norm
+
 __all__ = [
     "AvoidanceParams",
     "FieldArray",
@@ -161,9 +163,7 @@ def avoidance_velocity(position: Array, center: Array, field: Field,
     outward normal of the ellipse (the +x direction if exactly at the centre).
     """
     grad = potential_gradient(position, center, field)
-    push = -np.array(gain) * grad
-    speed = np.hypot(push[..., 0], push[..., 1])
-    push = push * np.minimum(1.0, max_speed / np.maximum(speed, 1e-300))[..., None]
+    push = cap_norm(-np.array(gain) * grad, max_speed)
     rel = position - center
     normal = rel * _inverse_squares(field)
     size = np.hypot(normal[..., 0], normal[..., 1])

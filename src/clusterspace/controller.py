@@ -29,7 +29,7 @@ from clusterspace.clusters import ClusterDefinition
 from clusterspace.control import PIDState, formation_scale, gain_vector, pid_step
 from clusterspace.missions import Mission, ProfileState, desired_state
 from clusterspace.result import HELD, NEAR_SINGULAR, OK, SINGULAR, STALE, STALLED
-from clusterspace.robots import heading_control
+from clusterspace.robots import cap_norm, heading_control, limit_speed
 from clusterspace.sensing import PoseFilter, TargetFilter
 
 __all__ = ["ClusterController", "ControlOutput"]
@@ -176,9 +176,7 @@ class ClusterController:
                                                   m.avoidance.barrier_rate)
             normal = np.concatenate([normal, rnormal], axis=2)
             bound = np.concatenate([bound, np.where(self_pair[..., 0], -np.inf, rbound)], axis=2)
-        speed = np.hypot(total[..., 0], total[..., 1])
-        total *= np.minimum(1.0, vmax / np.maximum(speed, 1e-300))[..., None]
-        return total, normal, bound, near
+        return cap_norm(total, vmax), normal, bound, near
 
     def _escape(self, xy: Array, push: Array, world: Array, goal_xy: Array,
                 near: NDArray[np.bool_]) -> NDArray[np.bool_]:
@@ -292,9 +290,7 @@ class ClusterController:
         body = heading_control(self.poses, world, m.robots)
         if not self.holonomic:
             body[..., 0] = _barrier_forward_speed(body[..., 0], self.poses[..., 2], normal, bound)
-        body[..., :2] *= np.minimum(1.0, vmax / np.maximum(np.hypot(body[..., 0], body[..., 1]),
-                                                            1e-300))[..., None]
-        body[..., 2] = np.clip(body[..., 2], -m.robots.max_turn_rate, m.robots.max_turn_rate)
+        body = limit_speed(body, m.robots)
 
         bad = ~np.all(np.isfinite(body), axis=(-1, -2))
         singular |= bad

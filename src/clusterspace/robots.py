@@ -23,7 +23,8 @@ from numpy.typing import NDArray
 
 from clusterspace.angles import wrap
 
-__all__ = ["MODELS", "RobotParams", "heading_control", "integrate", "limit_commands"]
+__all__ = ["MODELS", "RobotParams", "cap_norm", "heading_control", "integrate", "limit_commands",
+           "limit_speed"]
 
 Array = NDArray[np.float64]
 Model = Literal["differential_drive", "holonomic"]
@@ -81,6 +82,23 @@ def heading_control(poses: Array, velocity: Array, params: RobotParams) -> Array
     return np.stack([forward, np.zeros_like(forward), omega], axis=-1)
 
 
+def cap_norm(v: Array, limit: float) -> Array:
+    """Planar vectors ``v`` ``(..., 2)`` scaled down, keeping their direction, to a length of at most
+    ``limit`` (a new array)."""
+    size = np.hypot(v[..., 0], v[..., 1])
+    capped: Array = v * np.minimum(1.0, limit / np.maximum(size, 1e-300))[..., None]
+    return capped
+
+
+def limit_speed(command: Array, params: RobotParams) -> Array:
+    """Body commands ``(..., 3)`` with the linear velocity capped at ``max_speed`` (keeping its direction)
+    and ``|ω|`` at ``max_turn_rate`` (a new array)."""
+    out = np.array(command, dtype=np.float64, copy=True)
+    out[..., :2] = cap_norm(out[..., :2], params.max_speed)
+    out[..., 2] = np.clip(out[..., 2], -params.max_turn_rate, params.max_turn_rate)
+    return out
+
+
 def limit_commands(command: Array, previous: Array, params: RobotParams, dt: float) -> Array:
     """Body commands ``(..., n, 3)`` after speed and acceleration limits over a step ``dt`` (s).
 
@@ -88,14 +106,9 @@ def limit_commands(command: Array, previous: Array, params: RobotParams, dt: flo
     direction, and ``|ω|`` to ``max_turn_rate``; then the change from ``previous`` (the body velocity now)
     is limited to ``max_acceleration · dt`` (linear, as a vector) and ``max_angular_acceleration · dt``.
     """
-    out = np.array(command, dtype=np.float64, copy=True)
-    speed = np.hypot(out[..., 0], out[..., 1])
-    out[..., :2] *= np.minimum(1.0, params.max_speed / np.maximum(speed, 1e-300))[..., None]
-    out[..., 2] = np.clip(out[..., 2], -params.max_turn_rate, params.max_turn_rate)
-    change = out[..., :2] - previous[..., :2]
-    size = np.hypot(change[..., 0], change[..., 1])
-    step = params.max_acceleration * dt
-    out[..., :2] = previous[..., :2] + change * np.minimum(1.0, step / np.maximum(size, 1e-300))[..., None]
+    out = limit_speed(command, params)
+    change = cap_norm(out[..., :2] - previous[..., :2], params.max_acceleration * dt)
+    out[..., :2] = previous[..., :2] + change
     dw = params.max_angular_acceleration * dt
     out[..., 2] = np.clip(out[..., 2], previous[..., 2] - dw, previous[..., 2] + dw)
     return out
