@@ -217,10 +217,13 @@ def test_stated_defaults_are_the_code_defaults(section: str) -> None:
     checked = 0
     for key, row in _rows(section).items():
         if "required" in row.default:
-            continue  # see test_keys_said_to_be_required_are_required
-        value = _lookup(DEFAULTS[section], key)
-        if value is None:
+            # "required": test_keys_said_to_be_required_are_required. Conditional ones ("required in
+            # patrol", ...) are not checked from the doc's side; tests/test_config.py has missing-key
+            # cases for rate, contract_time, goal and speed.
             continue
+        value = _lookup(DEFAULTS[section], key)
+        if value is None or not isinstance(value, bool | str | tuple | int | float):
+            continue  # no default, or a nested section described in its own rows
         assert _states(row.default, value), f"{section}.{key}: the doc says {row.default!r}, code {value!r}"
         checked += 1
     assert checked > 0
