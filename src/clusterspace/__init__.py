@@ -12,21 +12,23 @@ The few names a user needs::
 from __future__ import annotations
 
 from clusterspace.angles import parse_angle, wrap
-from clusterspace.batch import BatchResult, simulate_batch
 from clusterspace.clusters import ClusterDefinition, cluster
-from clusterspace.config import load_mission
+from clusterspace.control.controller import ClusterController
 from clusterspace.errors import (
     ClusterspaceError,
     InverseKinematicsError,
     MissionError,
     SingularConfigurationError,
 )
+from clusterspace.io.missions import load_mission
 from clusterspace.missions import Mission
 from clusterspace.result import SimResult
 from clusterspace.sim import episode_metrics, run_episodes, simulate
+from clusterspace.sim.batch import BatchResult, simulate_batch
 
 __all__ = [
     "BatchResult",
+    "ClusterController",
     "ClusterDefinition",
     "ClusterspaceError",
     "InverseKinematicsError",

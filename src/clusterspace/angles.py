@@ -1,32 +1,36 @@
 """Angles: wrapping, differences and parsing of mission-file strings such as ``"60deg"``.
 
-All angles inside clusterspace are radians. :func:`wrap` maps to the half-open interval [-π, π).
+All angles inside clusterspace are radians. :func:`wrap` maps to the half-open interval [-π, π); it is
+a kernel (:mod:`clusterspace._jit`): a ufunc that broadcasts over arrays, and what every other kernel
+calls on scalars.
 """
 
 from __future__ import annotations
 
 import math
 import re
-from typing import TypeVar
+from typing import Any
 
-import numpy as np
-from numpy.typing import NDArray
+from clusterspace._jit import elementwise
 
 __all__ = ["angle_difference", "parse_angle", "wrap"]
-
-_F = TypeVar("_F", float, NDArray[np.float64])
 
 _ANGLE = re.compile(
     r"^\s*(?P<value>[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?)\s*(?P<unit>deg|rad)?\s*(?P<per>/\s*s)?\s*$"
 )
 
 
-def wrap(angle: _F) -> _F:
+@elementwise("float64(float64)")
+def wrap(angle: Any) -> Any:
     """Wrap an angle (rad, any shape) into [-π, π)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+    x = angle + math.pi
+    if 0.0 <= x < 2.0 * math.pi:  # the remainder is exact there: the same bits, faster
+        return x - math.pi
+    return x % (2.0 * math.pi) - math.pi
 
 
-def angle_difference(a: _F, b: _F) -> _F:
+@elementwise("float64(float64, float64)")
+def angle_difference(a: Any, b: Any) -> Any:
     """The wrapped difference ``a - b`` in [-π, π) (rad, broadcasting)."""
     return wrap(a - b)
 

@@ -1,4 +1,4 @@
-"""Robot-level potential-field obstacle avoidance (paper Sec. III-B, eqs. 27-30) and a safety layer.
+"""Robot-level potential-field obstacle avoidance (paper Sec. III-B, eqs. 27-30) and local-minimum escape.
 
 For a robot at ``(x, y)`` and an obstacle at ``(xa, ya)``:
 
@@ -10,185 +10,261 @@ For a robot at ``(x, y)`` and an obstacle at ``(xa, ya)``:
 
 **Sign correction (eqs. 29-30).** Between r and R the potential falls as d grows, so ∂V/∂x points *toward*
 the obstacle; the printed ``+ k_ax ∂V/∂x`` would drive the robot into it. The avoidance velocity is
-``-(k_ax ∂V/∂x, k_ay ∂V/∂y)`` (descent of V). ``tests/test_avoidance.py`` checks the gradient against finite
-differences and that the command points away from the obstacle.
+``-(k_ax ∂V/∂x, k_ay ∂V/∂y)`` (descent of V). The tests check the gradient against finite differences
+and that the command points away from the obstacle.
 
 **Bounded commands.** The field is infinite at r, so the avoidance velocity is capped at the robot's top
 speed, keeping its direction. Eq. 28 is zero *inside* r (the min picks 0 there); a robot that is somehow
 inside r gets the maximal outward command instead, never NaN.
 
-**Safety layer (beyond the paper).** The potential alone cannot guarantee that a robot never enters r
-when its measured position is noisy and late. :func:`barrier_speed_limit` limits the approach speed so
-that the distance margin ``d - (r + margin)`` can only shrink exponentially (a discrete control-barrier
-condition); see ``docs/avoidance.md``.
+**Local minima (beyond the paper).** A robot inside a detection region that has made little ground
+over ``stall_time`` while it is far from its place in the formation is *stalled*; with ``escape`` it
+gets a velocity at right angles to its avoidance velocity, toward the side of its place, until it is
+free (:func:`stall`). The safety layer that keeps robots out of r is :mod:`clusterspace.safety`.
+
+Kernels: :func:`push` (one robot, one field), :func:`fields` and :func:`stall` (stages of the
+controller, one episode); :func:`ellipsoidal_distance` and :func:`potential` are also ufuncs over any
+array shape, and :func:`avoidance_velocities` applies :func:`push` to many points (for figures).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from clusterspace.robots import cap_norm
+from clusterspace._jit import elementwise, kernel
+from clusterspace.parameters import ParameterError, flag, number, validate
+from clusterspace.safety import barrier
+from clusterspace.scalars import TINY, hypot, maximum, scale_to
 
-__all__ = [
-    "AvoidanceParams",
-    "FieldArray",
-    "ObstacleField",
-    "avoidance_velocity",
-    "barrier_speed_limit",
-    "ellipsoidal_distance",
-    "potential",
-    "potential_gradient",
-]
+__all__ = ["AvoidanceParams", "FieldModel", "ObstacleField", "avoidance_velocities", "ellipsoidal_distance",
+           "field_rows", "fields", "potential", "push", "stall"]
 
 Array = NDArray[np.float64]
 
 
 @dataclasses.dataclass(frozen=True)
 class ObstacleField:
-    """The eq. 27-28 field of one obstacle (or of the target)."""
+    """The eq. 27-28 field of one obstacle (or of the target, or around every robot)."""
 
-    detection: float          # R, m: the field is zero outside
-    avoidance: float          # r, m: the region no robot may enter
-    nu: float = 1.0           # ν, eq. 27: scale of the x axis of the ellipsoidal distance
-    xi: float = 1.0           # ξ, eq. 27: scale of the y axis
+    detection: float = number(dataclasses.MISSING, "m", "R, eq. 28: the field is zero at d ≥ R; greater than "
+                              "the avoidance radius", sign="positive")
+    avoidance: float = number(dataclasses.MISSING, "m", "r, eq. 28: the region no robot may enter",
+                              sign="positive")
+    nu: float = number(1.0, "", "ν, eq. 27: scale of the x axis of the ellipsoidal distance", sign="positive")
+    xi: float = number(1.0, "", "ξ, eq. 27: scale of the y axis; ν ≠ ξ makes the field elliptical",
+                       sign="positive")
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.avoidance) and self.avoidance > 0):
-            raise ValueError(f"avoidance radius r must be positive, got {self.avoidance!r}")
-        if not (math.isfinite(self.detection) and self.detection > self.avoidance):
-            raise ValueError(f"detection radius R must be greater than the avoidance radius r = "
-                             f"{self.avoidance}, got {self.detection!r}")
-        for name in ("nu", "xi"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be positive, got {value!r}")
+        validate(self)
+        if not self.detection > self.avoidance:
+            raise ParameterError("detection", f"a detection radius R greater than the avoidance radius "
+                                 f"r = {self.avoidance:g} (m)", self.detection)
 
 
 @dataclasses.dataclass(frozen=True)
 class AvoidanceParams:
     """Avoidance settings of a mission."""
 
-    target: ObstacleField | None = ObstacleField(detection=1.0, avoidance=0.4)  # around the target
-    gain: tuple[float, float] = (0.5, 0.5)   # (k_ax, k_ay), m²/s: eqs. 29-30
-    margin: float = 0.15                     # m: the safety layer keeps d >= r + margin as measured
-    barrier_rate: float = 1.0                # 1/s: how fast the safety margin may be used up
-    robots: ObstacleField | None = None      # robot-robot avoidance field around every robot (optional)
-    stall_time: float = 3.0                  # s: a robot held this long in a field is in a local minimum
-    escape: bool = True                      # resolve local minima by circulating round the obstacle
+    target: ObstacleField | None = dataclasses.field(
+        default=ObstacleField(detection=1.0, avoidance=0.4),
+        metadata={"doc": "the field around the target; `target: null` switches it (and its safety "
+                         "constraint) off"})
+    gain: tuple[float, float] = number((0.5, 0.5), "m²/s", "(k_ax, k_ay), the gains of eqs. 29-30, shared by "
+                                       "all fields", sign="non-negative", size=2)
+    margin: float = number(0.15, "m", "the safety layer keeps d ≥ r + margin (as measured)", sign="non-negative")
+    barrier_rate: float = number(1.0, "1/s", "how fast the safety layer lets the margin be used up",
+                                 sign="positive")
+    robots: ObstacleField | None = dataclasses.field(
+        default=None, metadata={"doc": "a field around every robot that acts on the other robots (robot-robot "
+                                       "avoidance, with its safety constraint); null: off"})
+    stall_time: float = number(3.0, "s", "how long a robot must make little ground inside a field before it "
+                               "counts as stalled", sign="positive")
+    stall_fraction: float = number(0.4, "", "a robot is slow when it covered less than this fraction of the "
+                                   "ground its top speed covers in `stall_time`", sign="positive", high=1.0)
+    stall_distance: float = number(0.5, "m", "... and stalled when it is also farther than this from its place "
+                                   "in the formation", sign="non-negative")
+    escape: bool = flag(True, "give stalled robots the escape velocity; with false they are only reported "
+                        "(status `stalled`, `stalled_time`)")
+    escape_speed: float = number(0.5, "", "the escape velocity, as a fraction of `robots.max_speed`",
+                                 sign="positive", high=1.0)
 
     def __post_init__(self) -> None:
-        if len(self.gain) != 2 or not all(math.isfinite(g) and g >= 0 for g in self.gain):
-            raise ValueError(f"gain must be two non-negative numbers [k_ax, k_ay], got {self.gain!r}")
-        if not (math.isfinite(self.margin) and self.margin >= 0):
-            raise ValueError(f"margin must be a non-negative distance, got {self.margin!r}")
-        if not (math.isfinite(self.barrier_rate) and self.barrier_rate > 0):
-            raise ValueError(f"barrier_rate must be positive, got {self.barrier_rate!r}")
-        if not (math.isfinite(self.stall_time) and self.stall_time > 0):
-            raise ValueError(f"stall_time must be a positive number of seconds, got {self.stall_time!r}")
+        validate(self)
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
-class FieldArray:
-    """Several fields stacked for broadcasting: each attribute ``(m,)`` (or any shape that broadcasts
-    against the batch of distances). Every function that takes an :class:`ObstacleField` takes this too,
-    so all obstacles are handled in one vectorised call."""
-
-    detection: Array
-    avoidance: Array
-    nu: Array
-    xi: Array
-
-    @classmethod
-    def stack(cls, fields: Sequence[ObstacleField]) -> FieldArray:
-        return cls(*(np.array([getattr(f, name) for f in fields], dtype=np.float64)
-                     for name in ("detection", "avoidance", "nu", "xi")))
+def field_rows(fields: list[ObstacleField]) -> Array:
+    """Fields as the rows ``(R, r, ν, ξ)`` the kernels read, ``(F, 4)``."""
+    return np.array([[f.detection, f.avoidance, f.nu, f.xi] for f in fields], dtype=np.float64).reshape(-1, 4)
 
 
-Field = ObstacleField | FieldArray
+class FieldModel(NamedTuple):
+    """The kernels' view of :class:`AvoidanceParams` and the fields of a mission."""
+
+    fields: Array            # (F, 4): the target's field (if any), then the obstacles' (field_rows)
+    robot_field: Array       # (4,) the robot-robot field (unused without one)
+    has_robot_field: bool
+    gain_x: float
+    gain_y: float
+    margin: float
+    barrier_rate: float
+    escape: bool
+    stall_fraction: float
+    stall_distance: float
+    escape_speed: float      # m/s
 
 
-def _inverse_squares(field: Field) -> Array:
-    """``(1/ν², 1/ξ²)`` with a trailing axis of 2, broadcastable against positions ``(..., 2)``."""
-    result: Array = np.stack(np.broadcast_arrays(1.0 / np.asarray(field.nu) ** 2,
-                                                 1.0 / np.asarray(field.xi) ** 2), axis=-1)
-    return result
+@elementwise("float64(float64, float64, float64, float64, float64, float64)")
+def ellipsoidal_distance(x: float, y: float, cx: float, cy: float, nu: float, xi: float) -> float:
+    """Eq. 27: ``d_ai`` of a robot at ``(x, y)`` from an obstacle at ``(cx, cy)``."""
+    dx, dy = (x - cx) / nu, (y - cy) / xi
+    return math.sqrt(dx * dx + dy * dy)
 
 
-def ellipsoidal_distance(position: Array, center: Array, nu: float | Array, xi: float | Array) -> Array:
-    """Eq. 27: ``d_ai`` (...,) of positions ``(..., 2)`` from obstacle centres ``(..., 2)``."""
-    dx = (position[..., 0] - center[..., 0]) / nu
-    dy = (position[..., 1] - center[..., 1]) / xi
-    result: Array = np.sqrt(dx * dx + dy * dy)
-    return result
+@elementwise("float64(float64, float64, float64)")
+def potential(d: float, detection: float, avoidance: float) -> float:
+    """Eq. 28: ``V = (min{0, (d² - R²)/(d² - r²)})²``; ``inf`` at and inside r (see the module doc)."""
+    d2, R2, r2 = d * d, detection * detection, avoidance * avoidance
+    if d2 <= r2:
+        return math.inf
+    ratio = min(0.0, (d2 - R2) / (d2 - r2))
+    return ratio * ratio
 
 
-def potential(d: Array, detection: float | Array, avoidance: float | Array) -> Array:
-    """Eq. 28: ``V = (min{0, (d² - R²)/(d² - r²)})²``; ``inf`` at and inside r (see module doc)."""
-    d2 = np.asarray(d, dtype=np.float64) ** 2
-    R2, r2 = np.asarray(detection) ** 2, np.asarray(avoidance) ** 2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.minimum(0.0, (d2 - R2) / (d2 - r2))
-    return np.where(d2 <= r2, np.inf, ratio * ratio)
-
-
-def potential_gradient(position: Array, center: Array, field: Field) -> Array:
-    """Analytic ``(∂V/∂x, ∂V/∂y)`` ``(..., 2)`` of eq. 28 for robots strictly between r and R; 0 outside R.
-
-    With ``u = d² - R²`` and ``w = d² - r²``: ``∂V/∂(d²) = 2 (u/w) (R² - r²)/w²`` and
-    ``∂(d²)/∂x = 2 (x - xa)/ν²``, ``∂(d²)/∂y = 2 (y - ya)/ξ²``. At or inside r the value is NaN-free but
-    meaningless (set to 0); :func:`avoidance_velocity` handles that region.
-    """
-    rel = position - center
-    scale = _inverse_squares(field)
-    d2 = np.sum(rel * rel * scale, axis=-1)
-    R2, r2 = np.asarray(field.detection) ** 2, np.asarray(field.avoidance) ** 2
-    active = (d2 > r2) & (d2 < R2)
-    w = np.where(active, d2 - r2, 1.0)
-    dV_dd2 = np.where(active, 2.0 * (d2 - R2) * (R2 - r2) / w**3, 0.0)
-    gradient: Array = (2.0 * dV_dd2)[..., None] * rel * scale
-    return gradient
-
-
-def avoidance_velocity(position: Array, center: Array, field: Field,
-                       gain: tuple[float, float], max_speed: float) -> Array:
-    """Avoidance velocity ``(..., 2)`` (m/s) of robots at ``position`` from one obstacle at ``center``.
+@kernel()
+def push(x: float, y: float, cx: float, cy: float, R: float, r: float, nu: float, xi: float, gain_x: float,
+         gain_y: float, max_speed: float) -> tuple[float, float]:
+    """Avoidance velocity (m/s) of a robot at ``(x, y)`` from a field ``(R, r, ν, ξ)`` at ``(cx, cy)``.
 
     ``-(k_ax ∂V/∂x, k_ay ∂V/∂y)`` (eqs. 29-30, sign corrected), capped at ``max_speed`` keeping its
     direction; at or inside the avoidance radius, ``max_speed`` straight away from the obstacle along the
-    outward normal of the ellipse (the +x direction if exactly at the centre).
+    outward normal of the ellipse (the +x direction if exactly at the centre). With ``u = d² - R²`` and
+    ``w = d² - r²``: ``∂V/∂(d²) = 2 (u/w) (R² - r²)/w²``, ``∂(d²)/∂x = 2 (x - xa)/ν²``,
+    ``∂(d²)/∂y = 2 (y - ya)/ξ²``.
     """
-    grad = potential_gradient(position, center, field)
-    push = cap_norm(-np.array(gain) * grad, max_speed)
-    rel = position - center
-    normal = rel * _inverse_squares(field)
-    size = np.hypot(normal[..., 0], normal[..., 1])
-    outward = np.where((size > 0)[..., None], normal / np.maximum(size, 1e-300)[..., None],
-                       np.array([1.0, 0.0]))
-    inside = ellipsoidal_distance(position, center, field.nu, field.xi) <= field.avoidance
-    return np.where(inside[..., None], max_speed * outward, push)
+    s0, s1 = 1.0 / (nu * nu), 1.0 / (xi * xi)
+    rel0, rel1 = x - cx, y - cy
+    if ellipsoidal_distance(x, y, cx, cy, nu, xi) <= r:
+        n0, n1 = rel0 * s0, rel1 * s1
+        size = hypot(n0, n1)
+        if size > 0:
+            return max_speed * (n0 / maximum(size, TINY)), max_speed * (n1 / maximum(size, TINY))
+        return max_speed, 0.0
+    d2 = rel0 * rel0 * s0 + rel1 * rel1 * s1
+    R2, r2 = R * R, r * r
+    dV = 0.0
+    if r2 < d2 < R2:
+        w = d2 - r2
+        dV = 2.0 * (d2 - R2) * (R2 - r2) / w**3.0
+    grad0 = 2.0 * dV * rel0 * s0
+    grad1 = 2.0 * dV * rel1 * s1
+    return scale_to(-gain_x * grad0, -gain_y * grad1, max_speed)
 
 
-def barrier_speed_limit(position: Array, center: Array, field: Field, margin: float,
-                        rate: float) -> tuple[Array, Array]:
-    """The safety layer's constraint on a robot's velocity near one obstacle.
+@kernel()
+def map_push(points: Array, cx: float, cy: float, field: Array, gain_x: float, gain_y: float, max_speed: float,
+             out: Array) -> None:
+    """:func:`push` at every point of ``points (M, 2)`` into ``out (M, 2)``."""
+    for i in range(points.shape[0]):
+        out[i, 0], out[i, 1] = push(points[i, 0], points[i, 1], cx, cy, field[0], field[1], field[2], field[3],
+                                    gain_x, gain_y, max_speed)
 
-    Returns ``(n, b)``: the unit outward normal ``n`` ``(..., 2)`` of the ellipsoidal distance and the
-    bound ``b`` (...,) such that a velocity ``u`` is admissible when ``n · u >= b``, where
-    ``b = -rate · (d - r - margin) / |∇d|``: the margin above ``r + margin`` may shrink at most
-    exponentially, at ``rate`` (1/s). Inside ``r + margin`` the bound is positive and asks the robot to move
-    out. ``b`` is ``-inf`` outside the detection radius (no constraint).
-    """
-    rel = position - center
-    inv2 = _inverse_squares(field)
-    d = ellipsoidal_distance(position, center, field.nu, field.xi)
-    grad = rel * inv2 / np.maximum(d, 1e-12)[..., None]      # ∇d
-    gnorm = np.hypot(grad[..., 0], grad[..., 1])
-    normal = np.where((gnorm > 0)[..., None], grad / np.maximum(gnorm, 1e-300)[..., None],
-                      np.array([1.0, 0.0]))
-    bound = -rate * (d - field.avoidance - margin) / np.maximum(gnorm, 1e-12)
-    return normal, np.where(d < field.detection, bound, -np.inf)
+
+def avoidance_velocities(points: Array, center: tuple[float, float], field: ObstacleField,
+                         gain: tuple[float, float], max_speed: float) -> Array:
+    """:func:`push` at ``points (..., 2)`` from one field at ``center`` (m/s, ``(..., 2)``)."""
+    rows = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 2))
+    out = np.empty_like(rows)
+    map_push(rows, float(center[0]), float(center[1]), field_rows([field])[0], float(gain[0]),
+             float(gain[1]), float(max_speed), out)
+    return out.reshape(np.shape(points))
+
+
+@kernel()
+def fields(model: FieldModel, max_speed: float, poses: Array, centers: Array, center_velocity: Array,
+           push_out: Array, normal: Array, bound: Array, near: NDArray[np.bool_]) -> bool:
+    """The avoidance stage of one episode: each robot's summed, capped push ``push_out (n, 2)`` from every
+    field (centres ``(F, 2)``, NaN: not yet seen, ignored) and the robot-robot field, the safety
+    constraints ``normal (n, M, 2)``, ``bound (n, M)`` (:func:`clusterspace.safety.barrier`, on the
+    velocity relative to a moving field: ``n·u >= b + n·v``), and ``near (n,)``: inside the detection region
+    of the target or of an obstacle. Returns whether any robot is near."""
+    n = poses.shape[0]
+    count = centers.shape[0]
+    avoiding = False
+    for i in range(n):
+        x, y = poses[i, 0], poses[i, 1]
+        t0, t1 = 0.0, 0.0
+        near_i = False
+        for j in range(count):
+            cx, cy = centers[j, 0], centers[j, 1]
+            R, r, nu, xi = model.fields[j, 0], model.fields[j, 1], model.fields[j, 2], model.fields[j, 3]
+            rel0, rel1 = x - cx, y - cy
+            outside = (not (math.isfinite(cx) and math.isfinite(cy))
+                       or (ellipsoidal_distance(x, y, cx, cy, nu, xi) >= R
+                           and rel0 * rel0 * (1.0 / (nu * nu)) + rel1 * rel1 * (1.0 / (xi * xi)) >= R * R))
+            if outside:  # no push, and an inactive constraint (any unit normal)
+                normal[i, j, 0], normal[i, j, 1] = 1.0, 0.0
+                bound[i, j] = -math.inf
+                continue
+            p0, p1 = push(x, y, cx, cy, R, r, nu, xi, model.gain_x, model.gain_y, max_speed)
+            t0 += p0
+            t1 += p1
+            n0, n1, b, inside = barrier(x, y, cx, cy, R, r, nu, xi, model.margin, model.barrier_rate)
+            normal[i, j, 0], normal[i, j, 1] = n0, n1
+            bound[i, j] = b + (n0 * center_velocity[j, 0] + n1 * center_velocity[j, 1])
+            near_i = near_i or inside
+        if model.has_robot_field:
+            f = model.robot_field
+            r0, r1 = 0.0, 0.0
+            for other in range(n):
+                ox, oy = poses[other, 0], poses[other, 1]
+                p0, p1 = push(x, y, ox, oy, f[0], f[1], f[2], f[3], model.gain_x, model.gain_y, max_speed)
+                if other == i:
+                    p0, p1 = 0.0, 0.0
+                r0 += p0
+                r1 += p1
+                n0, n1, b, _ = barrier(x, y, ox, oy, f[0], f[1], f[2], f[3], model.margin, model.barrier_rate)
+                normal[i, count + other, 0], normal[i, count + other, 1] = n0, n1
+                bound[i, count + other] = -math.inf if other == i else b
+            t0 += r0
+            t1 += r1
+        push_out[i, 0], push_out[i, 1] = scale_to(t0, t1, max_speed)
+        near[i] = near_i
+        avoiding = avoiding or near_i
+    return avoiding
+
+
+@kernel()
+def stall(model: FieldModel, max_speed: float, dt: float, poses: Array, goal: Array, push_in: Array,
+          near: NDArray[np.bool_], trail: Array, index: int, world: Array, stalled: NDArray[np.bool_]) -> bool:
+    """Stall detection and escape for one episode. A robot inside a detection region (``near``) whose
+    position ``poses (n, 3)`` moved less than ``stall_fraction`` of what its top speed covers in the
+    ``trail`` window (``trail (W, n, 2)``: the positions of the last W ticks, the oldest at ``index``; NaN
+    until filled) while it is farther than ``stall_distance`` from its place ``goal (3n,)`` (the robot
+    poses of the desired cluster state) is stalled; with ``escape`` its world velocity ``world (n, 3)``
+    gets ``escape_speed · max_speed`` along its push ``push_in (n, 2)`` turned by ±90°, toward the side
+    of its place. Stores the positions in the trail; writes ``stalled (n,)``; returns whether any is."""
+    window = trail.shape[0]
+    any_stalled = False
+    speed = model.escape_speed * max_speed
+    for i in range(poses.shape[0]):
+        g0, g1 = goal[3 * i] - poses[i, 0], goal[3 * i + 1] - poses[i, 1]
+        stalled[i] = False
+        if near[i]:  # goal is current only when some robot is near
+            ground = hypot(poses[i, 0] - trail[index, i, 0], poses[i, 1] - trail[index, i, 1])
+            slow = ground < model.stall_fraction * max_speed * window * dt
+            stalled[i] = slow and hypot(g0, g1) > model.stall_distance
+        trail[index, i, 0], trail[index, i, 1] = poses[i, 0], poses[i, 1]
+        any_stalled = any_stalled or stalled[i]
+        if stalled[i] and model.escape:
+            tx, ty = -push_in[i, 1], push_in[i, 0]
+            along = tx * g0 + ty * g1
+            side = 1.0 if along > 0 else (-1.0 if along < 0 else (1.0 if along == 0 else along))
+            length = maximum(hypot(tx, ty), TINY)
+            world[i, 0] += speed * side * tx / length
+            world[i, 1] += speed * side * ty / length
+    return any_stalled

@@ -137,8 +137,8 @@ def _summary(result: SimResult) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from clusterspace.config import load_mission
-    from clusterspace.runlog import write_run
+    from clusterspace.io.missions import load_mission
+    from clusterspace.io.runs import write_run
     from clusterspace.sim import simulate
 
     mission = load_mission(args.mission)
@@ -180,9 +180,9 @@ def _parse_vary(items: Sequence[str]) -> dict[str, list[float]]:
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
-    from clusterspace.batch import simulate_batch
-    from clusterspace.config import load_mission
-    from clusterspace.runlog import write_batch
+    from clusterspace.io.missions import load_mission
+    from clusterspace.io.runs import write_batch
+    from clusterspace.sim.batch import simulate_batch
 
     mission = load_mission(args.mission)
     if args.seeds < 1:
@@ -205,7 +205,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     try:
         batch = simulate_batch(mission, list(seeds), vary=vary, duration=args.duration, executor=executor,
-                               chunk_size=args.chunk_size, engine=args.engine,
+                               chunk_size=args.chunk_size,
                                progress=_progress_bar(show_progress))
     finally:
         if client is not None:
@@ -231,8 +231,8 @@ _BATCH_SUMMARY = ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "orient
 
 def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
     """Simulate at ``args.speed`` times real time, publishing every tick on a Foxglove WebSocket as it is
-    computed (the plain engine: it calls back every tick). Ctrl-C ends the run early; what ran is kept."""
-    from clusterspace.recording import LiveView, RunRecorder
+    computed. Ctrl-C ends the run early; what ran is kept."""
+    from clusterspace.io.mcap import LiveView, RunRecorder
     from clusterspace.sim import simulate
 
     if not args.speed > 0:
@@ -249,14 +249,14 @@ def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
                 time.sleep(delay)
             recorder.log_tick(**tick)
 
-        return simulate(mission, seed=args.seed, duration=args.duration, engine="plain", observer=publish)
+        return simulate(mission, seed=args.seed, duration=args.duration, observer=publish)
     finally:
         view.stop()
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from clusterspace.recording import read_mcap
-    from clusterspace.runlog import write_run
+    from clusterspace.io.mcap import read_mcap
+    from clusterspace.io.runs import write_run
 
     path = Path(args.log)
     if not path.is_file():
@@ -271,7 +271,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from clusterspace.config import load_mission
+    from clusterspace.io.missions import load_mission
 
     for name in args.missions:
         m = load_mission(name)
@@ -281,7 +281,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_list(args: argparse.Namespace) -> int:
-    from clusterspace.config import builtin_missions
+    from clusterspace.io.missions import builtin_missions
 
     missions = builtin_missions()
     width = max(map(len, missions), default=0)
@@ -361,8 +361,6 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="run the chunks on a Dask cluster (e.g. tcp://127.0.0.1:8786)")
     bat.add_argument("--chunk-size", type=int, default=100, metavar="N",
                      help="episodes per task (default 100)")
-    bat.add_argument("--engine", choices=("auto", "plain", "compiled"), default="auto",
-                     help="simulation engine (default auto: compiled where supported)")
     bat.set_defaults(func=_cmd_batch)
 
     val = sub.add_parser("validate", help="check mission files without running them",

@@ -1,19 +1,38 @@
-"""Tracking, shape and safety figures of a simulated (or logged) run."""
+"""Tracking, shape and safety figures of a run, accumulated tick by tick.
+
+:func:`score` adds one tick of one episode to its accumulators (:class:`Score`): the simulation loop
+calls it as it runs, so a batch keeps no per-tick arrays; :func:`compute_metrics` runs it over a recorded
+(or logged) run. :func:`episode_metrics` turns the accumulators into the keys of ``metrics.json``.
+
+Figures are from the truth unless named ``measured_``; tracking statistics leave out
+``t < metrics.transient``; distances are between robot centres (m).
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from clusterspace._jit import kernel
+from clusterspace.angles import wrap
+from clusterspace.clusters import abi
+from clusterspace.parameters import angle, number, validate
+from clusterspace.status import STATUS_NAMES
+
 if TYPE_CHECKING:
     from clusterspace.clusters import ClusterDefinition
+    from clusterspace.missions import Mission
     from clusterspace.result import SimResult
 
-__all__ = ["TARGET_KEYS", "MetricsParams", "compute_metrics", "obstacle_summary", "status_ticks"]
+__all__ = ["TARGET_KEYS", "MetricsParams", "Score", "ScoreModel", "compute_metrics", "episode_metrics",
+           "new_score", "score", "score_model"]
+
+Array = NDArray[np.float64]
+Ints = NDArray[np.int64]
 
 #: The metrics that need a target (None without one).
 TARGET_KEYS = ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "measured_tracking_rmse_x",
@@ -24,169 +43,306 @@ TARGET_KEYS = ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "measured_
 class MetricsParams:
     """How a run is scored."""
 
-    transient: float = 0.0              # s: left out of the tracking statistics
-    settling_position: float = 0.1      # m: |centroid error| and |shape length error| tolerance
-    settling_angle: float = 0.1         # rad: orientation and shape angle tolerance
-    settling_hold: float = 10.0         # s: how long the errors must stay inside to count as settled
+    transient: float = number(0.0, "s", "ticks with t < transient are left out of the tracking and RMS "
+                              "statistics; less than the duration", sign="non-negative")
+    settling_position: float = number(0.1, "m", "tolerance of the position and length-shape errors for "
+                                      "settling_time, deformed_time and recovery_time", sign="positive")
+    settling_angle: float = angle(0.1, "tolerance of the θc and angle-shape errors for the same figures",
+                                  sign="positive")
+    settling_hold: float = number(10.0, "s", "how long the errors must stay inside the tolerances for the "
+                                  "formation to count as acquired (settling_time)", sign="positive")
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.transient) and self.transient >= 0):
-            raise ValueError(f"transient must be a non-negative number of seconds, got {self.transient!r}")
-        for name in ("settling_position", "settling_angle", "settling_hold"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be positive, got {value!r}")
+        validate(self)
 
 
-def _rms(x: NDArray[np.float64]) -> float | None:
-    x = x[np.isfinite(x)]
-    return float(np.sqrt(np.mean(x * x))) if x.size else None
+class ScoreModel(NamedTuple):
+    """What scoring a tick needs of the mission."""
+
+    transient: float
+    hold: float
+    regulated: NDArray[np.bool_]   # (3n,) position, θc and shape: the settling test
+    shape: NDArray[np.bool_]       # (3n,) shape variables: the deformation test
+    tolerance: Array               # (3n,) settling tolerance of each variable (m or rad)
+    angular: NDArray[np.bool_]     # (3n,)
+    has_target: bool
+    target_field: Array            # (4,) the target's field (R, r, ν, ξ), or zeros
+    has_target_field: bool
+    obstacle_fields: Array         # (k, 4)
 
 
-def _min(x: NDArray[np.float64]) -> float | None:
-    x = x[np.isfinite(x)]
-    return float(np.min(x)) if x.size else None
+class Score(NamedTuple):
+    """Each episode's accumulators (leading axis: episodes). Sums of squares with their counts skip NaN;
+    minima are of squared distances."""
+
+    track: Array                   # (B, 2) centroid - target, x and y
+    track_count: Ints
+    measured: Array                # (B, 2) measured centroid - measured target
+    measured_count: Ints
+    position: Array                # (B,) |centroid error|²
+    position_count: Ints
+    variable: Array                # (B, 3n) each cluster variable's error²
+    variable_count: Ints
+    target_distance: Array         # (B,) min² robot-target
+    target_clearance: Array        # (B,) min² eq. 27 distance to the target
+    separation: Array              # (B,) min² robot-robot
+    obstacle_distance: Array       # (B, k)
+    obstacle_clearance: Array      # (B, k) min² eq. 27 distance
+    status: Ints                   # (B, len(STATUS_NAMES)) ticks per status
+    stalled: Ints                  # (B,) ticks with a stalled robot
+    run_start: Ints                # (B,) first tick of the current run inside tolerance (-1: outside)
+    run_start_time: Array          # (B,) its time (s)
+    settled: Ints                  # (B,) tick at which the formation counted as acquired (-1: not yet)
+    settle_time: Array             # (B,) the start time of the run that acquired it (s): settling_time
+    deformed: Ints                 # (B,) ticks outside the shape tolerance after settling
+    out_run: Ints                  # (B,) length of the current such excursion
+    longest_out: Ints              # (B,) the longest one
+    last_error: Array              # (B, 2) the centroid error of the last tick
+    max_condition: Array           # (B,) largest finite κ_F
+    R: Array                       # (B, 3n) scratch
+    C: Array
+    error: Array
 
 
-def compute_metrics(result: SimResult) -> dict[str, Any]:
-    """The run's figures (the keys of ``metrics.json``), from truth unless named ``measured_``.
+def score_model(mission: Mission, definition: ClusterDefinition) -> ScoreModel:
+    """The scoring model of ``mission``."""
+    from clusterspace.avoidance import field_rows
 
-    Tracking statistics leave out ``t < metrics.transient``. Distances are between robot centres (m).
-    """
-    mission, d = result.mission, result.definition
     params = mission.metrics
-    after = result.t >= params.transient
-    n = d.n_robots
-    poses = result.poses
-    error = d.wrap_cluster(result.desired - result.cluster)
+    shape = np.zeros(definition.size, dtype=bool)
+    shape[[definition.index(v) for v in definition.shape_variables]] = True
+    regulated = shape.copy()
+    regulated[:3] = True
+    tolerance = np.array([params.settling_position if unit == "m" else params.settling_angle
+                          for unit in definition.units])
+    target = mission.avoidance.target if mission.target is not None else None
+    return ScoreModel(params.transient, params.settling_hold, regulated, shape, tolerance, definition.angular,
+                      mission.target is not None, field_rows([target])[0] if target else np.zeros(4),
+                      target is not None, field_rows([ob.field for ob in mission.obstacles]))
 
-    metrics: dict[str, Any] = {"duration": float(result.t[-1]) if result.t.size else 0.0,
-                               "ticks": int(result.t.size)}
-    has_target = bool(np.any(np.isfinite(result.target)))
-    if has_target:
-        track = result.cluster[:, :2] - result.target
-        metrics["tracking_rmse_x"] = _rms(track[after, 0])
-        metrics["tracking_rmse_y"] = _rms(track[after, 1])
+
+def new_score(batch: int, size: int, obstacles: int) -> Score:
+    """Empty accumulators of ``batch`` episodes of a cluster of 3n = ``size`` with ``obstacles`` obstacles."""
+    def counts(*shape: int) -> Ints:
+        return np.zeros((batch, *shape), dtype=np.int64)
+
+    def minima(*shape: int) -> Array:
+        return np.full((batch, *shape), np.inf)
+
+    return Score(track=np.zeros((batch, 2)), track_count=counts(2), measured=np.zeros((batch, 2)),
+                 measured_count=counts(2), position=np.zeros(batch), position_count=counts(),
+                 variable=np.zeros((batch, size)), variable_count=counts(size), target_distance=minima(),
+                 target_clearance=minima(), separation=minima(), obstacle_distance=minima(obstacles),
+                 obstacle_clearance=minima(obstacles), status=counts(len(STATUS_NAMES)), stalled=counts(),
+                 run_start=np.full(batch, -1, dtype=np.int64), run_start_time=np.full(batch, np.nan),
+                 settled=np.full(batch, -1, dtype=np.int64), settle_time=np.full(batch, np.nan),
+                 deformed=counts(), out_run=counts(),
+                 longest_out=counts(), last_error=np.full((batch, 2), np.nan),
+                 max_condition=np.full(batch, -np.inf), R=np.zeros((batch, size)), C=np.zeros((batch, size)),
+                 error=np.zeros((batch, size)))
+
+
+@kernel()
+def _square(sums: Array, counts: Ints, slot: int, value: float) -> None:
+    """Add ``value²`` to ``sums[slot]`` and count it, unless it is NaN or infinite."""
+    if math.isfinite(value):
+        sums[slot] += value * value
+        counts[slot] += 1
+
+
+@kernel()
+def _lower(values: Array, slot: int, value: float) -> None:
+    """``values[slot] = min(values[slot], value)``, ignoring NaN."""
+    if value < values[slot]:
+        values[slot] = value
+
+
+@kernel()
+def score(b: int, tick: int, t: float, model: ScoreModel, kin: abi.Kinematics, sc: Score, truth: Array,
+          measured: Array, desired: Array, status: int, stalled: NDArray[np.bool_], condition: float) -> None:
+    """Add tick ``tick`` (at ``t`` s) of episode ``b`` to its accumulators: the true bodies ``truth (m, 3)``
+    (robots, then the target, then the obstacles), their measurements ``(m, 3)``, the desired cluster
+    state ``(3n,)`` and the controller's status, stalled robots ``(n,)`` and condition number."""
+    n = stalled.shape[0]
+    size = 3 * n
+    after = t >= model.transient
+    R, C, error = sc.R[b], sc.C[b], sc.error[b]
+    for i in range(n):
+        for c in range(3):
+            R[3 * i + c] = truth[i, c]
+    abi.forward(kin, R, C)
+    inside = True
+    shape_inside = True
+    for j in range(size):
+        if model.angular[j]:
+            C[j] = wrap(C[j])
+        e = desired[j] - C[j]
+        if model.angular[j]:
+            e = wrap(e)
+        error[j] = e
+        ok = abs(e) <= model.tolerance[j]  # False for NaN
+        if model.regulated[j]:
+            inside = inside and ok
+        if model.shape[j]:
+            shape_inside = shape_inside and ok
+        if after:
+            _square(sc.variable[b], sc.variable_count[b], j, e)
+    if after:
+        position2 = error[0] * error[0] + error[1] * error[1]
+        if math.isfinite(position2):
+            sc.position[b] += position2
+            sc.position_count[b] += 1
+    sc.last_error[b, 0], sc.last_error[b, 1] = error[0], error[1]
+
+    # Settling (formation acquisition) and, after it, deformation.
+    settled = sc.settled[b] >= 0
+    if settled and not shape_inside:
+        sc.deformed[b] += 1
+        sc.out_run[b] += 1
+        sc.longest_out[b] = max(sc.longest_out[b], sc.out_run[b])
+    else:
+        sc.out_run[b] = 0
+    if inside:
+        if sc.run_start[b] < 0:
+            sc.run_start[b] = tick
+            sc.run_start_time[b] = t
+        if not settled and t - sc.run_start_time[b] >= model.hold - 1e-9:
+            sc.settled[b] = tick
+            sc.settle_time[b] = sc.run_start_time[b]
+    else:
+        sc.run_start[b] = -1
+
+    # Tracking, distances and clearances.
+    if model.has_target:
+        tx, ty = truth[n, 0], truth[n, 1]
+        if after:
+            _square(sc.track[b], sc.track_count[b], 0, C[0] - tx)
+            _square(sc.track[b], sc.track_count[b], 1, C[1] - ty)
+            mx, my = 0.0, 0.0
+            for i in range(n):
+                mx += measured[i, 0]
+                my += measured[i, 1]
+            _square(sc.measured[b], sc.measured_count[b], 0, mx / n - measured[n, 0])
+            _square(sc.measured[b], sc.measured_count[b], 1, my / n - measured[n, 1])
+        for i in range(n):
+            r0, r1 = truth[i, 0] - tx, truth[i, 1] - ty
+            _lower(sc.target_distance, b, r0 * r0 + r1 * r1)
+            if model.has_target_field:
+                e0, e1 = r0 / model.target_field[2], r1 / model.target_field[3]
+                _lower(sc.target_clearance, b, e0 * e0 + e1 * e1)
+    first = n + (1 if model.has_target else 0)
+    for j in range(model.obstacle_fields.shape[0]):
+        row = first + j
+        nu, xi = model.obstacle_fields[j, 2], model.obstacle_fields[j, 3]
+        for i in range(n):
+            r0, r1 = truth[i, 0] - truth[row, 0], truth[i, 1] - truth[row, 1]
+            e0, e1 = r0 / nu, r1 / xi
+            _lower(sc.obstacle_distance[b], j, r0 * r0 + r1 * r1)
+            _lower(sc.obstacle_clearance[b], j, e0 * e0 + e1 * e1)
+    for i in range(n):
+        for other in range(i + 1, n):
+            r0, r1 = truth[i, 0] - truth[other, 0], truth[i, 1] - truth[other, 1]
+            _lower(sc.separation, b, r0 * r0 + r1 * r1)
+
+    # Controller status, stalls and conditioning.
+    sc.status[b, status] += 1
+    any_stalled = False
+    for i in range(n):
+        any_stalled = any_stalled or stalled[i]
+    if any_stalled:
+        sc.stalled[b] += 1
+    if math.isfinite(condition) and not condition <= sc.max_condition[b]:
+        sc.max_condition[b] = condition
+
+
+def episode_metrics(sc: Score, b: int, mission: Mission, definition: ClusterDefinition, duration: float,
+                    ticks: int, dt: float, failure: str | None) -> dict[str, Any]:
+    """The keys of ``metrics.json`` of episode ``b`` from its accumulators (a run of ``ticks`` ticks of
+    ``dt`` s ending at ``duration`` s; ``failure``: why it stopped early, or None)."""
+    k = len(mission.obstacles)
+
+    def rms(sums: Array, counts: Ints, slot: int) -> float | None:
+        return float(np.sqrt(sums[slot] / counts[slot])) if counts[slot] else None
+
+    def least(value: float, minus: float = 0.0) -> float | None:   # a distance from its square
+        return float(math.sqrt(value) - minus) if np.isfinite(value) else None
+
+    metrics: dict[str, Any] = {"duration": duration, "ticks": ticks}
+    if mission.target is not None:
+        metrics["tracking_rmse_x"] = rms(sc.track[b], sc.track_count[b], 0)
+        metrics["tracking_rmse_y"] = rms(sc.track[b], sc.track_count[b], 1)
         both = [metrics["tracking_rmse_x"], metrics["tracking_rmse_y"]]
         metrics["tracking_rmse"] = math.hypot(*both) if None not in both else None
-        measured_xy = result.measured_robots.reshape(len(result.t), n, 3)[..., :2]
-        measured_centroid = np.mean(measured_xy, axis=1)  # NaN where any robot was lost
-        mtrack = measured_centroid - result.measured_target
-        metrics["measured_tracking_rmse_x"] = _rms(mtrack[after, 0])
-        metrics["measured_tracking_rmse_y"] = _rms(mtrack[after, 1])
-        distance = np.hypot(*(poses[..., :2] - result.target[:, None, :]).transpose(2, 0, 1))
-        metrics["min_target_distance"] = _min(distance)
+        metrics["measured_tracking_rmse_x"] = rms(sc.measured[b], sc.measured_count[b], 0)
+        metrics["measured_tracking_rmse_y"] = rms(sc.measured[b], sc.measured_count[b], 1)
+        metrics["min_target_distance"] = least(sc.target_distance[b])
     else:
         metrics.update(dict.fromkeys(TARGET_KEYS))
-        final = error[-1, :2] if result.t.size else np.full(2, np.nan)
-        metrics["final_position_error"] = float(np.hypot(*final)) if np.all(np.isfinite(final)) else None
-    metrics["position_rmse"] = _rms(np.hypot(error[after, 0], error[after, 1]))
-    metrics["orientation_rmse"] = _rms(error[after, 2])
-    metrics["shape_rmse"] = {v: _rms(error[after, d.index(v)]) for v in d.shape_variables}
-    metrics.update(_obstacle_metrics(result, poses))
-    i, j = np.triu_indices(n, k=1)
-    gaps = np.hypot(*(poses[:, i, :2] - poses[:, j, :2]).transpose(2, 0, 1))
-    metrics["min_robot_separation"] = _min(gaps)
-    settling = _settling_time(result.t, error, d, params)
+        final = math.hypot(sc.last_error[b, 0], sc.last_error[b, 1])
+        metrics["final_position_error"] = float(final) if ticks and math.isfinite(final) else None
+    metrics["position_rmse"] = rms(sc.position[b:b + 1], sc.position_count[b:b + 1], 0)
+    metrics["orientation_rmse"] = rms(sc.variable[b], sc.variable_count[b], 2)
+    metrics["shape_rmse"] = {v: rms(sc.variable[b], sc.variable_count[b], definition.index(v))
+                             for v in definition.shape_variables}
+    distances = [least(sc.obstacle_distance[b, j]) for j in range(k)]
+    clearances = [least(sc.obstacle_clearance[b, j], ob.field.avoidance) for j, ob in enumerate(mission.obstacles)]
+    target_clearance = None
+    if mission.target is not None and mission.avoidance.target is not None:
+        target_clearance = least(sc.target_clearance[b], mission.avoidance.target.avoidance)
+    entered = any(c is not None and c <= 0 for c in [*clearances, target_clearance])
+    known = [x for x in distances if x is not None]
+    metrics.update({"min_obstacle_distance": min(known) if known else None, "obstacle_min_distance": distances,
+                    "obstacle_clearance": clearances, "target_clearance": target_clearance,
+                    "entered_avoidance_region": bool(entered)})
+    metrics["min_robot_separation"] = least(sc.separation[b])
+    settling: float | None
+    if sc.settled[b] >= 0:   # settled and held: deformation counted from then on
+        settling = float(sc.settle_time[b])
+        deformation: dict[str, float | None] = {"deformed_time": float(sc.deformed[b] * dt),
+                                                "recovery_time": float(sc.longest_out[b] * dt)}
+    elif sc.run_start[b] >= 0:   # inside from then to the end of a shorter run: never deformed
+        settling = float(sc.run_start_time[b])
+        deformation = {"deformed_time": 0.0, "recovery_time": 0.0}
+    else:
+        settling = None
+        deformation = {"deformed_time": None, "recovery_time": None}
     metrics["settling_time"] = settling
-    metrics.update(_deformation(result.t, error, d, params, settling))
-    from clusterspace.result import STATUS_NAMES
-
-    metrics["status_ticks"] = status_ticks(np.bincount(result.status.astype(np.int64),
-                                                       minlength=len(STATUS_NAMES)))
-    metrics["stalled_time"] = float(np.sum(np.any(result.stalled, axis=-1))) * mission.tracker.period
-    metrics["max_condition_number"] = _max_finite(result.condition)
-    metrics["failure"] = result.failure
+    metrics.update(deformation)
+    metrics["status_ticks"] = {name: int(c) for name, c in zip(STATUS_NAMES, sc.status[b], strict=True)}
+    metrics["stalled_time"] = float(sc.stalled[b]) * mission.tracker.period
+    condition = sc.max_condition[b]
+    metrics["max_condition_number"] = float(condition) if np.isfinite(condition) else None
+    metrics["failure"] = failure
     return metrics
 
 
-def _max_finite(x: NDArray[np.float64]) -> float | None:
-    x = x[np.isfinite(x)]
-    return float(np.max(x)) if x.size else None
+@kernel()
+def _score_run(t: Array, model: ScoreModel, kin: abi.Kinematics, sc: Score, truth: Array, measured: Array,
+               desired: Array, status: NDArray[np.int8], stalled: NDArray[np.bool_], condition: Array) -> None:
+    """:func:`score` over every tick of one recorded run (``truth (T, m, 3)`` ...)."""
+    for tick in range(t.shape[0]):
+        score(0, tick, t[tick], model, kin, sc, truth[tick], measured[tick], desired[tick], int(status[tick]),
+              stalled[tick], condition[tick])
 
 
-def _settling_time(t: NDArray[np.float64], error: NDArray[np.float64], d: ClusterDefinition,
-                   params: MetricsParams) -> float | None:
-    """Formation acquisition: the first time from which the regulated errors (position, θc, shape) stay
-    within tolerance for ``settling_hold`` seconds, or to the end of the run if that is sooner and the
-    run ends inside. None if that never happens. Later excursions (a target manoeuvre) do not count."""
-    if t.size == 0:
-        return None
-    inside = _inside(error, d, params, [0, 1, 2, *(d.index(v) for v in d.shape_variables)])
-    # Start of each run of consecutive inside ticks, and where that run ends.
-    edges = np.diff(np.concatenate([[0], inside.astype(np.int8), [0]]))
-    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)  # ends: exclusive indices
-    for a, b in zip(starts, ends, strict=True):
-        lasted = t[b - 1] - t[a]
-        if lasted >= params.settling_hold - 1e-9 or b == t.size:
-            return float(t[a])
-    return None
+def compute_metrics(result: SimResult) -> dict[str, Any]:
+    """The figures of a recorded (or logged) run: :func:`score` over its ticks."""
+    mission, d = result.mission, result.definition
+    T, n = len(result.t), d.n_robots
 
+    def bodies(robots: Array, target: Array, obstacles: Array) -> Array:
+        parts = [robots.reshape(T, n, 3)]
+        if mission.target is not None:
+            parts.append(np.concatenate([target, np.zeros((T, 1))], axis=-1)[:, None])
+        if mission.obstacles:
+            parts.append(np.concatenate([obstacles, np.zeros((*obstacles.shape[:-1], 1))], axis=-1))
+        return np.ascontiguousarray(np.concatenate(parts, axis=1), dtype=np.float64)
 
-def _inside(error: NDArray[np.float64], d: ClusterDefinition, params: MetricsParams,
-            columns: list[int]) -> NDArray[np.bool_]:
-    tolerance = np.array([params.settling_position if d.units[k] == "m" else params.settling_angle
-                          for k in columns])
-    result: NDArray[np.bool_] = np.all(np.abs(np.nan_to_num(error[:, columns], nan=np.inf)) <= tolerance,
-                                       axis=1)
-    return result
-
-
-def _deformation(t: NDArray[np.float64], error: NDArray[np.float64], d: ClusterDefinition,
-                 params: MetricsParams, settling: float | None) -> dict[str, float | None]:
-    """After formation acquisition: total time the shape is outside tolerance (``deformed_time``) and the
-    longest single excursion, i.e. the time to recover from it (``recovery_time``)."""
-    if settling is None:
-        return {"deformed_time": None, "recovery_time": None}
-    shape = _inside(error, d, params, [d.index(v) for v in d.shape_variables])
-    out = ~shape & (t >= settling)
-    dt = float(t[1] - t[0]) if t.size > 1 else 0.0
-    edges = np.diff(np.concatenate([[0], out.astype(np.int8), [0]]))
-    lengths = (np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)) * dt
-    return {"deformed_time": float(out.sum() * dt),
-            "recovery_time": float(lengths.max()) if lengths.size else 0.0}
-
-
-def _obstacle_metrics(result: SimResult, poses: NDArray[np.float64]) -> dict[str, Any]:
-    """Per-obstacle minimum centre distance and clearance, and whether any avoidance region was entered.
-
-    ``obstacle_clearance`` is ``min (d_ai - r)`` over time and robots with d_ai the eq. 27 distance (m when
-    ν = ξ = 1); negative means a robot was inside that obstacle's avoidance region.
-    """
-    mission = result.mission
-    xy = poses[..., :2]                                          # (T, n, 2)
-    distances, clearances = [], []
-    for i, obstacle in enumerate(mission.obstacles):
-        center = result.obstacles[:, i][:, None, :]              # (T, 1, 2)
-        rel = xy - center
-        distances.append(_min(np.hypot(rel[..., 0], rel[..., 1])))
-        f = obstacle.field
-        d = np.hypot(rel[..., 0] / f.nu, rel[..., 1] / f.xi)
-        clearances.append(_min(d - f.avoidance))
-    field = mission.avoidance.target
-    target_clearance = None
-    if field is not None and np.any(np.isfinite(result.target)):
-        rel = xy - result.target[:, None, :]
-        d = np.hypot(rel[..., 0] / field.nu, rel[..., 1] / field.xi)
-        target_clearance = _min(d - field.avoidance)
-    return obstacle_summary(distances, clearances, target_clearance)
-
-
-def obstacle_summary(distances: list[float | None], clearances: list[float | None],
-                     target_clearance: float | None) -> dict[str, Any]:
-    """The obstacle keys of the metrics from each obstacle's minimum centre distance and clearance and
-    the target's clearance (None: no such figure)."""
-    entered = any(c is not None and c <= 0 for c in [*clearances, target_clearance])
-    known = [x for x in distances if x is not None]
-    return {"min_obstacle_distance": min(known) if known else None,
-            "obstacle_min_distance": distances,
-            "obstacle_clearance": clearances,
-            "target_clearance": target_clearance,
-            "entered_avoidance_region": bool(entered)}
-
-
-def status_ticks(counts: NDArray[np.int64]) -> dict[str, int]:
-    """``status_ticks``: the number of ticks in each controller status, from counts by status code."""
-    from clusterspace.result import STATUS_NAMES
-
-    return {name: int(c) for name, c in zip(STATUS_NAMES, counts, strict=True)}
+    sc = new_score(1, d.size, len(mission.obstacles))
+    _score_run(np.ascontiguousarray(result.t, dtype=np.float64), score_model(mission, d), d.kinematics, sc,
+               bodies(result.robots, result.target, result.obstacles),
+               bodies(result.measured_robots, result.measured_target, result.measured_obstacles),
+               np.ascontiguousarray(result.desired, dtype=np.float64), np.ascontiguousarray(result.status),
+               np.ascontiguousarray(result.stalled), np.ascontiguousarray(result.condition, dtype=np.float64))
+    dt = float(result.t[1] - result.t[0]) if T > 1 else 0.0
+    return episode_metrics(sc, 0, mission, d, float(result.t[-1]) if T else 0.0, T, dt, result.failure)

@@ -15,20 +15,9 @@ from numpy.typing import NDArray
 from clusterspace.clusters import ClusterDefinition
 from clusterspace.missions import Mission
 
-__all__ = ["STATUS_NAMES", "SimResult"]
+__all__ = ["SimResult"]
 
 Array = NDArray[np.float64]
-
-#: Controller status codes, per tick (``SimResult.status``).
-STATUS_NAMES: tuple[str, ...] = (
-    "ok",             # 0: fresh measurements, normal control
-    "held",           # 1: a measurement was lost; the observer and filters predict through it
-    "stale",          # 2: a measurement is older than tracker.stale_timeout: robots stopped
-    "near_singular",  # 3: κ_F(J) above control.condition_threshold: commands scaled down
-    "singular",       # 4: the measured configuration is singular: robots stopped
-    "stalled",        # 5: a robot is held in a local minimum of the avoidance field: escaping
-)
-OK, HELD, STALE, NEAR_SINGULAR, SINGULAR, STALLED = range(len(STATUS_NAMES))
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
@@ -49,7 +38,7 @@ class SimResult:
     measured_obstacles: Array    # (T, k, 2) measured obstacle positions (NaN where lost)
     target_estimate: Array       # (T, 4) filtered target (x, y, vx, vy) for now (latency compensated)
     commands: Array              # (T, n, 3) body commands (v_forward, v_lateral, ω) sent to the robots
-    status: NDArray[np.int8]     # (T,) index into STATUS_NAMES
+    status: NDArray[np.int8]     # (T,) index into clusterspace.status.STATUS_NAMES
     condition: Array             # (T,) κ_F of J at the measured configuration
     stalled: NDArray[np.bool_]   # (T, n) robots held in a local minimum of the avoidance field
     metrics: dict[str, Any]

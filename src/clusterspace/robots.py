@@ -1,64 +1,139 @@
 """Robot models: differential-drive (unicycle) and holonomic, with speed and acceleration limits.
 
-Array convention: robot poses are ``(..., n, 3)`` as ``(x, y, θ)`` (m, m, rad) — the robot-space vector
-``(..., 3n)`` reshaped; body velocities are ``(..., n, 3)`` as ``(v_forward, v_lateral, ω)`` (m/s, m/s,
-rad/s) in the robot's frame — a ROS ``geometry_msgs/Twist`` (linear.x, linear.y, angular.z). A
-differential-drive robot's lateral velocity is always 0. Every function broadcasts over leading batch
-axes.
+Array convention: robot poses are ``(n, 3)`` as ``(x, y, θ)`` (m, m, rad) — the robot-space vector
+``(3n,)`` reshaped; body velocities are ``(n, 3)`` as ``(v_forward, v_lateral, ω)`` (m/s, m/s, rad/s)
+in the robot's frame — a ROS ``geometry_msgs/Twist`` (linear.x, linear.y, angular.z). A
+differential-drive robot's lateral velocity is always 0.
 
 Default limits follow the Pioneer 3-DX (MobileRobots Inc., the paper's robots, Fig. 5): its data sheet
 gives a top speed of 1.2 m/s and a rotation speed of 300 °/s; the accelerations default to 0.3 m/s² and
 100 °/s², the defaults of the robot's ARIA controller. Missions usually set lower speeds (the paper's
 experiments move slowly); the built-in missions use 0.5 m/s and 2 rad/s.
+
+The kernels work on one episode's arrays in place (:mod:`clusterspace._jit`); :class:`Limits` is what
+they read of :class:`RobotParams`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from clusterspace._jit import kernel
 from clusterspace.angles import wrap
+from clusterspace.parameters import choice, flag, number, rate, validate
+from clusterspace.scalars import clip, hypot, maximum, scale_to
 
-__all__ = ["MODELS", "RobotParams", "cap_norm", "heading_control", "integrate", "limit_commands",
-           "limit_speed"]
+__all__ = ["MODELS", "Limits", "RobotParams", "heading_loop", "integrate", "limit_commands", "limit_speed"]
 
 Array = NDArray[np.float64]
 Model = Literal["differential_drive", "holonomic"]
 MODELS: tuple[Model, ...] = ("differential_drive", "holonomic")
 
 
+class Limits(NamedTuple):
+    """The kernels' view of :class:`RobotParams`."""
+
+    max_speed: float
+    max_turn_rate: float
+    max_acceleration: float
+    max_angular_acceleration: float
+    heading_gain: float
+    holonomic: bool
+    allow_reverse: bool
+
+
 @dataclasses.dataclass(frozen=True)
 class RobotParams:
     """Limits and inner-loop settings of every robot in the cluster (all robots alike)."""
 
-    model: Model = "differential_drive"
-    max_speed: float = 1.2                              # m/s, |(v_forward, v_lateral)|
-    max_turn_rate: float = math.radians(300.0)          # rad/s, |ω|
-    max_acceleration: float = 0.3                       # m/s², of the linear body velocity
-    max_angular_acceleration: float = math.radians(100.0)  # rad/s²
-    heading_gain: float = 3.0                           # 1/s, inner heading loop ω = k (ψ - θ)
-    allow_reverse: bool = True                          # differential drive may drive backwards
+    model: Model = choice("differential_drive", MODELS,
+                          "differential drive: unicycle, no lateral velocity, an inner heading loop per robot, "
+                          "φi not regulated (paper Sec. II-C). Holonomic: the world velocity is applied "
+                          "directly and φi are regulated")
+    max_speed: float = number(1.2, "m/s", "limit on the magnitude of each robot's linear velocity (forward and "
+                              "lateral together); also the cap of the avoidance velocity and the bound of the "
+                              "formation-preserving scaling", sign="positive")
+    max_turn_rate: float = rate(math.radians(300.0), "limit on the magnitude of each robot's yaw rate ω",
+                                sign="positive")
+    max_acceleration: float = number(0.3, "m/s²", "limit on the change of the linear body velocity (as a "
+                                     "vector) per second", sign="positive")
+    max_angular_acceleration: float = rate(math.radians(100.0), "limit on the change of ω per second (read like "
+                                           "a rate: a number is rad/s², \"100deg\" or \"100deg/s\" is 100 °/s²)",
+                                           sign="positive", unit="rad/s²")
+    heading_gain: float = number(3.0, "1/s", "differential drive: inner heading loop ω = k (ψ − θ), ψ the "
+                                 "direction of the desired velocity; unused by holonomic robots", sign="positive")
+    allow_reverse: bool = flag(True, "differential drive: a robot may face ψ + π and back up when that needs "
+                               "the smaller turn; with false it only drives forward")
 
     def __post_init__(self) -> None:
-        if self.model not in MODELS:
-            raise ValueError(f"robot model must be one of {', '.join(MODELS)}, got {self.model!r}")
-        for name in ("max_speed", "max_turn_rate", "max_acceleration", "max_angular_acceleration",
-                     "heading_gain"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        validate(self)
+
+    def limits(self) -> Limits:
+        """What the kernels read."""
+        return Limits(self.max_speed, self.max_turn_rate, self.max_acceleration, self.max_angular_acceleration,
+                      self.heading_gain, self.model == "holonomic", self.allow_reverse)
 
 
-def heading_control(poses: Array, velocity: Array, params: RobotParams) -> Array:
-    """Turn desired world velocities into body commands; the inner heading loop (paper Sec. II-C).
+@kernel()
+def limit_speed(v: float, lateral: float, omega: float, limits: Limits) -> tuple[float, float, float]:
+    """A body command with its linear velocity capped at ``max_speed`` (keeping its direction) and
+    ``|ω|`` at ``max_turn_rate``."""
+    v, lateral = scale_to(v, lateral, limits.max_speed)
+    return v, lateral, clip(omega, -limits.max_turn_rate, limits.max_turn_rate)
 
-    ``poses`` ``(..., n, 3)``; ``velocity`` ``(..., n, 3)`` the desired ``(ẋ, ẏ, θ̇)`` of each robot in the
-    world frame. Returns body commands ``(..., n, 3)`` = ``(v_forward, v_lateral, ω)`` before limits
-    (see :func:`limit_commands`).
+
+@kernel()
+def limit_commands(command: Array, velocity: Array, limits: Limits, dt: float) -> None:
+    """``velocity (n, 3)``, the body velocities now, moved toward ``command (n, 3)`` within the limits
+    over a step ``dt`` (s), in place.
+
+    The command is first limited by :func:`limit_speed`; then the change of the linear velocity
+    ``(v_forward, v_lateral)`` is limited to ``max_acceleration · dt`` (as a vector, keeping its
+    direction) and that of ω to ``max_angular_acceleration · dt``.
+    """
+    step = limits.max_acceleration * dt
+    dw = limits.max_angular_acceleration * dt
+    for i in range(command.shape[0]):
+        v, lateral, omega = limit_speed(command[i, 0], command[i, 1], command[i, 2], limits)
+        p0, p1, p2 = velocity[i, 0], velocity[i, 1], velocity[i, 2]
+        c0, c1 = scale_to(v - p0, lateral - p1, step)
+        velocity[i, 0] = p0 + c0
+        velocity[i, 1] = p1 + c1
+        velocity[i, 2] = clip(omega, p2 - dw, p2 + dw)
+
+
+@kernel()
+def integrate(poses: Array, body: Array, dt: float) -> None:
+    """Poses ``(n, 3)`` moved in place with constant body velocities ``(n, 3)`` for ``dt`` (s).
+
+    Exact for a constant body twist ``(v_forward, v_lateral, ω)`` (a circular arc; a straight line when
+    ω = 0), so it serves both models: the chord of the arc is ``dt·sinc(Δ/2)·(vf, vl)`` rotated by
+    ``θ + Δ/2`` with Δ = ω dt, well conditioned as Δ -> 0. Yaws are wrapped to [-π, π).
+    """
+    for i in range(poses.shape[0]):
+        theta = poses[i, 2]
+        vf, vl, omega = body[i, 0], body[i, 1], body[i, 2]
+        half = 0.5 * omega * dt
+        y = math.pi * (half / math.pi)  # np.sinc(half / π), as numpy computes it
+        if y == 0.0:
+            y = 2.220446049250313e-16
+        scale = dt * (math.sin(y) / y)
+        mid = theta + half
+        c, s = math.cos(mid), math.sin(mid)
+        poses[i, 0] = poses[i, 0] + scale * (vf * c - vl * s)
+        poses[i, 1] = poses[i, 1] + scale * (vf * s + vl * c)
+        poses[i, 2] = wrap(theta + 2.0 * half)
+
+
+@kernel()
+def heading_loop(theta: float, wx: float, wy: float, wz: float, limits: Limits) -> tuple[float, float, float]:
+    """The inner heading loop (paper Sec. II-C): a desired world velocity ``(ẋ, ẏ, θ̇)`` of a robot of
+    yaw ``theta`` as a body command ``(v_forward, v_lateral, ω)``, before limits.
 
     Differential drive (``v_lateral = 0``, θ̇ ignored: the cluster does not regulate φi): the robot
     turns toward the desired direction ψ = atan2(ẏ, ẋ) with ``ω = k (ψ - θ)`` and drives with the
@@ -66,67 +141,15 @@ def heading_control(poses: Array, velocity: Array, params: RobotParams) -> Array
     ``allow_reverse`` it may face ψ + π instead and back up, whichever needs the smaller turn. A robot asked
     to stand still does not turn. Holonomic: the world velocity rotated into the body frame, ω = θ̇.
     """
-    theta = poses[..., 2]
-    vx, vy = velocity[..., 0], velocity[..., 1]
-    c, s = np.cos(theta), np.sin(theta)
-    forward = vx * c + vy * s
-    if params.model == "holonomic":
-        return np.stack([forward, -vx * s + vy * c, velocity[..., 2]], axis=-1)
-    error = wrap(np.arctan2(vy, vx) - theta)
-    if params.allow_reverse:
-        error = np.where(np.abs(error) > math.pi / 2, wrap(error + math.pi), error)
+    c, s = math.cos(theta), math.sin(theta)
+    forward = wx * c + wy * s
+    if limits.holonomic:
+        return forward, -wx * s + wy * c, wz
+    error = wrap(math.atan2(wy, wx) - theta)
+    if limits.allow_reverse:
+        if abs(error) > math.pi / 2:
+            error = wrap(error + math.pi)
     else:
-        forward = np.maximum(forward, 0.0)
-    moving = np.hypot(vx, vy) > 1e-9
-    omega = np.where(moving, params.heading_gain * error, 0.0)
-    return np.stack([forward, np.zeros_like(forward), omega], axis=-1)
-
-
-def cap_norm(v: Array, limit: float) -> Array:
-    """Planar vectors ``v`` ``(..., 2)`` scaled down, keeping their direction, to a length of at most
-    ``limit`` (a new array)."""
-    size = np.hypot(v[..., 0], v[..., 1])
-    capped: Array = v * np.minimum(1.0, limit / np.maximum(size, 1e-300))[..., None]
-    return capped
-
-
-def limit_speed(command: Array, params: RobotParams) -> Array:
-    """Body commands ``(..., 3)`` with the linear velocity capped at ``max_speed`` (keeping its direction)
-    and ``|ω|`` at ``max_turn_rate`` (a new array)."""
-    out = np.array(command, dtype=np.float64, copy=True)
-    out[..., :2] = cap_norm(out[..., :2], params.max_speed)
-    out[..., 2] = np.clip(out[..., 2], -params.max_turn_rate, params.max_turn_rate)
-    return out
-
-
-def limit_commands(command: Array, previous: Array, params: RobotParams, dt: float) -> Array:
-    """Body commands ``(..., n, 3)`` after speed and acceleration limits over a step ``dt`` (s).
-
-    The linear velocity ``(v_forward, v_lateral)`` is limited in magnitude to ``max_speed`` keeping its
-    direction, and ``|ω|`` to ``max_turn_rate``; then the change from ``previous`` (the body velocity now)
-    is limited to ``max_acceleration · dt`` (linear, as a vector) and ``max_angular_acceleration · dt``.
-    """
-    out = limit_speed(command, params)
-    change = cap_norm(out[..., :2] - previous[..., :2], params.max_acceleration * dt)
-    out[..., :2] = previous[..., :2] + change
-    dw = params.max_angular_acceleration * dt
-    out[..., 2] = np.clip(out[..., 2], previous[..., 2] - dw, previous[..., 2] + dw)
-    return out
-
-
-def integrate(poses: Array, body: Array, dt: float) -> Array:
-    """Poses ``(..., n, 3)`` after moving with constant body velocity ``(..., n, 3)`` for ``dt`` (s).
-
-    Exact for a constant body twist ``(v_forward, v_lateral, ω)`` (a circular arc; a straight line when
-    ω = 0), so it serves both models. Yaws are wrapped to [-π, π).
-    """
-    theta = poses[..., 2]
-    vf, vl, omega = body[..., 0], body[..., 1], body[..., 2]
-    # The chord of the arc is dt·sinc(Δ/2)·(vf, vl) rotated by θ + Δ/2: exact, well conditioned as Δ -> 0.
-    half = 0.5 * omega * dt
-    scale = dt * np.sinc(half / math.pi)
-    mid = theta + half
-    c, s = np.cos(mid), np.sin(mid)
-    return np.stack([poses[..., 0] + scale * (vf * c - vl * s),
-                     poses[..., 1] + scale * (vf * s + vl * c),
-                     wrap(theta + 2.0 * half)], axis=-1)
+        forward = maximum(forward, 0.0)
+    omega = limits.heading_gain * error if hypot(wx, wy) > 1e-9 else 0.0
+    return forward, 0.0, omega

@@ -22,13 +22,9 @@ Singular configuration: ``d = 0`` (the robots coincide; θc undefined).
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
-
-import numpy as np
-from numpy.typing import NDArray
 
 from clusterspace.clusters.codegen import SymbolicCluster
-from clusterspace.clusters.definition import SINGULAR_TOLERANCE, ClusterDefinition
+from clusterspace.clusters.definition import ClusterDefinition
 
 __all__ = ["VARIABLES", "definition", "symbolic"]
 
@@ -57,38 +53,24 @@ def symbolic() -> SymbolicCluster:
         xc + hx, yc + hy, f1 - tc,
         xc - hx, yc - hy, f2 - tc,
     ]
-    return SymbolicCluster(robot=robot, cluster=cluster, forward=forward, inverse=inverse,
-                           source="clusterspace.clusters.pair.symbolic")
-
-
-def _robot_singularities(R: NDArray[np.float64]) -> Sequence[tuple[str, NDArray[np.bool_]]]:
-    r1, r2 = R[..., 0:2], R[..., 3:5]
-    return [
-        ("d = 0 (robots 1 and 2 coincide, θc undefined)",
-         np.hypot(*np.moveaxis(r1 - r2, -1, 0)) <= SINGULAR_TOLERANCE),
-    ]
-
-
-def _cluster_singularities(C: NDArray[np.float64]) -> Sequence[tuple[str, NDArray[np.bool_]]]:
-    return [
-        ("d <= 0 (d is the distance between robots 1 and 2 and must be positive)",
-         C[..., 5] <= SINGULAR_TOLERANCE),
-    ]
+    return SymbolicCluster(
+        robot=robot, cluster=cluster, forward=forward, inverse=inverse, source="clusterspace.clusters.pair.symbolic",
+        robot_singularities=[("d = 0 (robots 1 and 2 coincide, θc undefined)",
+                              sp.sqrt((x1 - x2)**2 + (y1 - y2)**2))],
+        cluster_singularities=[("d <= 0 (d is the distance between robots 1 and 2 and must be positive)", d)])
 
 
 @functools.cache
 def definition() -> ClusterDefinition:
-    """The pair cluster definition (built once)."""
+    """The pair cluster definition (compiled once)."""
     from clusterspace.clusters._generated import pair as gen
 
-    return ClusterDefinition.from_generated(
-        gen,
+    return ClusterDefinition.compile(
+        vars(gen),
         name="pair",
         n_robots=2,
         variables=VARIABLES,
         units=UNITS,
         shape_variables=("d",),
         description="2-robot cluster: frame at the midpoint, Y_c toward robot 1; shape d, the separation.",
-        robot_singularities=_robot_singularities,
-        cluster_singularities=_cluster_singularities,
     )

@@ -28,8 +28,8 @@ Inverse kinematics: robot i (i < n) lies at the counter-clockwise angle ``ωi = 
 as seen from the centroid (``a1 = 0``), so ``ui = ri (cos ωi, sin ωi)``; ``Pi = c + ui``,
 ``Pn = c - Σ_{i<n} ui`` and ``θi = φi - θc``.
 
-Jacobians are written by hand (sympy would be slow and the generated code huge for n up to 24 and
-beyond). With ``ei = ui/ri`` and ``vi = (-uiy, uix)/ri²`` (the gradients of ri and of the direction
+The kinematics are written by hand as loops over the robots, one set of compiled functions for every n
+(sympy would be slow and the generated code huge for n up to 24 and beyond). With ``ei = ui/ri`` and ``vi = (-uiy, uix)/ri²`` (the gradients of ri and of the direction
 ``ψi = atan2(uiy, uix)`` with respect to ui), and ``∂ui/∂Pj = (δij - 1/n) I``::
 
     ∂θc/∂Pj = -v1 (δ1j - 1/n)                     (θc = π/2 - ψ1; φi has the same position derivative)
@@ -48,11 +48,11 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
 
+from clusterspace._jit import kernel
 from clusterspace.angles import wrap
 from clusterspace.clusters.definition import SINGULAR_TOLERANCE, ClusterDefinition
 
@@ -95,142 +95,203 @@ def regular_shape(n: int, radius: float) -> tuple[float, ...]:
     return tuple(shape)
 
 
-class _Indices:
-    """Index arrays of one n: where each robot and cluster quantity sits in its vector."""
+# -- the functions of one configuration (clusters.abi), for any n: n = len(V) // 3 -------------------------
+# Cluster-vector index of r1 is 3 + n; of robot i's (ri, ai) for i = 2..n-1 (0-based k = i - 1 = 1..n-2),
+# 3 + n + 2k - 1 and 3 + n + 2k.
 
-    def __init__(self, n: int) -> None:
-        robots = np.arange(n)
-        self.n = n
-        self.x = 3 * robots                 # robot-space columns of xi, yi, θi
-        self.y = 3 * robots + 1
-        self.theta = 3 * robots + 2
-        self.phi = 3 + robots               # cluster-space rows of φi
-        # r1 at 3 + n; (ri, ai) for i = 2..n-1 (0-based k = 1..n-2) at 3 + n + 2k - 1 and 3 + n + 2k.
-        k = np.arange(1, n - 1)
-        self.radius = np.concatenate(([3 + n], 3 + n + 2 * k - 1))   # n - 1 entries, robots 1..n-1
-        self.angle = 3 + n + 2 * k                                    # n - 2 entries, robots 2..n-1
+@kernel()
+def _radius_index(n: int, k: int) -> int:
+    return 3 + n if k == 0 else 3 + n + 2 * k - 1
 
 
-def _offsets(R: Array, n: int) -> tuple[Array, Array]:
-    """Centroid (..., 2) and offsets ui = Pi - c (..., n, 2) of robot poses (..., 3n)."""
-    P = R.reshape(*R.shape[:-1], n, 3)[..., :2]
-    c = P.mean(axis=-2)
-    return c, P - c[..., None, :]
+@kernel()
+def _centroid(V: Array) -> tuple[float, float]:
+    n = V.shape[0] // 3
+    cx, cy = 0.0, 0.0
+    for i in range(n):
+        cx += V[3 * i]
+        cy += V[3 * i + 1]
+    return cx / n, cy / n
 
 
-def _forward(R: Array, idx: _Indices) -> Array:
-    n = idx.n
-    c, u = _offsets(R, n)
-    ux, uy = u[..., 0], u[..., 1]
-    theta_c = np.arctan2(ux[..., 0], uy[..., 0])
-    out = np.empty(R.shape)
-    out[..., 0:2] = c
-    out[..., 2] = theta_c
-    out[..., idx.phi] = R[..., idx.theta] + theta_c[..., None]
-    out[..., idx.radius] = np.hypot(ux[..., :n - 1], uy[..., :n - 1])
-    u1x, u1y = ux[..., :1], uy[..., :1]
-    vx, vy = ux[..., 1:n - 1], uy[..., 1:n - 1]
-    out[..., idx.angle] = np.arctan2(u1x * vy - u1y * vx, u1x * vx + u1y * vy)
-    return out
+def forward_one(V: Array, out: Array) -> None:
+    """Forward kinematics (see the module docstring); angles unwrapped."""
+    n = V.shape[0] // 3
+    cx, cy = _centroid(V)
+    u1x, u1y = V[0] - cx, V[1] - cy
+    theta_c = math.atan2(u1x, u1y)
+    out[0], out[1], out[2] = cx, cy, theta_c
+    for i in range(n):
+        out[3 + i] = V[3 * i + 2] + theta_c
+    out[3 + n] = math.sqrt(u1x * u1x + u1y * u1y)
+    for k in range(1, n - 1):
+        ux, uy = V[3 * k] - cx, V[3 * k + 1] - cy
+        out[3 + n + 2 * k - 1] = math.sqrt(ux * ux + uy * uy)
+        out[3 + n + 2 * k] = math.atan2(u1x * uy - u1y * ux, u1x * ux + u1y * uy)
 
 
-def _polar(C: Array, idx: _Indices) -> tuple[Array, Array]:
-    """Radii (..., n-1) and directions ωi (..., n-1) (CCW from +x) of robots 1..n-1 about the centroid."""
-    radii = C[..., idx.radius]
-    a = np.concatenate((np.zeros((*C.shape[:-1], 1)), C[..., idx.angle]), axis=-1)
-    omega = (math.pi / 2 - C[..., 2])[..., None] + a
-    return radii, omega
+@kernel()
+def _direction(V: Array, n: int, k: int) -> float:
+    """ωk: the counter-clockwise direction of robot k (0-based, k < n - 1) from the centroid."""
+    a = 0.0 if k == 0 else V[3 + n + 2 * k]
+    return math.pi / 2 - V[2] + a
 
 
-def _inverse(C: Array, idx: _Indices) -> Array:
-    n = idx.n
-    radii, omega = _polar(C, idx)
-    u = np.empty((*C.shape[:-1], n, 2))
-    u[..., :n - 1, 0] = radii * np.cos(omega)
-    u[..., :n - 1, 1] = radii * np.sin(omega)
-    u[..., n - 1, :] = -u[..., :n - 1, :].sum(axis=-2)
-    out = np.empty(C.shape)
-    out[..., idx.x] = C[..., 0:1] + u[..., 0]
-    out[..., idx.y] = C[..., 1:2] + u[..., 1]
-    out[..., idx.theta] = C[..., idx.phi] - C[..., 2:3]
-    return out
+def inverse_one(V: Array, guess: Array, out: Array) -> float:
+    """Inverse kinematics (closed form: ``guess`` is not used; returns the residual 0)."""
+    n = V.shape[0] // 3
+    sx, sy = 0.0, 0.0
+    for k in range(n - 1):
+        r, w = V[_radius_index(n, k)], _direction(V, n, k)
+        ux, uy = r * math.cos(w), r * math.sin(w)
+        out[3 * k], out[3 * k + 1] = V[0] + ux, V[1] + uy
+        sx += ux
+        sy += uy
+    out[3 * (n - 1)], out[3 * (n - 1) + 1] = V[0] - sx, V[1] - sy
+    for i in range(n):
+        out[3 * i + 2] = V[3 + i] - V[2]
+    return 0.0
 
 
-def _jacobian(R: Array, idx: _Indices) -> Array:
-    n = idx.n
-    _, u = _offsets(R, n)
-    u = u[..., :n - 1, :]                # robot n has no polar coordinates (and may sit on the centroid)
-    r2 = np.sum(u * u, axis=-1)                                     # (..., n-1)
-    e = u / np.sqrt(r2)[..., None]                                  # ∂ri/∂ui
-    v = np.stack((-u[..., 1], u[..., 0]), axis=-1) / r2[..., None]  # ∂ψi/∂ui
-    eye = np.eye(n)
-    # Gradients with respect to the offsets uj, then through ∂uj/∂Pk = (δjk - 1/n) I: subtract the mean
-    # over robots (the centroid moves with every robot).
-    g_theta = -eye[0][:, None] * v[..., None, 0, :]                             # (..., n, 2)
-    g_radius = eye[:n - 1, :, None] * e[..., None, :]                           # (..., n-1, n, 2)
-    g_angle = eye[1:n - 1, :, None] * v[..., 1:, None, :]                       # (..., n-2, n, 2)
-    g_angle[..., :, 0, :] -= v[..., None, 0, :]
-    g_theta = g_theta - g_theta.mean(axis=-2, keepdims=True)
-    g_radius = g_radius - g_radius.mean(axis=-2, keepdims=True)
-    g_angle = g_angle - g_angle.mean(axis=-2, keepdims=True)
-
-    out = np.zeros((*R.shape, R.shape[-1]))
-    out[..., 0, idx.x] = 1.0 / n
-    out[..., 1, idx.y] = 1.0 / n
-    rows_theta = np.concatenate(([2], idx.phi))[:, None]             # θc and every φi
-    out[..., rows_theta, idx.x[None, :]] = g_theta[..., None, :, 0]
-    out[..., rows_theta, idx.y[None, :]] = g_theta[..., None, :, 1]
-    out[..., idx.phi, idx.theta] = 1.0
-    out[..., idx.radius[:, None], idx.x[None, :]] = g_radius[..., 0]
-    out[..., idx.radius[:, None], idx.y[None, :]] = g_radius[..., 1]
-    out[..., idx.angle[:, None], idx.x[None, :]] = g_angle[..., 0]
-    out[..., idx.angle[:, None], idx.y[None, :]] = g_angle[..., 1]
-    return out
+@kernel()
+def _gradients(V: Array, k: int, cx: float, cy: float) -> tuple[float, float, float, float]:
+    """Robot k's ``ek = uk/rk`` and ``vk = (-uky, ukx)/rk²`` (gradients of rk and of its direction)."""
+    ux, uy = V[3 * k] - cx, V[3 * k + 1] - cy
+    r2 = ux * ux + uy * uy
+    r = math.sqrt(r2)
+    return ux / r, uy / r, -uy / r2, ux / r2
 
 
-def _inverse_jacobian(C: Array, idx: _Indices) -> Array:
-    n = idx.n
-    radii, omega = _polar(C, idx)
-    cos, sin = np.cos(omega), np.sin(omega)
-    wx, wy = -radii * sin, radii * cos                  # ∂ui/∂ai; ∂ui/∂θc = -wi
-    out = np.zeros((*C.shape, C.shape[-1]))
-    out[..., idx.x, 0] = 1.0
-    out[..., idx.y, 1] = 1.0
-    # θc: robots 1..n-1 move by -wi, robot n by +Σ wi; every yaw θi = φi - θc.
-    out[..., idx.x[:n - 1], 2] = -wx
-    out[..., idx.y[:n - 1], 2] = -wy
-    out[..., idx.x[n - 1], 2] = wx.sum(axis=-1)
-    out[..., idx.y[n - 1], 2] = wy.sum(axis=-1)
-    out[..., idx.theta, 2] = -1.0
-    out[..., idx.theta, idx.phi] = 1.0
-    # ri moves robot i along ei and robot n the opposite way; likewise ai along wi.
-    out[..., idx.x[:n - 1], idx.radius] = cos
-    out[..., idx.y[:n - 1], idx.radius] = sin
-    out[..., idx.x[n - 1], idx.radius] = -cos
-    out[..., idx.y[n - 1], idx.radius] = -sin
-    out[..., idx.x[1:n - 1], idx.angle] = wx[..., 1:]
-    out[..., idx.y[1:n - 1], idx.angle] = wy[..., 1:]
-    out[..., idx.x[n - 1], idx.angle] = -wx[..., 1:]
-    out[..., idx.y[n - 1], idx.angle] = -wy[..., 1:]
-    return out
+def jacobian_one(V: Array, out: Array) -> None:
+    """``dC/dR (3n, 3n)``: each row's gradient with respect to the offsets uj, minus its mean over the
+    robots (the centroid moves with every robot)."""
+    n = V.shape[0] // 3
+    cx, cy = _centroid(V)
+    for r in range(3 * n):
+        for c in range(3 * n):
+            out[r, c] = 0.0
+    _, _, v1x, v1y = _gradients(V, 0, cx, cy)
+    for j in range(n):
+        d0 = (1.0 if j == 0 else 0.0) - 1.0 / n
+        out[0, 3 * j] = 1.0 / n
+        out[1, 3 * j + 1] = 1.0 / n
+        for row in range(2, 3 + n):  # θc, and every φi through θc
+            out[row, 3 * j] = -v1x * d0
+            out[row, 3 * j + 1] = -v1y * d0
+        out[3 + j, 3 * j + 2] = 1.0
+    for k in range(n - 1):
+        ex, ey, vx, vy = _gradients(V, k, cx, cy)
+        radius_row = _radius_index(n, k)
+        for j in range(n):
+            dk = (1.0 if j == k else 0.0) - 1.0 / n
+            out[radius_row, 3 * j] = ex * dk
+            out[radius_row, 3 * j + 1] = ey * dk
+            if k > 0:  # ak = ψk - ψ1
+                d0 = (1.0 if j == 0 else 0.0) - 1.0 / n
+                out[3 + n + 2 * k, 3 * j] = vx * dk - v1x * d0
+                out[3 + n + 2 * k, 3 * j + 1] = vy * dk - v1y * d0
 
 
-def _robot_singularities(R: Array, idx: _Indices) -> Sequence[tuple[str, NDArray[np.bool_]]]:
-    _, u = _offsets(R, idx.n)
-    at_centroid = np.hypot(u[..., 0], u[..., 1]) <= SINGULAR_TOLERANCE
-    checks = [("r1 = 0 (robot 1 at the centroid, θc undefined)", at_centroid[..., 0])]
-    checks += [(f"r{i} = 0 (robot {i} at the centroid, a{i} undefined)", at_centroid[..., i - 1])
-               for i in range(2, idx.n)]
-    return checks
+def jacobian_norm2_one(V: Array) -> float:
+    """‖dC/dR‖²_F without the matrix: a row whose offset gradients are gj has position gradients
+    ``gj - mean(g)``, of squared norm ``Σ|gj|² - |Σgj|²/n``."""
+    n = V.shape[0] // 3
+    cx, cy = _centroid(V)
+    _, _, v1x, v1y = _gradients(V, 0, cx, cy)
+    v1 = v1x * v1x + v1y * v1y
+    total = 2.0 / n + (n + 1) * (1.0 - 1.0 / n) * v1 + n + (n - 1) * (1.0 - 1.0 / n)
+    for k in range(1, n - 1):
+        _, _, vx, vy = _gradients(V, k, cx, cy)
+        total += vx * vx + vy * vy + v1 - ((vx - v1x) ** 2 + (vy - v1y) ** 2) / n
+    return total
 
 
-def _cluster_singularities(C: Array, idx: _Indices) -> Sequence[tuple[str, NDArray[np.bool_]]]:
-    small = C[..., idx.radius] <= SINGULAR_TOLERANCE
-    checks = [("r1 <= 0 (r1 is robot 1's distance from the centroid and must be positive)",
-               small[..., 0])]
-    checks += [(f"r{i} <= 0 (r{i} is robot {i}'s distance from the centroid and must be positive)",
-                small[..., i - 1]) for i in range(2, idx.n)]
-    return checks
+def inverse_jacobian_one(V: Array, guess: Array, out: Array) -> None:
+    """``dR/dC (3n, 3n)``: with ``wk = rk (-sin ωk, cos ωk)``, ∂uk/∂rk = (cos ωk, sin ωk), ∂uk/∂ak = wk,
+    ∂uk/∂θc = -wk, and robot n moving opposite to the sum of the others."""
+    n = V.shape[0] // 3
+    last = n - 1
+    for r in range(3 * n):
+        for c in range(3 * n):
+            out[r, c] = 0.0
+    sx, sy = 0.0, 0.0
+    for k in range(n - 1):
+        r, w = V[_radius_index(n, k)], _direction(V, n, k)
+        cos, sin = math.cos(w), math.sin(w)
+        wx, wy = -r * sin, r * cos
+        out[3 * k, 2], out[3 * k + 1, 2] = -wx, -wy
+        sx += wx
+        sy += wy
+        column = _radius_index(n, k)
+        out[3 * k, column], out[3 * k + 1, column] = cos, sin
+        out[3 * last, column], out[3 * last + 1, column] = -cos, -sin
+        if k > 0:
+            column = 3 + n + 2 * k
+            out[3 * k, column], out[3 * k + 1, column] = wx, wy
+            out[3 * last, column], out[3 * last + 1, column] = -wx, -wy
+    out[3 * last, 2], out[3 * last + 1, 2] = sx, sy
+    for i in range(n):
+        out[3 * i, 0] = 1.0
+        out[3 * i + 1, 1] = 1.0
+        out[3 * i + 2, 2] = -1.0
+        out[3 * i + 2, 3 + i] = 1.0
+
+
+def inverse_jacobian_apply_one(R: Array, V: Array, u: Array, out: Array) -> float:
+    """``out = dR/dC(V) · u`` from the columns of :func:`inverse_jacobian_one` (its nonzero entries
+    only); returns ‖dR/dC‖²_F."""
+    n = V.shape[0] // 3
+    last = n - 1
+    for i in range(n):
+        out[3 * i] = u[0]
+        out[3 * i + 1] = u[1]
+        out[3 * i + 2] = u[3 + i] - u[2]
+    total = 4.0 * n
+    sx, sy = 0.0, 0.0
+    for k in range(n - 1):
+        column = _radius_index(n, k)
+        r, w = V[column], _direction(V, n, k)
+        cos, sin = math.cos(w), math.sin(w)
+        wx, wy = -r * sin, r * cos
+        dx = -wx * u[2] + cos * u[column]
+        dy = -wy * u[2] + sin * u[column]
+        total += r * r + 2.0
+        if k > 0:
+            a = u[3 + n + 2 * k]
+            dx += wx * a
+            dy += wy * a
+            total += 2.0 * r * r
+        out[3 * k] += dx
+        out[3 * k + 1] += dy
+        out[3 * last] -= dx
+        out[3 * last + 1] -= dy
+        sx += wx
+        sy += wy
+    return total + sx * sx + sy * sy
+
+
+def robot_singular_one(V: Array) -> int:
+    """0, or ``k + 1`` when robot k + 1 (of robots 1..n-1) is at the centroid."""
+    n = V.shape[0] // 3
+    cx, cy = _centroid(V)
+    for k in range(n - 1):
+        if math.sqrt((V[3 * k] - cx) ** 2 + (V[3 * k + 1] - cy) ** 2) <= SINGULAR_TOLERANCE:
+            return k + 1
+    return 0
+
+
+def cluster_singular_one(V: Array) -> int:
+    """0, or ``k + 1`` when the radius of robot k + 1 (of robots 1..n-1) is not positive."""
+    n = V.shape[0] // 3
+    for k in range(n - 1):
+        if V[_radius_index(n, k)] <= SINGULAR_TOLERANCE:
+            return k + 1
+    return 0
+
+
+_FUNCTIONS = {f.__name__: f for f in (forward_one, inverse_one, jacobian_one, inverse_jacobian_one,
+                                      jacobian_norm2_one, inverse_jacobian_apply_one, robot_singular_one,
+                                      cluster_singular_one)}
 
 
 @functools.cache
@@ -238,20 +299,17 @@ def definition(n: int) -> ClusterDefinition:
     """The n-robot polygon cluster definition (built once per n); ``ValueError`` if n < 3."""
     _check_n(n)
     n = int(n)
-    idx = _Indices(n)
-    variables = variable_names(n)
-    return ClusterDefinition(
+    robot_conditions = ["r1 = 0 (robot 1 at the centroid, θc undefined)",
+                        *(f"r{i} = 0 (robot {i} at the centroid, a{i} undefined)" for i in range(2, n))]
+    cluster_conditions = [f"r{i} <= 0 (r{i} is robot {i}'s distance from the centroid and must be positive)"
+                          for i in range(1, n)]
+    return ClusterDefinition.compile(
+        {**_FUNCTIONS, "ROBOT_CONDITIONS": robot_conditions, "CLUSTER_CONDITIONS": cluster_conditions},
         name="polygon",
         n_robots=n,
-        variables=variables,
+        variables=variable_names(n),
         units=("m", "m", "rad", *("rad",) * n, "m", *("m", "rad") * (n - 2)),
         shape_variables=shape_variable_names(n),
         description=f"{n}-robot polygon cluster: frame at the centroid, Y_c toward robot 1; shape r1 and "
                     f"the polar coordinates (ri, ai) of robots 2..{n - 1} about the centroid.",
-        raw_forward=functools.partial(_forward, idx=idx),
-        raw_inverse=functools.partial(_inverse, idx=idx),
-        raw_jacobian=functools.partial(_jacobian, idx=idx),
-        raw_inverse_jacobian=functools.partial(_inverse_jacobian, idx=idx),
-        robot_singularities=functools.partial(_robot_singularities, idx=idx),
-        cluster_singularities=functools.partial(_cluster_singularities, idx=idx),
     )

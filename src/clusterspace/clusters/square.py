@@ -35,13 +35,9 @@ the map is the linear change to (c, u1, u2, u3) followed by polar coordinates of
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
-
-import numpy as np
-from numpy.typing import NDArray
 
 from clusterspace.clusters.codegen import SymbolicCluster
-from clusterspace.clusters.definition import SINGULAR_TOLERANCE, ClusterDefinition
+from clusterspace.clusters.definition import ClusterDefinition
 
 __all__ = ["VARIABLES", "definition", "symbolic"]
 
@@ -81,43 +77,24 @@ def symbolic() -> SymbolicCluster:
     inverse = []
     for (ox, oy), f in zip(offsets, (f1, f2, f3, f4), strict=True):
         inverse += [xc + ox, yc + oy, f - tc]
+    robot_singularities = [
+        (f"r{i + 1} = 0 (robot {i + 1} at the centroid, {'θc' if i == 0 else f'a{i + 1}'} undefined)",
+         sp.sqrt(ux[i]**2 + uy[i]**2) / 4) for i in range(3)]
+    cluster_singularities = [
+        (f"{r} <= 0 ({r} is robot {r[1]}'s distance from the centroid and must be positive)", radius)
+        for r, radius in (("r1", r1), ("r2", r2), ("r3", r3))]
     return SymbolicCluster(robot=robot, cluster=cluster, forward=forward, inverse=inverse,
-                           source="clusterspace.clusters.square.symbolic")
-
-
-def _robot_singularities(R: NDArray[np.float64]) -> Sequence[tuple[str, NDArray[np.bool_]]]:
-    positions = [R[..., 3 * i:3 * i + 2] for i in range(4)]
-    centroid = sum(positions) / 4
-
-    def distance(i: int) -> NDArray[np.float64]:
-        u = positions[i] - centroid
-        result: NDArray[np.float64] = np.hypot(u[..., 0], u[..., 1])
-        return result
-
-    tol = SINGULAR_TOLERANCE
-    return [
-        ("r1 = 0 (robot 1 at the centroid, θc undefined)", distance(0) <= tol),
-        ("r2 = 0 (robot 2 at the centroid, a2 undefined)", distance(1) <= tol),
-        ("r3 = 0 (robot 3 at the centroid, a3 undefined)", distance(2) <= tol),
-    ]
-
-
-def _cluster_singularities(C: NDArray[np.float64]) -> Sequence[tuple[str, NDArray[np.bool_]]]:
-    tol = SINGULAR_TOLERANCE
-    return [
-        ("r1 <= 0 (r1 is robot 1's distance from the centroid and must be positive)", C[..., 7] <= tol),
-        ("r2 <= 0 (r2 is robot 2's distance from the centroid and must be positive)", C[..., 8] <= tol),
-        ("r3 <= 0 (r3 is robot 3's distance from the centroid and must be positive)", C[..., 10] <= tol),
-    ]
+                           source="clusterspace.clusters.square.symbolic",
+                           robot_singularities=robot_singularities, cluster_singularities=cluster_singularities)
 
 
 @functools.cache
 def definition() -> ClusterDefinition:
-    """The 4-robot cluster definition (built once)."""
+    """The 4-robot cluster definition (compiled once)."""
     from clusterspace.clusters._generated import square as gen
 
-    return ClusterDefinition.from_generated(
-        gen,
+    return ClusterDefinition.compile(
+        vars(gen),
         name="square",
         n_robots=4,
         variables=VARIABLES,
@@ -125,6 +102,4 @@ def definition() -> ClusterDefinition:
         shape_variables=("r1", "r2", "a2", "r3", "a3"),
         description="4-robot cluster: frame at the centroid, Y_c toward robot 1; shape r1 and the polar "
                     "coordinates (r2, a2), (r3, a3) of robots 2 and 3 about the centroid.",
-        robot_singularities=_robot_singularities,
-        cluster_singularities=_cluster_singularities,
     )

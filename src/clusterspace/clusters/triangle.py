@@ -27,13 +27,9 @@ Singular configurations: ``p = 0`` or ``q = 0`` (β undefined) and robot 1 at th
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
-
-import numpy as np
-from numpy.typing import NDArray
 
 from clusterspace.clusters.codegen import SymbolicCluster
-from clusterspace.clusters.definition import SINGULAR_TOLERANCE, ClusterDefinition
+from clusterspace.clusters.definition import ClusterDefinition
 
 __all__ = ["VARIABLES", "definition", "symbolic"]
 
@@ -74,41 +70,30 @@ def symbolic() -> SymbolicCluster:
         cx + p * sp.cos(gamma), cy + p * sp.sin(gamma), f2 - tc,      # eqs. 15-17
         cx + q * sp.cos(b + gamma), cy + q * sp.sin(b + gamma), f3 - tc,  # eqs. 18-20
     ]
+    # Singularities: each holds where its expression is (numerically) zero.
+    centroid_x, centroid_y = (x1 + x2 + x3) / 3, (y1 + y2 + y3) / 3
+    robot_singularities = [
+        ("p = 0 (robots 1 and 2 coincide)", sp.sqrt(ax**2 + ay**2)),
+        ("q = 0 (robots 1 and 3 coincide)", sp.sqrt(bx**2 + by**2)),
+        ("robot 1 at the centroid (κ = 0, θc undefined)", sp.sqrt((x1 - centroid_x)**2 + (y1 - centroid_y)**2)),
+    ]
+    cluster_singularities = [
+        ("p <= 0 (p is the distance from robot 1 to robot 2 and must be positive)", p),
+        ("q <= 0 (q is the distance from robot 1 to robot 3 and must be positive)", q),
+        ("robot 1 at the centroid (κ = p² + q² + 2pq cos β = 0, θc undefined)", sp.sqrt(sp.Max(kappa, 0)) / 3),
+    ]
     return SymbolicCluster(robot=robot, cluster=cluster, forward=forward, inverse=inverse,
-                           source="clusterspace.clusters.triangle.symbolic")
-
-
-def _robot_singularities(R: NDArray[np.float64]) -> Sequence[tuple[str, NDArray[np.bool_]]]:
-    r1, r2, r3 = R[..., 0:2], R[..., 3:5], R[..., 6:8]
-    centroid = (r1 + r2 + r3) / 3
-    tol = SINGULAR_TOLERANCE
-    return [
-        ("p = 0 (robots 1 and 2 coincide)", np.hypot(*np.moveaxis(r2 - r1, -1, 0)) <= tol),
-        ("q = 0 (robots 1 and 3 coincide)", np.hypot(*np.moveaxis(r3 - r1, -1, 0)) <= tol),
-        ("robot 1 at the centroid (κ = 0, θc undefined)",
-         np.hypot(*np.moveaxis(r1 - centroid, -1, 0)) <= tol),
-    ]
-
-
-def _cluster_singularities(C: NDArray[np.float64]) -> Sequence[tuple[str, NDArray[np.bool_]]]:
-    p, q, b = C[..., 6], C[..., 7], C[..., 8]
-    kappa = p**2 + q**2 + 2 * p * q * np.cos(b)
-    tol = SINGULAR_TOLERANCE
-    return [
-        ("p <= 0 (p is the distance from robot 1 to robot 2 and must be positive)", p <= tol),
-        ("q <= 0 (q is the distance from robot 1 to robot 3 and must be positive)", q <= tol),
-        ("robot 1 at the centroid (κ = p² + q² + 2pq cos β = 0, θc undefined)",
-         np.sqrt(np.maximum(kappa, 0.0)) / 3 <= tol),
-    ]
+                           source="clusterspace.clusters.triangle.symbolic",
+                           robot_singularities=robot_singularities, cluster_singularities=cluster_singularities)
 
 
 @functools.cache
 def definition() -> ClusterDefinition:
-    """The triangle cluster definition (built once)."""
+    """The triangle cluster definition (compiled once)."""
     from clusterspace.clusters._generated import triangle as gen
 
-    return ClusterDefinition.from_generated(
-        gen,
+    return ClusterDefinition.compile(
+        vars(gen),
         name="triangle",
         n_robots=3,
         variables=VARIABLES,
@@ -116,8 +101,4 @@ def definition() -> ClusterDefinition:
         shape_variables=("p", "q", "beta"),
         description="The paper's 3-robot cluster: frame at the centroid, Y_c toward robot 1; "
                     "shape (p, q, β) at robot 1.",
-        robot_singularities=_robot_singularities,
-        cluster_singularities=_cluster_singularities,
     )
-
-

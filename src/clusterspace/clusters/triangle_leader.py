@@ -31,13 +31,9 @@ Singular configurations: ``p = 0`` or ``q = 0`` (β undefined), and the follower
 from __future__ import annotations
 
 import functools
-from collections.abc import Sequence
-
-import numpy as np
-from numpy.typing import NDArray
 
 from clusterspace.clusters.codegen import SymbolicCluster
-from clusterspace.clusters.definition import SINGULAR_TOLERANCE, ClusterDefinition
+from clusterspace.clusters.definition import ClusterDefinition
 
 __all__ = ["VARIABLES", "definition", "symbolic"]
 
@@ -72,44 +68,30 @@ def symbolic() -> SymbolicCluster:
         xc + p * sp.cos(gamma), yc + p * sp.sin(gamma), f2 - tc,
         xc + q * sp.cos(b + gamma), yc + q * sp.sin(b + gamma), f3 - tc,
     ]
-    return SymbolicCluster(robot=robot, cluster=cluster, forward=forward, inverse=inverse,
-                           source="clusterspace.clusters.triangle_leader.symbolic")
-
-
-def _norm(v: NDArray[np.float64]) -> NDArray[np.float64]:
-    result: NDArray[np.float64] = np.hypot(v[..., 0], v[..., 1])
-    return result
-
-
-def _robot_singularities(R: NDArray[np.float64]) -> Sequence[tuple[str, NDArray[np.bool_]]]:
-    r1, r2, r3 = R[..., 0:2], R[..., 3:5], R[..., 6:8]
-    tol = SINGULAR_TOLERANCE
-    return [
-        ("p = 0 (robots 1 and 2 coincide)", _norm(r2 - r1) <= tol),
-        ("q = 0 (robots 1 and 3 coincide)", _norm(r3 - r1) <= tol),
-        ("midpoint of robots 2 and 3 at robot 1 (θc undefined)", _norm((r2 + r3) / 2 - r1) <= tol),
+    kappa = p**2 + q**2 + 2 * p * q * sp.cos(b)
+    robot_singularities = [
+        ("p = 0 (robots 1 and 2 coincide)", sp.sqrt(ax**2 + ay**2)),
+        ("q = 0 (robots 1 and 3 coincide)", sp.sqrt(bx**2 + by**2)),
+        ("midpoint of robots 2 and 3 at robot 1 (θc undefined)", sp.sqrt((ax + bx)**2 + (ay + by)**2) / 2),
     ]
-
-
-def _cluster_singularities(C: NDArray[np.float64]) -> Sequence[tuple[str, NDArray[np.bool_]]]:
-    p, q, b = C[..., 6], C[..., 7], C[..., 8]
-    kappa = p**2 + q**2 + 2 * p * q * np.cos(b)
-    tol = SINGULAR_TOLERANCE
-    return [
-        ("p <= 0 (p is the distance from robot 1 to robot 2 and must be positive)", p <= tol),
-        ("q <= 0 (q is the distance from robot 1 to robot 3 and must be positive)", q <= tol),
+    cluster_singularities = [
+        ("p <= 0 (p is the distance from robot 1 to robot 2 and must be positive)", p),
+        ("q <= 0 (q is the distance from robot 1 to robot 3 and must be positive)", q),
         ("midpoint of robots 2 and 3 at robot 1 (p² + q² + 2pq cos β = 0, θc undefined)",
-         np.sqrt(np.maximum(kappa, 0.0)) / 2 <= tol),
+         sp.sqrt(sp.Max(kappa, 0)) / 2),
     ]
+    return SymbolicCluster(robot=robot, cluster=cluster, forward=forward, inverse=inverse,
+                           source="clusterspace.clusters.triangle_leader.symbolic",
+                           robot_singularities=robot_singularities, cluster_singularities=cluster_singularities)
 
 
 @functools.cache
 def definition() -> ClusterDefinition:
-    """The leader-follower triangle cluster definition (built once)."""
+    """The leader-follower triangle cluster definition (compiled once)."""
     from clusterspace.clusters._generated import triangle_leader as gen
 
-    return ClusterDefinition.from_generated(
-        gen,
+    return ClusterDefinition.compile(
+        vars(gen),
         name="triangle_leader",
         n_robots=3,
         variables=VARIABLES,
@@ -117,6 +99,4 @@ def definition() -> ClusterDefinition:
         shape_variables=("p", "q", "beta"),
         description="Leader-follower 3-robot cluster: frame at robot 1, Y_c toward the midpoint of "
                     "robots 2 and 3; shape (p, q, β) at robot 1.",
-        robot_singularities=_robot_singularities,
-        cluster_singularities=_cluster_singularities,
     )

@@ -1,8 +1,8 @@
-"""The live bridge: a mission's :class:`~clusterspace.controller.ClusterController` driving ROS 2 robots.
+"""The live bridge: a mission's :class:`~clusterspace.control.controller.ClusterController` driving ROS 2 robots.
 
 At the mission's control rate (``tracker.rate``) the bridge takes the newest pose of every robot, of the
 target and of the obstacles that arrived since the previous tick (bodies with no new pose are NaN: the
-controller holds and ages them, exactly as in the simulator), calls ``ClusterController(mission, 1).step``
+controller holds and ages them, exactly as in the simulator), calls ``ClusterController(mission).step``
 and publishes each robot's ``geometry_msgs/Twist``, clipped to the robot limits and slew-limited with
 :func:`~clusterspace.robots.limit_commands`, once per tick. It also publishes the measured and desired
 cluster states for monitoring (``std_msgs/Float64MultiArray``, see :func:`monitoring_labels`).
@@ -33,7 +33,7 @@ from typing import IO, TYPE_CHECKING, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
-from clusterspace.controller import ClusterController, ControlOutput
+from clusterspace.control.controller import ClusterController
 from clusterspace.missions import Mission
 from clusterspace.robots import limit_commands
 from clusterspace.ros2.config import BridgeConfig, check_run
@@ -41,7 +41,7 @@ from clusterspace.ros2.node import Callback, Node, Publisher
 from clusterspace.ros2.wire import Attachment, Codec, QoS
 
 if TYPE_CHECKING:
-    from clusterspace.recording import RunRecorder
+    from clusterspace.io.mcap import RunRecorder
 
 __all__ = ["SAFETY_NAMES", "BridgeSummary", "monitoring_labels", "run_bridge"]
 
@@ -66,7 +66,7 @@ def monitoring_labels(variables: Sequence[str]) -> str:
     """The label of the monitoring arrays' one dimension: ``"t,status,safety,<variables>"``.
 
     ``data`` holds the mission time (s), the controller status (index into
-    ``clusterspace.result.STATUS_NAMES``), the bridge safety code (index into :data:`SAFETY_NAMES`), then
+    ``clusterspace.status.STATUS_NAMES``), the bridge safety code (index into :data:`SAFETY_NAMES`), then
     the 3n cluster variables in the cluster definition's order (SI units, radians).
     """
     return ",".join(("t", "status", "safety", *variables))
@@ -121,7 +121,8 @@ class _Bridge:
 
     def __init__(self, mission: Mission, config: BridgeConfig, node: Node) -> None:
         self.mission, self.config, self.node = mission, config, node
-        self.controller = ClusterController(mission, 1)
+        self.controller = ClusterController(mission)
+        self.limits = mission.robots.limits()
         self.n = self.controller.n
         self.bodies = [*config.robots, *([config.target] if config.target else []), *config.obstacles]
         self.inbox = _Inbox(len(self.bodies))
@@ -160,11 +161,11 @@ class _Bridge:
     def stop_all(self) -> None:
         self.send(np.zeros((self.n, 3)))
 
-    def monitor(self, t: float, out: ControlOutput | None, safety: int) -> None:
-        codec, size = self.node.codec, self.controller.definition.size
-        status = float(out.status[0]) if out is not None else float("nan")
-        cluster = out.cluster[0] if out is not None else np.full(size, np.nan)
-        desired = out.desired[0] if out is not None else np.full(size, np.nan)
+    def monitor(self, t: float, stepped: bool, safety: int) -> None:
+        codec, size, c = self.node.codec, self.controller.definition.size, self.controller
+        status = float(c.status) if stepped else float("nan")
+        cluster = c.cluster if stepped else np.full(size, np.nan)
+        desired = c.desired if stepped else np.full(size, np.nan)
         head = [t, status, float(safety)]
         self.cluster_pub.publish(codec.float64_array(self.labels, [*head, *cluster]))
         self.desired_pub.publish(codec.float64_array(self.labels, [*head, *desired]))
@@ -194,7 +195,7 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
 
     ``log_path`` receives one CSV row per tick: mission time, lag, controller status, safety code, the
     measured and desired cluster states, and every robot's command. ``recorder`` (a
-    :class:`~clusterspace.recording.RunRecorder`) logs every tick to ``run.mcap`` and/or the live Foxglove
+    :class:`~clusterspace.io.mcap.RunRecorder`) logs every tick to ``run.mcap`` and/or the live Foxglove
     view; live, the robots' "truth" channel carries the measured poses (there is no other truth).
     """
     duration = mission.duration if duration is None else duration
@@ -226,24 +227,26 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                         break
                     t = k * period
                     poses, ages = bridge.inbox.take(time.monotonic())
-                    robots = poses[None, :bridge.n]
-                    target = poses[None, bridge.n, :2] if config.target else None
+                    robots = poses[:bridge.n]
+                    target = poses[bridge.n, :2] if config.target else None
                     first_obstacle = bridge.n + int(config.target is not None)
-                    obstacles = poses[None, first_obstacle:m, :2] if config.obstacles else None
-                    output: ControlOutput | None
+                    obstacles = poses[first_obstacle:m, :2] if config.obstacles else None
+                    controller = bridge.controller
                     try:
-                        output = bridge.controller.step(t, robots, target, obstacles)
+                        command = controller.step(t, robots, target, obstacles)
                         fault = ""
                     except Exception as exc:  # a controller bug must stop the robots, not the loop
-                        output, fault = None, f"{type(exc).__name__}: {exc}"
+                        command, fault = None, f"{type(exc).__name__}: {exc}"
+                    stepped = command is not None
                     lag = time.monotonic() - deadline
                     safety, reason = (FAULT, fault) if fault else _safety(ages, lag, bridge.estop, config)
-                    if safety == OK and output is not None:
-                        body = limit_commands(output.body[0], bridge.sent, mission.robots, period)
+                    body = bridge.sent.copy()
+                    if safety == OK and command is not None:
+                        limit_commands(command, body, bridge.limits, period)
                     else:
                         body = np.zeros((bridge.n, 3))
                     bridge.send(body)
-                    bridge.monitor(t, output, safety)
+                    bridge.monitor(t, stepped, safety)
                     if reason != last_reason and reason:
                         log.warning("t = %.1f s: stopping every robot: %s", t, reason)
                     elif last_reason and not reason:
@@ -251,25 +254,25 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                     last_reason = reason
                     counts[safety] += 1
                     ticks += 1
-                    if output is not None and recorder is not None:
+                    if stepped and recorder is not None:
                         flat = poses[:bridge.n].reshape(-1)
                         recorder.log_tick(
                             t=t, robots=flat, measured=flat,
-                            target=target[0] if target is not None else np.full(2, np.nan),
-                            measured_target=target[0] if target is not None else np.full(2, np.nan),
-                            target_estimate=output.target_estimate[0], cluster=output.cluster[0],
-                            desired=output.desired[0], desired_velocity=output.desired_velocity[0],
-                            commands=body, status=int(output.status[0]), condition=float(output.condition[0]),
-                            obstacles=obstacles[0] if obstacles is not None else np.zeros((0, 2)),
-                            measured_obstacles=obstacles[0] if obstacles is not None else np.zeros((0, 2)),
-                            stalled=output.stalled[0])
-                    if output is not None:
+                            target=target if target is not None else np.full(2, np.nan),
+                            measured_target=target if target is not None else np.full(2, np.nan),
+                            target_estimate=controller.target_estimate, cluster=controller.cluster,
+                            desired=controller.desired, desired_velocity=controller.desired_velocity,
+                            commands=body, status=controller.status, condition=controller.condition,
+                            obstacles=obstacles if obstacles is not None else np.zeros((0, 2)),
+                            measured_obstacles=obstacles if obstacles is not None else np.zeros((0, 2)),
+                            stalled=controller.stalled)
+                    if stepped:
                         if safety == OK and t >= transient:
-                            errors.append(output.desired[0, :2] - output.cluster[0, :2])
+                            errors.append(controller.desired[:2] - controller.cluster[:2])
                         if writer:
-                            writer.writerow([f"{t:.3f}", f"{lag:.4f}", int(output.status[0]), safety,
-                                             *[f"{v:.6g}" for v in output.cluster[0]],
-                                             *[f"{v:.6g}" for v in output.desired[0]],
+                            writer.writerow([f"{t:.3f}", f"{lag:.4f}", controller.status, safety,
+                                             *[f"{v:.6g}" for v in controller.cluster],
+                                             *[f"{v:.6g}" for v in controller.desired],
                                              *[f"{v:.6g}" for v in body.ravel()]])
                     # After a long stall, skip the ticks that are already past rather than bursting.
                     k = max(k + 1, math.floor((time.monotonic() - start) / period))

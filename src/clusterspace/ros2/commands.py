@@ -65,13 +65,13 @@ def _logging(verbose: bool) -> None:
 
 
 def _cmd_bridge(args: argparse.Namespace) -> int:
-    from clusterspace.config import load_mission
+    from clusterspace.io.missions import load_mission
     from clusterspace.ros2.bridge import run_bridge
 
     mission = load_mission(args.mission)
     config = _config(args, mission, args.robots)
     _logging(args.verbose)
-    from clusterspace.recording import LiveView, RunRecorder
+    from clusterspace.io.mcap import LiveView, RunRecorder
 
     view = LiveView(port=args.port) if args.live else None
     if view is not None:
@@ -92,7 +92,7 @@ def _cmd_bridge(args: argparse.Namespace) -> int:
 
 
 def _cmd_fleet(args: argparse.Namespace) -> int:
-    from clusterspace.config import load_mission
+    from clusterspace.io.missions import load_mission
     from clusterspace.ros2.fleet import parse_selection, run_fleet
 
     mission = load_mission(args.mission)

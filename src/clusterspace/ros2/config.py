@@ -24,7 +24,7 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from clusterspace.config import _items, _load_yaml, _Place, _read, _Section
+from clusterspace.io.reader import Place, Section, as_list, load_yaml, read_text
 from clusterspace.errors import MissionError
 from clusterspace.missions import Mission
 from clusterspace.ros2.node import Transport, default_domain_id
@@ -91,7 +91,7 @@ def default_bridge_config(mission: Mission, transport: Transport | None = None) 
         obstacles=tuple(BodyTopics(f"/obstacle{j}/odom") for j in range(1, len(mission.obstacles) + 1)))
 
 
-def _topic(sec: _Section, key: str, namespace: str, default: str | None = None) -> str:
+def _topic(sec: Section, key: str, namespace: str, default: str | None = None) -> str:
     value = sec.string(key, default=default)
     try:
         return fully_qualified(value, namespace)
@@ -99,19 +99,19 @@ def _topic(sec: _Section, key: str, namespace: str, default: str | None = None) 
         raise sec.at(key).problem(str(exc)) from None
 
 
-def _endpoints(sec: _Section, key: str, default: tuple[str, ...]) -> tuple[str, ...]:
+def _endpoints(sec: Section, key: str, default: tuple[str, ...]) -> tuple[str, ...]:
     if not sec.has(key):
         return default
     expected = "a list of Zenoh endpoints like [tcp/localhost:7447]"
     raw = sec.data[key]
-    items = _items([raw] if isinstance(raw, str) else raw, sec.at(key), expected)
+    items = as_list([raw] if isinstance(raw, str) else raw, sec.at(key), expected)
     for i, item in enumerate(items):
         if not (isinstance(item, str) and "/" in item):
             raise sec.at(key).child(i).bad("an endpoint like tcp/localhost:7447", item)
     return tuple(str(item) for item in items)
 
 
-def _body(sec: _Section, namespace: str, default: BodyTopics, robot: bool) -> BodyTopics:
+def _body(sec: Section, namespace: str, default: BodyTopics, robot: bool) -> BodyTopics:
     kind = sec.choice("pose_type", tuple(POSE_TYPES), default="odometry")
     return BodyTopics(
         pose_topic=_topic(sec, "pose_topic", namespace, default.pose_topic),
@@ -119,20 +119,20 @@ def _body(sec: _Section, namespace: str, default: BodyTopics, robot: bool) -> Bo
         cmd_vel_topic=_topic(sec, "cmd_vel_topic", namespace, default.cmd_vel_topic) if robot else None)
 
 
-def _bodies(sec: _Section, key: str, count: int, what: str, namespace: str,
+def _bodies(sec: Section, key: str, count: int, what: str, namespace: str,
             defaults: Sequence[BodyTopics], robot: bool) -> tuple[BodyTopics, ...]:
     if not sec.has(key):
         return tuple(defaults)
     expected = f"a list of {count} {what} (the mission has {count})"
-    items = _items(sec.data[key], sec.at(key), expected, length=count)
+    items = as_list(sec.data[key], sec.at(key), expected, length=count)
     keys = _ROBOT_KEYS if robot else _BODY_KEYS
-    return tuple(_body(_Section(item, sec.at(key).child(i), keys), namespace, defaults[i], robot)
+    return tuple(_body(Section(item, sec.at(key).child(i), keys), namespace, defaults[i], robot)
                  for i, item in enumerate(items))
 
 
 def _config(data: object, file: str, mission: Mission) -> BridgeConfig:
-    top = _Place(file, "")
-    sec = _Section({} if data is None else data, top, _TOP_KEYS)
+    top = Place(file, "")
+    sec = Section({} if data is None else data, top, _TOP_KEYS)
     ros = sec.section("ros", _ROS_KEYS)
     domain = ros.integer("domain_id", default=default_domain_id())
     if domain > 232:
@@ -189,7 +189,7 @@ def _config(data: object, file: str, mission: Mission) -> BridgeConfig:
 
 def parse_bridge_config(text: str, mission: Mission, source: str = "<string>") -> BridgeConfig:
     """Validate a bridge.yaml given as text, for ``mission`` (it fixes the number of robots)."""
-    return _config(_load_yaml(text, source), source, mission)
+    return _config(load_yaml(text, source), source, mission)
 
 
 def load_bridge_config(path: str | os.PathLike[str], mission: Mission) -> BridgeConfig:
@@ -198,7 +198,7 @@ def load_bridge_config(path: str | os.PathLike[str], mission: Mission) -> Bridge
     p = Path(file)
     if not p.is_file():
         raise MissionError(f"{file}: the bridge configuration file does not exist")
-    return _config(_load_yaml(_read(p, file), file), file, mission)
+    return _config(load_yaml(read_text(p, file), file), file, mission)
 
 
 def check_run(config: BridgeConfig, mission: Mission, duration: float | None) -> None:

@@ -1,11 +1,11 @@
 """Simulated robots, target and obstacles as ROS 2 nodes: the hardware side of the bridge, without hardware.
 
-Each selected robot subscribes to its ``geometry_msgs/Twist`` command topic and moves with the
-simulator's model (:func:`~clusterspace.robots.limit_commands` then :func:`~clusterspace.robots.integrate`
-at the mission's physics rate); the target and the obstacles follow their mission paths. Every body
-publishes its pose (``nav_msgs/Odometry`` or ``geometry_msgs/PoseStamped``, per the bridge
-configuration) at the tracker rate with the mission's tracker model: the pose of ``tracker.latency``
-ago, Gaussian noise and dropouts, drawn from a generator seeded by the mission seed and the selection.
+Each selected robot subscribes to its ``geometry_msgs/Twist`` command topic and moves in the
+simulator's world (:mod:`clusterspace.sim.world`: the robots' limits and exact integration at the
+mission's physics rate); the target and the obstacles follow their mission paths. Every body publishes
+its pose (``nav_msgs/Odometry`` or ``geometry_msgs/PoseStamped``, per the bridge configuration) at the
+tracker rate with the mission's tracker model: the pose of ``tracker.latency`` ago, Gaussian noise and
+dropouts, drawn from a generator seeded by the mission seed and the selection.
 
 A robot whose last command is older than ``cmd_timeout`` stops, as real robot bases do. Run the bodies
 in one process or several (``--robots 1,2,target`` and ``--robots 3``), e.g. to kill one robot's
@@ -26,11 +26,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace.missions import Mission
-from clusterspace.robots import integrate, limit_commands
 from clusterspace.ros2.config import BodyTopics, BridgeConfig, check_run
 from clusterspace.ros2.node import Callback, Node, Publisher
 from clusterspace.ros2.wire import Attachment, Codec, QoS
-from clusterspace.sensing import MeasurementNoise, TruthHistory
+from clusterspace.sensing.tracker import NOISE_BLOCK, draw_noise
+from clusterspace.sim.world import advance, sense, tables, world
 
 __all__ = ["Selection", "parse_selection", "run_fleet"]
 
@@ -120,35 +120,24 @@ def run_fleet(mission: Mission, config: BridgeConfig, selection: Selection, *,
     stop = stop or threading.Event()
     tracker = mission.tracker
     period = tracker.period
-    substeps = max(1, math.ceil(mission.physics_rate / tracker.rate - 1e-9))
-    dt = period / substeps
     robots_sel = list(selection.robots)
-    poses = np.array([mission.initial_poses[i] for i in robots_sel], dtype=np.float64).reshape(-1, 3)
-    velocity = np.zeros_like(poses)
+    poses = np.array([mission.initial_poses[i] for i in robots_sel], dtype=np.float64).reshape(1, -1, 3)
     topics: list[BodyTopics] = [config.robots[i] for i in robots_sel]
     if selection.target:
         assert config.target is not None
         topics.append(config.target)
     topics += [config.obstacles[j] for j in selection.obstacles]
-
-    def bodies(t: float) -> Array:
-        parts = [poses]
-        if selection.target:
-            assert mission.target is not None
-            position, v = mission.target.state(t)
-            heading = math.atan2(v[1], v[0]) if np.any(v) else 0.0
-            parts.append(np.array([[position[0], position[1], heading]]))
-        for j in selection.obstacles:
-            position, _ = mission.obstacles[j].state(t)
-            parts.append(np.array([[position[0], position[1], 0.0]]))
-        return np.concatenate(parts, axis=0)[None]  # (1, m, 3)
-
+    obstacles = tuple(mission.obstacles[j] for j in selection.obstacles)
+    target = mission.target if selection.target else None
+    model, state = world(mission, poses, np.array([[ob.position for ob in obstacles]]).reshape(1, -1, 2),
+                         np.array([[ob.velocity for ob in obstacles]]).reshape(1, -1, 2), target=target,
+                         obstacles=obstacles)
     m = len(topics)
     base_seed = mission.seed if seed is None else seed
-    rng = np.random.default_rng([base_seed, *[i + 1 for i in robots_sel], 100 * selection.target,
-                                 *[1000 + j for j in selection.obstacles]])
-    noise = MeasurementNoise([rng], m, tracker)
-    history = TruthHistory(bodies(0.0), dt, tracker.latency)
+    generators = [np.random.default_rng([base_seed, *[i + 1 for i in robots_sel], 100 * selection.target,
+                                         *[1000 + j for j in selection.obstacles]])]
+    normals, uniforms = np.empty((1, NOISE_BLOCK, m, 3)), np.empty((1, NOISE_BLOCK, m))
+    measured = np.empty((m, 3))
     commands = _Commands(len(robots_sel))
     ticks = 0
     with Node(f"clusterspace_fleet_{selection.label}", config.transport, config.namespace) as node:
@@ -164,22 +153,22 @@ def run_fleet(mission: Mission, config: BridgeConfig, selection: Selection, *,
         while not stop.is_set() and (duration is None or k * period <= duration + 1e-9):
             if stop.wait(max(0.0, start + k * period - time.monotonic())):
                 break
-            offsets, lost = noise.next()
-            measured = history.delayed()[0] + offsets[0]
+            row = ticks % NOISE_BLOCK
+            if row == 0:
+                draw_noise(generators, normals, uniforms)
+            sense(0, model, state, normals[0, row], uniforms[0, row], measured)
             stamp = time.time_ns() - round(tracker.latency * 1e9)
             for b, (publisher, body) in enumerate(zip(publishers, topics, strict=True)):
-                if lost[0, b]:
-                    continue
-                twist = velocity[b] if b < len(robots_sel) else (0.0, 0.0, 0.0)
+                if not np.all(np.isfinite(measured[b])):
+                    continue  # lost
+                twist = state.velocity[0, b] if b < len(robots_sel) else (0.0, 0.0, 0.0)
                 child = body.pose_topic.strip("/")
                 publisher.publish(node.codec.pose_message(body.pose_type, stamp, "map", child, measured[b],
                                                           twist))
-            command = commands.current(time.monotonic(), cmd_timeout)
-            for _ in range(substeps):
-                velocity = limit_commands(command, velocity, mission.robots, dt)
-                poses = integrate(poses, velocity, dt)
-                t += dt
-                history.push(bodies(t))
+            command = np.ascontiguousarray(commands.current(time.monotonic(), cmd_timeout))
+            advance(0, model, state, tables(target, obstacles, np.array([t]), model.substeps, model.dt), 0,
+                    command)
+            t += period
             ticks += 1
             k = max(k + 1, math.floor((time.monotonic() - start) / period))
         received = ", ".join(f"robot {i + 1} {int(c)}"

@@ -6,7 +6,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from clusterspace.avoidance import ObstacleField, avoidance_velocity, ellipsoidal_distance, potential
+from clusterspace.avoidance import ObstacleField, avoidance_velocities, ellipsoidal_distance, potential
 from clusterspace.viz.paths import draw_field
 
 __all__ = ["plot_field"]
@@ -25,9 +25,8 @@ def plot_field(field: ObstacleField, *, gain: tuple[float, float] = (0.5, 0.5), 
     half = extent or 1.3 * field.detection * max(field.nu, field.xi)
     grid = np.linspace(-half, half, 241)
     X, Y = np.meshgrid(grid, grid)
-    points = np.stack([X, Y], axis=-1)
     center = np.zeros(2)
-    d = ellipsoidal_distance(points, center, field.nu, field.xi)
+    d = ellipsoidal_distance(X, Y, 0.0, 0.0, field.nu, field.xi)
     V = potential(d, field.detection, field.avoidance)
     shown = np.where((V > 0) & np.isfinite(V), V, np.nan)
     levels = np.logspace(-3, 3, 13)
@@ -37,8 +36,8 @@ def plot_field(field: ObstacleField, *, gain: tuple[float, float] = (0.5, 0.5), 
     coarse = np.linspace(-half, half, 21)
     CX, CY = np.meshgrid(coarse, coarse)
     samples = np.stack([CX, CY], axis=-1)
-    velocity = avoidance_velocity(samples, center, field, gain, max_speed)
-    active = ellipsoidal_distance(samples, center, field.nu, field.xi) < field.detection
+    velocity = avoidance_velocities(samples, (0.0, 0.0), field, gain, max_speed)
+    active = ellipsoidal_distance(CX, CY, 0.0, 0.0, field.nu, field.xi) < field.detection
     ax.quiver(CX[active], CY[active], velocity[active][:, 0], velocity[active][:, 1], angles="xy",
               scale_units="xy", scale=max_speed / (coarse[1] - coarse[0]), color="0.15", width=0.004)
     draw_field(ax, center, field, edgecolor="0.1")

@@ -16,7 +16,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon
 from numpy.typing import NDArray
 
-from clusterspace.result import STATUS_NAMES, SimResult
+from clusterspace.result import SimResult
+from clusterspace.status import STATUS_NAMES
 
 __all__ = [
     "FORMATION_COLOR",

@@ -16,10 +16,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from clusterspace import __version__
-from clusterspace.result import STATUS_NAMES, SimResult
+from clusterspace.result import SimResult
+from clusterspace.status import STATUS_NAMES
 
 if TYPE_CHECKING:
-    from clusterspace.batch import BatchResult
+    from clusterspace.sim.batch import BatchResult
 
 __all__ = ["status_events", "trajectory_columns", "write_batch", "write_metrics", "write_run",
            "write_trajectory"]
@@ -96,7 +97,7 @@ def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate
     """Write the run into ``directory`` (created); return the files written.
 
     Always ``metrics.json`` and ``run.log``; ``trajectory.csv`` unless ``trajectory`` is false;
-    ``run.mcap`` (the Foxglove log, :mod:`clusterspace.recording`) unless ``mcap`` is false;
+    ``run.mcap`` (the Foxglove log, :mod:`clusterspace.io.mcap`) unless ``mcap`` is false;
     ``mission.yaml`` when the mission's text is given; ``paths.png`` and ``errors.png`` unless ``plots`` is
     false; ``animation.gif`` when ``animate``.
     """
@@ -108,7 +109,7 @@ def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate
         (directory / "mission.yaml").write_text(mission_text)
         written.append(directory / "mission.yaml")
     if mcap:
-        from clusterspace.recording import write_mcap
+        from clusterspace.io.mcap import write_mcap
 
         written.append(write_mcap(result, directory / "run.mcap", mission_text))
     figure_error = None

@@ -13,7 +13,7 @@ Every run writes ``run.mcap`` beside ``metrics.json``. Channels (``log_time`` is
 - ``/clusterspace/tick`` (JSON): every array of the result at that tick, for ``clusterspace replay``.
 
 The file's metadata record ``clusterspace`` holds the version, the mission exactly as run
-(:func:`clusterspace.config.dump_mission`), the text of the mission file it came from, its source and seed,
+(:func:`clusterspace.io.missions.dump_mission`), the text of the mission file it came from, its source and seed,
 so :func:`read_mcap` can rebuild the :class:`~clusterspace.result.SimResult` and its metrics.
 """
 
@@ -32,7 +32,8 @@ from clusterspace import __version__
 from clusterspace.avoidance import ObstacleField
 from clusterspace.clusters import ClusterDefinition
 from clusterspace.missions import Mission
-from clusterspace.result import STATUS_NAMES, SimResult
+from clusterspace.result import SimResult
+from clusterspace.status import STATUS_NAMES
 
 __all__ = ["TICK_SCHEMA", "LiveView", "RunRecorder", "read_mcap", "write_mcap"]
 
@@ -89,7 +90,7 @@ class RunRecorder:
         self.context = live.context if live is not None else foxglove.Context()
         self.writer = None
         if mcap_path is not None:
-            from clusterspace.config import dump_mission
+            from clusterspace.io.missions import dump_mission
 
             self.writer = foxglove.open_mcap(str(mcap_path), allow_overwrite=True, context=self.context)
             self.writer.write_metadata("clusterspace", {
@@ -269,7 +270,7 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
 
-    from clusterspace.config import parse_mission
+    from clusterspace.io.missions import parse_mission
     from clusterspace.errors import MissionError
     from clusterspace.metrics import compute_metrics
 

@@ -17,18 +17,17 @@ import functools
 import itertools
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import Executor
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace.missions import Mission
 from clusterspace.result import SimResult
-from clusterspace.sim import episode_metrics, run_episodes
+from clusterspace.sim.run import episode_metrics, run_episodes
 
 __all__ = ["BatchResult", "apply_parameters", "flatten_metrics", "simulate_batch"]
 
-Engine = Literal["auto", "plain", "compiled"]
 #: A parameter that is not a mission field: the 1σ (m) of a Gaussian offset added to every robot's initial
 #: position, drawn per episode from its own stream (``numpy.random.default_rng([seed, 1])``).
 INITIAL_JITTER = "initial_jitter"
@@ -96,18 +95,15 @@ class _Chunk:
     missions: tuple[Mission, ...]
     seeds: tuple[int, ...]
     duration: float | None
-    engine: Engine
     keep: bool
 
 
 def _run_chunk(chunk: _Chunk) -> tuple[list[dict[str, Any]], list[SimResult] | None]:
     """One batched simulation (runs in a worker when an executor is given); without trajectories the
-    compiled engine accumulates the metrics in its loop and records nothing."""
+    loop accumulates the metrics and records nothing."""
     if not chunk.keep:
-        return episode_metrics(list(chunk.missions), list(chunk.seeds), duration=chunk.duration,
-                               engine=chunk.engine), None
-    results = run_episodes(list(chunk.missions), list(chunk.seeds), duration=chunk.duration,
-                           engine=chunk.engine)
+        return episode_metrics(list(chunk.missions), list(chunk.seeds), duration=chunk.duration), None
+    results = run_episodes(list(chunk.missions), list(chunk.seeds), duration=chunk.duration)
     return [r.metrics for r in results], results
 
 
@@ -192,7 +188,7 @@ def _chunks(items: Sequence[tuple[Mission, int]], size: int) -> Iterator[Sequenc
 def simulate_batch(mission: Mission, seeds: Sequence[int] | int, *,
                    vary: Mapping[str, Sequence[float]] | None = None, duration: float | None = None,
                    executor: Executor | None = None, chunk_size: int = 100,
-                   keep_trajectories: bool = False, engine: Engine = "auto",
+                   keep_trajectories: bool = False,
                    progress: Callable[[int, int], None] | None = None) -> BatchResult:
     """Run ``seeds`` (a sequence, or a count meaning ``0 .. N-1``) for every point of the grid ``vary``.
 
@@ -217,8 +213,7 @@ def simulate_batch(mission: Mission, seeds: Sequence[int] | int, *,
             parameters.append(dict(point))
     # Chunks never mix grid points: a batched simulation shares everything but poses, obstacles and goals.
     per_point = len(seed_list)
-    chunks = [_Chunk(tuple(m for m, _ in part), tuple(s for _, s in part), duration, engine,
-                     keep_trajectories)
+    chunks = [_Chunk(tuple(m for m, _ in part), tuple(s for _, s in part), duration, keep_trajectories)
               for p in range(len(points))
               for part in _chunks(episodes[p * per_point:(p + 1) * per_point], chunk_size)]
     if executor is None:

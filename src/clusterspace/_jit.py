@@ -1,0 +1,212 @@
+"""Kernels: how every compiled function of clusterspace is made, and the switch that runs them as Python.
+
+clusterspace has one implementation of each behaviour, written as plain Python functions over scalars
+and preallocated arrays ("kernels"). This module compiles them with numba:
+
+- :func:`kernel` — ``numba.njit`` with ``cache=True`` (compiled once per installation and source
+  version, then loaded from disk), numpy's floating-point semantics (``x/0`` is inf or NaN, never an
+  exception) and without numba's runtime (``_nrt=False``): a kernel never allocates, every array comes
+  from the caller, and no reference counts are kept — with them, every call that passes the named
+  parameter and state tuples (dozens of arrays) counted each array atomically, which cost more than
+  the arithmetic. Stages that take those tuples are inlined (``inline=True``).
+- :func:`kinematic` — a cluster's kinematics (forward, inverse, Jacobian products, singularity tests)
+  compiled as a C-callable function with a fixed signature (:mod:`clusterspace.clusters.abi`). The
+  simulation kernels call them through their address (:func:`function_at`), so one compiled loop
+  serves every cluster — built-in, ``polygon(n)`` and user-defined — and compiling a new cluster costs
+  only its own small functions.
+- :func:`elementwise` — a scalar kernel as a numpy ufunc (broadcasting over any batch shape), callable
+  from other kernels too.
+
+``CLUSTERSPACE_JIT=0`` (or numba's own ``NUMBA_DISABLE_JIT=1``) turns all of it off: the decorators
+return the Python functions unchanged, so the same source runs interpreted — for a debugger, for
+coverage, and for the tests that compare a compiled run with an interpreted one.
+
+The compiled code is cached under :func:`cache_dir`, in a folder named by a hash of the source of every
+module that holds kernels (:data:`KERNEL_MODULES`): numba checks only the file of each function, so
+a change to a kernel that another one calls would otherwise leave a stale cache behind.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar, cast
+
+import numba
+import numpy as np
+from numba import types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+__all__ = ["JIT", "KERNEL_MODULES", "STALE_CACHE_AGE", "address", "cache_dir", "elementwise", "function_at",
+           "kernel", "kinematic", "prange", "specialised"]
+
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+#: Whether kernels are compiled (``CLUSTERSPACE_JIT=0`` or ``NUMBA_DISABLE_JIT=1``: run as Python).
+JIT: bool = (os.environ.get("CLUSTERSPACE_JIT", "1").strip().lower() not in {"0", "false", "no", "off"}
+             and not numba.config.DISABLE_JIT)
+
+#: ``range`` that runs its iterations in parallel inside a ``kernel(parallel=True)``.
+prange = numba.prange
+
+#: The modules and packages (relative to the package) whose source the compiled cache depends on.
+KERNEL_MODULES = ("_jit.py", "angles.py", "scalars.py", "status.py", "robots.py", "avoidance.py", "safety.py", "metrics.py",
+                  "clusters", "sensing", "control", "missions", "sim")
+
+_PACKAGE = Path(__file__).resolve().parent
+
+
+def _source_hash() -> str:
+    """A short hash of the source of :data:`KERNEL_MODULES` and of numba's version."""
+    digest = hashlib.sha256(numba.__version__.encode())
+    for name in KERNEL_MODULES:
+        path = _PACKAGE / name
+        files = sorted(path.rglob("*.py")) if path.is_dir() else [path] if path.exists() else []
+        for file in files:
+            digest.update(file.relative_to(_PACKAGE).as_posix().encode())
+            digest.update(file.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _cache_root() -> Path:
+    """``$CLUSTERSPACE_CACHE_DIR``, else ``$XDG_CACHE_HOME/clusterspace``, else ``~/.cache/clusterspace``."""
+    explicit = os.environ.get("CLUSTERSPACE_CACHE_DIR")
+    if explicit:
+        return Path(explicit).expanduser()
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "clusterspace"
+
+
+#: Kernel folders of other source versions unused for this long are removed (s).
+STALE_CACHE_AGE = 30 * 86400.0
+
+
+def _prepare_cache() -> Path:
+    """Create this source version's kernel folder and point numba's cache at it; fall back to a
+    temporary folder when the home directory is not writable. Folders of other versions are kept (two
+    checkouts may share the cache) until unused for :data:`STALE_CACHE_AGE`."""
+    version = f"kernels-{_source_hash()}"
+    for root in (_cache_root(), Path(tempfile.gettempdir()) / f"clusterspace-{os.getuid()}"):
+        folder = root / version
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            os.utime(folder)
+        except OSError:
+            continue
+        now = time.time()
+        for old in root.glob("kernels-*"):
+            try:
+                stale = old != folder and now - old.stat().st_mtime > STALE_CACHE_AGE
+            except OSError:
+                continue
+            if stale:
+                shutil.rmtree(old, ignore_errors=True)
+        return folder
+    raise OSError(f"clusterspace: no writable folder for compiled kernels under {_cache_root()}")
+
+
+_CACHE = _prepare_cache() if JIT else _cache_root() / "python"
+if JIT:
+    numba.config.CACHE_DIR = str(_CACHE)
+
+
+def cache_dir() -> Path:
+    """The folder of the compiled kernels of this source version (and of generated user clusters)."""
+    return _CACHE
+
+
+def kernel(*, inline: bool = False, parallel: bool = False) -> Callable[[_F], _F]:
+    """Compile a kernel (see the module docstring); ``inline`` inlines it into its callers at numba's
+    level, ``parallel`` lets it run :data:`prange` loops on numba's thread pool."""
+    if not JIT:
+        return lambda function: function
+    options: dict[str, Any] = {"cache": True, "error_model": "numpy", "_nrt": False}
+    if inline:
+        options["inline"] = "always"
+    if parallel:
+        options["parallel"] = True
+    return cast(Callable[[_F], _F], numba.njit(**options))
+
+
+def specialised(function: Any, *args: Any) -> Callable[..., Any]:
+    """``function`` (a :func:`kernel`) compiled for the types of ``args`` and callable without numba's
+    dispatch: a live loop that calls a kernel thousands of times with arguments of the same types saves
+    the 10-20 µs that typing the dozens of arrays of its parameter tuples costs on every call. The
+    arguments of every call must have exactly those types (the caller builds them). Without JIT: the
+    function itself."""
+    if not JIT:
+        return cast(Callable[..., Any], function)
+    signature = tuple(numba.typeof(a) for a in args)
+    function.compile(signature)
+    return cast(Callable[..., Any], function.overloads[signature].entry_point)
+
+
+def kinematic(signature: Any) -> Callable[[_F], Any]:
+    """Compile a cluster kinematics function as a C-callable of ``signature`` (cached); call it from
+    kernels through :func:`address` and :func:`function_at`."""
+    if not JIT:
+        return lambda function: function
+    return cast(Callable[[_F], Any], numba.cfunc(signature, cache=True, error_model="numpy"))
+
+
+def address(function: Any) -> Any:
+    """What a kernel needs to call a :func:`kinematic` function: its address (an ``int``), or the Python
+    function itself when kernels run as Python."""
+    return int(function.address) if JIT else function
+
+
+def function_at(signature: Any) -> Callable[[Any], Any]:
+    """A kernel-callable ``f(address)`` that returns the :func:`kinematic` function at ``address`` as a
+    first-class function of ``signature``, to be called like the function itself.
+
+    An address (an ``int``) crosses from Python to a kernel for free; a compiled function object passed
+    as an argument costs tens of microseconds per call to type and unbox. Without JIT, the "address" is
+    the function and this returns it."""
+    if not JIT:
+        return lambda function: function
+    function_type = types.FunctionType(signature)
+
+    @intrinsic  # type: ignore[misc]
+    def at(typingctx: Any, value: Any) -> Any:
+        if not isinstance(value, types.Integer):
+            return None
+
+        def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+            # numba's first-class function value: the C address, no Python object, no JIT address
+            # (a null jit_addr makes the call go through the C address).
+            pointer = context.get_value_type(types.voidptr)
+            value = cgutils.create_struct_proxy(function_type)(context, builder)
+            value.c_addr = builder.inttoptr(args[0], pointer)
+            value.py_addr = pointer(None)
+            value.jit_addr = pointer(None)
+            return value._getvalue()
+
+        return function_type(value), codegen
+
+    return cast(Callable[[Any], Any], at)
+
+
+def elementwise(*signatures: str) -> Callable[[_F], _F]:
+    """Compile a scalar kernel as a numpy ufunc of ``signatures`` (e.g. ``"float64(float64)"``): it
+    broadcasts over arrays of any shape in Python, and other kernels call it on scalars."""
+    if JIT:
+        return cast(Callable[[_F], _F], numba.vectorize(list(signatures), cache=True))
+
+    def python(function: _F) -> _F:
+        vectorised = np.vectorize(function)
+
+        def call(*args: Any) -> Any:
+            if all(np.ndim(a) == 0 for a in args):
+                return function(*args)
+            return vectorised(*args)
+
+        call.__doc__, call.__name__ = function.__doc__, function.__name__
+        return cast(_F, call)
+
+    return python

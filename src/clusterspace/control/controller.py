@@ -1,0 +1,125 @@
+"""The controller a live loop calls: measured poses in, robot commands out.
+
+:class:`ClusterController` runs :func:`clusterspace.control.step.step` — the same kernel as the
+simulator's — for one episode at the mission's control rate: a bridge to real robots, the pilot, or a
+script of your own. A call takes a few microseconds.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from clusterspace._jit import specialised
+from clusterspace.clusters import ClusterDefinition
+from clusterspace.control import step as control
+from clusterspace.missions import Mission
+
+__all__ = ["ClusterController"]
+
+Array = NDArray[np.float64]
+
+
+class ClusterController:
+    """The Fig. 2 controller of ``mission`` for one cluster.
+
+    :meth:`step` takes the measured robot poses ``(n, 3)``, the target's measured position ``(2,)`` when
+    the mission has a target and the obstacles' ``(k, 2)`` when it has obstacles — NaN entries count as
+    lost this tick — and returns the body commands ``(n, 3)`` ``(v_forward, v_lateral, ω)``. After a step,
+    :attr:`status`, :attr:`condition`, :attr:`cluster`, :attr:`desired`, :attr:`desired_velocity`,
+    :attr:`target_estimate`, :attr:`velocity` and :attr:`stalled` describe it (views, overwritten by the
+    next step). ``initial_poses`` ``(n, 3)`` (default the mission's) is where a move mission starts.
+    """
+
+    def __init__(self, mission: Mission, *, initial_poses: ArrayLike | None = None,
+                 definition: ClusterDefinition | None = None) -> None:
+        self.mission = mission
+        self.definition = definition or mission.definition()
+        d = self.definition
+        self.n, self.k = d.n_robots, len(mission.obstacles)
+        self.has_target = mission.target is not None
+        poses = np.asarray(mission.initial_poses if initial_poses is None else initial_poses,
+                           dtype=np.float64).reshape(1, self.n, 3)
+        self._model, self._state, self._tick = control.build(mission, d, 1, poses)
+        self._no_target = np.full(2, np.nan)
+        self._no_obstacles = np.zeros((0, 2))
+        self._step = specialised(control.step_one, 0.0, self._model, self._state, self._tick, np.zeros((self.n, 3)),
+                                 self._no_target, np.zeros((self.k, 2)))
+
+    @staticmethod
+    def _input(values: ArrayLike) -> Array:
+        """``values`` as the kernel takes them: a C-contiguous, writable float64 array."""
+        array = np.ascontiguousarray(values, dtype=np.float64)
+        return array if array.flags.writeable else array.copy()
+
+    def step(self, t: float, robots: ArrayLike, target: ArrayLike | None = None,
+             obstacles: ArrayLike | None = None) -> Array:
+        """One control tick at time ``t`` (s): body commands ``(n, 3)`` (a new array)."""
+        measured = self._input(robots)
+        if measured.shape != (self.n, 3):
+            raise ValueError(f"robots must be the measured poses (n, 3) = ({self.n}, 3), got {measured.shape}")
+        if self.has_target:
+            if target is None:
+                raise ValueError("this mission has a target: pass its measured position (2,)")
+            target_xy = self._input(target)
+            if target_xy.shape != (2,):
+                raise ValueError(f"target must be a position (2,), got {target_xy.shape}")
+        else:
+            target_xy = self._no_target
+        if self.k:
+            if obstacles is None:
+                raise ValueError(f"this mission has {self.k} obstacles: pass their positions (k, 2)")
+            obstacle_xy = self._input(obstacles)
+            if obstacle_xy.shape != (self.k, 2):
+                raise ValueError(f"obstacles must be positions (k, 2) = ({self.k}, 2), got {obstacle_xy.shape}")
+        else:
+            obstacle_xy = self._no_obstacles
+        self._step(float(t), self._model, self._state, self._tick, measured, target_xy, obstacle_xy)
+        body: Array = self._tick.body[0].copy()
+        return body
+
+    @property
+    def status(self) -> int:
+        """Status code of the last step (:data:`clusterspace.status.STATUS_NAMES`)."""
+        return int(self._tick.status[0])
+
+    @property
+    def condition(self) -> float:
+        """κ_F = ‖J‖_F ‖J⁻¹‖_F at the estimated configuration of the last step."""
+        return float(self._tick.condition[0])
+
+    @property
+    def cluster(self) -> Array:
+        """The estimated cluster state ``(3n,)`` (NaN where singular)."""
+        value: Array = self._tick.cluster[0]
+        return value
+
+    @property
+    def desired(self) -> Array:
+        """Desired cluster state ``(3n,)``."""
+        value: Array = self._tick.desired[0]
+        return value
+
+    @property
+    def desired_velocity(self) -> Array:
+        """Desired cluster velocity ``(3n,)``."""
+        value: Array = self._tick.desired_velocity[0]
+        return value
+
+    @property
+    def target_estimate(self) -> Array:
+        """Filtered target ``(x, y, vx, vy)``, latency compensated."""
+        value: Array = self._tick.target_estimate[0]
+        return value
+
+    @property
+    def velocity(self) -> Array:
+        """The commanded world velocities ``(n, 3)`` ``(ẋ, ẏ, θ̇)`` behind the commands."""
+        value: Array = self._tick.world[0]
+        return value
+
+    @property
+    def stalled(self) -> NDArray[np.bool_]:
+        """Robots held in a local minimum of the avoidance field ``(n,)``."""
+        value: NDArray[np.bool_] = self._tick.stalled[0]
+        return value

@@ -1,0 +1,421 @@
+"""One tick of the cluster-space controller of Fig. 2, in named stages (kernels).
+
+Measurements in, robot commands out. :func:`step` runs, for one episode ``b`` of a batch:
+
+1. :func:`estimate` — the pose observer, the target and obstacle filters, and the measurements' ages
+   (a lost measurement is *held*: the estimators predict through it; a too old one makes the controller
+   *stop* the robots);
+2. :func:`configuration` — the cluster state C of the estimated robot poses, and whether they are
+   singular;
+3. :func:`target` — the filtered target, latency compensated;
+4. the profile manager (:func:`clusterspace.missions.profiles.desired`, Table I) and :func:`errors`;
+5. the PID (:func:`clusterspace.control.pid.pid`), frozen while saturated or avoiding;
+6. :func:`robot_velocities` — the inverse Jacobian, scaled down near singularities (κ_F);
+7. :func:`centers` and :func:`clusterspace.avoidance.fields` — the eq. 27-30 pushes and the safety
+   constraints;
+8. :func:`saturate` — one scale for the whole cluster command, so the formation is preserved;
+9. :func:`clusterspace.avoidance.stall` — local-minimum detection and escape;
+10. :func:`commands` — the safety layer, the inner heading loop and the robots' limits;
+11. :func:`halt` — zero commands when the measurements are stale or the configuration singular.
+
+:class:`Model` holds what is constant over a run, :class:`State` what the controller remembers per episode
+and :class:`Tick` its inputs, outputs and scratch; each has a leading axis of episodes. :func:`build`
+makes all three for a mission.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from clusterspace._jit import kernel
+from clusterspace.angles import wrap
+from clusterspace.avoidance import FieldModel, field_rows, fields, stall
+from clusterspace.clusters import ClusterDefinition, abi
+from clusterspace.control.pid import PIDModel, formation_scale, pid, pid_model
+from clusterspace.missions import Mission
+from clusterspace.missions.profiles import ProfileModel, desired, profile_model
+from clusterspace.robots import Limits, heading_loop, limit_speed
+from clusterspace.safety import forward_speed, project
+from clusterspace.scalars import copy2, fill2
+from clusterspace.sensing.filters import (
+    ObserverModel,
+    TargetModel,
+    observe,
+    observer_model,
+    target_model,
+    target_moving,
+    target_predict,
+    target_update,
+)
+from clusterspace.status import HELD, NEAR_SINGULAR, OK, SINGULAR, STALE, STALLED
+
+__all__ = ["Model", "State", "Tick", "build", "step"]
+
+Array = NDArray[np.float64]
+Bools = NDArray[np.bool_]
+
+
+class Model(NamedTuple):
+    """What the controller of a mission reads, constant over a run."""
+
+    kin: abi.Kinematics
+    limits: Limits
+    dt: float                      # s, the control period
+    latency: float                 # s, the tracker latency the estimates are extrapolated by
+    stale_timeout: float           # s
+    observer: ObserverModel
+    target: TargetModel
+    pid: PIDModel
+    profile: ProfileModel
+    fields: FieldModel
+    condition_threshold: float
+    has_target: bool
+    target_field: bool             # the target has an avoidance field (the first of fields.fields)
+
+
+class State(NamedTuple):
+    """What the controller remembers, per episode (leading axis B)."""
+
+    estimate: Array                # (B, n, 3) pose observer
+    estimate_velocity: Array       # (B, n, 3) the velocities it predicts
+    estimate_history: Array        # (B, lag + 1, n, 3) its past estimates (a ring)
+    estimate_newest: NDArray[np.int64]  # (B,) the ring's newest entry
+    estimated: Bools               # (B, n) robots measured at least once
+    sent: Array                    # (B, n, 3) the last body commands
+    pose_age: Array                # (B, n) s since each robot was last measured
+    target_age: Array              # (B,) s since the target was
+    filter_x: Array                # (B, 1 + k, 4) target (0) and obstacle filters
+    filter_P: Array                # (B, 1 + k, 4, 4)
+    filter_bias: Array             # (B, 1 + k, 2)
+    filtered: Bools                # (B, 1 + k) filters started
+    integral: Array                # (B, 3n) PID
+    previous: Array                # (B, 3n)
+    derivative: Array              # (B, 3n)
+    started: Bools                 # (B,) the PID ran at the last tick
+    saturated: Bools               # (B,) the last command was scaled down
+    avoiding: Bools                # (B,) a robot was inside a detection region
+    orientation: Array             # (B, 1) held θc of the oriented escort
+    origin: Array                  # (B, 3) where a move starts
+    goal: Array                    # (B, 3) per-episode move goals
+    trail: Array                   # (B, W, n, 2) positions over the stall window
+    trail_index: NDArray[np.int64]  # (B,) its oldest entry
+
+
+class Tick(NamedTuple):
+    """A tick's inputs, outputs and scratch, per episode (leading axis B)."""
+
+    robots: Array                  # (B, n, 3) measured poses (NaN: lost) — inputs
+    target_measured: Array         # (B, 2)
+    obstacles: Array               # (B, k, 2)
+    desired: Array                 # (B, 3n) desired cluster state — outputs
+    desired_velocity: Array        # (B, 3n)
+    target_estimate: Array         # (B, 4) filtered target (x, y, vx, vy) now
+    body: Array                    # (B, n, 3) commands (v_forward, v_lateral, ω)
+    world: Array                   # (B, n, 3) the world velocities behind them
+    cluster: Array                 # (B, 3n) estimated cluster state (NaN where singular)
+    stalled: Bools                 # (B, n)
+    status: NDArray[np.int8]       # (B,)
+    condition: Array               # (B,) κ_F
+    poses: Array                   # (B, n, 3) scratch: the estimated poses (NaN: never measured)
+    R: Array                       # (B, 3n)
+    error: Array                   # (B, 3n)
+    command: Array                 # (B, 3n) the PID's cluster velocity
+    rdot: Array                    # (B, 3n) robot velocities from J⁻¹
+    goal: Array                    # (B, 3n) robot poses of the desired state
+    push: Array                    # (B, n, 2)
+    normal: Array                  # (B, n, M, 2) safety constraints
+    bound: Array                   # (B, n, M)
+    near: Bools                    # (B, n)
+    centers: Array                 # (B, F, 2) field centres
+    center_velocity: Array         # (B, F, 2)
+    fresh: Bools                   # (B, n)
+    update: Bools                  # (B, n)
+    work: Array                    # (B, abi.work_size)
+
+
+def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_poses: Array,
+          goals: Array | None = None) -> tuple[Model, State, Tick]:
+    """The controller of ``mission`` for ``batch`` episodes starting at ``initial_poses (B, n, 3)`` (the
+    origin of a move), with per-episode move ``goals (B, 3)`` or the mission's."""
+    n, size, k = definition.n_robots, definition.size, len(mission.obstacles)
+    tracker, control, avoidance = mission.tracker, mission.control, mission.avoidance
+    dt = tracker.period
+    holonomic = mission.robots.model == "holonomic"
+    observer = observer_model(control.estimator_time_constant, dt, tracker.latency)
+    target_field = mission.target is not None and avoidance.target is not None
+    field_list = ([avoidance.target] if target_field else []) + [ob.field for ob in mission.obstacles]
+    model = Model(
+        kin=definition.kinematics, limits=mission.robots.limits(), dt=dt, latency=tracker.latency,
+        stale_timeout=tracker.stale_timeout, observer=observer,
+        target=target_model(control.target_process_noise, tracker.position_noise, control.manoeuvre_window,
+                            control.manoeuvre_threshold, control.manoeuvre_speed, control.motion_sigmas, dt),
+        pid=pid_model(control, definition.variables, definition.shape_variables, n, holonomic, dt,
+                      definition.angular),
+        profile=profile_model(mission.mission, definition, goals is not None),
+        fields=FieldModel(
+            fields=field_rows(field_list), robot_field=field_rows([avoidance.robots])[0] if avoidance.robots
+            else np.zeros(4), has_robot_field=avoidance.robots is not None, gain_x=avoidance.gain[0],
+            gain_y=avoidance.gain[1], margin=avoidance.margin, barrier_rate=avoidance.barrier_rate,
+            escape=avoidance.escape, stall_fraction=avoidance.stall_fraction,
+            stall_distance=avoidance.stall_distance, escape_speed=avoidance.escape_speed),
+        condition_threshold=control.condition_threshold, has_target=mission.target is not None,
+        target_field=target_field)
+    window = max(1, round(avoidance.stall_time / dt))
+    origin = np.zeros((batch, 3))
+    if mission.mission.type == "move":
+        origin = definition.raw_forward(np.asarray(initial_poses, dtype=np.float64).reshape(batch, size))[:, :3]
+    state = State(
+        estimate=np.zeros((batch, n, 3)), estimate_velocity=np.zeros((batch, n, 3)),
+        estimate_history=np.zeros((batch, observer.lag + 1, n, 3)),
+        estimate_newest=np.zeros(batch, dtype=np.int64), estimated=np.zeros((batch, n), dtype=bool),
+        sent=np.zeros((batch, n, 3)), pose_age=np.full((batch, n), np.inf), target_age=np.full(batch, np.inf),
+        filter_x=np.zeros((batch, 1 + k, 4)), filter_P=np.zeros((batch, 1 + k, 4, 4)),
+        filter_bias=np.zeros((batch, 1 + k, 2)), filtered=np.zeros((batch, 1 + k), dtype=bool),
+        integral=np.zeros((batch, size)), previous=np.zeros((batch, size)), derivative=np.zeros((batch, size)),
+        started=np.zeros(batch, dtype=bool), saturated=np.zeros(batch, dtype=bool),
+        avoiding=np.zeros(batch, dtype=bool), orientation=np.full((batch, 1), mission.mission.orientation),
+        origin=np.ascontiguousarray(origin),
+        goal=np.zeros((batch, 3)) if goals is None else np.array(goals, dtype=np.float64).reshape(batch, 3),
+        trail=np.full((batch, window, n, 2), np.nan), trail_index=np.zeros(batch, dtype=np.int64))
+    count = len(field_list)
+    constraints = count + (n if avoidance.robots is not None else 0)
+
+    def z(*shape: int) -> Array:
+        return np.zeros((batch, *shape))
+
+    def flags(*shape: int) -> Bools:
+        return np.zeros((batch, *shape), dtype=bool)
+
+    tick = Tick(
+        robots=z(n, 3), target_measured=z(2), obstacles=z(k, 2), desired=z(size), desired_velocity=z(size),
+        target_estimate=z(4), body=z(n, 3), world=z(n, 3), cluster=z(size), stalled=flags(n),
+        status=np.zeros(batch, dtype=np.int8), condition=z(), poses=z(n, 3), R=z(size), error=z(size),
+        command=z(size), rdot=z(size), goal=z(size), push=z(n, 2), normal=z(n, constraints, 2),
+        bound=z(n, constraints), near=flags(n), centers=z(count, 2), center_velocity=z(count, 2),
+        fresh=flags(n), update=flags(n), work=z(abi.work_size(size)))
+    return model, state, tick
+
+
+# -- the stages ------------------------------------------------------------------------------------
+
+@kernel(inline=True)
+def estimate(b: int, model: Model, st: State, io: Tick) -> bool:
+    """Observer, filters and measurement ages; returns whether any robot's or the target's measurement was
+    lost this tick."""
+    dt = model.dt
+    st.estimate_newest[b] = observe(st.estimate[b], st.estimate_velocity[b], st.estimate_history[b],
+                                    st.estimated[b], st.estimate_newest[b], io.robots[b], st.sent[b], io.fresh[b],
+                                    io.update[b], model.limits, model.observer, dt)
+    lost_any = False
+    for i in range(io.fresh.shape[1]):
+        lost_any = lost_any or not io.fresh[b, i]
+        st.pose_age[b, i] = 0.0 if io.fresh[b, i] else st.pose_age[b, i] + dt
+    q = model.target.q
+    if model.has_target:
+        z0, z1 = io.target_measured[b, 0], io.target_measured[b, 1]
+        seen = math.isfinite(z0) and math.isfinite(z1)
+        lost_any = lost_any or not seen
+        st.target_age[b] = 0.0 if seen else st.target_age[b] + dt
+        target_predict(st.filter_x[b, 0], st.filter_P[b, 0], dt, q)
+        if seen:
+            st.filtered[b, 0] = target_update(st.filter_x[b, 0], st.filter_P[b, 0], st.filter_bias[b, 0],
+                                              st.filtered[b, 0], z0, z1, model.target)
+    for j in range(io.obstacles.shape[1]):
+        z0, z1 = io.obstacles[b, j, 0], io.obstacles[b, j, 1]
+        target_predict(st.filter_x[b, j + 1], st.filter_P[b, j + 1], dt, q)
+        if math.isfinite(z0) and math.isfinite(z1):
+            st.filtered[b, j + 1] = target_update(st.filter_x[b, j + 1], st.filter_P[b, j + 1],
+                                                  st.filter_bias[b, j + 1], st.filtered[b, j + 1], z0, z1,
+                                                  model.target)
+    return lost_any
+
+
+@kernel(inline=True)
+def configuration(b: int, model: Model, st: State, io: Tick) -> bool:
+    """The estimated poses (NaN for robots never measured), their robot-space vector R (0 where NaN) and
+    cluster state C (angles wrapped); returns whether R is singular."""
+    poses, R, C = io.poses[b], io.R[b], io.cluster[b]
+    for i in range(poses.shape[0]):
+        for c in range(3):
+            poses[i, c] = st.estimate[b, i, c] if st.estimated[b, i] else math.nan
+            R[3 * i + c] = poses[i, c] if math.isfinite(poses[i, c]) else 0.0
+    singular = abi.robot_singular(model.kin, R) != 0
+    abi.forward(model.kin, R, C)
+    for j in range(C.shape[0]):
+        if model.pid.angular[j]:
+            C[j] = wrap(C[j])
+    return singular
+
+
+@kernel(inline=True)
+def target(b: int, model: Model, st: State, io: Tick) -> tuple[float, float, float, float, bool]:
+    """The target's filtered position extrapolated by the latency, its velocity, and whether it is known
+    to move; also written to ``io.target_estimate``."""
+    x = st.filter_x[b, 0]
+    px, py, vx, vy = x[0] + model.latency * x[2], x[1] + model.latency * x[3], x[2], x[3]
+    out = io.target_estimate[b]
+    out[0], out[1], out[2], out[3] = px, py, vx, vy
+    moving = target_moving(x, st.filter_P[b, 0], st.filtered[b, 0], model.target.motion_sigmas)
+    return px, py, vx, vy, moving
+
+
+@kernel(inline=True)
+def errors(b: int, model: Model, io: Tick) -> None:
+    """``error = C_d - C`` (angles wrapped); for differential drive the φi are not regulated (their error
+    and feed-forward are zero)."""
+    Cd, Cdot, C, error = io.desired[b], io.desired_velocity[b], io.cluster[b], io.error[b]
+    for j in range(C.shape[0]):
+        error[j] = Cd[j] - C[j]
+        if model.pid.angular[j]:
+            error[j] = wrap(error[j])
+    if not model.limits.holonomic:
+        for i in range(io.poses.shape[1]):
+            error[3 + i] = 0.0
+            Cdot[3 + i] = 0.0
+
+
+@kernel(inline=True)
+def robot_velocities(b: int, model: Model, io: Tick) -> tuple[float, bool]:
+    """``rdot = J⁻¹ · command``, scaled by ``condition_threshold / κ_F`` when κ_F exceeds the threshold;
+    returns κ_F and whether it did."""
+    rdot = io.rdot[b]
+    condition = abi.robot_velocity(model.kin, io.R[b], io.cluster[b], io.command[b], rdot, io.work[b])
+    threshold = model.condition_threshold
+    if condition > threshold:
+        factor = threshold / condition
+        for j in range(rdot.shape[0]):
+            rdot[j] = rdot[j] * factor
+        return condition, True
+    return condition, False
+
+
+@kernel(inline=True)
+def centers(b: int, model: Model, st: State, io: Tick, px: float, py: float, vx: float, vy: float) -> None:
+    """The field centres and their velocities: the target's (if it has a field), then the obstacles'
+    latency-compensated estimates (NaN where an obstacle was never measured)."""
+    out, velocity = io.centers[b], io.center_velocity[b]
+    m = 0
+    if model.target_field:
+        out[0, 0], out[0, 1], velocity[0, 0], velocity[0, 1] = px, py, vx, vy
+        m = 1
+    for j in range(io.obstacles.shape[1]):
+        xo = st.filter_x[b, j + 1]
+        if st.filtered[b, j + 1]:
+            out[m + j, 0] = xo[0] + model.latency * xo[2]
+            out[m + j, 1] = xo[1] + model.latency * xo[3]
+            velocity[m + j, 0], velocity[m + j, 1] = xo[2], xo[3]
+        else:
+            out[m + j, 0], out[m + j, 1] = math.nan, math.nan
+            velocity[m + j, 0], velocity[m + j, 1] = 0.0, 0.0
+
+
+@kernel(inline=True)
+def saturate(b: int, model: Model, io: Tick) -> bool:
+    """The world velocities ``s·(J⁻¹ u) + push`` with the one formation-preserving scale ``s``; returns
+    whether the command was scaled down."""
+    limits = model.limits
+    rdot, push, world = io.rdot[b], io.push[b], io.world[b]
+    scale = formation_scale(rdot, push, limits.max_speed, limits.max_turn_rate, limits.holonomic)
+    for i in range(world.shape[0]):
+        world[i, 0] = scale * rdot[3 * i] + push[i, 0]
+        world[i, 1] = scale * rdot[3 * i + 1] + push[i, 1]
+        world[i, 2] = scale * rdot[3 * i + 2]
+    return scale < 1.0 - 1e-9
+
+
+@kernel(inline=True)
+def commands(b: int, model: Model, io: Tick) -> None:
+    """World velocities to body commands: the safety layer (holonomic: projection onto the constraints),
+    the inner heading loop with the barrier on the forward speed (differential drive), and the limits."""
+    limits = model.limits
+    world, body, poses = io.world[b], io.body[b], io.poses[b]
+    if limits.holonomic:
+        project(world, io.normal[b], io.bound[b])
+    for i in range(world.shape[0]):
+        theta = poses[i, 2]
+        v, lateral, omega = heading_loop(theta, world[i, 0], world[i, 1], world[i, 2], limits)
+        if not limits.holonomic:
+            v = forward_speed(v, math.cos(theta), math.sin(theta), io.normal[b, i], io.bound[b, i])
+        body[i, 0], body[i, 1], body[i, 2] = limit_speed(v, lateral, omega, limits)
+
+
+@kernel(inline=True)
+def halt(b: int, io: Tick, stale: bool, singular: bool, status: int) -> int:
+    """Zero commands when stale or singular (a non-finite command counts as singular); returns the
+    status."""
+    body = io.body[b]
+    for i in range(body.shape[0]):
+        for c in range(3):
+            singular = singular or not math.isfinite(body[i, c])
+    if singular and not stale:
+        status = SINGULAR
+    if stale or singular:
+        fill2(body, 0.0)
+        fill2(io.world[b], 0.0)
+    if singular:
+        C = io.cluster[b]
+        for j in range(C.shape[0]):
+            C[j] = math.nan
+    return status
+
+
+@kernel(inline=True)
+def step(b: int, t: float, model: Model, st: State, io: Tick) -> None:
+    """One control tick at time ``t`` (s) of episode ``b`` from ``io.robots``, ``io.target_measured`` and
+    ``io.obstacles``; writes the outputs of :class:`Tick` at ``[b]``."""
+    lost_any = estimate(b, model, st, io)
+    stale = False
+    for i in range(st.pose_age.shape[1]):
+        stale = stale or st.pose_age[b, i] > model.stale_timeout
+    if model.has_target:
+        stale = stale or st.target_age[b] > model.stale_timeout
+    status = STALE if stale else (HELD if lost_any else OK)
+
+    singular = configuration(b, model, st, io)
+    px, py, vx, vy, moving = target(b, model, st, io)
+    desired(model.profile, t, model.dt, px, py, vx, vy, moving, st.origin[b], st.goal[b], st.orientation[b],
+            io.desired[b], io.desired_velocity[b])
+    errors(b, model, io)
+    active = not (stale or singular)
+    # The integrator pauses while the command saturates and while any robot is inside an avoidance field
+    # (a deliberate deformation, not a steady-state error to integrate away).
+    pid(model.pid, io.error[b], io.desired_velocity[b], st.integral[b], st.previous[b], st.derivative[b],
+        st.started[b], active, active and not (st.saturated[b] or st.avoiding[b]), model.dt, io.command[b])
+    st.started[b] = active  # a paused episode restarts its derivative from zero (no kick)
+    condition, near_singular = robot_velocities(b, model, io)
+    if near_singular and status == OK:
+        status = NEAR_SINGULAR
+
+    centers(b, model, st, io, px, py, vx, vy)
+    limits = model.limits
+    st.avoiding[b] = fields(model.fields, limits.max_speed, io.poses[b], io.centers[b], io.center_velocity[b],
+                            io.push[b], io.normal[b], io.bound[b], io.near[b])
+    st.saturated[b] = saturate(b, model, io)
+    if st.avoiding[b]:  # where each robot belongs: only the stall detector needs it, inside a field
+        abi.inverse(model.kin, io.desired[b], io.R[b], io.goal[b], io.work[b])
+    index = st.trail_index[b]
+    if stall(model.fields, limits.max_speed, model.dt, io.poses[b], io.goal[b], io.push[b], io.near[b],
+             st.trail[b], index, io.world[b], io.stalled[b]) and status == OK:
+        status = STALLED
+    st.trail_index[b] = (index + 1) % st.trail.shape[1]
+
+    commands(b, model, io)
+    status = halt(b, io, stale, singular, status)
+    copy2(st.sent[b], io.body[b])
+    io.status[b] = status
+    io.condition[b] = condition
+
+
+@kernel()
+def step_one(t: float, model: Model, st: State, io: Tick, robots: Array, target_measured: Array,
+             obstacles: Array) -> None:
+    """:func:`step` of episode 0 from the caller's measurements (what a live loop calls)."""
+    copy2(io.robots[0], robots)
+    io.target_measured[0, 0], io.target_measured[0, 1] = target_measured[0], target_measured[1]
+    copy2(io.obstacles[0], obstacles)
+    step(0, t, model, st, io)
+

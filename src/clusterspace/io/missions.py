@@ -1,0 +1,464 @@
+"""Mission files: YAML -> the frozen :class:`~clusterspace.missions.Mission`, with strict validation, and back.
+
+A mission file is a YAML mapping in SI units (see ``src/clusterspace/data/missions/escort.yaml``).
+Angles are radians or strings such as ``"60deg"`` / ``"1.2rad"``; angular rates may end in ``/s``
+(``"6deg/s"``). Every problem — an unknown or misspelled key, a wrong type, a value out of range, a
+singular shape, a missing file — raises :class:`~clusterspace.errors.MissionError` with one line::
+
+    <file>: <dotted.key.path>: expected <what>, got <what was found>
+
+The keys, their kinds, units, ranges and defaults are those of the parameter dataclasses
+(:mod:`clusterspace.parameters`): each section is read from its class's fields, so the file format, the
+validation of a parameter object built in Python and the reference of ``docs/missions.md`` are one
+description. Only the structured keys (poses, points, shapes, the target and obstacle paths, the
+cluster) and the rules that tie sections together are written here.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import importlib.resources
+import os
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from clusterspace.angles import parse_angle
+from clusterspace.avoidance import AvoidanceParams, ObstacleField
+from clusterspace.clusters import ClusterDefinition, available, cluster
+from clusterspace.control import ControlParams, Gains
+from clusterspace.errors import MissionError, SingularConfigurationError
+from clusterspace.io.reader import Place, Section, as_list, load_yaml, read_text, show
+from clusterspace.metrics import MetricsParams
+from clusterspace.missions import Mission, MissionSpec, Obstacle, WaypointPath
+from clusterspace.parameters import Spec, spec_of
+from clusterspace.robots import RobotParams
+from clusterspace.sensing import TrackerParams
+
+__all__ = ["SECTIONS", "builtin_missions", "dump_mission", "load_mission", "mission_path", "mission_to_dict",
+           "parse_mission"]
+
+
+def _keys(cls: Any, *extra: str, skip: tuple[str, ...] = ()) -> tuple[str, ...]:
+    return (*(f.name for f in dataclasses.fields(cls) if f.name not in skip), *extra)
+
+
+_PATH_KEYS = ("position", "waypoints", "speed", "start_time")
+_GOAL_KEYS = ("xc", "yc", "thetac")
+
+#: Every section of a mission file: its keys in order, and the keys of its nested mappings.
+SECTIONS: dict[str, tuple[tuple[str, ...], dict[str, tuple[str, ...]]]] = {
+    "Top level": (_keys(Mission, skip=("source", "cluster_size")), {}),
+    "robots": (_keys(RobotParams, "initial_poses"), {}),
+    "target": (_PATH_KEYS, {}),
+    "obstacles": (("position", "velocity", "waypoints", "speed", "start_time", *_keys(ObstacleField)), {}),
+    "tracker": (_keys(TrackerParams), {}),
+    "mission": (_keys(MissionSpec), {"goal": _GOAL_KEYS}),
+    "avoidance": (_keys(AvoidanceParams), {"target": _keys(ObstacleField), "robots": _keys(ObstacleField)}),
+    "control": (_keys(ControlParams), {group: _keys(Gains) for group in ("position", "orientation", "shape")}),
+    "metrics": (_keys(MetricsParams), {}),
+}
+
+
+# -- values ------------------------------------------------------------------------------------------
+
+def _convert(spec: Spec, raw: object, place: Place) -> object:
+    """A raw YAML value as the value of a field of ``spec`` (checked against it)."""
+    if spec.size is not None:
+        each = dataclasses.replace(spec, size=None)
+        items = as_list(raw, place, spec.expected, length=spec.size)
+        return tuple(_convert(each, v, place.child(i)) for i, v in enumerate(items))
+    value: object = raw
+    if spec.kind in ("angle", "rate"):
+        try:
+            value = parse_angle(raw, rate=spec.kind == "rate")
+        except ValueError:
+            raise place.bad(spec.expected, raw) from None
+    elif spec.kind == "number" and isinstance(raw, int) and not isinstance(raw, bool):
+        value = float(raw) if abs(raw) < 2**1023 else raw
+    problem = spec.problem(value)
+    if problem is not None:
+        close = (difflib.get_close_matches(raw, spec.choices, n=1)
+                 if spec.kind == "choice" and isinstance(raw, str) else [])
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise place.error(problem, show(raw) + hint)
+    return value
+
+
+_NUMBER = Spec("number", "", "m")
+
+
+def _point(value: object, place: Place, expected: str = "a point [x, y] (m)") -> tuple[float, float]:
+    items = as_list(value, place, expected, length=2)
+    x, y = (float(_convert(_NUMBER, v, place.child(i))) for i, v in enumerate(items))  # type: ignore[arg-type]
+    return x, y
+
+
+def _points(sec: Section, key: str) -> tuple[tuple[float, float], ...]:
+    """A list of at least one ``[x, y]`` point (m)."""
+    expected = "a list of points [[x, y], ...] (m)"
+    items = as_list(sec.get(key, expected), sec.at(key), expected, minimum=1)
+    return tuple(_point(v, sec.at(key).child(i)) for i, v in enumerate(items))
+
+
+Reader = Callable[[Section, str], object]
+
+
+def _spec(cls: Any, name: str) -> Spec:
+    """The spec of field ``name`` of the parameter dataclass ``cls``."""
+    spec = spec_of(next(f for f in dataclasses.fields(cls) if f.name == name))
+    assert spec is not None, f"{cls.__name__}.{name} has no spec"
+    return spec
+
+
+def _fields(cls: Any, sec: Section, readers: Mapping[str, Reader] | None = None,
+            skip: tuple[str, ...] = (), defaults: object = None) -> Any:
+    """An instance of the parameter dataclass ``cls`` from ``sec``: each key given is converted by its
+    field's spec (or by ``readers[key](sec, key)``); absent keys take the attribute of ``defaults`` or
+    else the field's default (a required field without a default is an error). ``skip``: fields the
+    caller fills."""
+    readers = readers or {}
+    values: dict[str, object] = {}
+    for field in dataclasses.fields(cls):
+        name = field.name
+        if name in skip:
+            continue
+        if name in readers:
+            values[name] = readers[name](sec, name)
+            continue
+        spec = spec_of(field)
+        if spec is None:
+            continue
+        if sec.has(name):
+            values[name] = _convert(spec, sec.data[name], sec.at(name))
+        elif defaults is not None:
+            values[name] = getattr(defaults, name)
+        elif field.default is dataclasses.MISSING:
+            raise sec.at(name).error(spec.expected, "nothing (this key is required)")
+    with sec.checked():
+        return cls(**values)
+
+
+# -- the structured sections ---------------------------------------------------------------------------
+
+def _poses(sec: Section, n_robots: int, cluster_name: str) -> tuple[tuple[float, float, float], ...]:
+    expected = (f"a list of {n_robots} poses [x, y, yaw] (m, m, rad), "
+                f"one per robot of the {cluster_name} cluster")
+    place = sec.at("initial_poses")
+    items = as_list(sec.get("initial_poses", expected), place, expected, length=n_robots)
+    poses = []
+    angle = Spec("angle", "")
+    for i, item in enumerate(items):
+        pose = as_list(item, place.child(i), f"a pose [x, y, yaw] (m, m, rad) for robot {i + 1}", length=3)
+        x, y = (float(_convert(_NUMBER, v, place.child(i).child(k))) for k, v in enumerate(pose[:2]))  # type: ignore[arg-type]
+        poses.append((x, y, float(_convert(angle, pose[2], place.child(i).child(2)))))  # type: ignore[arg-type]
+    return tuple(poses)
+
+
+def _path(sec: Section, what: str = "position: [x, y] or waypoints: [[x, y], ...]") -> WaypointPath:
+    """A target (or obstacle) path: a static ``position`` or ``waypoints`` with ``speed``."""
+    if sec.has("position") == sec.has("waypoints"):
+        raise sec.place.error(f"either {what}", "both" if sec.has("position") else "neither")
+    if sec.has("position"):
+        for key in ("speed", "start_time"):
+            if sec.has(key):
+                raise sec.at(key).bad("it only with waypoints (a target at a fixed position does not move)",
+                                      sec.data[key])
+        with sec.checked():
+            return WaypointPath((_point(sec.get("position", "[x, y] (m)"), sec.at("position")),))
+    waypoints = _points(sec, "waypoints")
+    if len(waypoints) > 1 and not sec.has("speed"):
+        raise sec.at("speed").error("a positive number (m/s) for a path with several waypoints",
+                                    "nothing (this key is required)")
+    return _fields(WaypointPath, sec, {"waypoints": lambda s, k: waypoints})  # type: ignore[no-any-return]
+
+
+def _obstacle(sec: Section) -> Obstacle:
+    field = _fields(ObstacleField, Section({k: v for k, v in sec.data.items() if k in _keys(ObstacleField)},
+                                           sec.place, _keys(ObstacleField)))
+    if sec.has("position") == sec.has("waypoints"):
+        raise sec.place.error("either position: [x, y] (with an optional velocity) or waypoints: "
+                              "[[x, y], ...] with a speed", "both" if sec.has("position") else "neither")
+    if sec.has("waypoints"):
+        if sec.has("velocity"):
+            raise sec.at("velocity").bad("no velocity with waypoints (give speed)", sec.data["velocity"])
+        path = _path(Section({k: v for k, v in sec.data.items() if k in _PATH_KEYS}, sec.place, _PATH_KEYS))
+        with sec.checked():
+            return Obstacle(field=field, path=path)
+    for key in ("speed", "start_time"):
+        if sec.has(key):
+            raise sec.at(key).bad("it only with waypoints (use velocity: [vx, vy] for a straight line)",
+                                  sec.data[key])
+    position = _point(sec.get("position", "[x, y] (m)"), sec.at("position"))
+    velocity = _point(sec.data["velocity"], sec.at("velocity")) if sec.has("velocity") else (0.0, 0.0)
+    with sec.checked():
+        return Obstacle(field=field, position=position, velocity=velocity)
+
+
+def _shape(value: object, place: Place, definition: ClusterDefinition) -> tuple[float, ...]:
+    """The shape variables of ``definition`` from a mapping; angles parsed, lengths positive, not singular."""
+    names = definition.shape_variables
+    sec = Section(value, place, names)
+    values = []
+    for name in names:
+        angular = definition.units[definition.index(name)] == "rad"
+        spec = Spec("angle", "") if angular else Spec("number", "", "m", "positive")
+        values.append(float(_convert(spec, sec.get(name, spec.expected), sec.at(name))))  # type: ignore[arg-type]
+    C = np.zeros(definition.size)
+    C[[definition.index(name) for name in names]] = values
+    try:
+        definition.check_cluster(C)
+    except SingularConfigurationError as exc:
+        given = ", ".join(f"{name} = {v:g}" for name, v in zip(names, values, strict=True))
+        raise place.error(f"a shape that is not singular for the {definition.name} cluster",
+                          f"{given} ({exc})") from None
+    return tuple(values)
+
+
+def _mission_spec(sec: Section, definition: ClusterDefinition, robots: RobotParams) -> MissionSpec:
+    kind = _convert(_spec(MissionSpec, "type"), sec.get("type", _spec(MissionSpec, "type").expected), sec.at("type"))
+    for key, types in MissionSpec.ONLY.items():
+        if sec.has(key) and kind not in types:
+            article = "an" if str(kind)[0] in "aeiou" else "a"
+            raise sec.at(key).error(f"this key only in {' or '.join(types)} missions",
+                                    f"it in {article} {kind} mission")
+    shape_expected = f"a mapping of the shape variables {', '.join(definition.shape_variables)}"
+    required = {"patrol": ("rate",), "entrapment": ("final_shape", "contract_time")}.get(str(kind), ())
+    if kind == "move" and sec.has("waypoints"):
+        required = ("speed",)
+    for key in required:
+        if not sec.has(key):
+            expected = shape_expected + " to contract to" if key == "final_shape" else _spec(MissionSpec, key).expected
+            raise sec.at(key).error(expected, "nothing (this key is required)")
+
+    def shape(s: Section, key: str) -> tuple[float, ...] | None:
+        if key == "final_shape" and not s.has(key):
+            return None
+        return _shape(s.get(key, shape_expected), s.at(key), definition)
+
+    def angle(value: object, place: Place) -> float:
+        return float(_convert(Spec("angle", ""), value, place))  # type: ignore[arg-type]
+
+    def goal(s: Section, key: str) -> tuple[float, float, float] | None:
+        if kind == "move" and not (s.has("goal") or s.has("waypoints")):
+            raise s.at("goal").error("a goal {xc, yc, thetac} or waypoints for a move mission", "neither")
+        if not s.has(key):
+            return None
+        g = s.section(key, _GOAL_KEYS)
+        xc, yc = (float(_convert(_NUMBER, g.get(k, "a number (m)"), g.at(k))) for k in ("xc", "yc"))  # type: ignore[arg-type]
+        theta = angle(g.data["thetac"], g.at("thetac")) if g.has("thetac") else angle(
+            s.data.get("orientation", 0.0), s.at("orientation"))
+        return xc, yc, theta
+
+    def headings(s: Section, key: str) -> tuple[float, ...] | None:
+        if not s.has(key):
+            return None
+        if robots.model != "holonomic":
+            raise s.at(key).error("headings only for holonomic robots (a differential-drive cluster does not "
+                                  "regulate φi)", f"{robots.model} robots")
+        expected = f"a list of {definition.n_robots} angles φi (rad or e.g. \"60deg\"), one per robot"
+        items = as_list(s.data[key], s.at(key), expected, length=definition.n_robots)
+        return tuple(angle(v, s.at(key).child(i)) for i, v in enumerate(items))
+
+    return _fields(MissionSpec, sec, {  # type: ignore[no-any-return]
+        "type": lambda s, k: kind, "shape": shape, "final_shape": shape, "goal": goal, "headings": headings,
+        "waypoints": lambda s, k: _points(s, k) if s.has(k) else None})
+
+
+def _field_or_null(sec: Section, key: str) -> ObstacleField | None:
+    raw = sec.data[key] if sec.has(key) else dataclasses.MISSING
+    if raw is dataclasses.MISSING:
+        return next(f.default for f in dataclasses.fields(AvoidanceParams) if f.name == key)  # type: ignore[return-value]
+    if raw is None:
+        return None
+    return _fields(ObstacleField, Section(raw, sec.at(key), _keys(ObstacleField)))  # type: ignore[no-any-return]
+
+
+def _cluster(sec: Section) -> tuple[str, int | None, ClusterDefinition]:
+    """``cluster: NAME`` or ``cluster: {name: NAME, n: N}`` (for definitions that take a size)."""
+    raw = sec.data.get("cluster", "triangle")
+    size: int | None = None
+    if isinstance(raw, Mapping):
+        inner = Section(raw, sec.at("cluster"), ("name", "n"))
+        name = _convert(Spec("text", ""), inner.get("name", "a string"), inner.at("name"))
+        if inner.has("n"):
+            size = int(_convert(Spec("integer", ""), inner.data["n"], inner.at("n")))  # type: ignore[call-overload]
+    else:
+        name = _convert(Spec("text", ""), raw, sec.at("cluster"))
+    try:
+        definition = cluster(str(name), n=size)
+    except KeyError:
+        raise sec.at("cluster").bad(f"one of the clusters {', '.join(available())}", name) from None
+    except (TypeError, ValueError) as exc:
+        raise sec.at("cluster").problem(str(exc)) from None
+    return str(name), size, definition
+
+
+def _mission(data: object, file: str) -> Mission:
+    top = Place(file, "")
+    if data is None:
+        raise top.error("a mapping of mission keys", "an empty document")
+    sec = Section(data, top, SECTIONS["Top level"][0])
+    _, cluster_size, definition = _cluster(sec)
+    tracker = _fields(TrackerParams, sec.section("tracker", SECTIONS["tracker"][0]))
+    robots_section = sec.section("robots", SECTIONS["robots"][0])
+    robots = _fields(RobotParams, robots_section)
+    spec = _mission_spec(sec.section("mission", SECTIONS["mission"][0]), definition, robots)
+    duration = _convert(_spec(Mission, "duration"), sec.get("duration", _spec(Mission, "duration").expected),
+                        sec.at("duration"))
+    metrics = sec.section("metrics", SECTIONS["metrics"][0])
+    if metrics.has("transient"):
+        transient = _convert(Spec("number", "", "s", "non-negative"), metrics.data["transient"],
+                             metrics.at("transient"))
+        if not transient < duration:  # type: ignore[operator]
+            raise metrics.at("transient").bad(f"less than the duration ({duration:g} s)", metrics.data["transient"])
+    if not sec.has("target") and spec.type != "move":
+        raise sec.at("target").error(f"a target section (every {spec.type} mission follows a target)", "nothing")
+    control = sec.section("control", SECTIONS["control"][0])
+    gains: dict[str, Reader] = {  # absent gains keep their group's defaults
+        group: lambda s, k: _fields(Gains, s.section(k, _keys(Gains)), defaults=getattr(ControlParams(), k))
+        for group in ("position", "orientation", "shape")}
+    readers: dict[str, Reader] = {
+        "cluster": lambda s, k: definition.name, "duration": lambda s, k: duration,
+        "initial_poses": lambda s, k: _poses(robots_section, definition.n_robots, definition.name),
+        "mission": lambda s, k: spec, "robots": lambda s, k: robots, "tracker": lambda s, k: tracker,
+        "target": lambda s, k: _path(s.section(k, _PATH_KEYS)) if s.has(k) else None,
+        "obstacles": lambda s, k: tuple(
+            _obstacle(Section(item, s.at(k).child(i), SECTIONS["obstacles"][0]))
+            for i, item in enumerate(as_list(s.data.get(k, []), s.at(k), "a list of obstacles (each a mapping "
+                                            "with position, detection, avoidance, ...)"))),
+        "avoidance": lambda s, k: _fields(AvoidanceParams, s.section(k, SECTIONS["avoidance"][0]),
+                                          {"target": _field_or_null, "robots": _field_or_null}),
+        "control": lambda s, k: _fields(ControlParams, control, gains),
+        "metrics": lambda s, k: _fields(MetricsParams, metrics)}
+    mission: Mission = _fields(Mission, sec, readers, skip=("source", "cluster_size"))
+    return mission.replace(source=file, cluster_size=cluster_size)
+
+
+# -- public API --------------------------------------------------------------------------------------
+
+def _builtin_dir() -> Path:
+    return Path(str(importlib.resources.files("clusterspace").joinpath("data", "missions")))
+
+
+def _builtin_names() -> list[str]:
+    return sorted(p.stem for p in _builtin_dir().glob("*.yaml"))
+
+
+def mission_path(name_or_path: str | os.PathLike[str]) -> Path:
+    """The file of a mission: a built-in name (``"escort"``) or a path to a ``.yaml`` file.
+
+    A string with no ``/`` and no ``.yaml`` suffix is a built-in name, found in the package's
+    ``data/missions``. Raises ``MissionError`` when the file does not exist (listing the built-in
+    missions for a name).
+    """
+    text = os.fspath(name_or_path)
+    if isinstance(name_or_path, str) and "/" not in text and os.sep not in text and not text.endswith(
+            (".yaml", ".yml")):
+        path = _builtin_dir() / f"{text}.yaml"
+        if not path.is_file():
+            raise MissionError(f"{text}: no built-in mission of that name (the file {path} does not exist); "
+                               f"built-in missions: {', '.join(_builtin_names()) or 'none'}")
+        return path
+    path = Path(text)
+    if not path.exists():
+        raise MissionError(f"{text}: the mission file does not exist")
+    if not path.is_file():
+        raise MissionError(f"{text}: expected a mission file, got a directory")
+    return path
+
+
+def load_mission(name_or_path: str | os.PathLike[str]) -> Mission:
+    """Read and validate a mission: a built-in name (``"escort"``) or a path to a ``.yaml`` file.
+
+    ``Mission.source`` is the file's path. Raises ``MissionError`` (one line: file, key path, what was
+    expected) for a missing file, invalid YAML or any invalid value.
+    """
+    path = mission_path(name_or_path)
+    file = str(path)
+    return _mission(load_yaml(read_text(path, file), file), file)
+
+
+def parse_mission(data: Mapping[str, object] | str, source: str = "<string>") -> Mission:
+    """Validate a mission given as YAML text or an already-loaded mapping; ``source`` names it in errors."""
+    if isinstance(data, str):
+        return _mission(load_yaml(data, source), source)
+    return _mission(data, source)
+
+
+def builtin_missions() -> dict[str, str]:
+    """The built-in missions: name -> description, sorted by name."""
+    result = {}
+    for name in _builtin_names():
+        path = _builtin_dir() / f"{name}.yaml"
+        data = load_yaml(read_text(path, str(path)), str(path))
+        description = data.get("description", "") if isinstance(data, Mapping) else ""
+        result[name] = str(description)
+    return result
+
+
+# -- writing --------------------------------------------------------------------------------------------
+
+def _path_dict(path: WaypointPath) -> dict[str, object]:
+    if len(path.waypoints) == 1:
+        return {"position": list(path.waypoints[0])}
+    return {"waypoints": [list(p) for p in path.waypoints], "speed": path.speed, "start_time": path.start_time}
+
+
+def _plain(value: object) -> object:
+    """Parameter objects as mappings, tuples as lists (what YAML writes)."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        return {f.name: _plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+    if isinstance(value, tuple | list):
+        return [_plain(v) for v in value]
+    return value
+
+
+def mission_to_dict(mission: Mission) -> dict[str, object]:
+    """The mission as the mapping of a mission file (every key explicit, angles in radians), such that
+    ``parse_mission(mission_to_dict(m), m.source)`` equals ``m``."""
+    definition = mission.definition()
+    spec = mission.mission
+    shape_names = definition.shape_variables
+    robots = _plain(mission.robots)
+    assert isinstance(robots, dict)
+    robots["initial_poses"] = _plain(mission.initial_poses)
+    data: dict[str, object] = {
+        "name": mission.name, "description": mission.description, "duration": mission.duration,
+        "seed": mission.seed,
+        "cluster": mission.cluster if mission.cluster_size is None
+        else {"name": mission.cluster, "n": mission.cluster_size},
+        "physics_rate": mission.physics_rate, "robots": robots}
+    if mission.target is not None:
+        data["target"] = _path_dict(mission.target)
+    if mission.obstacles:
+        data["obstacles"] = [{**(_path_dict(ob.path) if ob.path is not None else {
+            "position": list(ob.position), "velocity": list(ob.velocity)}), **_plain(ob.field)}  # type: ignore[dict-item]
+            for ob in mission.obstacles]
+    data["tracker"] = _plain(mission.tracker)
+    section: dict[str, object] = {"type": spec.type, "shape": dict(zip(shape_names, spec.shape, strict=True)),
+                                  "orientation": spec.orientation}
+    for key, types in MissionSpec.ONLY.items():
+        if spec.type in types and getattr(spec, key) is not None:
+            section[key] = _plain(getattr(spec, key))
+    if spec.final_shape is not None:
+        section["final_shape"] = dict(zip(shape_names, spec.final_shape, strict=True))
+    if spec.goal is not None:
+        section["goal"] = dict(zip(_GOAL_KEYS, spec.goal, strict=True))
+    if spec.headings is not None:
+        section["headings"] = list(spec.headings)
+    data["mission"] = section
+    data["avoidance"] = _plain(mission.avoidance)
+    data["control"] = _plain(mission.control)
+    data["metrics"] = _plain(mission.metrics)
+    return data
+
+
+def dump_mission(mission: Mission) -> str:
+    """The mission as YAML text that :func:`parse_mission` reads back to an equal mission."""
+    return yaml.safe_dump(mission_to_dict(mission), sort_keys=False, allow_unicode=True)
+
