@@ -69,24 +69,6 @@ def triangle_states(min_size: float = 0.05) -> st.SearchStrategy[NDArray[np.floa
                      angle).map(np.array).filter(ok)
 
 
-def make_controller_fail(monkeypatch: object, after: float, message: str) -> None:
-    """Make every ``ClusterController.step`` at ``t >= after`` (s) raise ``ValueError(message)``."""
-    import pytest
-
-    from clusterspace.controller import ClusterController
-
-    assert isinstance(monkeypatch, pytest.MonkeyPatch)
-    original = ClusterController.step
-
-    def failing(self: ClusterController, t: float, *args: object) -> object:
-        if t >= after:
-            raise ValueError(message)
-        return original(self, t, *args)  # type: ignore[arg-type]
-
-    monkeypatch.setattr(ClusterController, "step", failing)
-    monkeypatch.setattr("clusterspace.sim._use_compiled", lambda engine, mission: False)  # the plain loop
-
-
 def central_difference(f: Callable[[NDArray[np.float64]], NDArray[np.float64]], x: NDArray[np.float64],
                        angular: ArrayLike, h: float = 1e-6) -> NDArray[np.float64]:
     """d f / d x ``(m, m)`` by central differences; ``angular`` outputs are differenced modulo 2π."""

@@ -29,11 +29,13 @@ a change to a kernel that another one calls would otherwise leave a stale cache 
 from __future__ import annotations
 
 import hashlib
+import itertools
 import os
 import shutil
 import tempfile
 import time
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, TypeVar, cast
 
@@ -44,16 +46,13 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 __all__ = ["JIT", "KERNEL_MODULES", "STALE_CACHE_AGE", "address", "cache_dir", "elementwise", "function_at",
-           "kernel", "kinematic", "prange", "specialised"]
+           "kernel", "kinematic", "specialised", "split", "threads"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 
 #: Whether kernels are compiled (``CLUSTERSPACE_JIT=0`` or ``NUMBA_DISABLE_JIT=1``: run as Python).
 JIT: bool = (os.environ.get("CLUSTERSPACE_JIT", "1").strip().lower() not in {"0", "false", "no", "off"}
              and not numba.config.DISABLE_JIT)
-
-#: ``range`` that runs its iterations in parallel inside a ``kernel(parallel=True)``.
-prange = numba.prange
 
 #: The modules and packages (relative to the package) whose source the compiled cache depends on.
 KERNEL_MODULES = ("_jit.py", "angles.py", "scalars.py", "status.py", "robots.py", "avoidance.py", "safety.py", "metrics.py",
@@ -121,17 +120,43 @@ def cache_dir() -> Path:
     return _CACHE
 
 
-def kernel(*, inline: bool = False, parallel: bool = False) -> Callable[[_F], _F]:
+def kernel(*, inline: bool = False) -> Callable[[_F], _F]:
     """Compile a kernel (see the module docstring); ``inline`` inlines it into its callers at numba's
-    level, ``parallel`` lets it run :data:`prange` loops on numba's thread pool."""
+    level. Kernels release the GIL, so Python threads run them in parallel (:func:`split`)."""
     if not JIT:
         return lambda function: function
-    options: dict[str, Any] = {"cache": True, "error_model": "numpy", "_nrt": False}
+    options: dict[str, Any] = {"cache": True, "error_model": "numpy", "_nrt": False, "nogil": True}
     if inline:
         options["inline"] = "always"
-    if parallel:
-        options["parallel"] = True
     return cast(Callable[[_F], _F], numba.njit(**options))
+
+
+def threads() -> int:
+    """How many threads :func:`split` uses: numba's thread count (``NUMBA_NUM_THREADS``, by default the
+    number of CPUs)."""
+    return max(1, int(numba.config.NUMBA_NUM_THREADS))
+
+
+#: Worker threads, made on first use in a process (a forked child has none of its parent's threads),
+#: keyed by process id and thread count.
+_pools: dict[tuple[int, int], ThreadPoolExecutor] = {}
+
+
+def split(function: Callable[..., Any], count: int, *args: Any, minimum: int = 2) -> None:
+    """Run ``function(start, stop, *args)`` over ``range(count)`` cut into :func:`threads` slices, each on
+    its own thread (a kernel releases the GIL; numpy releases it while it fills an array), and wait for all.
+    Fewer than ``minimum`` items per thread, or without JIT: on the calling thread."""
+    workers = min(threads(), count // max(minimum, 1))
+    if workers <= 1 or not JIT:
+        function(0, count, *args)
+        return
+    key = (os.getpid(), workers)
+    if key not in _pools:
+        _pools[key] = ThreadPoolExecutor(workers, thread_name_prefix="clusterspace")
+    edges = [round(i * count / workers) for i in range(workers + 1)]
+    jobs = [_pools[key].submit(function, a, b, *args) for a, b in itertools.pairwise(edges)]
+    for job in jobs:
+        job.result()
 
 
 def specialised(function: Any, *args: Any) -> Callable[..., Any]:

@@ -184,7 +184,7 @@ def avoidance_velocities(points: Array, center: tuple[float, float], field: Obst
     return out.reshape(np.shape(points))
 
 
-@kernel()
+@kernel(inline=True)
 def fields(model: FieldModel, max_speed: float, poses: Array, centers: Array, center_velocity: Array,
            push_out: Array, normal: Array, bound: Array, near: NDArray[np.bool_]) -> bool:
     """The avoidance stage of one episode: each robot's summed, capped push ``push_out (n, 2)`` from every
@@ -238,7 +238,7 @@ def fields(model: FieldModel, max_speed: float, poses: Array, centers: Array, ce
     return avoiding
 
 
-@kernel()
+@kernel(inline=True)
 def stall(model: FieldModel, max_speed: float, dt: float, poses: Array, goal: Array, push_in: Array,
           near: NDArray[np.bool_], trail: Array, index: int, world: Array, stalled: NDArray[np.bool_]) -> bool:
     """Stall detection and escape for one episode. A robot inside a detection region (``near``) whose

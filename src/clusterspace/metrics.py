@@ -157,7 +157,7 @@ def _lower(values: Array, slot: int, value: float) -> None:
         values[slot] = value
 
 
-@kernel()
+@kernel(inline=True)
 def score(b: int, tick: int, t: float, model: ScoreModel, kin: abi.Kinematics, sc: Score, truth: Array,
           measured: Array, desired: Array, status: int, stalled: NDArray[np.bool_], condition: float) -> None:
     """Add tick ``tick`` (at ``t`` s) of episode ``b`` to its accumulators: the true bodies ``truth (m, 3)``

@@ -61,7 +61,7 @@ def pid_model(params: ControlParams, variables: tuple[str, ...], shape_variables
     return PIDModel(kp, ki, kd, limit, np.ascontiguousarray(angular), dt / (params.derivative_filter + dt))
 
 
-@kernel()
+@kernel(inline=True)
 def pid(model: PIDModel, error: Array, feed_forward: Array, integral: Array, previous: Array,
         derivative: Array, started: bool, active: bool, integrate: bool, dt: float, command: Array) -> None:
     """One PID step into ``command (3n,)``; the state (``integral``, ``previous`` error, filtered

@@ -93,7 +93,7 @@ def profile_model(spec: MissionSpec, definition: ClusterDefinition, episode_goal
         points=np.ascontiguousarray(path_points), s=np.ascontiguousarray(path_s))
 
 
-@kernel()
+@kernel(inline=True)
 def _move(model: ProfileModel, t: float, origin: Array, goal: Array, C: Array, Cdot: Array) -> None:
     """The desired centroid and its velocity of a move, and θc."""
     speed = model.speed
@@ -132,7 +132,7 @@ def _move(model: ProfileModel, t: float, origin: Array, goal: Array, C: Array, C
     C[2] = goal[2] if model.episode_goals else model.goal_theta
 
 
-@kernel()
+@kernel(inline=True)
 def desired(model: ProfileModel, t: float, dt: float, px: float, py: float, vx: float, vy: float, moving: bool,
             origin: Array, goal: Array, orientation: Array, C: Array, Cdot: Array) -> None:
     """The desired state ``C (3n,)`` and velocity ``Cdot (3n,)`` at time ``t`` (s), ``dt`` (s) after the

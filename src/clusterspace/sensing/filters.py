@@ -141,7 +141,7 @@ def observer_model(time_constant: float, dt: float, latency: float) -> ObserverM
                          round(latency / dt))
 
 
-@kernel()
+@kernel(inline=True)
 def observe(estimate: Array, velocity: Array, history: Array, initialised: NDArray[np.bool_], newest: int,
             measured: Array, sent: Array, fresh: NDArray[np.bool_], update: NDArray[np.bool_], limits: Limits,
             model: ObserverModel, dt: float) -> int:

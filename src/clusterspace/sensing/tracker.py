@@ -14,17 +14,13 @@ which other episodes run beside it in a batch.
 from __future__ import annotations
 
 import dataclasses
-import itertools
 import math
-import os
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
 
-import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from clusterspace._jit import kernel
+from clusterspace._jit import kernel, split
 from clusterspace.angles import wrap
 from clusterspace.parameters import ParameterError, angle, number, validate
 from clusterspace.scalars import copy2
@@ -102,31 +98,15 @@ def measure(poses: Array, normals: Array, uniforms: Array, position_noise: float
             poses[body, c] = math.nan if lost else poses[body, c] + normals[body, c] * sigma
 
 
-def _draw_slice(generators: Sequence[np.random.Generator], normals: Array, uniforms: Array, start: int,
-                stop: int) -> None:
+def _draw(start: int, stop: int, generators: Sequence[np.random.Generator], normals: Array,
+          uniforms: Array) -> None:
     for b in range(start, stop):
         generators[b].standard_normal(out=normals[b])
         generators[b].random(out=uniforms[b])
 
 
-#: Threads that draw the noise (numpy releases the GIL while it fills an array), made on first use in a
-#: process (a forked child has none of its parent's threads), keyed by process id and thread count.
-_pools: dict[tuple[int, int], ThreadPoolExecutor] = {}
-
-
 def draw_noise(generators: Sequence[np.random.Generator], normals: Array, uniforms: Array) -> None:
     """The next block of every episode's noise: ``normals (B, NOISE_BLOCK, m, 3)`` standard normals, then
     ``uniforms (B, NOISE_BLOCK, m)`` in [0, 1), each episode from its own generator in that order (a
-    generator fills ``out`` with the numbers it would return), split over numba's thread count."""
-    batch, workers = len(generators), numba.get_num_threads()
-    if batch < 8 or workers == 1:
-        _draw_slice(generators, normals, uniforms, 0, batch)
-        return
-    key = (os.getpid(), workers)
-    if key not in _pools:
-        _pools[key] = ThreadPoolExecutor(workers, thread_name_prefix="clusterspace-noise")
-    edges = np.linspace(0, batch, workers + 1).astype(int)
-    jobs = [_pools[key].submit(_draw_slice, generators, normals, uniforms, int(a), int(b))
-            for a, b in itertools.pairwise(edges)]
-    for job in jobs:
-        job.result()
+    generator fills ``out`` with the numbers it would return), split over threads."""
+    split(_draw, len(generators), generators, normals, uniforms, minimum=8)

@@ -4,7 +4,7 @@ At every control tick of an episode: the tracker reports every body (:func:`~clu
 the controller steps on what it reports (:func:`clusterspace.control.step.step`), the tick is scored
 (:func:`clusterspace.metrics.score`) and/or recorded (:class:`Record`), and the world advances through
 its physics steps (:func:`~clusterspace.sim.world.advance`). :func:`run` runs every episode of a batch
-over a block of ticks in parallel (``prange``); :func:`run_serial` on the calling thread.
+over a block of ticks; :func:`clusterspace._jit.split` runs slices of the batch on parallel threads.
 """
 
 from __future__ import annotations
@@ -14,13 +14,13 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from clusterspace._jit import kernel, prange
+from clusterspace._jit import kernel
 from clusterspace.control.step import Model, State, Tick, step
 from clusterspace.metrics import Score, ScoreModel, score
 from clusterspace.scalars import copy1, copy2
 from clusterspace.sim.world import Tables, WorldModel, WorldState, advance, bodies, sense
 
-__all__ = ["Buffers", "Record", "record_arrays", "run", "run_serial"]
+__all__ = ["Buffers", "Record", "record_arrays", "run"]
 
 Array = NDArray[np.float64]
 
@@ -91,18 +91,18 @@ def _record(b: int, tick: int, n: int, has_target: bool, truth: Array, measured:
 
 
 @kernel()
-def _episode(b: int, first: int, offset: int, count: int, model: Model, st: State, io: Tick, wm: WorldModel,
-             ws: WorldState, tb: Tables, normals: Array, uniforms: Array, buf: Buffers, rec: Record,
-             sm: ScoreModel, sc: Score, recording: bool, scoring: bool) -> None:
-    """Episode ``b`` over the ``count`` ticks ``first ...`` (rows ``offset ...`` of the noise block and the
-    tables)."""
+def _episode(b: int, first: int, noise_row: int, table_row: int, count: int, model: Model, st: State, io: Tick,
+             wm: WorldModel, ws: WorldState, tb: Tables, normals: Array, uniforms: Array, buf: Buffers,
+             rec: Record, sm: ScoreModel, sc: Score, recording: bool, scoring: bool) -> None:
+    """Episode ``b`` over the ``count`` ticks ``first ...``: rows ``noise_row ...`` of the noise block,
+    ``table_row ...`` of the tables."""
     n = st.estimate.shape[1]
     k = io.obstacles.shape[1]
     measured, truth = buf.measured[b], buf.truth[b]
     target_row = n
     for j in range(count):
-        tick, row = first + j, offset + j
-        sense(b, wm, ws, normals[b, row], uniforms[b, row], measured)
+        tick, row = first + j, table_row + j
+        sense(b, wm, ws, normals[b, noise_row + j], uniforms[b, noise_row + j], measured)
         copy2(io.robots[b], measured[:n])
         if wm.has_target:
             io.target_measured[b, 0], io.target_measured[b, 1] = measured[target_row, 0], measured[target_row, 1]
@@ -121,22 +121,13 @@ def _episode(b: int, first: int, offset: int, count: int, model: Model, st: Stat
         advance(b, wm, ws, tb, row, io.body[b])
 
 
-@kernel(parallel=True)
-def run(first: int, offset: int, count: int, model: Model, st: State, io: Tick, wm: WorldModel, ws: WorldState,
-        tb: Tables, normals: Array, uniforms: Array, buf: Buffers, rec: Record, sm: ScoreModel, sc: Score,
-        recording: bool, scoring: bool) -> None:
-    """Every episode over the ``count`` ticks ``first ...``, in parallel."""
-    for b in prange(st.estimate.shape[0]):
-        _episode(int(b), first, offset, count, model, st, io, wm, ws, tb, normals, uniforms, buf, rec, sm, sc,
-                 recording, scoring)  # int(): prange yields uint64
-
-
 @kernel()
-def run_serial(first: int, offset: int, count: int, model: Model, st: State, io: Tick, wm: WorldModel,
-               ws: WorldState, tb: Tables, normals: Array, uniforms: Array, buf: Buffers, rec: Record,
-               sm: ScoreModel, sc: Score, recording: bool, scoring: bool) -> None:
-    """:func:`run` on the calling thread: for one episode, and in a process forked from one whose numba
-    thread pool had started (numba's default threading layer does not survive a fork)."""
-    for b in range(st.estimate.shape[0]):
-        _episode(b, first, offset, count, model, st, io, wm, ws, tb, normals, uniforms, buf, rec, sm, sc,
-                 recording, scoring)
+def run(start: int, stop: int, first: int, noise_row: int, table_row: int, count: int, model: Model, st: State,
+        io: Tick, wm: WorldModel, ws: WorldState, tb: Tables, normals: Array, uniforms: Array, buf: Buffers,
+        rec: Record, sm: ScoreModel, sc: Score, recording: bool, scoring: bool) -> None:
+    """Episodes ``start .. stop`` over the ``count`` ticks ``first ...`` (rows ``noise_row ...`` of the
+    noise block, ``table_row ...`` of the tables); :func:`clusterspace._jit.split` runs slices of a batch
+    on parallel threads."""
+    for b in range(start, stop):
+        _episode(b, first, noise_row, table_row, count, model, st, io, wm, ws, tb, normals, uniforms, buf, rec,
+                 sm, sc, recording, scoring)

@@ -4,7 +4,7 @@
 :func:`run_episodes` steps episodes that differ in seed — and, optionally, in their initial poses,
 obstacle placements and move goals — together, in parallel over numba's threads; :func:`episode_metrics`
 does the same keeping no per-tick arrays (memory independent of the duration). Every one runs the kernels
-of :mod:`clusterspace.sim.loop` in blocks of :data:`~clusterspace.sensing.NOISE_BLOCK` ticks (the noise of
+of :mod:`clusterspace.sim.loop` — slices of the batch on parallel threads — in blocks of :data:`~clusterspace.sensing.NOISE_BLOCK` ticks (the noise of
 a block is drawn at once); with an ``observer`` the blocks are run one tick at a time and the observer
 sees each tick as it is computed (``run --live``).
 """
@@ -12,13 +12,13 @@ sees each tick as it is computed (``run --live``).
 from __future__ import annotations
 
 import dataclasses
-import os
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from clusterspace._jit import specialised, split
 from clusterspace.clusters import ClusterDefinition
 from clusterspace.control import step as control
 from clusterspace.metrics import episode_metrics as finish_metrics
@@ -34,6 +34,9 @@ __all__ = ["Observer", "Progress", "episode_metrics", "run_episodes", "simulate"
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
 Observer = Callable[[dict[str, Any]], None]
+
+#: Ticks whose tables of moving bodies are computed at once (a multiple of NOISE_BLOCK).
+TABLE_BLOCK = 64 * NOISE_BLOCK
 
 
 @dataclasses.dataclass(frozen=True)
@@ -83,18 +86,6 @@ def _batch(mission: Mission | Sequence[Mission], seeds: Sequence[int]) -> _Batch
                            dtype=np.float64).reshape(len(missions), k, 2), goals)
 
 
-#: The process that first ran the parallel loop (its forked children must not).
-_parallel_pid: int | None = None
-
-
-def _runner(batch: int) -> Any:
-    global _parallel_pid
-    if batch == 1 or (_parallel_pid is not None and _parallel_pid != os.getpid()):
-        return loop.run_serial
-    _parallel_pid = os.getpid()
-    return loop.run
-
-
 @dataclasses.dataclass
 class _Run:
     """What :func:`_run` returns."""
@@ -120,25 +111,28 @@ def _run(batch: _Batch, duration: float | None, progress: Progress | None, recor
     generators = [np.random.default_rng(seed) for seed in batch.seeds]
     normals, uniforms = np.empty((B, NOISE_BLOCK, m, 3)), np.empty((B, NOISE_BLOCK, m))
     t = np.arange(ticks) * dt
-    runner = _runner(B)
+    args = (model, state, io, wm, ws)
     done, failure = 0, None
     try:
-        while done < ticks:
-            draw_noise(generators, normals, uniforms)
-            count = min(NOISE_BLOCK, ticks - done)
-            tb = tables(base.target, base.obstacles, t[done:done + count], wm.substeps, wm.dt)
-            if observer is None:
-                runner(done, 0, count, model, state, io, wm, ws, tb, normals, uniforms, buffers, record, sm, sc,
-                       recording, True)
-                done += count
-            else:
-                for j in range(count):
-                    runner(done, j, 1, model, state, io, wm, ws, tb, normals, uniforms, buffers, record, sm, sc,
-                           recording, True)
-                    observer(_tick(record, done, float(t[done]), definition))
-                    done += 1
-            if progress is not None:
-                progress(done, ticks)
+        for chunk in range(0, ticks, TABLE_BLOCK):  # the tables of up to TABLE_BLOCK ticks at once
+            tb = tables(base.target, base.obstacles, t[chunk:chunk + TABLE_BLOCK], wm.substeps, wm.dt)
+            run = specialised(loop.run, 0, B, 0, 0, 0, 0, *args, tb, normals, uniforms, buffers, record, sm, sc,
+                              recording, True)
+            while done < min(ticks, chunk + TABLE_BLOCK):
+                draw_noise(generators, normals, uniforms)
+                count = min(NOISE_BLOCK, ticks - done)
+                if observer is None:
+                    split(run, B, done, 0, done - chunk, count, *args, tb, normals, uniforms, buffers, record, sm,
+                          sc, recording, True, minimum=1)
+                    done += count
+                else:
+                    for j in range(count):
+                        run(0, B, done, j, done - chunk, 1, *args, tb, normals, uniforms, buffers, record, sm, sc,
+                            recording, True)
+                        observer(_tick(record, done, float(t[done]), definition))
+                        done += 1
+                if progress is not None:
+                    progress(done, ticks)
     except KeyboardInterrupt:
         failure = f"interrupted at t = {done * dt:.2f} s"
     end = float(t[done - 1]) if done else 0.0

@@ -119,7 +119,7 @@ def tables(target: WaypointPath | None, obstacles: tuple[Obstacle, ...] | list[O
     return Tables(t, np.ascontiguousarray(at), np.ascontiguousarray(steps), path_at, path_steps, step_t)
 
 
-@kernel()
+@kernel(inline=True)
 def bodies(b: int, model: WorldModel, st: WorldState, tb: Tables, row: int, sub: int, out: Array) -> None:
     """The true poses of every tracked body ``out (m, 3)`` of episode ``b`` at tick ``row`` of the tables
     (``sub < 0``), or after its physics step ``sub``."""
@@ -141,7 +141,7 @@ def bodies(b: int, model: WorldModel, st: WorldState, tb: Tables, row: int, sub:
         out[first + j, 2] = 0.0
 
 
-@kernel()
+@kernel(inline=True)
 def sense(b: int, model: WorldModel, st: WorldState, normals: Array, uniforms: Array, out: Array) -> None:
     """What the tracker reports of every body now, ``out (m, 3)``: the truth one latency ago with noise
     (``normals (m, 3)``, ``uniforms (m,)`` of this tick), NaN where lost."""
@@ -149,7 +149,7 @@ def sense(b: int, model: WorldModel, st: WorldState, normals: Array, uniforms: A
     measure(out, normals, uniforms, model.position_noise, model.heading_noise, model.dropout)
 
 
-@kernel()
+@kernel(inline=True)
 def advance(b: int, model: WorldModel, st: WorldState, tb: Tables, row: int, command: Array) -> None:
     """Run the physics over the control tick at ``row``: the robots of episode ``b`` move with ``command
     (n, 3)`` through their limits, and every step's truth goes into the history ring."""
