@@ -37,7 +37,7 @@ from clusterspace.controller import ClusterController, ControlOutput
 from clusterspace.missions import Mission
 from clusterspace.robots import limit_commands
 from clusterspace.ros2.config import BridgeConfig, check_run
-from clusterspace.ros2.node import Callback, Node, Publisher
+from clusterspace.ros2.middleware import SENSOR_QOS, Callback, RosNode, RosPublisher, open_node
 from clusterspace.ros2.wire import Attachment, Codec, QoS
 
 if TYPE_CHECKING:
@@ -73,7 +73,8 @@ def monitoring_labels(variables: Sequence[str]) -> str:
 
 
 class _Inbox:
-    """The newest pose of each tracked body and when it arrived (monotonic s), filled by Zenoh threads."""
+    """The newest pose of each tracked body and when it arrived (monotonic s), filled by the middleware's
+    threads."""
 
     def __init__(self, count: int) -> None:
         self._lock = threading.Lock()
@@ -119,7 +120,7 @@ class BridgeSummary:
 class _Bridge:
     """The per-run state: node entities, inbox, controller and the last commands sent."""
 
-    def __init__(self, mission: Mission, config: BridgeConfig, node: Node) -> None:
+    def __init__(self, mission: Mission, config: BridgeConfig, node: RosNode) -> None:
         self.mission, self.config, self.node = mission, config, node
         self.controller = ClusterController(mission, 1)
         self.n = self.controller.n
@@ -127,9 +128,9 @@ class _Bridge:
         self.inbox = _Inbox(len(self.bodies))
         self.estop = False
         for i, body in enumerate(self.bodies):
-            node.subscribe(body.pose_topic, body.pose_type, self._pose_callback(i), QoS(depth=5))
+            node.subscribe(body.pose_topic, body.pose_type, self._pose_callback(i), SENSOR_QOS)
         node.subscribe(config.estop_topic, "std_msgs/msg/Bool", self._on_estop, QoS(depth=5))
-        self.commands: list[Publisher] = []
+        self.commands: list[RosPublisher] = []
         for body in config.robots:
             assert body.cmd_vel_topic is not None
             self.commands.append(node.publisher(body.cmd_vel_topic, "geometry_msgs/msg/Twist"))
@@ -207,7 +208,7 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
     ticks = 0
     log_file: IO[str] | None = open(log_path, "w", newline="", encoding="utf-8") if log_path else None  # noqa: SIM115
     try:
-        with Node(config.node_name, config.transport, config.namespace) as node:
+        with open_node(config.node_name, config.transport, config.namespace) as node:
             bridge = _Bridge(mission, config, node)
             variables = bridge.controller.definition.variables
             writer = csv.writer(log_file) if log_file else None

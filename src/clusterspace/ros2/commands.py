@@ -41,13 +41,22 @@ def stop_on_signals() -> Iterator[threading.Event]:
 
 
 def _config(args: argparse.Namespace, mission: Any, path: str | None) -> Any:
-    """The bridge configuration of ``path`` (defaults without one), with --connect/--domain applied."""
+    """The bridge configuration of ``path`` (defaults without one), with --transport, --connect, --domain
+    and --humble applied."""
     import dataclasses
 
     from clusterspace.ros2.config import default_bridge_config, load_bridge_config
 
     config = load_bridge_config(path, mission) if path else default_bridge_config(mission)
     transport = config.transport
+    if args.transport is not None:
+        transport = dataclasses.replace(transport, middleware=args.transport)
+    if transport.middleware == "dds":
+        for given, option in ((args.connect, "--connect"), (args.humble, "--humble")):
+            if given:
+                raise ValueError(f"{option} applies to --transport zenoh only (this run uses dds)")
+        if transport.humble:
+            transport = dataclasses.replace(transport, humble=False)  # a zenoh bridge.yaml run over dds
     if args.connect:
         transport = dataclasses.replace(transport, connect=tuple(args.connect), config_file=None)
     if args.domain is not None:
@@ -106,12 +115,18 @@ def _cmd_fleet(args: argparse.Namespace) -> int:
 
 
 def _transport_options(p: argparse.ArgumentParser) -> None:
+    from clusterspace.ros2.middleware import MIDDLEWARES
+
+    p.add_argument("--transport", choices=MIDDLEWARES,
+                   help="the ROS 2 middleware: zenoh (rmw_zenoh's protocol, the default) or dds (real rclpy "
+                        "on Fast DDS; needs the dds extra: pip install 'clusterspace[dds]')")
     p.add_argument("--connect", action="append", metavar="ENDPOINT",
                    help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable; overrides "
                         "zenoh.connect of the configuration)")
     p.add_argument("--domain", type=int, metavar="ID", help="ROS domain id (default: the configuration's, "
                    "else ROS_DOMAIN_ID, else 0)")
-    p.add_argument("--humble", action="store_true", help="use the Humble wire format (no type hashes)")
+    p.add_argument("--humble", action="store_true",
+                   help="use rmw_zenoh's Humble wire format (no type hashes; zenoh only)")
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
     p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
 
@@ -120,16 +135,17 @@ def add_commands(subparsers: Any) -> None:
     """Add ``bridge`` and ``fleet`` to an ``add_subparsers()`` object (made with
     ``parser_class=OneLineParser`` for one-line usage errors)."""
     bridge = subparsers.add_parser(
-        "bridge", help="run a mission's controller live against ROS 2 robots (rmw_zenoh)",
+        "bridge", help="run a mission's controller live against ROS 2 robots (Zenoh or DDS)",
         description="Run the mission's cluster-space controller at its control rate against robots on "
-                    "ROS 2 over Zenoh (rmw_zenoh's wire format): subscribe to their poses and the "
+                    "ROS 2, over Zenoh (rmw_zenoh's wire format, the default) or DDS (--transport dds, "
+                    "real rclpy): subscribe to their poses and the "
                     "target's, publish geometry_msgs/Twist commands and the cluster state. A watchdog "
                     "stops every robot on a stale pose, a late tick or the e-stop topic; Ctrl-C and "
                     "SIGTERM send zero commands before exiting. See docs/ros2.md.")
     bridge.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
     bridge.add_argument("--robots", metavar="BRIDGE_YAML",
                         help="topic mapping and safety settings (default: /robot<i>/odom, /robot<i>/cmd_vel, "
-                             "/target/odom on a router at tcp/localhost:7447)")
+                             "/target/odom; over zenoh, a router at tcp/localhost:7447)")
     bridge.add_argument("--log", metavar="FILE", help="write one CSV row per control tick")
     bridge.add_argument("--mcap", metavar="FILE", help="log every tick to an MCAP file (opens in Foxglove)")
     bridge.add_argument("--live", action="store_true",

@@ -5,6 +5,7 @@ wrong type or a bad value raises :class:`~clusterspace.errors.MissionError` with
 ``<file>: <dotted.key>: expected <what>, got <what was found>``. Every key is optional; see
 ``docs/ros2.md`` for the file and :func:`default_bridge_config` for the defaults::
 
+    transport: zenoh              # or dds (rclpy: the dds extra); zenoh: applies to zenoh only
     ros: {domain_id: 0, humble: false, namespace: /, node_name: clusterspace_bridge}
     zenoh: {mode: peer, connect: [tcp/localhost:7447], listen: [tcp/localhost:0], config_file: null}
     robots:                       # one per robot, in the mission's order
@@ -27,13 +28,15 @@ from pathlib import Path
 from clusterspace.config import _items, _load_yaml, _Place, _read, _Section
 from clusterspace.errors import MissionError
 from clusterspace.missions import Mission
+from clusterspace.ros2.middleware import MIDDLEWARES
 from clusterspace.ros2.node import Transport, default_domain_id
 from clusterspace.ros2.wire import POSE_TYPES, WireError, fully_qualified
 
 __all__ = ["BodyTopics", "BridgeConfig", "Watchdog", "check_run", "default_bridge_config",
            "load_bridge_config", "parse_bridge_config"]
 
-_TOP_KEYS = ("ros", "zenoh", "robots", "target", "obstacles", "estop_topic", "monitoring", "watchdog")
+_TOP_KEYS = ("transport", "ros", "zenoh", "robots", "target", "obstacles", "estop_topic", "monitoring",
+             "watchdog")
 _ROS_KEYS = ("domain_id", "humble", "namespace", "node_name")
 _ZENOH_KEYS = ("mode", "connect", "listen", "config_file")
 _ROBOT_KEYS = ("pose_topic", "pose_type", "cmd_vel_topic")
@@ -133,6 +136,7 @@ def _bodies(sec: _Section, key: str, count: int, what: str, namespace: str,
 def _config(data: object, file: str, mission: Mission) -> BridgeConfig:
     top = _Place(file, "")
     sec = _Section({} if data is None else data, top, _TOP_KEYS)
+    middleware = sec.choice("transport", MIDDLEWARES, default=MIDDLEWARES[0])
     ros = sec.section("ros", _ROS_KEYS)
     domain = ros.integer("domain_id", default=default_domain_id())
     if domain > 232:
@@ -157,7 +161,11 @@ def _config(data: object, file: str, mission: Mission) -> BridgeConfig:
         if not path.is_file():
             raise z.at("config_file").bad("an existing Zenoh JSON5 configuration file", config_file)
         config_file = os.fspath(path)
-    transport = Transport(domain_id=domain, humble=ros.boolean("humble", default=False),
+    humble = ros.boolean("humble", default=False)
+    if humble and middleware == "dds":
+        raise ros.at("humble").bad("false with transport: dds (DDS names carry no type hashes; the same "
+                                   "messages reach Humble robots)", True)
+    transport = Transport(domain_id=domain, middleware=middleware, humble=humble,
                           mode=z.choice("mode", ("peer", "client"), default="peer"),
                           connect=_endpoints(z, "connect", d.connect),
                           listen=_endpoints(z, "listen", d.listen),

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from clusterspace.missions import Mission
 from clusterspace.robots import integrate, limit_commands
 from clusterspace.ros2.config import BodyTopics, BridgeConfig, check_run
-from clusterspace.ros2.node import Callback, Node, Publisher
+from clusterspace.ros2.middleware import Callback, RosPublisher, open_node
 from clusterspace.ros2.wire import Attachment, Codec, QoS
 from clusterspace.sensing import MeasurementNoise, TruthHistory
 
@@ -151,8 +151,8 @@ def run_fleet(mission: Mission, config: BridgeConfig, selection: Selection, *,
     history = TruthHistory(bodies(0.0), dt, tracker.latency)
     commands = _Commands(len(robots_sel))
     ticks = 0
-    with Node(f"clusterspace_fleet_{selection.label}", config.transport, config.namespace) as node:
-        publishers: list[Publisher] = [node.publisher(b.pose_topic, b.pose_type, QoS(depth=5))
+    with open_node(f"clusterspace_fleet_{selection.label}", config.transport, config.namespace) as node:
+        publishers: list[RosPublisher] = [node.publisher(b.pose_topic, b.pose_type, QoS(depth=5))
                                        for b in topics]
         for index, i in enumerate(robots_sel):
             cmd_topic = config.robots[i].cmd_vel_topic

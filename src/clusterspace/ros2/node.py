@@ -1,4 +1,5 @@
-"""A small ROS 2 node over one Zenoh session, speaking rmw_zenoh's wire format (:mod:`.wire`).
+"""A small ROS 2 node over one Zenoh session, speaking rmw_zenoh's wire format (:mod:`.wire`): the
+``zenoh`` implementation of :class:`~clusterspace.ros2.middleware.RosNode`.
 
 :class:`Node` opens the session, announces itself with liveliness tokens (so ``ros2 node list`` and
 ``ros2 topic list`` on an ``rmw_zenoh`` system see it), and makes publishers (CDR payload, attachment
@@ -10,20 +11,18 @@ keeps the interpreter from exiting).
 
 from __future__ import annotations
 
-import collections
 import contextlib
 import dataclasses
 import json
-import logging
 import os
 import threading
 import time
-from collections.abc import Callable
 from types import TracebackType
 from typing import Literal
 
 import zenoh
 
+from clusterspace.ros2.middleware import DEFAULT_QOS, MIDDLEWARES, Callback, Middleware, Receiver
 from clusterspace.ros2.wire import (
     Attachment,
     Codec,
@@ -41,27 +40,32 @@ from clusterspace.ros2.wire import (
 
 __all__ = ["Callback", "Node", "Publisher", "Transport", "default_domain_id"]
 
-log = logging.getLogger("clusterspace.ros2")
-
 ZenohMode = Literal["peer", "client"]
 
 
 @dataclasses.dataclass(frozen=True)
 class Transport:
-    """How to reach the ROS 2 system: Zenoh session settings and the ROS domain.
+    """How to reach the ROS 2 system: the middleware, the ROS domain and the Zenoh session settings.
 
-    The defaults are rmw_zenoh's session defaults (``DEFAULT_RMW_ZENOH_SESSION_CONFIG.json5``): a peer
-    that connects to the router on ``tcp/localhost:7447``, listens on a free loopback port, and does no
-    multicast scouting. ``config_file`` (a Zenoh JSON5 configuration, e.g. the one rmw_zenoh's
+    ``middleware`` is ``zenoh`` (this module's :class:`Node`) or ``dds`` (rclpy, :mod:`.dds`: the Zenoh
+    settings and ``humble`` do not apply). The Zenoh defaults are rmw_zenoh's session defaults
+    (``DEFAULT_RMW_ZENOH_SESSION_CONFIG.json5``): a peer that connects to the router on
+    ``tcp/localhost:7447``, listens on a free loopback port, and does no multicast scouting.
+    ``config_file`` (a Zenoh JSON5 configuration, e.g. the one rmw_zenoh's
     ``ZENOH_SESSION_CONFIG_URI`` points to) replaces mode, connect and listen.
     """
 
     domain_id: int = 0                              # ROS_DOMAIN_ID
+    middleware: Middleware = "zenoh"                # one of middleware.MIDDLEWARES
     humble: bool = False                            # Humble format: no type hashes, Humble messages
     mode: ZenohMode = "peer"
     connect: tuple[str, ...] = ("tcp/localhost:7447",)
     listen: tuple[str, ...] = ("tcp/localhost:0",)  # peers only
     config_file: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.middleware not in MIDDLEWARES:
+            raise ValueError(f"expected a middleware ({', '.join(MIDDLEWARES)}), got {self.middleware!r}")
 
     def zenoh_config(self) -> zenoh.Config:
         """The Zenoh configuration of a session with these settings."""
@@ -100,23 +104,19 @@ class Publisher:
                 entity.undeclare()  # type: ignore[no-untyped-call]
 
 
-Callback = Callable[[object, "Attachment | None"], None]
-_QOS = QoS()  # reliable, volatile, keep last 10: rclcpp's default
-
-
 class Node:
     """One ROS 2 node on its own Zenoh session. Use as a context manager.
 
-    ``errors`` counts rejected messages by ``"<topic>: <reason>"`` (reasons: ``attachment``,
-    ``payload``, ``out of order``, ``rejected``); the first few of each kind, and then every 100th, are
-    logged at WARNING on the ``clusterspace.ros2`` logger.
+    ``errors`` counts rejected messages by ``"<topic>: <reason>"`` (see
+    :class:`~clusterspace.ros2.middleware.Receiver`; Zenoh adds the reasons ``attachment`` and ``out of
+    order``).
     """
 
     def __init__(self, name: str, transport: Transport, namespace: str = "/") -> None:
         self.name, self.namespace, self.transport = name, namespace, transport
         self.codec = Codec(transport.humble)
-        self.errors: collections.Counter[str] = collections.Counter()
-        self._lock = threading.Lock()
+        self._receiver = Receiver(name, self.codec)
+        self.errors = self._receiver.errors
         self._entities: list[Publisher | zenoh.Subscriber[None] | zenoh.LivelinessToken] = []
         self._next_id = 1
         self._closed = False
@@ -163,7 +163,7 @@ class Node:
                                    self.name, name, typename, qos, t.humble)
         return name, key, token
 
-    def publisher(self, topic: str, typename: str, qos: QoS = _QOS) -> Publisher:
+    def publisher(self, topic: str, typename: str, qos: QoS = DEFAULT_QOS) -> Publisher:
         """A publisher of ``typename`` messages (``"geometry_msgs/msg/Twist"``) on ``topic``."""
         name, key, token = self._entity("MP", topic, typename, qos)
         publisher = self.session.declare_publisher(key)
@@ -176,7 +176,7 @@ class Node:
         self._entities.append(result)
         return result
 
-    def subscribe(self, topic: str, typename: str, callback: Callback, qos: QoS = _QOS) -> str:
+    def subscribe(self, topic: str, typename: str, callback: Callback, qos: QoS = DEFAULT_QOS) -> str:
         """Call ``callback(message, attachment)`` for every valid message on ``topic``; returns the fully
         qualified topic name. The callback runs on a Zenoh thread; a :class:`WireError` (or any other
         exception) it raises counts the message as ``rejected``."""
@@ -189,25 +189,16 @@ class Node:
                 if sample.attachment is not None:
                     attachment = decode_attachment(sample.attachment.to_bytes())
             except WireError as exc:
-                self._count(name, "attachment", exc)
+                self._receiver.count(name, "attachment", exc)
                 return
             if attachment is not None:
                 previous = last.get(attachment.gid)
                 if previous is not None and attachment.sequence_number <= previous:
-                    self._count(name, "out of order",
-                                f"sequence {attachment.sequence_number} after {previous}")
+                    self._receiver.count(name, "out of order",
+                                         f"sequence {attachment.sequence_number} after {previous}")
                     return
                 last[attachment.gid] = attachment.sequence_number
-            try:
-                message = self.codec.deserialize(sample.payload.to_bytes(), typename)
-            except WireError as exc:
-                self._count(name, "payload", exc)
-                return
-            try:
-                callback(message, attachment)
-            except Exception as exc:  # never let a bad message kill Zenoh's callback thread
-                self._count(name, "rejected", exc)
-                return
+            self._receiver.deliver(name, typename, sample.payload.to_bytes(), attachment, callback)
 
         subscriber = self.session.declare_subscriber(key, handler)
         try:
@@ -218,19 +209,9 @@ class Node:
         self._entities += [subscriber, live]
         return name
 
-    def _count(self, topic: str, reason: str, detail: object) -> None:
-        key = f"{topic}: {reason}"
-        with self._lock:
-            self.errors[key] += 1
-            count = self.errors[key]
-        if count <= 3 or count % 100 == 0:
-            log.warning("%s: %s message #%d dropped: %s", self.name, key, count, detail)
-
     def error_summary(self) -> str:
         """``"none"`` or ``"<topic>: <reason> N, ..."``."""
-        with self._lock:
-            items = sorted(self.errors.items())
-        return ", ".join(f"{k} {v}" for k, v in items) or "none"
+        return self._receiver.summary()
 
 
 def default_domain_id() -> int:

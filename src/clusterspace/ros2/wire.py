@@ -39,6 +39,7 @@ __all__ = [
     "ATTACHMENT_SIZE",
     "HUMBLE_TYPE_HASH",
     "KNOWN_TYPE_HASHES",
+    "MAX_PADDING",
     "POSE_TYPES",
     "Attachment",
     "Codec",
@@ -65,6 +66,8 @@ HUMBLE_TYPE_HASH = "TypeHashNotSupported"
 #: Bytes of a publication attachment: int64 sequence, int64 timestamp, 1-byte length, 16-byte GID.
 ATTACHMENT_SIZE = 8 + 8 + 1 + 16
 GID_SIZE = 16
+#: Trailing bytes a CDR payload may carry after its last field: alignment to 8, the widest primitive.
+MAX_PADDING = 7
 
 EntityKind = Literal["NN", "MP", "MS"]
 
@@ -273,12 +276,29 @@ class Codec:
         return bytes(self.store.serialize_cdr(message, typename))
 
     def deserialize(self, data: bytes, typename: str) -> object:
-        """The message in ``data``; any malformed payload raises :class:`WireError`."""
+        """The message in ``data``; any malformed payload raises :class:`WireError`.
+
+        Up to :data:`MAX_PADDING` bytes may follow the message when the payload length is a multiple of
+        4: the alignment padding that Fast DDS (and so rclpy) leaves after the last field, e.g. 4 bytes
+        after an empty ``float64[]`` (aligned for its absent first element) and 3 after a ``bool``. More,
+        or a payload that stops early, is an error.
+        """
+        view = memoryview(data)
+        if len(view) < 4 or bytes(view[:2]) not in (b"\x00\x00", b"\x00\x01"):
+            raise WireError(f"cannot deserialize {len(data)} bytes as {typename}: expected a CDR "
+                            "encapsulation header (00 00 or 00 01)")
         try:
-            return self.store.deserialize_cdr(data, typename)
+            definition = self.store.get_msgdef(typename)
+            read = definition.deserialize_cdr_le if view[1] else definition.deserialize_cdr_be
+            message, end = read(view[4:], 0, definition.cls, self.store)
         except Exception as exc:  # rosbags raises assorted errors (struct, index, its own) on bad bytes
             raise WireError(f"cannot deserialize {len(data)} bytes as {typename}: {type(exc).__name__}"
                             f"{': ' + str(exc) if str(exc) else ''}") from None
+        trailing = len(view) - 4 - end
+        if trailing < 0 or (trailing and (trailing > MAX_PADDING or len(view) % 4)):
+            raise WireError(f"cannot deserialize {len(data)} bytes as {typename}: {trailing} bytes after "
+                            f"the message (alignment padding is at most {MAX_PADDING}, to a multiple of 4)")
+        return message
 
     # builders
     def twist(self, forward: float, lateral: float, omega: float) -> Any:
