@@ -2,14 +2,26 @@
 
 from __future__ import annotations
 
+import importlib
+import itertools
 import math
-from collections.abc import Callable
+import os
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from types import ModuleType
 
 import numpy as np
+import pytest
 from hypothesis import strategies as st
 from numpy.typing import ArrayLike, NDArray
 
 from clusterspace.angles import wrap
+from clusterspace.ros2.middleware import Callback, RosNode
+from clusterspace.ros2.wire import Attachment, Codec
 
 
 def assert_close(actual: ArrayLike, expected: ArrayLike, *, atol: float, rtol: float = 0.0,
@@ -109,3 +121,113 @@ def rigid_motion(R: NDArray[np.float64], alpha: float, shift: tuple[float, float
     out[..., 1::3] = s * x + c * y + shift[1]
     out[..., 2::3] = R[..., 2::3] + alpha
     return out
+
+
+# -- ROS 2 end-to-end tests ---------------------------------------------------------------------------
+
+#: A short escort with a static target, for the tests that run the bridge against live robots.
+LIVE_MISSION = """\
+name: live_escort
+description: Short escort for the ROS 2 end-to-end tests; the target is static.
+duration: 60
+seed: 3
+cluster: triangle
+robots:
+  model: differential_drive
+  max_speed: 0.5
+  max_turn_rate: 2.0
+  initial_poses:
+    - [0.8, 1.6, 0.0]
+    - [-1.5, -0.3, 0.0]
+    - [0.6, -1.6, 1.57]
+target:
+  position: [0.0, 0.0]
+tracker: {rate: 10, position_noise: 0.02, heading_noise: 0.01, latency: 0.1}
+mission:
+  type: escort
+  shape: {p: 2.0, q: 2.0, beta: 60deg}
+  orientation: 0deg
+avoidance:
+  target: {detection: 1.0, avoidance: 0.4}
+metrics:
+  transient: 12
+"""
+
+
+class Processes:
+    """Subprocesses that are always reaped (killed if still running) at the end of a test. They inherit
+    the environment without ``ROS_DOMAIN_ID``, plus ``env``."""
+
+    def __init__(self, env: Mapping[str, str] | None = None) -> None:
+        self.running: list[subprocess.Popen[str]] = []
+        self.env = dict(env or {})
+
+    def start(self, *args: str, cwd: Path, env: Mapping[str, str] | None = None) -> subprocess.Popen[str]:
+        """``python *args`` in ``cwd``, with ``env`` on top of the group's environment."""
+        environment = {**os.environ, "PYTHONUNBUFFERED": "1"}
+        environment.pop("ROS_DOMAIN_ID", None)
+        environment.update(self.env)
+        environment.update(env or {})
+        p = subprocess.Popen([sys.executable, *args], cwd=cwd, env=environment, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)
+        self.running.append(p)
+        return p
+
+    def close(self) -> None:
+        for p in self.running:
+            if p.poll() is None:
+                p.kill()
+            p.communicate(timeout=10)
+
+
+class Watch:
+    """Twist commands received per robot topic ``/robot<i>/cmd_vel``: (arrival monotonic s, (v, vl, w)),
+    on any :class:`~clusterspace.ros2.middleware.RosNode`."""
+
+    def __init__(self, node: RosNode, robots: int) -> None:
+        self.lock = threading.Lock()
+        self.twists: dict[int, list[tuple[float, tuple[float, float, float]]]] = {
+            i: [] for i in range(robots)}
+        for i in range(robots):
+            node.subscribe(f"/robot{i + 1}/cmd_vel", "geometry_msgs/msg/Twist", self._on(i))
+
+    def _on(self, i: int) -> Callback:
+        def on_twist(message: object, attachment: Attachment | None) -> None:
+            with self.lock:
+                self.twists[i].append((time.monotonic(), Codec.twist_of(message)))
+        return on_twist
+
+    def since(self, i: int, t: float) -> list[tuple[float, float, float]]:
+        with self.lock:
+            return [c for (s, c) in self.twists[i] if s >= t]
+
+
+def moving(watch: Watch, robots: range, t: float) -> bool:
+    """Every robot in ``robots`` got a non-zero command since ``t`` (monotonic s)."""
+    return all(any(np.any(np.abs(c) > 1e-6) for c in watch.since(i, t)) for i in robots)
+
+
+def until(condition: Callable[[], bool], timeout: float, what: str) -> None:
+    """Wait for ``condition()`` (polled every 50 ms); fail the test after ``timeout`` s."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if condition():
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def require_rclpy() -> ModuleType:
+    """rclpy, or skip the module without the dds extra; in CI (``CI`` set), a missing rclpy fails."""
+    if os.environ.get("CI"):
+        return importlib.import_module("rclpy")
+    return pytest.importorskip("rclpy", reason="needs the dds extra: pip install -e '.[dds]'")
+
+
+_domains = itertools.count()
+
+
+def dds_environment() -> dict[str, str]:
+    """A ROS domain of its own (unlikely to meet another test run's) with discovery on this host only."""
+    domain = 1 + (os.getpid() * 17 + next(_domains)) % 200
+    return {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -123,3 +126,69 @@ def test_add_commands_builds_both_subcommands() -> None:
     assert (args.command, args.robots, args.connect) == ("fleet", "1,2", ["tcp/127.0.0.1:1"])
     args = parser.parse_args(["bridge", "escort", "--robots", "b.yaml", "--duration", "3"])
     assert (args.robots, args.duration) == ("b.yaml", 3.0)
+
+
+# -- the middleware: transport: in bridge.yaml, --transport, and the dds extra's errors ------------------
+
+def test_transport_key() -> None:
+    assert parse_bridge_config("", ESCORT, "b.yaml").transport.middleware == "zenoh"
+    config = parse_bridge_config("transport: dds\nros: {domain_id: 9}", ESCORT, "b.yaml")
+    assert (config.transport.middleware, config.transport.domain_id) == ("dds", 9)
+
+
+@pytest.mark.parametrize(("text", "message"), [
+    ("transport: udp", "b.yaml: transport: expected one of zenoh, dds, got 'udp'"),
+    ("transport: dds\nros: {humble: true}", "b.yaml: ros.humble: expected false with transport: dds"),
+])
+def test_transport_errors_are_one_line(text: str, message: str) -> None:
+    with pytest.raises(MissionError) as info:
+        parse_bridge_config(text, ESCORT, "b.yaml")
+    assert str(info.value).startswith(message)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("option", [["--connect", "tcp/127.0.0.1:7447"], ["--humble"]])
+@pytest.mark.parametrize("command", ["bridge", "fleet"])
+def test_zenoh_options_with_dds_are_user_errors(command: str, option: list[str],
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    assert commands.main(command, ["escort", "--transport", "dds", *option]) == 2
+    err = capsys.readouterr().err
+    assert err == f"clusterspace: error: {option[0]} applies to --transport zenoh only (this run uses dds)\n"
+
+
+def test_missing_rclpy_is_a_one_line_error_that_says_how_to_install(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    from clusterspace.ros2 import dds
+
+    monkeypatch.setitem(sys.modules, "rclpy", None)  # what `import rclpy` meets without the dds extra
+    dds._rclpy.cache_clear()
+    try:
+        assert commands.main("bridge", ["escort", "--transport", "dds", "--duration", "1"]) == 2
+    finally:
+        dds._rclpy.cache_clear()
+    err = capsys.readouterr().err
+    assert err.startswith("clusterspace: error: --transport dds needs rclpy (")
+    assert "pip install 'clusterspace[dds]'" in err
+    assert err.count("\n") == 1
+
+
+def test_bootstrap_guard_without_the_library_path_is_explained(tmp_path: Path) -> None:
+    """ros-wheels-bootstrapper's guard variable set without its LD_LIBRARY_PATH: rclpy cannot load."""
+    pytest.importorskip("ros_wheels_bootstrapper", reason="only the dds extra's wheels have the guard")
+    env = {k: v for k, v in os.environ.items() if k != "LD_LIBRARY_PATH"}
+    env["_ROS_WHEELS_BOOTSTRAP_COMPLETE"] = "1"
+    run = subprocess.run([sys.executable, "-m", "clusterspace.ros2.bridge", "escort", "--transport", "dds",
+                          "--duration", "1"], env=env, cwd=tmp_path, capture_output=True, text=True,
+                         timeout=60, check=False)
+    assert run.returncode == 2, run.stderr
+    assert run.stderr.count("\n") == 1, run.stderr
+    assert "_ROS_WHEELS_BOOTSTRAP_COMPLETE is set" in run.stderr
+    assert "unset it" in run.stderr
+
+
+def test_rclpy_is_imported_only_when_dds_is_chosen() -> None:
+    code = ("import sys, clusterspace, clusterspace.cli, clusterspace.ros2.bridge, clusterspace.ros2.fleet, "
+            "clusterspace.ros2.middleware, clusterspace.ros2.dds; print(sorted(m for m in sys.modules "
+            "if m.split('.')[0] in ('rclpy', 'rosidl_parser', 'lark')))")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True)
+    assert run.stdout.strip() == "[]"

@@ -9,14 +9,11 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import signal
 import socket
 import subprocess
-import sys
-import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -26,39 +23,14 @@ zenoh = pytest.importorskip("zenoh")
 pytest.importorskip("rosbags")
 
 from clusterspace.ros2.node import Node, Transport  # noqa: E402
-from clusterspace.ros2.wire import Attachment, Codec, encode_attachment, topic_keyexpr  # noqa: E402
+from clusterspace.ros2.wire import Attachment, encode_attachment, topic_keyexpr  # noqa: E402
+from helpers import LIVE_MISSION as MISSION  # noqa: E402
+from helpers import Processes, Watch, moving, until  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
-MISSION = """\
-name: live_escort
-description: Short escort for the ROS 2 end-to-end tests; the target is static.
-duration: 60
-seed: 3
-cluster: triangle
-robots:
-  model: differential_drive
-  max_speed: 0.5
-  max_turn_rate: 2.0
-  initial_poses:
-    - [0.8, 1.6, 0.0]
-    - [-1.5, -0.3, 0.0]
-    - [0.6, -1.6, 1.57]
-target:
-  position: [0.0, 0.0]
-tracker: {rate: 10, position_noise: 0.02, heading_noise: 0.01, latency: 0.1}
-mission:
-  type: escort
-  shape: {p: 2.0, q: 2.0, beta: 60deg}
-  orientation: 0deg
-avoidance:
-  target: {detection: 1.0, avoidance: 0.4}
-metrics:
-  transient: 12
-"""
 TIMEOUT = 0.5        # s, the bridge's watchdog.pose_timeout (its default)
 SLACK = 0.6          # s, scheduling and transport allowance on top of it
-
 
 def _free_port() -> int:
     try:
@@ -80,27 +52,6 @@ def _wait_for_port(port: int, process: subprocess.Popen[str], timeout: float = 1
         except OSError:
             time.sleep(0.05)
     pytest.skip(f"the Zenoh router did not listen on 127.0.0.1:{port} within {timeout} s")
-
-
-class Processes:
-    """Subprocesses that are always reaped (killed if still running) at the end of a test."""
-
-    def __init__(self) -> None:
-        self.running: list[subprocess.Popen[str]] = []
-
-    def start(self, *args: str, cwd: Path) -> subprocess.Popen[str]:
-        env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-        env.pop("ROS_DOMAIN_ID", None)
-        p = subprocess.Popen([sys.executable, *args], cwd=cwd, env=env, stdout=subprocess.PIPE,
-                             stderr=subprocess.PIPE, text=True)
-        self.running.append(p)
-        return p
-
-    def close(self) -> None:
-        for p in self.running:
-            if p.poll() is None:
-                p.kill()
-            p.communicate(timeout=10)
 
 
 @pytest.fixture
@@ -128,40 +79,6 @@ def mission(tmp_path: Path) -> Path:
     return path
 
 
-class Watch:
-    """Twist commands received per robot topic: (arrival monotonic s, (v, vl, w))."""
-
-    def __init__(self, node: Node, robots: int) -> None:
-        self.lock = threading.Lock()
-        self.twists: dict[int, list[tuple[float, tuple[float, float, float]]]] = {
-            i: [] for i in range(robots)}
-        for i in range(robots):
-            node.subscribe(f"/robot{i + 1}/cmd_vel", "geometry_msgs/msg/Twist", self._on(i))
-
-    def _on(self, i: int) -> Callable[[object, Attachment | None], None]:
-        def on_twist(message: object, attachment: Attachment | None) -> None:
-            with self.lock:
-                self.twists[i].append((time.monotonic(), Codec.twist_of(message)))
-        return on_twist
-
-    def since(self, i: int, t: float) -> list[tuple[float, float, float]]:
-        with self.lock:
-            return [c for (s, c) in self.twists[i] if s >= t]
-
-
-def _until(condition: Callable[[], bool], timeout: float, what: str) -> None:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if condition():
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-
-
-def _moving(watch: Watch, robots: range, t: float) -> bool:
-    return all(any(np.any(np.abs(c) > 1e-6) for c in watch.since(i, t)) for i in robots)
-
-
 def _test_node(endpoint: str) -> Node:
     return Node("clusterspace_test", Transport(connect=(endpoint,), listen=("tcp/127.0.0.1:0",)))
 
@@ -185,7 +102,7 @@ def test_mission_end_to_end(router: str, mission: Path, procs: Processes, tmp_pa
                              "--duration", "20", "--log", "bridge.csv", "--mcap", "run.mcap", cwd=tmp_path)
         # Malformed messages on a pose topic: a bad attachment, then a good attachment with garbage CDR.
         key = topic_keyexpr(0, "/robot1/odom", "nav_msgs/msg/Odometry")
-        _until(lambda: len(cluster_states) > 20, 15, "the bridge's cluster state")
+        until(lambda: len(cluster_states) > 20, 15, "the bridge's cluster state")
         for i in range(3):
             node.session.put(key, b"\x00\x01\x00\x00garbage", attachment=b"bad")
             node.session.put(key, b"\x00\x01\x00\x00garbage",
@@ -245,7 +162,7 @@ def test_estop_and_sigterm_send_zero_commands(router: str, mission: Path, procs:
         bridge = procs.start("-m", "clusterspace.ros2.bridge", str(mission), "--connect", router,
                              cwd=tmp_path)
         start = time.monotonic()
-        _until(lambda: _moving(watch, range(3), start), 15, "non-zero commands to every robot")
+        until(lambda: moving(watch, range(3), start), 15, "non-zero commands to every robot")
 
         estop.publish(node.codec.bool_message(True))
         pressed = time.monotonic()
@@ -256,7 +173,7 @@ def test_estop_and_sigterm_send_zero_commands(router: str, mission: Path, procs:
             assert all(c == (0.0, 0.0, 0.0) for c in late)
         estop.publish(node.codec.bool_message(False))
         released = time.monotonic()
-        _until(lambda: _moving(watch, range(3), released), 5, "commands after the e-stop is released")
+        until(lambda: moving(watch, range(3), released), 5, "commands after the e-stop is released")
 
         signalled = time.monotonic()
         bridge.send_signal(signal.SIGTERM)
@@ -281,7 +198,7 @@ def test_watchdog_stops_everyone_when_a_robot_dies(router: str, mission: Path, p
         bridge = procs.start("-m", "clusterspace.ros2.bridge", str(mission), "--connect", router,
                              cwd=tmp_path)
         start = time.monotonic()
-        _until(lambda: _moving(watch, range(2), start), 15, "non-zero commands to robots 1 and 2")
+        until(lambda: moving(watch, range(2), start), 15, "non-zero commands to robots 1 and 2")
         robot3.kill()  # a crash: no goodbye
         killed = time.monotonic()
         robot3.communicate(timeout=10)
