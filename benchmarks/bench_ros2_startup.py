@@ -9,8 +9,8 @@ id, a second start-up). This prints whole-process wall times (best of 5) in this
 * with the guard variable and that ``LD_LIBRARY_PATH`` already set (what the re-exec leaves for the child
   processes: no re-exec; the same as an environment without the extra, plus the ``.pth`` import),
 
-for ``python -c pass``, ``import clusterspace``, ``clusterspace --help``, ``import rclpy``, and opening
-one node of each transport (``open_node``: a Zenoh session in peer mode, an rclpy context and node).
+for ``python -c pass``, ``import clusterspace``, ``clusterspace --help``, ``import rclpy``, and a process
+that opens and closes one ``dds`` node (``open_node``: an rclpy context, node and executor thread).
 
 Run: ``.venv/bin/python benchmarks/bench_ros2_startup.py`` (needs the ``dds`` extra).
 """
@@ -24,14 +24,13 @@ import time
 
 GUARD = "_ROS_WHEELS_BOOTSTRAP_COMPLETE"
 NODE = ("from clusterspace.ros2.middleware import open_node; from clusterspace.ros2.node import Transport; "
-        "open_node('startup', Transport(middleware={!r}, domain_id=211)).close()")
+        "open_node('startup', Transport(middleware='dds', domain_id=211)).close()")
 CASES = [
     ("python -c pass", [sys.executable, "-c", "pass"]),
     ("import clusterspace", [sys.executable, "-c", "import clusterspace"]),
     ("clusterspace --help", [sys.executable, "-m", "clusterspace.cli", "--help"]),
     ("import rclpy", [sys.executable, "-c", "import rclpy, rclpy.node"]),
-    ("open a zenoh node", [sys.executable, "-c", NODE.format("zenoh")]),
-    ("open a dds node", [sys.executable, "-c", NODE.format("dds")]),
+    ("open and close a dds node", [sys.executable, "-c", NODE]),
 ]
 
 

@@ -101,6 +101,7 @@ def test_escort_against_a_ros2_lab(env: dict[str, str], mission: Path, procs: Pr
         bridge = procs.start("-m", "clusterspace.ros2.bridge", str(mission), "--transport", "dds",
                              "--duration", "26", "--log", "bridge.csv", "--mcap", "run.mcap", cwd=tmp_path)
         until(lambda: mission_time() >= 2.0, 20, "the bridge's cluster state")
+        assert ("clusterspace_bridge", "/") in node.node.get_node_names_and_namespaces()  # `ros2 node list`
         until(lambda: garbage.get_subscription_count() >= 1, 10, "the bridge to subscribe to /robot1/odom")
         for _ in range(3):
             garbage.publish(b"\x00\x01\x00\x00garbage")
