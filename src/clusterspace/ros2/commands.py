@@ -118,8 +118,9 @@ def _transport_options(p: argparse.ArgumentParser) -> None:
     from clusterspace.ros2.middleware import MIDDLEWARES
 
     p.add_argument("--transport", choices=MIDDLEWARES,
-                   help="the ROS 2 middleware: zenoh (rmw_zenoh's protocol, the default) or dds (real rclpy "
-                        "on Fast DDS; needs the dds extra: pip install 'clusterspace[dds]')")
+                   help="the ROS 2 middleware: zenoh (rmw_zenoh's protocol) or dds (real rclpy on Fast DDS; "
+                        "needs the dds extra: pip install 'clusterspace[dds]'); default: the configuration's "
+                        "transport, else zenoh")
     p.add_argument("--connect", action="append", metavar="ENDPOINT",
                    help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable; overrides "
                         "zenoh.connect of the configuration)")

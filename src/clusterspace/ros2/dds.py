@@ -83,8 +83,8 @@ def _rclpy() -> types.SimpleNamespace:
             import rclpy.node
             import rclpy.qos
             import rclpy.signals
-            with contextlib.suppress(ImportError):  # what every type support imports first: lark too
-                importlib.import_module("rosidl_generator_py.import_type_support_impl")
+            with contextlib.suppress(ImportError):  # what every type support imports first, lark with it
+                importlib.import_module("rosidl_generator_py")
     except ImportError as exc:
         first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         if os.environ.get(BOOTSTRAP_GUARD) and "cannot open shared object" in first:
@@ -119,8 +119,8 @@ def qos_profile(qos: QoS) -> QoSProfile:
     last / 2 keep all); deadline, lifespan and liveliness stay rmw's defaults."""
     q = _rclpy().qos
     profile: QoSProfile = q.QoSProfile(reliability=q.ReliabilityPolicy(qos.reliability),
-                        durability=q.DurabilityPolicy(qos.durability),
-                        history=q.HistoryPolicy(qos.history), depth=qos.depth)
+                                       durability=q.DurabilityPolicy(qos.durability),
+                                       history=q.HistoryPolicy(qos.history), depth=qos.depth)
     return profile
 
 
