@@ -202,3 +202,24 @@ def test_malformed_payloads_raise_wire_error() -> None:
         codec.twist_of(codec.twist(0.0, 0.0, math.inf))
     with pytest.raises(WireError, match="Twist"):
         codec.twist_of(codec.bool_message(True))
+
+
+def test_trailing_alignment_padding_is_accepted_and_garbage_is_not() -> None:
+    """A Float64MultiArray with one labelled dimension and empty data as rclpy (Fast DDS) serializes it:
+    36 bytes, the last 4 uninitialised padding for the absent first float64; a Bool padded to 8 bytes."""
+    codec = Codec()
+    typename = "std_msgs/msg/Float64MultiArray"
+    data = bytes.fromhex("00010000" "01000000" "04000000" "742c6100" "00000000" "00000000" "00000000"
+                         "00000000" "69417272")
+    message = codec.deserialize(data, typename)
+    assert message.layout.dim[0].label == "t,a"  # type: ignore[attr-defined]
+    assert len(message.data) == 0  # type: ignore[attr-defined]
+    assert codec.serialize(message, typename) == data[:32]
+    flag = codec.deserialize(bytes.fromhex("0001000001560000"), "std_msgs/msg/Bool")
+    assert flag.data is True  # type: ignore[attr-defined]
+    for bad in (data + bytes(8),        # more than any alignment could add
+                data[:-1],              # a length that is not a multiple of 4
+                data + b"\x00\x00\x00",
+                data[:30]):             # cut short
+        with pytest.raises(WireError, match="cannot deserialize"):
+            codec.deserialize(bad, typename)
