@@ -32,7 +32,7 @@ from clusterspace.avoidance import AvoidanceParams, ObstacleField
 from clusterspace.clusters import ClusterDefinition, available, cluster
 from clusterspace.control import ControlParams, Gains
 from clusterspace.errors import MissionError, SingularConfigurationError
-from clusterspace.io.reader import Place, Section, as_list, load_yaml, read_text, show
+from clusterspace.io.reader import Place, Section, as_list, convert, load_yaml, read_text, show
 from clusterspace.metrics import MetricsParams
 from clusterspace.missions import Mission, MissionSpec, Obstacle, WaypointPath
 from clusterspace.parameters import Spec, spec_of
@@ -66,35 +66,12 @@ SECTIONS: dict[str, tuple[tuple[str, ...], dict[str, tuple[str, ...]]]] = {
 
 # -- values ------------------------------------------------------------------------------------------
 
-def _convert(spec: Spec, raw: object, place: Place) -> object:
-    """A raw YAML value as the value of a field of ``spec`` (checked against it)."""
-    if spec.size is not None:
-        each = dataclasses.replace(spec, size=None)
-        items = as_list(raw, place, spec.expected, length=spec.size)
-        return tuple(_convert(each, v, place.child(i)) for i, v in enumerate(items))
-    value: object = raw
-    if spec.kind in ("angle", "rate"):
-        try:
-            value = parse_angle(raw, rate=spec.kind == "rate")
-        except ValueError:
-            raise place.bad(spec.expected, raw) from None
-    elif spec.kind == "number" and isinstance(raw, int) and not isinstance(raw, bool):
-        value = float(raw) if abs(raw) < 2**1023 else raw
-    problem = spec.problem(value)
-    if problem is not None:
-        close = (difflib.get_close_matches(raw, spec.choices, n=1)
-                 if spec.kind == "choice" and isinstance(raw, str) else [])
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise place.error(problem, show(raw) + hint)
-    return value
-
-
 _NUMBER = Spec("number", "", "m")
 
 
 def _point(value: object, place: Place, expected: str = "a point [x, y] (m)") -> tuple[float, float]:
     items = as_list(value, place, expected, length=2)
-    x, y = (float(_convert(_NUMBER, v, place.child(i))) for i, v in enumerate(items))  # type: ignore[arg-type]
+    x, y = (float(convert(_NUMBER, v, place.child(i))) for i, v in enumerate(items))  # type: ignore[arg-type]
     return x, y
 
 
@@ -134,7 +111,7 @@ def _fields(cls: Any, sec: Section, readers: Mapping[str, Reader] | None = None,
         if spec is None:
             continue
         if sec.has(name):
-            values[name] = _convert(spec, sec.data[name], sec.at(name))
+            values[name] = convert(spec, sec.data[name], sec.at(name))
         elif defaults is not None:
             values[name] = getattr(defaults, name)
         elif field.default is dataclasses.MISSING:
@@ -154,8 +131,8 @@ def _poses(sec: Section, n_robots: int, cluster_name: str) -> tuple[tuple[float,
     angle = Spec("angle", "")
     for i, item in enumerate(items):
         pose = as_list(item, place.child(i), f"a pose [x, y, yaw] (m, m, rad) for robot {i + 1}", length=3)
-        x, y = (float(_convert(_NUMBER, v, place.child(i).child(k))) for k, v in enumerate(pose[:2]))  # type: ignore[arg-type]
-        poses.append((x, y, float(_convert(angle, pose[2], place.child(i).child(2)))))  # type: ignore[arg-type]
+        x, y = (float(convert(_NUMBER, v, place.child(i).child(k))) for k, v in enumerate(pose[:2]))  # type: ignore[arg-type]
+        poses.append((x, y, float(convert(angle, pose[2], place.child(i).child(2)))))  # type: ignore[arg-type]
     return tuple(poses)
 
 
@@ -207,7 +184,7 @@ def _shape(value: object, place: Place, definition: ClusterDefinition) -> tuple[
     for name in names:
         angular = definition.units[definition.index(name)] == "rad"
         spec = Spec("angle", "") if angular else Spec("number", "", "m", "positive")
-        values.append(float(_convert(spec, sec.get(name, spec.expected), sec.at(name))))  # type: ignore[arg-type]
+        values.append(float(convert(spec, sec.get(name, spec.expected), sec.at(name))))  # type: ignore[arg-type]
     C = np.zeros(definition.size)
     C[[definition.index(name) for name in names]] = values
     try:
@@ -220,7 +197,7 @@ def _shape(value: object, place: Place, definition: ClusterDefinition) -> tuple[
 
 
 def _mission_spec(sec: Section, definition: ClusterDefinition, robots: RobotParams) -> MissionSpec:
-    kind = _convert(_spec(MissionSpec, "type"), sec.get("type", _spec(MissionSpec, "type").expected), sec.at("type"))
+    kind = convert(_spec(MissionSpec, "type"), sec.get("type", _spec(MissionSpec, "type").expected), sec.at("type"))
     for key, types in MissionSpec.ONLY.items():
         if sec.has(key) and kind not in types:
             article = "an" if str(kind)[0] in "aeiou" else "a"
@@ -241,7 +218,7 @@ def _mission_spec(sec: Section, definition: ClusterDefinition, robots: RobotPara
         return _shape(s.get(key, shape_expected), s.at(key), definition)
 
     def angle(value: object, place: Place) -> float:
-        return float(_convert(Spec("angle", ""), value, place))  # type: ignore[arg-type]
+        return float(convert(Spec("angle", ""), value, place))  # type: ignore[arg-type]
 
     def goal(s: Section, key: str) -> tuple[float, float, float] | None:
         if kind == "move" and not (s.has("goal") or s.has("waypoints")):
@@ -249,7 +226,7 @@ def _mission_spec(sec: Section, definition: ClusterDefinition, robots: RobotPara
         if not s.has(key):
             return None
         g = s.section(key, _GOAL_KEYS)
-        xc, yc = (float(_convert(_NUMBER, g.get(k, "a number (m)"), g.at(k))) for k in ("xc", "yc"))  # type: ignore[arg-type]
+        xc, yc = (float(convert(_NUMBER, g.get(k, "a number (m)"), g.at(k))) for k in ("xc", "yc"))  # type: ignore[arg-type]
         theta = angle(g.data["thetac"], g.at("thetac")) if g.has("thetac") else angle(
             s.data.get("orientation", 0.0), s.at("orientation"))
         return xc, yc, theta
@@ -284,11 +261,11 @@ def _cluster(sec: Section) -> tuple[str, int | None, ClusterDefinition]:
     size: int | None = None
     if isinstance(raw, Mapping):
         inner = Section(raw, sec.at("cluster"), ("name", "n"))
-        name = _convert(Spec("text", ""), inner.get("name", "a string"), inner.at("name"))
+        name = convert(Spec("text", ""), inner.get("name", "a string"), inner.at("name"))
         if inner.has("n"):
-            size = int(_convert(Spec("integer", ""), inner.data["n"], inner.at("n")))  # type: ignore[call-overload]
+            size = int(convert(Spec("integer", ""), inner.data["n"], inner.at("n")))  # type: ignore[call-overload]
     else:
-        name = _convert(Spec("text", ""), raw, sec.at("cluster"))
+        name = convert(Spec("text", ""), raw, sec.at("cluster"))
     try:
         definition = cluster(str(name), n=size)
     except KeyError:
@@ -308,11 +285,11 @@ def _mission(data: object, file: str) -> Mission:
     robots_section = sec.section("robots", SECTIONS["robots"][0])
     robots = _fields(RobotParams, robots_section)
     spec = _mission_spec(sec.section("mission", SECTIONS["mission"][0]), definition, robots)
-    duration = _convert(_spec(Mission, "duration"), sec.get("duration", _spec(Mission, "duration").expected),
+    duration = convert(_spec(Mission, "duration"), sec.get("duration", _spec(Mission, "duration").expected),
                         sec.at("duration"))
     metrics = sec.section("metrics", SECTIONS["metrics"][0])
     if metrics.has("transient"):
-        transient = _convert(Spec("number", "", "s", "non-negative"), metrics.data["transient"],
+        transient = convert(Spec("number", "", "s", "non-negative"), metrics.data["transient"],
                              metrics.at("transient"))
         if not transient < duration:  # type: ignore[operator]
             raise metrics.at("transient").bad(f"less than the duration ({duration:g} s)", metrics.data["transient"])

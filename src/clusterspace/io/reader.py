@@ -15,13 +15,17 @@ import re
 from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
+from typing import Any, TypeVar
 
 import yaml
 
 from clusterspace.errors import MissionError, SingularConfigurationError
-from clusterspace.parameters import ParameterError
+from clusterspace.angles import parse_angle
+from clusterspace.parameters import ParameterError, Sign, Spec
 
-__all__ = ["Place", "Section", "as_list", "load_yaml", "read_text", "show"]
+__all__ = ["Place", "Section", "as_list", "convert", "load_yaml", "read_text", "show"]
+
+_S = TypeVar("_S", bound=str)
 
 
 # -- reading YAML ------------------------------------------------------------------------------------
@@ -160,6 +164,31 @@ class Section:
         """A nested section (empty when absent)."""
         return Section(self.data.get(key, {}), self.at(key), keys)
 
+    def value(self, key: str, spec: Spec, default: object = None) -> Any:
+        """The value of ``key`` converted and checked by ``spec``; ``default`` when absent (None:
+        required)."""
+        if key not in self.data:
+            if default is None:
+                raise self.at(key).error(spec.expected, "nothing (this key is required)")
+            return default
+        return convert(spec, self.data[key], self.at(key))
+
+    def number(self, key: str, unit: str, *, sign: Sign = "any", default: float | None = None) -> float:
+        return float(self.value(key, Spec("number", "", unit, sign), default))
+
+    def integer(self, key: str, *, default: int | None = None) -> int:
+        return int(self.value(key, Spec("integer", ""), default))
+
+    def boolean(self, key: str, *, default: bool | None = None) -> bool:
+        return bool(self.value(key, Spec("flag", ""), default))
+
+    def string(self, key: str, *, default: str | None = None) -> str:
+        return str(self.value(key, Spec("text", ""), default))
+
+    def choice(self, key: str, choices: tuple[_S, ...], *, default: _S | None = None) -> _S:
+        value: _S = self.value(key, Spec("choice", "", choices=choices), default)
+        return value
+
     @contextmanager
     def checked(self) -> Iterator[None]:
         """Turn a parameter object's own :class:`ParameterError` into a ``MissionError`` at the key it
@@ -196,3 +225,26 @@ def read_text(path: Path, file: str) -> str:
         raise MissionError(f"{file}: expected a UTF-8 text file, got {exc.reason} at byte {exc.start}") from None
     except OSError as exc:
         raise MissionError(f"{file}: cannot read the mission file: {exc.strerror or exc}") from None
+
+
+def convert(spec: Spec, raw: object, place: Place) -> object:
+    """A raw YAML value as the value of a field of ``spec`` (checked against it)."""
+    if spec.size is not None:
+        each = dataclasses.replace(spec, size=None)
+        items = as_list(raw, place, spec.expected, length=spec.size)
+        return tuple(convert(each, v, place.child(i)) for i, v in enumerate(items))
+    value: object = raw
+    if spec.kind in ("angle", "rate"):
+        try:
+            value = parse_angle(raw, rate=spec.kind == "rate")
+        except ValueError:
+            raise place.bad(spec.expected, raw) from None
+    elif spec.kind == "number" and isinstance(raw, int) and not isinstance(raw, bool):
+        value = float(raw) if abs(raw) < 2**1023 else raw
+    problem = spec.problem(value)
+    if problem is not None:
+        close = (difflib.get_close_matches(raw, spec.choices, n=1)
+                 if spec.kind == "choice" and isinstance(raw, str) else [])
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise place.error(problem, show(raw) + hint)
+    return value

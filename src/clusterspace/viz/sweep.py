@@ -8,7 +8,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 if TYPE_CHECKING:
-    from clusterspace.batch import BatchResult
+    from clusterspace.sim.batch import BatchResult
 
 __all__ = ["plot_sweep"]
 
