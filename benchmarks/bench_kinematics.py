@@ -1,8 +1,9 @@
 """Time the triangle's transforms and Jacobians: one configuration, and a batch of 10,000.
 
 Run: ``make bench`` or ``.venv/bin/python benchmarks/bench_kinematics.py``. Prints microseconds per call
-(single configuration) and per configuration (batch). The public methods validate their input; the
-``raw_*`` generated functions that the simulator's hot path uses are timed beside them.
+(single configuration) and per configuration (batch). The public methods validate their input (shape,
+finite values, singularities); the ``raw_*`` methods apply the compiled functions to every row as they
+are.
 """
 
 from __future__ import annotations

@@ -142,7 +142,7 @@ def run_case(transport: str, n: int, seconds: float, workdir: Path) -> str:
     router = None
     if transport == "zenoh":
         endpoint = f"tcp/127.0.0.1:{free_port()}"
-        router = subprocess.Popen([sys.executable, "-m", "clusterspace.ros2.router", "--listen", endpoint],
+        router = subprocess.Popen([sys.executable, "-m", "clusterspace", "router", "--listen", endpoint],
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
         time.sleep(1.0)
         node_transport = Transport(connect=(endpoint,), listen=("tcp/127.0.0.1:0",))
@@ -167,7 +167,7 @@ def run_case(transport: str, n: int, seconds: float, workdir: Path) -> str:
             for i in range(n):
                 node.subscribe(f"/robot{i + 1}/cmd_vel", "geometry_msgs/msg/Twist", recorder.on_twist(i))
             node.subscribe("/clusterspace/cluster_state", "std_msgs/msg/Float64MultiArray", recorder.on_state)
-            command = [sys.executable, "-m", "clusterspace.ros2.bridge", str(mission), *options,
+            command = [sys.executable, "-m", "clusterspace", "bridge", str(mission), *options,
                        "--duration", f"{seconds + WARM_UP:g}"]
             bridge = subprocess.Popen(command, env=env, cwd=workdir, stdout=subprocess.PIPE,
                                       stderr=subprocess.PIPE, text=True)

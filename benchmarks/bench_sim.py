@@ -1,97 +1,116 @@
-"""Simulation speed, plain vs compiled engine: the built-in escort at a 50 Hz control loop for 200 s.
+"""Simulation speed of the one engine: missions at a 50 Hz control loop for 200 s, one episode and a batch.
 
-Run: ``.venv/bin/python benchmarks/bench_sim.py [--batch 1000] [--plain-batch 100]``. Prints (never
-asserts) control steps per second for one episode on each engine after a warm-up; episode-steps per
-second for a batch with ``cs.simulate_batch`` (per-episode metrics only: the compiled engine runs episodes
-in parallel over numba's threads and accumulates the metrics in its loop; the plain one broadcasts over
-a smaller batch) and for a compiled batch that records every tick; the ratios; the compiled engine's
-first call in this process (compile or cache load) and in a fresh process (the on-disk cache); and the
-import times.
+Run: ``.venv/bin/python benchmarks/bench_sim.py [--batch 1000]``. Prints (never asserts), with the kernels
+already compiled (a warm-up run first): control steps per second of one episode recorded as
+``cs.simulate`` records it and with metrics only (``episode_metrics``), for the triangle escort, the
+hexagon patrol (polygon 6), a 12-robot polygon patrol and the escort of the user-defined side-length
+triangle of ``docs/clusters.md`` (Newton's inverse); episode-steps per second of ``cs.simulate_batch`` of
+the triangle escort; the first call in this process and in a fresh one; import and ``--help`` times.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import subprocess
 import sys
 import time
 
 import clusterspace as cs
+from clusterspace._jit import threads
+from clusterspace.clusters import polygon
+from clusterspace.missions import MissionSpec
 from clusterspace.sensing import TrackerParams
-from clusterspace.sim import run_episodes
+from clusterspace.sim import episode_metrics, run_episodes
 
 DURATION = 200.0
 
 
-def mission() -> cs.Mission:
-    base = cs.load_mission("escort")
-    tracker = base.tracker
-    return base.replace(tracker=TrackerParams(rate=50.0, position_noise=tracker.position_noise,
-                                              heading_noise=tracker.heading_noise,
-                                              latency=tracker.latency))
+def at_50_hz(mission: cs.Mission) -> cs.Mission:
+    t = mission.tracker
+    return mission.replace(tracker=TrackerParams(rate=50.0, position_noise=t.position_noise,
+                                                 heading_noise=t.heading_noise, latency=t.latency))
 
 
-def timed(fn: object, repeat: int = 1) -> float:
-    best = float("inf")
+def side_length_triangle() -> cs.ClusterDefinition:
+    """The user-defined cluster of docs/clusters.md whose shape is the three side lengths (no inverse)."""
+    import sympy as sp
+
+    from clusterspace.clusters import user
+
+    x1, y1, t1, x2, y2, t2, x3, y3, t3 = robot = sp.symbols("x1 y1 theta1 x2 y2 theta2 x3 y3 theta3",
+                                                            real=True)
+    heading = sp.atan2(2 * x1 - x2 - x3, 2 * y1 - y2 - y3)
+    forward = [(x1 + x2 + x3) / 3, (y1 + y2 + y3) / 3, heading, *(t + heading for t in (t1, t2, t3)),
+               sp.sqrt((x2 - x1)**2 + (y2 - y1)**2), sp.sqrt((x3 - x2)**2 + (y3 - y2)**2),
+               sp.sqrt((x1 - x3)**2 + (y1 - y3)**2)]
+    definition = user.define_cluster(
+        "triangle_sides", robot, sp.symbols("xc yc thetac phi1 phi2 phi3 d12 d23 d31", real=True), forward,
+        units=["m", "m", "rad", "rad", "rad", "rad", "m", "m", "m"], shape_variables=["d12", "d23", "d31"])
+    user.register_cluster(definition, replace=True)
+    return definition
+
+
+def missions() -> dict[str, cs.Mission]:
+    escort = at_50_hz(cs.load_mission("escort"))
+    twelve = polygon.regular_shape(12, 3.0)
+    angles = [2 * math.pi * i / 12 for i in range(12)]
+    side_length_triangle()
+    return {
+        "escort (triangle)": escort,
+        "patrol_hexagon (polygon 6)": at_50_hz(cs.load_mission("patrol_hexagon")),
+        "patrol, polygon 12": at_50_hz(cs.load_mission("patrol_hexagon")).replace(
+            cluster_size=12, initial_poses=tuple((2.4 * math.sin(a), 2.4 * math.cos(a), 0.0) for a in angles),
+            mission=MissionSpec("patrol", twelve, rate=math.radians(6))),
+        "escort, user side-length triangle": escort.replace(cluster="triangle_sides",
+                                                            mission=MissionSpec("escort", (2.0, 2.0, 2.0))),
+    }
+
+
+def best(fn: object, repeat: int = 3) -> float:
+    seconds = math.inf
     for _ in range(repeat):
         start = time.perf_counter()
         fn()  # type: ignore[operator]
-        best = min(best, time.perf_counter() - start)
-    return best
+        seconds = min(seconds, time.perf_counter() - start)
+    return seconds
 
 
-def subprocess_seconds(code: str, repeat: int = 5) -> float:
-    best = float("inf")
-    for _ in range(repeat):
-        start = time.perf_counter()
-        subprocess.run([sys.executable, "-c", code], check=True, stdout=subprocess.DEVNULL)
-        best = min(best, time.perf_counter() - start)
-    return best
+def fresh_process(code: str, repeat: int = 5) -> float:
+    return best(lambda: subprocess.run([sys.executable, "-c", code], check=True, stdout=subprocess.DEVNULL),
+                repeat)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--batch", type=int, default=1000)
-    parser.add_argument("--plain-batch", type=int, default=100)
     args = parser.parse_args()
-    m = mission()
-    ticks = round(DURATION * m.tracker.rate) + 1
-    print(f"escort, control loop {m.tracker.rate:g} Hz, physics {m.physics_rate:g} Hz, {DURATION:g} s "
-          f"= {ticks} ticks, avoidance on")
-
-    first = timed(lambda: run_episodes(m, [1], duration=1.0, engine="compiled"))
-    cold = subprocess_seconds("import clusterspace as cs, time; m = cs.load_mission('escort'); "
-                              "cs.simulate(m, duration=1.0, engine='compiled')", repeat=3)
-    print(f"compiled engine, first call in this process: {first:.2f} s "
-          f"(compile, or load from the on-disk cache); a whole fresh process running 1 s: {cold:.2f} s")
-
-    plain = timed(lambda: run_episodes(m, [1], duration=DURATION, engine="plain"))
-    compiled = timed(lambda: run_episodes(m, [1], duration=DURATION, engine="compiled"), repeat=5)
-    print(f"one episode:  plain {ticks / plain:12,.0f} steps/s ({plain:.2f} s)   "
-          f"compiled {ticks / compiled:12,.0f} steps/s ({compiled:.3f} s)   ratio {plain / compiled:.0f}x")
-
-    pb = args.plain_batch
-    plain_batch = timed(lambda: cs.simulate_batch(m, pb, duration=DURATION, engine="plain", chunk_size=pb))
-    plain_rate = pb * ticks / plain_batch
-    print(f"plain, batch of {pb}: {plain_rate:12,.0f} episode-steps/s ({plain_batch:.1f} s)")
-    b = args.batch
-    cs.simulate_batch(m, 2, duration=1.0, engine="compiled")   # warm up (compile or load) the batch kernel
-    compiled_batch = timed(lambda: cs.simulate_batch(m, b, duration=DURATION, engine="compiled"))
-    compiled_rate = b * ticks / compiled_batch
-    print(f"compiled, batch of {b}: {compiled_rate:12,.0f} episode-steps/s ({compiled_batch:.1f} s; "
-          f"cs.simulate_batch, chunks of 100, metrics accumulated in the loop)   "
-          f"ratio to plain {compiled_rate / plain_rate:.0f}x")
-    recorded = timed(lambda: run_episodes(m, list(range(pb)), duration=DURATION, engine="compiled"))
-    print(f"compiled, batch of {pb} with trajectories: {pb * ticks / recorded:12,.0f} episode-steps/s "
-          f"({recorded:.1f} s; run_episodes: every tick recorded, metrics computed from the arrays)")
-
+    cases = missions()
+    escort = cases["escort (triangle)"]
+    ticks = escort.ticks(DURATION)
+    print(f"control loop 50 Hz, physics {escort.physics_rate:g} Hz, {DURATION:g} s = {ticks} ticks, "
+          "avoidance on")
+    first = best(lambda: run_episodes(escort, [1], duration=1.0), 1)
+    fresh = fresh_process("import clusterspace as cs; cs.simulate(cs.load_mission('escort'), duration=1.0)",
+                          3)
+    print(f"first run in this process {first:.2f} s (kernels loaded from the cache); a fresh process "
+          f"simulating 1 s: {fresh:.2f} s")
+    for name, mission in cases.items():
+        run_episodes(mission, [1], duration=1.0)   # warm up (load this cluster's functions)
+        recorded = best(lambda m=mission: run_episodes(m, [1], duration=DURATION))
+        metrics = best(lambda m=mission: episode_metrics(m, [1], duration=DURATION))
+        print(f"one episode, {name:<34} {ticks / recorded:>10,.0f} steps/s recorded   "
+              f"{ticks / metrics:>10,.0f} steps/s metrics only")
+    cs.simulate_batch(escort, 2, duration=1.0)
+    batch = best(lambda: cs.simulate_batch(escort, args.batch, duration=DURATION), 1)
+    print(f"cs.simulate_batch, escort, {args.batch} episodes: {args.batch * ticks / batch:,.0f} "
+          "episode-steps/s "
+          f"({batch:.1f} s; chunks of 100 over {threads()} threads, metrics accumulated in the loop)")
     help_code = ("import sys; from clusterspace.cli import main; sys.argv = ['clusterspace', '--help']\n"
                  "try:\n    main()\nexcept SystemExit:\n    pass")
-    help_time = subprocess_seconds(help_code)
-    import_time = subprocess_seconds("import clusterspace")
-    baseline = subprocess_seconds("pass")
-    print(f"python -c pass {baseline * 1e3:.0f} ms; import clusterspace {import_time * 1e3:.0f} ms; "
-          f"clusterspace --help {help_time * 1e3:.0f} ms (best of 5, whole process)")
+    print(f"python -c pass {fresh_process('pass') * 1e3:.0f} ms; import clusterspace "
+          f"{fresh_process('import clusterspace') * 1e3:.0f} ms; clusterspace --help "
+          f"{fresh_process(help_code) * 1e3:.0f} ms (best of 5, whole process)")
 
 
 if __name__ == "__main__":

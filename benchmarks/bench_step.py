@@ -3,7 +3,7 @@
 Run: ``.venv/bin/python benchmarks/bench_step.py``. For each n it builds an escort mission around a
 regular polygon, and prints the microseconds of one controller call (measured poses to robot commands,
 what a real-robot loop calls) and of one whole simulated control tick (tracker, controller and physics),
-for one episode and per episode in a batch of 100.
+for one episode and per episode in a batch of 100 (kernels warm).
 """
 
 from __future__ import annotations
@@ -15,7 +15,6 @@ import numpy as np
 
 import clusterspace as cs
 from clusterspace.clusters import polygon
-from clusterspace.controller import ClusterController
 from clusterspace.missions import MissionSpec
 from clusterspace.sim import run_episodes
 
@@ -45,11 +44,12 @@ def main() -> None:
           f"{'sim tick / episode, B=100 (us)':>34}")
     for n in (3, 6, 12, 24):
         mission = mission_for(n)
-        controller = ClusterController(mission, 1)
-        poses = np.asarray(mission.initial_poses, dtype=np.float64)[None]
-        target = np.zeros((1, 2))
+        controller = cs.ClusterController(mission)
+        poses = np.asarray(mission.initial_poses, dtype=np.float64)
+        target = np.zeros(2)
         step = per_call(lambda c=controller, p=poses, g=target: c.step(0.0, p, g), 200)
         ticks = mission.duration * mission.tracker.rate + 1
+        run_episodes(mission, [1], duration=1.0)
         start = time.perf_counter()
         run_episodes(mission, [1])
         single = (time.perf_counter() - start) / ticks * 1e6

@@ -17,6 +17,8 @@ and preallocated arrays ("kernels"). This module compiles them with numba:
 - :func:`elementwise` — a scalar kernel as a numpy ufunc (broadcasting over any batch shape), callable
   from other kernels too.
 
+Nothing compiles at import: kernels compile (or load from the cache) on their first call.
+
 ``CLUSTERSPACE_JIT=0`` (or numba's own ``NUMBA_DISABLE_JIT=1``) turns all of it off: the decorators
 return the Python functions unchanged, so the same source runs interpreted — for a debugger, for
 coverage, and for the tests that compare a compiled run with an interpreted one.
@@ -46,7 +48,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 __all__ = ["JIT", "KERNEL_MODULES", "STALE_CACHE_AGE", "address", "cache_dir", "elementwise", "function_at",
-           "kernel", "kinematic", "specialised", "split", "threads"]
+           "kernel", "kinematic", "mark_compiled", "needs_compile", "specialised", "split", "threads"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 
@@ -55,7 +57,8 @@ JIT: bool = (os.environ.get("CLUSTERSPACE_JIT", "1").strip().lower() not in {"0"
              and not numba.config.DISABLE_JIT)
 
 #: The modules and packages (relative to the package) whose source the compiled cache depends on.
-KERNEL_MODULES = ("_jit.py", "angles.py", "scalars.py", "status.py", "robots.py", "avoidance.py", "safety.py", "metrics.py",
+KERNEL_MODULES = ("_jit.py", "angles.py", "scalars.py", "status.py", "robots.py", "avoidance.py",
+                  "safety.py", "metrics.py",
                   "clusters", "sensing", "control", "missions", "sim")
 
 _PACKAGE = Path(__file__).resolve().parent
@@ -118,6 +121,19 @@ if JIT:
 def cache_dir() -> Path:
     """The folder of the compiled kernels of this source version (and of generated user clusters)."""
     return _CACHE
+
+
+def needs_compile(name: str) -> bool:
+    """Whether the kernels of the entry point ``name`` (e.g. ``"simulation"``) have not been compiled into
+    this source version's cache yet (by :func:`mark_compiled`), so a first call will compile them — what
+    a command says before it starts."""
+    return JIT and not (_CACHE / f"{name}.compiled").exists()
+
+
+def mark_compiled(name: str) -> None:
+    """Record that the kernels of ``name`` are in the cache (see :func:`needs_compile`)."""
+    if JIT:
+        (_CACHE / f"{name}.compiled").touch()
 
 
 def kernel(*, inline: bool = False) -> Callable[[_F], _F]:
@@ -217,11 +233,12 @@ def function_at(signature: Any) -> Callable[[Any], Any]:
     return cast(Callable[[Any], Any], at)
 
 
-def elementwise(*signatures: str) -> Callable[[_F], _F]:
-    """Compile a scalar kernel as a numpy ufunc of ``signatures`` (e.g. ``"float64(float64)"``): it
-    broadcasts over arrays of any shape in Python, and other kernels call it on scalars."""
+def elementwise() -> Callable[[_F], _F]:
+    """Compile a scalar kernel as a numpy ufunc: it broadcasts over arrays of any shape in Python, and
+    other kernels call it on scalars. Its loops are compiled (or loaded from the cache) on first use, for
+    the types of that use, so importing it costs nothing."""
     if JIT:
-        return cast(Callable[[_F], _F], numba.vectorize(list(signatures), cache=True))
+        return cast(Callable[[_F], _F], numba.vectorize(cache=True))
 
     def python(function: _F) -> _F:
         vectorised = np.vectorize(function)

@@ -20,16 +20,19 @@ _ANGLE = re.compile(
 )
 
 
-@elementwise("float64(float64)")
+@elementwise()
 def wrap(angle: Any) -> Any:
     """Wrap an angle (rad, any shape) into [-π, π)."""
     x = angle + math.pi
     if 0.0 <= x < 2.0 * math.pi:  # the remainder is exact there: the same bits, faster
         return x - math.pi
-    return x % (2.0 * math.pi) - math.pi
+    w = x % (2.0 * math.pi) - math.pi
+    if w >= math.pi:  # x an ulp below a multiple of 2π: the remainder rounds up to 2π, outside [-π, π)
+        return -math.pi
+    return w
 
 
-@elementwise("float64(float64, float64)")
+@elementwise()
 def angle_difference(a: Any, b: Any) -> Any:
     """The wrapped difference ``a - b`` in [-π, π) (rad, broadcasting)."""
     return wrap(a - b)

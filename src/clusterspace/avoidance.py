@@ -75,7 +75,8 @@ class AvoidanceParams:
         metadata={"doc": "the field around the target; `target: null` switches it (and its safety "
                          "constraint) off"})
     gain: tuple[float, float] = number((0.5, 0.5), "m²/s", "(k_ax, k_ay), the gains of eqs. 29-30, shared by "
-                                       "all fields", sign="non-negative", size=2)
+                                       "all fields", sign="non-negative", size=2,
+                                       words="two non-negative gains [k_ax, k_ay] (m²/s)")
     margin: float = number(0.15, "m", "the safety layer keeps d ≥ r + margin (as measured)", sign="non-negative")
     barrier_rate: float = number(1.0, "1/s", "how fast the safety layer lets the margin be used up",
                                  sign="positive")
@@ -118,14 +119,14 @@ class FieldModel(NamedTuple):
     escape_speed: float      # m/s
 
 
-@elementwise("float64(float64, float64, float64, float64, float64, float64)")
+@elementwise()
 def ellipsoidal_distance(x: float, y: float, cx: float, cy: float, nu: float, xi: float) -> float:
     """Eq. 27: ``d_ai`` of a robot at ``(x, y)`` from an obstacle at ``(cx, cy)``."""
     dx, dy = (x - cx) / nu, (y - cy) / xi
     return math.sqrt(dx * dx + dy * dy)
 
 
-@elementwise("float64(float64, float64, float64)")
+@elementwise()
 def potential(d: float, detection: float, avoidance: float) -> float:
     """Eq. 28: ``V = (min{0, (d² - R²)/(d² - r²)})²``; ``inf`` at and inside r (see the module doc)."""
     d2, R2, r2 = d * d, detection * detection, avoidance * avoidance

@@ -7,19 +7,18 @@ and exit with status 2; there is never a traceback for them.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import os
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from clusterspace import __version__
-from clusterspace.angles import parse_angle
-from clusterspace.clusters import available, cluster
 from clusterspace.errors import USER_ERRORS, OneLineParser, report_user_error
 from clusterspace.ros2.commands import add_commands as _add_ros2_commands
 
@@ -31,6 +30,8 @@ __all__ = ["main"]
 
 def _parse_numbers(text: str, size: int, what: str, angular: Sequence[bool]) -> list[float]:
     """Parse ``"a,b,c;d,e,f"`` into ``size`` numbers; angle entries may be strings like ``60deg``."""
+    from clusterspace.angles import parse_angle
+
     fields = [f.strip() for f in text.replace(";", ",").split(",") if f.strip()]
     if len(fields) != size:
         raise ValueError(f"{what} needs {size} comma- or semicolon-separated numbers, got {len(fields)}")
@@ -64,6 +65,8 @@ def _format_rows(names: Sequence[str], values: Sequence[float], units: Sequence[
 
 
 def _cmd_kinematics(args: argparse.Namespace) -> int:
+    from clusterspace.clusters import cluster
+
     definition = cluster(args.cluster_name, n=args.robots)
     if args.poses is not None:
         angular = [k % 3 == 2 for k in range(definition.size)]
@@ -136,6 +139,19 @@ def _summary(result: SimResult) -> str:
     return "\n".join(lines)
 
 
+@contextlib.contextmanager
+def _compiling(name: str = "simulation") -> Iterator[None]:
+    """Say so on stderr when the kernels behind a command will compile (the first run after installing):
+    otherwise a minute without output looks like a hang."""
+    from clusterspace._jit import mark_compiled, needs_compile
+
+    if needs_compile(name):
+        print(f"clusterspace: compiling the {name} kernels for this installation (once; about a minute) ...",
+              file=sys.stderr, flush=True)
+    yield
+    mark_compiled(name)
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from clusterspace.io.missions import load_mission
     from clusterspace.io.runs import write_run
@@ -146,11 +162,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise ValueError(f"--duration must be positive, got {args.duration}")
     out = Path(args.out) if args.out else Path("runs") / mission.name
     show_progress = sys.stderr.isatty() and not os.environ.get("CI") and not args.live
-    if args.live:
-        result = _simulate_live(mission, args)
-    else:
-        result = simulate(mission, seed=args.seed, duration=args.duration,
-                          progress=_progress_bar(show_progress))
+    with _compiling():
+        if args.live:
+            result = _simulate_live(mission, args)
+        else:
+            result = simulate(mission, seed=args.seed, duration=args.duration,
+                              progress=_progress_bar(show_progress))
     text = Path(mission.source).read_text(encoding="utf-8")   # the file load_mission validated
     written = write_run(result, out, plots=not args.no_plots, animate=args.animate, mission_text=text)
     print(_summary(result))
@@ -204,9 +221,9 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         executor = client.get_executor()
     start = time.perf_counter()
     try:
-        batch = simulate_batch(mission, list(seeds), vary=vary, duration=args.duration, executor=executor,
-                               chunk_size=args.chunk_size,
-                               progress=_progress_bar(show_progress))
+        with _compiling():
+            batch = simulate_batch(mission, list(seeds), vary=vary, duration=args.duration, executor=executor,
+                                   chunk_size=args.chunk_size, progress=_progress_bar(show_progress))
     finally:
         if client is not None:
             client.close()
@@ -307,8 +324,9 @@ def _build_parser() -> argparse.ArgumentParser:
     group.add_argument("--cluster", metavar="STATE",
                        help="cluster state in the definition's variable order, e.g. "
                             '"xc,yc,θc,φ1,φ2,φ3,p,q,β" for the triangle (m and rad)')
-    kin.add_argument("--cluster-name", default="triangle", choices=available(),
-                     help="cluster definition (default: triangle)")
+    kin.add_argument("--cluster-name", default="triangle", metavar="NAME",
+                     help="cluster definition: pair, triangle (default), triangle_leader, square, polygon "
+                          "(with --robots) or a registered user cluster")
     kin.add_argument("--robots", type=int, metavar="N", help="number of robots, for sized clusters (polygon)")
     kin.set_defaults(func=_cmd_kinematics)
 

@@ -285,13 +285,15 @@ def episode_metrics(sc: Score, b: int, mission: Mission, definition: ClusterDefi
     metrics["shape_rmse"] = {v: rms(sc.variable[b], sc.variable_count[b], definition.index(v))
                              for v in definition.shape_variables}
     distances = [least(sc.obstacle_distance[b, j]) for j in range(k)]
-    clearances = [least(sc.obstacle_clearance[b, j], ob.field.avoidance) for j, ob in enumerate(mission.obstacles)]
+    clearances = [least(sc.obstacle_clearance[b, j], ob.field.avoidance)
+                  for j, ob in enumerate(mission.obstacles)]
     target_clearance = None
     if mission.target is not None and mission.avoidance.target is not None:
         target_clearance = least(sc.target_clearance[b], mission.avoidance.target.avoidance)
     entered = any(c is not None and c <= 0 for c in [*clearances, target_clearance])
     known = [x for x in distances if x is not None]
-    metrics.update({"min_obstacle_distance": min(known) if known else None, "obstacle_min_distance": distances,
+    metrics.update({"min_obstacle_distance": min(known) if known else None,
+                    "obstacle_min_distance": distances,
                     "obstacle_clearance": clearances, "target_clearance": target_clearance,
                     "entered_avoidance_region": bool(entered)})
     metrics["min_robot_separation"] = least(sc.separation[b])
@@ -318,7 +320,8 @@ def episode_metrics(sc: Score, b: int, mission: Mission, definition: ClusterDefi
 
 @kernel()
 def _score_run(t: Array, model: ScoreModel, kin: abi.Kinematics, sc: Score, truth: Array, measured: Array,
-               desired: Array, status: NDArray[np.int8], stalled: NDArray[np.bool_], condition: Array) -> None:
+               desired: Array, status: NDArray[np.int8], stalled: NDArray[np.bool_],
+               condition: Array) -> None:
     """:func:`score` over every tick of one recorded run (``truth (T, m, 3)`` ...)."""
     for tick in range(t.shape[0]):
         score(0, tick, t[tick], model, kin, sc, truth[tick], measured[tick], desired[tick], int(status[tick]),

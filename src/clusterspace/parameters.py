@@ -50,12 +50,17 @@ class Spec:
     high: float | None = None
     choices: tuple[str, ...] = ()
     size: int | None = None              # a list of exactly this many values (e.g. [k_ax, k_ay])
+    below: float | None = None           # exclusive upper limit
+    words: str | None = None             # what a valid value is, when the generic words say it badly
 
     @property
     def expected(self) -> str:
         """What a valid value is, in words: ``"a positive number (m/s)"``."""
+        if self.words is not None:
+            return self.words
         if self.size is not None:
-            return f"a list of {self.size} values, each {dataclasses.replace(self, size=None).expected}"
+            each = dataclasses.replace(self, size=None, words=None)
+            return f"a list of {self.size} values, each {each.expected}"
         if self.kind == "flag":
             return "true or false"
         if self.kind == "text":
@@ -66,7 +71,7 @@ class Spec:
         if self.kind in ("integer", "number"):
             phrase = f"{sign}{self.kind}" + (f" ({self.unit})" if self.unit else "")
         else:
-            example = '"6deg/s" or "0.1rad/s"' if self.kind == "rate" else '"60deg" or "1.05rad"'
+            example = '"6deg/s"' if self.kind == "rate" else '"60deg"'
             noun = "angular rate" if self.kind == "rate" else "angle"
             phrase = f"{sign}{noun} ({self.unit} or e.g. {example})"
         text = f"{'an' if phrase[0] in 'aeiou' else 'a'} {phrase}"
@@ -75,13 +80,15 @@ class Spec:
             bounds.append(f"at least {self.low:g}")
         if self.high is not None:
             bounds.append(f"at most {self.high:g}")
+        if self.below is not None:
+            bounds.append(f"less than {self.below:g}")
         return text + (f", {' and '.join(bounds)}" if bounds else "")
 
     def problem(self, value: object) -> str | None:
         """None if ``value`` (already converted: a float, int, bool or str) is valid, else
         :attr:`expected`."""
         if self.size is not None:
-            each = dataclasses.replace(self, size=None)
+            each = dataclasses.replace(self, size=None, words=None)
             if not isinstance(value, tuple | list) or len(value) != self.size or any(
                     each.problem(v) is not None for v in value):
                 return self.expected
@@ -101,7 +108,8 @@ class Spec:
             return self.expected
         if (self.sign == "positive" and not x > 0) or (self.sign == "non-negative" and not x >= 0):
             return self.expected
-        if (self.low is not None and x < self.low) or (self.high is not None and x > self.high):
+        if ((self.low is not None and x < self.low) or (self.high is not None and x > self.high)
+                or (self.below is not None and not x < self.below)):
             return self.expected
         return None
 
@@ -111,10 +119,12 @@ def _field(default: Any, spec: Spec) -> Any:
 
 
 def number(default: Any, unit: str, doc: str, *, sign: Sign = "any", low: float | None = None,
-           high: float | None = None, size: int | None = None) -> Any:
+           high: float | None = None, below: float | None = None, size: int | None = None,
+           words: str | None = None) -> Any:
     """A real number in ``unit`` ("" dimensionless), or a tuple of ``size`` of them. ``default`` may be
-    ``dataclasses.MISSING`` (a required field)."""
-    return _field(default, Spec("number", doc, unit, sign, low, high, size=size))
+    ``dataclasses.MISSING`` (a required field); ``words`` replace the generic description of a valid
+    value in messages."""
+    return _field(default, Spec("number", doc, unit, sign, low, high, size=size, below=below, words=words))
 
 
 def angle(default: Any, doc: str, *, sign: Sign = "any", high: float | None = None) -> Any:
@@ -122,7 +132,8 @@ def angle(default: Any, doc: str, *, sign: Sign = "any", high: float | None = No
     return _field(default, Spec("angle", doc, "rad", sign, None, high))
 
 
-def rate(default: Any, doc: str, *, sign: Sign = "any", high: float | None = None, unit: str = "rad/s") -> Any:
+def rate(default: Any, doc: str, *, sign: Sign = "any", high: float | None = None,
+         unit: str = "rad/s") -> Any:
     """An angular rate (rad/s; mission files also take ``"6deg/s"``)."""
     return _field(default, Spec("rate", doc, unit, sign, None, high))
 

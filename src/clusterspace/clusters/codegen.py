@@ -98,7 +98,7 @@ def _printer() -> Any:
 
 
 def _source(name: str, doc: str, inputs: Sequence[tuple[str, Sequence[Any]]], outputs: Sequence[Any],
-            *, matrix: int | None = None, returned: Any = None, checks: Sequence[Any] = (), extra_arguments: Sequence[str] = (), fixed_return: str | None = None,
+            *, matrix: int | None = None, returned: Any = None, checks: Sequence[Any] | None = None, extra_arguments: Sequence[str] = (), fixed_return: str | None = None,
             finite: bool = False) -> str:
     """A function of one configuration: each ``(argument, symbols)`` of ``inputs`` is an array read as
     ``argument[k]``; ``outputs`` are written to ``out[k]`` (or ``out[r, c]`` of a ``matrix``-wide square,
@@ -107,7 +107,7 @@ def _source(name: str, doc: str, inputs: Sequence[tuple[str, Sequence[Any]]], ou
     import sympy
 
     printer = _printer()
-    exprs = [*outputs, *([] if returned is None else [returned]), *checks]
+    exprs = [*outputs, *([] if returned is None else [returned]), *(checks or ())]
     arguments = [argument for argument, _ in inputs] + list(extra_arguments) + (["out"] if outputs else [])
     lines = [f"def {name}({', '.join(arguments)}):", f'    """{doc}"""']
     used = set().union(*(sympy.sympify(e).free_symbols for e in exprs)) if exprs else set()
@@ -128,14 +128,14 @@ def _source(name: str, doc: str, inputs: Sequence[tuple[str, Sequence[Any]]], ou
             lines.append(f"    out[{k // matrix}, {k % matrix}] = {printer.doprint(e)}")
     if returned is not None:
         lines.append(f"    return float({printer.doprint(reduced[len(outputs)])})")
-    for k, e in enumerate(reduced[len(exprs) - len(checks):]):
+    for k, e in enumerate(reduced[len(exprs) - len(checks or ()):]):
         test = (f"not math.isfinite({printer.doprint(e)})" if finite
                 else f"{printer.doprint(e)} <= {SINGULAR_TOLERANCE!r}")
         if finite:
             lines.append(f"    if {test}:\n        return 1")
         else:
             lines.append(f"    if {test}:\n        return {k + 1}")
-    if checks:
+    if checks is not None:  # a singularity test, even of no conditions
         lines.append("    return 0")
     if fixed_return is not None:
         lines.append(f"    return {fixed_return}")

@@ -81,9 +81,12 @@ def _module(sym: codegen.SymbolicCluster, name: str) -> tuple[types.ModuleType, 
     not yet (named by a hash of the expressions)."""
     import sympy
 
-    key = hashlib.sha256(sympy.srepr((tuple(sym.robot), tuple(sym.cluster), tuple(sym.forward),
-                                      None if sym.inverse is None else tuple(sym.inverse),
-                                      sym.robot_singularities, sym.cluster_singularities)).encode()).hexdigest()[:20]
+    expressions = (tuple(sym.robot), tuple(sym.cluster), tuple(sym.forward),
+                   None if sym.inverse is None else tuple(sym.inverse), sym.robot_singularities,
+                   sym.cluster_singularities)
+    # The generator's source is part of the key: without JIT the cache folder is not versioned.
+    digest = hashlib.sha256(Path(codegen.__file__).read_bytes() + sympy.srepr(expressions).encode())
+    key = digest.hexdigest()[:20]
     module_name = f"clusterspace_user_cluster_{key}"
     folder = cache_dir() / "user_clusters"
     path = folder / f"{module_name}.py"
@@ -135,10 +138,11 @@ def _singularities(value: Singularities | None, symbols: Sequence[Any], what: st
     """``{condition: expression}`` (or pairs) as pairs with the expressions checked."""
     if value is None:
         return None
-    if callable(value):
+    if callable(value) or not isinstance(value, Mapping | Sequence):
+        got = "a function" if callable(value) else repr(value)
         raise TypeError(f"{what} must map each condition to a sympy expression that is zero (at most "
                         f"{codegen.SINGULAR_TOLERANCE:g}) where it holds, e.g. "
-                        "{'robots 1 and 2 coincide': sympy.sqrt((x2 - x1)**2 + (y2 - y1)**2)}; got a function")
+                        "{'robots 1 and 2 coincide': sympy.sqrt((x2 - x1)**2 + (y2 - y1)**2)}; got " + got)
     pairs = list(value.items()) if isinstance(value, Mapping) else [tuple(p) for p in value]
     if not all(len(p) == 2 and isinstance(p[0], str) for p in pairs):
         raise ValueError(f"{what} must be {{condition: expression}} or (condition, expression) pairs")

@@ -43,7 +43,8 @@ class ClusterController:
         self._model, self._state, self._tick = control.build(mission, d, 1, poses)
         self._no_target = np.full(2, np.nan)
         self._no_obstacles = np.zeros((0, 2))
-        self._step = specialised(control.step_one, 0.0, self._model, self._state, self._tick, np.zeros((self.n, 3)),
+        self._step = specialised(control.step_one, 0.0, self._model, self._state, self._tick,
+                                 np.zeros((self.n, 3)),
                                  self._no_target, np.zeros((self.k, 2)))
 
     @staticmethod
@@ -57,7 +58,8 @@ class ClusterController:
         """One control tick at time ``t`` (s): body commands ``(n, 3)`` (a new array)."""
         measured = self._input(robots)
         if measured.shape != (self.n, 3):
-            raise ValueError(f"robots must be the measured poses (n, 3) = ({self.n}, 3), got {measured.shape}")
+            raise ValueError(f"robots must be the measured poses (n, 3) = ({self.n}, 3), "
+                             f"got {measured.shape}")
         if self.has_target:
             if target is None:
                 raise ValueError("this mission has a target: pass its measured position (2,)")
@@ -71,7 +73,8 @@ class ClusterController:
                 raise ValueError(f"this mission has {self.k} obstacles: pass their positions (k, 2)")
             obstacle_xy = self._input(obstacles)
             if obstacle_xy.shape != (self.k, 2):
-                raise ValueError(f"obstacles must be positions (k, 2) = ({self.k}, 2), got {obstacle_xy.shape}")
+                raise ValueError(f"obstacles must be positions (k, 2) = ({self.k}, 2), "
+                                 f"got {obstacle_xy.shape}")
         else:
             obstacle_xy = self._no_obstacles
         self._step(float(t), self._model, self._state, self._tick, measured, target_xy, obstacle_xy)

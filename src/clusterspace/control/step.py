@@ -167,7 +167,8 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
     window = max(1, round(avoidance.stall_time / dt))
     origin = np.zeros((batch, 3))
     if mission.mission.type == "move":
-        origin = definition.raw_forward(np.asarray(initial_poses, dtype=np.float64).reshape(batch, size))[:, :3]
+        poses = np.asarray(initial_poses, dtype=np.float64).reshape(batch, size)
+        origin = definition.raw_forward(poses)[:, :3]
     state = State(
         estimate=np.zeros((batch, n, 3)), estimate_velocity=np.zeros((batch, n, 3)),
         estimate_history=np.zeros((batch, observer.lag + 1, n, 3)),
@@ -175,7 +176,8 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         sent=np.zeros((batch, n, 3)), pose_age=np.full((batch, n), np.inf), target_age=np.full(batch, np.inf),
         filter_x=np.zeros((batch, 1 + k, 4)), filter_P=np.zeros((batch, 1 + k, 4, 4)),
         filter_bias=np.zeros((batch, 1 + k, 2)), filtered=np.zeros((batch, 1 + k), dtype=bool),
-        integral=np.zeros((batch, size)), previous=np.zeros((batch, size)), derivative=np.zeros((batch, size)),
+        integral=np.zeros((batch, size)), previous=np.zeros((batch, size)),
+        derivative=np.zeros((batch, size)),
         started=np.zeros(batch, dtype=bool), saturated=np.zeros(batch, dtype=bool),
         avoiding=np.zeros(batch, dtype=bool), orientation=np.full((batch, 1), mission.mission.orientation),
         origin=np.ascontiguousarray(origin),
@@ -208,8 +210,8 @@ def estimate(b: int, model: Model, st: State, io: Tick) -> bool:
     lost this tick."""
     dt = model.dt
     st.estimate_newest[b] = observe(st.estimate[b], st.estimate_velocity[b], st.estimate_history[b],
-                                    st.estimated[b], st.estimate_newest[b], io.robots[b], st.sent[b], io.fresh[b],
-                                    io.update[b], model.limits, model.observer, dt)
+                                    st.estimated[b], st.estimate_newest[b], io.robots[b], st.sent[b],
+                                    io.fresh[b], io.update[b], model.limits, model.observer, dt)
     lost_any = False
     for i in range(io.fresh.shape[1]):
         lost_any = lost_any or not io.fresh[b, i]

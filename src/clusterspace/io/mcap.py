@@ -13,8 +13,8 @@ Every run writes ``run.mcap`` beside ``metrics.json``. Channels (``log_time`` is
 - ``/clusterspace/tick`` (JSON): every array of the result at that tick, for ``clusterspace replay``.
 
 The file's metadata record ``clusterspace`` holds the version, the mission exactly as run
-(:func:`clusterspace.io.missions.dump_mission`), the text of the mission file it came from, its source and seed,
-so :func:`read_mcap` can rebuild the :class:`~clusterspace.result.SimResult` and its metrics.
+(:func:`clusterspace.io.missions.dump_mission`), the text of the mission file it came from, its source and
+seed, so :func:`read_mcap` can rebuild the :class:`~clusterspace.result.SimResult` and its metrics.
 """
 
 from __future__ import annotations
@@ -270,8 +270,8 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
     from mcap.exceptions import McapError
     from mcap.reader import make_reader
 
-    from clusterspace.io.missions import parse_mission
     from clusterspace.errors import MissionError
+    from clusterspace.io.missions import parse_mission
     from clusterspace.metrics import compute_metrics
 
     ticks: list[dict[str, Any]] = []

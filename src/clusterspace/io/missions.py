@@ -1,4 +1,4 @@
-"""Mission files: YAML -> the frozen :class:`~clusterspace.missions.Mission`, with strict validation, and back.
+"""Mission files: YAML -> the frozen :class:`~clusterspace.missions.Mission`, strictly validated, and back.
 
 A mission file is a YAML mapping in SI units (see ``src/clusterspace/data/missions/escort.yaml``).
 Angles are radians or strings such as ``"60deg"`` / ``"1.2rad"``; angular rates may end in ``/s``
@@ -17,7 +17,6 @@ cluster) and the rules that tie sections together are written here.
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import importlib.resources
 import os
 from collections.abc import Callable, Mapping
@@ -27,12 +26,11 @@ from typing import Any
 import numpy as np
 import yaml
 
-from clusterspace.angles import parse_angle
 from clusterspace.avoidance import AvoidanceParams, ObstacleField
 from clusterspace.clusters import ClusterDefinition, available, cluster
 from clusterspace.control import ControlParams, Gains
 from clusterspace.errors import MissionError, SingularConfigurationError
-from clusterspace.io.reader import Place, Section, as_list, convert, load_yaml, read_text, show
+from clusterspace.io.reader import Place, Section, as_list, convert, load_yaml, read_text
 from clusterspace.metrics import MetricsParams
 from clusterspace.missions import Mission, MissionSpec, Obstacle, WaypointPath
 from clusterspace.parameters import Spec, spec_of
@@ -52,14 +50,15 @@ _GOAL_KEYS = ("xc", "yc", "thetac")
 
 #: Every section of a mission file: its keys in order, and the keys of its nested mappings.
 SECTIONS: dict[str, tuple[tuple[str, ...], dict[str, tuple[str, ...]]]] = {
-    "Top level": (_keys(Mission, skip=("source", "cluster_size")), {}),
+    "Top level": (_keys(Mission, skip=("initial_poses", "source", "cluster_size")), {}),
     "robots": (_keys(RobotParams, "initial_poses"), {}),
     "target": (_PATH_KEYS, {}),
     "obstacles": (("position", "velocity", "waypoints", "speed", "start_time", *_keys(ObstacleField)), {}),
     "tracker": (_keys(TrackerParams), {}),
     "mission": (_keys(MissionSpec), {"goal": _GOAL_KEYS}),
     "avoidance": (_keys(AvoidanceParams), {"target": _keys(ObstacleField), "robots": _keys(ObstacleField)}),
-    "control": (_keys(ControlParams), {group: _keys(Gains) for group in ("position", "orientation", "shape")}),
+    "control": (_keys(ControlParams), {group: _keys(Gains) for group in ("position", "orientation",
+                                                                         "shape")}),
     "metrics": (_keys(MetricsParams), {}),
 }
 
@@ -67,11 +66,12 @@ SECTIONS: dict[str, tuple[tuple[str, ...], dict[str, tuple[str, ...]]]] = {
 # -- values ------------------------------------------------------------------------------------------
 
 _NUMBER = Spec("number", "", "m")
+_ANGLE = Spec("angle", "", "rad")
 
 
 def _point(value: object, place: Place, expected: str = "a point [x, y] (m)") -> tuple[float, float]:
     items = as_list(value, place, expected, length=2)
-    x, y = (float(convert(_NUMBER, v, place.child(i))) for i, v in enumerate(items))  # type: ignore[arg-type]
+    x, y = (float(convert(_NUMBER, v, place.child(i))) for i, v in enumerate(items))
     return x, y
 
 
@@ -128,11 +128,11 @@ def _poses(sec: Section, n_robots: int, cluster_name: str) -> tuple[tuple[float,
     place = sec.at("initial_poses")
     items = as_list(sec.get("initial_poses", expected), place, expected, length=n_robots)
     poses = []
-    angle = Spec("angle", "")
+    angle = _ANGLE
     for i, item in enumerate(items):
         pose = as_list(item, place.child(i), f"a pose [x, y, yaw] (m, m, rad) for robot {i + 1}", length=3)
-        x, y = (float(convert(_NUMBER, v, place.child(i).child(k))) for k, v in enumerate(pose[:2]))  # type: ignore[arg-type]
-        poses.append((x, y, float(convert(angle, pose[2], place.child(i).child(2)))))  # type: ignore[arg-type]
+        x, y = (float(convert(_NUMBER, v, place.child(i).child(k))) for k, v in enumerate(pose[:2]))
+        poses.append((x, y, float(convert(angle, pose[2], place.child(i).child(2)))))
     return tuple(poses)
 
 
@@ -183,8 +183,8 @@ def _shape(value: object, place: Place, definition: ClusterDefinition) -> tuple[
     values = []
     for name in names:
         angular = definition.units[definition.index(name)] == "rad"
-        spec = Spec("angle", "") if angular else Spec("number", "", "m", "positive")
-        values.append(float(convert(spec, sec.get(name, spec.expected), sec.at(name))))  # type: ignore[arg-type]
+        spec = _ANGLE if angular else Spec("number", "", "m", "positive")
+        values.append(float(convert(spec, sec.get(name, spec.expected), sec.at(name))))
     C = np.zeros(definition.size)
     C[[definition.index(name) for name in names]] = values
     try:
@@ -197,7 +197,8 @@ def _shape(value: object, place: Place, definition: ClusterDefinition) -> tuple[
 
 
 def _mission_spec(sec: Section, definition: ClusterDefinition, robots: RobotParams) -> MissionSpec:
-    kind = convert(_spec(MissionSpec, "type"), sec.get("type", _spec(MissionSpec, "type").expected), sec.at("type"))
+    kind = convert(_spec(MissionSpec, "type"), sec.get("type", _spec(MissionSpec, "type").expected),
+                   sec.at("type"))
     for key, types in MissionSpec.ONLY.items():
         if sec.has(key) and kind not in types:
             article = "an" if str(kind)[0] in "aeiou" else "a"
@@ -209,7 +210,8 @@ def _mission_spec(sec: Section, definition: ClusterDefinition, robots: RobotPara
         required = ("speed",)
     for key in required:
         if not sec.has(key):
-            expected = shape_expected + " to contract to" if key == "final_shape" else _spec(MissionSpec, key).expected
+            expected = shape_expected + " to contract to" if key == "final_shape" else _spec(MissionSpec,
+                                                                                             key).expected
             raise sec.at(key).error(expected, "nothing (this key is required)")
 
     def shape(s: Section, key: str) -> tuple[float, ...] | None:
@@ -218,7 +220,7 @@ def _mission_spec(sec: Section, definition: ClusterDefinition, robots: RobotPara
         return _shape(s.get(key, shape_expected), s.at(key), definition)
 
     def angle(value: object, place: Place) -> float:
-        return float(convert(Spec("angle", ""), value, place))  # type: ignore[arg-type]
+        return float(convert(_ANGLE, value, place))
 
     def goal(s: Section, key: str) -> tuple[float, float, float] | None:
         if kind == "move" and not (s.has("goal") or s.has("waypoints")):
@@ -226,7 +228,7 @@ def _mission_spec(sec: Section, definition: ClusterDefinition, robots: RobotPara
         if not s.has(key):
             return None
         g = s.section(key, _GOAL_KEYS)
-        xc, yc = (float(convert(_NUMBER, g.get(k, "a number (m)"), g.at(k))) for k in ("xc", "yc"))  # type: ignore[arg-type]
+        xc, yc = (float(convert(_NUMBER, g.get(k, "a number (m)"), g.at(k))) for k in ("xc", "yc"))
         theta = angle(g.data["thetac"], g.at("thetac")) if g.has("thetac") else angle(
             s.data.get("orientation", 0.0), s.at("orientation"))
         return xc, yc, theta
@@ -252,7 +254,8 @@ def _field_or_null(sec: Section, key: str) -> ObstacleField | None:
         return next(f.default for f in dataclasses.fields(AvoidanceParams) if f.name == key)  # type: ignore[return-value]
     if raw is None:
         return None
-    return _fields(ObstacleField, Section(raw, sec.at(key), _keys(ObstacleField)))  # type: ignore[no-any-return]
+    return _fields(ObstacleField, Section(raw, sec.at(key),
+                                          _keys(ObstacleField)))  # type: ignore[no-any-return]
 
 
 def _cluster(sec: Section) -> tuple[str, int | None, ClusterDefinition]:
@@ -263,7 +266,7 @@ def _cluster(sec: Section) -> tuple[str, int | None, ClusterDefinition]:
         inner = Section(raw, sec.at("cluster"), ("name", "n"))
         name = convert(Spec("text", ""), inner.get("name", "a string"), inner.at("name"))
         if inner.has("n"):
-            size = int(convert(Spec("integer", ""), inner.data["n"], inner.at("n")))  # type: ignore[call-overload]
+            size = int(convert(Spec("integer", ""), inner.data["n"], inner.at("n")))
     else:
         name = convert(Spec("text", ""), raw, sec.at("cluster"))
     try:
@@ -276,44 +279,52 @@ def _cluster(sec: Section) -> tuple[str, int | None, ClusterDefinition]:
 
 
 def _mission(data: object, file: str) -> Mission:
+    """The mission of a mission file's mapping, read in the order a reader expects its errors: name,
+    cluster, duration, tracker, physics rate, robots, mission, target, obstacles, the rest."""
     top = Place(file, "")
     if data is None:
         raise top.error("a mapping of mission keys", "an empty document")
     sec = Section(data, top, SECTIONS["Top level"][0])
+    name = sec.value("name", _spec(Mission, "name"))
     _, cluster_size, definition = _cluster(sec)
+    duration = sec.value("duration", _spec(Mission, "duration"))
     tracker = _fields(TrackerParams, sec.section("tracker", SECTIONS["tracker"][0]))
+    physics_rate = sec.value("physics_rate", _spec(Mission, "physics_rate"), 100.0)
+    if physics_rate < tracker.rate:
+        raise sec.at("physics_rate").bad(f"at least the tracker rate ({tracker.rate:g} Hz)",
+                                         sec.data["physics_rate"])
     robots_section = sec.section("robots", SECTIONS["robots"][0])
     robots = _fields(RobotParams, robots_section)
+    poses = _poses(robots_section, definition.n_robots, definition.name)
     spec = _mission_spec(sec.section("mission", SECTIONS["mission"][0]), definition, robots)
-    duration = convert(_spec(Mission, "duration"), sec.get("duration", _spec(Mission, "duration").expected),
-                        sec.at("duration"))
+    if not sec.has("target") and spec.type != "move":
+        raise sec.at("target").error(f"a target section (every {spec.type} mission follows a target)",
+                                     "nothing")
+    target = _path(sec.section("target", _PATH_KEYS)) if sec.has("target") else None
+    obstacles = tuple(_obstacle(Section(item, sec.at("obstacles").child(i), SECTIONS["obstacles"][0]))
+                      for i, item in enumerate(as_list(sec.data.get("obstacles", []), sec.at("obstacles"),
+                                                       "a list of obstacles (each a mapping with position, "
+                                                       "detection, avoidance, ...)")))
+    avoidance = _fields(AvoidanceParams, sec.section("avoidance", SECTIONS["avoidance"][0]),
+                        {"target": _field_or_null, "robots": _field_or_null})
+    control = _fields(ControlParams, sec.section("control", SECTIONS["control"][0]), {
+        # absent gains keep their group's defaults
+        group: lambda s, k: _fields(Gains, s.section(k, _keys(Gains)), defaults=getattr(ControlParams(), k))
+        for group in ("position", "orientation", "shape")})
     metrics = sec.section("metrics", SECTIONS["metrics"][0])
     if metrics.has("transient"):
-        transient = convert(Spec("number", "", "s", "non-negative"), metrics.data["transient"],
-                             metrics.at("transient"))
-        if not transient < duration:  # type: ignore[operator]
-            raise metrics.at("transient").bad(f"less than the duration ({duration:g} s)", metrics.data["transient"])
-    if not sec.has("target") and spec.type != "move":
-        raise sec.at("target").error(f"a target section (every {spec.type} mission follows a target)", "nothing")
-    control = sec.section("control", SECTIONS["control"][0])
-    gains: dict[str, Reader] = {  # absent gains keep their group's defaults
-        group: lambda s, k: _fields(Gains, s.section(k, _keys(Gains)), defaults=getattr(ControlParams(), k))
-        for group in ("position", "orientation", "shape")}
-    readers: dict[str, Reader] = {
-        "cluster": lambda s, k: definition.name, "duration": lambda s, k: duration,
-        "initial_poses": lambda s, k: _poses(robots_section, definition.n_robots, definition.name),
-        "mission": lambda s, k: spec, "robots": lambda s, k: robots, "tracker": lambda s, k: tracker,
-        "target": lambda s, k: _path(s.section(k, _PATH_KEYS)) if s.has(k) else None,
-        "obstacles": lambda s, k: tuple(
-            _obstacle(Section(item, s.at(k).child(i), SECTIONS["obstacles"][0]))
-            for i, item in enumerate(as_list(s.data.get(k, []), s.at(k), "a list of obstacles (each a mapping "
-                                            "with position, detection, avoidance, ...)"))),
-        "avoidance": lambda s, k: _fields(AvoidanceParams, s.section(k, SECTIONS["avoidance"][0]),
-                                          {"target": _field_or_null, "robots": _field_or_null}),
-        "control": lambda s, k: _fields(ControlParams, control, gains),
-        "metrics": lambda s, k: _fields(MetricsParams, metrics)}
-    mission: Mission = _fields(Mission, sec, readers, skip=("source", "cluster_size"))
-    return mission.replace(source=file, cluster_size=cluster_size)
+        transient = metrics.value("transient", _spec(MetricsParams, "transient"))
+        if not transient < duration:
+            raise metrics.at("transient").bad(f"less than the duration ({duration:g} s)",
+                                              metrics.data["transient"])
+    values = {"name": name, "cluster": definition.name, "initial_poses": poses, "mission": spec,
+              "duration": duration, "physics_rate": physics_rate, "robots": robots, "target": target,
+              "obstacles": obstacles, "tracker": tracker, "avoidance": avoidance, "control": control,
+              "metrics": _fields(MetricsParams, metrics)}
+    with sec.checked():
+        return Mission(**values, description=sec.value("description", _spec(Mission, "description"), ""),
+                       seed=sec.value("seed", _spec(Mission, "seed"), 0), source=file,
+                       cluster_size=cluster_size)
 
 
 # -- public API --------------------------------------------------------------------------------------
@@ -383,7 +394,8 @@ def builtin_missions() -> dict[str, str]:
 def _path_dict(path: WaypointPath) -> dict[str, object]:
     if len(path.waypoints) == 1:
         return {"position": list(path.waypoints[0])}
-    return {"waypoints": [list(p) for p in path.waypoints], "speed": path.speed, "start_time": path.start_time}
+    return {"waypoints": [list(p) for p in path.waypoints], "speed": path.speed,
+            "start_time": path.start_time}
 
 
 def _plain(value: object) -> object:

@@ -19,8 +19,8 @@ from typing import Any, TypeVar
 
 import yaml
 
-from clusterspace.errors import MissionError, SingularConfigurationError
 from clusterspace.angles import parse_angle
+from clusterspace.errors import MissionError, SingularConfigurationError
 from clusterspace.parameters import ParameterError, Sign, Spec
 
 __all__ = ["Place", "Section", "as_list", "convert", "load_yaml", "read_text", "show"]
@@ -222,15 +222,16 @@ def read_text(path: Path, file: str) -> str:
     try:
         return path.read_text(encoding="utf-8")
     except UnicodeDecodeError as exc:
-        raise MissionError(f"{file}: expected a UTF-8 text file, got {exc.reason} at byte {exc.start}") from None
+        raise MissionError(f"{file}: expected a UTF-8 text file, got {exc.reason} at byte {exc.start}"
+                           ) from None
     except OSError as exc:
         raise MissionError(f"{file}: cannot read the mission file: {exc.strerror or exc}") from None
 
 
-def convert(spec: Spec, raw: object, place: Place) -> object:
+def convert(spec: Spec, raw: object, place: Place) -> Any:
     """A raw YAML value as the value of a field of ``spec`` (checked against it)."""
     if spec.size is not None:
-        each = dataclasses.replace(spec, size=None)
+        each = dataclasses.replace(spec, size=None, words=None)
         items = as_list(raw, place, spec.expected, length=spec.size)
         return tuple(convert(each, v, place.child(i)) for i, v in enumerate(items))
     value: object = raw

@@ -75,17 +75,14 @@ class WaypointPath:
     waypoints: tuple[tuple[float, float], ...] = dataclasses.field(
         metadata=_doc("list of [x, y] (m), at least one: the body waits at the first until `start_time`, moves "
                       "through them at `speed` and stops at the last; one waypoint is a static body"))
-    speed: float = number(0.0, "m/s", "speed along the waypoints; required (positive) with two or more",
-                          sign="non-negative")
+    speed: float = number(1.0, "m/s", "speed along the waypoints; required with two or more (a single waypoint "
+                          "is a static body)", sign="positive")
     start_time: float = number(0.0, "s", "when the body leaves its first waypoint", sign="non-negative")
 
     def __post_init__(self) -> None:
         validate(self)
         if len(self.waypoints) == 0:
             raise ParameterError("waypoints", "at least one waypoint [x, y]", self.waypoints)
-        if len(self.waypoints) > 1 and not self.speed > 0:
-            raise ParameterError("speed", "a positive number (m/s) for a path with several waypoints",
-                                 self.speed)
 
     @functools.cached_property
     def arrays(self) -> tuple[Array, Array]:
@@ -208,31 +205,31 @@ class Mission:
     """Everything a run needs, as parsed from a mission file (see ``docs/missions.md``)."""
 
     name: str = text(dataclasses.MISSING, "the mission's name; the default output directory is runs/<name>/")
+    description: str = text("", "one line shown by `clusterspace list`")
+    duration: float = number(dataclasses.MISSING, "s", "simulated time; the run has "
+                             "floor(duration · tracker.rate) + 1 control ticks", sign="positive")
+    seed: int = integer(0, "seed of the tracker's noise and dropouts; the same seed gives the same run")
     cluster: str = text("triangle", "the cluster definition: triangle (the paper's), triangle_leader, pair, "
                         "square, a registered user cluster, or {name: polygon, n: 6} for a definition sized by "
                         "its number of robots")
-    initial_poses: tuple[tuple[float, float, float], ...] = dataclasses.field(
-        metadata=_doc("start poses [x, y, yaw] (m, m, angle), one per robot, robot 1 first"))
-    mission: MissionSpec = dataclasses.field(metadata=_doc("what the cluster is asked to do"))
-    duration: float = number(dataclasses.MISSING, "s", "simulated time; the run has "
-                             "floor(duration · tracker.rate) + 1 control ticks", sign="positive")
-    description: str = text("", "one line shown by `clusterspace list`")
-    seed: int = integer(0, "seed of the tracker's noise and dropouts; the same seed gives the same run")
+    physics_rate: float = number(100.0, "Hz", "rate of the world simulation, at least tracker.rate: each "
+                                 "control tick is integrated in ceil(physics_rate / tracker.rate) sub-steps",
+                                 sign="positive")
     robots: RobotParams = dataclasses.field(default=RobotParams(), metadata=_doc("the robots: model, limits"))
     target: WaypointPath | None = dataclasses.field(
         default=None, metadata=_doc("the target's path; required for every mission type except move"))
     obstacles: tuple[Obstacle, ...] = dataclasses.field(
         default=(), metadata=_doc("static or moving obstacles, each with its own avoidance field"))
     tracker: TrackerParams = dataclasses.field(default=TrackerParams(), metadata=_doc("the measurement system"))
+    mission: MissionSpec = dataclasses.field(metadata=_doc("what the cluster is asked to do"))
     avoidance: AvoidanceParams = dataclasses.field(
         default=AvoidanceParams(), metadata=_doc("potential-field avoidance, the safety layer and the "
                                                  "local-minimum escape"))
     control: ControlParams = dataclasses.field(default=ControlParams(),
                                                metadata=_doc("PID gains and controller settings"))
     metrics: MetricsParams = dataclasses.field(default=MetricsParams(), metadata=_doc("how the run is scored"))
-    physics_rate: float = number(100.0, "Hz", "rate of the world simulation, at least tracker.rate: each "
-                                 "control tick is integrated in ceil(physics_rate / tracker.rate) sub-steps",
-                                 sign="positive")
+    initial_poses: tuple[tuple[float, float, float], ...] = dataclasses.field(
+        metadata=_doc("start poses [x, y, yaw] (m, m, angle), one per robot, robot 1 first"))
     source: str = "<python>"                                 # the file it came from
     cluster_size: int | None = None                          # n, for definitions that take one (polygon)
 

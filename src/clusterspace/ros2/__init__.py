@@ -9,7 +9,7 @@
 * :mod:`.config` — ``bridge.yaml``: topics per robot, target, e-stop, monitoring, watchdog, transport;
 * :mod:`.bridge` — the live control loop (``clusterspace bridge``);
 * :mod:`.fleet` — simulated robots and target as ROS 2 nodes (``clusterspace fleet``);
-* :mod:`.commands` — the command-line entry points (also ``python -m clusterspace.ros2.bridge`` etc.).
+* :mod:`.commands` — the command-line entry points (``clusterspace bridge``, ``fleet``, ``router``).
 
 Zenoh needs ``eclipse-zenoh`` and ``rosbags`` (installed with clusterspace); DDS also needs rclpy
 (``pip install 'clusterspace[dds]'``). See ``docs/ros2.md``.

@@ -1,4 +1,4 @@
-"""The live bridge: a mission's :class:`~clusterspace.control.controller.ClusterController` driving ROS 2 robots.
+"""The live bridge: a mission's :class:`~clusterspace.ClusterController` driving ROS 2 robots.
 
 At the mission's control rate (``tracker.rate``) the bridge takes the newest pose of every robot, of the
 target and of the obstacles that arrived since the previous tick (bodies with no new pose are NaN: the
@@ -13,7 +13,7 @@ publishes later than ``watchdog.max_lag`` after its schedule (the controller fel
 e-stop topic (``std_msgs/Bool``) last said ``true``, and if the controller raises. On leaving — the
 duration is over, Ctrl-C or SIGTERM (set ``stop``) — it sends zero commands before closing the session.
 
-Run it with ``clusterspace bridge MISSION --robots bridge.yaml`` or ``python -m clusterspace.ros2.bridge``.
+Run it with ``clusterspace bridge MISSION --robots bridge.yaml`` or ``python -m clusterspace bridge``.
 """
 
 from __future__ import annotations
@@ -295,10 +295,3 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                             tracking_rmse=rmse, errors=error_text)
     print(summary.text(mission.name), file=out or sys.stdout, flush=True)
     return summary
-
-
-
-if __name__ == "__main__":  # pragma: no cover - python -m clusterspace.ros2.bridge
-    from clusterspace.ros2.commands import main
-
-    sys.exit(main("bridge"))

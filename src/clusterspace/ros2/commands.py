@@ -1,7 +1,7 @@
 """The ``bridge``, ``fleet`` and ``router`` commands: argument parsing, signals and exit codes.
 
-``add_commands(subparsers)`` adds ``bridge`` and ``fleet`` to the ``clusterspace``
-command; the same parsers serve ``python -m clusterspace.ros2.bridge`` / ``.fleet`` (see :func:`main`).
+``add_commands(subparsers)`` adds ``bridge``, ``fleet`` and ``router`` to the ``clusterspace`` command
+(also ``python -m clusterspace bridge ...``).
 User errors print one line on stderr and exit with status 2. SIGINT (Ctrl-C) and SIGTERM stop the loop
 cleanly: the bridge sends zero commands, every session is closed, and the exit status is 0.
 """
@@ -14,15 +14,15 @@ import logging
 import signal
 import sys
 import threading
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from clusterspace.errors import EXIT_USAGE, USER_ERRORS, OneLineParser, report_user_error
+from clusterspace.errors import EXIT_USAGE
 
-__all__ = ["add_commands", "main", "stop_on_signals"]
+__all__ = ["add_commands", "stop_on_signals"]
 
 @contextmanager
 def stop_on_signals() -> Iterator[threading.Event]:
@@ -171,33 +171,21 @@ def add_commands(subparsers: Any) -> None:
     _transport_options(fleet)
     fleet.set_defaults(func=_cmd_fleet)
 
-
-def _run(args: argparse.Namespace) -> int:
-    try:
-        status: int = args.func(args)
-    except USER_ERRORS as exc:
-        return report_user_error(exc)
-    return status
-
-
-def main(command: str, argv: Sequence[str] | None = None) -> int:
-    """``python -m clusterspace.ros2.<command>``: the ``clusterspace <command>`` subcommand on its own."""
-    parser = OneLineParser(prog=f"python -m clusterspace.ros2.{command}")
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=OneLineParser)
-    add_commands(sub)
-    return _run(parser.parse_args([command, *(sys.argv[1:] if argv is None else argv)]))
+    router = subparsers.add_parser(
+        "router", help="run a Zenoh router for rmw_zenoh systems (no ROS 2 installation needed)",
+        description="A Zenoh router (what `ros2 run rmw_zenoh_cpp rmw_zenohd` starts), without multicast "
+                    "scouting, until Ctrl-C or SIGTERM.")
+    router.add_argument("--listen", action="append", metavar="ENDPOINT",
+                        help="endpoint to listen on (repeatable; default tcp/[::]:7447, rmw_zenohd's)")
+    router.set_defaults(func=_cmd_router)
 
 
-def router_main(argv: Sequence[str] | None = None) -> int:
-    """``python -m clusterspace.ros2.router``: a Zenoh router (what ``ros2 run rmw_zenoh_cpp rmw_zenohd``
-    starts), for machines without ROS 2. Runs until SIGINT or SIGTERM."""
+
+def _cmd_router(args: argparse.Namespace) -> int:
+    """``clusterspace router``: a Zenoh router (what ``ros2 run rmw_zenoh_cpp rmw_zenohd`` starts), for
+    machines without ROS 2. Runs until SIGINT or SIGTERM."""
     import zenoh
 
-    parser = OneLineParser(prog="python -m clusterspace.ros2.router",
-                     description="A Zenoh router for rmw_zenoh systems, without multicast scouting.")
-    parser.add_argument("--listen", action="append", metavar="ENDPOINT",
-                        help="endpoint to listen on (repeatable; default tcp/[::]:7447, rmw_zenohd's)")
-    args = parser.parse_args(argv)
     config = zenoh.Config()
     config.insert_json5("mode", '"router"')
     config.insert_json5("listen/endpoints", json.dumps(args.listen or ["tcp/[::]:7447"]))

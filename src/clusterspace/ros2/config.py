@@ -25,8 +25,8 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from clusterspace.io.reader import Place, Section, as_list, load_yaml, read_text
 from clusterspace.errors import MissionError
+from clusterspace.io.reader import Place, Section, as_list, load_yaml, read_text
 from clusterspace.missions import Mission
 from clusterspace.ros2.middleware import MIDDLEWARES
 from clusterspace.ros2.node import Transport, default_domain_id

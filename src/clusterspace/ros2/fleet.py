@@ -10,7 +10,7 @@ dropouts, drawn from a generator seeded by the mission seed and the selection.
 A robot whose last command is older than ``cmd_timeout`` stops, as real robot bases do. Run the bodies
 in one process or several (``--robots 1,2,target`` and ``--robots 3``), e.g. to kill one robot's
 process and watch the bridge's watchdog stop the others. Run it with ``clusterspace fleet MISSION`` or
-``python -m clusterspace.ros2.fleet``.
+``python -m clusterspace fleet``.
 """
 
 from __future__ import annotations
@@ -176,9 +176,3 @@ def run_fleet(mission: Mission, config: BridgeConfig, selection: Selection, *,
         print(f"fleet {mission.name} ({selection.label}): {ticks} ticks; commands received: {received}; "
               f"rejected messages: {node.error_summary()}", file=out or sys.stdout, flush=True)
     return ticks
-
-
-if __name__ == "__main__":  # pragma: no cover - python -m clusterspace.ros2.fleet
-    from clusterspace.ros2.commands import main
-
-    sys.exit(main("fleet"))

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from clusterspace._jit import kernel, split
 from clusterspace.angles import wrap
-from clusterspace.parameters import ParameterError, angle, number, validate
+from clusterspace.parameters import angle, number, validate
 from clusterspace.scalars import copy2
 
 __all__ = ["NOISE_BLOCK", "TrackerParams", "delayed", "draw_noise", "history_lag", "measure"]
@@ -46,14 +46,12 @@ class TrackerParams:
                             "compensates it (the target estimate is extrapolated, the robot pose observer "
                             "compares against its estimate of `latency` ago)", sign="non-negative")
     dropout: float = number(0.0, "", "chance that one body's measurement is lost at one tick (independently "
-                            "per body and tick); a probability in [0, 1)", sign="non-negative")
+                            "per body and tick)", sign="non-negative", below=1.0, words="a probability in [0, 1)")
     stale_timeout: float = number(0.5, "s", "when any robot's or the target's last measurement is older than "
                                   "this, the controller stops the robots (status `stale`)", sign="positive")
 
     def __post_init__(self) -> None:
         validate(self)
-        if not self.dropout < 1:
-            raise ParameterError("dropout", "a probability in [0, 1)", self.dropout)
 
     @property
     def period(self) -> float:

@@ -20,7 +20,7 @@ from clusterspace.metrics import Score, ScoreModel, score
 from clusterspace.scalars import copy1, copy2
 from clusterspace.sim.world import Tables, WorldModel, WorldState, advance, bodies, sense
 
-__all__ = ["Buffers", "Record", "record_arrays", "run"]
+__all__ = ["Loop", "Record", "record_arrays", "run"]
 
 Array = NDArray[np.float64]
 
@@ -57,11 +57,21 @@ def record_arrays(batch: int, ticks: int, n: int, k: int) -> Record:
         stalled=np.zeros((batch, ticks, n), dtype=bool))
 
 
-class Buffers(NamedTuple):
-    """Per-episode scratch of the loop."""
+class Loop(NamedTuple):
+    """Everything the loop reads and writes but the tables of moving bodies (leading axis: episodes)."""
 
-    measured: Array                # (B, m, 3) what the tracker reports
-    truth: Array                   # (B, m, 3) the true bodies at the tick
+    model: Model                   # the controller's constants ...
+    state: State                   # ... its memory ...
+    tick: Tick                     # ... and its inputs, outputs and scratch
+    world: WorldModel
+    truth: WorldState
+    normals: Array                 # (B, NOISE_BLOCK, m, 3) this block's tracker noise ...
+    uniforms: Array                # (B, NOISE_BLOCK, m) ... and dropout draws
+    measured: Array                # (B, m, 3) scratch: what the tracker reports
+    bodies: Array                  # (B, m, 3) scratch: the true bodies at the tick
+    record: Record                 # (B, T, ...) or T = 0: nothing recorded
+    scoring: ScoreModel
+    score: Score
 
 
 @kernel(inline=True)
@@ -91,43 +101,39 @@ def _record(b: int, tick: int, n: int, has_target: bool, truth: Array, measured:
 
 
 @kernel()
-def _episode(b: int, first: int, noise_row: int, table_row: int, count: int, model: Model, st: State, io: Tick,
-             wm: WorldModel, ws: WorldState, tb: Tables, normals: Array, uniforms: Array, buf: Buffers,
-             rec: Record, sm: ScoreModel, sc: Score, recording: bool, scoring: bool) -> None:
+def _episode(b: int, first: int, noise_row: int, table_row: int, count: int, lp: Loop, tb: Tables,
+             recording: bool) -> None:
     """Episode ``b`` over the ``count`` ticks ``first ...``: rows ``noise_row ...`` of the noise block,
     ``table_row ...`` of the tables."""
-    n = st.estimate.shape[1]
+    model, io, wm, ws = lp.model, lp.tick, lp.world, lp.truth
+    n = lp.state.estimate.shape[1]
     k = io.obstacles.shape[1]
-    measured, truth = buf.measured[b], buf.truth[b]
-    target_row = n
+    measured, truth = lp.measured[b], lp.bodies[b]
+    first_obstacle = n + (1 if wm.has_target else 0)
     for j in range(count):
         tick, row = first + j, table_row + j
-        sense(b, wm, ws, normals[b, noise_row + j], uniforms[b, noise_row + j], measured)
+        sense(b, wm, ws, lp.normals[b, noise_row + j], lp.uniforms[b, noise_row + j], measured)
         copy2(io.robots[b], measured[:n])
         if wm.has_target:
-            io.target_measured[b, 0], io.target_measured[b, 1] = measured[target_row, 0], measured[target_row, 1]
-        first_obstacle = n + (1 if wm.has_target else 0)
+            io.target_measured[b, 0], io.target_measured[b, 1] = measured[n, 0], measured[n, 1]
         for o in range(k):
             io.obstacles[b, o, 0] = measured[first_obstacle + o, 0]
             io.obstacles[b, o, 1] = measured[first_obstacle + o, 1]
         t = tb.t[row]
-        step(b, t, model, st, io)
+        step(b, t, model, lp.state, io)
         bodies(b, wm, ws, tb, row, -1, truth)
-        if scoring:
-            score(b, tick, t, sm, model.kin, sc, truth, measured, io.desired[b], int(io.status[b]), io.stalled[b],
-                  io.condition[b])
+        score(b, tick, t, lp.scoring, model.kin, lp.score, truth, measured, io.desired[b], int(io.status[b]),
+              io.stalled[b], io.condition[b])
         if recording:
-            _record(b, tick, n, wm.has_target, truth, measured, io, rec)
+            _record(b, tick, n, wm.has_target, truth, measured, io, lp.record)
         advance(b, wm, ws, tb, row, io.body[b])
 
 
 @kernel()
-def run(start: int, stop: int, first: int, noise_row: int, table_row: int, count: int, model: Model, st: State,
-        io: Tick, wm: WorldModel, ws: WorldState, tb: Tables, normals: Array, uniforms: Array, buf: Buffers,
-        rec: Record, sm: ScoreModel, sc: Score, recording: bool, scoring: bool) -> None:
+def run(start: int, stop: int, first: int, noise_row: int, table_row: int, count: int, lp: Loop, tb: Tables,
+        recording: bool) -> None:
     """Episodes ``start .. stop`` over the ``count`` ticks ``first ...`` (rows ``noise_row ...`` of the
-    noise block, ``table_row ...`` of the tables); :func:`clusterspace._jit.split` runs slices of a batch
-    on parallel threads."""
+    noise block, ``table_row ...`` of the tables), scored and, with ``recording``, recorded;
+    :func:`clusterspace._jit.split` runs slices of a batch on parallel threads."""
     for b in range(start, stop):
-        _episode(b, first, noise_row, table_row, count, model, st, io, wm, ws, tb, normals, uniforms, buf, rec,
-                 sm, sc, recording, scoring)
+        _episode(b, first, noise_row, table_row, count, lp, tb, recording)

@@ -4,9 +4,10 @@
 :func:`run_episodes` steps episodes that differ in seed — and, optionally, in their initial poses,
 obstacle placements and move goals — together, in parallel over numba's threads; :func:`episode_metrics`
 does the same keeping no per-tick arrays (memory independent of the duration). Every one runs the kernels
-of :mod:`clusterspace.sim.loop` — slices of the batch on parallel threads — in blocks of :data:`~clusterspace.sensing.NOISE_BLOCK` ticks (the noise of
-a block is drawn at once); with an ``observer`` the blocks are run one tick at a time and the observer
-sees each tick as it is computed (``run --live``).
+of :mod:`clusterspace.sim.loop` — slices of the batch on parallel threads — in blocks of
+:data:`~clusterspace.sensing.NOISE_BLOCK` ticks (the noise of a block is drawn at once); with an
+``observer`` the blocks are run one tick at a time and the observer sees each tick as it is computed
+(``run --live``).
 """
 
 from __future__ import annotations
@@ -79,7 +80,7 @@ def _batch(mission: Mission | Sequence[Mission], seeds: Sequence[int]) -> _Batch
             m.mission.goal != base.mission.goal for m in missions):
         goals = np.array([m.mission.goal for m in missions], dtype=np.float64)
     return _Batch(missions, [int(s) for s in seeds],
-                  np.array([m.initial_poses for m in missions], dtype=np.float64).reshape(len(missions), n, 3),
+                  np.array([m.initial_poses for m in missions], dtype=np.float64).reshape(-1, n, 3),
                   np.array([[ob.position for ob in m.obstacles] for m in missions],
                            dtype=np.float64).reshape(len(missions), k, 2),
                   np.array([[ob.velocity for ob in m.obstacles] for m in missions],
@@ -105,31 +106,27 @@ def _run(batch: _Batch, duration: float | None, progress: Progress | None, recor
     model, state, io = control.build(base, definition, B, batch.initial_poses, batch.goals)
     wm, ws = world(base, batch.initial_poses, batch.obstacle_start, batch.obstacle_velocity)
     m = ws.history.shape[2]
-    buffers = loop.Buffers(np.zeros((B, m, 3)), np.zeros((B, m, 3)))
-    record = loop.record_arrays(B, ticks if recording else 0, n, k)
-    sm, sc = score_model(base, definition), new_score(B, definition.size, k)
+    sc = new_score(B, definition.size, k)
+    lp = loop.Loop(model, state, io, wm, ws, np.empty((B, NOISE_BLOCK, m, 3)), np.empty((B, NOISE_BLOCK, m)),
+                   np.zeros((B, m, 3)), np.zeros((B, m, 3)),
+                   loop.record_arrays(B, ticks if recording else 0, n, k), score_model(base, definition), sc)
     generators = [np.random.default_rng(seed) for seed in batch.seeds]
-    normals, uniforms = np.empty((B, NOISE_BLOCK, m, 3)), np.empty((B, NOISE_BLOCK, m))
     t = np.arange(ticks) * dt
-    args = (model, state, io, wm, ws)
     done, failure = 0, None
     try:
         for chunk in range(0, ticks, TABLE_BLOCK):  # the tables of up to TABLE_BLOCK ticks at once
             tb = tables(base.target, base.obstacles, t[chunk:chunk + TABLE_BLOCK], wm.substeps, wm.dt)
-            run = specialised(loop.run, 0, B, 0, 0, 0, 0, *args, tb, normals, uniforms, buffers, record, sm, sc,
-                              recording, True)
+            run = specialised(loop.run, 0, B, 0, 0, 0, 0, lp, tb, recording)
             while done < min(ticks, chunk + TABLE_BLOCK):
-                draw_noise(generators, normals, uniforms)
+                draw_noise(generators, lp.normals, lp.uniforms)
                 count = min(NOISE_BLOCK, ticks - done)
                 if observer is None:
-                    split(run, B, done, 0, done - chunk, count, *args, tb, normals, uniforms, buffers, record, sm,
-                          sc, recording, True, minimum=1)
+                    split(run, B, done, 0, done - chunk, count, lp, tb, recording, minimum=1)
                     done += count
                 else:
                     for j in range(count):
-                        run(0, B, done, j, done - chunk, 1, *args, tb, normals, uniforms, buffers, record, sm, sc,
-                            recording, True)
-                        observer(_tick(record, done, float(t[done]), definition))
+                        run(0, B, done, j, done - chunk, 1, lp, tb, recording)
+                        observer(_tick(lp.record, done, float(t[done]), definition))
                         done += 1
                 if progress is not None:
                     progress(done, ticks)
@@ -138,7 +135,7 @@ def _run(batch: _Batch, duration: float | None, progress: Progress | None, recor
     end = float(t[done - 1]) if done else 0.0
     metrics = [finish_metrics(sc, b, mission, definition, end, done, dt, failure)
                for b, mission in enumerate(batch.missions)]
-    return _Run(record, t[:done], failure, metrics)
+    return _Run(lp.record, t[:done], failure, metrics)
 
 
 def _tick(record: loop.Record, i: int, t: float, definition: ClusterDefinition) -> dict[str, Any]:
@@ -146,7 +143,8 @@ def _tick(record: loop.Record, i: int, t: float, definition: ClusterDefinition) 
     robots = record.robots[0, i]
     return {"t": t, "robots": robots, "measured": record.measured_robots[0, i], "target": record.target[0, i],
             "measured_target": record.measured_target[0, i], "target_estimate": record.target_estimate[0, i],
-            "cluster": definition.wrap_cluster(definition.raw_forward(robots)), "desired": record.desired[0, i],
+            "cluster": definition.wrap_cluster(definition.raw_forward(robots)),
+            "desired": record.desired[0, i],
             "desired_velocity": record.desired_velocity[0, i], "commands": record.commands[0, i],
             "status": int(record.status[0, i]), "condition": float(record.condition[0, i]),
             "obstacles": record.obstacles[0, i], "measured_obstacles": record.measured_obstacles[0, i],

@@ -67,7 +67,7 @@ class Tables(NamedTuple):
 
 
 def world(mission: Mission, initial_poses: Array, obstacle_start: Array, obstacle_velocity: Array, *,
-          target: WaypointPath | None | bool = True, obstacles: tuple[Obstacle, ...] | None = None
+          target: WaypointPath | bool | None = True, obstacles: tuple[Obstacle, ...] | None = None
           ) -> tuple[WorldModel, WorldState]:
     """The world of ``mission`` for B episodes with robots at ``initial_poses (B, n, 3)`` and the
     constant-velocity obstacles' ``obstacle_start``/``obstacle_velocity (B, k, 2)``. ``target`` (the

@@ -7,10 +7,11 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import yaml
 
-from clusterspace.config import builtin_missions, load_mission, mission_path, parse_mission
+from clusterspace.io.missions import builtin_missions, load_mission, mission_path, parse_mission
 from clusterspace.control import ControlParams
 from clusterspace.errors import MissionError
 from clusterspace.missions import Mission
@@ -174,9 +175,10 @@ BAD: list[tuple[dict[str, Any], str]] = [
     (variant(avoidance__target__detection=DELETE),
      "avoidance.target.detection: expected a positive number (m), got nothing (this key is required)"),
     # malformed angles
-    (variant(mission__shape__beta="60 degrees"), "mission.shape.beta: expected an angle in radians or a "
-                                                 "string like \"60deg\" or \"1.05rad\", got '60 degrees'"),
-    (variant(mission__orientation="6deg/s"), "mission.orientation: expected an angle in radians"),
+    (variant(mission__shape__beta="60 degrees"), 'mission.shape.beta: expected an angle (rad or e.g. "60deg"), '
+                                                  "got '60 degrees'"),
+    (variant(mission__orientation="6deg/s"), 'mission.orientation: expected an angle (rad or e.g. "60deg"), '
+                                             "got '6deg/s'"),
     (variant(robots__initial_poses__2__2="north"), "robots.initial_poses[2][2]: expected an angle"),
     # singular shapes
     (variant(mission__shape__q=0.0), "mission.shape.q: expected a positive number (m), got 0.0"),
@@ -199,7 +201,8 @@ BAD: list[tuple[dict[str, Any], str]] = [
     (variant(target=DELETE), "target: expected a target section (every escort mission follows a target), "
                              "got nothing"),
     (variant(target__speed=DELETE),
-     "target.speed: expected a positive number (m/s), got nothing (this key is required)"),
+     "target.speed: expected a positive number (m/s) for a path with several waypoints, got nothing (this key "
+     "is required)"),
     # lists of the wrong length
     (variant(robots__initial_poses=[[0, 0, 0], [1, 0, 0]]),
      "robots.initial_poses: expected a list of 3 poses [x, y, yaw] (m, m, rad), one per robot of the "
@@ -332,7 +335,9 @@ def test_static_target_position(tmp_path: Path) -> None:
     m = load(tmp_path, variant(target={"position": [1.5, -2]}))
     assert m.target is not None
     assert m.target.waypoints == ((1.5, -2.0),)
-    assert m.target.speed == 0.0
+    position, velocity = m.target.state(np.array([0.0, 100.0]))
+    np.testing.assert_array_equal(position, [[1.5, -2.0], [1.5, -2.0]])
+    np.testing.assert_array_equal(velocity, 0.0)
 
 
 def test_oriented_escort_with_min_speed(tmp_path: Path) -> None:
@@ -446,7 +451,7 @@ def test_missing_file_says_it_does_not_exist(tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("name", sorted(builtin_missions()))
 def test_dump_and_parse_round_trip(name: str) -> None:
-    from clusterspace.config import dump_mission
+    from clusterspace.io.missions import dump_mission
 
     mission = load_mission(name)
     assert parse_mission(dump_mission(mission), source=mission.source) == mission
@@ -456,7 +461,7 @@ def test_dump_round_trips_a_mission_built_in_python() -> None:
     import dataclasses
 
     from clusterspace.avoidance import ObstacleField
-    from clusterspace.config import dump_mission
+    from clusterspace.io.missions import dump_mission
     from clusterspace.missions import Obstacle, WaypointPath
 
     base = load_mission("escort")

@@ -11,7 +11,7 @@ import pytest
 
 import clusterspace as cs
 from clusterspace.clusters import polygon
-from clusterspace.config import load_mission
+from clusterspace.io.missions import load_mission
 from clusterspace.missions import MissionSpec
 from clusterspace.sim import simulate
 

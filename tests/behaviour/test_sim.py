@@ -9,12 +9,11 @@ import numpy as np
 import pytest
 
 import clusterspace as cs
-from clusterspace.config import load_mission
-from clusterspace.result import STATUS_NAMES
+from clusterspace.io.missions import load_mission
 from clusterspace.robots import RobotParams
 from clusterspace.sensing import TrackerParams
 from clusterspace.sim import run_episodes, simulate
-from helpers import make_controller_fail
+from clusterspace.status import STATUS_NAMES
 
 TRI = cs.cluster("triangle")
 
@@ -214,12 +213,14 @@ def test_batched_episodes_equal_single_runs() -> None:
             assert batch[1].metrics[key] == value, key
 
 
-def test_a_run_that_fails_part_way_keeps_what_it_has(monkeypatch: pytest.MonkeyPatch) -> None:
-    make_controller_fail(monkeypatch, 5.0, "tracker sent garbage")
-    res = simulate(load_mission("escort"))
-    assert res.failure is not None
-    assert "t = 5.00 s" in res.failure
-    assert "tracker sent garbage" in res.failure
+def test_a_run_interrupted_part_way_keeps_what_it_has() -> None:
+    def interrupt(tick: dict[str, object]) -> None:
+        if tick["t"] >= 5.0:  # type: ignore[operator]
+            raise KeyboardInterrupt
+
+    res = simulate(load_mission("escort"), observer=interrupt)
+    assert res.failure == "interrupted at t = 5.00 s"
     assert len(res.t) == 50
     assert res.metrics["failure"] == res.failure
+    assert res.metrics["ticks"] == 50
     assert res.metrics["min_target_distance"] is not None

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 import clusterspace as cs
-from clusterspace.batch import apply_parameters, flatten_metrics, simulate_batch
+from clusterspace.sim.batch import apply_parameters, flatten_metrics, simulate_batch
 from clusterspace.cli import main
-from clusterspace.config import load_mission
+from clusterspace.io.missions import load_mission
 
 MISSION = load_mission("escort").replace(duration=60.0)
 
@@ -165,7 +165,7 @@ def test_the_python_example_in_docs_batch_runs(monkeypatch: pytest.MonkeyPatch) 
     """docs/batch.md's Python block, with 2 seeds instead of 200 and a 45 s mission."""
     import re
 
-    text = (Path(__file__).resolve().parents[1] / "docs" / "batch.md").read_text()
+    text = (Path(__file__).resolve().parents[2] / "docs" / "batch.md").read_text()
     code = re.search(r"```python\n(.*?)```", text, re.S).group(1)  # type: ignore[union-attr]
     assert "cs.simulate_batch(mission, 200," in code
     load = cs.load_mission

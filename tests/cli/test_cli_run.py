@@ -8,8 +8,7 @@ from pathlib import Path
 import pytest
 
 from clusterspace.cli import main
-from clusterspace.config import mission_path
-from helpers import make_controller_fail
+from clusterspace.io.missions import mission_path
 
 
 def test_run_writes_metrics_trajectory_log_and_figures(tmp_path: Path,
@@ -73,16 +72,27 @@ def test_missing_file_and_bad_duration_exit_2(tmp_path: Path, capsys: pytest.Cap
     assert "--duration" in capsys.readouterr().err
 
 
-def test_failure_part_way_writes_partial_results_and_exits_1(
+def test_an_interrupted_run_writes_partial_results_and_exits_1(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    make_controller_fail(monkeypatch, 2.0, "singular matrix in a user callback")
+    from clusterspace.sim import run
+
+    blocks = []
+
+    def interrupt_the_second_block(*args: object) -> None:  # Ctrl-C after one block of 256 ticks
+        blocks.append(1)
+        if len(blocks) == 2:
+            raise KeyboardInterrupt
+        draw_noise(*args)  # type: ignore[arg-type]
+
+    draw_noise = run.draw_noise
+    monkeypatch.setattr(run, "draw_noise", interrupt_the_second_block)
     out = tmp_path / "partial"
     assert main(["run", "escort", "--out", str(out)]) == 1
     assert "run failed" in capsys.readouterr().err
     metrics = json.loads((out / "metrics.json").read_text())
-    assert "singular matrix" in metrics["failure"]
+    assert metrics["failure"] == "interrupted at t = 25.60 s"
     assert "FAILED" in (out / "run.log").read_text()
-    assert len((out / "trajectory.csv").read_text().splitlines()) == 1 + 20
+    assert len((out / "trajectory.csv").read_text().splitlines()) == 1 + 256
 
 
 def test_validate_and_list(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -1,6 +1,6 @@
 """The distributed system end to end: a Zenoh router, simulated robots, the bridge, each its own process.
 
-A router (``python -m clusterspace.ros2.router``) listens on a free port of 127.0.0.1 without multicast
+A router (``python -m clusterspace router``) listens on a free port of 127.0.0.1 without multicast
 scouting; the fleet and the bridge are ``python -m`` subprocesses; the test itself is one more ROS 2
 node that watches the commands, the monitoring topics and the ROS graph. Every wait has a timeout.
 """
@@ -67,7 +67,7 @@ def procs() -> Iterator[Processes]:
 def router(procs: Processes, tmp_path: Path) -> str:
     port = _free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
-    p = procs.start("-m", "clusterspace.ros2.router", "--listen", endpoint, cwd=tmp_path)
+    p = procs.start("-m", "clusterspace", "router", "--listen", endpoint, cwd=tmp_path)
     _wait_for_port(port, p)
     return endpoint
 
@@ -86,9 +86,9 @@ def _test_node(endpoint: str) -> Node:
 def test_mission_end_to_end(router: str, mission: Path, procs: Processes, tmp_path: Path) -> None:
     """The escort runs live: the centroid tracks the target, the graph shows the bridge's entities,
     malformed messages are counted without stopping the loop, and the duration ends the run cleanly."""
-    fleet_a = procs.start("-m", "clusterspace.ros2.fleet", str(mission), "--robots", "1,2,target",
+    fleet_a = procs.start("-m", "clusterspace", "fleet", str(mission), "--robots", "1,2,target",
                           "--connect", router, cwd=tmp_path)
-    fleet_b = procs.start("-m", "clusterspace.ros2.fleet", str(mission), "--robots", "3", "--connect", router,
+    fleet_b = procs.start("-m", "clusterspace", "fleet", str(mission), "--robots", "3", "--connect", router,
                           cwd=tmp_path)
     cluster_states: list[tuple[str, list[float]]] = []
     tokens: list[str] = []
@@ -98,7 +98,7 @@ def test_mission_end_to_end(router: str, mission: Path, procs: Processes, tmp_pa
                                                            list(m.data))))  # type: ignore[attr-defined]
         graph = node.session.liveliness().declare_subscriber(
             "@ros2_lv/0/**", lambda s: tokens.append(str(s.key_expr)), history=True)
-        bridge = procs.start("-m", "clusterspace.ros2.bridge", str(mission), "--connect", router,
+        bridge = procs.start("-m", "clusterspace", "bridge", str(mission), "--connect", router,
                              "--duration", "20", "--log", "bridge.csv", "--mcap", "run.mcap", cwd=tmp_path)
         # Malformed messages on a pose topic: a bad attachment, then a good attachment with garbage CDR.
         key = topic_keyexpr(0, "/robot1/odom", "nav_msgs/msg/Odometry")
@@ -155,11 +155,11 @@ def test_mission_end_to_end(router: str, mission: Path, procs: Processes, tmp_pa
 
 def test_estop_and_sigterm_send_zero_commands(router: str, mission: Path, procs: Processes,
                                               tmp_path: Path) -> None:
-    procs.start("-m", "clusterspace.ros2.fleet", str(mission), "--connect", router, cwd=tmp_path)
+    procs.start("-m", "clusterspace", "fleet", str(mission), "--connect", router, cwd=tmp_path)
     with _test_node(router) as node:
         watch = Watch(node, 3)
         estop = node.publisher("/clusterspace/estop", "std_msgs/msg/Bool")
-        bridge = procs.start("-m", "clusterspace.ros2.bridge", str(mission), "--connect", router,
+        bridge = procs.start("-m", "clusterspace", "bridge", str(mission), "--connect", router,
                              cwd=tmp_path)
         start = time.monotonic()
         until(lambda: moving(watch, range(3), start), 15, "non-zero commands to every robot")
@@ -189,13 +189,13 @@ def test_estop_and_sigterm_send_zero_commands(router: str, mission: Path, procs:
 
 def test_watchdog_stops_everyone_when_a_robot_dies(router: str, mission: Path, procs: Processes,
                                                    tmp_path: Path) -> None:
-    procs.start("-m", "clusterspace.ros2.fleet", str(mission), "--robots", "1,2,target", "--connect", router,
+    procs.start("-m", "clusterspace", "fleet", str(mission), "--robots", "1,2,target", "--connect", router,
                 cwd=tmp_path)
-    robot3 = procs.start("-m", "clusterspace.ros2.fleet", str(mission), "--robots", "3", "--connect", router,
+    robot3 = procs.start("-m", "clusterspace", "fleet", str(mission), "--robots", "3", "--connect", router,
                          cwd=tmp_path)
     with _test_node(router) as node:
         watch = Watch(node, 2)
-        bridge = procs.start("-m", "clusterspace.ros2.bridge", str(mission), "--connect", router,
+        bridge = procs.start("-m", "clusterspace", "bridge", str(mission), "--connect", router,
                              cwd=tmp_path)
         start = time.monotonic()
         until(lambda: moving(watch, range(2), start), 15, "non-zero commands to robots 1 and 2")

@@ -12,7 +12,7 @@ import pytest
 pytest.importorskip("zenoh")
 pytest.importorskip("rosbags")
 
-from clusterspace.config import load_mission
+from clusterspace.io.missions import load_mission
 from clusterspace.errors import MissionError
 from clusterspace.ros2 import commands
 from clusterspace.ros2.config import default_bridge_config, load_bridge_config, parse_bridge_config
@@ -177,7 +177,7 @@ def test_bootstrap_guard_without_the_library_path_is_explained(tmp_path: Path) -
     pytest.importorskip("ros_wheels_bootstrapper", reason="only the dds extra's wheels have the guard")
     env = {k: v for k, v in os.environ.items() if k != "LD_LIBRARY_PATH"}
     env["_ROS_WHEELS_BOOTSTRAP_COMPLETE"] = "1"
-    run = subprocess.run([sys.executable, "-m", "clusterspace.ros2.bridge", "escort", "--transport", "dds",
+    run = subprocess.run([sys.executable, "-m", "clusterspace", "bridge", "escort", "--transport", "dds",
                           "--duration", "1"], env=env, cwd=tmp_path, capture_output=True, text=True,
                          timeout=60, check=False)
     assert run.returncode == 2, run.stderr

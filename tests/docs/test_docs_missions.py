@@ -11,34 +11,33 @@ from typing import Any
 import pytest
 import yaml
 
-from clusterspace import config
+from clusterspace.io import missions as config
 from clusterspace.avoidance import AvoidanceParams, ObstacleField
-from clusterspace.config import builtin_missions, mission_path, parse_mission
-from clusterspace.control import ControlParams
+from clusterspace.io.missions import builtin_missions, mission_path, parse_mission
+from clusterspace.control import ControlParams, Gains
 from clusterspace.errors import MissionError
 from clusterspace.metrics import MetricsParams
 from clusterspace.missions import MISSION_TYPES, Mission, MissionSpec, Obstacle, WaypointPath
+from clusterspace.parameters import Spec, spec_of
 from clusterspace.robots import RobotParams
 from clusterspace.sensing import TrackerParams
 from clusterspace.sim import simulate
 
-DOC = Path(__file__).resolve().parents[1] / "docs" / "missions.md"
+DOC = Path(__file__).resolve().parents[2] / "docs" / "missions.md"
 SOURCE = "docs/missions.md"
 REFERENCE = "2. Reference"
 EXAMPLES = "4. Worked examples"
 
 #: Reference section heading -> (the parser's keys, nested mappings documented as ``key.sub``).
-SECTIONS: dict[str, tuple[tuple[str, ...], dict[str, tuple[str, ...]]]] = {
-    "Top level": (config._TOP_KEYS, {}),
-    "robots": (config._ROBOT_KEYS, {}),
-    "target": (config._TARGET_KEYS, {}),
-    "obstacles": (config._OBSTACLE_KEYS, {}),
-    "tracker": (config._TRACKER_KEYS, {}),
-    "mission": (config._MISSION_KEYS, {"goal": config._GOAL_KEYS}),
-    "avoidance": (config._AVOIDANCE_KEYS, {"target": config._FIELD_KEYS, "robots": config._FIELD_KEYS}),
-    "control": (config._CONTROL_KEYS, {group: config._GAIN_KEYS
-                                       for group in ("position", "orientation", "shape")}),
-    "metrics": (config._METRICS_KEYS, {}),
+SECTIONS = config.SECTIONS
+
+#: Reference section heading -> the parameter class whose field specs describe its keys (and nested keys).
+CLASSES: dict[str, tuple[Any, dict[str, Any]]] = {
+    "Top level": (Mission, {}), "robots": (RobotParams, {}), "target": (WaypointPath, {}),
+    "obstacles": (ObstacleField, {}), "tracker": (TrackerParams, {}), "mission": (MissionSpec, {}),
+    "avoidance": (AvoidanceParams, {"target": ObstacleField, "robots": ObstacleField}),
+    "control": (ControlParams, {group: Gains for group in ("position", "orientation", "shape")}),
+    "metrics": (MetricsParams, {}),
 }
 
 
@@ -172,7 +171,7 @@ def test_example_runs_and_gives_finite_metrics(block: Block) -> None:
 def test_reference_has_one_table_per_section() -> None:
     assert {r.section for r in ROWS} == set(SECTIONS)
     # Every section with a table is a top-level key of a mission file.
-    assert set(SECTIONS) - {"Top level"} <= set(config._TOP_KEYS)
+    assert set(SECTIONS) - {"Top level"} <= set(SECTIONS["Top level"][0])
 
 
 @pytest.mark.parametrize("section", SECTIONS)
@@ -260,10 +259,45 @@ def test_type_only_keys_name_their_mission_types() -> None:
     rows = _rows("mission")
     for key, row in rows.items():
         parent = key.split(".")[0]
-        types = config._MISSION_ONLY.get(parent)
+        types = MissionSpec.ONLY.get(parent)
         if types is None:
             assert "Only in" not in row.meaning, f"mission.{key} is accepted by every mission type"
             continue
         assert row.meaning.startswith("Only in"), f"mission.{key}: say which mission types take it"
         named = set(re.findall(r"`([a-z_]+)`", row.meaning.split(":")[0]))
         assert named == set(types), f"mission.{key}: the doc says {named}, the parser {set(types)}"
+
+
+def _spec(section: str, key: str) -> Spec | None:
+    """The spec of the field behind ``key`` of ``section`` (None for the structured keys)."""
+    cls, nested = CLASSES[section]
+    parent, _, sub = key.partition(".")
+    if sub:
+        cls, key = nested.get(parent), sub
+    fields = {f.name: f for f in dataclasses.fields(cls)} if cls is not None else {}
+    return spec_of(fields[key]) if key in fields else None
+
+
+@pytest.mark.parametrize("section", SECTIONS)
+def test_stated_kinds_units_and_signs_are_the_specs(section: str) -> None:
+    """The "type / unit" cell of every key with a spec states its unit and its sign, as the parameter
+    class declares them (the one description that also drives the parser and its messages)."""
+    checked = 0
+    for key, row in _rows(section).items():
+        spec = _spec(section, key)
+        if spec is None:
+            continue
+        cell = row.kind
+        if spec.kind in ("number", "integer") and spec.unit:
+            assert spec.unit in cell, f"{section}.{key}: the doc says {cell!r}, the unit is {spec.unit}"
+        if spec.kind in ("angle", "rate"):
+            assert ("angle" in cell) if spec.kind == "angle" else ("rad/s" in cell), f"{section}.{key}: {cell!r}"
+        if spec.kind == "flag":
+            assert "true or false" in cell, f"{section}.{key}: {cell!r}"
+        if spec.kind == "choice":
+            assert all(f"`{c}`" in cell for c in spec.choices), f"{section}.{key}: {cell!r}"
+        words = {"positive": "positive", "non-negative": "non-negative"}.get(spec.sign)
+        if words and spec.words is None:
+            assert words in cell, f"{section}.{key}: the doc says {cell!r}, the code {spec.sign}"
+        checked += 1
+    assert checked > 0 or section == "target"

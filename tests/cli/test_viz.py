@@ -23,10 +23,10 @@ from PIL import Image
 from clusterspace import cluster, viz
 from clusterspace.angles import wrap
 from clusterspace.avoidance import ObstacleField
-from clusterspace.clusters import ClusterDefinition
 from clusterspace.metrics import MetricsParams
 from clusterspace.missions import Mission, MissionSpec, WaypointPath
-from clusterspace.result import STATUS_NAMES, SimResult
+from clusterspace.result import SimResult
+from clusterspace.status import STATUS_NAMES
 from clusterspace.viz.style import ROBOT_COLORS, robot_color
 
 SHAPE = (2.0, 2.0, math.pi / 3)   # p, q (m), β (rad)
@@ -172,21 +172,15 @@ def test_plot_paths_without_target(move_result: SimResult) -> None:
 
 
 def _circling(n: int) -> SimResult:
-    """n robots on a circle of 1.5 m around a static target, with a stand-in n-robot cluster definition."""
-    headings = tuple(f"phi{i}" for i in range(1, n + 1))
-    names = ("xc", "yc", "thetac", *headings, *(f"s{i}" for i in range(2 * n - 3)))
-    units = ("m", "m", "rad", *("rad",) * n, *("m",) * (2 * n - 3))
-    definition = ClusterDefinition(
-        name=f"ring{n}", n_robots=n, variables=names, units=units, shape_variables=names[3 + n:],
-        description="test stand-in", raw_forward=lambda R: R, raw_inverse=lambda C: C,
-        raw_jacobian=lambda R: R, raw_inverse_jacobian=lambda C: C,
-        robot_singularities=lambda R: [], cluster_singularities=lambda C: [])
+    """n robots on a circle of 1.5 m around a static target (an n-robot cluster: pair, polygon(n))."""
+    definition = cluster("pair") if n == 2 else cluster("polygon", n=n)
     t = np.arange(0.0, 10.0, 0.5)
     angle = 0.2 * t[:, None] + 2 * np.pi * np.arange(n) / n
     robots = np.stack([1.5 * np.cos(angle), 1.5 * np.sin(angle), angle + np.pi / 2], axis=-1)
     robots = robots.reshape(len(t), 3 * n)
-    mission = Mission(name=f"{n} robots", cluster=definition.name, initial_poses=((0.0, 0.0, 0.0),) * n,
-                      mission=MissionSpec(type="escort", shape=(1.0,) * (2 * n - 3)),
+    mission = Mission(name=f"{n} robots", cluster=definition.name, cluster_size=None if n == 2 else n,
+                      duration=10.0, initial_poses=((0.0, 0.0, 0.0),) * n,
+                      mission=MissionSpec(type="escort", shape=(1.0,) * len(definition.shape_variables)),
                       target=WaypointPath(((0.0, 0.0),)))
     zeros = np.zeros((len(t), 3 * n))
     return SimResult(mission=mission, definition=definition, t=t, robots=robots, target=np.zeros((len(t), 2)),
@@ -208,8 +202,11 @@ def test_plot_paths_any_number_of_robots(n: int, tmp_path: Path) -> None:
     assert len(formations) == 2
     assert len(formations[0].get_xy()) == n + 1            # closed: back to robot 1
     assert len(_patches(ax, "robot")) == 2 * n
-    assert [ax.get_ylabel() for ax in viz.plot_errors(result).axes] == [   # no shape angles: no 4th axis
-        "position error (m)", "orientation error (°)", "shape error (m)"]
+    angles = any(result.definition.units[result.definition.index(v)] == "rad"
+                 for v in result.definition.shape_variables)
+    assert [ax.get_ylabel() for ax in viz.plot_errors(result).axes] == [   # shape angles: a 4th axis
+        "position error (m)", "orientation error (°)", "shape error (m)", *(["shape angle error (°)"] * angles)]
+    assert angles == (n > 2)
     assert viz.animate(result, tmp_path / "ring.gif", max_frames=3).stat().st_size > 0
 
 

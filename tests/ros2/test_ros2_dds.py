@@ -98,7 +98,7 @@ def test_escort_against_a_ros2_lab(env: dict[str, str], mission: Path, procs: Pr
         watch = Watch(node, 3)
         node.subscribe("/clusterspace/cluster_state", "std_msgs/msg/Float64MultiArray", on_state)
         garbage = node.node.create_publisher(message_class("nav_msgs/msg/Odometry"), "/robot1/odom", 10)
-        bridge = procs.start("-m", "clusterspace.ros2.bridge", str(mission), "--transport", "dds",
+        bridge = procs.start("-m", "clusterspace", "bridge", str(mission), "--transport", "dds",
                              "--duration", "26", "--log", "bridge.csv", "--mcap", "run.mcap", cwd=tmp_path)
         until(lambda: mission_time() >= 2.0, 20, "the bridge's cluster state")
         assert ("clusterspace_bridge", "/") in node.node.get_node_names_and_namespaces()  # `ros2 node list`
@@ -161,7 +161,7 @@ def test_fleet_estop_and_sigterm_over_dds(env: dict[str, str], mission: Path, pr
     domain = env["ROS_DOMAIN_ID"]
     other = str(int(domain) % 200 + 1)
     # The fleet's environment names another domain: --domain must win.
-    fleet = procs.start("-m", "clusterspace.ros2.fleet", str(mission), "--transport", "dds",
+    fleet = procs.start("-m", "clusterspace", "fleet", str(mission), "--transport", "dds",
                         "--domain", domain, cwd=tmp_path, env={"ROS_DOMAIN_ID": other})
     listener = procs.start(LAB, "listen", "--robots", "3", "--seconds", "5", "--cmd", "0.3,0,0.2",
                            cwd=tmp_path)
@@ -178,7 +178,7 @@ def test_fleet_estop_and_sigterm_over_dds(env: dict[str, str], mission: Path, pr
     with _test_node(env) as node:
         watch = Watch(node, 3)
         estop = node.publisher("/clusterspace/estop", "std_msgs/msg/Bool")
-        bridge = procs.start("-m", "clusterspace.ros2.bridge", str(mission), "--transport", "dds",
+        bridge = procs.start("-m", "clusterspace", "bridge", str(mission), "--transport", "dds",
                              cwd=tmp_path)
         start = time.monotonic()
         until(lambda: moving(watch, range(3), start), 20, "non-zero commands to every robot")
