@@ -1,8 +1,8 @@
 """The controller's status codes: what it did at a tick, and why.
 
 Every tick of a run has one code (``SimResult.status``, ``metrics.json`` → ``status_ticks``, the bridge's
-monitoring topics); when several apply, the highest-priority one is reported: ``stale`` and
-``singular`` (robots stopped) over ``near_singular`` and ``stalled`` over ``held`` over ``ok``.
+monitoring topics); when several apply, the first of this order is reported: ``stale`` and then
+``singular`` (robots stopped), ``held``, ``near_singular``, ``stalled``, ``ok``.
 """
 
 from __future__ import annotations

@@ -388,7 +388,12 @@ def step(b: int, t: float, model: Model, st: State, io: Tick) -> None:
     pid(model.pid, io.error[b], io.desired_velocity[b], st.integral[b], st.previous[b], st.derivative[b],
         st.started[b], active, active and not (st.saturated[b] or st.avoiding[b]), model.dt, io.command[b])
     st.started[b] = active  # a paused episode restarts its derivative from zero (no kick)
-    condition, near_singular = robot_velocities(b, model, io)
+    if singular:  # no velocities from a singular configuration (it is halted below)
+        condition, near_singular = math.inf, False
+        for j in range(io.rdot.shape[1]):
+            io.rdot[b, j] = 0.0
+    else:
+        condition, near_singular = robot_velocities(b, model, io)
     if near_singular and status == OK:
         status = NEAR_SINGULAR
 

@@ -36,6 +36,7 @@ from clusterspace._jit import kernel
 from clusterspace.angles import wrap
 from clusterspace.clusters import ClusterDefinition
 from clusterspace.missions.spec import MISSION_TYPES, MissionSpec, WaypointPath, path_state
+from clusterspace.parameters import ParameterError
 from clusterspace.scalars import clip, hypot, maximum
 
 __all__ = ["ENTRAPMENT", "ESCORT", "MOVE", "ORIENTED_ESCORT", "PATROL", "ProfileModel", "desired", "profile_model"]
@@ -71,8 +72,16 @@ class ProfileModel(NamedTuple):
 
 
 def profile_model(spec: MissionSpec, definition: ClusterDefinition, episode_goals: bool) -> ProfileModel:
-    """The model of ``spec`` for a cluster of ``definition``."""
+    """The model of ``spec`` for a cluster of ``definition``; ParameterError when the shape (or the
+    headings) do not fit the definition (the kernels would read or write past the cluster vector)."""
     n = definition.n_robots
+    names = definition.shape_variables
+    if len(spec.shape) != len(names):
+        raise ParameterError("shape", f"{len(names)} values, one per shape variable ({', '.join(names)}) "
+                             f"of the {definition.name} cluster", spec.shape)
+    if spec.headings is not None and len(spec.headings) != n:
+        raise ParameterError("headings", f"{n} angles, one per robot of the {definition.name} cluster",
+                             spec.headings)
     points: list[tuple[float, float]] = [tuple(p) for p in (spec.waypoints or ())]  # type: ignore[misc]
     if spec.goal is not None:
         points.append((spec.goal[0], spec.goal[1]))

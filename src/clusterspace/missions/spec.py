@@ -36,6 +36,18 @@ def _doc(doc: str, **extra: Any) -> dict[str, Any]:
     return {"doc": doc, **extra}
 
 
+def _finite(obj: object, *names: str) -> None:
+    """Raise :class:`ParameterError` for the first of the fields ``names`` of ``obj`` (numbers or nested
+    tuples of numbers, or None) with a value that is not a finite number."""
+    for name in names:
+        value = getattr(obj, name)
+        if value is None:
+            continue
+        array = np.asarray(value, dtype=object).ravel()
+        if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in array):
+            raise ParameterError(name, "finite numbers", value)
+
+
 @kernel()
 def path_state(points: Array, s: Array, speed: float, start: float, t: float) -> tuple[float, float, float, float]:
     """Position and velocity ``(x, y, vx, vy)`` at time ``t`` of a body that waits at ``points[0]`` until
@@ -81,6 +93,7 @@ class WaypointPath:
 
     def __post_init__(self) -> None:
         validate(self)
+        _finite(self, "waypoints")
         if len(self.waypoints) == 0:
             raise ParameterError("waypoints", "at least one waypoint [x, y]", self.waypoints)
 
@@ -129,6 +142,7 @@ class Obstacle:
     path: WaypointPath | None = None
 
     def __post_init__(self) -> None:
+        _finite(self, "position", "velocity")
         if self.path is not None:  # the path decides where it is: keep position consistent with it
             if any(v != 0.0 for v in self.velocity):
                 raise ParameterError("velocity", "no velocity with waypoints (give speed)", self.velocity)
@@ -187,6 +201,7 @@ class MissionSpec:
 
     def __post_init__(self) -> None:
         validate(self)
+        _finite(self, "shape", "final_shape", "goal", "waypoints", "headings")
         if self.type == "move" and self.goal is None and not self.waypoints:
             raise ParameterError("goal", "a goal {xc, yc, thetac} or waypoints for a move mission", None)
         if self.waypoints and self.speed is None:
@@ -241,6 +256,11 @@ class Mission:
         if self.mission.type != "move" and self.target is None:
             raise ParameterError("target", f"a target section (every {self.mission.type} mission follows a "
                                  "target)", None)
+        _finite(self, "initial_poses")
+        n = self.definition().n_robots
+        if len(self.initial_poses) != n or any(len(p) != 3 for p in self.initial_poses):
+            raise ParameterError("initial_poses", f"{n} poses (x, y, yaw), one per robot of the {self.cluster} "
+                                 "cluster", self.initial_poses)
 
     def definition(self) -> ClusterDefinition:
         """The mission's cluster definition (``cs.cluster(cluster, n=cluster_size)``)."""

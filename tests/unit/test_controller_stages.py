@@ -1,0 +1,448 @@
+"""The controller tick (control/step.py) and ClusterController on small hand-made situations: the status
+codes and what the robots are told to do in each, the PID's pauses and freezes, the safety layer, the
+formation-preserving scale, and the stall detector."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numpy.typing import ArrayLike, NDArray
+
+import clusterspace as cs
+from clusterspace.avoidance import AvoidanceParams, ObstacleField
+from clusterspace.control import ControlParams, Gains
+from clusterspace.control import step as control
+from clusterspace.control.pid import formation_scale
+from clusterspace.missions import Mission, MissionSpec, Obstacle, WaypointPath
+from clusterspace.robots import RobotParams, heading_loop, limit_speed
+from clusterspace.safety import barrier
+from clusterspace.sensing import TrackerParams
+from clusterspace.status import HELD, NEAR_SINGULAR, OK, SINGULAR, STALE, STALLED, STATUS_NAMES
+from helpers import assert_close
+
+Array = NDArray[np.float64]
+SHAPE = (2.0, 2.0, math.pi / 3)
+#: An equilateral triangle of side ~2.08 about the origin, robot 1 due +y (θc = 0), all facing +x.
+POSES = ((0.0, 1.2, 0.0), (-1.04, -0.6, 0.0), (1.04, -0.6, 0.0))
+DT = 0.1
+#: Exact measurements, no latency, and an observer whose estimate is the latest measurement.
+EXACT = TrackerParams(position_noise=0.0, heading_noise=0.0, latency=0.0)
+DIRECT = ControlParams(estimator_time_constant=0.0)
+NO_TARGET = np.full(2, np.nan)
+
+
+def mission(spec: MissionSpec | None = None, **kwargs: object) -> Mission:
+    """A triangle mission (by default a move to a goal 5 m away along +x, no speed: a step)."""
+    values: dict[str, object] = {
+        "name": "stages", "initial_poses": POSES, "duration": 10.0, "tracker": EXACT, "control": DIRECT,
+        "robots": RobotParams(max_speed=0.5, max_turn_rate=2.0),
+        "mission": spec or MissionSpec("move", SHAPE, goal=(5.0, 0.0, 0.0))}
+    values.update(kwargs)
+    return Mission(**values)  # type: ignore[arg-type]
+
+
+def escort(**kwargs: object) -> Mission:
+    """An escort of a target standing at the origin, without a target field."""
+    kwargs.setdefault("avoidance", AvoidanceParams(target=None))
+    return mission(MissionSpec("escort", SHAPE), target=WaypointPath(((0.0, 0.0),)), **kwargs)
+
+
+class Tick:
+    """One episode of the controller of ``m``: the Model, State and Tick of :func:`control.build`, stepped
+    with :func:`control.step_one` (what ClusterController calls)."""
+
+    def __init__(self, m: Mission) -> None:
+        self.mission, self.definition = m, m.definition()
+        self.model, self.state, self.io = control.build(m, self.definition, 1,
+                                                        np.array(m.initial_poses, dtype=np.float64)[None])
+        self.k = len(m.obstacles)
+        self.t = 0.0
+
+    def __call__(self, robots: ArrayLike = POSES, target: ArrayLike = (0.0, 0.0),
+                 obstacles: ArrayLike | None = None) -> int:
+        """Step with the measured ``robots (n, 3)``, ``target (2,)`` and ``obstacles (k, 2)``; returns the
+        status."""
+        measured = np.array(robots, dtype=np.float64)
+        target_xy = np.array(target, dtype=np.float64) if self.model.has_target else NO_TARGET
+        obstacle_xy = np.array(obstacles if obstacles is not None else np.zeros((self.k, 2)),
+                               dtype=np.float64).reshape(self.k, 2)
+        # Interpreted (CLUSTERSPACE_JIT=0) the kernels' arithmetic is numpy scalars', which warns at a
+        # singular configuration where the compiled kernels (numpy's error model) quietly give inf or NaN.
+        with np.errstate(divide="ignore", invalid="ignore"):
+            control.step_one(self.t, self.model, self.state, self.io, measured, target_xy, obstacle_xy)
+        self.t += DT
+        return int(self.io.status[0])
+
+    @property
+    def body(self) -> Array:
+        body: Array = self.io.body[0].copy()
+        return body
+
+    @property
+    def world(self) -> Array:
+        world: Array = self.io.world[0].copy()
+        return world
+
+
+def lost(robot: int) -> Array:
+    """POSES with robot ``robot``'s measurement lost."""
+    poses = np.array(POSES)
+    poses[robot] = np.nan
+    return poses
+
+
+# -- ok, held, stale -------------------------------------------------------------------------------
+
+def test_fresh_measurements_give_ok_and_finite_commands() -> None:
+    tick = Tick(mission())
+    assert tick() == OK
+    assert np.all(np.isfinite(tick.body))
+    assert np.any(tick.body != 0.0)
+    assert tick.body[:, 1].tolist() == [0.0, 0.0, 0.0]            # differential drive: no lateral
+    assert_close(tick.io.cluster[0], tick.definition.forward(np.array(POSES).ravel()), atol=1e-12,
+                 angular=tick.definition.angular)
+
+
+def test_a_lost_robot_is_held_then_stale_and_the_robots_stop() -> None:
+    tick = Tick(mission())
+    tick()
+    age = 0.0
+    statuses = []
+    for _ in range(8):
+        statuses.append(tick(lost(1)))
+        age += DT                                                  # the controller's own sum of dt
+        if age > 0.5:                                              # tracker.stale_timeout
+            assert statuses[-1] == STALE
+            assert tick.body.tolist() == [[0.0] * 3] * 3
+            assert tick.world.tolist() == [[0.0] * 3] * 3
+            assert not tick.state.started[0]                       # the PID paused
+        else:
+            assert statuses[-1] == HELD
+            assert np.all(np.isfinite(tick.body))
+            assert np.any(tick.body != 0.0)                        # predicting through the loss
+    assert statuses.count(HELD) == 5
+    assert statuses.count(STALE) == 3
+    assert tick() == OK                                            # a fresh measurement: back to normal
+    assert np.any(tick.body != 0.0)
+
+
+def test_a_held_robot_is_predicted_with_the_commands_sent() -> None:
+    tick = Tick(mission())
+    tick()
+    sent = tick.body
+    tick(lost(2))
+    # The estimate of robot 3 moved as it was told to (from rest, within the acceleration limit).
+    limits = tick.model.limits
+    v = min(math.hypot(sent[2, 0], sent[2, 1]), limits.max_acceleration * DT)
+    half = 0.5 * DT * float(np.clip(sent[2, 2], -limits.max_angular_acceleration * DT,
+                                    limits.max_angular_acceleration * DT))
+    chord = v * DT * (math.sin(half) / half if half else 1.0)        # of the arc it was told to drive
+    moved = tick.state.estimate[0, 2]
+    assert math.hypot(moved[0] - POSES[2][0], moved[1] - POSES[2][1]) == pytest.approx(chord, rel=1e-9)
+    assert moved[2] == pytest.approx(POSES[2][2] + 2 * half, abs=1e-12)
+    assert_close(tick.state.estimate[0, :2], np.array(POSES)[:2], atol=1e-12)   # the others: measured
+
+
+def test_a_lost_or_never_seen_target_is_held_then_stale() -> None:
+    tick = Tick(escort())
+    assert tick(target=NO_TARGET) == STALE                         # never measured: infinitely old
+    assert tick.body.tolist() == [[0.0] * 3] * 3
+    assert tick() == OK
+    assert tick(target=NO_TARGET) == HELD
+    for _ in range(6):
+        status = tick(target=NO_TARGET)
+    assert status == STALE
+    assert tick.body.tolist() == [[0.0] * 3] * 3
+
+
+def test_the_target_estimate_is_extrapolated_by_the_latency() -> None:
+    tick = Tick(escort(tracker=TrackerParams(position_noise=0.0, heading_noise=0.0, latency=0.3)))
+    for k in range(40):
+        tick(target=(0.05 * k, 0.0))                               # 0.5 m/s along +x, as measured
+    x = tick.state.filter_x[0, 0]
+    assert_close(tick.io.target_estimate[0], [x[0] + 0.3 * x[2], x[1] + 0.3 * x[3], x[2], x[3]], atol=1e-15)
+    assert x[2] == pytest.approx(0.5, abs=0.01)
+    assert_close(tick.io.desired[0, :2], tick.io.target_estimate[0, :2], atol=0.0)   # the escort's centroid
+    assert_close(tick.io.desired_velocity[0, :2], x[2:], atol=0.0)
+
+
+# -- singular, near singular -----------------------------------------------------------------------
+
+@pytest.mark.parametrize("poses", [
+    ((0.0, 1.2, 0.0), (0.0, 1.2, 0.0), (1.04, -0.6, 0.0)),     # p = 0: robots 1 and 2 together
+    ((0.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (1.0, 0.0, 0.0)),     # robot 1 at the centroid
+])
+def test_a_singular_measured_configuration_stops_the_robots(poses: tuple[tuple[float, ...], ...]) -> None:
+    tick = Tick(mission())
+    tick()
+    integral = tick.state.integral[0].copy()
+    assert tick(poses) == SINGULAR
+    assert tick.body.tolist() == [[0.0] * 3] * 3
+    assert tick.world.tolist() == [[0.0] * 3] * 3
+    assert np.isnan(tick.io.cluster[0]).all()
+    assert tick.io.condition[0] == np.inf    # no velocities are formed from a singular configuration
+    assert not tick.state.started[0]
+    np.testing.assert_array_equal(tick.state.integral[0], integral)    # the PID kept its state
+    assert tick() == OK
+
+
+def test_stale_wins_over_singular() -> None:
+    tick = Tick(escort())
+    assert tick(((0.0, 1.2, 0.0), (0.0, 1.2, 0.0), (1.04, -0.6, 0.0)), target=NO_TARGET) == STALE
+
+
+@pytest.mark.parametrize(("stale", "singular", "status", "expected"), [
+    (False, False, OK, OK), (False, False, HELD, HELD), (False, True, HELD, SINGULAR),
+    (True, True, STALE, STALE), (True, False, STALE, STALE), (False, True, NEAR_SINGULAR, SINGULAR)])
+def test_halt_stage(stale: bool, singular: bool, status: int, expected: int) -> None:
+    tick = Tick(mission())
+    tick()
+    body = tick.body
+    assert control.halt(0, tick.io, stale, singular, status) == expected
+    stopped = stale or singular
+    assert np.all(tick.body == 0.0) if stopped else np.array_equal(tick.body, body)
+    assert np.isnan(tick.io.cluster[0]).all() == singular
+
+
+def test_a_non_finite_command_counts_as_singular() -> None:
+    tick = Tick(mission())
+    tick()
+    tick.io.body[0, 1, 2] = np.inf
+    assert control.halt(0, tick.io, False, False, OK) == SINGULAR
+    assert np.all(tick.body == 0.0)
+
+
+NEAR = ((0.0, 0.004, 0.0), (-1.0, 0.0, 0.0), (1.0, 0.0, 0.0))   # robot 1 just off the centroid
+
+
+def test_near_singular_commands_are_scaled_by_threshold_over_condition() -> None:
+    fast = RobotParams(max_speed=1e6, max_turn_rate=1e6)            # nothing saturates
+    scaled = Tick(mission(robots=fast, initial_poses=NEAR))
+    unscaled = Tick(mission(robots=fast, initial_poses=NEAR, control=ControlParams(
+        estimator_time_constant=0.0, condition_threshold=1e12)))
+    assert scaled(NEAR) == NEAR_SINGULAR
+    assert unscaled(NEAR) == OK
+    condition = float(scaled.io.condition[0])
+    assert condition > 200.0
+    assert condition == float(unscaled.io.condition[0])
+    # κ_F of the definition's numpy API (J⁻¹ by another route: they agree to ~κ·eps·|C| at κ ~ 1.5e5).
+    assert condition == pytest.approx(float(tick_condition(NEAR)), rel=1e-3)
+    assert_close(scaled.world, unscaled.world * (200.0 / condition), atol=1e-12, rtol=1e-9)
+    assert np.any(unscaled.world != 0.0)
+
+
+def tick_condition(poses: tuple[tuple[float, ...], ...]) -> float:
+    """κ_F = ‖J‖_F ‖J⁻¹‖_F of the triangle at ``poses``."""
+    return float(cs.cluster("triangle").condition_number(np.array(poses).ravel()))
+
+
+def test_held_is_reported_over_near_singular() -> None:
+    # The code (and the engine before it) reports a lost measurement over the scaling near a singularity.
+    poses = np.array(NEAR)
+    tick = Tick(mission(initial_poses=NEAR))
+    tick(poses)
+    poses[2] = np.nan
+    assert tick(poses) == HELD
+    assert float(tick.io.condition[0]) > 200.0
+
+
+# -- the PID in the tick ---------------------------------------------------------------------------
+
+def test_the_integrator_freezes_while_the_command_is_saturated() -> None:
+    tick = Tick(mission())                                          # a 5 m step: saturated
+    tick()
+    first = tick.state.integral[0].copy()
+    assert_close(first[:2], tick.io.error[0, :2] * DT, atol=1e-15)   # the first tick integrates ...
+    assert tick.state.saturated[0]
+    for _ in range(3):
+        tick()
+        np.testing.assert_array_equal(tick.state.integral[0], first)    # ... then it is frozen
+
+
+def test_the_integrator_runs_when_unsaturated() -> None:
+    tick = Tick(mission(MissionSpec("move", SHAPE, goal=(0.05, 0.0, 0.0))))   # 5 cm away
+    for k in range(1, 4):
+        tick()
+        assert not tick.state.saturated[0]
+        assert_close(tick.state.integral[0, :2], k * tick.io.error[0, :2] * DT, atol=1e-15)
+
+
+def test_the_integrator_freezes_while_a_robot_is_in_a_field() -> None:
+    obstacle = Obstacle(ObstacleField(detection=1.5, avoidance=0.5), position=(2.0, 1.2))   # 2 m from robot 1
+    tick = Tick(mission(MissionSpec("move", SHAPE, goal=(0.05, 0.0, 0.0)), obstacles=(obstacle,),
+                        avoidance=AvoidanceParams(gain=(0.0, 0.0))))
+    tick(obstacles=[[2.0, 1.2]])
+    assert not tick.state.avoiding[0]
+    tick(obstacles=[[1.0, 1.2]])                                    # now 1 m from robot 1: inside R
+    assert tick.state.avoiding[0]
+    assert not tick.state.saturated[0]
+    frozen = tick.state.integral[0].copy()
+    assert_close(frozen[:2], 2 * tick.io.error[0, :2] * DT, atol=1e-15)   # both ticks integrated
+    tick(obstacles=[[1.0, 1.2]])
+    np.testing.assert_array_equal(tick.state.integral[0], frozen)
+
+
+@pytest.mark.parametrize("pause", ["singular", "stale"])
+def test_no_derivative_kick_after_a_pause(pause: str) -> None:
+    gains = ControlParams(estimator_time_constant=0.0, position=Gains(kp=0.8, ki=0.0, kd=1.0))
+    alpha = DT / (gains.derivative_filter + DT)
+    moved = np.array(POSES) + np.array([0.5, 0.0, 0.0])                    # the robots are 0.5 m further on
+    paused, straight = Tick(mission(control=gains)), Tick(mission(control=gains))
+    for tick in (paused, straight):
+        for _ in range(3):
+            tick()
+    if pause == "singular":
+        assert paused(((0.0, 1.2, 0.0), (0.0, 1.2, 0.0), (1.04, -0.6, 0.0))) == SINGULAR
+    else:
+        for _ in range(7):
+            status = paused(lost(0))
+        assert status == STALE
+    before = paused.state.derivative[0].copy()
+    assert paused(moved) == OK
+    # Resumed: a raw derivative of zero, so the filtered one only decays (no kick from the jump).
+    assert_close(paused.state.derivative[0], (1 - alpha) * before, atol=1e-12)
+    # Without a pause the same jump is differentiated: α · Δe / dt with Δe = -0.5 in xc.
+    straight(moved)
+    assert straight.state.derivative[0, 0] == pytest.approx(alpha * -0.5 / DT, rel=1e-9)
+
+
+def test_differential_drive_does_not_regulate_the_relative_headings() -> None:
+    headings = MissionSpec("move", SHAPE, goal=(0.0, 0.0, 0.0), headings=(0.5, -0.5, 1.0))
+    diff = Tick(mission(headings))
+    diff()
+    assert diff.io.error[0, 3:6].tolist() == [0.0, 0.0, 0.0]
+    assert diff.io.desired_velocity[0, 3:6].tolist() == [0.0, 0.0, 0.0]
+    holo = Tick(mission(headings, robots=RobotParams(model="holonomic", max_speed=0.5, max_turn_rate=2.0)))
+    holo()
+    assert_close(holo.io.error[0, 3:6], [0.5, -0.5, 1.0], atol=1e-12)   # all yaws 0 and θc = 0: φi = 0
+
+
+# -- the formation-preserving scale, the safety layer ----------------------------------------------
+
+def test_saturated_commands_keep_every_robot_within_max_speed_along_the_cluster_command() -> None:
+    tick = Tick(mission())
+    tick()
+    rdot, push = tick.io.rdot[0], tick.io.push[0]
+    s = float(formation_scale(rdot, push, 0.5, 2.0, False))
+    assert 0.0 < s < 1.0
+    assert_close(tick.world[:, :2], s * rdot.reshape(3, 3)[:, :2] + push, atol=1e-15)
+    assert np.max(np.hypot(tick.world[:, 0], tick.world[:, 1])) == pytest.approx(0.5, rel=1e-12)
+
+
+def in_field_mission(robots: RobotParams) -> Mission:
+    """Robot 1 at (-1, 0.1) facing +x, 1 m from an obstacle at the origin (R = 1.5, r = 0.5), on a 5 m step
+    toward +x; no push (gains 0) so that only the safety layer acts."""
+    return mission(MissionSpec("move", SHAPE, goal=(5.0, 0.0, math.pi / 2)), robots=robots,
+                   initial_poses=IN_FIELD, obstacles=(Obstacle(ObstacleField(1.5, 0.5)),),
+                   avoidance=AvoidanceParams(gain=(0.0, 0.0), margin=0.15, barrier_rate=1.0))
+
+
+IN_FIELD = ((-1.0, 0.1, 0.0), (-3.0, 1.1, 0.0), (-3.0, -0.9, 0.0))
+
+
+def test_the_safety_layer_limits_a_differential_drive_robots_forward_speed() -> None:
+    tick = Tick(in_field_mission(RobotParams(max_speed=0.5, max_turn_rate=2.0)))
+    assert tick(IN_FIELD, obstacles=[[0.0, 0.0]]) == OK
+    n0, n1, b, inside = barrier(-1.0, 0.1, 0.0, 0.0, 1.5, 0.5, 1.0, 1.0, 0.15, 1.0)
+    assert inside
+    assert b < 0.0                                                  # outside the margin: a slower approach
+    world = tick.world
+    v_loop, _, omega_loop = heading_loop(0.0, world[0, 0], world[0, 1], world[0, 2], tick.model.limits)
+    hn = n0 * 1.0 + n1 * 0.0                                        # heading +x against the normal
+    assert v_loop * hn < b                                          # the loop alone would break it
+    assert tick.body[0, 0] == pytest.approx(b / hn, rel=1e-12)      # ... so v is the largest allowed
+    assert tick.body[0, 2] == pytest.approx(omega_loop, rel=1e-12)  # the turn is not touched
+    for i in (1, 2):                                                # robots outside the field: the loop's
+        v, lateral, omega = heading_loop(0.0, world[i, 0], world[i, 1], world[i, 2], tick.model.limits)
+        assert_close(tick.body[i], limit_speed(v, lateral, omega, tick.model.limits), atol=1e-15)
+
+
+def test_the_safety_layer_projects_a_holonomic_robots_velocity() -> None:
+    tick = Tick(in_field_mission(RobotParams(model="holonomic", max_speed=0.5, max_turn_rate=2.0)))
+    assert tick(IN_FIELD, obstacles=[[0.0, 0.0]]) == OK
+    n0, n1, b, _ = barrier(-1.0, 0.1, 0.0, 0.0, 1.5, 0.5, 1.0, 1.0, 0.15, 1.0)
+    normal = np.array([n0, n1])
+    rdot, push = tick.io.rdot[0], tick.io.push[0]
+    s = float(formation_scale(rdot, push, 0.5, 2.0, True))
+    before = s * rdot.reshape(3, 3)[0, :2] + push[0]
+    assert float(normal @ before) < b                               # the cluster command breaks it ...
+    expected = before + (b - float(normal @ before)) * normal       # ... so it is projected onto n·u = b
+    assert_close(tick.world[0, :2], expected, atol=1e-12)
+    assert float(normal @ tick.world[0, :2]) == pytest.approx(b, rel=1e-12)
+    assert_close(tick.world[1:, :2], s * rdot.reshape(3, 3)[1:, :2] + push[1:], atol=1e-15)   # the others
+    world = tick.world
+    v, lateral, omega = heading_loop(0.0, world[0, 0], world[0, 1], world[0, 2], tick.model.limits)
+    assert_close(tick.body[0], limit_speed(v, lateral, omega, tick.model.limits), atol=1e-15)
+
+
+# -- the stall detector ----------------------------------------------------------------------------
+
+def stall_mission(escape: bool) -> Mission:
+    return in_field_mission(RobotParams(max_speed=0.5, max_turn_rate=2.0)).replace(
+        avoidance=AvoidanceParams(gain=(0.5, 0.5), stall_time=0.5, escape=escape, escape_speed=0.5))
+
+
+def test_a_robot_held_in_a_field_is_stalled_once_the_window_is_filled_and_escapes() -> None:
+    escaping, reporting = Tick(stall_mission(True)), Tick(stall_mission(False))
+    window = escaping.state.trail.shape[1]
+    assert window == 5                                              # stall_time / dt
+    for k in range(window + 2):                                     # the robots do not move
+        statuses = [tick(IN_FIELD, obstacles=[[0.0, 0.0]]) for tick in (escaping, reporting)]
+        if k < window:
+            assert statuses == [OK, OK]
+            assert not escaping.io.stalled[0].any()
+        else:
+            assert statuses == [STALLED, STALLED]
+            assert escaping.io.stalled[0].tolist() == [True, False, False]
+            assert reporting.io.stalled[0].tolist() == [True, False, False]
+    # The escape: escape_speed · max_speed at right angles to the push, toward robot 1's place.
+    escape = escaping.world[0, :2] - reporting.world[0, :2]
+    push = escaping.io.push[0, 0]
+    place = escaping.io.goal[0, :2] - np.array(IN_FIELD[0][:2])
+    assert math.hypot(*escape) == pytest.approx(0.25, rel=1e-12)
+    assert abs(float(escape @ push)) <= 1e-12 * math.hypot(*push)
+    assert float(escape @ place) >= 0.0
+    assert_close(escaping.world[1:], reporting.world[1:], atol=0.0)
+    assert STATUS_NAMES[STALLED] == "stalled"
+
+
+# -- ClusterController ---------------------------------------------------------------------------
+
+def test_cluster_controller_is_the_same_tick() -> None:
+    m = escort()
+    controller, tick = cs.ClusterController(m), Tick(m)
+    rng = np.random.default_rng(4)
+    for k in range(12):
+        robots = np.array(POSES) + rng.normal(0.0, 0.02, (3, 3))
+        if k == 5:
+            robots[1] = np.nan
+        target = np.array([0.01 * k, 0.0])
+        body = controller.step(k * DT, robots, target)
+        status = tick(robots, target)
+        np.testing.assert_array_equal(body, tick.body)
+        assert controller.status == status
+        assert controller.condition == float(tick.io.condition[0])
+        np.testing.assert_array_equal(controller.velocity, tick.world)
+        np.testing.assert_array_equal(controller.desired, tick.io.desired[0])
+    assert controller.status == OK
+    body = controller.step(2.0, POSES, (0.0, 0.0))
+    body[:] = 99.0                                                  # a new array, not a view
+    assert not np.any(controller.step(2.1, POSES, (0.0, 0.0)) == 99.0)
+
+
+def test_cluster_controller_checks_its_inputs() -> None:
+    controller = cs.ClusterController(escort())
+    with pytest.raises(ValueError, match=r"the measured poses \(n, 3\) = \(3, 3\), got \(2, 3\)"):
+        controller.step(0.0, np.zeros((2, 3)), (0.0, 0.0))
+    with pytest.raises(ValueError, match="this mission has a target"):
+        controller.step(0.0, POSES)
+    with pytest.raises(ValueError, match=r"target must be a position \(2,\), got \(3,\)"):
+        controller.step(0.0, POSES, (0.0, 0.0, 0.0))
+    with_obstacle = cs.ClusterController(in_field_mission(RobotParams()))
+    with pytest.raises(ValueError, match="this mission has 1 obstacles"):
+        with_obstacle.step(0.0, IN_FIELD)
+    with pytest.raises(ValueError, match=r"obstacles must be positions \(k, 2\) = \(1, 2\), got \(2, 2\)"):
+        with_obstacle.step(0.0, IN_FIELD, obstacles=np.zeros((2, 2)))
+    assert with_obstacle.step(0.0, IN_FIELD, obstacles=[[0.0, 0.0]]).shape == (3, 3)
