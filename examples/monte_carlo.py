@@ -21,7 +21,7 @@ import numpy as np
 
 import clusterspace as cs
 from clusterspace import viz
-from clusterspace.batch import BatchResult, simulate_batch
+from clusterspace.sim.batch import BatchResult, simulate_batch
 
 NOISE = [0.01, 0.05, 0.1, 0.15, 0.2]        # m, 1 sigma
 LATENCY = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]    # s

@@ -213,3 +213,11 @@ def dds_environment() -> dict[str, str]:
     """A ROS domain of its own (unlikely to meet another test run's) with discovery on this host only."""
     domain = 1 + (os.getpid() * 17 + next(_domains)) % 200
     return {"ROS_DOMAIN_ID": str(domain), "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"}
+
+
+def ellipse_point(distance: float, angle: float, center: tuple[float, float], nu: float,
+                  xi: float) -> NDArray[np.float64]:
+    """The point ``(2,)`` at ellipsoidal distance ``distance`` (eq. 27, axis scales ν, ξ) from ``center`` in
+    the direction ``angle``."""
+    return np.array([center[0] + distance * nu * math.cos(angle),
+                     center[1] + distance * xi * math.sin(angle)])
