@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import functools
 import importlib
 import itertools
 import math
 import os
+import re
 import subprocess
 import sys
 import threading
@@ -13,6 +15,7 @@ import time
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 import pytest
@@ -20,6 +23,7 @@ from hypothesis import strategies as st
 from numpy.typing import ArrayLike, NDArray
 
 from clusterspace.angles import wrap
+from clusterspace.clusters import user
 from clusterspace.ros2.middleware import Callback, RosNode
 from clusterspace.ros2.wire import Attachment, Codec
 
@@ -221,3 +225,19 @@ def ellipse_point(distance: float, angle: float, center: tuple[float, float], nu
     the direction ``angle``."""
     return np.array([center[0] + distance * nu * math.cos(angle),
                      center[1] + distance * xi * math.sin(angle)])
+
+
+CLUSTERS_DOC = Path(__file__).resolve().parents[1] / "docs" / "clusters.md"
+
+
+@functools.cache
+def tutorial() -> dict[str, Any]:
+    """The namespace of the tutorial's python blocks, run in order (its registrations undone)."""
+    namespace: dict[str, Any] = {"__name__": "clusters_tutorial"}
+    before = set(user.registered())
+    blocks = re.findall(r"^```python\n(.*?)^```", CLUSTERS_DOC.read_text(), flags=re.S | re.M)
+    for k, block in enumerate(blocks):
+        exec(compile(block, f"{CLUSTERS_DOC.name} python block {k + 1}", "exec"), namespace)
+    for name in set(user.registered()) - before:
+        user.unregister_cluster(name)
+    return namespace

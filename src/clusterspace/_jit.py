@@ -113,7 +113,7 @@ def _prepare_cache() -> Path:
     raise OSError(f"clusterspace: no writable folder for compiled kernels under {_cache_root()}")
 
 
-_CACHE = _prepare_cache() if JIT else _cache_root() / "python"
+_CACHE = _prepare_cache()  # also without JIT: generated user clusters live there
 if JIT:
     numba.config.CACHE_DIR = str(_CACHE)
 
@@ -241,7 +241,7 @@ def elementwise() -> Callable[[_F], _F]:
         return cast(Callable[[_F], _F], numba.vectorize(cache=True))
 
     def python(function: _F) -> _F:
-        vectorised = np.vectorize(function)
+        vectorised = np.vectorize(function, otypes=[np.float64])
 
         def call(*args: Any) -> Any:
             if all(np.ndim(a) == 0 for a in args):

@@ -1,19 +1,22 @@
-"""Every mission type works for every built-in cluster definition, and the shipped 4- and 6-robot missions
-track their target like the triangle does."""
+"""Every mission type works for every cluster definition — the built-ins, polygon(4, 6, 12) and both
+clusters of the user tutorial (docs/clusters.md) — on the one compiled engine, and the shipped 4- and
+6-robot missions track their target like the triangle does."""
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
 
 import clusterspace as cs
-from clusterspace.clusters import polygon
+from clusterspace.clusters import polygon, user
 from clusterspace.io.missions import load_mission
 from clusterspace.missions import MissionSpec
 from clusterspace.sim import simulate
+from helpers import tutorial
 
 #: A regular, non-singular shape per definition, in its own shape variables.
 SHAPES: dict[str, tuple[str, int | None, tuple[float, ...]]] = {
@@ -21,8 +24,25 @@ SHAPES: dict[str, tuple[str, int | None, tuple[float, ...]]] = {
     "triangle": ("triangle", None, (2.0, 2.0, math.pi / 3)),
     "triangle_leader": ("triangle_leader", None, (2.0, 2.0, math.pi / 3)),
     "square": ("square", None, (1.77, 1.77, math.pi / 2, 1.77, math.pi)),
+    "polygon:4": ("polygon", 4, polygon.regular_shape(4, 1.5)),
     "polygon:5": ("polygon", 5, polygon.regular_shape(5, 1.5)),
+    "polygon:6": ("polygon", 6, polygon.regular_shape(6, 1.6)),
+    "polygon:12": ("polygon", 12, polygon.regular_shape(12, 2.2)),
+    "leader_offset": ("leader_offset", None, (2.0, 1.0, -1.0)),        # tutorial: closed-form inverse
+    "triangle_sides": ("triangle_sides", None, (2.0, 2.0, 2.0)),       # tutorial: Newton's inverse
 }
+#: Clusters whose frame sits on a robot: "centroid at the target" puts that robot on it.
+ON_A_ROBOT = ("triangle_leader", "leader_offset")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def tutorial_clusters() -> Iterator[None]:
+    """The tutorial's user clusters, registered under their names for this module."""
+    for name in ("leader", "sides"):
+        user.register_cluster(tutorial()[name], replace=True)
+    yield
+    for name in ("leader_offset", "triangle_sides"):
+        user.unregister_cluster(name)
 SPECS = {
     "escort": {},
     "patrol": {"rate": math.radians(6)},
@@ -36,6 +56,10 @@ def mission_for(label: str, kind: str) -> cs.Mission:
     name, n, shape = SHAPES[label]
     definition = cs.cluster(name, n=n)
     options = dict(SPECS[kind])
+    if kind == "oriented_escort" and definition.n_robots > 6:
+        # 12 robots 2.2 m out turning at the default 10 °/s would move at 0.38 m/s of their 0.5 m/s just
+        # to follow the heading estimate of a slow target: a large formation turns more slowly.
+        options["turn_rate"] = math.radians(3)
     final = options.pop("final", None)
     if final is not None:  # contract the lengths, keep the angles
         options["final_shape"] = tuple(v * final if definition.units[definition.index(k)] == "m" else v
@@ -50,7 +74,7 @@ def mission_for(label: str, kind: str) -> cs.Mission:
     state[lengths] *= 0.7
     start = definition.inverse(state).reshape(-1, 3)
     base = load_mission("escort") if kind != "move" else load_mission("move")
-    if name == "triangle_leader":
+    if name in ON_A_ROBOT:
         # Its frame sits on robot 1, so "centroid at the target" puts robot 1 on it: the target is then a
         # point to follow (a leader tracking a waypoint), not an obstacle.
         base = base.replace(avoidance=dataclasses.replace(base.avoidance, target=None))
@@ -68,10 +92,12 @@ def test_mission_type_works_for_cluster(label: str, kind: str) -> None:
     assert np.all(np.isfinite(res.commands))
     assert m["entered_avoidance_region"] is False
     assert m["settling_time"] is not None
-    final = res.cluster[-1] - res.desired[-1]
-    final[res.definition.angular] = cs.wrap(final[res.definition.angular])
+    last = res.t >= res.t[-1] - 10.0   # the last 10 s: the formation holds its shape (the median, as an
+    # oriented escort of a slow target turns θc with the noise of its heading estimate)
+    error = res.cluster[last] - res.desired[last]
+    error[:, res.definition.angular] = cs.wrap(error[:, res.definition.angular])
     shape = [res.definition.index(v) for v in res.definition.shape_variables]
-    assert np.abs(final[shape]).max() < 0.1
+    assert np.median(np.abs(error[:, shape]), axis=0).max() < 0.1
     if kind == "move":
         assert m["final_position_error"] < 0.1
     else:
