@@ -213,7 +213,7 @@ def function_at(signature: Any) -> Callable[[Any], Any]:
         return lambda function: function
     function_type = types.FunctionType(signature)
 
-    @intrinsic  # type: ignore[misc]
+    @intrinsic  # type: ignore[untyped-decorator]
     def at(typingctx: Any, value: Any) -> Any:
         if not isinstance(value, types.Integer):
             return None

@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -77,18 +77,19 @@ class AvoidanceParams:
     gain: tuple[float, float] = number((0.5, 0.5), "m²/s", "(k_ax, k_ay), the gains of eqs. 29-30, shared by "
                                        "all fields", sign="non-negative", size=2,
                                        words="two non-negative gains [k_ax, k_ay] (m²/s)")
-    margin: float = number(0.15, "m", "the safety layer keeps d ≥ r + margin (as measured)", sign="non-negative")
+    margin: float = number(0.15, "m", "the safety layer keeps d ≥ r + margin (as measured)",
+                           sign="non-negative")
     barrier_rate: float = number(1.0, "1/s", "how fast the safety layer lets the margin be used up",
                                  sign="positive")
     robots: ObstacleField | None = dataclasses.field(
-        default=None, metadata={"doc": "a field around every robot that acts on the other robots (robot-robot "
-                                       "avoidance, with its safety constraint); null: off"})
+        default=None, metadata={"doc": "a field around every robot that acts on the other robots "
+                                       "(robot-robot avoidance, with its safety constraint); null: off"})
     stall_time: float = number(3.0, "s", "how long a robot must make little ground inside a field before it "
                                "counts as stalled", sign="positive")
     stall_fraction: float = number(0.4, "", "a robot is slow when it covered less than this fraction of the "
                                    "ground its top speed covers in `stall_time`", sign="positive", high=1.0)
-    stall_distance: float = number(0.5, "m", "... and stalled when it is also farther than this from its place "
-                                   "in the formation", sign="non-negative")
+    stall_distance: float = number(0.5, "m", "... and stalled when it is also farther than this from its "
+                                   "place in the formation", sign="non-negative")
     escape: bool = flag(True, "give stalled robots the escape velocity; with false they are only reported "
                         "(status `stalled`, `stalled_time`)")
     escape_speed: float = number(0.5, "", "the escape velocity, as a fraction of `robots.max_speed`",
@@ -120,14 +121,14 @@ class FieldModel(NamedTuple):
 
 
 @elementwise()
-def ellipsoidal_distance(x: float, y: float, cx: float, cy: float, nu: float, xi: float) -> float:
+def ellipsoidal_distance(x: Any, y: Any, cx: Any, cy: Any, nu: Any, xi: Any) -> Any:
     """Eq. 27: ``d_ai`` of a robot at ``(x, y)`` from an obstacle at ``(cx, cy)``."""
     dx, dy = (x - cx) / nu, (y - cy) / xi
     return math.sqrt(dx * dx + dy * dy)
 
 
 @elementwise()
-def potential(d: float, detection: float, avoidance: float) -> float:
+def potential(d: Any, detection: Any, avoidance: Any) -> Any:
     """Eq. 28: ``V = (min{0, (d² - R²)/(d² - r²)})²``; ``inf`` at and inside r (see the module doc)."""
     d2, R2, r2 = d * d, detection * detection, avoidance * avoidance
     if d2 <= r2:
@@ -167,12 +168,12 @@ def push(x: float, y: float, cx: float, cy: float, R: float, r: float, nu: float
 
 
 @kernel()
-def map_push(points: Array, cx: float, cy: float, field: Array, gain_x: float, gain_y: float, max_speed: float,
-             out: Array) -> None:
+def map_push(points: Array, cx: float, cy: float, field: Array, gain_x: float, gain_y: float,
+             max_speed: float, out: Array) -> None:
     """:func:`push` at every point of ``points (M, 2)`` into ``out (M, 2)``."""
     for i in range(points.shape[0]):
-        out[i, 0], out[i, 1] = push(points[i, 0], points[i, 1], cx, cy, field[0], field[1], field[2], field[3],
-                                    gain_x, gain_y, max_speed)
+        out[i, 0], out[i, 1] = push(points[i, 0], points[i, 1], cx, cy, field[0], field[1], field[2],
+                                    field[3], gain_x, gain_y, max_speed)
 
 
 def avoidance_velocities(points: Array, center: tuple[float, float], field: ObstacleField,
@@ -241,7 +242,8 @@ def fields(model: FieldModel, max_speed: float, poses: Array, centers: Array, ce
 
 @kernel(inline=True)
 def stall(model: FieldModel, max_speed: float, dt: float, poses: Array, goal: Array, push_in: Array,
-          near: NDArray[np.bool_], trail: Array, index: int, world: Array, stalled: NDArray[np.bool_]) -> bool:
+          near: NDArray[np.bool_], trail: Array, index: int, world: Array,
+          stalled: NDArray[np.bool_]) -> bool:
     """Stall detection and escape for one episode. A robot inside a detection region (``near``) whose
     position ``poses (n, 3)`` moved less than ``stall_fraction`` of what its top speed covers in the
     ``trail`` window (``trail (W, n, 2)``: the positions of the last W ticks, the oldest at ``index``; NaN

@@ -52,21 +52,23 @@ class RobotParams:
     """Limits and inner-loop settings of every robot in the cluster (all robots alike)."""
 
     model: Model = choice("differential_drive", MODELS,
-                          "differential drive: unicycle, no lateral velocity, an inner heading loop per robot, "
-                          "φi not regulated (paper Sec. II-C). Holonomic: the world velocity is applied "
-                          "directly and φi are regulated")
-    max_speed: float = number(1.2, "m/s", "limit on the magnitude of each robot's linear velocity (forward and "
-                              "lateral together); also the cap of the avoidance velocity and the bound of the "
-                              "formation-preserving scaling", sign="positive")
+                          "differential drive: unicycle, no lateral velocity, an inner heading loop per "
+                          "robot, φi not regulated (paper Sec. II-C). Holonomic: the world velocity is "
+                          "applied directly and φi are regulated")
+    max_speed: float = number(1.2, "m/s", "limit on the magnitude of each robot's linear velocity (forward "
+                              "and lateral together); also the cap of the avoidance velocity and the bound "
+                              "of the formation-preserving scaling", sign="positive")
     max_turn_rate: float = rate(math.radians(300.0), "limit on the magnitude of each robot's yaw rate ω",
                                 sign="positive")
     max_acceleration: float = number(0.3, "m/s²", "limit on the change of the linear body velocity (as a "
                                      "vector) per second", sign="positive")
-    max_angular_acceleration: float = rate(math.radians(100.0), "limit on the change of ω per second (read like "
-                                           "a rate: a number is rad/s², \"100deg\" or \"100deg/s\" is 100 °/s²)",
+    max_angular_acceleration: float = rate(math.radians(100.0), "limit on the change of ω per second "
+                                           "(read like a rate: a number is rad/s², \"100deg\" or "
+                                           "\"100deg/s\" is 100 °/s²)",
                                            sign="positive", unit="rad/s²")
     heading_gain: float = number(3.0, "1/s", "differential drive: inner heading loop ω = k (ψ − θ), ψ the "
-                                 "direction of the desired velocity; unused by holonomic robots", sign="positive")
+                                 "direction of the desired velocity; unused by holonomic robots",
+                                 sign="positive")
     allow_reverse: bool = flag(True, "differential drive: a robot may face ψ + π and back up when that needs "
                                "the smaller turn; with false it only drives forward")
 
@@ -75,8 +77,9 @@ class RobotParams:
 
     def limits(self) -> Limits:
         """What the kernels read."""
-        return Limits(self.max_speed, self.max_turn_rate, self.max_acceleration, self.max_angular_acceleration,
-                      self.heading_gain, self.model == "holonomic", self.allow_reverse)
+        return Limits(self.max_speed, self.max_turn_rate, self.max_acceleration,
+                      self.max_angular_acceleration, self.heading_gain, self.model == "holonomic",
+                      self.allow_reverse)
 
 
 @kernel()

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 import clusterspace as cs
-from clusterspace.sim.batch import apply_parameters, flatten_metrics, simulate_batch
 from clusterspace.cli import main
 from clusterspace.io.missions import load_mission
+from clusterspace.sim.batch import apply_parameters, flatten_metrics, simulate_batch
 
 MISSION = load_mission("escort").replace(duration=60.0)
 

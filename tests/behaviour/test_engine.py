@@ -40,8 +40,8 @@ CASES = textwrap.dedent('''
                                      mission=MissionSpec("escort", escort.mission.shape,
                                                          headings=(0.1, -0.2, 0.3))), 8.0),
         "oriented": (cs.load_mission("oriented_escort"), 6.0),
-        "robot_field": (move.replace(avoidance=AvoidanceParams(robots=ObstacleField(detection=2.5, avoidance=0.3))),
-                        8.0),
+        "robot_field": (move.replace(
+            avoidance=AvoidanceParams(robots=ObstacleField(detection=2.5, avoidance=0.3))), 8.0),
         "moving_obstacles": (obstacle.replace(obstacles=(
             Obstacle(field=field, position=(2.0, -1.0), velocity=(-0.05, 0.06)),
             Obstacle(field=field, path=WaypointPath(((1.0, 3.0), (-1.0, -3.0)), speed=0.2, start_time=1.0)))),
@@ -110,8 +110,10 @@ def test_a_batch_equals_its_single_runs() -> None:
     spec = mission.mission
     field = mission.obstacles[0].field
     missions = [mission.replace(initial_poses=tuple((x, y + dy, a) for x, y, a in mission.initial_poses),
-                                obstacles=(Obstacle(field=field, position=(0.5, dy), velocity=(0.0, 0.02 * dy)),),
-                                mission=MissionSpec("move", spec.shape, goal=(6.0, 1.0 + dy, 1.0), speed=spec.speed))
+                                obstacles=(Obstacle(field=field, position=(0.5, dy),
+                                                    velocity=(0.0, 0.02 * dy)),),
+                                mission=MissionSpec("move", spec.shape, goal=(6.0, 1.0 + dy, 1.0),
+                                                    speed=spec.speed))
                 for dy in (0.0, 0.4, -0.3)]
     batch = run_episodes(missions, [1, 2, 3], duration=25.0)
     for k, (episode, result) in enumerate(zip(missions, batch, strict=True)):
@@ -139,12 +141,14 @@ def test_metrics_without_trajectories_equal_those_of_the_recorded_run(case: str)
         assert metrics == compute_metrics(result)   # the recorded arrays scored again
     first = accumulated[0]
     if case == "never_settles":
-        assert first["settling_time"] is None and first["deformed_time"] is None
+        assert first["settling_time"] is None
+        assert first["deformed_time"] is None
     if case == "settles_at_the_end":
         assert first["settling_time"] is not None
         assert first["duration"] - first["settling_time"] < mission.metrics.settling_hold
     if case == "obstacle":
-        assert first["deformed_time"] > 0 and first["obstacle_clearance"][0] > 0
+        assert first["deformed_time"] > 0
+        assert first["obstacle_clearance"][0] > 0
 
 
 @pytest.mark.parametrize("name", ["escort", "obstacle", "patrol_hexagon"])
@@ -190,7 +194,8 @@ def test_kernels_are_cached_per_source_version() -> None:
     from clusterspace import _jit
 
     folder = _jit.cache_dir()
-    assert folder.name.startswith("kernels-") and folder.is_dir()
+    assert folder.name.startswith("kernels-")
+    assert folder.is_dir()
     assert any(folder.rglob("*.nbi"))   # the compiled kernels of this test session are on disk
     assert Path(_jit.__file__).name == "_jit.py"
 

@@ -12,8 +12,8 @@ import pytest
 
 import clusterspace as cs
 from clusterspace.avoidance import AvoidanceParams, ObstacleField
-from clusterspace.io.missions import load_mission, mission_path, parse_mission
 from clusterspace.errors import MissionError
+from clusterspace.io.missions import load_mission, mission_path, parse_mission
 from clusterspace.missions import Obstacle, WaypointPath
 from clusterspace.sim import run_episodes, simulate
 

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 import yaml
 
-from clusterspace.io.missions import builtin_missions, load_mission, mission_path, parse_mission
 from clusterspace.control import ControlParams
 from clusterspace.errors import MissionError
+from clusterspace.io.missions import builtin_missions, load_mission, mission_path, parse_mission
 from clusterspace.missions import Mission
 from clusterspace.sensing import TrackerParams
 
@@ -175,8 +175,9 @@ BAD: list[tuple[dict[str, Any], str]] = [
     (variant(avoidance__target__detection=DELETE),
      "avoidance.target.detection: expected a positive number (m), got nothing (this key is required)"),
     # malformed angles
-    (variant(mission__shape__beta="60 degrees"), 'mission.shape.beta: expected an angle (rad or e.g. "60deg"), '
-                                                  "got '60 degrees'"),
+    (variant(mission__shape__beta="60 degrees"),
+     'mission.shape.beta: expected an angle (rad or e.g. "60deg"), '
+     "got '60 degrees'"),
     (variant(mission__orientation="6deg/s"), 'mission.orientation: expected an angle (rad or e.g. "60deg"), '
                                              "got '6deg/s'"),
     (variant(robots__initial_poses__2__2="north"), "robots.initial_poses[2][2]: expected an angle"),
@@ -201,8 +202,8 @@ BAD: list[tuple[dict[str, Any], str]] = [
     (variant(target=DELETE), "target: expected a target section (every escort mission follows a target), "
                              "got nothing"),
     (variant(target__speed=DELETE),
-     "target.speed: expected a positive number (m/s) for a path with several waypoints, got nothing (this key "
-     "is required)"),
+     "target.speed: expected a positive number (m/s) for a path with several waypoints, got nothing "
+     "(this key is required)"),
     # lists of the wrong length
     (variant(robots__initial_poses=[[0, 0, 0], [1, 0, 0]]),
      "robots.initial_poses: expected a list of 3 poses [x, y, yaw] (m, m, rad), one per robot of the "

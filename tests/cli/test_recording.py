@@ -16,8 +16,8 @@ from mcap.reader import make_reader
 
 import clusterspace as cs
 from clusterspace.cli import main
-from clusterspace.io.missions import mission_path
 from clusterspace.io.mcap import LiveView, RunRecorder, read_mcap, write_mcap
+from clusterspace.io.missions import mission_path
 
 
 @pytest.fixture(scope="module")

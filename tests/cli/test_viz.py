@@ -205,7 +205,8 @@ def test_plot_paths_any_number_of_robots(n: int, tmp_path: Path) -> None:
     angles = any(result.definition.units[result.definition.index(v)] == "rad"
                  for v in result.definition.shape_variables)
     assert [ax.get_ylabel() for ax in viz.plot_errors(result).axes] == [   # shape angles: a 4th axis
-        "position error (m)", "orientation error (°)", "shape error (m)", *(["shape angle error (°)"] * angles)]
+        "position error (m)", "orientation error (°)", "shape error (m)",
+        *(["shape angle error (°)"] * angles)]
     assert angles == (n > 2)
     assert viz.animate(result, tmp_path / "ring.gif", max_frames=3).stat().st_size > 0
 

@@ -11,11 +11,11 @@ from typing import Any
 import pytest
 import yaml
 
-from clusterspace.io import missions as config
 from clusterspace.avoidance import AvoidanceParams, ObstacleField
-from clusterspace.io.missions import builtin_missions, mission_path, parse_mission
 from clusterspace.control import ControlParams, Gains
 from clusterspace.errors import MissionError
+from clusterspace.io import missions as config
+from clusterspace.io.missions import builtin_missions, mission_path, parse_mission
 from clusterspace.metrics import MetricsParams
 from clusterspace.missions import MISSION_TYPES, Mission, MissionSpec, Obstacle, WaypointPath
 from clusterspace.parameters import Spec, spec_of
@@ -291,7 +291,8 @@ def test_stated_kinds_units_and_signs_are_the_specs(section: str) -> None:
         if spec.kind in ("number", "integer") and spec.unit:
             assert spec.unit in cell, f"{section}.{key}: the doc says {cell!r}, the unit is {spec.unit}"
         if spec.kind in ("angle", "rate"):
-            assert ("angle" in cell) if spec.kind == "angle" else ("rad/s" in cell), f"{section}.{key}: {cell!r}"
+            assert ("angle" in cell) if spec.kind == "angle" else ("rad/s" in cell), (
+                f"{section}.{key}: {cell!r}")
         if spec.kind == "flag":
             assert "true or false" in cell, f"{section}.{key}: {cell!r}"
         if spec.kind == "choice":

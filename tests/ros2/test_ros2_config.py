@@ -12,8 +12,9 @@ import pytest
 pytest.importorskip("zenoh")
 pytest.importorskip("rosbags")
 
-from clusterspace.io.missions import load_mission
+from clusterspace.cli import main
 from clusterspace.errors import MissionError
+from clusterspace.io.missions import load_mission
 from clusterspace.ros2 import commands
 from clusterspace.ros2.config import default_bridge_config, load_bridge_config, parse_bridge_config
 from clusterspace.ros2.fleet import parse_selection
@@ -103,14 +104,14 @@ def test_selection() -> None:
 @pytest.mark.parametrize("command", ["bridge", "fleet"])
 def test_commands_report_user_errors_in_one_line(command: str, tmp_path: Path,
                                                  capsys: pytest.CaptureFixture[str]) -> None:
-    assert commands.main(command, [str(tmp_path / "missing.yaml")]) == 2
+    assert main([command, str(tmp_path / "missing.yaml")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("clusterspace: error: ")
     assert err.count("\n") == 1
     bad = tmp_path / "bridge.yaml"
     bad.write_text("watchdog: {timeout: 1}\n")
     option = "--robots" if command == "bridge" else "--config"
-    assert commands.main(command, ["escort", option, str(bad)]) == 2
+    assert main([command, "escort", option, str(bad)]) == 2
     err = capsys.readouterr().err
     assert "watchdog.timeout: unknown key; did you mean 'pose_timeout'?" in err
     assert err.count("\n") == 1
@@ -151,7 +152,7 @@ def test_transport_errors_are_one_line(text: str, message: str) -> None:
 @pytest.mark.parametrize("command", ["bridge", "fleet"])
 def test_zenoh_options_with_dds_are_user_errors(command: str, option: list[str],
                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    assert commands.main(command, ["escort", "--transport", "dds", *option]) == 2
+    assert main([command, "escort", "--transport", "dds", *option]) == 2
     err = capsys.readouterr().err
     assert err == f"clusterspace: error: {option[0]} applies to --transport zenoh only (this run uses dds)\n"
 
@@ -163,7 +164,7 @@ def test_missing_rclpy_is_a_one_line_error_that_says_how_to_install(
     monkeypatch.setitem(sys.modules, "rclpy", None)  # what `import rclpy` meets without the dds extra
     dds._rclpy.cache_clear()
     try:
-        assert commands.main("bridge", ["escort", "--transport", "dds", "--duration", "1"]) == 2
+        assert main(["bridge", "escort", "--transport", "dds", "--duration", "1"]) == 2
     finally:
         dds._rclpy.cache_clear()
     err = capsys.readouterr().err

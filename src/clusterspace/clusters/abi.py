@@ -32,6 +32,7 @@ here take it and call through them, so the simulation loop is compiled once for 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -42,9 +43,9 @@ from clusterspace._jit import function_at, kernel
 from clusterspace.clusters import newton
 
 __all__ = ["APPLY", "FORWARD", "INVERSE", "INVERSE_JACOBIAN", "JACOBIAN", "NORM2", "SINGULAR",
-           "Kinematics", "forward", "inverse", "inverse_jacobian", "jacobian", "map_forward",
-           "map_inverse", "map_inverse_jacobian", "map_jacobian", "map_robot_singular",
-           "map_cluster_singular", "robot_velocity", "work_size"]
+           "Kinematics", "forward", "inverse", "inverse_jacobian", "jacobian", "map_cluster_singular",
+           "map_forward", "map_inverse", "map_inverse_jacobian", "map_jacobian", "map_robot_singular",
+           "robot_velocity", "work_size"]
 
 Array = NDArray[np.float64]
 
@@ -58,13 +59,13 @@ NORM2 = types.float64(_VECTOR)
 APPLY = types.float64(_VECTOR, _VECTOR, _VECTOR, _VECTOR)
 SINGULAR = types.int64(_VECTOR)
 
-_forward_at = function_at(FORWARD)
-_inverse_at = function_at(INVERSE)
-_jacobian_at = function_at(JACOBIAN)
-_inverse_jacobian_at = function_at(INVERSE_JACOBIAN)
-_norm2_at = function_at(NORM2)
-_apply_at = function_at(APPLY)
-_singular_at = function_at(SINGULAR)
+_forward_at: Callable[[Any], Callable[[Array, Array], None]] = function_at(FORWARD)
+_inverse_at: Callable[[Any], Callable[[Array, Array, Array], float]] = function_at(INVERSE)
+_jacobian_at: Callable[[Any], Callable[[Array, Array], None]] = function_at(JACOBIAN)
+_inverse_jacobian_at: Callable[[Any], Callable[[Array, Array, Array], None]] = function_at(INVERSE_JACOBIAN)
+_norm2_at: Callable[[Any], Callable[[Array], float]] = function_at(NORM2)
+_apply_at: Callable[[Any], Callable[[Array, Array, Array, Array], float]] = function_at(APPLY)
+_singular_at: Callable[[Any], Callable[[Array], int]] = function_at(SINGULAR)
 
 
 class Kinematics(NamedTuple):

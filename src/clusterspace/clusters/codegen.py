@@ -55,7 +55,8 @@ ROBOT_CONDITIONS = {robot_conditions}
 CLUSTER_CONDITIONS = {cluster_conditions}
 '''
 
-_BUILTIN_REGENERATE = ("Regenerate with ``python -m clusterspace.clusters.codegen``; tests check this file is\n"
+_BUILTIN_REGENERATE = ("Regenerate with ``python -m clusterspace.clusters.codegen``; "
+                       "tests check this file is\n"
                        "up to date.")
 
 
@@ -98,7 +99,8 @@ def _printer() -> Any:
 
 
 def _source(name: str, doc: str, inputs: Sequence[tuple[str, Sequence[Any]]], outputs: Sequence[Any],
-            *, matrix: int | None = None, returned: Any = None, checks: Sequence[Any] | None = None, extra_arguments: Sequence[str] = (), fixed_return: str | None = None,
+            *, matrix: int | None = None, returned: Any = None, checks: Sequence[Any] | None = None,
+            extra_arguments: Sequence[str] = (), fixed_return: str | None = None,
             finite: bool = False) -> str:
     """A function of one configuration: each ``(argument, symbols)`` of ``inputs`` is an array read as
     ``argument[k]``; ``outputs`` are written to ``out[k]`` (or ``out[r, c]`` of a ``matrix``-wide square,
@@ -195,7 +197,8 @@ def function_sources(sym: SymbolicCluster) -> dict[str, str]:
         else [*sym.forward, *jac], finite=robot_checks is None)
     cluster_checks = sym.cluster_singularities
     if cluster_checks is not None or sym.inverse is not None:
-        ijac_all = [] if sym.inverse is None else list(sympy.Matrix(sym.inverse).jacobian(sympy.Matrix(cluster)))
+        ijac_all = [] if sym.inverse is None else list(
+            sympy.Matrix(sym.inverse).jacobian(sympy.Matrix(cluster)))
         out["cluster_singular_one"] = _source(
             "cluster_singular_one", "0, or 1 + the index of the cluster-space singularity that holds.",
             [("V", cluster)], [], checks=[e for _, e in cluster_checks] if cluster_checks is not None

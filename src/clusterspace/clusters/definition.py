@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, Self, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -64,7 +65,7 @@ def validate_vector(x: ArrayLike, size: int, name: str, labels: Sequence[str]) -
 
 
 @functools.cache
-def _compiled(function: object, signature: object) -> object:
+def _compiled(function: Callable[..., Any], signature: object) -> object:
     """``function`` compiled as a kinematics function of ``signature`` (once per process)."""
     return kinematic(signature)(function)
 
@@ -116,12 +117,14 @@ class ClusterDefinition:
     @classmethod
     def compile(cls, functions: Mapping[str, object], *, name: str, n_robots: int,
                 variables: Sequence[str], units: Sequence[str], shape_variables: Sequence[str],
-                description: str, newton_guess: Array | None = None) -> ClusterDefinition:
+                description: str, newton_guess: Array | None = None) -> Self:
         """A definition from the namespace of a generated module (:mod:`clusterspace.clusters.codegen`):
         its functions of one configuration (``forward_one``, ``inverse_one``, ...), each compiled with
         :func:`clusterspace._jit.kinematic`, and its ``ROBOT_CONDITIONS`` and ``CLUSTER_CONDITIONS``.
         Without ``inverse_one`` the inverse is solved by Newton's method from ``newton_guess``."""
         newton = "inverse_one" not in functions
+        compiled: dict[str, Any]
+        addresses: dict[str, Any]
         compiled, addresses = {}, {}
         for field, (function_name, signature) in _FUNCTIONS.items():
             function = functions.get(function_name)
@@ -135,8 +138,8 @@ class ClusterDefinition:
         angular = np.array([u == "rad" for u in units])
         return cls(name=name, n_robots=n_robots, variables=tuple(variables), units=tuple(units),
                    shape_variables=tuple(shape_variables), description=description,
-                   robot_conditions=tuple(functions["ROBOT_CONDITIONS"]),  # type: ignore[call-overload]
-                   cluster_conditions=tuple(functions["CLUSTER_CONDITIONS"]),  # type: ignore[call-overload]
+                   robot_conditions=tuple(cast(Sequence[str], functions["ROBOT_CONDITIONS"])),
+                   cluster_conditions=tuple(cast(Sequence[str], functions["CLUSTER_CONDITIONS"])),
                    functions=abi.Kinematics(**compiled, newton=newton, angular=angular),
                    kinematics=abi.Kinematics(**addresses, newton=newton, angular=angular),
                    newton_guess=newton_guess)
@@ -310,8 +313,9 @@ class ClusterDefinition:
             self._inverse(arr, None)  # raises where Newton fails
         result = self.raw_inverse_jacobian(arr)
         if not np.all(np.isfinite(result)):
-            raise SingularConfigurationError(f"singular {self.name} cluster state: the Jacobian J is singular "
-                                             "at the robot poses inverse(C), so J⁻¹ is undefined there")
+            raise SingularConfigurationError(f"singular {self.name} cluster state: the Jacobian J is "
+                                             "singular at the robot poses inverse(C), so J⁻¹ is undefined "
+                                             "there")
         return result
 
     def condition_number(self, R: ArrayLike) -> Array:

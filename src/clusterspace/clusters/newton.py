@@ -94,7 +94,8 @@ def lu_solve(LU: Array, pivots: Array, b: Array, x: Array) -> None:
 
 
 @kernel()
-def _residual(forward: Any, angular: NDArray[np.bool_], R: Array, C: Array, out: Array) -> tuple[float, float]:
+def _residual(forward: Any, angular: NDArray[np.bool_], R: Array, C: Array,
+              out: Array) -> tuple[float, float]:
     """``out = C(R) - C`` (angles wrapped); returns its largest magnitude and its 2-norm (both NaN when
     an entry is not finite)."""
     forward(R, out)
@@ -219,7 +220,8 @@ def invert_jacobian(jacobian: Any, R: Array, out: Array, work: Array) -> None:
     mm = m * m
     LU = work[0:mm].reshape(m, m)
     J = work[mm:2 * mm].reshape(m, m)
-    pivots, e, column = work[2 * mm:2 * mm + m], work[2 * mm + m:2 * mm + 2 * m], work[2 * mm + 2 * m:2 * mm + 3 * m]
+    pivots, e, column = (work[2 * mm:2 * mm + m], work[2 * mm + m:2 * mm + 2 * m],
+                         work[2 * mm + 2 * m:2 * mm + 3 * m])
     if _factor_at(jacobian, R, J, LU, pivots) == 0.0:
         for r in range(m):
             for c in range(m):
@@ -240,7 +242,8 @@ def apply_inverse(jacobian: Any, R: Array, u: Array, out: Array, work: Array) ->
     mm = m * m
     LU = work[0:mm].reshape(m, m)
     J = work[mm:2 * mm].reshape(m, m)
-    pivots, e, column = work[2 * mm:2 * mm + m], work[2 * mm + m:2 * mm + 2 * m], work[2 * mm + 2 * m:2 * mm + 3 * m]
+    pivots, e, column = (work[2 * mm:2 * mm + m], work[2 * mm + m:2 * mm + 2 * m],
+                         work[2 * mm + 2 * m:2 * mm + 3 * m])
     if _factor_at(jacobian, R, J, LU, pivots) == 0.0:
         for k in range(m):
             out[k] = math.nan

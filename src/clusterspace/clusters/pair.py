@@ -54,7 +54,8 @@ def symbolic() -> SymbolicCluster:
         xc - hx, yc - hy, f2 - tc,
     ]
     return SymbolicCluster(
-        robot=robot, cluster=cluster, forward=forward, inverse=inverse, source="clusterspace.clusters.pair.symbolic",
+        robot=robot, cluster=cluster, forward=forward, inverse=inverse,
+        source="clusterspace.clusters.pair.symbolic",
         robot_singularities=[("d = 0 (robots 1 and 2 coincide, θc undefined)",
                               sp.sqrt((x1 - x2)**2 + (y1 - y2)**2))],
         cluster_singularities=[("d <= 0 (d is the distance between robots 1 and 2 and must be positive)", d)])

@@ -29,8 +29,9 @@ as seen from the centroid (``a1 = 0``), so ``ui = ri (cos ωi, sin ωi)``; ``Pi 
 ``Pn = c - Σ_{i<n} ui`` and ``θi = φi - θc``.
 
 The kinematics are written by hand as loops over the robots, one set of compiled functions for every n
-(sympy would be slow and the generated code huge for n up to 24 and beyond). With ``ei = ui/ri`` and ``vi = (-uiy, uix)/ri²`` (the gradients of ri and of the direction
-``ψi = atan2(uiy, uix)`` with respect to ui), and ``∂ui/∂Pj = (δij - 1/n) I``::
+(sympy would be slow and the generated code huge for n up to 24 and beyond). With ``ei = ui/ri`` and
+``vi = (-uiy, uix)/ri²`` (the gradients of ri and of the direction ``ψi = atan2(uiy, uix)`` with
+respect to ui), and ``∂ui/∂Pj = (δij - 1/n) I``::
 
     ∂θc/∂Pj = -v1 (δ1j - 1/n)                     (θc = π/2 - ψ1; φi has the same position derivative)
     ∂ri/∂Pj = ei (δij - 1/n)
@@ -134,7 +135,8 @@ def forward_one(V: Array, out: Array) -> None:
 def _direction(V: Array, n: int, k: int) -> float:
     """ωk: the counter-clockwise direction of robot k (0-based, k < n - 1) from the centroid."""
     a = 0.0 if k == 0 else V[3 + n + 2 * k]
-    return math.pi / 2 - V[2] + a
+    omega: float = math.pi / 2 - V[2] + a
+    return omega
 
 
 def inverse_one(V: Array, guess: Array, out: Array) -> float:
@@ -199,7 +201,7 @@ def jacobian_norm2_one(V: Array) -> float:
     cx, cy = _centroid(V)
     _, _, v1x, v1y = _gradients(V, 0, cx, cy)
     v1 = v1x * v1x + v1y * v1y
-    total = 2.0 / n + (n + 1) * (1.0 - 1.0 / n) * v1 + n + (n - 1) * (1.0 - 1.0 / n)
+    total: float = 2.0 / n + (n + 1) * (1.0 - 1.0 / n) * v1 + n + (n - 1) * (1.0 - 1.0 / n)
     for k in range(1, n - 1):
         _, _, vx, vy = _gradients(V, k, cx, cy)
         total += vx * vx + vy * vy + v1 - ((vx - v1x) ** 2 + (vy - v1y) ** 2) / n
@@ -246,7 +248,7 @@ def inverse_jacobian_apply_one(R: Array, V: Array, u: Array, out: Array) -> floa
         out[3 * i] = u[0]
         out[3 * i + 1] = u[1]
         out[3 * i + 2] = u[3 + i] - u[2]
-    total = 4.0 * n
+    total: float = 4.0 * n
     sx, sy = 0.0, 0.0
     for k in range(n - 1):
         column = _radius_index(n, k)

@@ -85,7 +85,8 @@ def symbolic() -> SymbolicCluster:
         for r, radius in (("r1", r1), ("r2", r2), ("r3", r3))]
     return SymbolicCluster(robot=robot, cluster=cluster, forward=forward, inverse=inverse,
                            source="clusterspace.clusters.square.symbolic",
-                           robot_singularities=robot_singularities, cluster_singularities=cluster_singularities)
+                           robot_singularities=robot_singularities,
+                           cluster_singularities=cluster_singularities)
 
 
 @functools.cache

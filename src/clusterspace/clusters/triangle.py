@@ -75,16 +75,19 @@ def symbolic() -> SymbolicCluster:
     robot_singularities = [
         ("p = 0 (robots 1 and 2 coincide)", sp.sqrt(ax**2 + ay**2)),
         ("q = 0 (robots 1 and 3 coincide)", sp.sqrt(bx**2 + by**2)),
-        ("robot 1 at the centroid (κ = 0, θc undefined)", sp.sqrt((x1 - centroid_x)**2 + (y1 - centroid_y)**2)),
+        ("robot 1 at the centroid (κ = 0, θc undefined)",
+         sp.sqrt((x1 - centroid_x)**2 + (y1 - centroid_y)**2)),
     ]
     cluster_singularities = [
         ("p <= 0 (p is the distance from robot 1 to robot 2 and must be positive)", p),
         ("q <= 0 (q is the distance from robot 1 to robot 3 and must be positive)", q),
-        ("robot 1 at the centroid (κ = p² + q² + 2pq cos β = 0, θc undefined)", sp.sqrt(sp.Max(kappa, 0)) / 3),
+        ("robot 1 at the centroid (κ = p² + q² + 2pq cos β = 0, θc undefined)",
+         sp.sqrt(sp.Max(kappa, 0)) / 3),
     ]
     return SymbolicCluster(robot=robot, cluster=cluster, forward=forward, inverse=inverse,
                            source="clusterspace.clusters.triangle.symbolic",
-                           robot_singularities=robot_singularities, cluster_singularities=cluster_singularities)
+                           robot_singularities=robot_singularities,
+                           cluster_singularities=cluster_singularities)
 
 
 @functools.cache

@@ -82,7 +82,8 @@ def symbolic() -> SymbolicCluster:
     ]
     return SymbolicCluster(robot=robot, cluster=cluster, forward=forward, inverse=inverse,
                            source="clusterspace.clusters.triangle_leader.symbolic",
-                           robot_singularities=robot_singularities, cluster_singularities=cluster_singularities)
+                           robot_singularities=robot_singularities,
+                           cluster_singularities=cluster_singularities)
 
 
 @functools.cache

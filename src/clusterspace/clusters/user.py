@@ -94,14 +94,16 @@ def _module(sym: codegen.SymbolicCluster, name: str) -> tuple[types.ModuleType, 
         module = sys.modules[module_name]
         return module, path.read_text() if path.exists() else "", path
     if not path.exists():
-        text = codegen.generate_module(sym, "Written into the kernel cache by clusterspace.clusters.user.define_cluster;\n"
-                                       "any definition with the same expressions reuses it.")
+        text = codegen.generate_module(
+            sym, "Written into the kernel cache by clusterspace.clusters.user.define_cluster;\n"
+            "any definition with the same expressions reuses it.")
         folder.mkdir(parents=True, exist_ok=True)
         partial = path.with_suffix(f".{os.getpid()}.tmp")
         partial.write_text(text)
         os.replace(partial, path)  # whole, even when another process writes it too
     spec = importlib.util.spec_from_file_location(module_name, path)
-    assert spec is not None and spec.loader is not None
+    assert spec is not None
+    assert spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     sys.modules[module_name] = module
     spec.loader.exec_module(module)
@@ -201,9 +203,11 @@ def define_cluster(
     if unknown:
         raise ValueError(f"cluster {name!r}: shape variables {unknown} are not cluster symbols")
     sym = codegen.SymbolicCluster(
-        robot=robot, cluster=cluster, forward=fwd, inverse=inv, source="the expressions given to define_cluster",
+        robot=robot, cluster=cluster, forward=fwd, inverse=inv,
+        source="the expressions given to define_cluster",
         robot_singularities=_singularities(robot_singularities, robot, "robot_singularities", "robot"),
-        cluster_singularities=_singularities(cluster_singularities, cluster, "cluster_singularities", "cluster"))
+        cluster_singularities=_singularities(cluster_singularities, cluster, "cluster_singularities",
+                                             "cluster"))
     module, source, path = _module(sym, name)
     guess: Array | None = None
     if inv is None:
@@ -218,7 +222,7 @@ def define_cluster(
     definition = UserClusterDefinition.compile(
         vars(module), name=name, n_robots=n, variables=[str(s) for s in cluster], units=units,
         shape_variables=shape_variables, description=description, newton_guess=guess)
-    result = dataclasses.replace(definition, source_code=source, module_path=path)  # type: ignore[arg-type]
+    result = dataclasses.replace(definition, source_code=source, module_path=path)
     if guess is not None:
         with np.errstate(all="ignore"):
             J0 = result.raw_jacobian(guess)

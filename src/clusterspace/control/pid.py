@@ -88,7 +88,8 @@ def pid(model: PIDModel, error: Array, feed_forward: Array, integral: Array, pre
 
 
 @kernel()
-def formation_scale(rdot: Array, push: Array, max_speed: float, max_turn_rate: float, holonomic: bool) -> float:
+def formation_scale(rdot: Array, push: Array, max_speed: float, max_turn_rate: float,
+                    holonomic: bool) -> float:
     """The largest ``s`` in [0, 1] with ``|s·u_i + a_i| <= max_speed`` for every robot i.
 
     ``rdot (3n,)`` holds the robots' inverse-Jacobian velocities u_i, ``push (n, 2)`` the velocities added

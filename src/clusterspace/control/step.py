@@ -26,14 +26,14 @@ makes all three for a mission.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace._jit import kernel
 from clusterspace.angles import wrap
-from clusterspace.avoidance import FieldModel, field_rows, fields, stall
+from clusterspace.avoidance import FieldModel, ObstacleField, field_rows, fields, stall
 from clusterspace.clusters import ClusterDefinition, abi
 from clusterspace.control.pid import PIDModel, formation_scale, pid, pid_model
 from clusterspace.missions import Mission
@@ -147,7 +147,8 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
     holonomic = mission.robots.model == "holonomic"
     observer = observer_model(control.estimator_time_constant, dt, tracker.latency)
     target_field = mission.target is not None and avoidance.target is not None
-    field_list = ([avoidance.target] if target_field else []) + [ob.field for ob in mission.obstacles]
+    field_list = (([cast(ObstacleField, avoidance.target)] if target_field else [])
+                  + [ob.field for ob in mission.obstacles])
     model = Model(
         kin=definition.kinematics, limits=mission.robots.limits(), dt=dt, latency=tracker.latency,
         stale_timeout=tracker.stale_timeout, observer=observer,

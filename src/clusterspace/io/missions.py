@@ -21,7 +21,7 @@ import importlib.resources
 import os
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import yaml
@@ -254,8 +254,7 @@ def _field_or_null(sec: Section, key: str) -> ObstacleField | None:
         return next(f.default for f in dataclasses.fields(AvoidanceParams) if f.name == key)  # type: ignore[return-value]
     if raw is None:
         return None
-    return _fields(ObstacleField, Section(raw, sec.at(key),
-                                          _keys(ObstacleField)))  # type: ignore[no-any-return]
+    return cast(ObstacleField, _fields(ObstacleField, Section(raw, sec.at(key), _keys(ObstacleField))))
 
 
 def _cluster(sec: Section) -> tuple[str, int | None, ClusterDefinition]:

@@ -39,7 +39,8 @@ from clusterspace.missions.spec import MISSION_TYPES, MissionSpec, WaypointPath,
 from clusterspace.parameters import ParameterError
 from clusterspace.scalars import clip, hypot, maximum
 
-__all__ = ["ENTRAPMENT", "ESCORT", "MOVE", "ORIENTED_ESCORT", "PATROL", "ProfileModel", "desired", "profile_model"]
+__all__ = ["ENTRAPMENT", "ESCORT", "MOVE", "ORIENTED_ESCORT", "PATROL", "ProfileModel", "desired",
+           "profile_model"]
 
 Array = NDArray[np.float64]
 
@@ -87,7 +88,8 @@ def profile_model(spec: MissionSpec, definition: ClusterDefinition, episode_goal
         points.append((spec.goal[0], spec.goal[1]))
     path_points, path_s = np.zeros((1, 2)), np.zeros(1)
     if spec.type == "move" and points:
-        path_points, path_s = WaypointPath(tuple((float(x), float(y)) for x, y in points), spec.speed or 1.0).arrays
+        path_points, path_s = WaypointPath(tuple((float(x), float(y)) for x, y in points),
+                                           spec.speed or 1.0).arrays
     return ProfileModel(
         kind=MISSION_TYPES.index(spec.type), orientation=spec.orientation, rate=spec.rate,
         shape=np.asarray(spec.shape, dtype=np.float64),
@@ -95,7 +97,8 @@ def profile_model(spec: MissionSpec, definition: ClusterDefinition, episode_goal
         final_shape=np.asarray(spec.final_shape or spec.shape, dtype=np.float64),
         has_final=spec.final_shape is not None, contract_start=spec.contract_start,
         contract_time=spec.contract_time or 1.0,
-        headings=np.asarray(spec.headings or (0.0,) * n, dtype=np.float64), has_headings=spec.headings is not None,
+        headings=np.asarray(spec.headings or (0.0,) * n, dtype=np.float64),
+        has_headings=spec.headings is not None,
         min_speed=spec.min_speed, turn_rate=spec.turn_rate, speed=spec.speed or 0.0,
         has_speed=spec.speed is not None, has_waypoints=bool(spec.waypoints), episode_goals=episode_goals,
         goal_theta=spec.goal[2] if spec.goal is not None else spec.orientation,
@@ -142,8 +145,8 @@ def _move(model: ProfileModel, t: float, origin: Array, goal: Array, C: Array, C
 
 
 @kernel(inline=True)
-def desired(model: ProfileModel, t: float, dt: float, px: float, py: float, vx: float, vy: float, moving: bool,
-            origin: Array, goal: Array, orientation: Array, C: Array, Cdot: Array) -> None:
+def desired(model: ProfileModel, t: float, dt: float, px: float, py: float, vx: float, vy: float,
+            moving: bool, origin: Array, goal: Array, orientation: Array, C: Array, Cdot: Array) -> None:
     """The desired state ``C (3n,)`` and velocity ``Cdot (3n,)`` at time ``t`` (s), ``dt`` (s) after the
     previous call, from the target estimate ``(px, py, vx, vy)`` (``moving``: known to move; ignored by
     ``move``). ``origin (3,)`` and ``goal (3,)``: where this episode's move starts and its own goal;

@@ -44,12 +44,14 @@ def _finite(obj: object, *names: str) -> None:
         if value is None:
             continue
         array = np.asarray(value, dtype=object).ravel()
-        if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in array):
+        if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+                   for v in array):
             raise ParameterError(name, "finite numbers", value)
 
 
 @kernel()
-def path_state(points: Array, s: Array, speed: float, start: float, t: float) -> tuple[float, float, float, float]:
+def path_state(points: Array, s: Array, speed: float, start: float,
+               t: float) -> tuple[float, float, float, float]:
     """Position and velocity ``(x, y, vx, vy)`` at time ``t`` of a body that waits at ``points[0]`` until
     ``start``, then moves through ``points (P, 2)`` (arc length ``s (P,)`` at each) at ``speed`` and stops
     at the last point."""
@@ -85,10 +87,10 @@ class WaypointPath:
     constant ``speed`` and stops at the last one. One waypoint: a static body."""
 
     waypoints: tuple[tuple[float, float], ...] = dataclasses.field(
-        metadata=_doc("list of [x, y] (m), at least one: the body waits at the first until `start_time`, moves "
-                      "through them at `speed` and stops at the last; one waypoint is a static body"))
-    speed: float = number(1.0, "m/s", "speed along the waypoints; required with two or more (a single waypoint "
-                          "is a static body)", sign="positive")
+        metadata=_doc("list of [x, y] (m), at least one: the body waits at the first until `start_time`, "
+                      "moves through them at `speed` and stops at the last; one waypoint is a static body"))
+    speed: float = number(1.0, "m/s", "speed along the waypoints; required with two or more (a single "
+                          "waypoint is a static body)", sign="positive")
     start_time: float = number(0.0, "s", "when the body leaves its first waypoint", sign="non-negative")
 
     def __post_init__(self) -> None:
@@ -166,14 +168,15 @@ class MissionSpec:
     """What the cluster is asked to do: a Table I mission (or ``move``) and its parameters."""
 
     type: MissionType = choice(dataclasses.MISSING, MISSION_TYPES, "the mission type")
-    shape: tuple[float, ...] = dataclasses.field(
+    # mypy's dataclass plugin knows only dataclasses.field(): it reads choice(MISSING, ...) as a default
+    shape: tuple[float, ...] = dataclasses.field(  # type: ignore[misc]
         metadata=_doc("the formation: a mapping of the cluster's shape variables (lengths in m, angles), in "
                       "its order; a singular shape is rejected"))
     orientation: float = angle(0.0, "θc, clockwise from +y: the constant θc (escort, entrapment), θ0 of "
                                "θc = θ0 + ω t (patrol), θc until the target is first known to move "
                                "(oriented_escort), the default of goal.thetac (move)")
-    rate: float = angular_rate(0.0, "ω in θc = θ0 + ω t, non-zero, either sign; positive ω turns the formation "
-                       "clockwise seen from above")
+    rate: float = angular_rate(0.0, "ω in θc = θ0 + ω t, non-zero, either sign; positive ω turns the "
+                       "formation clockwise seen from above")
     final_shape: tuple[float, ...] | None = dataclasses.field(
         default=None, metadata=_doc("the shape to contract (or expand) to, a mapping like `shape`"))
     contract_time: float | None = number(None, "s", "how long the change from `shape` to `final_shape` takes",
@@ -188,10 +191,11 @@ class MissionSpec:
     speed: float | None = number(None, "m/s", "speed of the desired centroid along the path; without it the "
                                  "desired centroid jumps to the goal at t = 0", sign="positive")
     headings: tuple[float, ...] | None = dataclasses.field(
-        default=None, metadata=_doc("holonomic robots only: the desired φi = θi + θc of every robot (angles)"))
+        default=None, metadata=_doc("holonomic robots only: the desired φi = θi + θc of every robot "
+                                    "(angles)"))
     min_speed: float = number(0.02, "m/s", "below this estimated target speed θc is held", sign="positive")
-    turn_rate: float = angular_rate(math.radians(10.0), "the desired θc turns toward the target's heading at most this "
-                            "fast", sign="positive")
+    turn_rate: float = angular_rate(math.radians(10.0), "the desired θc turns toward the target's heading at "
+                            "most this fast", sign="positive")
 
     #: The fields that only some mission types take.
     ONLY: ClassVar[Mapping[str, tuple[str, ...]]] = types.MappingProxyType({
@@ -212,7 +216,8 @@ class MissionSpec:
             raise ParameterError("contract_time", "both final_shape and contract_time for a contraction",
                                  self.contract_time)
         if self.final_shape is not None and len(self.final_shape) != len(self.shape):
-            raise ParameterError("final_shape", f"{len(self.shape)} shape values like `shape`", self.final_shape)
+            raise ParameterError("final_shape", f"{len(self.shape)} shape values like `shape`",
+                                 self.final_shape)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -225,8 +230,8 @@ class Mission:
                              "floor(duration · tracker.rate) + 1 control ticks", sign="positive")
     seed: int = integer(0, "seed of the tracker's noise and dropouts; the same seed gives the same run")
     cluster: str = text("triangle", "the cluster definition: triangle (the paper's), triangle_leader, pair, "
-                        "square, a registered user cluster, or {name: polygon, n: 6} for a definition sized by "
-                        "its number of robots")
+                        "square, a registered user cluster, or {name: polygon, n: 6} for a definition "
+                        "sized by its number of robots")
     physics_rate: float = number(100.0, "Hz", "rate of the world simulation, at least tracker.rate: each "
                                  "control tick is integrated in ceil(physics_rate / tracker.rate) sub-steps",
                                  sign="positive")
@@ -235,14 +240,16 @@ class Mission:
         default=None, metadata=_doc("the target's path; required for every mission type except move"))
     obstacles: tuple[Obstacle, ...] = dataclasses.field(
         default=(), metadata=_doc("static or moving obstacles, each with its own avoidance field"))
-    tracker: TrackerParams = dataclasses.field(default=TrackerParams(), metadata=_doc("the measurement system"))
+    tracker: TrackerParams = dataclasses.field(default=TrackerParams(),
+                                               metadata=_doc("the measurement system"))
     mission: MissionSpec = dataclasses.field(metadata=_doc("what the cluster is asked to do"))
     avoidance: AvoidanceParams = dataclasses.field(
         default=AvoidanceParams(), metadata=_doc("potential-field avoidance, the safety layer and the "
                                                  "local-minimum escape"))
     control: ControlParams = dataclasses.field(default=ControlParams(),
                                                metadata=_doc("PID gains and controller settings"))
-    metrics: MetricsParams = dataclasses.field(default=MetricsParams(), metadata=_doc("how the run is scored"))
+    metrics: MetricsParams = dataclasses.field(default=MetricsParams(),
+                                               metadata=_doc("how the run is scored"))
     initial_poses: tuple[tuple[float, float, float], ...] = dataclasses.field(
         metadata=_doc("start poses [x, y, yaw] (m, m, angle), one per robot, robot 1 first"))
     source: str = "<python>"                                 # the file it came from
@@ -259,8 +266,8 @@ class Mission:
         _finite(self, "initial_poses")
         n = self.definition().n_robots
         if len(self.initial_poses) != n or any(len(p) != 3 for p in self.initial_poses):
-            raise ParameterError("initial_poses", f"{n} poses (x, y, yaw), one per robot of the {self.cluster} "
-                                 "cluster", self.initial_poses)
+            raise ParameterError("initial_poses", f"{n} poses (x, y, yaw), one per robot of the "
+                                 f"{self.cluster} cluster", self.initial_poses)
 
     def definition(self) -> ClusterDefinition:
         """The mission's cluster definition (``cs.cluster(cluster, n=cluster_size)``)."""

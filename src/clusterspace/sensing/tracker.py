@@ -41,12 +41,14 @@ class TrackerParams:
                          sign="positive")
     position_noise: float = number(0.05, "m", "standard deviation of the Gaussian noise on each position "
                                    "coordinate", sign="non-negative")
-    heading_noise: float = angle(0.02, "standard deviation of the Gaussian noise on each yaw", sign="non-negative")
+    heading_noise: float = angle(0.02, "standard deviation of the Gaussian noise on each yaw",
+                                 sign="non-negative")
     latency: float = number(0.1, "s", "age of a measurement when the controller receives it; the controller "
                             "compensates it (the target estimate is extrapolated, the robot pose observer "
                             "compares against its estimate of `latency` ago)", sign="non-negative")
     dropout: float = number(0.0, "", "chance that one body's measurement is lost at one tick (independently "
-                            "per body and tick)", sign="non-negative", below=1.0, words="a probability in [0, 1)")
+                            "per body and tick)", sign="non-negative", below=1.0,
+                            words="a probability in [0, 1)")
     stale_timeout: float = number(0.5, "s", "when any robot's or the target's last measurement is older than "
                                   "this, the controller stops the robots (status `stale`)", sign="positive")
 

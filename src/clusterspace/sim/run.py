@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -111,7 +111,7 @@ def _run(batch: _Batch, duration: float | None, progress: Progress | None, recor
                    np.zeros((B, m, 3)), np.zeros((B, m, 3)),
                    loop.record_arrays(B, ticks if recording else 0, n, k), score_model(base, definition), sc)
     generators = [np.random.default_rng(seed) for seed in batch.seeds]
-    t = np.arange(ticks) * dt
+    t = cast(Array, np.arange(ticks) * dt)
     done, failure = 0, None
     try:
         for chunk in range(0, ticks, TABLE_BLOCK):  # the tables of up to TABLE_BLOCK ticks at once
