@@ -17,7 +17,7 @@ import pytest
 import sympy as sp
 
 from clusterspace._jit import JIT
-from clusterspace.clusters import codegen, definition, pair, square, triangle, triangle_leader
+from clusterspace.clusters import codegen, definition, pair, regenerate, square, triangle, triangle_leader
 
 GENERATED = Path(codegen.__file__).parent / "_generated"
 BUILT_IN = {f"{module.__name__.rsplit('.', 1)[1]}.py": module
@@ -26,7 +26,7 @@ BUILT_IN = {f"{module.__name__.rsplit('.', 1)[1]}.py": module
 
 @pytest.fixture(scope="module")
 def regenerated() -> dict[str, str]:
-    return codegen.builtin_modules()
+    return regenerate.builtin_modules()
 
 
 def test_every_generated_module_is_a_built_in(regenerated: dict[str, str]) -> None:
@@ -38,13 +38,13 @@ def test_every_generated_module_is_a_built_in(regenerated: dict[str, str]) -> No
 def test_generated_module_is_up_to_date(filename: str, regenerated: dict[str, str]) -> None:
     committed = (GENERATED / filename).read_bytes()
     assert committed == regenerated[filename].encode(), (
-        f"{filename} is stale: run `python -m clusterspace.clusters.codegen` and commit the result")
+        f"{filename} is stale: run `python -m clusterspace.clusters.regenerate` and commit the result")
 
 
 def test_write_builtin_modules_writes_what_is_committed(tmp_path: Path, regenerated: dict[str, str],
                                                        monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(codegen, "builtin_modules", lambda: regenerated)  # generated once per module
-    written = codegen.write_builtin_modules(tmp_path)
+    monkeypatch.setattr(regenerate, "builtin_modules", lambda: regenerated)  # generated once per module
+    written = regenerate.write_builtin_modules(tmp_path)
     assert sorted(p.name for p in written) == sorted(BUILT_IN)
     for path in written:
         assert path.read_bytes() == (GENERATED / path.name).read_bytes()
