@@ -55,6 +55,10 @@ class RobotParams:
                           "differential drive: unicycle, no lateral velocity, an inner heading loop per "
                           "robot, φi not regulated (paper Sec. II-C). Holonomic: the world velocity is "
                           "applied directly and φi are regulated")
+    radius: float = number(0.26, "m", "radius of the circle that holds each robot's body, about its centre "
+                           "(0.26 m: a Pioneer 3-DX's circumscribed radius); two robots are in contact when "
+                           "their centres are 2·radius apart. Figures and the MCAP scene draw it to scale",
+                           sign="positive")
     max_speed: float = number(1.2, "m/s", "limit on the magnitude of each robot's linear velocity (forward "
                               "and lateral together); also the cap of the avoidance velocity and the bound "
                               "of the formation-preserving scaling", sign="positive")
