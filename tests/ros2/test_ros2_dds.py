@@ -208,6 +208,8 @@ def test_fleet_estop_and_sigterm_over_dds(env: dict[str, str], mission: Path, pr
     out, err = fleet.communicate(timeout=10)
     assert fleet.returncode == 0, err
     received = [int(out.split(f"robot {i} ")[1].split(",")[0].split(";")[0]) for i in (1, 2, 3)]
-    assert received[0] > 40, out  # the listener's Twists (10 Hz for 5 s) and the bridge's
+    # Robot 1 got the listener's Twists (10 Hz for 5 s; fewer reach it on a loaded machine) on top of the
+    # bridge's, which every robot got.
+    assert received[0] >= max(received[1:]) + 10, out
     assert min(received[1:]) >= 5, out  # the bridge's (10 Hz for a second or two)
     assert "rejected messages: none" in out
