@@ -19,8 +19,9 @@ inside r gets the maximal outward command instead, never NaN.
 
 **Local minima (beyond the paper).** A robot inside a detection region that has made little ground
 over ``stall_time`` while it is far from its place in the formation is *stalled*; with ``escape`` it
-gets a velocity at right angles to its avoidance velocity, toward the side of its place, until it is
-free (:func:`stall`). The safety layer that keeps robots out of r is :mod:`clusterspace.safety`.
+follows the field's boundary (its avoidance velocity turned by 90°, toward the side of its place) until
+the way to its place is clear (:func:`stall`). The guarantee that robots stay out of r is the safety filter,
+:mod:`clusterspace.safety`.
 
 Kernels: :func:`push` (one robot, one field), :func:`fields` and :func:`stall` (stages of the
 controller, one episode); :func:`ellipsoidal_distance` and :func:`potential` are also ufuncs over any
@@ -38,13 +39,15 @@ from numpy.typing import NDArray
 
 from clusterspace._jit import elementwise, kernel
 from clusterspace.parameters import ParameterError, flag, number, validate
-from clusterspace.safety import barrier
-from clusterspace.scalars import TINY, hypot, maximum, scale_to
+from clusterspace.scalars import TINY, hypot, maximum, minimum, scale_to
 
 __all__ = ["AvoidanceParams", "FieldModel", "ObstacleField", "avoidance_velocities", "ellipsoidal_distance",
            "field_rows", "fields", "potential", "push", "stall"]
 
 Array = NDArray[np.float64]
+
+#: A push weaker than this fraction of the top speed (pushes that cancel) holds no robot: no escape.
+PUSHED = 0.05
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,18 +75,15 @@ class AvoidanceParams:
 
     target: ObstacleField | None = dataclasses.field(
         default=ObstacleField(detection=1.0, avoidance=0.4),
-        metadata={"doc": "the field around the target; `target: null` switches it (and its safety "
-                         "constraint) off"})
+        metadata={"doc": "the field around the target; `target: null` switches it (and the safety "
+                         "filter's target constraint) off"})
     gain: tuple[float, float] = number((0.5, 0.5), "m²/s", "(k_ax, k_ay), the gains of eqs. 29-30, shared by "
                                        "all fields", sign="non-negative", size=2,
                                        words="two non-negative gains [k_ax, k_ay] (m²/s)")
-    margin: float = number(0.15, "m", "the safety layer keeps d ≥ r + margin (as measured)",
-                           sign="non-negative")
-    barrier_rate: float = number(1.0, "1/s", "how fast the safety layer lets the margin be used up",
-                                 sign="positive")
     robots: ObstacleField | None = dataclasses.field(
-        default=None, metadata={"doc": "a field around every robot that acts on the other robots "
-                                       "(robot-robot avoidance, with its safety constraint); null: off"})
+        default=None, metadata={"doc": "a field around every robot that pushes the other robots "
+                                       "away (nominal robot-robot avoidance; the safety filter keeps bodies "
+                                       "apart either way); null: off"})
     stall_time: float = number(3.0, "s", "how long a robot must make little ground inside a field before it "
                                "counts as stalled", sign="positive")
     stall_fraction: float = number(0.4, "", "a robot is slow when it covered less than this fraction of the "
@@ -112,8 +112,6 @@ class FieldModel(NamedTuple):
     has_robot_field: bool
     gain_x: float
     gain_y: float
-    margin: float
-    barrier_rate: float
     escape: bool
     stall_fraction: float
     stall_distance: float
@@ -187,13 +185,11 @@ def avoidance_velocities(points: Array, center: tuple[float, float], field: Obst
 
 
 @kernel(inline=True)
-def fields(model: FieldModel, max_speed: float, poses: Array, centers: Array, center_velocity: Array,
-           push_out: Array, normal: Array, bound: Array, near: NDArray[np.bool_]) -> bool:
+def fields(model: FieldModel, max_speed: float, poses: Array, centers: Array, push_out: Array,
+           near: NDArray[np.bool_]) -> bool:
     """The avoidance stage of one episode: each robot's summed, capped push ``push_out (n, 2)`` from every
-    field (centres ``(F, 2)``, NaN: not yet seen, ignored) and the robot-robot field, the safety
-    constraints ``normal (n, M, 2)``, ``bound (n, M)`` (:func:`clusterspace.safety.barrier`, on the
-    velocity relative to a moving field: ``n·u >= b + n·v``), and ``near (n,)``: inside the detection region
-    of the target or of an obstacle. Returns whether any robot is near."""
+    field (centres ``(F, 2)``, NaN: not yet seen, ignored) and the robot-robot field, and ``near (n,)``:
+    inside the detection region of the target or of an obstacle. Returns whether any robot is near."""
     n = poses.shape[0]
     count = centers.shape[0]
     avoiding = False
@@ -208,17 +204,12 @@ def fields(model: FieldModel, max_speed: float, poses: Array, centers: Array, ce
             outside = (not (math.isfinite(cx) and math.isfinite(cy))
                        or (ellipsoidal_distance(x, y, cx, cy, nu, xi) >= R
                            and rel0 * rel0 * (1.0 / (nu * nu)) + rel1 * rel1 * (1.0 / (xi * xi)) >= R * R))
-            if outside:  # no push, and an inactive constraint (any unit normal)
-                normal[i, j, 0], normal[i, j, 1] = 1.0, 0.0
-                bound[i, j] = -math.inf
+            if outside:
                 continue
             p0, p1 = push(x, y, cx, cy, R, r, nu, xi, model.gain_x, model.gain_y, max_speed)
             t0 += p0
             t1 += p1
-            n0, n1, b, inside = barrier(x, y, cx, cy, R, r, nu, xi, model.margin, model.barrier_rate)
-            normal[i, j, 0], normal[i, j, 1] = n0, n1
-            bound[i, j] = b + (n0 * center_velocity[j, 0] + n1 * center_velocity[j, 1])
-            near_i = near_i or inside
+            near_i = True
         if model.has_robot_field:
             f = model.robot_field
             r0, r1 = 0.0, 0.0
@@ -229,9 +220,6 @@ def fields(model: FieldModel, max_speed: float, poses: Array, centers: Array, ce
                     p0, p1 = 0.0, 0.0
                 r0 += p0
                 r1 += p1
-                n0, n1, b, _ = barrier(x, y, ox, oy, f[0], f[1], f[2], f[3], model.margin, model.barrier_rate)
-                normal[i, count + other, 0], normal[i, count + other, 1] = n0, n1
-                bound[i, count + other] = -math.inf if other == i else b
             t0 += r0
             t1 += r1
         push_out[i, 0], push_out[i, 1] = scale_to(t0, t1, max_speed)
@@ -242,32 +230,54 @@ def fields(model: FieldModel, max_speed: float, poses: Array, centers: Array, ce
 
 @kernel(inline=True)
 def stall(model: FieldModel, max_speed: float, dt: float, poses: Array, goal: Array, push_in: Array,
-          near: NDArray[np.bool_], trail: Array, index: int, world: Array,
-          stalled: NDArray[np.bool_]) -> bool:
+          near: NDArray[np.bool_], trail: Array, index: int, world: Array, stalled: NDArray[np.bool_],
+          escaping: Array, escape_time: Array) -> bool:
     """Stall detection and escape for one episode. A robot inside a detection region (``near``) whose
     position ``poses (n, 3)`` moved less than ``stall_fraction`` of what its top speed covers in the
     ``trail`` window (``trail (W, n, 2)``: the positions of the last W ticks, the oldest at ``index``; NaN
     until filled) while it is farther than ``stall_distance`` from its place ``goal (3n,)`` (the robot
-    poses of the desired cluster state) is stalled; with ``escape`` its world velocity ``world (n, 3)``
-    gets ``escape_speed · max_speed`` along its push ``push_in (n, 2)`` turned by ±90°, toward the side
-    of its place. Stores the positions in the trail; writes ``stalled (n,)``; returns whether any is."""
+    poses of the desired cluster state) is stalled.
+
+    With ``escape``, a stalled robot slides round the field that holds it: its world velocity
+    ``world (n, 3)`` loses any component against its push ``push_in (n, 2)`` (into the obstacle) and gains
+    ``escape_speed · max_speed`` along the push turned by ±90°, toward the side of its place. The side is chosen
+    once, when the escape starts, and kept in ``escaping (n,)`` (+1 / −1; 0: not escaping) until the robot
+    is out of every detection region or the way to its place no longer runs against the push — so the
+    robot goes round the obstacle rather than turning back and forth; a robot that made less than half the
+    ground of its escape speed over a whole stall window of escaping (``escape_time (n,)``, s, on this side)
+    has no way round on that side (another region or robot closes it) and turns to the other. Stores the positions in the trail;
+    writes ``stalled (n,)``; returns whether any robot is stalled."""
     window = trail.shape[0]
     any_stalled = False
     speed = model.escape_speed * max_speed
     for i in range(poses.shape[0]):
         g0, g1 = goal[3 * i] - poses[i, 0], goal[3 * i + 1] - poses[i, 1]
+        ground = hypot(poses[i, 0] - trail[index, i, 0], poses[i, 1] - trail[index, i, 1])  # NaN: not yet
         stalled[i] = False
         if near[i]:  # goal is current only when some robot is near
-            ground = hypot(poses[i, 0] - trail[index, i, 0], poses[i, 1] - trail[index, i, 1])
             slow = ground < model.stall_fraction * max_speed * window * dt
             stalled[i] = slow and hypot(g0, g1) > model.stall_distance
         trail[index, i, 0], trail[index, i, 1] = poses[i, 0], poses[i, 1]
         any_stalled = any_stalled or stalled[i]
-        if stalled[i] and model.escape:
-            tx, ty = -push_in[i, 1], push_in[i, 0]
-            along = tx * g0 + ty * g1
-            side = 1.0 if along > 0 else (-1.0 if along < 0 else (1.0 if along == 0 else along))
-            length = maximum(hypot(tx, ty), TINY)
-            world[i, 0] += speed * side * tx / length
-            world[i, 1] += speed * side * ty / length
+        if not model.escape:
+            continue
+        p0, p1 = push_in[i, 0], push_in[i, 1]
+        length = hypot(p0, p1)
+        # Held only where the pushes do not cancel, and while the way to its place runs against the push.
+        held = near[i] and length > PUSHED * max_speed and p0 * g0 + p1 * g1 < 0.0
+        if not held:
+            escaping[i], escape_time[i] = 0.0, 0.0
+        elif stalled[i] and escaping[i] == 0.0:
+            along = -p1 * g0 + p0 * g1  # the push turned +90°, along the way to its place
+            escaping[i], escape_time[i] = (1.0 if along >= 0.0 else -1.0), 0.0
+        elif escape_time[i] >= window * dt and ground < 0.5 * speed * window * dt:
+            escaping[i], escape_time[i] = -escaping[i], 0.0  # no way round on this side: the other side
+        if escaping[i] != 0.0:
+            escape_time[i] += dt
+            # Slide round the obstacle: no velocity into it, and the escape speed along its boundary.
+            n0, n1 = p0 / length, p1 / length
+            inward = minimum(world[i, 0] * n0 + world[i, 1] * n1, 0.0)
+            side = escaping[i]
+            world[i, 0] += -inward * n0 - speed * side * n1
+            world[i, 1] += -inward * n1 + speed * side * n0
     return any_stalled

@@ -1,92 +1,551 @@
-"""The safety layer: discrete barrier constraints that keep every robot out of the avoidance regions.
+"""The safety filter: the smallest change to every robot's command that keeps bodies apart and robots out of
+avoidance regions, for all robots jointly, every tick.
 
-The potential field of :mod:`clusterspace.avoidance` shapes the paths but cannot guarantee that a robot
-never enters an avoidance region r when its measured position is noisy and late. Near each field, a
-robot's velocity u must satisfy ``n · u >= b`` (:func:`barrier`): ``n`` the outward normal of the
-ellipsoidal distance d and ``b = -rate · (d - r - margin) / |∇d|``, so the margin above ``r + margin``
-can shrink at most exponentially, at ``rate`` (1/s); inside ``r + margin`` the bound is positive and asks
-the robot to move out. A moving field's constraint is on the relative velocity (the caller adds
-``n · v_field`` to b).
+The potential field of :mod:`clusterspace.avoidance` shapes the paths; this filter is the guarantee. After the
+cluster controller has formed each robot's body command ``(v, v_lateral, ω)`` (within its speed and turn
+limits), :func:`filter_commands` solves, for one episode,
 
-Holonomic robots are pushed back into every half-plane (:func:`project`); a differential-drive robot
-moves along its heading h, so it meets ``v (h·n) >= b`` by limiting its forward speed v
-(:func:`forward_speed`). See ``docs/avoidance.md``.
+    minimise  Σ_i ‖ṗ_i − ṗ_i,nominal‖²   subject to every barrier constraint and every robot's limits,
+
+where ``p_i`` is the point the filter steers: a differential-drive robot's point ``offset`` ahead of its axle
+(``ṗ = v h + offset·ω h⊥``, one-to-one with ``(v, ω)``: the unicycle's near-identity map), a holonomic
+robot's centre (``ṗ`` its world velocity). In the body frame every robot limit is a bound on the decision
+variables ``z_i`` (differential drive ``(v, offset·ω)``, holonomic ``(v_forward, v_lateral)``): speed and
+turn rate, and the acceleration limits around the velocity the robot is expected to have now (the robots'
+own limit model, :func:`clusterspace.robots.limit_commands`, applied to the commands sent), so the solution
+is a velocity the robot reaches within the tick.
+
+**Barrier constraints** (:func:`barrier_bound`). For a robot and another body — another robot (its own
+point), an obstacle's or the target's avoidance region (moving with its estimated velocity) — with ``δ`` the
+distance left before contact (m) and ``s`` the speed at which it closes (m/s), the safe set is
+``H = sqrt(2 κ a δ) − s ≥ 0``: the pair can still stop, braking at the fraction κ (``deceleration``) of the
+deceleration ``a`` the robots have along the line between them (two robots brake together, an obstacle does
+not). Each tick asks ``H(k+1) ≥ (1 − λ) H(k)`` (discrete-time barrier, ``λ = rate·dt``), with the distance at
+the next tick bounded by the closing speed now and the robots' acceleration. That is one linear
+constraint on the closing speed at the next tick, ``s' ≤ s*``. Contact distances: two robot bodies
+``2·radius`` apart (plus twice the offset of the steered points, plus ``margin``); a robot *centre* and the
+boundary of an avoidance region r, as in the paper (plus the offset and ``margin``). ``margin`` covers the
+error of the estimated positions; elliptical fields use their first-order distance to the boundary.
+
+**Solver** (:func:`solve`): the dual active-set method of Goldfarb and Idnani for a strictly convex QP whose
+Hessian is the identity: start from the nominal command (the unconstrained optimum), add the most violated
+constraint, step along its projection onto the null space of the active ones, drop constraints whose
+multipliers reach zero. It ends at the exact optimum in finitely many steps, or proves the constraints
+infeasible. Then no command within the robots' limits is safe: the tick is ``unsafe``
+(:data:`clusterspace.status.UNSAFE`) and the filter returns the command that violates the barrier
+constraints least (all relaxed by the smallest common amount that a command within the limits meets, found by
+bisection; braking meets them at some relaxation, so there is one), never a halt that would leave the robots
+stuck. A command that already satisfies every barrier constraint (as the robot
+will execute it) is returned unchanged. Nothing here allocates, and nothing returns NaN: coincident robots
+and a robot on an obstacle's centre get a fixed direction.
+
+See ``docs/safety.md`` for the guarantee, its assumptions and the study that measures it.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace._jit import kernel
-from clusterspace.scalars import TINY, clip, hypot, maximum, minimum
+from clusterspace.parameters import flag, number, validate
+from clusterspace.robots import Limits, limit_commands
+from clusterspace.scalars import clip, copy2, hypot, maximum, minimum
 
-__all__ = ["PARALLEL", "PROJECTION_PASSES", "barrier", "forward_speed", "project"]
+__all__ = ["FILTERED", "INFEASIBLE", "NOMINAL", "SafetyModel", "SafetyParams", "Workspace", "barrier_bound",
+           "filter_commands", "row_count", "safety_model", "solve", "workspace"]
 
 Array = NDArray[np.float64]
+Ints = NDArray[np.int64]
+Bools = NDArray[np.bool_]
 
-#: Passes of the projection of a holonomic robot's velocity onto its half-planes.
-PROJECTION_PASSES = 3
-#: |h·n| at or below this: the heading is parallel to a constraint's boundary.
-PARALLEL = 1e-6
+#: What :func:`filter_commands` did: the nominal command was safe / it was changed / no safe one existed.
+NOMINAL, FILTERED, INFEASIBLE = 0, 1, 2
+#: A constraint violated by less than this (m/s, relative to its size) counts as satisfied.
+TOLERANCE = 1e-9
+#: The solver's directions and multipliers below this are zero.
+EPSILON = 1e-12
+#: Halvings of the relaxation when no command is safe (:func:`_relax`).
+RELAX_STEPS = 12
+#: cos(π/8): an octagon inscribed in a circle (a holonomic robot's speed and acceleration limits).
+OCTAGON = math.cos(math.pi / 8.0)
+
+
+@dataclasses.dataclass(frozen=True)
+class SafetyParams:
+    """The safety filter of a mission."""
+
+    enabled: bool = flag(True, "run the safety filter on every command (robots keep out of the avoidance "
+                         "regions of obstacles and the target and, with `robots`, out of each other)")
+    robots: bool = flag(True, "keep the robots' bodies (`robots.radius`) apart")
+    margin: float = number(0.1, "m", "extra clearance on every constraint, for the error of the estimated "
+                           "positions", sign="non-negative", high=10.0)
+    offset: float = number(0.1, "m", "differential drive: the filter steers the point this far ahead of the "
+                           "axle, whose velocity (v, ω) sets one-to-one", sign="positive", high=1.0)
+    rate: float = number(2.0, "1/s", "how fast the barrier lets a pair's stopping margin be used up "
+                         "(at most one control period's worth per tick)", sign="positive")
+    deceleration: float = number(0.5, "", "the fraction of the robots' acceleration limit the barrier counts "
+                                 "on for braking; the rest is slack for the discrete time steps",
+                                 sign="positive", below=1.0)
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+class SafetyModel(NamedTuple):
+    """The kernels' view of :class:`SafetyParams` and the robots' bodies."""
+
+    enabled: bool
+    robots: bool
+    radius: float        # m, robot body radius
+    margin: float        # m
+    offset: float        # m, the steered point ahead of the axle (0: holonomic, the centre)
+    decay: float         # λ = min(1, rate·dt), per tick
+    deceleration: float  # κ
+    braking: float       # m/s², the deceleration one robot has along any line (the acceleration limit)
+
+
+def safety_model(params: SafetyParams, radius: float, limits: Limits, dt: float) -> SafetyModel:
+    """The kernels' model of ``params`` for robots of body ``radius`` (m) and ``limits``, at period ``dt``."""
+    braking = limits.max_acceleration * (OCTAGON if limits.holonomic else 1.0)
+    return SafetyModel(params.enabled, params.robots, radius, params.margin,
+                       0.0 if limits.holonomic else params.offset, min(1.0, params.rate * dt),
+                       params.deceleration, braking)
+
+
+def row_count(n: int, fields: int, robots: bool, holonomic: bool) -> int:
+    """The most constraints of one episode: robot pairs, robots × fields, and each robot's limit rows."""
+    return (n * (n - 1) // 2 if robots else 0) + n * fields + n * (8 if holonomic else 4)
+
+
+class Workspace(NamedTuple):
+    """The filter's scratch, per episode (leading axis B); m = :func:`row_count`, nv = 2n."""
+
+    rows: Array          # (B, m, nv) constraint normals: rows · z ≥ lower
+    lower: Array         # (B, m)
+    barrier: Array       # (B, m) the barrier rows' own bounds, while they are relaxed
+    brake: Array         # (B, nv) the braking command as z
+    nominal: Array       # (B, nv) the nominal command as z
+    z: Array             # (B, nv) the solution
+    reach: Array         # (B, n, 3) the velocity each robot reaches under the nominal command
+    active: Ints         # (B, nv) the active constraints' rows
+    is_active: Bools     # (B, m)
+    multiplier: Array    # (B, nv)
+    gram: Array          # (B, nv, nv)
+    direction: Array     # (B, nv)
+    dual: Array          # (B, nv)
+    work: Array          # (B, nv)
+
+
+def workspace(batch: int, n: int, rows: int) -> Workspace:
+    """Scratch for ``batch`` episodes of ``n`` robots and at most ``rows`` constraints."""
+    nv = 2 * n
+    return Workspace(rows=np.zeros((batch, rows, nv)), lower=np.zeros((batch, rows)),
+                     barrier=np.zeros((batch, rows)), brake=np.zeros((batch, nv)),
+                     nominal=np.zeros((batch, nv)), z=np.zeros((batch, nv)), reach=np.zeros((batch, n, 3)),
+                     active=np.zeros((batch, nv), dtype=np.int64), is_active=np.zeros((batch, rows), dtype=bool),
+                     multiplier=np.zeros((batch, nv)), gram=np.zeros((batch, nv, nv)),
+                     direction=np.zeros((batch, nv)), dual=np.zeros((batch, nv)), work=np.zeros((batch, nv)))
+
+
+# -- the barrier ------------------------------------------------------------------------------------
+
+@kernel()
+def barrier_bound(gap: float, closing: float, braking: float, model: SafetyModel, dt: float) -> float:
+    """``s*``: the largest closing speed (m/s) at the next tick of a pair ``gap`` m from contact, closing at
+    ``closing`` m/s now, that can brake at ``braking`` m/s² together (see the module doc).
+
+    Outside contact, ``H = sqrt(2κa·gap) − s`` must decay at most by the factor ``1 − λ``:
+    ``s* = sqrt(2κa·gap') − (1 − λ) H`` with ``gap' = gap − dt·s − a·dt²`` (the gap at the next tick is at
+    least that, whatever the robots do within their acceleration). At or inside contact, the pair must
+    open at ``rate·|gap|`` (at least), or close no faster than it does now, decayed."""
+    k = 2.0 * model.deceleration * braking
+    if gap >= 0.0:
+        h = math.sqrt(k * gap) - closing
+        ahead = gap - dt * closing - braking * dt * dt
+        return math.sqrt(k * maximum(ahead, 0.0)) - (1.0 - model.decay) * h
+    return minimum((1.0 - model.decay) * closing, model.decay * gap / dt)
 
 
 @kernel()
-def barrier(x: float, y: float, cx: float, cy: float, R: float, r: float, nu: float, xi: float, margin: float,
-            rate: float) -> tuple[float, float, float, bool]:
-    """The constraint of a robot at ``(x, y)`` near a field ``(R, r, ν, ξ)`` at ``(cx, cy)``: the unit outward
-    normal ``(n0, n1)`` of the ellipsoidal distance, the bound ``b`` (``-inf`` outside the detection radius:
-    no constraint) and whether the robot is inside the detection radius."""
-    s0, s1 = 1.0 / (nu * nu), 1.0 / (xi * xi)
-    rel0, rel1 = x - cx, y - cy
-    dx, dy = rel0 / nu, rel1 / xi
-    d = math.sqrt(dx * dx + dy * dy)
-    dd = maximum(d, 1e-12)
-    g0, g1 = rel0 * s0 / dd, rel1 * s1 / dd          # ∇d
-    gnorm = hypot(g0, g1)
-    if gnorm > 0:
-        n0, n1 = g0 / maximum(gnorm, TINY), g1 / maximum(gnorm, TINY)
-    else:
-        n0, n1 = 1.0, 0.0
-    bound = -rate * (d - r - margin) / maximum(gnorm, 1e-12)
-    inside = d < R
-    return n0, n1, (bound if inside else -math.inf), inside
+def _frame(poses: Array, velocity: Array, i: int, offset: float, dt: float) -> tuple[float, float, float, float]:
+    """The steered point of robot ``i`` now and its heading at the end of the tick, ``(px, py, cos θ', sin θ')``
+    with ``θ' = θ + ω dt`` (ω the yaw rate it is expected to have: the velocity of the steered point turns
+    with the robot, and the constraint is on that velocity at the next tick)."""
+    theta = poses[i, 2]
+    ahead = theta + velocity[i, 2] * dt
+    return (poses[i, 0] + offset * math.cos(theta), poses[i, 1] + offset * math.sin(theta), math.cos(ahead),
+            math.sin(ahead))
 
 
 @kernel()
-def forward_speed(v: float, cos: float, sin: float, normal: Array, bound: Array) -> float:
-    """The forward speed ``v`` of a differential-drive robot heading ``(cos θ, sin θ)`` clipped so that
-    every constraint ``v (h·n_j) >= b_j`` of ``normal (M, 2)``, ``bound (M,)`` holds; 0 when none can
-    (a constraint parallel to the heading with a positive bound, or conflicting ones)."""
-    lower, upper = -math.inf, math.inf
-    blocked = False
-    for j in range(bound.size):
-        hn = cos * normal[j, 0] + sin * normal[j, 1]
-        ratio = bound[j] / (hn if abs(hn) > PARALLEL else 1.0)
-        if hn > PARALLEL:
-            lower = maximum(lower, ratio)
-        if hn < -PARALLEL:
-            upper = minimum(upper, ratio)
-        if abs(hn) <= PARALLEL and bound[j] > 0:
-            blocked = True
-    if blocked or lower > upper:
-        return 0.0
-    return clip(v, lower, upper)
+def _point_velocity(z: Array, i: int, c: float, s: float) -> tuple[float, float]:
+    """The world velocity of robot ``i``'s steered point from its decision variables ``z[2i:2i+2]``."""
+    return z[2 * i] * c - z[2 * i + 1] * s, z[2 * i] * s + z[2 * i + 1] * c
 
 
 @kernel()
-def project(world: Array, normal: Array, bound: Array) -> None:
-    """Holonomic robots: push each world velocity ``world (n, 3)`` back into its half-planes
-    ``n·u >= b`` (:data:`PROJECTION_PASSES` passes of adding every violated constraint's shortfall)."""
-    for _ in range(PROJECTION_PASSES):
-        for i in range(world.shape[0]):
-            c0, c1 = 0.0, 0.0
-            for j in range(bound.shape[1]):
-                along = normal[i, j, 0] * world[i, 0] + normal[i, j, 1] * world[i, 1]
-                lack = maximum(bound[i, j] - along, 0.0)
-                c0 += lack * normal[i, j, 0]
-                c1 += lack * normal[i, j, 1]
-            world[i, 0] += c0
-            world[i, 1] += c1
+def _to_z(body: Array, z: Array, offset: float, holonomic: bool) -> None:
+    """Body commands ``(n, 3)`` as decision variables ``z (2n,)``."""
+    for i in range(body.shape[0]):
+        z[2 * i] = body[i, 0]
+        z[2 * i + 1] = body[i, 1] if holonomic else offset * body[i, 2]
+
+
+@kernel()
+def _set_row(rows: Array, m: int, i: int, n0: float, n1: float, c: float, s: float, sign: float) -> None:
+    """Add ``sign · n·ṗ_i`` of robot ``i`` (heading ``(c, s)``) to row ``m``."""
+    rows[m, 2 * i] += sign * (n0 * c + n1 * s)
+    rows[m, 2 * i + 1] += sign * (-n0 * s + n1 * c)
+
+
+@kernel()
+def _clear_row(rows: Array, m: int) -> None:
+    for j in range(rows.shape[1]):
+        rows[m, j] = 0.0
+
+
+@kernel()
+def _speed_bound(offset: float, limits: Limits) -> float:
+    """The fastest a robot's steered point moves (m/s)."""
+    if limits.holonomic:
+        return limits.max_speed
+    return hypot(limits.max_speed, offset * limits.max_turn_rate)
+
+
+@kernel()
+def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, velocity: Array,
+                 centers: Array, center_velocity: Array, fields: Array, rows: Array, lower: Array,
+                 z: Array) -> int:
+    """The barrier constraints of one episode that can bind this tick, as rows ``rows[:m] · z ≥ lower[:m]``;
+    returns m. ``poses (n, 3)`` are the estimated poses (NaN: unknown, no constraint), ``velocity (n, 3)``
+    the body velocities the robots are expected to have now, ``centers (F, 2)``, ``center_velocity (F, 2)``
+    and ``fields (F, 4)`` the avoidance regions (NaN centre: not seen yet). ``z`` is scratch."""
+    n = poses.shape[0]
+    offset = model.offset
+    _to_z(velocity, z, offset, limits.holonomic)
+    fastest = _speed_bound(offset, limits)
+    m = 0
+    if model.robots:
+        contact = 2.0 * (model.radius + offset) + model.margin
+        for i in range(n):
+            xi, yi, ci, si = _frame(poses, velocity, i, offset, dt)
+            if not (math.isfinite(xi) and math.isfinite(yi)):
+                continue
+            vi0, vi1 = _point_velocity(z, i, ci, si)
+            for j in range(i + 1, n):
+                xj, yj, cj, sj = _frame(poses, velocity, j, offset, dt)
+                if not (math.isfinite(xj) and math.isfinite(yj)):
+                    continue
+                vj0, vj1 = _point_velocity(z, j, cj, sj)
+                r0, r1 = xi - xj, yi - yj
+                distance = hypot(r0, r1)
+                if distance > 1e-9:
+                    n0, n1 = r0 / distance, r1 / distance
+                else:  # coincident: a fixed direction, never NaN
+                    n0, n1 = 1.0, 0.0
+                closing = -(n0 * (vi0 - vj0) + n1 * (vi1 - vj1))
+                bound = barrier_bound(distance - contact, closing, 2.0 * model.braking, model, dt)
+                if bound >= 2.0 * fastest:  # cannot bind
+                    continue
+                _clear_row(rows, m)
+                _set_row(rows, m, i, n0, n1, ci, si, 1.0)
+                _set_row(rows, m, j, n0, n1, cj, sj, -1.0)
+                lower[m] = -bound
+                m += 1
+    for f in range(centers.shape[0]):
+        cx, cy = centers[f, 0], centers[f, 1]
+        if not (math.isfinite(cx) and math.isfinite(cy)):
+            continue
+        wx, wy = center_velocity[f, 0], center_velocity[f, 1]
+        r, nu, xi_ = fields[f, 1], fields[f, 2], fields[f, 3]
+        widen = (offset + model.margin) / minimum(nu, xi_)
+        for i in range(n):
+            x, y, c, s = _frame(poses, velocity, i, offset, dt)
+            if not (math.isfinite(x) and math.isfinite(y)):
+                continue
+            rel0, rel1 = x - cx, y - cy
+            d = math.sqrt((rel0 / nu) ** 2 + (rel1 / xi_) ** 2)
+            g0, g1 = rel0 / (nu * nu), rel1 / (xi_ * xi_)       # d·∇d
+            size = hypot(g0, g1)
+            if d > 1e-12 and size > 1e-300:
+                n0, n1 = g0 / size, g1 / size
+                gap = (d - r - widen) * d / size                 # (d − r')/|∇d|
+            else:  # on the centre: a fixed direction
+                n0, n1 = 1.0, 0.0
+                gap = -(r + widen) * minimum(nu, xi_)
+            v0, v1 = _point_velocity(z, i, c, s)
+            closing = -(n0 * (v0 - wx) + n1 * (v1 - wy))
+            bound = barrier_bound(gap, closing, model.braking, model, dt)
+            if bound >= fastest + hypot(wx, wy):
+                continue
+            _clear_row(rows, m)
+            _set_row(rows, m, i, n0, n1, c, s, 1.0)
+            lower[m] = n0 * wx + n1 * wy - bound
+            m += 1
+    return m
+
+
+@kernel()
+def _limit_row(rows: Array, lower: Array, m: int, i: int, d0: float, d1: float, lo: float, hi: float) -> int:
+    """``lo ≤ d·z_i ≤ hi`` as two rows from row ``m``; returns the next free row."""
+    _clear_row(rows, m)
+    rows[m, 2 * i], rows[m, 2 * i + 1] = d0, d1
+    lower[m] = lo
+    _clear_row(rows, m + 1)
+    rows[m + 1, 2 * i], rows[m + 1, 2 * i + 1] = -d0, -d1
+    lower[m + 1] = -hi
+    return m + 2
+
+
+@kernel()
+def limit_rows(model: SafetyModel, limits: Limits, dt: float, velocity: Array, rows: Array, lower: Array,
+               m: int) -> int:
+    """Each robot's speed, turn-rate and acceleration limits around its velocity now ``velocity (n, 3)``, as
+    rows from ``m``; returns the count. Differential drive: exact bounds on v and offset·ω (v ≥ 0 without
+    ``allow_reverse``). Holonomic: inscribed octagons of the speed and acceleration circles (never tighter
+    than the velocity now, so braking is always feasible)."""
+    step, turn = limits.max_acceleration * dt, limits.max_angular_acceleration * dt
+    for i in range(velocity.shape[0]):
+        v0, v1, w = velocity[i, 0], velocity[i, 1], velocity[i, 2]
+        if limits.holonomic:
+            for k in range(4):
+                d0, d1 = math.cos(k * math.pi / 4.0), math.sin(k * math.pi / 4.0)
+                along = d0 * v0 + d1 * v1
+                top = maximum(OCTAGON * limits.max_speed, abs(along))
+                reach = OCTAGON * step
+                m = _limit_row(rows, lower, m, i, d0, d1, maximum(-top, along - reach),
+                               minimum(top, along + reach))
+        else:
+            slowest = -limits.max_speed if limits.allow_reverse else minimum(0.0, v0)
+            m = _limit_row(rows, lower, m, i, 1.0, 0.0, maximum(slowest, v0 - step),
+                           minimum(limits.max_speed, v0 + step))
+            o = model.offset
+            m = _limit_row(rows, lower, m, i, 0.0, 1.0, o * maximum(-limits.max_turn_rate, w - turn),
+                           o * minimum(limits.max_turn_rate, w + turn))
+    return m
+
+
+# -- the solver -------------------------------------------------------------------------------------
+
+@kernel()
+def _violation(rows: Array, lower: Array, k: int, z: Array) -> float:
+    """How much row ``k`` is violated at ``z`` (≤ 0: satisfied)."""
+    along = 0.0
+    for j in range(z.shape[0]):
+        along += rows[k, j] * z[j]
+    return lower[k] - along
+
+
+@kernel()
+def _cholesky_solve(gram: Array, q: int, rhs: Array, out: Array) -> bool:
+    """Solve ``gram[:q, :q] x = rhs[:q]`` in place of a Cholesky factor of ``gram`` (overwritten); returns
+    False if it is not positive definite."""
+    for j in range(q):
+        total = gram[j, j]
+        for k in range(j):
+            total -= gram[j, k] * gram[j, k]
+        if total <= EPSILON:
+            return False
+        gram[j, j] = math.sqrt(total)
+        for i in range(j + 1, q):
+            acc = gram[i, j]
+            for k in range(j):
+                acc -= gram[i, k] * gram[j, k]
+            gram[i, j] = acc / gram[j, j]
+    for i in range(q):  # forward: L y = rhs
+        acc = rhs[i]
+        for k in range(i):
+            acc -= gram[i, k] * out[k]
+        out[i] = acc / gram[i, i]
+    for i in range(q - 1, -1, -1):  # back: Lᵀ x = y
+        acc = out[i]
+        for k in range(i + 1, q):
+            acc -= gram[k, i] * out[k]
+        out[i] = acc / gram[i, i]
+    return True
+
+
+@kernel()
+def _directions(rows: Array, active: Ints, q: int, p: int, gram: Array, direction: Array, dual: Array,
+                work: Array) -> bool:
+    """For the active rows ``N`` and the new row ``a = rows[p]``: ``dual = (NᵀN)⁻¹ Nᵀ a`` and the primal
+    direction ``direction = a − N dual`` (``a`` projected onto the null space of the active rows). False
+    when the active rows are numerically dependent."""
+    nv = rows.shape[1]
+    for i in range(q):
+        ai = active[i]
+        for j in range(i + 1):
+            aj = active[j]
+            acc = 0.0
+            for c in range(nv):
+                acc += rows[ai, c] * rows[aj, c]
+            gram[i, j] = acc
+            gram[j, i] = acc
+        acc = 0.0
+        for c in range(nv):
+            acc += rows[ai, c] * rows[p, c]
+        work[i] = acc
+    if q and not _cholesky_solve(gram, q, work, dual):
+        return False
+    for c in range(nv):
+        direction[c] = rows[p, c]
+    for i in range(q):
+        for c in range(nv):
+            direction[c] -= dual[i] * rows[active[i], c]
+    return True
+
+
+@kernel()
+def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, b: int) -> bool:
+    """The point ``ws.z[b]`` nearest ``nominal`` with ``rows[:m] · z ≥ lower[:m]`` (Goldfarb-Idnani dual
+    active set, identity Hessian); returns False when the rows are infeasible (``z`` is then the last
+    iterate)."""
+    z, active, is_active, mu = ws.z[b], ws.active[b], ws.is_active[b], ws.multiplier[b]
+    gram, direction, dual, work = ws.gram[b], ws.direction[b], ws.dual[b], ws.work[b]
+    nv = z.shape[0]
+    for c in range(nv):
+        z[c] = nominal[c]
+    for k in range(m):
+        is_active[k] = False
+    q = 0
+    for _ in range(4 * m + 8):
+        p, worst = -1, 0.0
+        for k in range(m):  # the most violated row, by distance
+            gap = _violation(rows, lower, k, z)
+            if is_active[k] or not gap > TOLERANCE * (1.0 + abs(lower[k])):
+                continue
+            size = 0.0
+            for c in range(nv):
+                size += rows[k, c] * rows[k, c]
+            distance = gap / maximum(math.sqrt(size), EPSILON)
+            if distance > worst:
+                p, worst = k, distance
+        if p < 0:
+            return True
+        added = 0.0  # the new row's multiplier
+        joined = False
+        for _inner in range(nv + 2):
+            if not _directions(rows, active, q, p, gram, direction, dual, work):
+                return False
+            along = 0.0
+            for c in range(nv):
+                along += direction[c] * direction[c]
+            full = _violation(rows, lower, p, z) / along if along > EPSILON else math.inf
+            partial, drop = math.inf, -1
+            for i in range(q):
+                if dual[i] > EPSILON and mu[i] / dual[i] < partial:
+                    partial, drop = mu[i] / dual[i], i
+            step = minimum(full, partial)
+            if not math.isfinite(step):
+                return False  # no direction and nothing to drop: infeasible
+            if math.isfinite(full):
+                for c in range(nv):
+                    z[c] += step * direction[c]
+            for i in range(q):
+                mu[i] -= step * dual[i]
+            added += step
+            if step == full:  # the row is satisfied with equality: it joins the active set
+                active[q], mu[q] = p, added
+                is_active[p] = True
+                q += 1
+                joined = True
+                break
+            is_active[active[drop]] = False  # a multiplier reached zero: that row leaves
+            for i in range(drop, q - 1):
+                active[i], mu[i] = active[i + 1], mu[i + 1]
+            q -= 1
+        if not joined:
+            return False
+    return False
+
+
+@kernel()
+def _brake(velocity: Array, body: Array, limits: Limits, dt: float) -> None:
+    """``body (n, 3)``: every robot's velocity ``velocity (n, 3)`` brought toward zero as fast as its limits
+    allow within the tick (a holonomic robot's linear step by the inscribed octagon's reach, as in
+    :func:`limit_rows`)."""
+    step = limits.max_acceleration * dt * (OCTAGON if limits.holonomic else 1.0)
+    turn = limits.max_angular_acceleration * dt
+    for i in range(velocity.shape[0]):
+        v0, v1 = velocity[i, 0], velocity[i, 1]
+        size = hypot(v0, v1)
+        keep = maximum(size - step, 0.0) / size if size > 0.0 else 0.0
+        body[i, 0], body[i, 1] = keep * v0, keep * v1
+        body[i, 2] = velocity[i, 2] - clip(velocity[i, 2], -turn, turn)
+
+
+@kernel()
+def _relax(rows: Array, lower: Array, m: int, total: int, nominal: Array, velocity: Array, model: SafetyModel,
+           limits: Limits, dt: float, ws: Workspace, b: int) -> bool:
+    """No command meets every constraint: relax the barrier rows ``[:m]`` by the least common amount (m/s,
+    to :data:`RELAX_STEPS` halvings) that a command within the limits meets, and solve with it. Braking
+    meets the barrier rows relaxed by their largest violation there, so that amount is the bisection's
+    start. Returns whether ``ws.z[b]`` holds the relaxed solution."""
+    barrier, brake = ws.barrier[b], ws.brake[b]
+    for k in range(m):
+        barrier[k] = lower[k]
+    _brake(velocity, ws.reach[b], limits, dt)
+    _to_z(ws.reach[b], brake, model.offset, limits.holonomic)
+    high = 0.0
+    for k in range(m):
+        high = maximum(high, _violation(rows, lower, k, brake))
+    high = high + TOLERANCE
+    low = 0.0
+    for _ in range(RELAX_STEPS):
+        middle = 0.5 * (low + high)
+        for k in range(m):
+            lower[k] = barrier[k] - middle
+        if solve(rows, lower, total, nominal, ws, b):
+            high = middle
+        else:
+            low = middle
+    for k in range(m):
+        lower[k] = barrier[k] - high
+    return solve(rows, lower, total, nominal, ws, b)
+
+
+# -- the stage --------------------------------------------------------------------------------------
+
+@kernel(inline=True)
+def filter_commands(model: SafetyModel, limits: Limits, dt: float, poses: Array, velocity: Array,
+                    body: Array, centers: Array, center_velocity: Array, fields: Array, ws: Workspace,
+                    b: int) -> int:
+    """The safety filter of episode ``b``: ``body (n, 3)``, the nominal body commands, is replaced in place
+    by the nearest safe ones (see the module doc); ``velocity (n, 3)`` is the velocity the robots are
+    expected to have now. Returns :data:`NOMINAL`, :data:`FILTERED` or :data:`INFEASIBLE` (the robots then
+    brake as hard as their limits allow)."""
+    if not model.enabled:
+        return NOMINAL
+    rows, lower, z, reach = ws.rows[b], ws.lower[b], ws.z[b], ws.reach[b]
+    m = barrier_rows(model, limits, dt, poses, velocity, centers, center_velocity, fields, rows, lower, z)
+    if m == 0:
+        return NOMINAL
+    copy2(reach, velocity)  # what the robots reach this tick under the nominal command
+    limit_commands(body, reach, limits, dt)
+    _to_z(reach, z, model.offset, limits.holonomic)
+    safe = True
+    for k in range(m):
+        safe = safe and _violation(rows, lower, k, z) <= TOLERANCE * (1.0 + abs(lower[k]))
+    if safe:
+        return NOMINAL
+    nominal = ws.nominal[b]
+    _to_z(body, nominal, model.offset, limits.holonomic)
+    total = limit_rows(model, limits, dt, velocity, rows, lower, m)
+    outcome = FILTERED
+    if not solve(rows, lower, total, nominal, ws, b):
+        outcome = INFEASIBLE
+        if not _relax(rows, lower, m, total, nominal, velocity, model, limits, dt, ws, b):
+            _brake(velocity, body, limits, dt)
+            return INFEASIBLE
+    for i in range(body.shape[0]):
+        body[i, 0] = z[2 * i]
+        if limits.holonomic:
+            body[i, 1] = z[2 * i + 1]
+        else:
+            body[i, 2] = z[2 * i + 1] / model.offset
+    return outcome

@@ -11,12 +11,14 @@ Measurements in, robot commands out. :func:`step` runs, for one episode ``b`` of
 4. the profile manager (:func:`clusterspace.missions.profiles.desired`, Table I) and :func:`errors`;
 5. the PID (:func:`clusterspace.control.pid.pid`), frozen while saturated or avoiding;
 6. :func:`robot_velocities` — the inverse Jacobian, scaled down near singularities (κ_F);
-7. :func:`centers` and :func:`clusterspace.avoidance.fields` — the eq. 27-30 pushes and the safety
-   constraints;
+7. :func:`centers` and :func:`clusterspace.avoidance.fields` — the eq. 27-30 pushes;
 8. :func:`saturate` — one scale for the whole cluster command, so the formation is preserved;
 9. :func:`clusterspace.avoidance.stall` — local-minimum detection and escape;
-10. :func:`commands` — the safety layer, the inner heading loop and the robots' limits;
-11. :func:`halt` — zero commands when the measurements are stale or the configuration singular.
+10. :func:`commands` — the inner heading loop and the robots' speed and turn limits;
+11. :func:`clusterspace.safety.filter_commands` — the joint safety filter (bodies apart, robots out of the
+    avoidance regions, within the robots' limits);
+12. :func:`halt` — zero commands when the measurements are stale or the configuration singular; then the
+    velocity each robot is expected to reach (its limits applied to the command) for the next tick.
 
 :class:`Model` holds what is constant over a run, :class:`State` what the controller remembers per episode
 and :class:`Tick` its inputs, outputs and scratch; each has a leading axis of episodes. :func:`build`
@@ -38,8 +40,8 @@ from clusterspace.clusters import ClusterDefinition, abi
 from clusterspace.control.pid import PIDModel, formation_scale, pid, pid_model
 from clusterspace.missions import Mission
 from clusterspace.missions.profiles import ProfileModel, desired, profile_model
-from clusterspace.robots import Limits, heading_loop, limit_speed
-from clusterspace.safety import forward_speed, project
+from clusterspace.robots import Limits, heading_loop, limit_commands, limit_speed
+from clusterspace.safety import INFEASIBLE, SafetyModel, Workspace, filter_commands, row_count, safety_model, workspace
 from clusterspace.scalars import copy2, fill2
 from clusterspace.sensing.filters import (
     ObserverModel,
@@ -51,7 +53,7 @@ from clusterspace.sensing.filters import (
     target_predict,
     target_update,
 )
-from clusterspace.status import HELD, NEAR_SINGULAR, OK, SINGULAR, STALE, STALLED
+from clusterspace.status import HELD, NEAR_SINGULAR, OK, SINGULAR, STALE, STALLED, UNSAFE
 
 __all__ = ["Model", "State", "Tick", "build", "step"]
 
@@ -72,6 +74,7 @@ class Model(NamedTuple):
     pid: PIDModel
     profile: ProfileModel
     fields: FieldModel
+    safety: SafetyModel
     condition_threshold: float
     has_target: bool
     target_field: bool             # the target has an avoidance field (the first of fields.fields)
@@ -86,6 +89,7 @@ class State(NamedTuple):
     estimate_newest: NDArray[np.int64]  # (B,) the ring's newest entry
     estimated: Bools               # (B, n) robots measured at least once
     sent: Array                    # (B, n, 3) the last body commands
+    velocity: Array                # (B, n, 3) the body velocities the robots are expected to have
     pose_age: Array                # (B, n) s since each robot was last measured
     target_age: Array              # (B,) s since the target was
     filter_x: Array                # (B, 1 + k, 4) target (0) and obstacle filters
@@ -102,6 +106,8 @@ class State(NamedTuple):
     origin: Array                  # (B, 3) where a move starts
     goal: Array                    # (B, 3) per-episode move goals
     trail: Array                   # (B, W, n, 2) positions over the stall window
+    escaping: Array                # (B, n) the side a robot goes round an obstacle (+1/-1; 0: it does not)
+    escape_time: Array             # (B, n) s it has gone round on that side
     trail_index: NDArray[np.int64]  # (B,) its oldest entry
 
 
@@ -127,14 +133,14 @@ class Tick(NamedTuple):
     rdot: Array                    # (B, 3n) robot velocities from J⁻¹
     goal: Array                    # (B, 3n) robot poses of the desired state
     push: Array                    # (B, n, 2)
-    normal: Array                  # (B, n, M, 2) safety constraints
-    bound: Array                   # (B, n, M)
     near: Bools                    # (B, n)
     centers: Array                 # (B, F, 2) field centres
     center_velocity: Array         # (B, F, 2)
     fresh: Bools                   # (B, n)
     update: Bools                  # (B, n)
     work: Array                    # (B, abi.work_size)
+    guard: NDArray[np.int8]        # (B,) what the safety filter did (safety.NOMINAL, FILTERED, INFEASIBLE)
+    safety: Workspace              # the safety filter's scratch
 
 
 def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_poses: Array,
@@ -160,9 +166,9 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         fields=FieldModel(
             fields=field_rows(field_list), robot_field=field_rows([avoidance.robots])[0] if avoidance.robots
             else np.zeros(4), has_robot_field=avoidance.robots is not None, gain_x=avoidance.gain[0],
-            gain_y=avoidance.gain[1], margin=avoidance.margin, barrier_rate=avoidance.barrier_rate,
-            escape=avoidance.escape, stall_fraction=avoidance.stall_fraction,
+            gain_y=avoidance.gain[1], escape=avoidance.escape, stall_fraction=avoidance.stall_fraction,
             stall_distance=avoidance.stall_distance, escape_speed=avoidance.escape_speed),
+        safety=safety_model(mission.safety, mission.robots.radius, mission.robots.limits(), dt),
         condition_threshold=control.condition_threshold, has_target=mission.target is not None,
         target_field=target_field)
     window = max(1, round(avoidance.stall_time / dt))
@@ -174,7 +180,7 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         estimate=np.zeros((batch, n, 3)), estimate_velocity=np.zeros((batch, n, 3)),
         estimate_history=np.zeros((batch, observer.lag + 1, n, 3)),
         estimate_newest=np.zeros(batch, dtype=np.int64), estimated=np.zeros((batch, n), dtype=bool),
-        sent=np.zeros((batch, n, 3)), pose_age=np.full((batch, n), np.inf), target_age=np.full(batch, np.inf),
+        sent=np.zeros((batch, n, 3)), velocity=np.zeros((batch, n, 3)), pose_age=np.full((batch, n), np.inf), target_age=np.full(batch, np.inf),
         filter_x=np.zeros((batch, 1 + k, 4)), filter_P=np.zeros((batch, 1 + k, 4, 4)),
         filter_bias=np.zeros((batch, 1 + k, 2)), filtered=np.zeros((batch, 1 + k), dtype=bool),
         integral=np.zeros((batch, size)), previous=np.zeros((batch, size)),
@@ -183,9 +189,10 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         avoiding=np.zeros(batch, dtype=bool), orientation=np.full((batch, 1), mission.mission.orientation),
         origin=np.ascontiguousarray(origin),
         goal=np.zeros((batch, 3)) if goals is None else np.array(goals, dtype=np.float64).reshape(batch, 3),
-        trail=np.full((batch, window, n, 2), np.nan), trail_index=np.zeros(batch, dtype=np.int64))
+        trail=np.full((batch, window, n, 2), np.nan), trail_index=np.zeros(batch, dtype=np.int64),
+        escaping=np.zeros((batch, n)), escape_time=np.zeros((batch, n)))
     count = len(field_list)
-    constraints = count + (n if avoidance.robots is not None else 0)
+    rows = row_count(n, count, mission.safety.robots, holonomic)
 
     def z(*shape: int) -> Array:
         return np.zeros((batch, *shape))
@@ -197,9 +204,9 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         robots=z(n, 3), target_measured=z(2), obstacles=z(k, 2), desired=z(size), desired_velocity=z(size),
         target_estimate=z(4), body=z(n, 3), world=z(n, 3), cluster=z(size), stalled=flags(n),
         status=np.zeros(batch, dtype=np.int8), condition=z(), poses=z(n, 3), R=z(size), error=z(size),
-        command=z(size), rdot=z(size), goal=z(size), push=z(n, 2), normal=z(n, constraints, 2),
-        bound=z(n, constraints), near=flags(n), centers=z(count, 2), center_velocity=z(count, 2),
-        fresh=flags(n), update=flags(n), work=z(abi.work_size(size)))
+        command=z(size), rdot=z(size), goal=z(size), push=z(n, 2), near=flags(n), centers=z(count, 2),
+        center_velocity=z(count, 2), fresh=flags(n), update=flags(n), work=z(abi.work_size(size)),
+        guard=np.zeros(batch, dtype=np.int8), safety=workspace(batch, n, rows))
     return model, state, tick
 
 
@@ -332,17 +339,11 @@ def saturate(b: int, model: Model, io: Tick) -> bool:
 
 @kernel(inline=True)
 def commands(b: int, model: Model, io: Tick) -> None:
-    """World velocities to body commands: the safety layer (holonomic: projection onto the constraints),
-    the inner heading loop with the barrier on the forward speed (differential drive), and the limits."""
+    """World velocities to body commands: the inner heading loop and the robots' speed and turn limits."""
     limits = model.limits
     world, body, poses = io.world[b], io.body[b], io.poses[b]
-    if limits.holonomic:
-        project(world, io.normal[b], io.bound[b])
     for i in range(world.shape[0]):
-        theta = poses[i, 2]
-        v, lateral, omega = heading_loop(theta, world[i, 0], world[i, 1], world[i, 2], limits)
-        if not limits.holonomic:
-            v = forward_speed(v, math.cos(theta), math.sin(theta), io.normal[b, i], io.bound[b, i])
+        v, lateral, omega = heading_loop(poses[i, 2], world[i, 0], world[i, 1], world[i, 2], limits)
         body[i, 0], body[i, 1], body[i, 2] = limit_speed(v, lateral, omega, limits)
 
 
@@ -400,19 +401,25 @@ def step(b: int, t: float, model: Model, st: State, io: Tick) -> None:
 
     centers(b, model, st, io, px, py, vx, vy)
     limits = model.limits
-    st.avoiding[b] = fields(model.fields, limits.max_speed, io.poses[b], io.centers[b], io.center_velocity[b],
-                            io.push[b], io.normal[b], io.bound[b], io.near[b])
+    st.avoiding[b] = fields(model.fields, limits.max_speed, io.poses[b], io.centers[b], io.push[b], io.near[b])
     st.saturated[b] = saturate(b, model, io)
     if st.avoiding[b]:  # where each robot belongs: only the stall detector needs it, inside a field
         abi.inverse(model.kin, io.desired[b], io.R[b], io.goal[b], io.work[b])
     index = st.trail_index[b]
     if stall(model.fields, limits.max_speed, model.dt, io.poses[b], io.goal[b], io.push[b], io.near[b],
-             st.trail[b], index, io.world[b], io.stalled[b]) and status == OK:
+             st.trail[b], index, io.world[b], io.stalled[b], st.escaping[b], st.escape_time[b]) \
+            and status == OK:
         status = STALLED
     st.trail_index[b] = (index + 1) % st.trail.shape[1]
 
     commands(b, model, io)
+    guard = filter_commands(model.safety, limits, model.dt, io.poses[b], st.velocity[b], io.body[b], io.centers[b],
+                            io.center_velocity[b], model.fields.fields, io.safety, b)
+    io.guard[b] = guard
+    if guard == INFEASIBLE and status != STALE:
+        status = UNSAFE
     status = halt(b, io, stale, singular, status)
+    limit_commands(io.body[b], st.velocity[b], limits, model.dt)
     copy2(st.sent[b], io.body[b])
     io.status[b] = status
     io.condition[b] = condition

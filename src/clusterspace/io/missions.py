@@ -35,6 +35,7 @@ from clusterspace.metrics import MetricsParams
 from clusterspace.missions import Mission, MissionSpec, Obstacle, WaypointPath
 from clusterspace.parameters import Spec, spec_of
 from clusterspace.robots import RobotParams
+from clusterspace.safety import SafetyParams
 from clusterspace.sensing import TrackerParams
 
 __all__ = ["SECTIONS", "builtin_missions", "dump_mission", "load_mission", "mission_path", "mission_to_dict",
@@ -57,6 +58,7 @@ SECTIONS: dict[str, tuple[tuple[str, ...], dict[str, tuple[str, ...]]]] = {
     "tracker": (_keys(TrackerParams), {}),
     "mission": (_keys(MissionSpec), {"goal": _GOAL_KEYS}),
     "avoidance": (_keys(AvoidanceParams), {"target": _keys(ObstacleField), "robots": _keys(ObstacleField)}),
+    "safety": (_keys(SafetyParams), {}),
     "control": (_keys(ControlParams), {group: _keys(Gains) for group in ("position", "orientation",
                                                                          "shape")}),
     "metrics": (_keys(MetricsParams), {}),
@@ -306,6 +308,7 @@ def _mission(data: object, file: str) -> Mission:
                                                        "detection, avoidance, ...)")))
     avoidance = _fields(AvoidanceParams, sec.section("avoidance", SECTIONS["avoidance"][0]),
                         {"target": _field_or_null, "robots": _field_or_null})
+    safety = _fields(SafetyParams, sec.section("safety", SECTIONS["safety"][0]))
     control = _fields(ControlParams, sec.section("control", SECTIONS["control"][0]), {
         # absent gains keep their group's defaults
         group: lambda s, k: _fields(Gains, s.section(k, _keys(Gains)), defaults=getattr(ControlParams(), k))
@@ -318,7 +321,8 @@ def _mission(data: object, file: str) -> Mission:
                                               metrics.data["transient"])
     values = {"name": name, "cluster": definition.name, "initial_poses": poses, "mission": spec,
               "duration": duration, "physics_rate": physics_rate, "robots": robots, "target": target,
-              "obstacles": obstacles, "tracker": tracker, "avoidance": avoidance, "control": control,
+              "obstacles": obstacles, "tracker": tracker, "avoidance": avoidance, "safety": safety,
+              "control": control,
               "metrics": _fields(MetricsParams, metrics)}
     with sec.checked():
         return Mission(**values, description=sec.value("description", _spec(Mission, "description"), ""),
@@ -441,6 +445,7 @@ def mission_to_dict(mission: Mission) -> dict[str, object]:
         section["headings"] = list(spec.headings)
     data["mission"] = section
     data["avoidance"] = _plain(mission.avoidance)
+    data["safety"] = _plain(mission.safety)
     data["control"] = _plain(mission.control)
     data["metrics"] = _plain(mission.metrics)
     return data

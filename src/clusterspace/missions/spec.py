@@ -22,6 +22,7 @@ from clusterspace.metrics import MetricsParams
 from clusterspace.parameters import ParameterError, angle, choice, integer, number, text, validate
 from clusterspace.parameters import rate as angular_rate
 from clusterspace.robots import RobotParams
+from clusterspace.safety import SafetyParams
 from clusterspace.scalars import clip, maximum
 from clusterspace.sensing.tracker import TrackerParams
 
@@ -244,8 +245,11 @@ class Mission:
                                                metadata=_doc("the measurement system"))
     mission: MissionSpec = dataclasses.field(metadata=_doc("what the cluster is asked to do"))
     avoidance: AvoidanceParams = dataclasses.field(
-        default=AvoidanceParams(), metadata=_doc("potential-field avoidance, the safety layer and the "
+        default=AvoidanceParams(), metadata=_doc("potential-field avoidance (eqs. 27-30) and the "
                                                  "local-minimum escape"))
+    safety: SafetyParams = dataclasses.field(default=SafetyParams(),
+                                             metadata=_doc("the safety filter: bodies apart, robots out of the "
+                                                           "avoidance regions"))
     control: ControlParams = dataclasses.field(default=ControlParams(),
                                                metadata=_doc("PID gains and controller settings"))
     metrics: MetricsParams = dataclasses.field(default=MetricsParams(),

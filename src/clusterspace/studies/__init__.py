@@ -1,0 +1,1 @@
+"""Studies: randomized scenarios run with the batch engine and summarised (``clusterspace study``)."""
