@@ -116,6 +116,7 @@ class FieldModel(NamedTuple):
     stall_fraction: float
     stall_distance: float
     escape_speed: float      # m/s
+    crowd: float             # m: a robot closer than this to another counts as held by it (0: never)
 
 
 @elementwise()
@@ -186,16 +187,26 @@ def avoidance_velocities(points: Array, center: tuple[float, float], field: Obst
 
 @kernel(inline=True)
 def fields(model: FieldModel, max_speed: float, poses: Array, centers: Array, push_out: Array,
-           near: NDArray[np.bool_]) -> bool:
+           near: NDArray[np.bool_], crowd: Array) -> bool:
     """The avoidance stage of one episode: each robot's summed, capped push ``push_out (n, 2)`` from every
-    field (centres ``(F, 2)``, NaN: not yet seen, ignored) and the robot-robot field, and ``near (n,)``:
-    inside the detection region of the target or of an obstacle. Returns whether any robot is near."""
+    field (centres ``(F, 2)``, NaN: not yet seen, ignored) and the robot-robot field, ``near (n,)``:
+    inside the detection region of the target or of an obstacle, and ``crowd (n, 2)``: the sum of the unit
+    vectors away from every robot closer than ``model.crowd``, each weighted by how far inside that distance
+    it is (zero when none is). Returns whether any robot is near."""
     n = poses.shape[0]
     count = centers.shape[0]
     avoiding = False
     for i in range(n):
         x, y = poses[i, 0], poses[i, 1]
         t0, t1 = 0.0, 0.0
+        c0, c1 = 0.0, 0.0
+        for other in range(n):
+            r0, r1 = x - poses[other, 0], y - poses[other, 1]
+            distance = hypot(r0, r1)
+            if other != i and distance < model.crowd:  # False for NaN
+                weight = (model.crowd - distance) / (model.crowd * maximum(distance, 1e-9))
+                c0, c1 = c0 + weight * r0, c1 + weight * r1
+        crowd[i, 0], crowd[i, 1] = c0, c1
         near_i = False
         for j in range(count):
             cx, cy = centers[j, 0], centers[j, 1]
@@ -230,13 +241,17 @@ def fields(model: FieldModel, max_speed: float, poses: Array, centers: Array, pu
 
 @kernel(inline=True)
 def stall(model: FieldModel, max_speed: float, dt: float, poses: Array, goal: Array, push_in: Array,
-          near: NDArray[np.bool_], trail: Array, index: int, world: Array, stalled: NDArray[np.bool_],
-          escaping: Array, escape_time: Array) -> bool:
+          near: NDArray[np.bool_], crowd: Array, trail: Array, index: int, world: Array,
+          stalled: NDArray[np.bool_], escaping: Array, escape_time: Array) -> bool:
     """Stall detection and escape for one episode. A robot inside a detection region (``near``) whose
     position ``poses (n, 3)`` moved less than ``stall_fraction`` of what its top speed covers in the
     ``trail`` window (``trail (W, n, 2)``: the positions of the last W ticks, the oldest at ``index``; NaN
     until filled) while it is farther than ``stall_distance`` from its place ``goal (3n,)`` (the robot
     poses of the desired cluster state) is stalled.
+
+    A robot crowded by others (``crowd (n, 2)``, from :func:`fields`) can be stalled too, and the
+    robots that hold it push it like a field (``max_speed · crowd``): robots that block each other slide
+    round each other.
 
     With ``escape``, a stalled robot slides round the field that holds it: its world velocity
     ``world (n, 3)`` loses any component against its push ``push_in (n, 2)`` (into the obstacle) and gains
@@ -253,18 +268,19 @@ def stall(model: FieldModel, max_speed: float, dt: float, poses: Array, goal: Ar
     for i in range(poses.shape[0]):
         g0, g1 = goal[3 * i] - poses[i, 0], goal[3 * i + 1] - poses[i, 1]
         ground = hypot(poses[i, 0] - trail[index, i, 0], poses[i, 1] - trail[index, i, 1])  # NaN: not yet
+        crowded = crowd[i, 0] != 0.0 or crowd[i, 1] != 0.0
         stalled[i] = False
-        if near[i]:  # goal is current only when some robot is near
+        if near[i] or crowded:  # goal is current only when some robot is near or crowded
             slow = ground < model.stall_fraction * max_speed * window * dt
             stalled[i] = slow and hypot(g0, g1) > model.stall_distance
         trail[index, i, 0], trail[index, i, 1] = poses[i, 0], poses[i, 1]
         any_stalled = any_stalled or stalled[i]
         if not model.escape:
             continue
-        p0, p1 = push_in[i, 0], push_in[i, 1]
+        p0, p1 = push_in[i, 0] + max_speed * crowd[i, 0], push_in[i, 1] + max_speed * crowd[i, 1]
         length = hypot(p0, p1)
         # Held only where the pushes do not cancel, and while the way to its place runs against the push.
-        held = near[i] and length > PUSHED * max_speed and p0 * g0 + p1 * g1 < 0.0
+        held = (near[i] or crowded) and length > PUSHED * max_speed and p0 * g0 + p1 * g1 < 0.0
         if not held:
             escaping[i], escape_time[i] = 0.0, 0.0
         elif stalled[i] and escaping[i] == 0.0:

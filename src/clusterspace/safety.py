@@ -19,8 +19,8 @@ is a velocity the robot reaches within the tick.
 point), an obstacle's or the target's avoidance region (moving with its estimated velocity) — with ``δ`` the
 distance left before contact (m) and ``s`` the speed at which it closes (m/s), the safe set is
 ``H = sqrt(2 κ a δ) − s ≥ 0``: the pair can still stop, braking at the fraction κ (``deceleration``) of the
-deceleration ``a`` the robots have along the line between them (two robots brake together, an obstacle does
-not). Each tick asks ``H(k+1) ≥ (1 − λ) H(k)`` (discrete-time barrier, ``λ = rate·dt``), with the distance at
+deceleration ``a`` the robots have along the line between them (the reach of each robot's acceleration
+limits in that direction, for its heading now; two robots brake together, an obstacle does not). Each tick asks ``H(k+1) ≥ (1 − λ) H(k)`` (discrete-time barrier, ``λ = rate·dt``), with the distance at
 the next tick bounded by the closing speed now and the robots' acceleration. That is one linear
 constraint on the closing speed at the next tick, ``s' ≤ s*``. Contact distances: two robot bodies
 ``2·radius`` apart (plus twice the offset of the steered points, plus ``margin``); a robot *centre* and the
@@ -57,7 +57,7 @@ from clusterspace.robots import Limits, limit_commands
 from clusterspace.scalars import clip, copy2, hypot, maximum, minimum
 
 __all__ = ["FILTERED", "INFEASIBLE", "NOMINAL", "SafetyModel", "SafetyParams", "Workspace", "barrier_bound",
-           "filter_commands", "row_count", "safety_model", "solve", "workspace"]
+           "contact", "crowding", "filter_commands", "row_count", "safety_model", "solve", "workspace"]
 
 Array = NDArray[np.float64]
 Ints = NDArray[np.int64]
@@ -71,6 +71,8 @@ TOLERANCE = 1e-9
 EPSILON = 1e-12
 #: Halvings of the relaxation when no command is safe (:func:`_relax`).
 RELAX_STEPS = 12
+#: How far beyond contact (m) a robot counts as held by another for the stall detector.
+CROWD = 0.15
 #: cos(π/8): an octagon inscribed in a circle (a holonomic robot's speed and acceleration limits).
 OCTAGON = math.cos(math.pi / 8.0)
 
@@ -101,20 +103,35 @@ class SafetyModel(NamedTuple):
 
     enabled: bool
     robots: bool
-    radius: float        # m, robot body radius
+    contact: float       # m, the distance kept between two robots' steered points (:func:`contact`)
     margin: float        # m
     offset: float        # m, the steered point ahead of the axle (0: holonomic, the centre)
     decay: float         # λ = min(1, rate·dt), per tick
     deceleration: float  # κ
-    braking: float       # m/s², the deceleration one robot has along any line (the acceleration limit)
+    braking: float       # m/s², a robot's linear deceleration (holonomic: along any line)
+    turning: float       # m/s², differential drive: the acceleration of its steered point across its heading
 
 
 def safety_model(params: SafetyParams, radius: float, limits: Limits, dt: float) -> SafetyModel:
     """The kernels' model of ``params`` for robots of body ``radius`` (m) and ``limits``, at period ``dt``."""
     braking = limits.max_acceleration * (OCTAGON if limits.holonomic else 1.0)
-    return SafetyModel(params.enabled, params.robots, radius, params.margin,
-                       0.0 if limits.holonomic else params.offset, min(1.0, params.rate * dt),
-                       params.deceleration, braking)
+    offset = 0.0 if limits.holonomic else params.offset
+    return SafetyModel(params.enabled, params.robots, contact(params, radius, limits.holonomic), params.margin,
+                       offset, min(1.0, params.rate * dt),
+                       params.deceleration, braking, offset * limits.max_angular_acceleration)
+
+
+def contact(params: SafetyParams, radius: float, holonomic: bool) -> float:
+    """The distance (m) between two robots' steered points that the filter keeps: their bodies, twice the
+    offset and the margin."""
+    return 2.0 * (radius + (0.0 if holonomic else params.offset)) + params.margin
+
+
+def crowding(params: SafetyParams, radius: float, holonomic: bool) -> float:
+    """The distance (m) between two robots' centres within which the stall detector counts each as held by
+    the other (:func:`clusterspace.avoidance.stall`): :data:`CROWD` beyond :func:`contact`; 0 (never)
+    without robot-robot safety."""
+    return contact(params, radius, holonomic) + CROWD if params.enabled and params.robots else 0.0
 
 
 def row_count(n: int, fields: int, robots: bool, holonomic: bool) -> int:
@@ -159,16 +176,25 @@ def barrier_bound(gap: float, closing: float, braking: float, model: SafetyModel
     """``s*``: the largest closing speed (m/s) at the next tick of a pair ``gap`` m from contact, closing at
     ``closing`` m/s now, that can brake at ``braking`` m/s² together (see the module doc).
 
-    Outside contact, ``H = sqrt(2κa·gap) − s`` must decay at most by the factor ``1 − λ``:
-    ``s* = sqrt(2κa·gap') − (1 − λ) H`` with ``gap' = gap − dt·s − a·dt²`` (the gap at the next tick is at
-    least that, whatever the robots do within their acceleration). At or inside contact, the pair must
-    open at ``rate·|gap|`` (at least), or close no faster than it does now, decayed."""
+    Outside contact, ``H = sqrt(2κa·gap) − s`` may decay at most by the factor ``1 − λ`` over the tick:
+    ``sqrt(2κa·gap') − s* = (1 − λ) H``, with ``gap'`` the gap at the next tick in the worst case — the
+    closing speed moving from s to s* evenly over the tick when it falls (``gap' = gap − dt (s + s*)/2``),
+    at once when it rises (``gap' = gap − dt s*``). Each case is a quadratic in ``y = s* + (1 − λ) H``.
+    At or inside contact, the pair must open at ``rate·|gap|`` at least, or close no faster than it
+    does now, decayed."""
+    if gap < 0.0:
+        return minimum((1.0 - model.decay) * closing, model.decay * gap / dt)
     k = 2.0 * model.deceleration * braking
-    if gap >= 0.0:
-        h = math.sqrt(k * gap) - closing
-        ahead = gap - dt * closing - braking * dt * dt
-        return math.sqrt(k * maximum(ahead, 0.0)) - (1.0 - model.decay) * h
-    return minimum((1.0 - model.decay) * closing, model.decay * gap / dt)
+    c = (1.0 - model.decay) * (math.sqrt(k * gap) - closing)
+    half = 0.5 * k * dt
+    falling = gap - 0.5 * dt * closing + 0.5 * dt * c   # k·this = y² + (k dt/2)·y
+    if falling <= 0.0:
+        return -c
+    bound = 0.5 * (-half + math.sqrt(half * half + 4.0 * k * falling)) - c
+    if bound <= closing:
+        return bound
+    rising = gap + dt * c                                # k·this = y² + k dt·y
+    return 0.5 * (-k * dt + math.sqrt(k * k * dt * dt + 4.0 * k * maximum(rising, 0.0))) - c
 
 
 @kernel()
@@ -210,6 +236,15 @@ def _clear_row(rows: Array, m: int) -> None:
 
 
 @kernel()
+def _braking(model: SafetyModel, holonomic: bool, n0: float, n1: float, c: float, s: float) -> float:
+    """The deceleration (m/s²) a robot heading ``(c, s)`` has along the unit direction ``(n0, n1)``: the reach of
+    its acceleration box in that direction (differential drive: ``a |h·n| + offset·α |h⊥·n|``)."""
+    if holonomic:
+        return model.braking
+    return model.braking * abs(n0 * c + n1 * s) + model.turning * abs(-n0 * s + n1 * c)
+
+
+@kernel()
 def _speed_bound(offset: float, limits: Limits) -> float:
     """The fastest a robot's steered point moves (m/s)."""
     if limits.holonomic:
@@ -231,7 +266,7 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
     fastest = _speed_bound(offset, limits)
     m = 0
     if model.robots:
-        contact = 2.0 * (model.radius + offset) + model.margin
+        contact = model.contact
         for i in range(n):
             xi, yi, ci, si = _frame(poses, velocity, i, offset, dt)
             if not (math.isfinite(xi) and math.isfinite(yi)):
@@ -249,7 +284,9 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
                 else:  # coincident: a fixed direction, never NaN
                     n0, n1 = 1.0, 0.0
                 closing = -(n0 * (vi0 - vj0) + n1 * (vi1 - vj1))
-                bound = barrier_bound(distance - contact, closing, 2.0 * model.braking, model, dt)
+                braking = (_braking(model, limits.holonomic, n0, n1, ci, si)
+                           + _braking(model, limits.holonomic, n0, n1, cj, sj))
+                bound = barrier_bound(distance - contact, closing, braking, model, dt)
                 if bound >= 2.0 * fastest:  # cannot bind
                     continue
                 _clear_row(rows, m)
@@ -280,7 +317,7 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
                 gap = -(r + widen) * minimum(nu, xi_)
             v0, v1 = _point_velocity(z, i, c, s)
             closing = -(n0 * (v0 - wx) + n1 * (v1 - wy))
-            bound = barrier_bound(gap, closing, model.braking, model, dt)
+            bound = barrier_bound(gap, closing, _braking(model, limits.holonomic, n0, n1, c, s), model, dt)
             if bound >= fastest + hypot(wx, wy):
                 continue
             _clear_row(rows, m)

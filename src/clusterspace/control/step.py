@@ -41,7 +41,16 @@ from clusterspace.control.pid import PIDModel, formation_scale, pid, pid_model
 from clusterspace.missions import Mission
 from clusterspace.missions.profiles import ProfileModel, desired, profile_model
 from clusterspace.robots import Limits, heading_loop, limit_commands, limit_speed
-from clusterspace.safety import INFEASIBLE, SafetyModel, Workspace, filter_commands, row_count, safety_model, workspace
+from clusterspace.safety import (
+    INFEASIBLE,
+    SafetyModel,
+    Workspace,
+    crowding,
+    filter_commands,
+    row_count,
+    safety_model,
+    workspace,
+)
 from clusterspace.scalars import copy2, fill2
 from clusterspace.sensing.filters import (
     ObserverModel,
@@ -133,6 +142,7 @@ class Tick(NamedTuple):
     rdot: Array                    # (B, 3n) robot velocities from J⁻¹
     goal: Array                    # (B, 3n) robot poses of the desired state
     push: Array                    # (B, n, 2)
+    crowd: Array                   # (B, n, 2) away from the robots crowding each one (avoidance.fields)
     near: Bools                    # (B, n)
     centers: Array                 # (B, F, 2) field centres
     center_velocity: Array         # (B, F, 2)
@@ -167,7 +177,8 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
             fields=field_rows(field_list), robot_field=field_rows([avoidance.robots])[0] if avoidance.robots
             else np.zeros(4), has_robot_field=avoidance.robots is not None, gain_x=avoidance.gain[0],
             gain_y=avoidance.gain[1], escape=avoidance.escape, stall_fraction=avoidance.stall_fraction,
-            stall_distance=avoidance.stall_distance, escape_speed=avoidance.escape_speed),
+            stall_distance=avoidance.stall_distance, escape_speed=avoidance.escape_speed,
+            crowd=crowding(mission.safety, mission.robots.radius, holonomic)),
         safety=safety_model(mission.safety, mission.robots.radius, mission.robots.limits(), dt),
         condition_threshold=control.condition_threshold, has_target=mission.target is not None,
         target_field=target_field)
@@ -204,7 +215,7 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         robots=z(n, 3), target_measured=z(2), obstacles=z(k, 2), desired=z(size), desired_velocity=z(size),
         target_estimate=z(4), body=z(n, 3), world=z(n, 3), cluster=z(size), stalled=flags(n),
         status=np.zeros(batch, dtype=np.int8), condition=z(), poses=z(n, 3), R=z(size), error=z(size),
-        command=z(size), rdot=z(size), goal=z(size), push=z(n, 2), near=flags(n), centers=z(count, 2),
+        command=z(size), rdot=z(size), goal=z(size), push=z(n, 2), crowd=z(n, 2), near=flags(n), centers=z(count, 2),
         center_velocity=z(count, 2), fresh=flags(n), update=flags(n), work=z(abi.work_size(size)),
         guard=np.zeros(batch, dtype=np.int8), safety=workspace(batch, n, rows))
     return model, state, tick
@@ -401,13 +412,14 @@ def step(b: int, t: float, model: Model, st: State, io: Tick) -> None:
 
     centers(b, model, st, io, px, py, vx, vy)
     limits = model.limits
-    st.avoiding[b] = fields(model.fields, limits.max_speed, io.poses[b], io.centers[b], io.push[b], io.near[b])
+    st.avoiding[b] = fields(model.fields, limits.max_speed, io.poses[b], io.centers[b], io.push[b], io.near[b],
+                            io.crowd[b])
     st.saturated[b] = saturate(b, model, io)
     if st.avoiding[b]:  # where each robot belongs: only the stall detector needs it, inside a field
         abi.inverse(model.kin, io.desired[b], io.R[b], io.goal[b], io.work[b])
     index = st.trail_index[b]
     if stall(model.fields, limits.max_speed, model.dt, io.poses[b], io.goal[b], io.push[b], io.near[b],
-             st.trail[b], index, io.world[b], io.stalled[b], st.escaping[b], st.escape_time[b]) \
+             io.crowd[b], st.trail[b], index, io.world[b], io.stalled[b], st.escaping[b], st.escape_time[b]) \
             and status == OK:
         status = STALLED
     st.trail_index[b] = (index + 1) % st.trail.shape[1]
