@@ -212,15 +212,15 @@ def fields(model: FieldModel, max_speed: float, poses: Array, centers: Array, pu
             cx, cy = centers[j, 0], centers[j, 1]
             R, r, nu, xi = model.fields[j, 0], model.fields[j, 1], model.fields[j, 2], model.fields[j, 3]
             rel0, rel1 = x - cx, y - cy
+            d = ellipsoidal_distance(x, y, cx, cy, nu, xi)
             outside = (not (math.isfinite(cx) and math.isfinite(cy))
-                       or (ellipsoidal_distance(x, y, cx, cy, nu, xi) >= R
-                           and rel0 * rel0 * (1.0 / (nu * nu)) + rel1 * rel1 * (1.0 / (xi * xi)) >= R * R))
+                       or (d >= R and rel0 * rel0 * (1.0 / (nu * nu)) + rel1 * rel1 * (1.0 / (xi * xi)) >= R * R))
             if outside:
                 continue
             p0, p1 = push(x, y, cx, cy, R, r, nu, xi, model.gain_x, model.gain_y, max_speed)
             t0 += p0
             t1 += p1
-            near_i = True
+            near_i = near_i or d < R
         if model.has_robot_field:
             f = model.robot_field
             r0, r1 = 0.0, 0.0

@@ -237,8 +237,10 @@ def _clear_row(rows: Array, m: int) -> None:
 
 @kernel()
 def _braking(model: SafetyModel, holonomic: bool, n0: float, n1: float, c: float, s: float) -> float:
-    """The deceleration (m/s²) a robot heading ``(c, s)`` has along the unit direction ``(n0, n1)``: the reach of
-    its acceleration box in that direction (differential drive: ``a |h·n| + offset·α |h⊥·n|``)."""
+    """The acceleration (m/s², either way) a robot heading ``(c, s)`` has along the unit direction
+    ``(n0, n1)``: the reach of its acceleration box in that direction (differential drive:
+    ``a |h·n| + offset·α |h⊥·n|``). It bounds the closing speed's change over a tick, and is the braking
+    the barrier counts on."""
     if holonomic:
         return model.braking
     return model.braking * abs(n0 * c + n1 * s) + model.turning * abs(-n0 * s + n1 * c)
@@ -287,7 +289,7 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
                 braking = (_braking(model, limits.holonomic, n0, n1, ci, si)
                            + _braking(model, limits.holonomic, n0, n1, cj, sj))
                 bound = barrier_bound(distance - contact, closing, braking, model, dt)
-                if bound >= 2.0 * fastest:  # cannot bind
+                if bound >= minimum(2.0 * fastest, closing + braking * dt):  # cannot bind this tick
                     continue
                 _clear_row(rows, m)
                 _set_row(rows, m, i, n0, n1, ci, si, 1.0)
@@ -317,8 +319,9 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
                 gap = -(r + widen) * minimum(nu, xi_)
             v0, v1 = _point_velocity(z, i, c, s)
             closing = -(n0 * (v0 - wx) + n1 * (v1 - wy))
-            bound = barrier_bound(gap, closing, _braking(model, limits.holonomic, n0, n1, c, s), model, dt)
-            if bound >= fastest + hypot(wx, wy):
+            braking = _braking(model, limits.holonomic, n0, n1, c, s)
+            bound = barrier_bound(gap, closing, braking, model, dt)
+            if bound >= minimum(fastest + hypot(wx, wy), closing + braking * dt):  # cannot bind this tick
                 continue
             _clear_row(rows, m)
             _set_row(rows, m, i, n0, n1, c, s, 1.0)
@@ -342,12 +345,19 @@ def _limit_row(rows: Array, lower: Array, m: int, i: int, d0: float, d1: float, 
 @kernel()
 def limit_rows(model: SafetyModel, limits: Limits, dt: float, velocity: Array, rows: Array, lower: Array,
                m: int) -> int:
-    """Each robot's speed, turn-rate and acceleration limits around its velocity now ``velocity (n, 3)``, as
-    rows from ``m``; returns the count. Differential drive: exact bounds on v and offset·ω (v ≥ 0 without
+    """The speed, turn-rate and acceleration limits around its velocity now ``velocity (n, 3)`` of each robot
+    that the barrier rows ``rows[:m]`` involve (the others keep their nominal commands), as rows from ``m``;
+    returns the count. Differential drive: exact bounds on v and offset·ω (v ≥ 0 without
     ``allow_reverse``). Holonomic: inscribed octagons of the speed and acceleration circles (never tighter
     than the velocity now, so braking is always feasible)."""
     step, turn = limits.max_acceleration * dt, limits.max_angular_acceleration * dt
+    first = m
     for i in range(velocity.shape[0]):
+        involved = False
+        for k in range(first):
+            involved = involved or rows[k, 2 * i] != 0.0 or rows[k, 2 * i + 1] != 0.0
+        if not involved:
+            continue
         v0, v1, w = velocity[i, 0], velocity[i, 1], velocity[i, 2]
         if limits.holonomic:
             for k in range(4):

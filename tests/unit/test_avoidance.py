@@ -24,7 +24,6 @@ from clusterspace.avoidance import (
     stall,
 )
 from clusterspace.parameters import ParameterError
-from clusterspace.safety import barrier
 from helpers import assert_close, central_difference
 from helpers import ellipse_point as point_at
 
@@ -189,26 +188,21 @@ def test_field_rows() -> None:
 # -- fields: the controller's avoidance stage ------------------------------------------------------
 
 def field_model(rows: list[ObstacleField], robot: ObstacleField | None = None, *, gain: float = 0.5,
-                margin: float = 0.1, rate: float = 2.0, escape: bool = True) -> FieldModel:
+                escape: bool = True, crowd: float = 0.0) -> FieldModel:
     return FieldModel(fields=field_rows(rows), robot_field=field_rows([robot])[0] if robot else np.zeros(4),
-                      has_robot_field=robot is not None, gain_x=gain, gain_y=gain, margin=margin,
-                      barrier_rate=rate, escape=escape, stall_fraction=0.4, stall_distance=0.5,
-                      escape_speed=0.5)
+                      has_robot_field=robot is not None, gain_x=gain, gain_y=gain, escape=escape,
+                      stall_fraction=0.4, stall_distance=0.5, escape_speed=0.5, crowd=crowd)
 
 
 class Fields:
-    """The outputs of :func:`fields` for ``n`` robots and ``m`` constraints."""
+    """The outputs of :func:`fields` for ``n`` robots."""
 
-    def __init__(self, model: FieldModel, poses: Array, centers: Array,
-                 velocity: Array | None = None) -> None:
-        n, count = poses.shape[0], centers.shape[0]
-        m = count + (n if model.has_robot_field else 0)
+    def __init__(self, model: FieldModel, poses: Array, centers: Array) -> None:
+        n = poses.shape[0]
         self.push, self.near = np.full((n, 2), np.nan), np.zeros(n, dtype=bool)
-        self.normal, self.bound = np.full((n, m, 2), np.nan), np.full((n, m), np.nan)
-        center_velocity = np.zeros((count, 2)) if velocity is None else velocity
+        self.crowd = np.full((n, 2), np.nan)
         self.any = fields(model, 0.5, np.ascontiguousarray(poses, dtype=np.float64),
-                          np.ascontiguousarray(centers, dtype=np.float64), center_velocity, self.push,
-                          self.normal, self.bound, self.near)
+                          np.ascontiguousarray(centers, dtype=np.float64), self.push, self.near, self.crowd)
 
 
 def test_fields_sum_the_pushes_cap_the_sum_and_ignore_unseen_centres() -> None:
@@ -229,27 +223,9 @@ def test_fields_sum_the_pushes_cap_the_sum_and_ignore_unseen_centres() -> None:
     assert math.hypot(*out.push[2]) == pytest.approx(0.5, rel=1e-12)
 
 
-def test_fields_constraints_are_the_barriers_on_the_velocity_relative_to_a_moving_field() -> None:
-    f = ObstacleField(1.5, 0.5, nu=1.2, xi=0.9)
-    model = field_model([f, f])
-    poses = np.array([[0.8, 0.3, 0.0], [4.0, 0.0, 0.0]])
-    centers = np.array([[0.0, 0.0], [np.nan, 0.0]])
-    velocity = np.array([[0.2, -0.1], [0.3, 0.3]])
-    out = Fields(model, poses, centers, velocity)
-    n0, n1, b, inside = barrier(0.8, 0.3, 0.0, 0.0, 1.5, 0.5, 1.2, 0.9, 0.1, 2.0)
-    assert inside
-    assert_close(out.normal[0, 0], [n0, n1], atol=0.0)
-    assert out.bound[0, 0] == pytest.approx(b + n0 * 0.2 + n1 * -0.1, rel=1e-15)
-    # Outside R, or an unseen centre: an inactive constraint.
-    for i, j in ((0, 1), (1, 0), (1, 1)):
-        assert out.bound[i, j] == -math.inf
-        assert_close(out.normal[i, j], [1.0, 0.0], atol=0.0)
-    assert out.near.tolist() == [True, False]
-
-
 def test_fields_at_the_detection_radius_push_as_push_does_and_are_not_near() -> None:
     # Here eq. 27 gives d = R exactly, while push's own d² is an ulp below R² (a push of ~1e-16): the stage
-    # sums push's value (as the engine always did) but the robot is not near and has no constraint.
+    # sums push's value (as the engine always did) but the robot is not near.
     f = ObstacleField(detection=1.0, avoidance=0.4, nu=1.75, xi=1.0)
     p = point_at(1.0, 0.0, (0.5, -0.5), 1.75, 1.0)
     assert float(ellipsoidal_distance(p[0], p[1], 0.5, -0.5, 1.75, 1.0)) == 1.0
@@ -257,7 +233,6 @@ def test_fields_at_the_detection_radius_push_as_push_does_and_are_not_near() -> 
     assert 0.0 < abs(single[0]) < 1e-15
     out = Fields(field_model([f]), np.array([[p[0], p[1], 0.0]]), np.array([[0.5, -0.5]]))
     assert out.push.tolist() == [single.tolist()]
-    assert out.bound.tolist() == [[-math.inf]]
     assert (out.near.tolist(), out.any) == ([False], False)
 
 
@@ -271,9 +246,6 @@ def test_fields_robot_field_acts_on_the_other_robots_only() -> None:
     assert_close(out.push[1], -expected, atol=1e-15)                  # equal and opposite
     assert out.push[2].tolist() == [0.0, 0.0]
     assert expected[0] < 0.0                                          # robot 1 pushed away from robot 2
-    assert [out.bound[i, i] for i in range(3)] == [-math.inf] * 3    # no constraint on itself
-    assert np.isfinite(out.bound[0, 1])
-    assert out.bound[0, 2] == -math.inf
     # Robot-robot fields do not count as "near" (the integrator and the stall detector look at obstacles).
     assert out.near.tolist() == [False, False, False]
     assert not out.any
@@ -281,54 +253,108 @@ def test_fields_robot_field_acts_on_the_other_robots_only() -> None:
 
 # -- stall: local-minimum detection and escape -----------------------------------------------------
 
-def run_stall(model: FieldModel, poses: Array, goal: Array, push_in: Array, near: NDArray[np.bool_],
-              trail: Array, index: int) -> tuple[bool, Array, Array]:
-    world = np.zeros((poses.shape[0], 3))
-    stalled = np.zeros(poses.shape[0], dtype=bool)
-    result = stall(model, 0.5, 0.1, poses, goal, push_in, near, trail, index, world, stalled)
-    return result, stalled, world
+class Stall:
+    """:func:`stall` of ``n`` robots over successive ticks (its trail, sides and times kept)."""
+
+    def __init__(self, model: FieldModel, n: int, window: int = 30, fill: float = 0.0) -> None:
+        self.model, self.index = model, 0
+        self.trail = np.full((window, n, 2), fill)
+        self.escaping, self.escape_time = np.zeros(n), np.zeros(n)
+
+    def __call__(self, poses: Array, goal: Array, push_in: Array, near: NDArray[np.bool_],
+                 world: Array | None = None, crowd: Array | None = None) -> tuple[bool, Array, Array]:
+        n = poses.shape[0]
+        world = np.zeros((n, 3)) if world is None else np.array(world, dtype=np.float64)
+        stalled = np.zeros(n, dtype=bool)
+        crowd = np.zeros((n, 2)) if crowd is None else crowd
+        result = stall(self.model, 0.5, 0.1, poses, goal, push_in, near, crowd, self.trail, self.index, world,
+                       stalled, self.escaping, self.escape_time)
+        self.index = (self.index + 1) % self.trail.shape[0]
+        return result, stalled, world
 
 
 def test_stall_detects_a_slow_robot_far_from_its_place_and_escapes_toward_it() -> None:
     model = field_model([ObstacleField(1.5, 0.5)])
-    window = 30                                         # 3 s at 10 Hz: slow is < 0.4 · 0.5 m/s · 3 s = 0.6 m
-    trail = np.zeros((window, 3, 2))
-    trail[:, 0] = [0.0, 0.1]                            # robot 1 hardly moved
-    trail[:, 1] = [0.0, 0.0]                            # robot 2 hardly moved, but is at its place
-    trail[:, 2] = [-8.0, 0.0]                           # robot 3 moved 8 m
+    run = Stall(model, 3)                               # 3 s at 10 Hz: slow is < 0.4 · 0.5 m/s · 3 s = 0.6 m
+    run.trail[:, 0] = [0.0, 0.1]                        # robot 1 hardly moved
+    run.trail[:, 1] = [0.0, 0.0]                        # robot 2 hardly moved, but is at its place
+    run.trail[:, 2] = [-8.0, 0.0]                       # robot 3 moved 8 m
+    run.index = 4
     poses = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
     goal = np.array([3.0, 1.0, 0.0, 0.2, 0.0, 0.0, 3.0, 0.0, 0.0])
     push_in = np.array([[-0.3, 0.0], [-0.3, 0.0], [-0.3, 0.0]])      # pushed along -x
     near = np.array([True, True, True])
-    result, stalled, world = run_stall(model, poses, goal, push_in, near, trail, 4)
+    result, stalled, world = run(poses, goal, push_in, near)
     assert result
     assert stalled.tolist() == [True, False, False]
     # The push turned by ±90° is ±y; the place is at +y of robot 1: escape along +y at 0.5 · 0.5 m/s.
     assert_close(world, [[0.0, 0.25, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]], atol=1e-15)
-    assert_close(trail[4], poses[:, :2], atol=0.0)                    # the newest positions stored
+    assert run.escaping.tolist() == [-1.0, 0.0, 0.0]                  # the side it goes round is kept
+    assert_close(run.trail[4], poses[:, :2], atol=0.0)                # the newest positions stored
+
+
+def test_an_escaping_robot_loses_its_velocity_into_the_obstacle() -> None:
+    run = Stall(field_model([ObstacleField(1.5, 0.5)]), 1)
+    poses, goal, push_in = np.zeros((1, 3)), np.array([3.0, 1.0, 0.0]), np.array([[-0.3, 0.0]])
+    _, stalled, world = run(poses, goal, push_in, np.array([True]), world=np.array([[0.4, 0.1, 0.2]]))
+    assert stalled.tolist() == [True]
+    # +x (into the obstacle, against the push) is removed; +y gains the escape speed; ω is kept.
+    assert_close(world, [[0.0, 0.35, 0.2]], atol=1e-15)
+
+
+def test_the_escape_keeps_its_side_turns_when_it_gets_nowhere_and_ends_when_the_way_is_clear() -> None:
+    run = Stall(field_model([ObstacleField(1.5, 0.5)]), 1, window=5)
+    poses, goal, push_in = np.zeros((1, 3)), np.array([3.0, 1.0, 0.0]), np.array([[-0.3, 0.0]])
+    run(poses, goal, push_in, np.array([True]))
+    assert run.escaping.tolist() == [-1.0]
+    # Its place moves to the other side: the side is kept while it still makes no ground ...
+    goal_below = np.array([3.0, -1.0, 0.0])
+    for _ in range(4):
+        run(poses, goal_below, push_in, np.array([True]))
+        assert run.escaping.tolist() == [-1.0]
+    # ... until a whole window of escaping made less than half its escape speed's ground: the other way.
+    run(poses, goal_below, push_in, np.array([True]))
+    assert run.escaping.tolist() == [1.0]
+    # The way to its place no longer runs against the push: the escape ends.
+    _, _, world = run(poses, np.array([-3.0, 0.0, 0.0]), push_in, np.array([True]))
+    assert run.escaping.tolist() == [0.0]
+    assert world.tolist() == [[0.0, 0.0, 0.0]]
+
+
+def test_robots_that_crowd_each_other_stall_and_slide_round_each_other() -> None:
+    model = field_model([], crowd=1.0)
+    poses = np.array([[0.0, 0.0, 0.0], [0.6, 0.0, 0.0], [5.0, 0.0, 0.0]])
+    out = Fields(model, poses, np.zeros((0, 2)))
+    assert_close(out.crowd[0], [-0.4 / 0.6 * 0.6, 0.0], atol=1e-15)   # (1 - 0.6)/1 along -x
+    assert_close(out.crowd[1], [0.4, 0.0], atol=1e-15)
+    assert out.crowd[2].tolist() == [0.0, 0.0]
+    assert out.near.tolist() == [False, False, False]                  # crowding is not a field
+    run = Stall(model, 3)
+    goal = np.array([1.5, 0.2, 0.0, -1.0, -0.2, 0.0, 5.0, 0.0, 0.0])  # robots 1 and 2 must pass each other
+    result, stalled, world = run(poses, goal, np.zeros((3, 2)), out.near, crowd=out.crowd)
+    assert result
+    assert stalled.tolist() == [True, True, False]
+    assert world[0, 1] > 0.0 and world[1, 1] < 0.0                      # each to its own side of the other
 
 
 def test_stall_needs_a_field_and_reports_without_escaping_when_escape_is_off() -> None:
-    trail = np.zeros((30, 1, 2))
-    poses, goal, push_in = np.zeros((1, 3)), np.array([0.0, -2.0, 0.0]), np.array([[0.4, 0.0]])
-    result, stalled, _ = run_stall(field_model([ObstacleField(1.5, 0.5)]), poses, goal, push_in,
-                                   np.array([False]), trail.copy(), 0)
+    poses, goal, push_in = np.zeros((1, 3)), np.array([-1.0, -2.0, 0.0]), np.array([[0.4, 0.0]])
+    result, stalled, _ = Stall(field_model([ObstacleField(1.5, 0.5)]), 1)(poses, goal, push_in,
+                                                                          np.array([False]))
     assert (result, stalled.tolist()) == (False, [False])             # not near any field
-    result, stalled, world = run_stall(field_model([ObstacleField(1.5, 0.5)], escape=False), poses, goal,
-                                       push_in, np.array([True]), trail.copy(), 0)
+    result, stalled, world = Stall(field_model([ObstacleField(1.5, 0.5)], escape=False), 1)(
+        poses, goal, push_in, np.array([True]))
     assert (result, stalled.tolist()) == (True, [True])
     assert world.tolist() == [[0.0, 0.0, 0.0]]
     # With escape: the push (+x) turned toward the place (-y).
-    _, _, world = run_stall(field_model([ObstacleField(1.5, 0.5)]), poses, goal, push_in, np.array([True]),
-                            trail.copy(), 0)
+    _, _, world = Stall(field_model([ObstacleField(1.5, 0.5)]), 1)(poses, goal, push_in, np.array([True]))
     assert_close(world, [[0.0, -0.25, 0.0]], atol=1e-15)
 
 
 def test_stall_is_never_reported_before_the_trail_is_filled() -> None:
-    trail = np.full((30, 1, 2), np.nan)                 # NaN until filled: the distance is NaN, not slow
-    result, stalled, world = run_stall(field_model([ObstacleField(1.5, 0.5)]), np.zeros((1, 3)),
-                                       np.array([3.0, 0.0, 0.0]), np.array([[0.4, 0.0]]), np.array([True]),
-                                       trail, 0)
+    run = Stall(field_model([ObstacleField(1.5, 0.5)]), 1, fill=np.nan)  # NaN until filled: not slow
+    result, stalled, world = run(np.zeros((1, 3)), np.array([3.0, 0.0, 0.0]), np.array([[-0.4, 0.0]]),
+                                 np.array([True]))
     assert (result, stalled.tolist(), world.tolist()) == (False, [False], [[0.0, 0.0, 0.0]])
 
 
@@ -360,9 +386,6 @@ def test_obstacle_field_detection_must_exceed_avoidance_and_says_so() -> None:
     ({"gain": (0.5, -0.1)}, "gain"),
     ({"gain": (math.nan, 0.5)}, "gain"),
     ({"gain": (0.5, 0.5, 0.5)}, "gain"),
-    ({"margin": -0.01}, "margin"),
-    ({"barrier_rate": 0.0}, "barrier_rate"),
-    ({"barrier_rate": math.inf}, "barrier_rate"),
     ({"stall_fraction": 1.5}, "stall_fraction"),
     ({"escape_speed": 0.0}, "escape_speed"),
     ({"escape": "yes"}, "escape"),
@@ -377,4 +400,4 @@ def test_avoidance_params_defaults_are_valid() -> None:
     params = AvoidanceParams()
     assert params.target is not None
     assert params.target.detection > params.target.avoidance
-    assert AvoidanceParams(target=None, gain=(0.0, 0.0), margin=0.0).margin == 0.0
+    assert AvoidanceParams(target=None, gain=(0.0, 0.0)).gain == (0.0, 0.0)

@@ -1,6 +1,6 @@
 """The controller tick (control/step.py) and ClusterController on small hand-made situations: the status
-codes and what the robots are told to do in each, the PID's pauses and freezes, the safety layer, the
-formation-preserving scale, and the stall detector."""
+codes and what the robots are told to do in each, the PID's pauses and freezes, the safety filter in the
+tick, the formation-preserving scale, and the stall detector."""
 
 from __future__ import annotations
 
@@ -17,9 +17,9 @@ from clusterspace.control import step as control
 from clusterspace.control.pid import formation_scale
 from clusterspace.missions import Mission, MissionSpec, Obstacle, WaypointPath
 from clusterspace.robots import RobotParams, heading_loop, limit_speed
-from clusterspace.safety import barrier
+from clusterspace.safety import FILTERED, NOMINAL, SafetyParams
 from clusterspace.sensing import TrackerParams
-from clusterspace.status import HELD, NEAR_SINGULAR, OK, SINGULAR, STALE, STALLED, STATUS_NAMES
+from clusterspace.status import HELD, NEAR_SINGULAR, OK, SINGULAR, STALE, STALLED, STATUS_NAMES, UNSAFE
 from helpers import assert_close
 
 Array = NDArray[np.float64]
@@ -333,48 +333,59 @@ def test_saturated_commands_keep_every_robot_within_max_speed_along_the_cluster_
 
 def in_field_mission(robots: RobotParams) -> Mission:
     """Robot 1 at (-1, 0.1) facing +x, 1 m from an obstacle at the origin (R = 1.5, r = 0.5), on a 5 m step
-    toward +x; no push (gains 0) so that only the safety layer acts."""
+    toward +x; no push (gains 0) so that only the safety filter acts."""
     return mission(MissionSpec("move", SHAPE, goal=(5.0, 0.0, math.pi / 2)), robots=robots,
                    initial_poses=IN_FIELD, obstacles=(Obstacle(ObstacleField(1.5, 0.5)),),
-                   avoidance=AvoidanceParams(gain=(0.0, 0.0), margin=0.15, barrier_rate=1.0))
+                   avoidance=AvoidanceParams(gain=(0.0, 0.0)))
 
 
 IN_FIELD = ((-1.0, 0.1, 0.0), (-3.0, 1.1, 0.0), (-3.0, -0.9, 0.0))
 
 
-def test_the_safety_layer_limits_a_differential_drive_robots_forward_speed() -> None:
-    tick = Tick(in_field_mission(RobotParams(max_speed=0.5, max_turn_rate=2.0)))
-    assert tick(IN_FIELD, obstacles=[[0.0, 0.0]]) == OK
-    n0, n1, b, inside = barrier(-1.0, 0.1, 0.0, 0.0, 1.5, 0.5, 1.0, 1.0, 0.15, 1.0)
-    assert inside
-    assert b < 0.0                                                  # outside the margin: a slower approach
+@pytest.mark.parametrize("model", ["differential_drive", "holonomic"])
+def test_the_safety_filter_slows_a_robot_driving_at_an_obstacle_and_leaves_the_others(model: str) -> None:
+    robots = RobotParams(model=model, max_speed=0.5, max_turn_rate=2.0)  # type: ignore[arg-type]
+    tick, free = Tick(in_field_mission(robots)), Tick(in_field_mission(robots).replace(
+        safety=SafetyParams(enabled=False)))
+    guards = []
+    for _ in range(15):                                             # the robots speed up toward +x
+        for t in (tick, free):
+            t(IN_FIELD, obstacles=[[0.0, 0.0]])
+        guards.append(int(tick.io.guard[0]))
+    assert FILTERED in guards
+    assert tick.body[0, 0] < free.body[0, 0]                        # robot 1, facing the obstacle, slower
+    assert_close(tick.body[1:], free.body[1:], atol=0.0)            # the others: the nominal commands
+    assert tick.io.status[0] == OK                                  # filtering is not a fault
+
+
+def test_the_safety_filter_leaves_a_safe_tick_alone() -> None:
+    tick = Tick(mission())
+    assert tick() == OK
+    assert tick.io.guard[0] == NOMINAL
     world = tick.world
-    v_loop, _, omega_loop = heading_loop(0.0, world[0, 0], world[0, 1], world[0, 2], tick.model.limits)
-    hn = n0 * 1.0 + n1 * 0.0                                        # heading +x against the normal
-    assert v_loop * hn < b                                          # the loop alone would break it
-    assert tick.body[0, 0] == pytest.approx(b / hn, rel=1e-12)      # ... so v is the largest allowed
-    assert tick.body[0, 2] == pytest.approx(omega_loop, rel=1e-12)  # the turn is not touched
-    for i in (1, 2):                                                # robots outside the field: the loop's
+    for i in range(3):
         v, lateral, omega = heading_loop(0.0, world[i, 0], world[i, 1], world[i, 2], tick.model.limits)
         assert_close(tick.body[i], limit_speed(v, lateral, omega, tick.model.limits), atol=1e-15)
 
 
-def test_the_safety_layer_projects_a_holonomic_robots_velocity() -> None:
-    tick = Tick(in_field_mission(RobotParams(model="holonomic", max_speed=0.5, max_turn_rate=2.0)))
-    assert tick(IN_FIELD, obstacles=[[0.0, 0.0]]) == OK
-    n0, n1, b, _ = barrier(-1.0, 0.1, 0.0, 0.0, 1.5, 0.5, 1.0, 1.0, 0.15, 1.0)
-    normal = np.array([n0, n1])
-    rdot, push = tick.io.rdot[0], tick.io.push[0]
-    s = float(formation_scale(rdot, push, 0.5, 2.0, True))
-    before = s * rdot.reshape(3, 3)[0, :2] + push[0]
-    assert float(normal @ before) < b                               # the cluster command breaks it ...
-    expected = before + (b - float(normal @ before)) * normal       # ... so it is projected onto n·u = b
-    assert_close(tick.world[0, :2], expected, atol=1e-12)
-    assert float(normal @ tick.world[0, :2]) == pytest.approx(b, rel=1e-12)
-    assert_close(tick.world[1:, :2], s * rdot.reshape(3, 3)[1:, :2] + push[1:], atol=1e-15)   # the others
-    world = tick.world
-    v, lateral, omega = heading_loop(0.0, world[0, 0], world[0, 1], world[0, 2], tick.model.limits)
-    assert_close(tick.body[0], limit_speed(v, lateral, omega, tick.model.limits), atol=1e-15)
+def test_the_robots_expected_velocity_follows_their_limits() -> None:
+    tick = Tick(mission())
+    tick()
+    step = tick.model.limits.max_acceleration * DT
+    sent = tick.body
+    # From rest, each robot reaches its command's speed within one tick's acceleration.
+    expected = np.sign(sent[:, 0]) * np.minimum(np.abs(sent[:, 0]), step)
+    assert_close(tick.state.velocity[0, :, 0], expected, atol=1e-15)
+
+
+def test_no_safe_command_is_unsafe_below_stale_and_singular() -> None:
+    # Robots 1 and 2 measured on top of each other, driving apart is not possible within a tick: unsafe.
+    poses = ((0.0, 0.0, 0.0), (0.1, 0.0, math.pi), (1.04, -1.6, 0.0))
+    tick = Tick(mission(initial_poses=poses))
+    statuses = [tick(poses) for _ in range(3)]
+    assert UNSAFE in statuses or SINGULAR in statuses
+    assert np.all(np.isfinite(tick.body))
+    assert STATUS_NAMES[UNSAFE] == "unsafe"
 
 
 # -- the stall detector ----------------------------------------------------------------------------
@@ -397,13 +408,17 @@ def test_a_robot_held_in_a_field_is_stalled_once_the_window_is_filled_and_escape
             assert statuses == [STALLED, STALLED]
             assert escaping.io.stalled[0].tolist() == [True, False, False]
             assert reporting.io.stalled[0].tolist() == [True, False, False]
-    # The escape: escape_speed · max_speed at right angles to the push, toward robot 1's place.
-    escape = escaping.world[0, :2] - reporting.world[0, :2]
+    # The escape: nothing into the obstacle (against the push), and escape_speed · max_speed at right
+    # angles to the push, toward robot 1's place.
     push = escaping.io.push[0, 0]
+    normal = push / math.hypot(*push)
+    tangent = np.array([-normal[1], normal[0]])
     place = escaping.io.goal[0, :2] - np.array(IN_FIELD[0][:2])
-    assert math.hypot(*escape) == pytest.approx(0.25, rel=1e-12)
-    assert abs(float(escape @ push)) <= 1e-12 * math.hypot(*push)
-    assert float(escape @ place) >= 0.0
+    world, nominal = escaping.world[0, :2], reporting.world[0, :2]
+    assert float(world @ normal) >= max(float(nominal @ normal), 0.0) - 1e-12
+    along = float((world - nominal) @ tangent)
+    assert abs(along) == pytest.approx(0.25, rel=1e-12)
+    assert along * float(place @ tangent) > 0.0
     assert_close(escaping.world[1:], reporting.world[1:], atol=0.0)
     assert STATUS_NAMES[STALLED] == "stalled"
 

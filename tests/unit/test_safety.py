@@ -1,5 +1,5 @@
-"""The safety layer: the discrete barrier constraints n·u >= b, the forward-speed limit of a
-differential-drive robot and the projection of a holonomic robot's velocity."""
+"""The safety filter (safety.py): the discrete braking barrier, the constraint rows, the QP solver and the
+stage — properties (hypothesis) and hand-made cases."""
 
 from __future__ import annotations
 
@@ -7,219 +7,403 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
-from clusterspace.avoidance import ellipsoidal_distance
-from clusterspace.safety import PARALLEL, barrier, forward_speed, project
-from helpers import assert_close, central_difference
-from helpers import ellipse_point as point_at
+from clusterspace.avoidance import ObstacleField, field_rows
+from clusterspace.parameters import ParameterError
+from clusterspace.robots import RobotParams, limit_commands
+from clusterspace.safety import (
+    FILTERED,
+    INFEASIBLE,
+    NOMINAL,
+    OCTAGON,
+    TOLERANCE,
+    SafetyModel,
+    SafetyParams,
+    barrier_bound,
+    barrier_rows,
+    contact,
+    filter_commands,
+    limit_rows,
+    row_count,
+    safety_model,
+    solve,
+    workspace,
+)
+from helpers import assert_close
 
 Array = NDArray[np.float64]
-
-scale = st.floats(0.5, 2.0)
-bearing = st.floats(-math.pi, math.pi)
-
-
-def constraint(p: Array, center: Array, R: float, r: float, nu: float, xi: float, margin: float,
-               rate: float) -> tuple[Array, float, bool]:
-    n0, n1, b, inside = barrier(float(p[0]), float(p[1]), float(center[0]), float(center[1]), R, r, nu, xi,
-                                margin, rate)
-    return np.array([n0, n1]), b, inside
+DT = 0.1
+DIFF = RobotParams(max_speed=0.5, max_turn_rate=2.0)
+HOLO = RobotParams(model="holonomic", max_speed=0.5, max_turn_rate=2.0)
+FIELD = ObstacleField(1.5, 0.5)
 
 
-# -- barrier ---------------------------------------------------------------------------------------
-
-@given(bearing, scale, scale, st.floats(1.0, 4.0), st.floats(0.0, 0.3), st.floats(0.1, 5.0))
-def test_barrier_normal_is_the_unit_gradient_of_d_and_the_bound_its_exponential_rate(
-        angle: float, nu: float, xi: float, k: float, margin: float, rate: float) -> None:
-    center = np.array([0.3, 0.2])
-    d = 0.5 + 0.2 * k                                            # d in (0.7, 1.3), inside R = 1.5
-    p = point_at(d, angle, (0.3, 0.2), nu, xi)
-    normal, bound, inside = constraint(p, center, 1.5, 0.5, nu, xi, margin, rate)
-    grad = central_difference(
-        lambda q: np.array([float(ellipsoidal_distance(q[0], q[1], 0.3, 0.2, nu, xi))]), p, [False], 1e-7)[0]
-    assert inside
-    assert_close(normal, grad / np.hypot(*grad), atol=1e-6)
-    assert math.hypot(*normal) == pytest.approx(1.0, abs=1e-15)
-    assert bound == pytest.approx(-rate * (d - 0.5 - margin) / math.hypot(*grad), rel=1e-6, abs=1e-12)
+def model_of(kind: RobotParams = DIFF, **params: object) -> SafetyModel:
+    return safety_model(SafetyParams(**params), kind.radius, kind.limits(), DT)  # type: ignore[arg-type]
 
 
-@given(bearing, scale, scale, st.floats(0.0, 3.0))
-def test_barrier_is_open_outside_the_detection_radius(angle: float, nu: float, xi: float, k: float) -> None:
-    p = point_at(1.5 + 1e-9 + k, angle, (0.3, 0.2), nu, xi)
-    normal, bound, inside = constraint(p, np.array([0.3, 0.2]), 1.5, 0.5, nu, xi, 0.1, 2.0)
-    assert bound == -math.inf
-    assert not inside
-    assert np.all(np.isfinite(normal))
+# -- the barrier bound -----------------------------------------------------------------------------
+
+def next_h(model: SafetyModel, gap: float, closing: float, next_closing: float, braking: float) -> float:
+    """H at the next tick in the worst case the bound allows for: the closing speed moving evenly from
+    ``closing`` to ``next_closing`` when it falls, at once when it rises."""
+    travel = DT * (0.5 * (closing + next_closing) if next_closing <= closing else next_closing)
+    k = 2.0 * model.deceleration * braking
+    return math.sqrt(k * max(gap - travel, 0.0)) - next_closing
 
 
-@pytest.mark.parametrize("d", [0.55, 0.5, 0.3, 0.0])
-def test_barrier_bound_is_positive_inside_the_margin(d: float) -> None:
-    p = point_at(d, 0.7, (0.0, 0.0), 1.5, 0.8)
-    normal, bound, inside = constraint(p, np.zeros(2), 1.5, 0.5, 1.5, 0.8, 0.1, 2.0)
-    assert bound > 0.0
-    assert inside
-    assert np.all(np.isfinite(normal))
-    assert math.hypot(*normal) == pytest.approx(1.0, abs=1e-15)
+@settings(max_examples=300)
+@given(st.floats(0.0, 3.0), st.floats(-1.0, 1.0), st.floats(0.05, 1.0))
+def test_barrier_bound_is_the_largest_closing_speed_that_keeps_h_decaying_at_most_by_lambda(
+        gap: float, closing: float, braking: float) -> None:
+    model = model_of()
+    k = 2.0 * model.deceleration * braking
+    h = math.sqrt(k * gap) - closing
+    s = barrier_bound(gap, closing, braking, model, DT)
+    assert math.isfinite(s)
+    target = (1.0 - model.decay) * h
+    assert next_h(model, gap, closing, s, braking) == pytest.approx(target, abs=1e-9)  # it binds at s*
+    assert next_h(model, gap, closing, s - 1e-3, braking) > target                      # slower: allowed
+    assert next_h(model, gap, closing, s + 1e-3, braking) < target                      # faster: not
 
 
-def test_barrier_bound_is_zero_at_the_margin_and_its_sign_follows_the_side() -> None:
-    def bound_at(d: float) -> float:
-        p = point_at(d, 0.7, (0.0, 0.0), 1.5, 0.8)
-        return constraint(p, np.zeros(2), 1.5, 0.5, 1.5, 0.8, 0.1, 2.0)[1]
-
-    at_margin = bound_at(0.6)
-    assert at_margin == pytest.approx(0.0, abs=1e-12)
-    assert bound_at(0.7) < 0.0                                  # approach allowed, at a bounded rate
+def test_barrier_bound_is_continuous_at_the_two_regimes() -> None:
+    model = model_of()
+    gaps = np.linspace(0.0, 2.0, 401)
+    for closing in (-0.4, 0.0, 0.2, 0.6):
+        bounds = np.array([barrier_bound(g, closing, 0.3, model, DT) for g in gaps])
+        assert np.all(np.abs(np.diff(bounds)) < 0.05), closing
 
 
-def test_barrier_allows_leaving_and_constrains_only_the_approach() -> None:
-    normal, bound, _ = constraint(np.array([1.0, 0.0]), np.zeros(2), 2.0, 0.4, 1.0, 1.0, 0.1, 2.0)
-    assert_close(normal, [1.0, 0.0], atol=1e-15)
-    assert bound == pytest.approx(-2.0 * (1.0 - 0.5), rel=1e-15)    # approach at most 1 m/s here
-    # Moving away or tangentially satisfies n·u >= b; approaching faster than 1 m/s does not.
-    assert float(normal @ np.array([0.3, 0.0])) >= bound
-    assert float(normal @ np.array([0.0, 5.0])) >= bound
-    assert float(normal @ np.array([-1.1, 0.0])) < bound
+def test_barrier_bound_inside_contact_asks_the_pair_to_open() -> None:
+    model = model_of()
+    assert barrier_bound(-0.1, 0.0, 0.3, model, DT) == pytest.approx(model.decay * -0.1 / DT)
+    assert barrier_bound(-0.1, 0.3, 0.3, model, DT) < 0.0
+    # Already opening faster than asked: keep opening, at most decayed.
+    assert barrier_bound(-0.01, -0.4, 0.3, model, DT) == pytest.approx((1.0 - model.decay) * -0.4)
 
 
-@given(bearing, scale, scale, st.floats(1.0, 3.0), st.floats(0.5, 5.0))
-def test_barrier_keeps_the_margin_on_a_straight_approach(angle: float, nu: float, xi: float, approach: float,
-                                                         rate: float) -> None:
-    """Drive straight at the obstacle too fast, enforcing ``n·u >= b``: h = d − r − margin decays at most
-    geometrically, ``h_{k+1} >= (1 − rate·dt) h_k`` (the discrete form of exp(−rate·t)), and stays > 0."""
-    margin, dt = 0.1, 0.02
-    p = point_at(1.9, angle, (0.0, 0.0), nu, xi)
-    direction = -p / np.hypot(*p)                                # straight at the centre
-
-    def h(q: Array) -> float:
-        return float(ellipsoidal_distance(q[0], q[1], 0.0, 0.0, nu, xi)) - 0.4 - margin
-
-    hs, limited = [h(p)], 0
-    for _ in range(300):
-        u = approach * direction
-        normal, bound, _ = constraint(p, np.zeros(2), 2.0, 0.4, nu, xi, margin, rate)
-        along = float(normal @ u)
-        if along < bound:
-            # Slow down along the approach line just enough to meet the bound (the line is radial, so
-            # n·direction < 0 and the robot keeps heading at the centre).
-            u = u * (bound / along)
-            limited += 1
-        p = p + dt * u
-        hs.append(h(p))
-    values = np.array(hs)
-    assert limited > 0                                           # the bound did bind
-    assert np.all(values > 0.0)
-    assert np.all(values[1:] >= (1 - rate * dt) * values[:-1] - 1e-12)
-    assert values[-1] < 0.5 * values[0]                          # and the robot did approach
+def test_barrier_bound_far_away_allows_any_speed_and_a_fast_approach_must_brake() -> None:
+    model = model_of()
+    assert barrier_bound(50.0, 0.5, 0.3, model, DT) > 1.0     # faster than two robots close
+    near = barrier_bound(0.2, 0.5, 0.3, model, DT)
+    assert near < 0.5                                     # too fast for the gap: brake
+    assert near > 0.5 - 0.3 * DT - 0.2                    # ... but not more than the robots can
 
 
-# -- forward_speed: differential drive -------------------------------------------------------------
+# -- the rows --------------------------------------------------------------------------------------
 
-def forward(v: float, heading: float, normals: list[tuple[float, float]], bounds: list[float]) -> float:
-    return float(forward_speed(v, math.cos(heading), math.sin(heading),
-                               np.array(normals, dtype=np.float64).reshape(-1, 2),
-                               np.array(bounds, dtype=np.float64)))
-
-
-def test_forward_speed_known_cases() -> None:
-    # Facing +x toward an obstacle ahead (normal -x): approach at most 0.3 m/s, i.e. v·(h·n) = -v >= -0.3.
-    assert forward(0.5, 0.0, [(-1.0, 0.0)], [-0.3]) == pytest.approx(0.3, rel=1e-15)
-    assert forward(0.2, 0.0, [(-1.0, 0.0)], [-0.3]) == 0.2              # already slow enough
-    assert forward(-0.5, 0.0, [(-1.0, 0.0)], [-0.3]) == -0.5            # backing away: unconstrained
-    # Inside the margin (b > 0) facing away (normal +x): must move out at least b / (h·n).
-    assert forward(0.1, 0.0, [(1.0, 0.0)], [0.2]) == pytest.approx(0.2, rel=1e-15)
-    # ... at 60° off the normal it needs twice that.
-    assert forward(0.0, math.pi / 3, [(1.0, 0.0)], [0.2]) == pytest.approx(0.4, rel=1e-12)
-    # Inactive constraints (b = -inf) change nothing; no constraints at all either.
-    assert forward(0.7, 1.0, [(1.0, 0.0), (0.0, 1.0)], [-math.inf, -math.inf]) == 0.7
-    assert forward(0.7, 1.0, [], []) == 0.7
+def rows_for(model: SafetyModel, robots: RobotParams, poses: Array, velocity: Array, centers: Array,
+             center_velocity: Array, fields: Array) -> tuple[Array, Array, int]:
+    n = poses.shape[0]
+    size = row_count(n, centers.shape[0], model.robots, robots.model == "holonomic")
+    rows, lower = np.zeros((size, 2 * n)), np.zeros(size)
+    m = barrier_rows(model, robots.limits(), DT, poses, velocity, centers, center_velocity, fields, rows, lower,
+                     np.zeros(2 * n))
+    return rows, lower, m
 
 
-def test_forward_speed_is_zero_when_blocked_or_conflicting() -> None:
-    # Heading along the boundary (h·n = 0) while the bound asks to move out: the robot cannot; it stops.
-    assert forward(0.5, math.pi / 2, [(1.0, 0.0)], [0.1]) == 0.0
-    # ... a non-positive bound along the boundary is met by any v.
-    assert forward(0.5, math.pi / 2, [(1.0, 0.0)], [-0.1]) == 0.5
-    # Between two fields, facing one, both asking to move out: v >= 0.2 and v <= -0.2.
-    assert forward(0.3, 0.0, [(1.0, 0.0), (-1.0, 0.0)], [0.2, 0.2]) == 0.0
+def test_rows_of_a_robot_driving_at_a_static_obstacle() -> None:
+    model = model_of()
+    poses = np.array([[-1.0, 0.0, 0.0]])                  # facing the obstacle at the origin
+    velocity = np.array([[0.4, 0.0, 0.0]])
+    rows, lower, m = rows_for(model, DIFF, poses, velocity, np.zeros((1, 2)), np.zeros((1, 2)),
+                              field_rows([FIELD]))
+    assert m == 1
+    # The steered point is 0.1 m ahead: 0.9 m from the centre, 0.9 - 0.5 - 0.1 - 0.1 = 0.2 m from contact.
+    gap = 0.9 - FIELD.avoidance - model.offset - model.margin
+    assert_close(rows[0], [-1.0, 0.0], atol=1e-15)        # n·ṗ with n = -x: -v
+    assert lower[0] == pytest.approx(-barrier_bound(gap, 0.4, model.braking, model, DT), rel=1e-12)
 
 
-@given(st.floats(-1.0, 1.0), bearing,
-       st.lists(st.tuples(bearing, st.floats(-1.0, 0.5)), min_size=1, max_size=4))
-def test_forward_speed_is_the_feasible_speed_closest_to_the_command(v: float, heading: float,
-                                                                    rows: list[tuple[float, float]]) -> None:
-    normals = [(math.cos(a), math.sin(a)) for a, _ in rows]
-    bounds = [b for _, b in rows]
-    c, s = math.cos(heading), math.sin(heading)
-    hn = [c * n0 + s * n1 for n0, n1 in normals]
-    assume(all(abs(x) > 1e-3 for x in hn))                       # away from the parallel case
-    out = forward(v, heading, normals, bounds)
-    lower = max([b / x for b, x in zip(bounds, hn, strict=True) if x > 0], default=-math.inf)
-    upper = min([b / x for b, x in zip(bounds, hn, strict=True) if x < 0], default=math.inf)
-    if lower > upper:
-        assert out == 0.0                                        # no speed meets them all: stop
+def test_rows_skip_what_cannot_bind_and_unseen_or_unknown_bodies() -> None:
+    model = model_of()
+    poses = np.array([[0.0, 0.0, 0.0], [20.0, 0.0, 0.0], [np.nan, np.nan, np.nan]])
+    centers = np.array([[30.0, 30.0], [np.nan, np.nan]])
+    _, _, m = rows_for(model, DIFF, poses, np.zeros((3, 3)), centers, np.zeros((2, 2)),
+                       field_rows([FIELD, FIELD]))
+    assert m == 0
+
+
+def test_rows_of_a_robot_pair_and_a_moving_obstacle_use_the_relative_velocity() -> None:
+    model = model_of(HOLO)
+    poses = np.array([[0.0, 0.0, 0.0], [0.8, 0.0, 0.0]])   # holonomic: the centres are steered
+    velocity = np.array([[0.2, 0.0, 0.0], [-0.2, 0.0, 0.0]])
+    rows, lower, m = rows_for(model, HOLO, poses, velocity, np.array([[0.0, 0.65]]), np.array([[0.0, -0.1]]),
+                              field_rows([FIELD]))
+    assert m >= 2                                          # the pair first, then robot 1 and the obstacle
+    gap = 0.8 - model.contact
+    assert_close(rows[0], [-1.0, 0.0, 1.0, 0.0], atol=1e-15)   # n from robot 2 to robot 1 = -x
+    assert lower[0] == pytest.approx(-barrier_bound(gap, 0.4, 2 * model.braking, model, DT), rel=1e-12)
+    # Robot 1 against the obstacle coming down at it: n = -y, closing = n·(w - ṗ) = 0.1.
+    assert_close(rows[1], [0.0, -1.0, 0.0, 0.0], atol=1e-15)
+    gap = 0.65 - FIELD.avoidance - model.margin
+    assert lower[1] == pytest.approx(0.1 - barrier_bound(gap, 0.1, model.braking, model, DT), rel=1e-12)
+
+
+def test_rows_that_cannot_bind_this_tick_are_left_out() -> None:
+    model = model_of()
+    # Two robots at rest 3 m apart: the barrier allows far more closing than a tick's acceleration gives.
+    poses = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, math.pi]])
+    assert rows_for(model, DIFF, poses, np.zeros((2, 3)), np.zeros((0, 2)), np.zeros((0, 2)),
+                    np.zeros((0, 4)))[2] == 0
+
+
+def test_contact_is_two_bodies_two_offsets_and_the_margin() -> None:
+    assert contact(SafetyParams(), 0.26, holonomic=False) == pytest.approx(2 * (0.26 + 0.1) + 0.1)
+    assert contact(SafetyParams(margin=0.0), 0.26, holonomic=True) == pytest.approx(0.52)
+
+
+def test_limit_rows_are_the_robots_limits_around_the_velocity_now() -> None:
+    model = model_of()
+    limits = DIFF.limits()
+    rows, lower = np.zeros((5, 4)), np.zeros(5)
+    rows[0] = [0.6, 0.8, 0.0, 0.0]                       # a barrier row of robot 1 only
+    velocity = np.array([[0.45, 0.0, 1.9], [0.1, 0.0, 0.0]])
+    assert limit_rows(model, limits, DT, velocity, rows, lower, 1) == 5
+    step, turn = limits.max_acceleration * DT, limits.max_angular_acceleration * DT
+    # v in [0.45 - step, 0.45 + step]; offset·ω in offset·[1.9 - turn, 2.0]; robot 2 keeps its command.
+    assert_close(rows[1:], [[1, 0, 0, 0], [-1, 0, 0, 0], [0, 1, 0, 0], [0, -1, 0, 0]], atol=0.0)
+    assert_close(lower[1:], [0.45 - step, -(0.45 + step), 0.1 * (1.9 - turn), -0.1 * 2.0], atol=1e-15)
+
+
+# -- the solver ------------------------------------------------------------------------------------
+
+def solve_rows(rows: Array, lower: Array, nominal: Array) -> tuple[bool, Array]:
+    n = rows.shape[1] // 2
+    ws = workspace(1, n, rows.shape[0])
+    ws.rows[0, :rows.shape[0]] = rows
+    ws.lower[0, :rows.shape[0]] = lower
+    ok = solve(ws.rows[0], ws.lower[0], rows.shape[0], np.ascontiguousarray(nominal, dtype=np.float64), ws, 0)
+    return ok, ws.z[0].copy()
+
+
+def brute_force(rows: Array, lower: Array, nominal: Array) -> Array | None:
+    """The nearest point by enumerating the active sets (small problems only)."""
+    from itertools import combinations
+
+    best, best_cost = None, math.inf
+    m, nv = rows.shape
+    for size in range(0, min(m, nv) + 1):
+        for active in combinations(range(m), size):
+            A = rows[list(active)]
+            if size:
+                gram = A @ A.T
+                if abs(np.linalg.det(gram)) < 1e-12:
+                    continue
+                mu = np.linalg.solve(gram, lower[list(active)] - A @ nominal)
+                if np.any(mu < -1e-12):
+                    continue
+                z = nominal + A.T @ mu
+            else:
+                z = nominal.copy()
+            if np.all(rows @ z >= lower - 1e-9):
+                cost = float(np.sum((z - nominal) ** 2))
+                if cost < best_cost:
+                    best, best_cost = z, cost
+    return best
+
+
+problems = st.integers(1, 6).flatmap(lambda m: st.tuples(
+    st.lists(st.lists(st.floats(-1, 1), min_size=4, max_size=4), min_size=m, max_size=m),
+    st.lists(st.floats(-1, 1), min_size=m, max_size=m),
+    st.lists(st.floats(-1, 1), min_size=4, max_size=4)))
+
+
+@settings(max_examples=300, deadline=None)
+@given(problems)
+def test_solve_finds_the_nearest_feasible_point_or_says_there_is_none(problem: tuple[list[list[float]], ...]
+                                                                      ) -> None:
+    rows, lower, nominal = (np.array(x, dtype=np.float64) for x in problem)
+    norms = np.linalg.norm(rows, axis=1)
+    assume(np.all(norms > 0.1))
+    ok, z = solve_rows(rows, lower, nominal)
+    expected = brute_force(rows, lower, nominal)
+    assert np.all(np.isfinite(z))
+    if expected is None:
+        assert not ok
     else:
-        assert out == pytest.approx(min(max(v, lower), upper), rel=1e-12, abs=1e-15)
-        for x, b in zip(hn, bounds, strict=True):                # every constraint holds
-            assert out * x >= b - 1e-12
-        if lower <= v <= upper:
-            assert out == v
+        assert ok
+        assert np.all(rows @ z >= lower - 1e-7)
+        assert_close(z, expected, atol=1e-6)
 
 
-def test_parallel_threshold_is_tiny() -> None:
-    assert 0.0 < PARALLEL <= 1e-6
+def test_solve_returns_the_nominal_when_it_is_feasible_and_detects_contradictions() -> None:
+    rows = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
+    ok, z = solve_rows(rows, np.array([-1.0, -1.0]), np.array([0.3, 0.2, -0.5, 0.1]))
+    assert ok and z.tolist() == [0.3, 0.2, -0.5, 0.1]
+    ok, _ = solve_rows(np.array([[1.0, 0, 0, 0], [-1.0, 0, 0, 0]]), np.array([0.5, 0.0]), np.zeros(4))
+    assert not ok                                          # x ≥ 0.5 and x ≤ 0
 
 
-# -- project: holonomic --------------------------------------------------------------------------
+# -- the stage -------------------------------------------------------------------------------------
 
-def projected(world: Array, normals: Array, bounds: Array) -> Array:
-    out = np.ascontiguousarray(world, dtype=np.float64).copy()
-    project(out, np.ascontiguousarray(normals, dtype=np.float64),
-            np.ascontiguousarray(bounds, dtype=np.float64))
-    return out
+class Stage:
+    """:func:`filter_commands` for ``n`` robots and the given fields."""
+
+    def __init__(self, kind: RobotParams, n: int, fields: list[ObstacleField], **params: object) -> None:
+        self.limits = kind.limits()
+        self.model = model_of(kind, **params)
+        self.fields = field_rows(fields)
+        self.ws = workspace(1, n, row_count(n, len(fields), self.model.robots, kind.model == "holonomic"))
+
+    def __call__(self, poses: Array, velocity: Array, body: Array, centers: Array,
+                 center_velocity: Array | None = None) -> tuple[int, Array]:
+        out = np.array(body, dtype=np.float64)
+        cv = np.zeros_like(centers) if center_velocity is None else center_velocity
+        result = filter_commands(self.model, self.limits, DT, np.asarray(poses, dtype=np.float64),
+                                 np.asarray(velocity, dtype=np.float64), out,
+                                 np.asarray(centers, dtype=np.float64), np.asarray(cv, dtype=np.float64),
+                                 self.fields, self.ws, 0)
+        return int(result), out
+
+    def satisfied(self, poses: Array, velocity: Array, body: Array, centers: Array,
+                  center_velocity: Array | None = None, *, reached: bool = True) -> bool:
+        """Whether ``body`` (as reached from ``velocity`` under the robots' limits, or as commanded) meets
+        every barrier row."""
+        cv = np.zeros_like(centers) if center_velocity is None else center_velocity
+        n = poses.shape[0]
+        rows, lower = np.zeros((self.ws.rows.shape[1], 2 * n)), np.zeros(self.ws.rows.shape[1])
+        m = barrier_rows(self.model, self.limits, DT, poses, velocity, centers, cv, self.fields, rows, lower,
+                         np.zeros(2 * n))
+        reach = np.array(body, dtype=np.float64)
+        if reached:
+            reach = velocity.copy()
+            limit_commands(np.array(body, dtype=np.float64), reach, self.limits, DT)
+        z = np.zeros(2 * n)
+        for i in range(n):
+            z[2 * i] = reach[i, 0]
+            z[2 * i + 1] = reach[i, 1] if self.limits.holonomic else self.model.offset * reach[i, 2]
+        return bool(np.all(rows[:m] @ z >= lower[:m] - 1e-7))
 
 
-@given(st.floats(-2, 2), st.floats(-2, 2), st.floats(-2, 2), bearing, st.floats(-1.0, 1.0))
-def test_project_onto_one_half_plane_is_the_euclidean_projection(ux: float, uy: float, w: float, angle: float,
-                                                                 b: float) -> None:
-    n = np.array([math.cos(angle), math.sin(angle)])
-    out = projected(np.array([[ux, uy, w]]), n.reshape(1, 1, 2), np.array([[b]]))
-    u = np.array([ux, uy])
-    expected = u + max(b - float(n @ u), 0.0) * n
-    assert_close(out[0, :2], expected, atol=1e-12)
-    assert out[0, 2] == w                                        # the yaw rate is not touched
-    assert float(n @ out[0, :2]) >= b - 1e-12
+def test_a_safe_command_is_returned_unchanged() -> None:
+    stage = Stage(DIFF, 2, [FIELD])
+    poses = np.array([[-4.0, 0.0, 0.0], [4.0, 3.0, 1.0]])
+    velocity = np.array([[0.3, 0.0, 0.0], [0.1, 0.0, 0.2]])
+    body = np.array([[0.32, 0.0, 0.1], [0.12, 0.0, 0.25]])
+    result, out = stage(poses, velocity, body, np.zeros((1, 2)))
+    assert result == NOMINAL
+    assert out.tolist() == body.tolist()
 
 
-@given(st.floats(-2, 2), st.floats(-2, 2), bearing, st.floats(0.0, math.pi / 2),
-       st.lists(st.floats(-1.0, 1.0), min_size=2, max_size=2))
-def test_project_satisfies_constraints_whose_normals_are_at_most_a_right_angle_apart(
-        ux: float, uy: float, angle: float, spread: float, bounds: list[float]) -> None:
-    # With n1·n2 >= 0, adding every violated constraint's shortfall can only overshoot: one pass suffices.
-    normals = np.array([[[math.cos(angle), math.sin(angle)],
-                         [math.cos(angle + spread), math.sin(angle + spread)]]])
-    out = projected(np.array([[ux, uy, 0.0]]), normals, np.array([bounds]))
-    for j in range(2):
-        assert float(normals[0, j] @ out[0, :2]) >= bounds[j] - 1e-12
+def test_a_robot_driving_at_an_obstacle_is_slowed_just_enough() -> None:
+    stage = Stage(DIFF, 1, [FIELD])
+    poses, velocity = np.array([[-1.3, 0.0, 0.0]]), np.array([[0.35, 0.0, 0.0]])
+    body = np.array([[0.5, 0.0, 0.0]])
+    result, out = stage(poses, velocity, body, np.zeros((1, 2)))
+    assert result == FILTERED
+    assert out[0, 0] < 0.35                               # it brakes ...
+    assert out[0, 0] >= 0.35 - DIFF.max_acceleration * DT - 1e-12  # ... within its limits
+    assert out[0, 2] == 0.0                               # facing the obstacle: turning does not help
+    assert stage.satisfied(poses, velocity, out, np.zeros((1, 2)))
+    # The bound binds: a little faster breaks it.
+    assert not stage.satisfied(poses, velocity, out + [[1e-3, 0.0, 0.0]], np.zeros((1, 2)))
 
 
-def test_project_leaves_a_satisfied_or_inactive_velocity_alone_and_handles_robots_independently() -> None:
-    world = np.array([[0.3, 0.1, 0.5], [-0.4, 0.0, -0.2]])
-    normals = np.array([[[1.0, 0.0], [0.0, 1.0]], [[1.0, 0.0], [0.0, 1.0]]])
-    bounds = np.array([[0.2, -math.inf], [0.1, -0.5]])
-    out = projected(world, normals, bounds)
-    assert out[0].tolist() == [0.3, 0.1, 0.5]                   # 0.3 >= 0.2: satisfied
-    assert_close(out[1], [0.1, 0.0, -0.2], atol=1e-15)          # -0.4 raised to 0.1 along +x
+def test_two_robots_driving_at_each_other_both_brake() -> None:
+    stage = Stage(HOLO, 2, [])
+    poses = np.array([[-0.8, 0.0, 0.0], [0.8, 0.0, math.pi]])   # facing each other
+    velocity = np.array([[0.4, 0.0, 0.0], [0.4, 0.0, 0.0]])
+    result, out = stage(poses, velocity, velocity.copy(), np.zeros((0, 2)))
+    assert result == FILTERED
+    assert out[0, 0] < 0.4 and out[1, 0] < 0.4
+    assert out[0, 0] == pytest.approx(out[1, 0], abs=1e-9)      # symmetric
+    assert stage.satisfied(poses, velocity, out, np.zeros((0, 2)))
 
 
-def test_project_between_two_opposed_walls_meets_the_corner() -> None:
-    # Two constraints at 135° (an obtuse pair): the passes move the velocity toward the feasible wedge.
-    normals = np.array([[[1.0, 0.0], [-math.sqrt(0.5), math.sqrt(0.5)]]])
-    bounds = np.array([[0.2, 0.2]])
-    out = projected(np.zeros((1, 3)), normals, bounds)
-    shortfall = np.maximum(bounds[0] - normals[0] @ out[0, :2], 0.0)
-    before = np.maximum(bounds[0] - normals[0] @ np.zeros(2), 0.0)
-    assert np.max(shortfall) < 0.5 * np.max(before)
+def test_robot_robot_constraints_can_be_switched_off() -> None:
+    stage = Stage(HOLO, 2, [], robots=False)
+    poses = np.array([[-0.6, 0.0, 0.0], [0.6, 0.0, math.pi]])
+    velocity = np.array([[0.4, 0.0, 0.0], [0.4, 0.0, 0.0]])
+    assert stage(poses, velocity, velocity.copy(), np.zeros((0, 2)))[0] == NOMINAL
+    off = Stage(HOLO, 2, [FIELD], enabled=False)
+    assert off(poses, velocity, velocity.copy(), np.zeros((1, 2)))[0] == NOMINAL
+
+
+def test_no_safe_command_is_reported_and_the_least_unsafe_one_returned() -> None:
+    # Robot 1 between two obstacles closing on it faster than it can move: no command is safe.
+    stage = Stage(HOLO, 1, [FIELD, FIELD])
+    poses, velocity = np.array([[0.0, 0.0, 0.0]]), np.zeros((1, 3))
+    centers = np.array([[-0.75, 0.0], [0.75, 0.0]])
+    result, out = stage(poses, velocity, np.array([[0.5, 0.0, 0.0]]), centers,
+                        np.array([[0.4, 0.0], [-0.4, 0.0]]))
+    assert result == INFEASIBLE
+    assert np.all(np.isfinite(out))
+    assert abs(out[0, 0]) <= HOLO.max_acceleration * DT + 1e-9   # within its limits: it cannot do more
+    assert abs(out[0, 0]) < 0.5                              # and not the nominal that drives into one
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.lists(st.tuples(st.floats(-2, 2), st.floats(-2, 2), st.floats(-math.pi, math.pi)), min_size=3,
+                max_size=3),
+       st.lists(st.tuples(st.floats(-0.5, 0.5), st.floats(-2.0, 2.0)), min_size=3, max_size=3),
+       st.lists(st.tuples(st.floats(-0.5, 0.5), st.floats(-2.0, 2.0)), min_size=3, max_size=3),
+       st.tuples(st.floats(-3, 3), st.floats(-3, 3)), st.tuples(st.floats(-0.2, 0.2), st.floats(-0.2, 0.2)),
+       st.booleans())
+def test_the_filter_meets_every_constraint_when_it_can_and_never_returns_nan(
+        poses: list[tuple[float, float, float]], now: list[tuple[float, float]],
+        nominal: list[tuple[float, float]], center: tuple[float, float], center_velocity: tuple[float, float],
+        holonomic: bool) -> None:
+    robots = HOLO if holonomic else DIFF
+    stage = Stage(robots, 3, [FIELD])
+    P = np.array(poses)
+    velocity = np.array([[v, 0.0, w] for v, w in now])
+    if holonomic:
+        velocity = np.array([[v, w / 4.0, 0.0] for v, w in now])
+    velocity = velocity.copy()
+    limit_commands(velocity.copy(), velocity, robots.limits(), 1e9)   # a velocity within the limits
+    body = np.array([[v, 0.0, w] for v, w in nominal])
+    if holonomic:
+        body = np.array([[v, w / 4.0, 0.0] for v, w in nominal])
+    centers, cv = np.array([center]), np.array([center_velocity])
+    result, out = stage(P, velocity, body, centers, cv)
+    assert np.all(np.isfinite(out))
+    if result == NOMINAL:
+        assert out.tolist() == body.tolist()
+    if result == NOMINAL:
+        assert stage.satisfied(P, velocity, out, centers, cv)
+    if result == FILTERED:  # the command itself (a holonomic robot's own speed limit may scale it after)
+        assert stage.satisfied(P, velocity, out, centers, cv, reached=False)
+
+
+def test_coincident_robots_and_a_robot_on_an_obstacle_give_finite_commands() -> None:
+    for robots in (DIFF, HOLO):
+        stage = Stage(robots, 2, [FIELD])
+        poses = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
+        _, out = stage(poses, np.zeros((2, 3)), np.array([[0.3, 0.0, 0.5], [0.2, 0.0, -0.4]]),
+                       np.zeros((1, 2)))
+        assert np.all(np.isfinite(out))
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.floats(-1.6, -1.0), st.floats(0.0, 0.5), st.floats(-1e-4, 1e-4))
+def test_the_filter_is_continuous_in_its_inputs(x: float, v: float, dx: float) -> None:
+    stage = Stage(DIFF, 1, [FIELD])
+    body = np.array([[0.5, 0.0, 0.3]])
+    velocity = np.array([[v, 0.0, 0.2]])
+    _, a = stage(np.array([[x, 0.05, 0.0]]), velocity, body, np.zeros((1, 2)))
+    _, b = stage(np.array([[x + dx, 0.05, 0.0]]), velocity, body, np.zeros((1, 2)))
+    assert np.max(np.abs(a - b)) <= 200 * abs(dx) + 1e-9
+
+
+# -- parameters ------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize(("kwargs", "field"), [
+    ({"margin": -0.1}, "margin"), ({"offset": 0.0}, "offset"), ({"rate": 0.0}, "rate"),
+    ({"deceleration": 1.0}, "deceleration"), ({"deceleration": 0.0}, "deceleration"),
+    ({"enabled": "yes"}, "enabled")])
+def test_safety_params_validation(kwargs: dict[str, object], field: str) -> None:
+    with pytest.raises(ParameterError, match=f"^{field}: expected"):
+        SafetyParams(**kwargs)  # type: ignore[arg-type]
+
+
+def test_safety_model_of_holonomic_robots_steers_their_centres() -> None:
+    model = model_of(HOLO)
+    assert model.offset == 0.0
+    assert model.braking == pytest.approx(HOLO.max_acceleration * OCTAGON)
+    assert model.contact == pytest.approx(2 * HOLO.radius + SafetyParams().margin)
+    assert TOLERANCE < 1e-6
