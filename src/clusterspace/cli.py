@@ -21,6 +21,7 @@ import numpy as np
 from clusterspace import __version__
 from clusterspace.errors import USER_ERRORS, OneLineParser, report_user_error
 from clusterspace.ros2.commands import add_commands as _add_ros2_commands
+from clusterspace.studies.commands import add_commands as _add_study_commands
 
 if TYPE_CHECKING:
     from clusterspace.missions import Mission
@@ -390,6 +391,7 @@ def _build_parser() -> argparse.ArgumentParser:
                          "missions with their descriptions.")
     lst.set_defaults(func=_cmd_list)
     _add_ros2_commands(sub)
+    _add_study_commands(sub, _compiling, _progress_bar)
     return parser
 
 

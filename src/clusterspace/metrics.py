@@ -90,6 +90,8 @@ class Score(NamedTuple):
     obstacle_clearance: Array      # (B, k) min² eq. 27 distance
     status: Ints                   # (B, len(STATUS_NAMES)) ticks per status
     stalled: Ints                  # (B,) ticks with a stalled robot
+    stall_run: Ints                # (B,) length of the current run of such ticks
+    longest_stall: Ints            # (B,) the longest one
     run_start: Ints                # (B,) first tick of the current run inside tolerance (-1: outside)
     run_start_time: Array          # (B,) its time (s)
     settled: Ints                  # (B,) tick at which the formation counted as acquired (-1: not yet)
@@ -134,6 +136,7 @@ def new_score(batch: int, size: int, obstacles: int) -> Score:
                  variable=np.zeros((batch, size)), variable_count=counts(size), target_distance=minima(),
                  target_clearance=minima(), separation=minima(), obstacle_distance=minima(obstacles),
                  obstacle_clearance=minima(obstacles), status=counts(len(STATUS_NAMES)), stalled=counts(),
+                 stall_run=counts(), longest_stall=counts(),
                  run_start=np.full(batch, -1, dtype=np.int64), run_start_time=np.full(batch, np.nan),
                  settled=np.full(batch, -1, dtype=np.int64), settle_time=np.full(batch, np.nan),
                  deformed=counts(), out_run=counts(),
@@ -251,6 +254,10 @@ def score(b: int, tick: int, t: float, model: ScoreModel, kin: abi.Kinematics, s
         any_stalled = any_stalled or stalled[i]
     if any_stalled:
         sc.stalled[b] += 1
+        sc.stall_run[b] += 1
+        sc.longest_stall[b] = max(sc.longest_stall[b], sc.stall_run[b])
+    else:
+        sc.stall_run[b] = 0
     if math.isfinite(condition) and not condition <= sc.max_condition[b]:
         sc.max_condition[b] = condition
 
@@ -297,6 +304,7 @@ def episode_metrics(sc: Score, b: int, mission: Mission, definition: ClusterDefi
                     "obstacle_clearance": clearances, "target_clearance": target_clearance,
                     "entered_avoidance_region": bool(entered)})
     metrics["min_robot_separation"] = least(sc.separation[b])
+    metrics["min_body_gap"] = least(sc.separation[b], 2.0 * mission.robots.radius)
     settling: float | None
     if sc.settled[b] >= 0:   # settled and held: deformation counted from then on
         settling = float(sc.settle_time[b])
@@ -312,6 +320,7 @@ def episode_metrics(sc: Score, b: int, mission: Mission, definition: ClusterDefi
     metrics.update(deformation)
     metrics["status_ticks"] = {name: int(c) for name, c in zip(STATUS_NAMES, sc.status[b], strict=True)}
     metrics["stalled_time"] = float(sc.stalled[b]) * mission.tracker.period
+    metrics["longest_stall"] = float(sc.longest_stall[b]) * mission.tracker.period
     condition = sc.max_condition[b]
     metrics["max_condition_number"] = float(condition) if np.isfinite(condition) else None
     metrics["failure"] = failure

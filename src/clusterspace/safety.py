@@ -236,14 +236,13 @@ def _clear_row(rows: Array, m: int) -> None:
 
 
 @kernel()
-def _braking(model: SafetyModel, holonomic: bool, n0: float, n1: float, c: float, s: float) -> float:
-    """The acceleration (m/s², either way) a robot heading ``(c, s)`` has along the unit direction
-    ``(n0, n1)``: the reach of its acceleration box in that direction (differential drive:
-    ``a |h·n| + offset·α |h⊥·n|``). It bounds the closing speed's change over a tick, and is the braking
-    the barrier counts on."""
+def _braking(model: SafetyModel, holonomic: bool) -> float:
+    """The deceleration (m/s²) a robot can count on along any line: its linear deceleration (differential
+    drive: also that of its steered point across its heading, ``offset · α``, whichever is smaller — the
+    heading turns while it brakes). The same bounds the closing speed's change over a tick."""
     if holonomic:
         return model.braking
-    return model.braking * abs(n0 * c + n1 * s) + model.turning * abs(-n0 * s + n1 * c)
+    return minimum(model.braking, model.turning)
 
 
 @kernel()
@@ -266,6 +265,9 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
     offset = model.offset
     _to_z(velocity, z, offset, limits.holonomic)
     fastest = _speed_bound(offset, limits)
+    # The most a robot's steered point can speed up along any line in a tick (m/s per s), for leaving out
+    # the rows that cannot bind.
+    reach = model.braking + model.turning
     m = 0
     if model.robots:
         contact = model.contact
@@ -286,10 +288,9 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
                 else:  # coincident: a fixed direction, never NaN
                     n0, n1 = 1.0, 0.0
                 closing = -(n0 * (vi0 - vj0) + n1 * (vi1 - vj1))
-                braking = (_braking(model, limits.holonomic, n0, n1, ci, si)
-                           + _braking(model, limits.holonomic, n0, n1, cj, sj))
+                braking = 2.0 * _braking(model, limits.holonomic)
                 bound = barrier_bound(distance - contact, closing, braking, model, dt)
-                if bound >= minimum(2.0 * fastest, closing + braking * dt):  # cannot bind this tick
+                if bound >= minimum(2.0 * fastest, closing + 2.0 * reach * dt):  # cannot bind this tick
                     continue
                 _clear_row(rows, m)
                 _set_row(rows, m, i, n0, n1, ci, si, 1.0)
@@ -319,9 +320,9 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
                 gap = -(r + widen) * minimum(nu, xi_)
             v0, v1 = _point_velocity(z, i, c, s)
             closing = -(n0 * (v0 - wx) + n1 * (v1 - wy))
-            braking = _braking(model, limits.holonomic, n0, n1, c, s)
+            braking = _braking(model, limits.holonomic)
             bound = barrier_bound(gap, closing, braking, model, dt)
-            if bound >= minimum(fastest + hypot(wx, wy), closing + braking * dt):  # cannot bind this tick
+            if bound >= minimum(fastest + hypot(wx, wy), closing + reach * dt):  # cannot bind this tick
                 continue
             _clear_row(rows, m)
             _set_row(rows, m, i, n0, n1, c, s, 1.0)

@@ -1,0 +1,113 @@
+"""``clusterspace study``: run a study and write its summary, its episodes and a figure of its hardest case."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import os
+import sys
+import time
+from collections.abc import Callable
+from contextlib import AbstractContextManager as ContextManager
+from pathlib import Path
+from typing import Any
+
+__all__ = ["add_commands"]
+
+#: The columns of episodes.csv after group, index and seed.
+COLUMNS = ("tracking_rmse", "final_position_error", "entered_avoidance_region", "min_robot_separation",
+           "min_obstacle_distance", "target_clearance", "stalled_time", "longest_stall")
+
+_LABELS = {
+    "episodes": "episodes", "region_entries": "avoidance-region entries", "body_overlaps": "robot-body overlaps",
+    "unsafe_episodes": "episodes with unsafe ticks", "unsafe_ticks": "unsafe ticks", "failed": "failed jobs",
+    "stalled_episodes": "episodes with a stall", "min_clearance": "smallest region clearance (m)",
+    "min_body_gap": "smallest gap between bodies (m)",
+    "median_tracking_rmse": "median escort tracking RMSE (m)"}
+
+
+def _table(rows: dict[str, dict[str, Any]]) -> str:
+    groups = list(rows)
+    lines = [f"{'':<32}" + "".join(f"{g:>15}" for g in groups)]
+    for key, label in _LABELS.items():
+        cells = []
+        for g in groups:
+            value = rows[g][key]
+            cells.append(f"{'-' if value is None else (f'{value:.3f}' if isinstance(value, float) else value):>15}")
+        lines.append(f"{label:<32}" + "".join(cells))
+    return "\n".join(lines)
+
+
+def _cmd_safety(args: argparse.Namespace) -> int:
+    from clusterspace.studies.safety import run_study, summarise, worst
+
+    compiling, progress_bar = args.compiling, args.progress_bar
+
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be at least 1, got {args.episodes}")
+    change = None
+    if args.filter == "off":
+        def change(m: Any) -> Any:
+            return m.replace(safety=dataclasses.replace(m.safety, enabled=False))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    with compiling():
+        study = run_study(args.episodes, args.seed, change=change,
+                          progress=progress_bar(sys.stderr.isatty() and not os.environ.get("CI")))
+    elapsed = time.perf_counter() - start
+    rows = summarise(study)
+    text = (f"safety study: {args.episodes} episodes, seed {args.seed}, safety filter {args.filter}, "
+            f"{elapsed:.1f} s\n{_table(rows)}\n")
+    (out / "summary.txt").write_text(text)
+    (out / "summary.json").write_text(json.dumps({"episodes": args.episodes, "seed": args.seed,
+                                                  "filter": args.filter, "groups": rows}, indent=2) + "\n")
+    with open(out / "episodes.csv", "w", newline="") as f:
+        writer = csv.writer(f)
+        writer.writerow(["group", "index", "seed", *COLUMNS, "unsafe_ticks"])
+        for e, m in zip(study.episodes, study.metrics, strict=True):
+            writer.writerow([e.group, e.index, e.seed, *(m.get(c) for c in COLUMNS), m["status_ticks"]["unsafe"]])
+    written = ["summary.txt", "summary.json", "episodes.csv"]
+    if not args.no_figure:
+        from clusterspace.sim import simulate
+        from clusterspace.viz.paths import plot_paths
+
+        def clearance(_: Any, m: dict[str, Any]) -> float:
+            values = [c for c in [*m["obstacle_clearance"], m["target_clearance"]] if c is not None]
+            return min(values, default=float("inf"))
+        episode, _ = worst(study, clearance, 1)[0]
+        figure = plot_paths(simulate(episode.mission, seed=episode.seed))
+        figure.savefig(out / "hardest.png", dpi=150)
+        written.append("hardest.png")
+    print(text, end="")
+    print(f"wrote {', '.join(written)} to {out}/")
+    broken = rows["all"]["region_entries"] or rows["all"]["body_overlaps"]
+    return 1 if broken else 0
+
+
+def add_commands(sub: Any, compiling: Callable[[], ContextManager[None]],
+                 progress_bar: Callable[[bool], Callable[[int, int], None] | None]) -> None:
+    """Add ``study`` and its subcommands to the ``clusterspace`` parser's subparsers; ``compiling`` and
+    ``progress_bar`` are the CLI's notice of a first compile and its progress bar."""
+    study = sub.add_parser("study", help="run a randomized study with the batch engine",
+                           description="Run a randomized study and write summary.txt, summary.json, "
+                                       "episodes.csv and a figure of its hardest case.")
+    kinds = study.add_subparsers(dest="study", required=True, metavar="STUDY", parser_class=sub._parser_class)
+    safety = kinds.add_parser(
+        "safety", help="escorts and moves among static and moving obstacles: is anything hit?",
+        description="Draw randomized escorts and moves among static and moving obstacles (four groups: "
+                    "escort, escort_moving, move, move_moving; see docs/safety.md), run them with the batch "
+                    "engine and count avoidance-region entries, robot-body overlaps, ticks with no safe "
+                    "command, failed jobs and stalls. Exits 1 if any region was entered or any two bodies "
+                    "overlapped.")
+    safety.add_argument("--episodes", type=int, default=1000, metavar="N",
+                        help="episodes, split evenly over the four groups (default 1000)")
+    safety.add_argument("--seed", type=int, default=1, help="seed of the scenario generator (default 1)")
+    safety.add_argument("--filter", choices=("on", "off"), default="on",
+                        help="run with the safety filter (default) or without it, for comparison")
+    safety.add_argument("--out", metavar="DIR", default="runs/study-safety",
+                        help="output directory (default: runs/study-safety/)")
+    safety.add_argument("--no-figure", action="store_true", help="skip hardest.png")
+    safety.set_defaults(func=_cmd_safety, compiling=compiling, progress_bar=progress_bar)

@@ -1,0 +1,98 @@
+"""Safe by default: hard cases built to break the safety filter, and a randomized study (the batch engine)
+in which no robot enters an avoidance region."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import pytest
+
+from clusterspace.avoidance import ObstacleField
+from clusterspace.io.missions import load_mission
+from clusterspace.missions import Mission, MissionSpec, Obstacle, WaypointPath
+from clusterspace.sim import simulate
+from clusterspace.studies.safety import GROUPS, run_study, summarise
+
+FIELD = ObstacleField(detection=1.5, avoidance=0.5)
+
+
+def safe(metrics: dict[str, Any]) -> None:
+    """No region entered, no two bodies overlapping, every figure finite."""
+    assert not metrics["entered_avoidance_region"], metrics["obstacle_clearance"]
+    assert metrics["min_body_gap"] >= 0.0, metrics["min_body_gap"]
+    assert metrics["failure"] is None
+
+
+def obstacle_move(*obstacles: Obstacle, **changes: object) -> Mission:
+    return load_mission("obstacle").replace(obstacles=obstacles, **changes)
+
+
+def test_an_obstacle_driving_straight_at_a_robot() -> None:
+    # The built-in move; an obstacle comes head-on at robot 1 along its lane at 0.15 m/s.
+    m = obstacle_move(Obstacle(FIELD, position=(4.0, 1.35), velocity=(-0.15, 0.0)))
+    metrics = simulate(m).metrics
+    safe(metrics)
+    assert metrics["obstacle_clearance"][0] < 1.0        # it did come close
+
+
+def test_robots_2_and_3_swapping_places() -> None:
+    # The move starts with robots 2 and 3 on each other's side (β = -60° for a +60° shape): they cross.
+    base = load_mission("move")
+    one, two, three = base.initial_poses
+    metrics = simulate(base.replace(initial_poses=(one, three, two))).metrics
+    safe(metrics)
+    assert metrics["final_position_error"] < 0.2
+
+
+def test_the_target_turning_into_a_robot() -> None:
+    # The escort's target turns 90° toward robot 1's side as the formation follows it.
+    base = load_mission("escort")
+    target = WaypointPath(((0.0, 0.0), (4.0, 0.0), (4.0, 8.0)), speed=0.15, start_time=30.0)
+    metrics = simulate(base.replace(target=target, duration=140.0)).metrics
+    safe(metrics)
+
+
+def test_two_obstacles_closing_a_gap() -> None:
+    # Two obstacles close the corridor the move drives through, from either side.
+    m = obstacle_move(Obstacle(FIELD, position=(0.0, 4.5), velocity=(0.0, -0.08)),
+                      Obstacle(FIELD, position=(0.0, -1.8), velocity=(0.0, 0.08)))
+    safe(simulate(m).metrics)
+
+
+def test_an_obstacle_parked_on_the_targets_path() -> None:
+    base = load_mission("escort")
+    m = base.replace(obstacles=(Obstacle(FIELD, position=(8.0, 0.0)),), duration=200.0)
+    metrics = simulate(m).metrics
+    safe(metrics)
+
+
+def test_a_randomized_study_enters_no_region_and_overlaps_no_bodies() -> None:
+    study = run_study(1000, seed=2)
+    rows = summarise(study)
+    assert rows["all"]["episodes"] == 1000
+    assert {g[0] for g in GROUPS} <= set(rows)
+    assert rows["all"]["region_entries"] == 0
+    # Bodies: a few episodes in a thousand still touch, by centimetres (docs/safety.md, "What is not
+    # guaranteed": two differential-drive robots that turn hard while backing into each other).
+    assert rows["all"]["body_overlaps"] <= 5
+    assert rows["all"]["min_body_gap"] > -0.1
+    # The study does exercise the filter: robots come close and some episodes stall.
+    assert rows["all"]["min_clearance"] < 0.3
+    assert rows["all"]["stalled_episodes"] > 0
+
+
+def test_without_the_filter_the_same_study_hits_things() -> None:
+    # The figures above are the filter's: switched off, the potential field alone enters regions.
+    study = run_study(200, seed=2, change=lambda m: m.replace(
+        safety=dataclasses.replace(m.safety, enabled=False)))
+    assert summarise(study)["all"]["region_entries"] > 0
+
+
+@pytest.mark.parametrize("name", ["escort", "patrol", "oriented_escort", "entrapment", "patrol_hexagon"])
+def test_far_from_everything_the_filter_changes_nothing(name: str) -> None:
+    m = load_mission(name)
+    on = simulate(m, duration=80.0).metrics
+    off = simulate(m.replace(safety=dataclasses.replace(m.safety, enabled=False)), duration=80.0).metrics
+    assert on["position_rmse"] == pytest.approx(off["position_rmse"], rel=0.05)
