@@ -19,8 +19,9 @@ is a velocity the robot reaches within the tick.
 point), an obstacle's or the target's avoidance region (moving with its estimated velocity) — with ``δ`` the
 distance left before contact (m) and ``s`` the speed at which it closes (m/s), the safe set is
 ``H = sqrt(2 κ a δ) − s ≥ 0``: the pair can still stop, braking at the fraction κ (``deceleration``) of the
-deceleration ``a`` the robots have along the line between them (the reach of each robot's acceleration
-limits in that direction, for its heading now; two robots brake together, an obstacle does not). Each tick asks ``H(k+1) ≥ (1 − λ) H(k)`` (discrete-time barrier, ``λ = rate·dt``), with the distance at
+deceleration ``a`` the robots have (``max_acceleration``; for a differential-drive robot at most what its
+steered point gets from the angular-acceleration limit, ``offset · max_angular_acceleration``, whatever its
+heading; two robots brake together, an obstacle does not). Each tick asks ``H(k+1) ≥ (1 − λ) H(k)`` (discrete-time barrier, ``λ = rate·dt``), with the distance at
 the next tick bounded by the closing speed now and the robots' acceleration. That is one linear
 constraint on the closing speed at the next tick, ``s' ≤ s*``. Contact distances: two robot bodies
 ``2·radius`` apart (plus twice the offset of the steered points, plus ``margin``); a robot *centre* and the
@@ -147,6 +148,7 @@ class Workspace(NamedTuple):
     barrier: Array       # (B, m) the barrier rows' own bounds, while they are relaxed
     brake: Array         # (B, nv) the braking command as z
     nominal: Array       # (B, nv) the nominal command as z
+    reached: Array       # (B, nv) the velocity it reaches within the robots' limits, as z
     z: Array             # (B, nv) the solution
     reach: Array         # (B, n, 3) the velocity each robot reaches under the nominal command
     active: Ints         # (B, nv) the active constraints' rows
@@ -163,7 +165,8 @@ def workspace(batch: int, n: int, rows: int) -> Workspace:
     nv = 2 * n
     return Workspace(rows=np.zeros((batch, rows, nv)), lower=np.zeros((batch, rows)),
                      barrier=np.zeros((batch, rows)), brake=np.zeros((batch, nv)),
-                     nominal=np.zeros((batch, nv)), z=np.zeros((batch, nv)), reach=np.zeros((batch, n, 3)),
+                     nominal=np.zeros((batch, nv)), reached=np.zeros((batch, nv)), z=np.zeros((batch, nv)),
+                     reach=np.zeros((batch, n, 3)),
                      active=np.zeros((batch, nv), dtype=np.int64), is_active=np.zeros((batch, rows), dtype=bool),
                      multiplier=np.zeros((batch, nv)), gram=np.zeros((batch, nv, nv)),
                      direction=np.zeros((batch, nv)), dual=np.zeros((batch, nv)), work=np.zeros((batch, nv)))
@@ -564,9 +567,10 @@ def filter_commands(model: SafetyModel, limits: Limits, dt: float, poses: Array,
                     body: Array, centers: Array, center_velocity: Array, fields: Array, ws: Workspace,
                     b: int) -> int:
     """The safety filter of episode ``b``: ``body (n, 3)``, the nominal body commands, is replaced in place
-    by the nearest safe ones (see the module doc); ``velocity (n, 3)`` is the velocity the robots are
-    expected to have now. Returns :data:`NOMINAL`, :data:`FILTERED` or :data:`INFEASIBLE` (the robots then
-    brake as hard as their limits allow)."""
+    by safe ones (see the module doc); ``velocity (n, 3)`` is the velocity the robots are expected to have
+    now. A robot that only its own limits move (its solution is what its nominal command reaches anyway)
+    keeps its command. Returns :data:`NOMINAL`, :data:`FILTERED`
+    or :data:`INFEASIBLE` (the least unsafe command, or braking)."""
     if not model.enabled:
         return NOMINAL
     rows, lower, z, reach = ws.rows[b], ws.lower[b], ws.z[b], ws.reach[b]
@@ -581,7 +585,9 @@ def filter_commands(model: SafetyModel, limits: Limits, dt: float, poses: Array,
         safe = safe and _violation(rows, lower, k, z) <= TOLERANCE * (1.0 + abs(lower[k]))
     if safe:
         return NOMINAL
-    nominal = ws.nominal[b]
+    reached, nominal = ws.reached[b], ws.nominal[b]
+    for c in range(z.shape[0]):
+        reached[c] = z[c]
     _to_z(body, nominal, model.offset, limits.holonomic)
     total = limit_rows(model, limits, dt, velocity, rows, lower, m)
     outcome = FILTERED
@@ -591,6 +597,8 @@ def filter_commands(model: SafetyModel, limits: Limits, dt: float, poses: Array,
             _brake(velocity, body, limits, dt)
             return INFEASIBLE
     for i in range(body.shape[0]):
+        if abs(z[2 * i] - reached[2 * i]) <= TOLERANCE and abs(z[2 * i + 1] - reached[2 * i + 1]) <= TOLERANCE:
+            continue  # no safety row moved it (only its own limits): it keeps its command, which reaches z
         body[i, 0] = z[2 * i]
         if limits.holonomic:
             body[i, 1] = z[2 * i + 1]

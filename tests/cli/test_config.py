@@ -369,10 +369,16 @@ def test_control_gains_override_keeps_group_defaults(tmp_path: Path) -> None:
 
 
 def test_avoidance_target_null_disables_the_field(tmp_path: Path) -> None:
-    m = load(tmp_path, variant(avoidance={"target": None, "gain": [1, 2], "margin": 0}))
+    m = load(tmp_path, variant(avoidance={"target": None, "gain": [1, 2]}))
     assert m.avoidance.target is None
     assert m.avoidance.gain == (1.0, 2.0)
-    assert m.avoidance.margin == 0.0
+
+
+def test_the_safety_section(tmp_path: Path) -> None:
+    m = load(tmp_path, variant(safety={"robots": False, "margin": 0, "offset": 0.2}))
+    assert (m.safety.enabled, m.safety.robots, m.safety.margin, m.safety.offset) == (True, False, 0.0, 0.2)
+    with pytest.raises(MissionError, match=r"safety\.deceleration: expected .*less than 1"):
+        load(tmp_path, variant(safety={"deceleration": 1.5}))
 
 
 def test_defaults_when_sections_are_left_out(tmp_path: Path) -> None:

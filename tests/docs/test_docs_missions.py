@@ -20,6 +20,7 @@ from clusterspace.metrics import MetricsParams
 from clusterspace.missions import MISSION_TYPES, Mission, MissionSpec, Obstacle, WaypointPath
 from clusterspace.parameters import Spec, spec_of
 from clusterspace.robots import RobotParams
+from clusterspace.safety import SafetyParams
 from clusterspace.sensing import TrackerParams
 from clusterspace.sim import simulate
 
@@ -36,6 +37,7 @@ CLASSES: dict[str, tuple[Any, dict[str, Any]]] = {
     "Top level": (Mission, {}), "robots": (RobotParams, {}), "target": (WaypointPath, {}),
     "obstacles": (ObstacleField, {}), "tracker": (TrackerParams, {}), "mission": (MissionSpec, {}),
     "avoidance": (AvoidanceParams, {"target": ObstacleField, "robots": ObstacleField}),
+    "safety": (SafetyParams, {}),
     "control": (ControlParams, {group: Gains for group in ("position", "orientation", "shape")}),
     "metrics": (MetricsParams, {}),
 }
@@ -55,6 +57,7 @@ DEFAULTS: dict[str, Any] = {
     "tracker": TrackerParams(),
     "mission": _defaults(MissionSpec),
     "avoidance": AvoidanceParams(),
+    "safety": SafetyParams(),
     "control": ControlParams(),
     "metrics": MetricsParams(),
 }

@@ -116,7 +116,10 @@ def test_rows_of_a_robot_driving_at_a_static_obstacle() -> None:
     # The steered point is 0.1 m ahead: 0.9 m from the centre, 0.9 - 0.5 - 0.1 - 0.1 = 0.2 m from contact.
     gap = 0.9 - FIELD.avoidance - model.offset - model.margin
     assert_close(rows[0], [-1.0, 0.0], atol=1e-15)        # n·ṗ with n = -x: -v
-    assert lower[0] == pytest.approx(-barrier_bound(gap, 0.4, model.braking, model, DT), rel=1e-12)
+    # A differential-drive robot counts on the smaller of its linear and its steered point's turning
+    # deceleration (its heading may turn while it brakes).
+    braking = min(model.braking, model.turning)
+    assert lower[0] == pytest.approx(-barrier_bound(gap, 0.4, braking, model, DT), rel=1e-12)
 
 
 def test_rows_skip_what_cannot_bind_and_unseen_or_unknown_bodies() -> None:
@@ -207,8 +210,10 @@ def brute_force(rows: Array, lower: Array, nominal: Array) -> Array | None:
     return best
 
 
+#: Coefficients either zero or of a size a constraint row has (no 1e-308 next to 1).
+coefficient = st.one_of(st.just(0.0), st.floats(0.05, 1.0), st.floats(-1.0, -0.05))
 problems = st.integers(1, 6).flatmap(lambda m: st.tuples(
-    st.lists(st.lists(st.floats(-1, 1), min_size=4, max_size=4), min_size=m, max_size=m),
+    st.lists(st.lists(coefficient, min_size=4, max_size=4), min_size=m, max_size=m),
     st.lists(st.floats(-1, 1), min_size=m, max_size=m),
     st.lists(st.floats(-1, 1), min_size=4, max_size=4)))
 
@@ -222,6 +227,7 @@ def test_solve_finds_the_nearest_feasible_point_or_says_there_is_none(problem: t
     assume(np.all(norms > 0.1))
     ok, z = solve_rows(rows, lower, nominal)
     expected = brute_force(rows, lower, nominal)
+    assume(expected is None or np.linalg.norm(expected) < 50.0)   # nearly parallel rows: ill-posed
     assert np.all(np.isfinite(z))
     if expected is None:
         assert not ok
@@ -261,18 +267,16 @@ class Stage:
         return int(result), out
 
     def satisfied(self, poses: Array, velocity: Array, body: Array, centers: Array,
-                  center_velocity: Array | None = None, *, reached: bool = True) -> bool:
-        """Whether ``body`` (as reached from ``velocity`` under the robots' limits, or as commanded) meets
-        every barrier row."""
+                  center_velocity: Array | None = None) -> bool:
+        """Whether ``body``, as reached from ``velocity`` within the robots' limits, meets every barrier
+        row."""
         cv = np.zeros_like(centers) if center_velocity is None else center_velocity
         n = poses.shape[0]
         rows, lower = np.zeros((self.ws.rows.shape[1], 2 * n)), np.zeros(self.ws.rows.shape[1])
         m = barrier_rows(self.model, self.limits, DT, poses, velocity, centers, cv, self.fields, rows, lower,
                          np.zeros(2 * n))
-        reach = np.array(body, dtype=np.float64)
-        if reached:
-            reach = velocity.copy()
-            limit_commands(np.array(body, dtype=np.float64), reach, self.limits, DT)
+        reach = velocity.copy()
+        limit_commands(np.array(body, dtype=np.float64), reach, self.limits, DT)
         z = np.zeros(2 * n)
         for i in range(n):
             z[2 * i] = reach[i, 0]
@@ -364,10 +368,8 @@ def test_the_filter_meets_every_constraint_when_it_can_and_never_returns_nan(
     assert np.all(np.isfinite(out))
     if result == NOMINAL:
         assert out.tolist() == body.tolist()
-    if result == NOMINAL:
+    if result in (NOMINAL, FILTERED):  # what the robots reach from the command within their limits is safe
         assert stage.satisfied(P, velocity, out, centers, cv)
-    if result == FILTERED:  # the command itself (a holonomic robot's own speed limit may scale it after)
-        assert stage.satisfied(P, velocity, out, centers, cv, reached=False)
 
 
 def test_coincident_robots_and_a_robot_on_an_obstacle_give_finite_commands() -> None:

@@ -14,7 +14,7 @@ from contextlib import AbstractContextManager as ContextManager
 from pathlib import Path
 from typing import Any
 
-__all__ = ["add_commands"]
+__all__ = ["add_commands", "table"]
 
 #: The columns of episodes.csv after group, index and seed.
 COLUMNS = ("tracking_rmse", "final_position_error", "entered_avoidance_region", "min_robot_separation",
@@ -28,7 +28,9 @@ _LABELS = {
     "median_tracking_rmse": "median escort tracking RMSE (m)"}
 
 
-def _table(rows: dict[str, dict[str, Any]]) -> str:
+def table(rows: dict[str, dict[str, Any]]) -> str:
+    """The study's summary (:func:`clusterspace.studies.safety.summarise`) as a text table, one column per
+    group."""
     groups = list(rows)
     lines = [f"{'':<32}" + "".join(f"{g:>15}" for g in groups)]
     for key, label in _LABELS.items():
@@ -60,7 +62,7 @@ def _cmd_safety(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - start
     rows = summarise(study)
     text = (f"safety study: {args.episodes} episodes, seed {args.seed}, safety filter {args.filter}, "
-            f"{elapsed:.1f} s\n{_table(rows)}\n")
+            f"{elapsed:.1f} s\n{table(rows)}\n")
     (out / "summary.txt").write_text(text)
     (out / "summary.json").write_text(json.dumps({"episodes": args.episodes, "seed": args.seed,
                                                   "filter": args.filter, "groups": rows}, indent=2) + "\n")

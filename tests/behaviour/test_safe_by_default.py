@@ -74,7 +74,7 @@ def test_a_randomized_study_enters_no_region_and_overlaps_no_bodies() -> None:
     assert rows["all"]["episodes"] == 1000
     assert {g[0] for g in GROUPS} <= set(rows)
     assert rows["all"]["region_entries"] == 0
-    # Bodies: a few episodes in a thousand still touch, by centimetres (docs/safety.md, "What is not
+    # Bodies: a few episodes in a thousand still touch, by centimetres (docs/safety.md, "What is not yet
     # guaranteed": two differential-drive robots that turn hard while backing into each other).
     assert rows["all"]["body_overlaps"] <= 5
     assert rows["all"]["min_body_gap"] > -0.1
