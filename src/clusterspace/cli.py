@@ -250,7 +250,7 @@ def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
     """Simulate at ``args.speed`` times real time, publishing every tick on a Foxglove WebSocket as it is
     computed. Ctrl-C ends the run early; what ran is kept."""
     from clusterspace.io.mcap import LiveView, RunRecorder
-    from clusterspace.sim import simulate
+    from clusterspace.sim.live import LiveSession
 
     if not args.speed > 0:
         raise ValueError(f"--speed must be positive, got {args.speed}")
@@ -258,15 +258,17 @@ def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
     try:
         print(f"live view: connect Foxglove to ws://127.0.0.1:{view.port} (Ctrl-C ends the run)", flush=True)
         recorder = RunRecorder(mission, mission.definition(), live=view)
+        session = LiveSession(mission, args.seed, keep=True)
         start = time.perf_counter()
-
-        def publish(tick: dict[str, Any]) -> None:
-            delay = tick["t"] / args.speed - (time.perf_counter() - start)
-            if delay > 0:
-                time.sleep(delay)
-            recorder.log_tick(**tick)
-
-        return simulate(mission, seed=args.seed, duration=args.duration, observer=publish)
+        try:
+            for _ in range(mission.ticks(args.duration)):
+                delay = session.t / args.speed - (time.perf_counter() - start)
+                if delay > 0:
+                    time.sleep(delay)
+                recorder.log_tick(**session.step())
+        except KeyboardInterrupt:
+            return session.result(f"interrupted at t = {session.ticks * session.dt:.2f} s")
+        return session.result()
     finally:
         view.stop()
 

@@ -1,13 +1,14 @@
 """The controller's status codes: what it did at a tick, and why.
 
 Every tick of a run has one code (``SimResult.status``, ``metrics.json`` → ``status_ticks``, the bridge's
-monitoring topics); when several apply, the first of this order is reported: ``stale`` and then
-``singular`` (robots stopped), ``held``, ``near_singular``, ``stalled``, ``ok``.
+monitoring topics); when several apply, the first of this order is reported: ``stopped`` (a stop
+request: ``clusterspace pilot``'s e-stop), ``stale`` and then ``singular`` (robots stopped), ``held``,
+``near_singular``, ``stalled``, ``ok``.
 """
 
 from __future__ import annotations
 
-__all__ = ["HELD", "NEAR_SINGULAR", "OK", "SINGULAR", "STALE", "STALLED", "STATUS_NAMES"]
+__all__ = ["HELD", "NEAR_SINGULAR", "OK", "SINGULAR", "STALE", "STALLED", "STATUS_NAMES", "STOPPED"]
 
 #: Status names by code.
 STATUS_NAMES: tuple[str, ...] = (
@@ -17,5 +18,6 @@ STATUS_NAMES: tuple[str, ...] = (
     "near_singular",  # 3: κ_F(J) above control.condition_threshold: commands scaled down
     "singular",       # 4: the measured configuration is singular: robots stopped
     "stalled",        # 5: a robot is held in a local minimum of the avoidance field: escaping
+    "stopped",        # 6: a stop was requested (Tick.stop, ClusterController.stop): robots stopped
 )
-OK, HELD, STALE, NEAR_SINGULAR, SINGULAR, STALLED = range(len(STATUS_NAMES))
+OK, HELD, STALE, NEAR_SINGULAR, SINGULAR, STALLED, STOPPED = range(len(STATUS_NAMES))

@@ -12,6 +12,7 @@ import clusterspace as cs
 from clusterspace.io.missions import load_mission
 from clusterspace.robots import RobotParams
 from clusterspace.sensing import TrackerParams
+from clusterspace.sensing.tracker import NOISE_BLOCK
 from clusterspace.sim import run_episodes, simulate
 from clusterspace.status import STATUS_NAMES
 
@@ -214,13 +215,13 @@ def test_batched_episodes_equal_single_runs() -> None:
 
 
 def test_a_run_interrupted_part_way_keeps_what_it_has() -> None:
-    def interrupt(tick: dict[str, object]) -> None:
-        if tick["t"] >= 5.0:  # type: ignore[operator]
+    def interrupt(done: int, total: int) -> None:
+        if done >= NOISE_BLOCK:
             raise KeyboardInterrupt
 
-    res = simulate(load_mission("escort"), observer=interrupt)
-    assert res.failure == "interrupted at t = 5.00 s"
-    assert len(res.t) == 50
+    res = simulate(load_mission("escort"), progress=interrupt)
+    assert res.failure == f"interrupted at t = {NOISE_BLOCK * 0.1:.2f} s"
+    assert len(res.t) == NOISE_BLOCK
     assert res.metrics["failure"] == res.failure
-    assert res.metrics["ticks"] == 50
+    assert res.metrics["ticks"] == NOISE_BLOCK
     assert res.metrics["min_target_distance"] is not None

@@ -29,6 +29,9 @@ class ClusterController:
     :attr:`status`, :attr:`condition`, :attr:`cluster`, :attr:`desired`, :attr:`desired_velocity`,
     :attr:`target_estimate`, :attr:`velocity` and :attr:`stalled` describe it (views, overwritten by the
     next step). ``initial_poses`` ``(n, 3)`` (default the mission's) is where a move mission starts.
+
+    :meth:`override` and :meth:`stop` are the pilot's hook (``clusterspace pilot``): desired cluster
+    variables set from outside instead of by the mission's profile, and a stop request.
     """
 
     def __init__(self, mission: Mission, *, initial_poses: ArrayLike | None = None,
@@ -80,6 +83,22 @@ class ClusterController:
         self._step(float(t), self._model, self._state, self._tick, measured, target_xy, obstacle_xy)
         body: Array = self._tick.body[0].copy()
         return body
+
+    def override(self, owned: ArrayLike, desired: ArrayLike, velocity: ArrayLike) -> None:
+        """From the next step, the cluster variables where ``owned (3n,)`` (bool) is True take their desired
+        value and rate from ``desired (3n,)`` and ``velocity (3n,)`` instead of the mission's profile; an
+        all-False ``owned`` gives them back (:func:`clusterspace.control.step.set_override`)."""
+        control.set_override(self._tick, owned, desired, velocity)
+
+    def stop(self, on: bool = True) -> None:
+        """Request (``on``) or release a stop: while it is on, every step commands zero velocity to every
+        robot (status ``stopped``) and the PID is paused."""
+        self._tick.stop[0] = bool(on)
+
+    @property
+    def stopping(self) -> bool:
+        """Whether a stop is requested (:meth:`stop`)."""
+        return bool(self._tick.stop[0])
 
     @property
     def status(self) -> int:

@@ -8,7 +8,8 @@ Measurements in, robot commands out. :func:`step` runs, for one episode ``b`` of
 2. :func:`configuration` — the cluster state C of the estimated robot poses, and whether they are
    singular;
 3. :func:`target` — the filtered target, latency compensated;
-4. the profile manager (:func:`clusterspace.missions.profiles.desired`, Table I) and :func:`errors`;
+4. the profile manager (:func:`clusterspace.missions.profiles.desired`, Table I), :func:`override` (the
+   desired variables a pilot owns) and :func:`errors`;
 5. the PID (:func:`clusterspace.control.pid.pid`), frozen while saturated or avoiding;
 6. :func:`robot_velocities` — the inverse Jacobian, scaled down near singularities (κ_F);
 7. :func:`centers` and :func:`clusterspace.avoidance.fields` — the eq. 27-30 pushes and the safety
@@ -16,7 +17,13 @@ Measurements in, robot commands out. :func:`step` runs, for one episode ``b`` of
 8. :func:`saturate` — one scale for the whole cluster command, so the formation is preserved;
 9. :func:`clusterspace.avoidance.stall` — local-minimum detection and escape;
 10. :func:`commands` — the safety layer, the inner heading loop and the robots' limits;
-11. :func:`halt` — zero commands when the measurements are stale or the configuration singular.
+11. :func:`halt` — zero commands when the measurements are stale or the configuration singular, and
+    :func:`stopped` when a stop is requested.
+
+The pilot's hook (``clusterspace pilot``, :meth:`~clusterspace.control.controller.ClusterController.override`
+and ``stop``) is two inputs of :class:`Tick`: ``override`` (B, 3n) marks the cluster variables whose desired
+value and rate come from ``override_desired`` and ``override_velocity`` instead of the profile, and
+``stop`` (B,) zeroes every command (status ``stopped``) and pauses the PID. Both are False unless set.
 
 :class:`Model` holds what is constant over a run, :class:`State` what the controller remembers per episode
 and :class:`Tick` its inputs, outputs and scratch; each has a leading axis of episodes. :func:`build`
@@ -29,7 +36,7 @@ import math
 from typing import NamedTuple, cast
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from clusterspace._jit import kernel
 from clusterspace.angles import wrap
@@ -51,9 +58,9 @@ from clusterspace.sensing.filters import (
     target_predict,
     target_update,
 )
-from clusterspace.status import HELD, NEAR_SINGULAR, OK, SINGULAR, STALE, STALLED
+from clusterspace.status import HELD, NEAR_SINGULAR, OK, SINGULAR, STALE, STALLED, STOPPED
 
-__all__ = ["Model", "State", "Tick", "build", "step"]
+__all__ = ["Model", "State", "Tick", "build", "set_override", "step"]
 
 Array = NDArray[np.float64]
 Bools = NDArray[np.bool_]
@@ -111,6 +118,10 @@ class Tick(NamedTuple):
     robots: Array                  # (B, n, 3) measured poses (NaN: lost) — inputs
     target_measured: Array         # (B, 2)
     obstacles: Array               # (B, k, 2)
+    override: Bools                # (B, 3n) desired variables set by a pilot, not the profile ...
+    override_desired: Array        # (B, 3n) ... their desired values ...
+    override_velocity: Array       # (B, 3n) ... and rates
+    stop: Bools                    # (B,) a stop request: zero commands
     desired: Array                 # (B, 3n) desired cluster state — outputs
     desired_velocity: Array        # (B, 3n)
     target_estimate: Array         # (B, 4) filtered target (x, y, vx, vy) now
@@ -194,13 +205,34 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         return np.zeros((batch, *shape), dtype=bool)
 
     tick = Tick(
-        robots=z(n, 3), target_measured=z(2), obstacles=z(k, 2), desired=z(size), desired_velocity=z(size),
+        robots=z(n, 3), target_measured=z(2), obstacles=z(k, 2), override=flags(size),
+        override_desired=z(size), override_velocity=z(size), stop=flags(), desired=z(size),
+        desired_velocity=z(size),
         target_estimate=z(4), body=z(n, 3), world=z(n, 3), cluster=z(size), stalled=flags(n),
         status=np.zeros(batch, dtype=np.int8), condition=z(), poses=z(n, 3), R=z(size), error=z(size),
         command=z(size), rdot=z(size), goal=z(size), push=z(n, 2), normal=z(n, constraints, 2),
         bound=z(n, constraints), near=flags(n), centers=z(count, 2), center_velocity=z(count, 2),
         fresh=flags(n), update=flags(n), work=z(abi.work_size(size)))
     return model, state, tick
+
+
+def set_override(io: Tick, owned: ArrayLike, desired: ArrayLike, velocity: ArrayLike, b: int = 0) -> None:
+    """Set the pilot's hook of episode ``b`` for the next ticks: the cluster variables where ``owned (3n,)``
+    is True take their desired value and rate from ``desired (3n,)`` and ``velocity (3n,)`` (finite where
+    owned); an all-False ``owned`` gives every variable back to the profile. ValueError on a bad shape or
+    a non-finite owned value."""
+    size = io.override.shape[1]
+    mask = np.asarray(owned, dtype=bool)
+    values = np.asarray(desired, dtype=np.float64)
+    rates = np.asarray(velocity, dtype=np.float64)
+    for name, array in (("owned", mask), ("desired", values), ("velocity", rates)):
+        if array.shape != (size,):
+            raise ValueError(f"override: {name} must have shape (3n,) = ({size},), got {array.shape}")
+    if not (np.all(np.isfinite(values[mask])) and np.all(np.isfinite(rates[mask]))):
+        raise ValueError("override: the desired values and rates of the owned variables must be finite")
+    io.override_desired[b] = np.where(mask, values, 0.0)
+    io.override_velocity[b] = np.where(mask, rates, 0.0)
+    io.override[b] = mask
 
 
 # -- the stages ------------------------------------------------------------------------------------
@@ -264,6 +296,17 @@ def target(b: int, model: Model, st: State, io: Tick) -> tuple[float, float, flo
     out[0], out[1], out[2], out[3] = px, py, vx, vy
     moving = target_moving(x, st.filter_P[b, 0], st.filtered[b, 0], model.target.motion_sigmas)
     return px, py, vx, vy, moving
+
+
+@kernel(inline=True)
+def override(b: int, io: Tick) -> None:
+    """The pilot's hook: the desired values and rates of the variables marked in ``io.override`` replace
+    the profile's."""
+    Cd, Cdot = io.desired[b], io.desired_velocity[b]
+    for j in range(Cd.shape[0]):
+        if io.override[b, j]:
+            Cd[j] = io.override_desired[b, j]
+            Cdot[j] = io.override_velocity[b, j]
 
 
 @kernel(inline=True)
@@ -367,6 +410,14 @@ def halt(b: int, io: Tick, stale: bool, singular: bool, status: int) -> int:
 
 
 @kernel(inline=True)
+def stopped(b: int, io: Tick) -> int:
+    """A stop request: zero commands to every robot; returns the status ``stopped``."""
+    fill2(io.body[b], 0.0)
+    fill2(io.world[b], 0.0)
+    return STOPPED
+
+
+@kernel(inline=True)
 def step(b: int, t: float, model: Model, st: State, io: Tick) -> None:
     """One control tick at time ``t`` (s) of episode ``b`` from ``io.robots``, ``io.target_measured`` and
     ``io.obstacles``; writes the outputs of :class:`Tick` at ``[b]``."""
@@ -382,8 +433,9 @@ def step(b: int, t: float, model: Model, st: State, io: Tick) -> None:
     px, py, vx, vy, moving = target(b, model, st, io)
     desired(model.profile, t, model.dt, px, py, vx, vy, moving, st.origin[b], st.goal[b], st.orientation[b],
             io.desired[b], io.desired_velocity[b])
+    override(b, io)
     errors(b, model, io)
-    active = not (stale or singular)
+    active = not (stale or singular or io.stop[b])
     # The integrator pauses while the command saturates and while any robot is inside an avoidance field
     # (a deliberate deformation, not a steady-state error to integrate away).
     pid(model.pid, io.error[b], io.desired_velocity[b], st.integral[b], st.previous[b], st.derivative[b],
@@ -413,6 +465,8 @@ def step(b: int, t: float, model: Model, st: State, io: Tick) -> None:
 
     commands(b, model, io)
     status = halt(b, io, stale, singular, status)
+    if io.stop[b]:
+        status = stopped(b, io)
     copy2(st.sent[b], io.body[b])
     io.status[b] = status
     io.condition[b] = condition

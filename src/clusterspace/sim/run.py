@@ -5,16 +5,16 @@
 obstacle placements and move goals — together, in parallel over numba's threads; :func:`episode_metrics`
 does the same keeping no per-tick arrays (memory independent of the duration). Every one runs the kernels
 of :mod:`clusterspace.sim.loop` — slices of the batch on parallel threads — in blocks of
-:data:`~clusterspace.sensing.NOISE_BLOCK` ticks (the noise of a block is drawn at once); with an
-``observer`` the blocks are run one tick at a time and the observer sees each tick as it is computed
-(``run --live``).
+:data:`~clusterspace.sensing.NOISE_BLOCK` ticks (the noise of a block is drawn at once).
+:class:`clusterspace.sim.live.LiveSession` runs the same kernels one tick at a time (``run --live``,
+``clusterspace pilot``).
 """
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,13 +28,13 @@ from clusterspace.missions import Mission
 from clusterspace.result import SimResult
 from clusterspace.sensing.tracker import NOISE_BLOCK, draw_noise
 from clusterspace.sim import loop
-from clusterspace.sim.world import tables, world
+from clusterspace.sim.world import Tables, tables, world
 
-__all__ = ["Observer", "Progress", "episode_metrics", "run_episodes", "simulate"]
+__all__ = ["TABLE_BLOCK", "Progress", "block_tables", "build_loop", "episode_metrics", "result", "run_episodes",
+           "simulate"]
 
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
-Observer = Callable[[dict[str, Any]], None]
 
 #: Ticks whose tables of moving bodies are computed at once (a multiple of NOISE_BLOCK).
 TABLE_BLOCK = 64 * NOISE_BLOCK
@@ -97,58 +97,59 @@ class _Run:
     metrics: list[dict[str, Any]]  # per episode
 
 
-def _run(batch: _Batch, duration: float | None, progress: Progress | None, recording: bool,
-         observer: Observer | None, definition: ClusterDefinition) -> _Run:
+def build_loop(batch: _Batch, definition: ClusterDefinition, ticks: int) -> loop.Loop:
+    """The loop's arrays for the episodes of ``batch``, recording ``ticks`` ticks (0: none)."""
     base = batch.missions[0]
     B, n, k = len(batch.seeds), definition.n_robots, len(base.obstacles)
-    ticks = base.ticks(duration)
-    dt = base.tracker.period
     model, state, io = control.build(base, definition, B, batch.initial_poses, batch.goals)
     wm, ws = world(base, batch.initial_poses, batch.obstacle_start, batch.obstacle_velocity)
     m = ws.history.shape[2]
-    sc = new_score(B, definition.size, k)
-    lp = loop.Loop(model, state, io, wm, ws, np.empty((B, NOISE_BLOCK, m, 3)), np.empty((B, NOISE_BLOCK, m)),
-                   np.zeros((B, m, 3)), np.zeros((B, m, 3)),
-                   loop.record_arrays(B, ticks if recording else 0, n, k), score_model(base, definition), sc)
+    return loop.Loop(model, state, io, wm, ws, np.empty((B, NOISE_BLOCK, m, 3)), np.empty((B, NOISE_BLOCK, m)),
+                     np.zeros((B, m, 3)), np.zeros((B, m, 3)), loop.record_arrays(B, ticks, n, k),
+                     score_model(base, definition), new_score(B, definition.size, k))
+
+
+def block_tables(mission: Mission, lp: loop.Loop, first: int, ticks: int) -> Tables:
+    """The tables of the moving bodies for the ``ticks`` ticks from tick ``first``."""
+    t = np.arange(first, first + ticks) * mission.tracker.period
+    return tables(mission.target, mission.obstacles, t, lp.world.substeps, lp.world.dt)
+
+
+def _run(batch: _Batch, duration: float | None, progress: Progress | None, recording: bool,
+         definition: ClusterDefinition) -> _Run:
+    base = batch.missions[0]
+    B = len(batch.seeds)
+    ticks = base.ticks(duration)
+    dt = base.tracker.period
+    lp = build_loop(batch, definition, ticks if recording else 0)
     generators = [np.random.default_rng(seed) for seed in batch.seeds]
-    t = cast(Array, np.arange(ticks) * dt)
     done, failure = 0, None
     try:
         for chunk in range(0, ticks, TABLE_BLOCK):  # the tables of up to TABLE_BLOCK ticks at once
-            tb = tables(base.target, base.obstacles, t[chunk:chunk + TABLE_BLOCK], wm.substeps, wm.dt)
+            tb = block_tables(base, lp, chunk, min(TABLE_BLOCK, ticks - chunk))
             run = specialised(loop.run, 0, B, 0, 0, 0, 0, lp, tb, recording)
             while done < min(ticks, chunk + TABLE_BLOCK):
                 draw_noise(generators, lp.normals, lp.uniforms)
                 count = min(NOISE_BLOCK, ticks - done)
-                if observer is None:
-                    split(run, B, done, 0, done - chunk, count, lp, tb, recording, minimum=1)
-                    done += count
-                else:
-                    for j in range(count):
-                        run(0, B, done, j, done - chunk, 1, lp, tb, recording)
-                        observer(_tick(lp.record, done, float(t[done]), definition))
-                        done += 1
+                split(run, B, done, 0, done - chunk, count, lp, tb, recording, minimum=1)
+                done += count
                 if progress is not None:
                     progress(done, ticks)
     except KeyboardInterrupt:
         failure = f"interrupted at t = {done * dt:.2f} s"
-    end = float(t[done - 1]) if done else 0.0
-    metrics = [finish_metrics(sc, b, mission, definition, end, done, dt, failure)
+    end = (done - 1) * dt if done else 0.0
+    metrics = [finish_metrics(lp.score, b, mission, definition, end, done, dt, failure)
                for b, mission in enumerate(batch.missions)]
-    return _Run(lp.record, t[:done], failure, metrics)
+    return _Run(lp.record, np.arange(done) * dt, failure, metrics)
 
 
-def _tick(record: loop.Record, i: int, t: float, definition: ClusterDefinition) -> dict[str, Any]:
-    """Episode 0's arrays of tick ``i``, as keyword arguments of ``RunRecorder.log_tick``."""
-    robots = record.robots[0, i]
-    return {"t": t, "robots": robots, "measured": record.measured_robots[0, i], "target": record.target[0, i],
-            "measured_target": record.measured_target[0, i], "target_estimate": record.target_estimate[0, i],
-            "cluster": definition.wrap_cluster(definition.raw_forward(robots)),
-            "desired": record.desired[0, i],
-            "desired_velocity": record.desired_velocity[0, i], "commands": record.commands[0, i],
-            "status": int(record.status[0, i]), "condition": float(record.condition[0, i]),
-            "obstacles": record.obstacles[0, i], "measured_obstacles": record.measured_obstacles[0, i],
-            "stalled": record.stalled[0, i]}
+def result(mission: Mission, definition: ClusterDefinition, t: Array, arrays: dict[str, Array],
+           metrics: dict[str, Any], failure: str | None) -> SimResult:
+    """The result of one episode from its arrays (the fields of :class:`~clusterspace.sim.loop.Record`)."""
+    with np.errstate(all="ignore"):
+        cluster = definition.wrap_cluster(definition.raw_forward(arrays["robots"]))
+    return SimResult(mission=mission, definition=definition, t=t, cluster=cluster, metrics=metrics,
+                     failure=failure, **arrays)
 
 
 def episode_metrics(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
@@ -157,41 +158,34 @@ def episode_metrics(mission: Mission | Sequence[Mission], seeds: Sequence[int], 
     trajectories: the loop accumulates them tick by tick and keeps no per-tick arrays, so memory does not
     grow with the duration."""
     batch = _batch(mission, seeds)
-    return _run(batch, duration, progress, False, None, batch.missions[0].definition()).metrics
+    return _run(batch, duration, progress, False, batch.missions[0].definition()).metrics
 
 
 def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
-                 duration: float | None = None, progress: Progress | None = None,
-                 observer: Observer | None = None) -> list[SimResult]:
+                 duration: float | None = None, progress: Progress | None = None) -> list[SimResult]:
     """Simulate episodes together, one per seed; returns one result per seed.
 
     ``mission`` is one mission for every episode, or one per episode differing only in initial poses,
     obstacle positions/velocities and move goal (anything else raises ``ValueError``). ``progress`` is
-    called after every block of ticks with ``(done, total)``; ``observer`` after every tick with the first
-    episode's arrays of that tick (the keyword arguments of
-    :meth:`clusterspace.io.mcap.RunRecorder.log_tick`).
+    called after every block of ticks with ``(done, total)``. (A live run, one tick at a time with inputs
+    between ticks, is :class:`clusterspace.sim.live.LiveSession`.)
     """
     batch = _batch(mission, seeds)
     definition = batch.missions[0].definition()
-    run = _run(batch, duration, progress, True, observer, definition)
-    results = []
-    for b, (episode, seed) in enumerate(zip(batch.missions, batch.seeds, strict=True)):
-        arrays = {name: getattr(run.record, name)[b, :run.t.size] for name in run.record._fields}
-        with np.errstate(all="ignore"):
-            cluster = definition.wrap_cluster(definition.raw_forward(arrays["robots"]))
-        results.append(SimResult(
-            mission=episode if seed == episode.seed else episode.replace(seed=seed), definition=definition,
-            t=run.t, cluster=cluster, metrics=run.metrics[b], failure=run.failure, **arrays))
-    return results
+    run = _run(batch, duration, progress, True, definition)
+    return [result(episode if seed == episode.seed else episode.replace(seed=seed), definition, run.t,
+                   {name: getattr(run.record, name)[b, :run.t.size] for name in run.record._fields},
+                   run.metrics[b], run.failure)
+            for b, (episode, seed) in enumerate(zip(batch.missions, batch.seeds, strict=True))]
 
 
 def simulate(mission: Mission, seed: int | None = None, *, duration: float | None = None,
-             progress: Progress | None = None, observer: Observer | None = None) -> SimResult:
+             progress: Progress | None = None) -> SimResult:
     """Run ``mission`` once. ``seed`` overrides the mission's; ``duration`` (s) overrides its duration.
 
     Returns a :class:`SimResult`; ``result.metrics`` holds the figures written to ``metrics.json``. A run
-    that is interrupted returns what it has, with the reason in ``result.failure``. ``progress`` and
-    ``observer`` as in :func:`run_episodes`.
+    that is interrupted returns what it has, with the reason in ``result.failure``. ``progress`` as in
+    :func:`run_episodes`.
     """
     return run_episodes(mission, [mission.seed if seed is None else seed], duration=duration,
-                        progress=progress, observer=observer)[0]
+                        progress=progress)[0]

@@ -1,0 +1,139 @@
+"""A live simulation: the simulator's kernels stepped one control tick at a time, with inputs between ticks.
+
+:class:`LiveSession` runs one episode of a mission for as long as its caller steps it — there is no
+duration — and :meth:`~LiveSession.step` runs :func:`clusterspace.sim.loop.run`, the kernel
+:func:`~clusterspace.sim.simulate` runs, for one tick. Between steps the caller may set the pilot's hook
+of the controller (:meth:`~LiveSession.override`, :meth:`~LiveSession.stop`, as on
+:class:`~clusterspace.control.controller.ClusterController`). The noise is drawn per block of
+:data:`~clusterspace.sensing.tracker.NOISE_BLOCK` ticks and the moving bodies' tables are made per
+:data:`~clusterspace.sim.run.TABLE_BLOCK` ticks from the same generator as ``simulate``, so without
+inputs the first N steps are the first N ticks of ``simulate(mission)``, to the bit (a test checks it).
+
+Each step returns the tick's arrays as the keyword arguments of
+:meth:`clusterspace.io.mcap.RunRecorder.log_tick`; with ``keep=True`` the session keeps them and
+:meth:`~LiveSession.result` returns the :class:`~clusterspace.result.SimResult` of what ran, with its
+metrics accumulated tick by tick as in ``simulate``. ``clusterspace run --live`` and ``clusterspace pilot``
+run missions this way.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from clusterspace._jit import specialised
+from clusterspace.clusters import ClusterDefinition
+from clusterspace.control.step import set_override
+from clusterspace.metrics import episode_metrics
+from clusterspace.missions import Mission
+from clusterspace.result import SimResult
+from clusterspace.sensing.tracker import NOISE_BLOCK, draw_noise
+from clusterspace.sim import loop
+from clusterspace.sim.run import TABLE_BLOCK, _batch, block_tables, build_loop, result
+from clusterspace.sim.world import Tables
+
+__all__ = ["LiveSession"]
+
+Array = NDArray[np.float64]
+
+#: Record fields that log_tick names differently.
+_LOG_NAMES = {"measured_robots": "measured"}
+
+
+class LiveSession:
+    """One episode of ``mission`` (with ``seed``, default the mission's), stepped a tick at a time.
+
+    ``keep``: keep every tick for :meth:`result` (memory grows with the ticks run).
+    """
+
+    def __init__(self, mission: Mission, seed: int | None = None, *, keep: bool = False,
+                 definition: ClusterDefinition | None = None) -> None:
+        if seed is not None and seed != mission.seed:
+            mission = mission.replace(seed=seed)
+        self.mission = mission
+        self.definition = definition or mission.definition()
+        self.dt = mission.tracker.period
+        d = self.definition
+        self.n, self.k = d.n_robots, len(mission.obstacles)
+        self._lp = build_loop(_batch(mission, [mission.seed]), d, 0)
+        self._generators = [np.random.default_rng(mission.seed)]
+        self._tables: Tables = block_tables(mission, self._lp, 0, TABLE_BLOCK)
+        self._run: Callable[..., None] = specialised(loop.run, 0, 1, 0, 0, 0, 0, self._lp, self._tables, False)
+        self.ticks = 0
+        self._kept: list[dict[str, Any]] | None = [] if keep else None
+
+    @property
+    def t(self) -> float:
+        """The time of the next tick (s)."""
+        return self.ticks * self.dt
+
+    def override(self, owned: ArrayLike, desired: ArrayLike, velocity: ArrayLike) -> None:
+        """The controller's desired variables where ``owned (3n,)`` is True come from ``desired (3n,)`` and
+        ``velocity (3n,)`` from the next step on (:meth:`ClusterController.override
+        <clusterspace.control.controller.ClusterController.override>`)."""
+        set_override(self._lp.tick, owned, desired, velocity)
+
+    def stop(self, on: bool = True) -> None:
+        """Request (``on``) or release a stop: zero commands to every robot (status ``stopped``)."""
+        self._lp.tick.stop[0] = bool(on)
+
+    @property
+    def stopping(self) -> bool:
+        """Whether a stop is requested."""
+        return bool(self._lp.tick.stop[0])
+
+    def step(self) -> dict[str, Any]:
+        """Run the next control tick; returns its arrays (new arrays, the keyword arguments of
+        :meth:`~clusterspace.io.mcap.RunRecorder.log_tick`)."""
+        i, lp = self.ticks, self._lp
+        if i % TABLE_BLOCK == 0 and i:
+            self._tables = block_tables(self.mission, lp, i, TABLE_BLOCK)
+        if i % NOISE_BLOCK == 0:
+            draw_noise(self._generators, lp.normals, lp.uniforms)
+        self._run(0, 1, i, i % NOISE_BLOCK, i % TABLE_BLOCK, 1, lp, self._tables, False)
+        self.ticks += 1
+        tick = self._tick(i * self.dt)
+        if self._kept is not None:
+            self._kept.append(tick)
+        return tick
+
+    def _tick(self, t: float) -> dict[str, Any]:
+        """The arrays of the tick just run, from the loop's scratch: the truth and the tracker's report of
+        every body, and the controller's outputs."""
+        n, k, io = self.n, self.k, self._lp.tick
+        truth, seen = self._lp.bodies[0], self._lp.measured[0]
+        has_target = self.mission.target is not None
+        first = n + int(has_target)
+        robots = truth[:n].ravel().copy()
+        return {
+            "t": t, "robots": robots, "measured": seen[:n].ravel().copy(),
+            "target": truth[n, :2].copy() if has_target else np.full(2, np.nan),
+            "measured_target": seen[n, :2].copy() if has_target else np.full(2, np.nan),
+            "target_estimate": io.target_estimate[0].copy(),
+            "cluster": self.definition.wrap_cluster(self.definition.raw_forward(robots)),
+            "desired": io.desired[0].copy(), "desired_velocity": io.desired_velocity[0].copy(),
+            "commands": io.body[0].copy(), "status": int(io.status[0]), "condition": float(io.condition[0]),
+            "obstacles": truth[first:first + k, :2].copy(), "measured_obstacles": seen[first:first + k, :2].copy(),
+            "stalled": io.stalled[0].copy()}
+
+    def metrics(self, failure: str | None = None) -> dict[str, Any]:
+        """The keys of ``metrics.json`` of the ticks run so far (``failure``: why the run ended early)."""
+        end = (self.ticks - 1) * self.dt if self.ticks else 0.0
+        return episode_metrics(self._lp.score, 0, self.mission, self.definition, end, self.ticks, self.dt,
+                               failure)
+
+    def result(self, failure: str | None = None) -> SimResult:
+        """The result of the ticks run so far (a session made with ``keep=True``)."""
+        if self._kept is None:
+            raise ValueError("this session keeps no ticks: make it with keep=True to get its result")
+        kept, empty = self._kept, loop.record_arrays(1, 0, self.n, self.k)
+        fields: dict[str, Array] = {}
+        for name in loop.Record._fields:
+            like = getattr(empty, name)[0]   # (0, ...): the shape and type of one tick
+            fields[name] = np.array([tick[_LOG_NAMES.get(name, name)] for tick in kept],
+                                    dtype=like.dtype).reshape(len(kept), *like.shape[1:])
+        return result(self.mission, self.definition, np.arange(self.ticks) * self.dt, fields,
+                      self.metrics(failure), failure)
