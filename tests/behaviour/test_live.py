@@ -58,7 +58,8 @@ def test_overridden_variables_follow_the_pilot_and_the_others_the_mission() -> N
 
     session.override(np.zeros(d.size, dtype=bool), values, np.zeros(d.size))   # back to the mission
     tick = session.step()
-    assert tick["desired"][d.index("thetac")] == 0.0 and tick["desired"][d.index("p")] == 2.0
+    assert tick["desired"][d.index("thetac")] == 0.0
+    assert tick["desired"][d.index("p")] == 2.0
 
 
 def test_a_stop_request_zeroes_every_command_and_holds_the_robots() -> None:

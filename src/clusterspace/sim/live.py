@@ -32,7 +32,7 @@ from clusterspace.missions import Mission
 from clusterspace.result import SimResult
 from clusterspace.sensing.tracker import NOISE_BLOCK, draw_noise
 from clusterspace.sim import loop
-from clusterspace.sim.run import TABLE_BLOCK, _batch, block_tables, build_loop, result
+from clusterspace.sim.run import TABLE_BLOCK, _batch, block_tables, build_loop, result, tick_times
 from clusterspace.sim.world import Tables
 
 __all__ = ["LiveSession"]
@@ -61,7 +61,8 @@ class LiveSession:
         self._lp = build_loop(_batch(mission, [mission.seed]), d, 0)
         self._generators = [np.random.default_rng(mission.seed)]
         self._tables: Tables = block_tables(mission, self._lp, 0, TABLE_BLOCK)
-        self._run: Callable[..., None] = specialised(loop.run, 0, 1, 0, 0, 0, 0, self._lp, self._tables, False)
+        self._run: Callable[..., None] = specialised(loop.run, 0, 1, 0, 0, 0, 0, self._lp, self._tables,
+                                                     False)
         self.ticks = 0
         self._kept: list[dict[str, Any]] | None = [] if keep else None
 
@@ -116,7 +117,8 @@ class LiveSession:
             "cluster": self.definition.wrap_cluster(self.definition.raw_forward(robots)),
             "desired": io.desired[0].copy(), "desired_velocity": io.desired_velocity[0].copy(),
             "commands": io.body[0].copy(), "status": int(io.status[0]), "condition": float(io.condition[0]),
-            "obstacles": truth[first:first + k, :2].copy(), "measured_obstacles": seen[first:first + k, :2].copy(),
+            "obstacles": truth[first:first + k, :2].copy(),
+            "measured_obstacles": seen[first:first + k, :2].copy(),
             "stalled": io.stalled[0].copy()}
 
     def metrics(self, failure: str | None = None) -> dict[str, Any]:
@@ -130,10 +132,10 @@ class LiveSession:
         if self._kept is None:
             raise ValueError("this session keeps no ticks: make it with keep=True to get its result")
         kept, empty = self._kept, loop.record_arrays(1, 0, self.n, self.k)
-        fields: dict[str, Array] = {}
+        fields: dict[str, Any] = {}
         for name in loop.Record._fields:
             like = getattr(empty, name)[0]   # (0, ...): the shape and type of one tick
             fields[name] = np.array([tick[_LOG_NAMES.get(name, name)] for tick in kept],
                                     dtype=like.dtype).reshape(len(kept), *like.shape[1:])
-        return result(self.mission, self.definition, np.arange(self.ticks) * self.dt, fields,
+        return result(self.mission, self.definition, tick_times(self.ticks, self.dt), fields,
                       self.metrics(failure), failure)

@@ -30,8 +30,8 @@ from clusterspace.sensing.tracker import NOISE_BLOCK, draw_noise
 from clusterspace.sim import loop
 from clusterspace.sim.world import Tables, tables, world
 
-__all__ = ["TABLE_BLOCK", "Progress", "block_tables", "build_loop", "episode_metrics", "result", "run_episodes",
-           "simulate"]
+__all__ = ["TABLE_BLOCK", "Progress", "block_tables", "build_loop", "episode_metrics", "result",
+           "run_episodes", "simulate", "tick_times"]
 
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
@@ -104,14 +104,14 @@ def build_loop(batch: _Batch, definition: ClusterDefinition, ticks: int) -> loop
     model, state, io = control.build(base, definition, B, batch.initial_poses, batch.goals)
     wm, ws = world(base, batch.initial_poses, batch.obstacle_start, batch.obstacle_velocity)
     m = ws.history.shape[2]
-    return loop.Loop(model, state, io, wm, ws, np.empty((B, NOISE_BLOCK, m, 3)), np.empty((B, NOISE_BLOCK, m)),
-                     np.zeros((B, m, 3)), np.zeros((B, m, 3)), loop.record_arrays(B, ticks, n, k),
+    return loop.Loop(model, state, io, wm, ws, np.empty((B, NOISE_BLOCK, m, 3)),
+                     np.empty((B, NOISE_BLOCK, m)), np.zeros((B, m, 3)), np.zeros((B, m, 3)), loop.record_arrays(B, ticks, n, k),
                      score_model(base, definition), new_score(B, definition.size, k))
 
 
 def block_tables(mission: Mission, lp: loop.Loop, first: int, ticks: int) -> Tables:
     """The tables of the moving bodies for the ``ticks`` ticks from tick ``first``."""
-    t = np.arange(first, first + ticks) * mission.tracker.period
+    t = tick_times(first + ticks, mission.tracker.period)[first:]
     return tables(mission.target, mission.obstacles, t, lp.world.substeps, lp.world.dt)
 
 
@@ -140,10 +140,15 @@ def _run(batch: _Batch, duration: float | None, progress: Progress | None, recor
     end = (done - 1) * dt if done else 0.0
     metrics = [finish_metrics(lp.score, b, mission, definition, end, done, dt, failure)
                for b, mission in enumerate(batch.missions)]
-    return _Run(lp.record, np.arange(done) * dt, failure, metrics)
+    return _Run(lp.record, tick_times(done, dt), failure, metrics)
 
 
-def result(mission: Mission, definition: ClusterDefinition, t: Array, arrays: dict[str, Array],
+def tick_times(ticks: int, dt: float) -> Array:
+    """The times of the first ``ticks`` ticks (s)."""
+    return np.arange(ticks, dtype=np.float64) * dt
+
+
+def result(mission: Mission, definition: ClusterDefinition, t: Array, arrays: dict[str, Any],
            metrics: dict[str, Any], failure: str | None) -> SimResult:
     """The result of one episode from its arrays (the fields of :class:`~clusterspace.sim.loop.Record`)."""
     with np.errstate(all="ignore"):
