@@ -105,7 +105,8 @@ def build_loop(batch: _Batch, definition: ClusterDefinition, ticks: int) -> loop
     wm, ws = world(base, batch.initial_poses, batch.obstacle_start, batch.obstacle_velocity)
     m = ws.history.shape[2]
     return loop.Loop(model, state, io, wm, ws, np.empty((B, NOISE_BLOCK, m, 3)),
-                     np.empty((B, NOISE_BLOCK, m)), np.zeros((B, m, 3)), np.zeros((B, m, 3)), loop.record_arrays(B, ticks, n, k),
+                     np.empty((B, NOISE_BLOCK, m)), np.zeros((B, m, 3)), np.zeros((B, m, 3)),
+                     loop.record_arrays(B, ticks, n, k),
                      score_model(base, definition), new_score(B, definition.size, k))
 
 
