@@ -20,6 +20,7 @@ import numpy as np
 
 from clusterspace import __version__
 from clusterspace.errors import USER_ERRORS, OneLineParser, report_user_error
+from clusterspace.pilot.command import add_command as _add_pilot_command
 from clusterspace.ros2.commands import add_commands as _add_ros2_commands
 
 if TYPE_CHECKING:
@@ -392,6 +393,7 @@ def _build_parser() -> argparse.ArgumentParser:
                          "missions with their descriptions.")
     lst.set_defaults(func=_cmd_list)
     _add_ros2_commands(sub)
+    _add_pilot_command(sub)
     return parser
 
 

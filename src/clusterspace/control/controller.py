@@ -117,6 +117,12 @@ class ClusterController:
         return value
 
     @property
+    def estimate(self) -> Array:
+        """The estimated robot poses ``(n, 3)`` (the pose observer's; NaN for robots never measured)."""
+        value: Array = self._tick.poses[0]
+        return value
+
+    @property
     def desired(self) -> Array:
         """Desired cluster state ``(3n,)``."""
         value: Array = self._tick.desired[0]

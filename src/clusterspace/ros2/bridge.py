@@ -28,7 +28,7 @@ import threading
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, TextIO
+from typing import IO, TYPE_CHECKING, Protocol, TextIO
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,7 +43,7 @@ from clusterspace.ros2.wire import Attachment, Codec, QoS
 if TYPE_CHECKING:
     from clusterspace.io.mcap import RunRecorder
 
-__all__ = ["SAFETY_NAMES", "BridgeSummary", "monitoring_labels", "run_bridge"]
+__all__ = ["SAFETY_NAMES", "BridgeSummary", "TickHook", "monitoring_labels", "run_bridge"]
 
 Array = NDArray[np.float64]
 log = logging.getLogger("clusterspace.ros2")
@@ -56,8 +56,10 @@ SAFETY_NAMES: tuple[str, ...] = (
     "behind",    # 3: the tick published later than watchdog.max_lag: all robots stopped
     "estop",     # 4: the e-stop topic says true: all robots stopped
     "fault",     # 5: the controller raised: all robots stopped
+    "stopped",   # 6: the controller is stopped (ClusterController.stop: the pilot's e-stop or lost
+                 #    heartbeat): all robots stopped
 )
-OK, WAITING, STALE, BEHIND, ESTOP, FAULT = range(6)
+OK, WAITING, STALE, BEHIND, ESTOP, FAULT, STOPPED = range(7)
 #: Zero commands sent on shutdown (a few, in case one is lost).
 SHUTDOWN_REPEATS = 3
 
@@ -70,6 +72,18 @@ def monitoring_labels(variables: Sequence[str]) -> str:
     the 3n cluster variables in the cluster definition's order (SI units, radians).
     """
     return ",".join(("t", "status", "safety", *variables))
+
+
+class TickHook(Protocol):
+    """What drives a bridge run besides its mission, around every tick (``clusterspace pilot --bridge``)."""
+
+    def before(self, t: float, controller: ClusterController) -> None:
+        """Before the tick at mission time ``t``: e.g. set the controller's override and stop."""
+
+    def after(self, t: float, controller: ClusterController, obstacles: Array | None, body: Array,
+              safety: int) -> None:
+        """After it: the controller's outputs, the obstacles measured this tick (NaN: not arrived), the
+        commands sent and the safety code (:data:`SAFETY_NAMES`)."""
 
 
 class _Inbox:
@@ -190,7 +204,8 @@ def _safety(ages: Array, lag: float, estop: bool, config: BridgeConfig) -> tuple
 
 def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None = None,
                log_path: str | Path | None = None, stop: threading.Event | None = None,
-               out: TextIO | None = None, recorder: RunRecorder | None = None) -> BridgeSummary:
+               out: TextIO | None = None, recorder: RunRecorder | None = None,
+               hook: TickHook | None = None) -> BridgeSummary:
     """Run ``mission`` live against the robots of ``config`` for ``duration`` s (the mission's by
     default) or until ``stop`` is set; returns a :class:`BridgeSummary` (also printed to ``out``).
 
@@ -198,6 +213,7 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
     measured and desired cluster states, and every robot's command. ``recorder`` (a
     :class:`~clusterspace.io.mcap.RunRecorder`) logs every tick to ``run.mcap`` and/or the live Foxglove
     view; live, the robots' "truth" channel carries the measured poses (there is no other truth).
+    ``hook`` is called before and after every tick (:class:`TickHook`).
     """
     duration = mission.duration if duration is None else duration
     check_run(config, mission, duration)
@@ -233,6 +249,8 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                     first_obstacle = bridge.n + int(config.target is not None)
                     obstacles = poses[first_obstacle:m, :2] if config.obstacles else None
                     controller = bridge.controller
+                    if hook is not None:
+                        hook.before(t, controller)
                     try:
                         command = controller.step(t, robots, target, obstacles)
                         fault = ""
@@ -241,6 +259,8 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                     stepped = command is not None
                     lag = time.monotonic() - deadline
                     safety, reason = (FAULT, fault) if fault else _safety(ages, lag, bridge.estop, config)
+                    if safety == OK and controller.stopping:
+                        safety, reason = STOPPED, "the controller is stopped"
                     body = bridge.sent.copy()
                     if safety == OK and command is not None:
                         limit_commands(command, body, bridge.limits, period)
@@ -255,6 +275,8 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                     last_reason = reason
                     counts[safety] += 1
                     ticks += 1
+                    if hook is not None and stepped:
+                        hook.after(t, controller, obstacles, body, safety)
                     if stepped and recorder is not None:
                         flat = poses[:bridge.n].reshape(-1)
                         recorder.log_tick(

@@ -32,6 +32,7 @@ __all__ = [
     "figure_size",
     "heading_segments",
     "robot_color",
+    "robot_hex_colors",
     "robot_radius",
     "root_figure",
     "status_color",
@@ -62,6 +63,13 @@ STATUS_COLORS: dict[str, str] = {
 
 _GREEK = {"theta": "θ", "phi": "φ", "beta": "β", "alpha": "α", "gamma": "γ", "psi": "ψ", "delta": "δ"}
 _GREEK_PREFIX = re.compile(r"^(" + "|".join(sorted(_GREEK, key=len, reverse=True)) + r")(.*)$")
+
+
+def robot_hex_colors(n: int) -> list[str]:
+    """The colours of robots 1..n as ``#rrggbb`` (for pages and other non-matplotlib views)."""
+    from matplotlib.colors import to_hex
+
+    return [to_hex(robot_color(i)) for i in range(n)]
 
 
 def robot_color(index: int) -> str:

@@ -1,0 +1,187 @@
+"""The ``clusterspace pilot`` command: a simulated or real cluster, or a recorded run, in the browser.
+
+``add_command(subparsers)`` adds ``pilot`` to the ``clusterspace`` command. The server is bound before
+anything else starts, so the URL printed is the one that answers; a bridge configuration is checked
+before the server starts. Ctrl-C and SIGTERM end the session: uvicorn closes the pages, the tick thread
+stops (the bridge sends zero commands) and run.mcap is finished. User errors print one line and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ipaddress
+import secrets
+import socket
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+__all__ = ["add_command", "is_loopback"]
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` names this machine only (127.0.0.0/8, ::1, localhost)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def listen(host: str, port: int) -> socket.socket:
+    """A listening TCP socket on ``host:port`` (0: a free port); ValueError saying why not."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((host, port))
+        sock.listen(64)
+    except OSError as exc:
+        sock.close()
+        raise ValueError(f"cannot listen on {host}:{port}: {exc.strerror or exc}") from None
+    return sock
+
+
+def page_url(host: str, port: int, token: str | None) -> str:
+    """The page's URL (with the token, when there is one)."""
+    shown = socket.gethostname() if host in ("0.0.0.0", "::") else host
+    shown = f"[{shown}]" if ":" in shown else shown
+    return f"http://{shown}:{port}/" + (f"?token={token}" if token else "")
+
+
+def _cmd_pilot(args: argparse.Namespace) -> int:
+    import webbrowser
+
+    import uvicorn
+
+    from clusterspace.pilot.server import create_app
+
+    if args.duration is not None and not args.duration > 0:
+        raise ValueError(f"--duration must be positive, got {args.duration}")
+    cockpit, driver, recorder, out = _session(args)
+    token = args.token or (None if is_loopback(args.host) else secrets.token_urlsafe(18))
+    sock = listen(args.host, args.port)
+    url = page_url(args.host, int(sock.getsockname()[1]), token)
+    ended: list[BaseException | None] = []
+    server: uvicorn.Server | None = None
+
+    def on_exit(error: BaseException | None) -> None:
+        ended.append(error)
+        if server is not None:
+            server.should_exit = True
+
+    app = create_app(cockpit, token=token, driver=driver, on_exit=on_exit)
+    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", ws="websockets-sansio", lifespan="on",
+                                           timeout_graceful_shutdown=2))
+    print(f"pilot: {url} (Ctrl-C ends the session)", flush=True)
+    if not args.no_browser:
+        threading.Timer(0.2, webbrowser.open, [url]).start()
+    try:
+        server.run(sockets=[sock])
+    finally:
+        sock.close()
+        if recorder is not None:
+            recorder.close()
+    error = ended[0] if ended else None
+    if error is not None:
+        raise error
+    if out is not None:
+        print(f"wrote {out / 'run.mcap'}; `clusterspace replay {out / 'run.mcap'}` makes its figures")
+    return 0
+
+
+def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
+    """The cockpit, the tick driver, the recorder and the output folder of the command line's session."""
+    from clusterspace.io.mcap import RunRecorder
+
+    if args.replay is not None:
+        from clusterspace.io.mcap import read_mcap
+        from clusterspace.pilot.replay import Replay, read_inputs
+
+        if args.bridge is not None or args.mission is not None:
+            raise ValueError("--replay plays the mission recorded in the log: give no MISSION and no "
+                             "--bridge")
+        path = Path(args.replay)
+        if not path.is_file():
+            raise ValueError(f"{path}: no such run log")
+        result, _ = read_mcap(path)
+        replay = Replay(result, read_inputs(path))
+        return replay, replay.run, None, None
+
+    from clusterspace.io.missions import load_mission
+    from clusterspace.pilot import drivers
+    from clusterspace.pilot.reference import parse_mode
+    from clusterspace.pilot.session import Pilot
+
+    mission = load_mission(args.mission or "move")
+    if args.seed is not None:
+        mission = mission.replace(seed=args.seed)
+    groups = parse_mode(args.mode) if args.mode is not None else None
+    definition = mission.definition()
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    out = Path(args.out) if args.out else Path("runs") / f"{mission.name}-pilot-{stamp}"
+    if args.bridge is not None:
+        from clusterspace.ros2.commands import _config, _logging
+        from clusterspace.ros2.config import check_run
+
+        config = _config(args, mission, args.bridge or None)
+        check_run(config, mission, args.duration)
+        _logging(args.verbose)
+        pilot = Pilot(mission, definition, source="bridge", groups=groups, stop_on_silence=True)
+
+        def robots(publish: drivers.Publish, stop: threading.Event) -> None:
+            drivers.run_robots(pilot, config, publish, stop, recorder=recorder, duration=args.duration)
+        driver: Any = robots
+    else:
+        from clusterspace.cli import _compiling
+        from clusterspace.sim.live import LiveSession
+
+        with _compiling():
+            session = LiveSession(mission, definition=definition)
+        pilot = Pilot(mission, definition, source="sim", groups=groups)
+
+        def simulation(publish: drivers.Publish, stop: threading.Event) -> None:
+            drivers.run_simulation(session, pilot, publish, stop, recorder=recorder, duration=args.duration)
+        driver = simulation
+    out.mkdir(parents=True, exist_ok=True)
+    text = Path(mission.source).read_text(encoding="utf-8") if Path(mission.source).is_file() else None
+    recorder = RunRecorder(mission, definition, mcap_path=out / "run.mcap", mission_text=text)
+    return pilot, driver, recorder, out
+
+
+def add_command(subparsers: Any) -> None:
+    """Add ``pilot`` to an ``add_subparsers()`` object (made with ``parser_class=OneLineParser``)."""
+    from clusterspace.ros2.commands import _transport_options
+
+    pilot = subparsers.add_parser(
+        "pilot", help="drive a cluster from a browser: simulated, real robots (--bridge) or a replay",
+        description="Serve a page that drives the cluster as one object — its centroid, orientation and "
+                    "shape — while the mission's controller moves the robots: in simulation (default), on "
+                    "ROS 2 robots through the bridge (--bridge), or a recorded run with a timeline "
+                    "(--replay). Arrow keys move the centroid, Q/E turn it, +/- scale the shape; a gamepad "
+                    "and the pointer work too. Space is the e-stop. Every piloted session writes run.mcap "
+                    "with the pilot's inputs. See docs/pilot.md.")
+    pilot.add_argument("mission", nargs="?", metavar="FILE_OR_NAME",
+                       help="mission file or built-in mission name (default: move)")
+    pilot.add_argument("--host", default="127.0.0.1",
+                       help="address to serve on (default 127.0.0.1; any other needs the token printed in "
+                            "the URL)")
+    pilot.add_argument("--port", type=int, default=8765,
+                       help="port to serve on (default 8765; 0: a free one)")
+    pilot.add_argument("--no-browser", action="store_true", help="do not open a browser; just print the URL")
+    pilot.add_argument("--token", help="the token the API and the websocket require (default: none on "
+                                       "127.0.0.1, a random one on any other address)")
+    pilot.add_argument("--mode", metavar="MODE",
+                       help="what the pilot owns at the start: mission, or centroid, orientation, shape "
+                            "joined by + (default: centroid on a move, orientation+shape otherwise)")
+    pilot.add_argument("--seed", type=int, help="random seed of the simulation (default: the mission's)")
+    pilot.add_argument("--out", metavar="DIR",
+                       help="where run.mcap is written (default: runs/<mission>-pilot-<date-time>/)")
+    pilot.add_argument("--replay", metavar="RUN.mcap", help="play a recorded run with a timeline instead")
+    pilot.add_argument("--bridge", nargs="?", const="", metavar="BRIDGE_YAML",
+                       help="drive ROS 2 robots through the bridge, with this topic mapping and safety "
+                            "settings (without a file: the default topics; see docs/ros2.md)")
+    _transport_options(pilot)
+    pilot.set_defaults(func=_cmd_pilot)

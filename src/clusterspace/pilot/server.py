@@ -1,0 +1,216 @@
+"""The pilot's web server: the page, the JSON API and the websocket (Starlette, served by uvicorn).
+
+Routes (``docs/pilot.md`` documents the messages):
+
+- ``GET /``: the page (``static/index.html``, shipped in the package; its script and style under
+  ``/static/``);
+- ``GET /api/state``: the state of the last tick (JSON);
+- ``GET /api/hello``: the session's mission, cluster and fixed world (what a page is told first);
+- ``POST /api/estop`` with ``{"on": true|false}``: engage or release the e-stop;
+- ``/ws``: the websocket: ``hello`` and then every tick's ``state`` to the page; ``heartbeat``,
+  ``input``, ``estop``, ``mode``, ``speed``, ``claim`` (and ``replay``) from it.
+
+With a ``token`` (the server is bound to a non-loopback address), the API and the websocket need it as
+``?token=...`` or ``Authorization: Bearer ...``; a request without it gets 401 (the websocket is closed
+with 1008). Each page receives every state through a queue of one: a slow page skips states instead of
+delaying the others.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import secrets
+import threading
+from collections.abc import AsyncIterator, Callable, Mapping
+from importlib import resources
+from typing import Any, Protocol
+
+from starlette.applications import Starlette
+from starlette.requests import HTTPConnection, Request
+from starlette.responses import HTMLResponse, JSONResponse, Response
+from starlette.routing import Mount, Route, WebSocketRoute
+from starlette.staticfiles import StaticFiles
+from starlette.websockets import WebSocket, WebSocketDisconnect
+
+from clusterspace.pilot.drivers import Publish
+from clusterspace.pilot.session import MessageError
+
+__all__ = ["MAX_MESSAGE", "Cockpit", "Hub", "create_app"]
+
+#: Largest websocket message taken from a page (bytes of text).
+MAX_MESSAGE = 4096
+
+
+class Cockpit(Protocol):
+    """What the server serves: a live :class:`~clusterspace.pilot.session.Pilot` or a
+    :class:`~clusterspace.pilot.replay.Replay`."""
+
+    def hello(self, client: int) -> dict[str, Any]: ...
+    def connect(self) -> int: ...
+    def disconnect(self, client: int) -> None: ...
+    def handle(self, client: int, message: object) -> dict[str, Any] | None: ...
+    def reject(self, error: MessageError) -> dict[str, Any]: ...
+    def snapshot(self) -> dict[str, Any]: ...
+    def set_estop(self, on: bool) -> None: ...
+
+
+class Hub:
+    """The connected pages' outboxes; :meth:`publish` may be called from any thread."""
+
+    def __init__(self) -> None:
+        self.loop: asyncio.AbstractEventLoop | None = None
+        self.outboxes: dict[int, asyncio.Queue[str]] = {}
+
+    def publish(self, state: dict[str, Any]) -> None:
+        loop = self.loop
+        if loop is not None and not loop.is_closed():
+            text = json.dumps(state, allow_nan=False)
+            with contextlib.suppress(RuntimeError):   # the loop closed meanwhile
+                loop.call_soon_threadsafe(self._put, text)
+
+    def _put(self, text: str) -> None:
+        for box in self.outboxes.values():
+            if box.full():
+                box.get_nowait()   # the page has not taken the last state: it gets this one instead
+            box.put_nowait(text)
+
+
+def _authorized(connection: HTTPConnection, token: str | None) -> bool:
+    if token is None:
+        return True
+    given = connection.query_params.get("token", "")
+    header = connection.headers.get("authorization", "")
+    if header.lower().startswith("bearer "):
+        given = header[7:].strip()
+    return secrets.compare_digest(given.encode(), token.encode())
+
+
+def create_app(cockpit: Cockpit, *, token: str | None = None,
+               driver: Callable[[Publish, threading.Event], None] | None = None,
+               on_exit: Callable[[BaseException | None], None] | None = None) -> Starlette:
+    """The web app of ``cockpit``. ``driver(publish, stop)`` runs the session's ticks in a thread from
+    start-up until ``stop`` is set at shut-down; ``on_exit(error)`` is called when it returns (with what
+    it raised)."""
+    hub = Hub()
+    page = resources.files("clusterspace.pilot").joinpath("static/index.html").read_text(encoding="utf-8")
+
+    def denied() -> JSONResponse:
+        return JSONResponse({"error": "a token is required: open the URL the pilot printed"}, status_code=401)
+
+    async def index(request: Request) -> Response:
+        return HTMLResponse(page, headers={"Cache-Control": "no-store"})
+
+    async def state(request: Request) -> Response:
+        if not _authorized(request, token):
+            return denied()
+        return JSONResponse(cockpit.snapshot())
+
+    async def hello(request: Request) -> Response:
+        if not _authorized(request, token):
+            return denied()
+        return JSONResponse(cockpit.hello(0))
+
+    async def estop(request: Request) -> Response:
+        if not _authorized(request, token):
+            return denied()
+        try:
+            body = json.loads(await request.body())
+        except (ValueError, UnicodeDecodeError) as exc:
+            return JSONResponse(cockpit.reject(MessageError("json", f"the body is not JSON: {exc}")),
+                                status_code=400)
+        on = body.get("on") if isinstance(body, dict) else None
+        if not isinstance(body, dict) or set(body) != {"on"} or not isinstance(on, bool):
+            error = MessageError("format", 'expected {"on": true} or {"on": false}')
+            return JSONResponse(cockpit.reject(error), status_code=400)
+        try:
+            cockpit.set_estop(on)
+        except MessageError as exc:
+            return JSONResponse(cockpit.reject(exc), status_code=409)
+        return JSONResponse({"estop": on})
+
+    async def socket(websocket: WebSocket) -> None:
+        if not _authorized(websocket, token):
+            await websocket.close(code=1008)
+            return
+        await websocket.accept()
+        client = cockpit.connect()
+        box: asyncio.Queue[str] = asyncio.Queue(maxsize=1)
+        hub.outboxes[client] = box
+
+        async def send() -> None:
+            while True:
+                await websocket.send_text(await box.get())
+
+        sender = asyncio.create_task(send())
+        try:
+            await websocket.send_json(cockpit.hello(client))
+            last = cockpit.snapshot()
+            if last:
+                await websocket.send_text(json.dumps(last, allow_nan=False))
+            while True:
+                message = await websocket.receive()
+                if message["type"] == "websocket.disconnect":
+                    break
+                reply = _reply(cockpit, client, message)
+                if reply is not None:
+                    await websocket.send_json(reply)
+        except WebSocketDisconnect:
+            pass
+        finally:
+            sender.cancel()
+            with contextlib.suppress(asyncio.CancelledError, WebSocketDisconnect, RuntimeError):
+                await sender
+            hub.outboxes.pop(client, None)
+            cockpit.disconnect(client)
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: Starlette) -> AsyncIterator[None]:
+        hub.loop = asyncio.get_running_loop()
+        stop = threading.Event()
+        thread = None
+        if driver is not None:
+            def run() -> None:
+                error: BaseException | None = None
+                try:
+                    driver(hub.publish, stop)
+                except BaseException as exc:  # reported by on_exit; the server must still shut down
+                    error = exc
+                if on_exit is not None:
+                    on_exit(error)
+
+            thread = threading.Thread(target=run, name="clusterspace-pilot-ticks", daemon=True)
+            thread.start()
+        try:
+            yield
+        finally:
+            stop.set()
+            if thread is not None:
+                thread.join(timeout=10)
+            hub.loop = None
+
+    return Starlette(routes=[
+        Route("/", index), Route("/api/state", state), Route("/api/hello", hello),
+        Route("/api/estop", estop, methods=["POST"]), WebSocketRoute("/ws", socket),
+        Mount("/static", StaticFiles(packages=[("clusterspace.pilot", "static")]), name="static"),
+    ], lifespan=lifespan)
+
+
+def _reply(cockpit: Cockpit, client: int, message: Mapping[str, Any]) -> dict[str, Any] | None:
+    """The reply to one websocket frame of ``client`` (text JSON; anything else is refused)."""
+    text = message.get("text")
+    if text is None:
+        return cockpit.reject(MessageError("format", "messages are JSON text frames, not binary"))
+    if len(text) > MAX_MESSAGE:
+        return cockpit.reject(MessageError("size", f"a message is at most {MAX_MESSAGE} characters, "
+                                           f"got {len(text)}"))
+    try:
+        parsed = json.loads(text, parse_constant=_no_constant)
+    except ValueError as exc:
+        return cockpit.reject(MessageError("json", f"not JSON: {exc}"))
+    return cockpit.handle(client, parsed)
+
+
+def _no_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a number JSON allows")
