@@ -28,7 +28,8 @@ CHROMIUM = "/usr/bin/chromium"
 if not (os.path.exists(CHROMIUM) and os.access(CHROMIUM, os.X_OK)):
     pytest.skip(f"no {CHROMIUM}: `apt-get install chromium` (Debian) enables the pilot's browser tests",
                 allow_module_level=True)
-sync_api = pytest.importorskip("playwright.sync_api", reason="Playwright for Python: pip install -e '.[test]'")
+sync_api = pytest.importorskip("playwright.sync_api",
+                               reason="Playwright for Python: pip install -e '.[test]'")
 Image = pytest.importorskip("PIL.Image")
 
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "pilot"

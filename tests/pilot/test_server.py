@@ -75,8 +75,10 @@ def test_the_page_and_its_assets_are_served_from_the_package(move: Session) -> N
             response = client.get("/" + asset)
             assert response.status_code == 200, asset
             # nothing is fetched from elsewhere: no CDN, no download at run time
-            assert "http://" not in response.text and "https://" not in response.text
-        assert "http://" not in page.text and "https://" not in page.text
+            assert "http://" not in response.text
+            assert "https://" not in response.text
+        assert "http://" not in page.text
+        assert "https://" not in page.text
 
 
 def test_api_state_names_the_cluster_variables_in_si_units(move: Session) -> None:
@@ -163,7 +165,8 @@ def test_bad_messages_are_refused_with_a_reason_counted_and_never_crash(move: Se
     bad: list[tuple[object, str]] = [
         ("not json", "json"), ([1, 2], "format"), ({"type": "fly"}, "type"),
         ({"type": "input", "axes": {"x": 2.0}}, "range"), ({"type": "input", "axes": {"x": "fast"}}, "type"),
-        ({"type": "input", "axes": {"warp": 1}}, "key"), ({"type": "input", "axes": {"shape": {"r9": 1}}}, "key"),
+        ({"type": "input", "axes": {"warp": 1}}, "key"),
+        ({"type": "input", "axes": {"shape": {"r9": 1}}}, "key"),
         ({"type": "input", "axes": {"x": 1}, "extra": 0}, "key"), ({"type": "estop", "on": "yes"}, "type"),
         ({"type": "mode", "mode": "centroid+warp"}, "range"), ({"type": "speed", "value": 5}, "range"),
         ('{"type": "input", "axes": {"x": NaN}}', "json"), ("x" * (MAX_MESSAGE + 1), "size"),
@@ -228,7 +231,7 @@ def test_a_token_guards_the_api_and_the_websocket() -> None:
         assert closed.value.code == 1008
         with client.websocket_connect("/ws?token=s3cret") as ws:
             assert Page(ws).hello["type"] == "hello"
-        assert client.get("/").status_code == 200   # the page itself is public; it reads the token from its URL
+        assert client.get("/").status_code == 200   # the page is public; it reads the token from its URL
 
 
 def test_a_replay_plays_pauses_and_seeks_and_refuses_to_drive(tmp_path: Path) -> None:
