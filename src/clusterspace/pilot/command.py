@@ -57,6 +57,7 @@ def _cmd_pilot(args: argparse.Namespace) -> int:
     import uvicorn
 
     from clusterspace.pilot.server import create_app
+    from clusterspace.ros2.commands import stop_on_signals
 
     if args.duration is not None and not args.duration > 0:
         raise ValueError(f"--duration must be positive, got {args.duration}")
@@ -79,7 +80,10 @@ def _cmd_pilot(args: argparse.Namespace) -> int:
     if not args.no_browser:
         threading.Timer(0.2, webbrowser.open, [url]).start()
     try:
-        server.run(sockets=[sock])
+        # uvicorn shuts down gracefully on SIGINT and SIGTERM and then raises the signal again to the
+        # handler it found: this one, which lets the session end with status 0.
+        with stop_on_signals():
+            server.run(sockets=[sock])
     finally:
         sock.close()
         if recorder is not None:

@@ -322,17 +322,12 @@ class Pilot:
     def observe(self, tick: Mapping[str, Any], safety: str = "ok") -> dict[str, Any]:
         """After a tick: the state the pages see (``GET /api/state``), from the tick's arrays (the keyword
         arguments of ``RunRecorder.log_tick``) and the safety state of the robots' link (``ok`` in
-        simulation; a bridge's safety name)."""
+        simulation; a bridge's safety name). ``safety`` in the state is ``estop``, else ``heartbeat``,
+        else that."""
         d = self.definition
         with self.lock:
-            if self.estop:
-                state = "estop"
-            elif safety != "ok":
-                state = safety
-            elif self.silent:
-                state = "heartbeat"
-            else:
-                state = "ok"
+            # The pilot's own reasons first: a bridge reports the stop they cause as "stopped".
+            state = "estop" if self.estop else "heartbeat" if self.silent else safety
             snapshot = {
                 "type": "state", **tick_state(d, tick), "source": self.source, "mode": mode_name(self.groups),
                 "owned": [v for v, o in zip(d.variables, self.owned, strict=True) if o],
