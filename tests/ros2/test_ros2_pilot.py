@@ -23,9 +23,10 @@ pytest.importorskip("zenoh")
 websockets = pytest.importorskip("websockets")
 websockets_sync = pytest.importorskip("websockets.sync.client")
 
+from test_ros2_live import mission, procs, router  # noqa: E402, F401  (fixtures)
+
 from clusterspace.ros2.node import Node, Transport  # noqa: E402
 from helpers import Processes, Watch, moving, until  # noqa: E402
-from test_ros2_live import mission, procs, router  # noqa: E402, F401  (fixtures)
 
 pytestmark = pytest.mark.slow
 
@@ -90,7 +91,8 @@ def test_the_page_drives_the_bridge_and_its_heartbeat_is_a_deadman(
                             "--no-browser", "--port", "0", "--out", "session", cwd=tmp_path)
         assert pilot.stdout is not None
         line = pilot.stdout.readline()
-        assert line.startswith("pilot: http://127.0.0.1:"), line + (pilot.stderr.read() if pilot.poll() else "")
+        assert line.startswith("pilot: http://127.0.0.1:"), line + (pilot.stderr.read() if pilot.poll()
+                                                                    else "")
         url = line.split()[1]
 
         start = time.monotonic()

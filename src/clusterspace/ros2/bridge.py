@@ -260,7 +260,7 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                     lag = time.monotonic() - deadline
                     safety, reason = (FAULT, fault) if fault else _safety(ages, lag, bridge.estop, config)
                     if safety == OK and controller.stopping:
-                        safety, reason = STOPPED, "the controller is stopped (the pilot's e-stop or heartbeat)"
+                        safety, reason = STOPPED, "the controller is stopped (the pilot's e-stop or page)"
                     body = bridge.sent.copy()
                     if safety == OK and command is not None:
                         limit_commands(command, body, bridge.limits, period)
