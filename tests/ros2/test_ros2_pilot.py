@@ -83,7 +83,8 @@ def stack() -> Iterator[contextlib.ExitStack]:
 
 
 def test_the_page_drives_the_bridge_and_its_heartbeat_is_a_deadman(
-        router: str, mission: Path, procs: Processes, tmp_path: Path, stack: contextlib.ExitStack) -> None:
+        router: str, mission: Path, procs: Processes,  # noqa: F811 (test_ros2_live's fixtures)
+        tmp_path: Path, stack: contextlib.ExitStack) -> None:
     procs.start("-m", "clusterspace", "fleet", str(mission), "--connect", router, cwd=tmp_path)
     with Node("clusterspace_test", Transport(connect=(router,), listen=("tcp/127.0.0.1:0",))) as node:
         watch = Watch(node, 3)
