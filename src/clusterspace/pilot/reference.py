@@ -220,7 +220,8 @@ def govern(definition: ClusterDefinition, env: Envelope, C: Array, rate: Array, 
         if not attempt.any():
             break
         candidate = C + attempt * dt
-        candidate[definition.angular] = wrap(candidate[definition.angular])
+        turned = definition.angular & (attempt != 0.0)
+        candidate[turned] = wrap(candidate[turned])
         cond, sep, after = _measure(definition, candidate, R)
         if after is None:
             reason = "singular"
