@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ["add_command", "is_loopback"]
+__all__ = ["add_command", "is_loopback", "listen", "page_url", "session_token"]
 
 
 def is_loopback(host: str) -> bool:
@@ -28,6 +28,11 @@ def is_loopback(host: str) -> bool:
         return ipaddress.ip_address(host).is_loopback
     except ValueError:
         return False
+
+
+def session_token(host: str, given: str | None) -> str | None:
+    """The token of a session on ``host``: ``given``, else none on a loopback address, else a random one."""
+    return given or (None if is_loopback(host) else secrets.token_urlsafe(18))
 
 
 def listen(host: str, port: int) -> socket.socket:
@@ -62,7 +67,7 @@ def _cmd_pilot(args: argparse.Namespace) -> int:
     if args.duration is not None and not args.duration > 0:
         raise ValueError(f"--duration must be positive, got {args.duration}")
     cockpit, driver, recorder, out = _session(args)
-    token = args.token or (None if is_loopback(args.host) else secrets.token_urlsafe(18))
+    token = session_token(args.host, args.token)
     sock = listen(args.host, args.port)
     url = page_url(args.host, int(sock.getsockname()[1]), token)
     ended: list[BaseException | None] = []

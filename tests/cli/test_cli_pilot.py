@@ -1,0 +1,143 @@
+"""`clusterspace pilot` on the command line: its help, its one-line errors, a whole session that ends by
+its --duration and writes run.mcap (which `clusterspace replay` reads), and the token."""
+
+from __future__ import annotations
+
+import json
+import re
+import socket
+import threading
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from clusterspace.cli import main
+
+pytestmark = pytest.mark.slow
+
+
+def test_help_names_every_option(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as done:
+        main(["pilot", "--help"])
+    assert done.value.code == 0
+    text = capsys.readouterr().out
+    for option in ("--port", "--host", "--no-browser", "--replay", "--bridge", "--transport", "--token",
+                   "--mode", "--duration", "--out", "--seed"):
+        assert option in text, option
+    assert "docs/pilot.md" in text
+
+
+@pytest.mark.parametrize(("args", "message"), [
+    (["pilot", "move", "--mode", "warp"], "mode 'warp'"),
+    (["pilot", "--replay", "nowhere.mcap"], "no such run log"),
+    (["pilot", "move", "--replay", "nowhere.mcap"], "give no MISSION"),
+    (["pilot", "move", "--duration", "-1"], "--duration must be positive"),
+    (["pilot", "no_such_mission"], "no_such_mission"),
+])
+def test_user_errors_are_one_line_and_exit_2(args: list[str], message: str, tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str],
+                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert main([*args, "--no-browser"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert message in err
+
+
+def test_a_busy_port_is_a_one_line_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen(1)
+        port = busy.getsockname()[1]
+        assert main(["pilot", "move", "--no-browser", "--port", str(port), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert f"cannot listen on 127.0.0.1:{port}" in err
+    assert len(err.splitlines()) == 1
+
+
+def _poll(url: str, seen: list[dict[str, object]], stop: threading.Event) -> None:
+    while not stop.is_set():
+        try:
+            with urllib.request.urlopen(url, timeout=2) as response:
+                seen.append(json.load(response))
+        except (urllib.error.URLError, ConnectionError, json.JSONDecodeError):
+            pass
+        time.sleep(0.1)
+
+
+def test_a_session_runs_for_its_duration_and_its_log_replays(tmp_path: Path,
+                                                             capsys: pytest.CaptureFixture[str]) -> None:
+    port = _free_port()
+    seen: list[dict[str, object]] = []
+    stop = threading.Event()
+    poller = threading.Thread(target=_poll, args=(f"http://127.0.0.1:{port}/api/state?token=t0k", seen, stop))
+    poller.start()
+    try:
+        status = main(["pilot", "move", "--no-browser", "--port", str(port), "--duration", "2",
+                       "--token", "t0k", "--out", str(tmp_path / "session")])
+    finally:
+        stop.set()
+        poller.join()
+    out = capsys.readouterr().out
+    assert status == 0
+    assert re.search(rf"pilot: http://127\.0\.0\.1:{port}/\?token=t0k", out)
+    assert seen, "the API never answered"
+    assert {s["mode"] for s in seen if s} == {"centroid"}
+    log = tmp_path / "session" / "run.mcap"
+    assert f"wrote {log}" in out
+    assert main(["replay", str(log), "--no-plots", "--out", str(tmp_path / "replayed")]) == 0
+    metrics = json.loads((tmp_path / "replayed" / "metrics.json").read_text())
+    assert metrics["ticks"] == 21                     # 2 s at 10 Hz, both ends
+
+
+def test_with_a_token_a_request_without_it_is_refused(tmp_path: Path) -> None:
+    port = _free_port()
+    codes: list[int] = []
+
+    def ask() -> None:
+        end = time.monotonic() + 20
+        while time.monotonic() < end and not codes:
+            try:
+                urllib.request.urlopen(f"http://127.0.0.1:{port}/api/state", timeout=2)
+                codes.append(200)
+            except urllib.error.HTTPError as exc:
+                codes.append(exc.code)
+            except (urllib.error.URLError, ConnectionError):
+                time.sleep(0.1)
+
+    asker = threading.Thread(target=ask)
+    asker.start()
+    assert main(["pilot", "move", "--no-browser", "--port", str(port), "--duration", "1.5", "--token", "x",
+                 "--out", str(tmp_path)]) == 0
+    asker.join()
+    assert codes == [401]
+
+
+def test_only_loopback_hosts_go_without_a_token() -> None:
+    from clusterspace.pilot.command import is_loopback, page_url, session_token
+
+    assert session_token("127.0.0.1", None) is None
+    assert session_token("127.0.0.1", "mine") == "mine"
+    first, second = session_token("0.0.0.0", None), session_token("192.168.1.20", None)
+    assert first is not None
+    assert second is not None
+    assert first != second
+    assert len(first) >= 24
+    assert page_url("10.1.2.3", 8765, first) == f"http://10.1.2.3:8765/?token={first}"
+
+    assert is_loopback("127.0.0.1")
+    assert is_loopback("127.4.5.6")
+    assert is_loopback("::1")
+    assert is_loopback("localhost")
+    assert not is_loopback("0.0.0.0")
+    assert not is_loopback("192.168.1.20")
+    assert not is_loopback("robots.lab")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
