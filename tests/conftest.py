@@ -1,6 +1,7 @@
 """Test layers under tests/: unit/ (kernels and small functions), properties/ (kinematics and other
 properties with hypothesis), behaviour/ (whole missions), cli/ (commands and files), docs/ (docs and
-examples), ros2/ (the bridge and fleet). ``helpers.py`` holds the shared assertions and strategies.
+examples), ros2/ (the bridge and fleet), pilot/ (the pilot's server in process, and end to end in
+chromium). ``helpers.py`` holds the shared assertions and strategies.
 
 Hypothesis profiles: "ci" (CI=true, derandomised, 100 examples) and "dev" (random, 60 examples)."""
 
