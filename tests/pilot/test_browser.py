@@ -169,6 +169,59 @@ def test_a_gamepad_turns_the_formation(cockpit: Cockpit) -> None:
     cockpit.wait(lambda s: s["estop"], 3)
 
 
+def test_dragging_the_ghost_pulls_the_desired_centroid(cockpit: Cockpit) -> None:
+    cockpit.wait(lambda s: s["t"] > 2.0)                     # the view has come to the cluster ...
+    cockpit.page.keyboard.press("KeyF")                      # ... and stops following it
+    assert cockpit.page.evaluate("window.pilot.view.follow") is False
+    start = cockpit.state()
+    x, y = cockpit.page.evaluate("window.pilot.view.toScreen(window.pilot.state.desired.xc, "
+                                 "window.pilot.state.desired.yc)")
+    scale = cockpit.page.evaluate("window.pilot.view.scale")
+    cockpit.page.mouse.move(x, y)
+    cockpit.page.mouse.down()
+    cockpit.page.mouse.move(x, y - 2 * scale, steps=5)     # 2 m up (+y) of the desired centroid
+    time.sleep(2.0)
+    pulled = cockpit.state()
+    cockpit.page.mouse.up()
+    assert pulled["desired"]["yc"] > start["desired"]["yc"] + 0.15
+    assert pulled["desired"]["xc"] == pytest.approx(start["desired"]["xc"], abs=0.05)
+    time.sleep(0.6)
+    ys = [s["desired"]["yc"] for s in cockpit.sample(0.6)]
+    assert max(ys) - min(ys) < 1e-9                          # released: it holds
+
+
+def test_a_replay_plays_and_scrubs_on_the_page(browser: Any, tmp_path: Path) -> None:
+    from test_server import _piloted_log
+
+    from clusterspace.io.mcap import read_mcap
+    from clusterspace.pilot.replay import Replay, read_inputs
+    from clusterspace.pilot.server import create_app
+
+    log = _piloted_log(tmp_path)
+    result, _ = read_mcap(log)
+    replay = Replay(result, read_inputs(log))
+    context = browser.new_context(viewport=VIEWPORT)
+    try:
+        with serving(create_app(replay, driver=replay.run)) as base:
+            page = context.new_page()
+            errors: list[str] = []
+            page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(base)
+            page.wait_for_function("window.pilot && window.pilot.state", timeout=20000)
+            assert page.is_visible("#timeline")
+            assert not page.is_visible("#estop")
+            page.click("#play")                              # it was playing: pause
+            page.wait_for_function("!window.pilot.state.replay.playing", timeout=5000)
+            page.eval_on_selector("#scrub",
+                                  "(el) => { el.value = 1.5; el.dispatchEvent(new Event('input')); }")
+            page.wait_for_function("Math.abs(window.pilot.state.t - 1.5) < 1e-6", timeout=5000)
+            assert "replay" in page.inner_text("#role")
+            assert errors == []
+    finally:
+        context.close()
+
+
 def _robot_pixels(image: Any, center: tuple[float, float], color: str, radius: float) -> float:
     """The fraction of the disc of ``radius`` px about ``center`` drawn in ``color`` (#rrggbb)."""
     rgb = np.array([int(color[i:i + 2], 16) for i in (1, 3, 5)])

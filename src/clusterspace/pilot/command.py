@@ -119,9 +119,10 @@ def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
         replay = Replay(result, read_inputs(path))
         return replay, replay.run, None, None
 
+    from clusterspace.cli import _compiling
     from clusterspace.io.missions import load_mission
     from clusterspace.pilot import drivers
-    from clusterspace.pilot.reference import parse_mode
+    from clusterspace.pilot.reference import parse_mode, prepare
     from clusterspace.pilot.session import Pilot
 
     mission = load_mission(args.mission or "move")
@@ -129,6 +130,8 @@ def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
         mission = mission.replace(seed=args.seed)
     groups = parse_mode(args.mode) if args.mode is not None else None
     definition = mission.definition()
+    with _compiling():
+        prepare(definition)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     out = Path(args.out) if args.out else Path("runs") / f"{mission.name}-pilot-{stamp}"
     if args.bridge is not None:
@@ -144,7 +147,6 @@ def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
             drivers.run_robots(pilot, config, publish, stop, recorder=recorder, duration=args.duration)
         driver: Any = robots
     else:
-        from clusterspace.cli import _compiling
         from clusterspace.sim.live import LiveSession
 
         with _compiling():

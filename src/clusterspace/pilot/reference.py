@@ -35,7 +35,7 @@ from clusterspace.control.pid import formation_scale
 from clusterspace.missions import Mission
 
 __all__ = ["GROUPS", "MISSION_MODE", "Axes", "Envelope", "Governed", "default_groups", "describe", "envelope",
-           "govern", "group_mask", "mode_name", "parse_mode", "rates", "turn_sign"]
+           "govern", "group_mask", "mode_name", "parse_mode", "prepare", "rates", "turn_sign"]
 
 Array = NDArray[np.float64]
 
@@ -231,6 +231,16 @@ def govern(definition: ClusterDefinition, env: Envelope, C: Array, rate: Array, 
             return Governed(candidate, attempt, limit if attempt is rate else reason, cond)
         reason = which
     return Governed(C.copy(), np.zeros_like(rate), reason, condition)
+
+
+def prepare(definition: ClusterDefinition) -> None:
+    """Compile (or load) the kernels :func:`govern` calls, for ``definition``'s arrays: done before a
+    session starts, so that its first ticks do not wait for them."""
+    size, n = definition.size, definition.n_robots
+    zeros = np.zeros(size)
+    abi.robot_velocity(definition.kinematics, zeros.copy(), zeros.copy(), zeros.copy(), zeros.copy(),
+                       np.zeros(abi.work_size(size)))
+    formation_scale(zeros.copy(), np.zeros((n, 2)), 1.0, 1.0, False)
 
 
 def describe(definition: ClusterDefinition) -> dict[str, list[str] | int | str]:
