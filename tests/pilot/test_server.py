@@ -259,6 +259,8 @@ def test_a_replay_plays_pauses_and_seeks_and_refuses_to_drive(tmp_path: Path) ->
         seeked = page.until(lambda s: s["t"] == pytest.approx(2.0))
         i = int(np.argmin(np.abs(result.t - 2.0)))
         np.testing.assert_allclose(np.array(seeked["robots"]).ravel(), result.robots[i])
+        assert seeked["mode"] == "centroid"                 # what the pilot owned then, from its inputs
+        assert seeked["owned"] == ["xc", "yc"]
         page.send({"type": "input", "axes": {"x": 1.0}})
         page.until(lambda s: any(r.get("kind") == "replay" for r in page.replies))
         assert client.post("/api/estop", json={"on": True}).status_code == 409

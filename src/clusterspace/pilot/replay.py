@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from clusterspace.pilot.drivers import INPUT_TOPIC, Publish
+from clusterspace.pilot.reference import group_mask, parse_mode
 from clusterspace.pilot.session import MessageError, tick_state, world_info
 from clusterspace.result import SimResult
 
@@ -141,8 +142,12 @@ class Replay:
         if inputs is not None:
             safety = ("estop" if inputs.get("estop")
                       else "ok" if inputs.get("heartbeat", True) else "heartbeat")
+        owned: list[str] = []
+        if inputs is not None:
+            mask = group_mask(r.definition, parse_mode(inputs["mode"]))
+            owned = [v for v, o in zip(r.definition.variables, mask, strict=True) if o]
         return {"type": "state", **tick_state(r.definition, tick), "source": "replay",
-                "mode": inputs["mode"] if inputs else "replay", "owned": [], "safety": safety,
+                "mode": inputs["mode"] if inputs else "replay", "owned": owned, "safety": safety,
                 "estop": bool(inputs and inputs.get("estop")), "inputs": inputs,
                 "condition_threshold": r.mission.control.condition_threshold,
                 "condition_limit": None, "limit": inputs.get("limit", "") if inputs else "",

@@ -274,12 +274,12 @@
     const [ox, oy] = view.toScreen(0, 0);  // the world origin
     ctx.strokeStyle = "#c9c9c2";
     ctx.beginPath(); ctx.moveTo(ox, 0); ctx.lineTo(ox, h); ctx.moveTo(0, oy); ctx.lineTo(w, oy); ctx.stroke();
-    // scale bar
+    // scale bar, top centre
     ctx.fillStyle = "#555";
-    ctx.fillRect(w / 2 - step * view.scale / 2, h - 18, step * view.scale, 3);
+    ctx.fillRect(w / 2 - step * view.scale / 2, 14, step * view.scale, 3);
     ctx.font = "12px system-ui, sans-serif";
     ctx.textAlign = "center";
-    ctx.fillText(`${step} m`, w / 2, h - 24);
+    ctx.fillText(`${step} m`, w / 2, 32);
   }
 
   let lastFrame = performance.now(), frameCount = 0, fpsSince = performance.now();
