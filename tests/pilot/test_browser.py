@@ -120,7 +120,7 @@ def test_holding_an_arrow_key_moves_the_centroid_and_release_holds_it(cockpit: C
     held = cockpit.sample(1.0)
     xs = [s["desired"]["xc"] for s in held]
     assert max(xs) - min(xs) < 1e-9                  # the desired centroid stopped on release ...
-    time.sleep(2.0)
+    time.sleep(1.5)
     settled = cockpit.sample(1.0)                    # ... and so do the robots, on it
     measured = [s["cluster"]["xc"] for s in settled]
     assert max(measured) - min(measured) < 0.05
@@ -214,8 +214,8 @@ def test_a_replay_plays_and_scrubs_on_the_page(browser: Any, tmp_path: Path) -> 
             page.click("#play")                              # it was playing: pause
             page.wait_for_function("!window.pilot.state.replay.playing", timeout=5000)
             page.eval_on_selector("#scrub",
-                                  "(el) => { el.value = 1.5; el.dispatchEvent(new Event('input')); }")
-            page.wait_for_function("Math.abs(window.pilot.state.t - 1.5) < 1e-6", timeout=5000)
+                                  "(el) => { el.value = 1.2; el.dispatchEvent(new Event('input')); }")
+            page.wait_for_function("Math.abs(window.pilot.state.t - 1.2) < 1e-6", timeout=5000)
             assert "replay" in page.inner_text("#role")
             assert errors == []
     finally:

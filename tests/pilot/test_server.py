@@ -255,9 +255,9 @@ def test_a_replay_plays_pauses_and_seeks_and_refuses_to_drive(tmp_path: Path) ->
         page.until(lambda s: not s["replay"]["playing"])
         paused = page.states(0.4)
         assert len({s["t"] for s in paused}) == 1
-        page.send({"type": "replay", "action": "seek", "t": 2.0})
-        seeked = page.until(lambda s: s["t"] == pytest.approx(2.0))
-        i = int(np.argmin(np.abs(result.t - 2.0)))
+        page.send({"type": "replay", "action": "seek", "t": 0.8})
+        seeked = page.until(lambda s: s["t"] == pytest.approx(0.8))
+        i = int(np.argmin(np.abs(result.t - 0.8)))
         np.testing.assert_allclose(np.array(seeked["robots"]).ravel(), result.robots[i])
         assert seeked["mode"] == "centroid"                 # what the pilot owned then, from its inputs
         assert seeked["owned"] == ["xc", "yc"]
@@ -267,7 +267,7 @@ def test_a_replay_plays_pauses_and_seeks_and_refuses_to_drive(tmp_path: Path) ->
 
 
 def _piloted_log(tmp_path: Path) -> Path:
-    """A 4 s piloted session (the centroid driven along +x for 2 s) recorded to run.mcap, by the tick
+    """A 2.5 s piloted session (the centroid driven along +x for 1 s) recorded to run.mcap, by the tick
     loop of `clusterspace pilot`, without a server."""
     import threading
 
@@ -282,9 +282,9 @@ def _piloted_log(tmp_path: Path) -> Path:
 
     def drive(state: dict[str, Any]) -> None:
         session.pilot.handle(client, {"type": "heartbeat"})
-        if state["t"] < 2.0:
+        if state["t"] < 1.0:
             session.pilot.handle(client, {"type": "input", "axes": {"x": 1.0}})
 
     with recorder:
-        run_simulation(session.live, session.pilot, drive, stop, recorder=recorder, duration=4.0)
+        run_simulation(session.live, session.pilot, drive, stop, recorder=recorder, duration=2.5)
     return path

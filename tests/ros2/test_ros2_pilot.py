@@ -38,7 +38,7 @@ class Page:
 
     def __init__(self, url: str, stack: contextlib.ExitStack) -> None:
         self.ws = stack.enter_context(websockets_sync.connect(url.replace("http://", "ws://") + "ws",
-                                                              open_timeout=10))
+                                                              open_timeout=10, close_timeout=1))
         self.hello = json.loads(self.ws.recv(timeout=10))
         self.beating = threading.Event()
         self.closed = threading.Event()
@@ -85,7 +85,7 @@ def stack() -> Iterator[contextlib.ExitStack]:
 def test_the_page_drives_the_bridge_and_its_heartbeat_is_a_deadman(
         router: str, mission: Path, procs: Processes,  # noqa: F811 (test_ros2_live's fixtures)
         tmp_path: Path, stack: contextlib.ExitStack) -> None:
-    procs.start("-m", "clusterspace", "fleet", str(mission), "--connect", router, cwd=tmp_path)
+    fleet = procs.start("-m", "clusterspace", "fleet", str(mission), "--connect", router, cwd=tmp_path)
     with Node("clusterspace_test", Transport(connect=(router,), listen=("tcp/127.0.0.1:0",))) as node:
         watch = Watch(node, 3)
         pilot = procs.start("-m", "clusterspace", "pilot", str(mission), "--bridge", "--connect", router,
@@ -139,6 +139,8 @@ def test_the_page_drives_the_bridge_and_its_heartbeat_is_a_deadman(
         time.sleep(0.3)
         for i in range(3):
             assert watch.since(i, signalled)[-1] == (0.0, 0.0, 0.0)
+    fleet.send_signal(signal.SIGTERM)
+    assert fleet.wait(timeout=10) == 0
     assert "bridge live_escort" in out           # the bridge's summary
     assert "ticks by safety state" in out
 

@@ -53,12 +53,13 @@ class Replay:
         self.rejected: dict[str, int] = {}
         self._next = 1
         self._snapshot: dict[str, Any] = {}
+        self.world = world_info(result.mission, result.definition)
         self.dt = float(result.t[1] - result.t[0]) if len(result.t) > 1 else result.mission.tracker.period
 
     # -- what the server calls (as for a Pilot) ---------------------------------------------------------
     def hello(self, client: int) -> dict[str, Any]:
         r = self.result
-        return {**world_info(r.mission, r.definition), "type": "hello", "client": client, "pilot": False,
+        return {**self.world, "type": "hello", "client": client, "pilot": False,
                 "source": "replay", "mode": "replay", "speed": 0.0, "messages": ["heartbeat", "replay"],
                 "replay": {"start": float(r.t[0]), "end": float(r.t[-1]), "ticks": len(r.t),
                            "rates": list(RATES), "piloted": bool(self.inputs)}}

@@ -172,12 +172,13 @@ class Pilot:
         self.silent = True
         self._next_client = 1
         self._snapshot: dict[str, Any] = {}
+        self.world = world_info(mission, definition)   # once: it imports matplotlib for the colours
 
     # -- the pages ----------------------------------------------------------------------------------
     def hello(self, client: int) -> dict[str, Any]:
         """What a page is told when it connects: the mission, the cluster, the world's fixed parts."""
         with self.lock:
-            return {**world_info(self.mission, self.definition), "type": "hello", "client": client,
+            return {**self.world, "type": "hello", "client": client,
                     "pilot": self.pilot == client, "source": self.source, "mode": mode_name(self.groups),
                     "heartbeat_timeout": HEARTBEAT_TIMEOUT, "input_timeout": INPUT_TIMEOUT,
                     "speed": self.speed, "speed_range": list(SPEED_RANGE), "messages": sorted(MESSAGES)}
