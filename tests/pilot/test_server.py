@@ -234,6 +234,21 @@ def test_a_token_guards_the_api_and_the_websocket() -> None:
         assert client.get("/").status_code == 200   # the page is public; it reads the token from its URL
 
 
+def test_another_sites_page_can_neither_connect_nor_post(move: Session) -> None:
+    """A page of another site could reach 127.0.0.1 from the pilot's own browser: its Origin is refused."""
+    evil = {"Origin": "http://attacker.example"}
+    with TestClient(move.app) as client:
+        assert client.post("/api/estop", json={"on": False}, headers=evil).status_code == 401
+        assert client.get("/api/state", headers=evil).status_code == 401
+        with pytest.raises(WebSocketDisconnect) as closed, client.websocket_connect("/ws", headers=evil):
+            pass
+        assert closed.value.code == 1008
+        own = {"Origin": "http://testserver"}             # the page the server itself served
+        with client.websocket_connect("/ws", headers=own) as ws:
+            assert Page(ws).hello["type"] == "hello"
+        assert client.post("/api/estop", json={"on": True}, headers=own).status_code == 200
+
+
 def test_a_replay_plays_pauses_and_seeks_and_refuses_to_drive(tmp_path: Path) -> None:
     from clusterspace.io.mcap import read_mcap
     from clusterspace.pilot.replay import Replay, read_inputs

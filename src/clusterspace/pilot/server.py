@@ -12,8 +12,9 @@ Routes (``docs/pilot.md`` documents the messages):
 
 With a ``token`` (the server is bound to a non-loopback address), the API and the websocket need it as
 ``?token=...`` or ``Authorization: Bearer ...``; a request without it gets 401 (the websocket is closed
-with 1008). Each page receives every state through a queue of one: a slow page skips states instead of
-delaying the others.
+with 1008). So does a request that a page of another site sends (its ``Origin`` is not this server).
+Each page receives every state through a queue of one: a slow page skips states instead of delaying the
+others.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import threading
 from collections.abc import AsyncIterator, Callable, Mapping
 from importlib import resources
 from typing import Any, Protocol
+from urllib.parse import urlsplit
 
 from starlette.applications import Starlette
 from starlette.requests import HTTPConnection, Request
@@ -77,7 +79,19 @@ class Hub:
             box.put_nowait(text)
 
 
+def _same_origin(connection: HTTPConnection) -> bool:
+    """Whether a request comes from this server's own page, or from no page at all (a script): a browser
+    names the page that opened a websocket or sent a POST in ``Origin``, and another site's page must not
+    drive the robots (websockets are not held back by the browser's same-origin policy)."""
+    origin = connection.headers.get("origin")
+    if origin is None:
+        return True
+    return urlsplit(origin).netloc.lower() == connection.headers.get("host", "").lower()
+
+
 def _authorized(connection: HTTPConnection, token: str | None) -> bool:
+    if not _same_origin(connection):
+        return False
     if token is None:
         return True
     given = connection.query_params.get("token", "")
@@ -97,7 +111,8 @@ def create_app(cockpit: Cockpit, *, token: str | None = None,
     page = resources.files("clusterspace.pilot").joinpath("static/index.html").read_text(encoding="utf-8")
 
     def denied() -> JSONResponse:
-        return JSONResponse({"error": "a token is required: open the URL the pilot printed"}, status_code=401)
+        return JSONResponse({"error": "refused: another site's page, or no token (open the URL the pilot "
+                                      "printed)"}, status_code=401)
 
     async def index(request: Request) -> Response:
         return HTMLResponse(page, headers={"Cache-Control": "no-store"})
