@@ -14,12 +14,13 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from clusterspace import __version__
 from clusterspace.errors import USER_ERRORS, OneLineParser, report_user_error
+from clusterspace.pilot.command import add_command as _add_pilot_command
 from clusterspace.ros2.commands import add_commands as _add_ros2_commands
 from clusterspace.studies.commands import add_commands as _add_study_commands
 
@@ -251,7 +252,7 @@ def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
     """Simulate at ``args.speed`` times real time, publishing every tick on a Foxglove WebSocket as it is
     computed. Ctrl-C ends the run early; what ran is kept."""
     from clusterspace.io.mcap import LiveView, RunRecorder
-    from clusterspace.sim import simulate
+    from clusterspace.sim.live import LiveSession
 
     if not args.speed > 0:
         raise ValueError(f"--speed must be positive, got {args.speed}")
@@ -259,15 +260,17 @@ def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
     try:
         print(f"live view: connect Foxglove to ws://127.0.0.1:{view.port} (Ctrl-C ends the run)", flush=True)
         recorder = RunRecorder(mission, mission.definition(), live=view)
+        session = LiveSession(mission, args.seed, keep=True)
         start = time.perf_counter()
-
-        def publish(tick: dict[str, Any]) -> None:
-            delay = tick["t"] / args.speed - (time.perf_counter() - start)
-            if delay > 0:
-                time.sleep(delay)
-            recorder.log_tick(**tick)
-
-        return simulate(mission, seed=args.seed, duration=args.duration, observer=publish)
+        try:
+            for _ in range(mission.ticks(args.duration)):
+                delay = session.t / args.speed - (time.perf_counter() - start)
+                if delay > 0:
+                    time.sleep(delay)
+                recorder.log_tick(**session.step())
+        except KeyboardInterrupt:
+            return session.result(f"interrupted at t = {session.ticks * session.dt:.2f} s")
+        return session.result()
     finally:
         view.stop()
 
@@ -392,6 +395,7 @@ def _build_parser() -> argparse.ArgumentParser:
     lst.set_defaults(func=_cmd_list)
     _add_ros2_commands(sub)
     _add_study_commands(sub, _compiling, _progress_bar)
+    _add_pilot_command(sub)
     return parser
 
 
