@@ -16,17 +16,19 @@ from matplotlib.axes import Axes
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Ellipse, Patch
+from matplotlib.patches import Circle, Ellipse, Patch
 from numpy.typing import NDArray
 from PIL import Image
 
 from clusterspace import cluster, viz
 from clusterspace.angles import wrap
-from clusterspace.avoidance import ObstacleField
+from clusterspace.avoidance import AvoidanceParams, ObstacleField
 from clusterspace.metrics import MetricsParams
-from clusterspace.missions import Mission, MissionSpec, WaypointPath
+from clusterspace.missions import Mission, MissionSpec, Obstacle, WaypointPath
 from clusterspace.result import SimResult
+from clusterspace.robots import RobotParams
 from clusterspace.status import STATUS_NAMES
+from clusterspace.viz.animation import Frames
 from clusterspace.viz.style import ROBOT_COLORS, robot_color
 
 SHAPE = (2.0, 2.0, math.pi / 3)   # p, q (m), β (rad)
@@ -36,6 +38,11 @@ DURATION = 50.0                   # s
 HELD = slice(100, 110)            # ticks marked "held"
 STALE = 300                       # a tick marked "stale"
 LAG = 0.05                        # rad: θc lags behind, so it wraps a few ticks before the desired θc
+RADIUS = 0.2                      # m: robots.radius of the synthetic runs (not the default 0.26)
+TARGET_FIELD = ObstacleField(detection=1.0, avoidance=0.15)   # r below RADIUS: the star must shrink to it
+STATIC = Obstacle(field=ObstacleField(detection=0.8, avoidance=0.3), position=(2.0, 3.0))
+MOVING = Obstacle(field=ObstacleField(detection=0.6, avoidance=0.25, xi=1.5),
+                  path=WaypointPath(((6.0, 0.0), (6.0, 4.0)), speed=0.1))
 
 
 def _result(*, with_target: bool = True) -> SimResult:
@@ -61,18 +68,21 @@ def _result(*, with_target: bool = True) -> SimResult:
         spec = MissionSpec(type="move", shape=SHAPE, goal=(5.0, 2.5, 0.0))
         target = None
     initial = tuple((float(x), float(y), float(a)) for x, y, a in robots[0].reshape(3, 3))
+    obstacles = () if with_target else (STATIC, MOVING)
     mission = Mission(name="synthetic patrol" if with_target else "synthetic move", cluster="triangle",
-                      initial_poses=initial,
-                      mission=spec, duration=DURATION, target=target,
-                      metrics=MetricsParams(transient=5.0))
+                      initial_poses=initial, robots=RobotParams(radius=RADIUS),
+                      mission=spec, duration=DURATION, target=target, obstacles=obstacles,
+                      avoidance=AvoidanceParams(target=TARGET_FIELD),
+                      metrics=MetricsParams(transient=10.0))
     target_xy = centre if with_target else np.full((len(t), 2), np.nan)
+    tracks = np.stack([o.state(t)[0] for o in obstacles], axis=1) if obstacles else np.zeros((len(t), 0, 2))
     return SimResult(
         mission=mission, definition=definition, t=t, robots=robots, target=target_xy,
         cluster=definition.forward(robots), desired=desired, desired_velocity=np.zeros_like(desired),
         measured_robots=robots.copy(), measured_target=target_xy.copy(),
         target_estimate=np.concatenate([target_xy, np.zeros_like(target_xy)], axis=1),
         commands=np.zeros((len(t), 3, 3)), status=status, condition=np.ones(len(t)), metrics={},
-        obstacles=np.zeros((len(t), 0, 2)), measured_obstacles=np.zeros((len(t), 0, 2)),
+        obstacles=tracks, measured_obstacles=tracks.copy(),
         stalled=np.zeros((len(t), 3), dtype=bool),
     )
 
@@ -107,7 +117,28 @@ def test_save_figures_writes_two_pngs(result: SimResult, tmp_path: Path) -> None
         image = mpimg.imread(path)
         assert image.ndim == 3
         assert image.shape[2] == 4          # RGBA
-        assert min(image.shape[:2]) > 300   # 150 dpi figures, several inches
+        assert min(image.shape[:2]) > 300   # 200 dpi figures, several inches
+    with Image.open(paths[0]) as png:      # one column of a paper wide, at 200 dpi
+        assert png.size[0] == round(viz.style.COLUMN * viz.DPI)
+
+
+@pytest.mark.parametrize("fmt", ["pdf", "svg"])
+def test_save_figures_as_vector_graphics(result: SimResult, tmp_path: Path, fmt: str) -> None:
+    paths = viz.save_figures(result, tmp_path, format=fmt)
+    assert [p.name for p in paths] == [f"paths.{fmt}", f"errors.{fmt}"]
+    head = paths[0].read_bytes()[:200]
+    assert head.startswith(b"%PDF") if fmt == "pdf" else b"<svg" in paths[0].read_bytes()[:2000]
+    if fmt == "svg":   # text stays text, not paths: editable and searchable
+        assert "<text" in paths[0].read_text()
+    assert paths[0].read_bytes() == viz.save_figures(result, tmp_path / "again", format=fmt)[0].read_bytes()
+    with pytest.raises(ValueError, match="format"):
+        viz.save_figures(result, tmp_path, format="jpg")
+
+
+def _star_radius(patch: Patch) -> float:
+    """How far the vertices of a star or cross reach from its centre (m)."""
+    xy = np.unique(patch.get_xy(), axis=0)   # type: ignore[attr-defined]   # a closed polygon repeats one
+    return float(np.max(np.hypot(*(xy - xy.mean(axis=0)).T)))
 
 
 def test_plot_paths_draws_trails_formations_and_target(result: SimResult) -> None:
@@ -124,28 +155,34 @@ def test_plot_paths_draws_trails_formations_and_target(result: SimResult) -> Non
     assert len(formations) == 6                                   # the default instants
     np.testing.assert_allclose(formations[0].get_xy()[:3], result.poses[0, :, :2])   # first tick
     np.testing.assert_allclose(formations[-1].get_xy()[:3], result.poses[-1, :, :2])  # last tick
-    assert len(_patches(ax, "robot")) == 6 * 3
+    robots = _patches(ax, "robot")
+    assert len(robots) == 6 * 3
+    assert all(isinstance(c, Circle) and c.get_radius() == RADIUS for c in robots)   # to scale
     assert len(_texts(ax, "time-label")) == 6
     assert _texts(ax, "time-label")[0] == "t = 0 s"
-    stars = _lines(ax, "target-marker")
-    assert len(stars) == 1
-    assert stars[0].get_marker() == "*"
-    assert len(stars[0].get_xdata()) == 6
+    stars = _patches(ax, "target-marker")
+    assert len(stars) == 6
+    np.testing.assert_allclose([np.unique(p.get_xy(), axis=0).mean(axis=0)   # type: ignore[attr-defined]
+                                for p in stars], result.target[viz.paths.instant_indices(result)], atol=1e-9)
+    # The star is no larger than the avoidance region it sits in (r = 0.15 m, the robots 0.2 m).
+    assert all(_star_radius(p) == pytest.approx(TARGET_FIELD.avoidance) for p in stars)
     assert len(_patches(ax, "detection")) == len(_patches(ax, "avoidance")) == 6
     assert ax.get_aspect() == 1.0
     assert ax.get_xlabel() == "x (m)"
     assert ax.get_ylabel() == "y (m)"
-    assert "synthetic patrol" in ax.get_title()
+    assert ax.get_title() == "synthetic patrol"          # the name says the type: not repeated
     labels = [text.get_text() for text in fig.legends[0].get_texts()]
-    assert {"robot 1", "robot 2", "robot 3", "target", "formation"} <= set(labels)
+    assert labels == ["robot 1", "robot 2", "robot 3", "formation", "target path", "target",
+                      "target detection region, R = 1 m", "target avoidance region, r = 0.15 m"]
 
 
 def test_plot_paths_at_given_instants(result: SimResult) -> None:
     ax = viz.plot_paths(result, instants=[0.0, 20.0, 40.0]).axes[0]
     assert len(_patches(ax, "formation")) == 3
     assert _texts(ax, "time-label") == ["t = 0 s", "t = 20 s", "t = 40 s"]
-    star = _lines(ax, "target-marker")[0]
-    np.testing.assert_allclose(star.get_xdata(), [0.0, 4.0, 8.0], atol=1e-9)
+    stars = _patches(ax, "target-marker")
+    np.testing.assert_allclose([np.unique(p.get_xy(), axis=0)[:, 0].mean()   # type: ignore[attr-defined]
+                                for p in stars], [0.0, 4.0, 8.0], atol=1e-9)
 
 
 def test_plot_paths_rejects_instants_outside_the_run(result: SimResult) -> None:
@@ -161,14 +198,49 @@ def test_plot_paths_into_given_axes(result: SimResult) -> None:
     assert isinstance(result.plot_paths(), Figure)   # SimResult delegates here
 
 
-def test_plot_paths_without_target(move_result: SimResult) -> None:
-    ax = viz.plot_paths(move_result).axes[0]
+def test_plot_paths_of_a_move_mission_with_obstacles(move_result: SimResult) -> None:
+    """No target; the goal formation and the desired centroid path, as in the paper's Figs. 3-4; every
+    obstacle's regions labelled with their radii, a moving one at every instant with its path and times."""
+    fig = viz.plot_paths(move_result)
+    ax = fig.axes[0]
+    instants = len(viz.paths.instant_indices(move_result))
     assert len(_lines(ax, "robot-trail")) == 3
-    assert len(_patches(ax, "formation")) == 6
+    assert len(_patches(ax, "formation")) == instants
     assert not _lines(ax, "target-trail")
-    assert not any(line.get_marker() == "*" for line in ax.lines)
-    assert not _patches(ax, "detection")
-    assert not _patches(ax, "avoidance")
+    assert not _patches(ax, "target-marker")
+    (desired,) = _lines(ax, "desired-path")
+    np.testing.assert_array_equal(desired.get_xydata(), move_result.desired[:, :2])
+    (goal,) = _patches(ax, "goal-formation")
+    np.testing.assert_allclose(goal.get_xy()[:3],
+                               move_result.definition.inverse(move_result.desired[-1]).reshape(3, 3)[:, :2])
+    assert all(c.get_radius() == RADIUS for c in _patches(ax, "goal-robot"))
+    crosses = _patches(ax, "obstacle-marker")
+    assert len(crosses) == 1 + instants        # the static obstacle once, the moving one at every instant
+    assert len(_lines(ax, "obstacle-trail")) == 1
+    assert _texts(ax, "obstacle-time-label") == _texts(ax, "time-label")
+    assert _star_radius(crosses[0]) == pytest.approx(RADIUS)   # a body of the robots' size ...
+    assert _star_radius(crosses[1]) == pytest.approx(RADIUS)   # ... inside r = 0.25·min(ν, ξ)
+    labels = [text.get_text() for text in fig.legends[0].get_texts()]
+    xc, yc, thetac = move_result.desired[-1, :3]
+    assert -90 < math.degrees(thetac) < -45                   # the label writes a minus sign, not a hyphen
+    assert labels == [
+        "robot 1", "robot 2", "robot 3", "formation", "desired centroid path",
+        f"goal: xc = {xc:.3g} m, yc = {yc:.3g} m, θc = −{-math.degrees(thetac):.3g}°", "obstacle",
+        "obstacle detection region, R = 0.8 m", "obstacle avoidance region, r = 0.3 m",
+        "obstacle detection region, R = 0.6 m (ν = 1, ξ = 1.5)", "obstacle avoidance region, r = 0.25 m",
+        "obstacle path"]
+
+
+def test_animation_has_the_legend_of_the_paths(result: SimResult, move_result: SimResult) -> None:
+    for run in (result, move_result):
+        frames = Frames(run)
+        paths = [text.get_text() for text in viz.plot_paths(run).legends[0].get_texts()]
+        assert [text.get_text() for text in frames.legend.get_texts()] == paths
+        frames.show(len(run.t) - 1)
+        ax = frames.figure.axes[0]
+        robots = _patches(ax, "robot")
+        assert [c.get_radius() for c in robots] == [RADIUS] * 3
+        np.testing.assert_allclose([c.get_center() for c in robots], run.poses[-1, :, :2])
 
 
 def _circling(n: int) -> SimResult:
@@ -206,7 +278,7 @@ def test_plot_paths_any_number_of_robots(n: int, tmp_path: Path) -> None:
                  for v in result.definition.shape_variables)
     assert [ax.get_ylabel() for ax in viz.plot_errors(result).axes] == [   # shape angles: a 4th axis
         "position error (m)", "orientation error (°)", "shape error (m)",
-        *(["shape angle error (°)"] * angles)]
+        *(["shape angle error (°)"] * angles)]   # one column: a run without transient or settling
     assert angles == (n > 2)
     assert viz.animate(result, tmp_path / "ring.gif", max_frames=3).stat().st_size > 0
 
@@ -234,35 +306,57 @@ def _line(ax: Axes, label: str) -> NDArray[np.float64]:
     return np.asarray(line.get_ydata(), dtype=np.float64)
 
 
+def _error_axes(fig: Figure) -> tuple[list[Axes], list[Axes]]:
+    """The whole-run column and the steady-state column of an errors figure (rows top to bottom)."""
+    axes = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+    return axes[0::2], axes[1::2]
+
+
 def test_plot_errors_groups_units_and_data(result: SimResult) -> None:
     fig = viz.plot_errors(result)
-    axes = fig.axes
-    assert [ax.get_ylabel() for ax in axes] == [
-        "position error (m)", "orientation error (°)", "shape error (m)", "shape angle error (°)"]
-    assert axes[-1].get_xlabel() == "t (s)"
-    assert all(axes[0].get_shared_x_axes().joined(axes[0], ax) for ax in axes)
+    whole, steady = _error_axes(fig)
+    labels = ["position error (m)", "orientation error (°)", "shape error (m)", "shape angle error (°)"]
+    assert [ax.get_ylabel() for ax in whole] == [*labels, "status"]
+    assert [ax.get_ylabel() for ax in steady] == [*labels, "status"]   # every axis states its unit
+    assert whole[-1].get_xlabel() == steady[-1].get_xlabel() == "t (s)"
+    assert all(whole[0].get_shared_x_axes().joined(whole[0], ax) for ax in whole)
     raw = result.desired[:, 2] - result.cluster[:, 2]
     assert np.abs(raw).max() > math.pi     # θc crosses ±π: the error must be wrapped
-    theta = _line(axes[1], "θc")
+    theta = _line(whole[1], "θc")
     np.testing.assert_allclose(theta, np.degrees(wrap(raw)), atol=1e-9)
     assert np.abs(theta).max() < 30.0
-    np.testing.assert_allclose(_line(axes[0], "xc"), result.desired[:, 0] - result.cluster[:, 0])
-    np.testing.assert_allclose(_line(axes[2], "q"), result.desired[:, 7] - result.cluster[:, 7])
-    assert [line.get_label() for line in axes[3].lines if not line.get_label().startswith("_")] == ["β"]
+    np.testing.assert_allclose(_line(whole[0], "xc"), result.desired[:, 0] - result.cluster[:, 0])
+    np.testing.assert_allclose(_line(whole[2], "q"), result.desired[:, 7] - result.cluster[:, 7])
+    assert [line.get_label() for line in whole[3].lines if not line.get_label().startswith("_")] == ["β"]
+    robot_colours = {to_rgba(c) for c in ROBOT_COLORS}
+    assert not any(to_rgba(line.get_color()) in robot_colours for ax in fig.axes for line in ax.lines)
 
 
-def test_plot_errors_marks_transient_and_statuses(result: SimResult) -> None:
-    bottom = viz.plot_errors(result).axes[-1]
-    labels = [text.get_text() for text in bottom.get_legend().get_texts()]
-    assert "status: held" in labels
-    assert "status: stale" in labels
-    assert "status: ok" not in labels
-    assert "transient" in labels
-    bands = {c.get_label(): c for c in bottom.collections if c.get_gid() == "status"}
-    assert len(bands["status: held"].get_paths()) == 1      # one run of held ticks
-    x = bands["status: stale"].get_paths()[0].vertices[:, 0]
-    assert x.min() < result.t[STALE] < x.max()
-    spans = [p for p in bottom.patches if p.get_gid() == "transient"]
+def test_plot_errors_shows_the_steady_state_on_its_own_scale(result: SimResult) -> None:
+    whole, steady = _error_axes(viz.plot_errors(result))
+    transient = result.mission.metrics.transient
+    assert steady[0].get_title() == f"after the transient (t ≥ {transient:g} s)"
+    xc = _line(steady[0], "xc")
+    later = result.t >= transient
+    np.testing.assert_allclose(xc, result.desired[later, 0] - result.cluster[later, 0])
+    low, high = steady[0].get_ylim()                       # scaled to what is left after the transient
+    assert high - low < 0.5 * np.ptp(whole[0].get_ylim())
+    assert steady[-1].get_xlim()[0] == pytest.approx(transient, abs=DT)
+
+
+def test_plot_errors_marks_transient_and_statuses_in_a_strip(result: SimResult) -> None:
+    whole, steady = _error_axes(viz.plot_errors(result))
+    strip = steady[-1]
+    labels = [text.get_text() for text in strip.get_legend().get_texts()]
+    assert labels == ["held", "stale"]
+    assert not strip.get_yticks().size                      # a strip of colours, not a scale
+    bands = [p for p in whole[-1].patches if p.get_gid() == "status"]
+    assert len(bands) == 2                                  # one run of held ticks, one stale tick
+    stale = bands[1].get_bbox()
+    assert stale.x0 < result.t[STALE] < stale.x1
+    assert not any(p.get_gid() == "status" for ax in whole[:-1] for p in ax.patches)   # nothing hidden
+    assert "transient" in [t.get_text() for t in steady[0].get_legend().get_texts()]
+    spans = [p for p in whole[0].patches if p.get_gid() == "transient"]
     assert len(spans) == 1
 
 
@@ -305,4 +399,90 @@ def test_default_instants_draw_a_resting_formation_once() -> None:
     assert times[-1] == res.t[-1]
     assert not any(200.0 < t < res.t[-1] for t in times)
     centroids = res.robots.reshape(len(res.t), -1, 3)[picked, :, :2].mean(axis=1)
-    assert np.min(np.hypot(*np.diff(centroids, axis=0).T)) > 0.25
+    assert np.min(np.hypot(*np.diff(centroids, axis=0).T)) > 2 / math.sqrt(3)   # clear of each other
+
+
+# -- every figure kind, as a reviewer would check it --------------------------------------------------
+
+def _escaping(fig: Figure) -> list[str]:
+    """What is drawn outside the figure: each axes with everything it draws (title, labels, the tick labels
+    shown, its legend, texts that are not clipped), the figure's legends and texts."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    FigureCanvasAgg(fig).draw()
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    box = fig.bbox
+    out = []
+    parts = [(f"axes {ax.get_title()!r}", ax.get_tightbbox(renderer)) for ax in fig.axes if ax.get_visible()]
+    parts += [("legend", legend.get_window_extent(renderer)) for legend in fig.legends]
+    parts += [(f"text {text.get_text()!r}", text.get_window_extent(renderer)) for text in fig.texts
+              if text.get_text()]
+    for name, extent in parts:
+        if extent is None:
+            continue
+        if (extent.x0 < box.x0 - 1 or extent.y0 < box.y0 - 1 or extent.x1 > box.x1 + 1
+                or extent.y1 > box.y1 + 1):
+            out.append(f"{name} at {extent.bounds} outside the figure {box.bounds}")
+    return out
+
+
+def _robots_at_scale(fig: Figure, radius: float) -> None:
+    """Every robot circle is ``radius`` metres in the data, as drawn on the figure."""
+    ax = fig.axes[0]
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    per_metre = ax.transData.transform((1.0, 0.0))[0] - ax.transData.transform((0.0, 0.0))[0]
+    robots = _patches(ax, "robot")
+    assert robots
+    for circle in robots:
+        assert circle.get_radius() == radius
+        assert circle.get_window_extent(renderer).width == pytest.approx(2 * radius * per_metre, rel=0.02)
+
+
+@pytest.fixture(scope="module")
+def missions() -> dict[str, SimResult]:
+    import clusterspace as cs
+
+    return {name: cs.simulate(cs.load_mission(name)) for name in BUILTIN}
+
+
+BUILTIN = ("escort", "obstacle_split", "patrol_hexagon")
+
+
+@pytest.mark.parametrize("name", BUILTIN)
+def test_figures_of_builtin_missions_are_to_scale_and_inside(missions: dict[str, SimResult],
+                                                             name: str) -> None:
+    run = missions[name]
+    paths = viz.plot_paths(run)
+    assert not _escaping(paths)
+    _robots_at_scale(paths, run.mission.robots.radius)
+    legend = [text.get_text() for text in paths.legends[0].get_texts()]
+    assert legend[:run.n_robots] == [f"robot {i}" for i in range(1, run.n_robots + 1)]
+    moving = run.mission.mission.type == "move"
+    field = run.mission.obstacles[0].field if moving else run.mission.avoidance.target
+    assert any(f"R = {field.detection:g} m" in label for label in legend)   # each region with its radius
+    assert any(f"r = {field.avoidance:g} m" in label for label in legend)
+    assert not _escaping(viz.plot_errors(run))
+    frames = Frames(run)
+    frames.show(len(run.t) // 2)
+    assert not _escaping(frames.figure)
+    _robots_at_scale(frames.figure, run.mission.robots.radius)
+
+
+def test_field_and_sweep_figures_are_inside(tmp_path: Path) -> None:
+    import clusterspace as cs
+
+    assert not _escaping(viz.plot_field(ObstacleField(detection=1.5, avoidance=0.5, nu=1.0, xi=1.2)))
+    batch = cs.simulate_batch(cs.load_mission("escort"), 2, duration=45.0,
+                              vary={"tracker.latency": [0.0, 0.4], "tracker.position_noise": [0.02, 0.1]})
+    sweep = viz.plot_sweep(batch, "tracking_rmse", "tracker.latency", "tracker.position_noise")
+    assert not _escaping(sweep)
+    metrics = viz.plot_sweep_metrics(batch, ["tracking_rmse", "min_target_distance", "stalled_time"],
+                                     units={"tracking_rmse": "m"})
+    assert not _escaping(metrics)
+    shown = [ax for ax in metrics.axes if ax.get_visible()]
+    assert [ax.get_ylabel() for ax in shown] == ["tracking_rmse (m)", "min_target_distance"]   # 0 s stalled
+    assert [t.get_text() for t in metrics.legends[0].get_texts()] == [
+        "tracker.position_noise = 0.02", "tracker.position_noise = 0.1"]
+    with pytest.raises(ValueError, match="varies no parameter"):
+        viz.plot_sweep_metrics(cs.simulate_batch(cs.load_mission("escort"), 2, duration=5.0),
+                               ["tracking_rmse"])

@@ -1,33 +1,55 @@
-"""An animated GIF of a run: robots, their recent trails, the formation polygon and the target."""
+"""An animated GIF of a run: the scene of :func:`~clusterspace.viz.plot_paths`, moving, with the same
+legend — robots to scale with their recent trails, the formation, the target and the obstacles with their
+regions, and for a ``move`` mission the desired centroid path and the goal formation."""
 
 from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 from matplotlib.animation import PillowWriter
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
-from matplotlib.patches import Ellipse
+from matplotlib.patches import Ellipse, Polygon
 from numpy.typing import NDArray
 
 from clusterspace.result import SimResult
-from clusterspace.viz.paths import draw_field
-from clusterspace.viz.style import (
-    TARGET_COLOR,
-    TARGET_FACE,
+from clusterspace.viz.scene import (
+    Legend,
+    body_handle,
+    body_radius,
+    cross_vertices,
+    draw_body,
+    draw_field,
     draw_formation,
+    draw_goal,
     extent,
     figure_size,
+    frame,
+    has_target,
     heading_segments,
-    robot_color,
+    place_legend,
+    region_handles,
+    robot_handles,
     robot_radius,
+    star_vertices,
+    target_field,
+)
+from clusterspace.viz.style import (
+    OBSTACLE_COLOR,
+    PAGE,
+    REGION_COLOR,
+    TARGET_COLOR,
+    paper_style,
+    robot_color,
     status_name,
+    title_of,
 )
 
-__all__ = ["animate", "frame_indices"]
+__all__ = ["Frames", "animate", "frame_indices"]
 
 Array = NDArray[np.float64]
 
@@ -40,15 +62,117 @@ def frame_indices(n_ticks: int, max_frames: int) -> NDArray[np.intp]:
     return np.unique(np.round(np.linspace(0, n_ticks - 1, count)).astype(np.intp))
 
 
+class Frames:
+    """The animation's figure (``figure``, ``width`` inches wide) and :meth:`show`, which moves its artists
+    to one tick. ``trail``: seconds of each robot's and the target's recent path to show."""
+
+    def __init__(self, result: SimResult, *, trail: float = 10.0, width: float = PAGE) -> None:
+        self.result, self.trail = result, trail
+        poses = result.poses
+        self.radius = robot_radius(result)
+        xlim, ylim = extent(result)
+        legend = Legend()
+        with paper_style():
+            self.figure = fig = Figure(figsize=figure_size(xlim, ylim, width, 0), layout="constrained")
+            ax = fig.add_subplot()
+            frame(ax, xlim, ylim)
+            ax.set_xlabel("x (m)")
+            ax.set_ylabel("y (m)")
+            ax.grid(True, alpha=0.5)
+            ax.set_title(title_of(result.mission))
+
+            robot_handles(legend, result.n_robots)
+            self.trails = [ax.plot([], [], color=robot_color(i), linewidth=1.0, zorder=2.0)[0]
+                           for i in range(result.n_robots)]
+            self.polygon, self.circles, self.ticks = draw_formation(ax, np.nan_to_num(poses[0]), self.radius)
+            draw_goal(ax, result, legend)
+
+            self.target_trail: Line2D | None = None
+            self.star: Polygon | None = None
+            self.regions: tuple[Ellipse, ...] = ()
+            self.star_radius = body_radius(result, target_field(result))
+            if has_target(result):
+                first = result.target[np.flatnonzero(np.isfinite(result.target).all(axis=1))[0]]
+                self.target_trail = ax.plot([], [], color=TARGET_COLOR, linewidth=0.8, linestyle="-.",
+                                            zorder=2.0)[0]
+                legend.add("target path", Line2D([], [], color=TARGET_COLOR, linewidth=0.8, linestyle="-."))
+                legend.add("target", body_handle("target"))
+                field = target_field(result)
+                if field is not None:
+                    region_handles(legend, "target", field, REGION_COLOR)
+                    self.regions = draw_field(ax, first, field)
+                self.star = draw_body(ax, "target", first, self.star_radius)
+
+            self.obstacles: list[tuple[Polygon, tuple[Ellipse, Ellipse], float]] = []
+            for i, obstacle in enumerate(result.mission.obstacles):
+                legend.add("obstacle", body_handle("obstacle"))
+                region_handles(legend, "obstacle", obstacle.field, OBSTACLE_COLOR)
+                start = np.nan_to_num(result.obstacles[0, i])
+                size = body_radius(result, obstacle.field)
+                if obstacle.moving:
+                    track = result.obstacles[:, i]
+                    ax.plot(track[:, 0], track[:, 1], color=OBSTACLE_COLOR, linewidth=0.8, linestyle=":",
+                            zorder=2.0)
+                    legend.add("obstacle path", Line2D([], [], color=OBSTACLE_COLOR, linewidth=0.8,
+                                                       linestyle=":"))
+                self.obstacles.append((draw_body(ax, "obstacle", start, size),
+                                       draw_field(ax, start, obstacle.field, edgecolor=OBSTACLE_COLOR), size))
+
+            self.clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, ha="left", va="top",
+                                 bbox={"facecolor": "white", "edgecolor": "0.8", "alpha": 0.85})
+            self.legend = place_legend(fig, legend, xlim, ylim, width)
+
+    def show(self, index: int) -> None:
+        """Move the artists to tick ``index``."""
+        result = self.result
+        t, poses, target = result.t, result.poses, result.target
+        recent = slice(int(np.searchsorted(t, t[index] - self.trail, side="left")), int(index) + 1)
+        for i, line in enumerate(self.trails):
+            line.set_data(poses[recent, i, 0], poses[recent, i, 1])
+        pose = poses[index]
+        visible = bool(np.isfinite(pose).all())
+        for artist in (self.polygon, self.ticks, *self.circles):
+            artist.set_visible(visible)
+        if visible:
+            self.polygon.set_xy(pose[:, :2])
+            for circle, (x, y, _) in zip(self.circles, pose, strict=True):
+                circle.set_center((float(x), float(y)))
+            self.ticks.set_segments(list(heading_segments(pose, self.radius)))
+        if self.target_trail is not None and self.star is not None:
+            self.target_trail.set_data(target[recent, 0], target[recent, 1])
+            here = target[index]
+            shown = bool(np.isfinite(here).all())
+            for artist in (self.star, *self.regions):
+                artist.set_visible(shown)
+            if shown:
+                self.star.set_xy(star_vertices(here, self.star_radius))
+                for region in self.regions:
+                    region.set_center((float(here[0]), float(here[1])))
+        for i, (cross, regions, size) in enumerate(self.obstacles):
+            here = result.obstacles[index, i]
+            shown = bool(np.isfinite(here).all())
+            for artist in (cross, *regions):
+                artist.set_visible(shown)
+            if shown:
+                cross.set_xy(cross_vertices(here, size))
+                for region in regions:
+                    region.set_center((float(here[0]), float(here[1])))
+        code = int(result.status[index])
+        self.clock.set_text(f"t = {t[index]:.1f} s" + ("" if code == 0 else f"  [{status_name(code)}]"))
+
+
 def animate(result: SimResult, path: str | os.PathLike[str], *, fps: int = 10, max_frames: int = 200,
-            trail: float = 10.0, dpi: float = 100.0) -> Path:
+            trail: float = 10.0, dpi: float = 100.0, width: float = PAGE,
+            progress: Callable[[int, int], None] | None = None) -> Path:
     """Write an animated GIF of the run to ``path`` (which must end in ``.gif``) and return its path.
 
-    Each frame shows the robots (circles in their colours with a heading tick) and their trails over the
-    last ``trail`` seconds, the formation polygon, the target (a star) with its trail and its detection and
-    avoidance regions, and the time (with the controller status when it is not ``ok``). Ticks are
-    subsampled evenly to at most ``max_frames`` frames, played at ``fps`` frames per second. Uses
-    matplotlib's :class:`~matplotlib.animation.PillowWriter`; no display is needed.
+    Each frame shows what :func:`~clusterspace.viz.plot_paths` draws, at one instant and with the same
+    legend: the robots to scale with a heading tick and their trails over the last ``trail`` seconds, the
+    formation polygon, the target (a star) with its trail and its detection and avoidance regions, the
+    obstacles with theirs, a move mission's desired path and goal, and the time (with the controller
+    status when it is not ``ok``). Ticks are subsampled evenly to at most ``max_frames`` frames, played at
+    ``fps`` frames per second, ``width`` inches wide at ``dpi``. ``progress(done, total)`` is called after
+    each frame. Uses matplotlib's :class:`~matplotlib.animation.PillowWriter`; no display is needed.
     """
     out = Path(path)
     if out.suffix.lower() != ".gif":
@@ -60,78 +184,12 @@ def animate(result: SimResult, path: str | os.PathLike[str], *, fps: int = 10, m
     if not (math.isfinite(trail) and trail >= 0):
         raise ValueError(f"trail must be a non-negative number of seconds, got {trail!r}")
     frames = frame_indices(len(result.t), max_frames)
-
-    t = result.t
-    poses = result.poses
-    target = result.target
-    field = result.mission.avoidance.target
-    radius = robot_radius(poses)
-    has_target = bool(np.isfinite(target).all(axis=1).any())
-    xlim, ylim = extent(result, radius)
-
-    fig = Figure(figsize=figure_size(xlim, ylim, axes_width=8.0), layout="constrained")
-    ax = fig.add_subplot()
-    ax.set_xlim(*xlim)
-    ax.set_ylim(*ylim)
-    ax.set_aspect("equal", adjustable="box")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.grid(True, linewidth=0.5, alpha=0.5)
-    ax.set_title(f"{result.mission.name} ({result.mission.mission.type})")
-
-    trails = [ax.plot([], [], color=robot_color(i), linewidth=1.2, zorder=2.0, label=f"robot {i + 1}")[0]
-              for i in range(result.n_robots)]
-    start = poses[frames[0]]
-    polygon, circles, ticks = draw_formation(ax, np.nan_to_num(start), radius)
-    polygon.set_label("formation")
-    target_trail: Line2D | None = None
-    star: Line2D | None = None
-    regions: tuple[Ellipse, ...] = ()
-    if has_target:
-        first = target[np.flatnonzero(np.isfinite(target).all(axis=1))[0]]
-        target_trail = ax.plot([], [], color=TARGET_COLOR, linewidth=1.0, linestyle="-.", zorder=2.0)[0]
-        star = ax.plot([first[0]], [first[1]], linestyle="none", marker="*", markersize=15,
-                       markerfacecolor=TARGET_FACE, markeredgecolor=TARGET_COLOR, markeredgewidth=0.8,
-                       zorder=8.0, label="target")[0]
-        if field is not None:
-            regions = draw_field(ax, first, field)
-    obstacle_regions = [draw_field(ax, result.obstacles[0, i], ob.field, edgecolor="0.25")
-                        for i, ob in enumerate(result.mission.obstacles)]
-    clock = ax.text(0.02, 0.98, "", transform=ax.transAxes, ha="left", va="top", fontsize=9,
-                    bbox={"facecolor": "white", "edgecolor": "0.8", "alpha": 0.8})
-    fig.legend(*ax.get_legend_handles_labels(), loc="outside right upper", fontsize=8)
-
+    scene = Frames(result, trail=trail, width=width)
     writer = PillowWriter(fps=fps)
-    with writer.saving(fig, str(out), dpi):
-        for index in frames:
-            recent = slice(int(np.searchsorted(t, t[index] - trail, side="left")), int(index) + 1)
-            for i, line in enumerate(trails):
-                line.set_data(poses[recent, i, 0], poses[recent, i, 1])
-            pose = poses[index]
-            visible = bool(np.isfinite(pose).all())
-            for artist in (polygon, ticks, *circles):
-                artist.set_visible(visible)
-            if visible:
-                polygon.set_xy(pose[:, :2])
-                for circle, (x, y, _) in zip(circles, pose, strict=True):
-                    circle.set_center((float(x), float(y)))
-                ticks.set_segments(list(heading_segments(pose, radius)))
-            if target_trail is not None and star is not None:
-                target_trail.set_data(target[recent, 0], target[recent, 1])
-                here = target[index]
-                shown = bool(np.isfinite(here).all())
-                star.set_visible(shown)
-                for region in regions:
-                    region.set_visible(shown)
-                if shown:
-                    star.set_data([here[0]], [here[1]])
-                    for region in regions:
-                        region.set_center((float(here[0]), float(here[1])))
-            for i, shapes in enumerate(obstacle_regions):
-                for region in shapes:
-                    x, y = result.obstacles[index, i]
-                    region.set_center((float(x), float(y)))
-            code = int(result.status[index])
-            clock.set_text(f"t = {t[index]:.1f} s" + ("" if code == 0 else f"  [{status_name(code)}]"))
+    with writer.saving(scene.figure, str(out), dpi):
+        for done, index in enumerate(frames, start=1):
+            scene.show(int(index))
             writer.grab_frame()
+            if progress is not None:
+                progress(done, len(frames))
     return out

@@ -1,71 +1,59 @@
 """Robot and target paths in the plane, like the paper's Figs. 3-4 and 6-7.
 
 :func:`plot_paths` draws each robot's trail, the target's trail, and at a few instants the formation
-polygon, the robots with their headings, the target (a star) and its avoidance and detection regions.
-:func:`draw_field` draws the regions of one eq. 27-28 field (also used for obstacles).
+polygon, the robots with their headings, the target and its avoidance and detection regions, the
+obstacles, and for a ``move`` mission the desired centroid path and the goal formation — all to scale
+(:mod:`clusterspace.viz.scene`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.cbook import normalize_kwargs
 from matplotlib.figure import Figure
-from matplotlib.patches import Ellipse, Patch
+from matplotlib.lines import Line2D
 from numpy.typing import ArrayLike, NDArray
 
-from clusterspace.avoidance import ObstacleField
 from clusterspace.result import SimResult
-from clusterspace.viz.style import (
-    REGION_COLOR,
-    TARGET_COLOR,
-    TARGET_FACE,
+from clusterspace.viz.scene import (
+    Legend,
+    body_handle,
+    body_radius,
+    draw_body,
+    draw_field,
     draw_formation,
+    draw_goal,
     extent,
     figure_size,
-    robot_color,
+    frame,
+    has_target,
+    place_legend,
+    region_handles,
+    robot_handles,
     robot_radius,
+    target_field,
+)
+from clusterspace.viz.style import (
+    COLUMN,
+    DPI,
+    OBSTACLE_COLOR,
+    REGION_COLOR,
+    TARGET_COLOR,
+    paper_style,
+    robot_color,
     root_figure,
     time_label,
+    title_of,
 )
 
-__all__ = ["DEFAULT_INSTANTS", "draw_field", "instant_indices", "plot_paths"]
+__all__ = ["DEFAULT_INSTANTS", "draw_field", "draw_plane", "instant_indices", "plot_paths"]
 
 Array = NDArray[np.float64]
 
 #: How many instants :func:`plot_paths` shows by default (evenly spaced, first and last tick included).
 DEFAULT_INSTANTS = 6
-
-
-def draw_field(ax: Axes, center_xy: ArrayLike, field: ObstacleField, **style: Any) -> tuple[Ellipse, Ellipse]:
-    """Draw the detection and avoidance regions of an eq. 27-28 field centred at ``center_xy`` (m).
-
-    The regions are the level sets ``d = R`` and ``d = r`` of eq. 27,
-    ``d = sqrt(((x - xa)/ν)² + ((y - ya)/ξ)²)``: ellipses with semi-axes ``(R·ν, R·ξ)`` and ``(r·ν, r·ξ)``
-    along x and y (circles when ν = ξ). Detection is dotted, avoidance dashed, both light grey and
-    unfilled; ``style`` (matplotlib patch properties such as ``color``, ``alpha``, ``linewidth``) overrides
-    that for both. Returns ``(detection, avoidance)`` (gids ``"detection"`` and ``"avoidance"``), without
-    legend labels; set them with ``set_label``.
-    """
-    center = np.asarray(center_xy, dtype=np.float64)
-    if center.shape != (2,) or not np.isfinite(center).all():
-        raise ValueError(f"center_xy must be a finite (x, y) pair in metres, got {center_xy!r}")
-    xy = (float(center[0]), float(center[1]))
-    style = normalize_kwargs(style, Patch)
-    patches = []
-    for radius, linestyle, gid in ((field.detection, ":", "detection"), (field.avoidance, "--", "avoidance")):
-        props: dict[str, Any] = {"fill": False, "edgecolor": REGION_COLOR, "linewidth": 0.9,
-                                 "linestyle": linestyle, "zorder": 1.0, "label": "_nolegend_", "gid": gid}
-        if "color" in style:  # a colour given for both edge and face replaces the default edge colour
-            del props["edgecolor"]
-        props.update(style)
-        ellipse = Ellipse(xy, 2 * radius * field.nu, 2 * radius * field.xi, **props)
-        ax.add_patch(ellipse)
-        patches.append(ellipse)
-    return patches[0], patches[1]
 
 
 def instant_indices(result: SimResult, instants: Sequence[float] | ArrayLike | None = None
@@ -74,8 +62,9 @@ def instant_indices(result: SimResult, instants: Sequence[float] | ArrayLike | N
 
     ``instants`` are times (s), each mapped to the nearest tick; they must lie within the run. ``None``:
     :data:`DEFAULT_INSTANTS` ticks evenly spaced over the ticks with finite robot poses, first and last
-    included, leaving out an instant whose formation has barely moved before the next one is drawn
-    (its centroid within a quarter of the formation's size), so that a formation at rest is drawn once.
+    included, leaving out an instant whose formation has not moved clear of the next one drawn (its
+    centroid within the formation's size, the largest robot-to-centroid distance), so that a formation at
+    rest is drawn once and formations and their time labels do not overlap.
     """
     t = result.t
     if len(t) == 0:
@@ -91,7 +80,7 @@ def instant_indices(result: SimResult, instants: Sequence[float] | ArrayLike | N
         size = float(np.nanmax(np.hypot(*(xy[picked[-1]] - centroid[picked[-1]]).T)))
         keep = [int(picked[-1])]
         for index in picked[-2::-1]:  # from the end: a later, resting formation wins
-            if np.hypot(*(centroid[index] - centroid[keep[-1]])) > 0.25 * max(size, 1e-9):
+            if np.hypot(*(centroid[index] - centroid[keep[-1]])) > max(size, 1e-9):
                 keep.append(int(index))
         return np.array(sorted(keep), dtype=np.intp)
     times = np.atleast_1d(np.asarray(instants, dtype=np.float64))
@@ -105,88 +94,100 @@ def instant_indices(result: SimResult, instants: Sequence[float] | ArrayLike | N
     return np.unique(np.abs(t[None, :] - times[:, None]).argmin(axis=1))
 
 
-def plot_paths(result: SimResult, *, instants: Sequence[float] | ArrayLike | None = None,
-               ax: Axes | None = None) -> Figure:
-    """Paths of the robots and the target, with the formation at a few instants (paper Figs. 6-7).
-
-    Draws, in metres with equal aspect: each robot's trail (robot 1 red, 2 green, 3 blue, then a
-    qualitative palette), the target's trail; and at each of ``instants`` (times in s, nearest tick;
-    default about six evenly spaced, first and last included) the formation polygon (robots 1..n joined in
-    order and closed) labelled with its time, the robots as circles with a heading tick, the target as a
-    star and its detection (dotted) and avoidance (dashed) regions. A run without a target (all-NaN
-    ``result.target``, e.g. a move mission) simply has none of the target's artists.
-
-    ``ax``: draw into these axes (e.g. from ``matplotlib.pyplot.subplots``); by default a new figure that
-    is not managed by pyplot (save it with ``fig.savefig``). Returns the figure.
-    """
-    indices = instant_indices(result, instants)
+def draw_plane(ax: Axes, result: SimResult, indices: Sequence[int] | NDArray[np.intp],
+               legend: Legend) -> None:
+    """Draw the static part of a plane figure: trails, target path, obstacle paths, the goal, and at the
+    ticks ``indices`` the formation, the target and the obstacles with their regions and time labels."""
     poses = result.poses
     target = result.target
-    radius = robot_radius(poses)
-    if ax is None:
-        fig = Figure(figsize=figure_size(*extent(result, radius)), layout="constrained")
-        ax = fig.add_subplot()
-        own_figure = True
-    else:
-        fig = root_figure(ax)
-        own_figure = False
-
+    radius = robot_radius(result)
+    robot_handles(legend, result.n_robots)
     for i in range(result.n_robots):
-        ax.plot(poses[:, i, 0], poses[:, i, 1], color=robot_color(i), linewidth=1.2, zorder=2.0,
-                label=f"robot {i + 1}", gid="robot-trail")
-    has_target = bool(np.isfinite(target).all(axis=1).any())
-    if has_target:
-        ax.plot(target[:, 0], target[:, 1], color=TARGET_COLOR, linewidth=1.0, linestyle="-.",
-                zorder=2.0, label="target path", gid="target-trail")
+        ax.plot(poses[:, i, 0], poses[:, i, 1], color=robot_color(i), linewidth=1.0, zorder=2.0,
+                gid="robot-trail")
+    draw_goal(ax, result, legend)
+    if has_target(result):
+        ax.plot(target[:, 0], target[:, 1], color=TARGET_COLOR, linewidth=0.8, linestyle="-.",
+                zorder=2.0, gid="target-trail")
+        legend.add("target path", Line2D([], [], color=TARGET_COLOR, linewidth=0.8, linestyle="-."))
 
-    for k, index in enumerate(indices):
+    for index in indices:
         pose = poses[index]
         if not np.isfinite(pose).all():
             continue
-        polygon, _, _ = draw_formation(ax, pose, radius)
-        if k == 0:
-            polygon.set_label("formation")
-        centre = pose[:, :2].mean(axis=0)  # labels at the centroids' x spread out as the cluster moves
-        ax.text(float(centre[0]), float(pose[:, 1].max()) + 1.5 * radius, time_label(float(result.t[index])),
-                ha="center", va="bottom", fontsize=8, color="0.2", zorder=7.0, gid="time-label")
+        draw_formation(ax, pose, radius)
+        top = float(pose[:, 1].max()) + 1.6 * radius
+        ax.text(float(pose[:, 0].mean()), top, time_label(float(result.t[index])), ha="center",
+                va="bottom", fontsize=6.5, color="0.2", zorder=7.0, gid="time-label", clip_on=True)
 
-    target_ticks = [i for i in indices if np.isfinite(target[i]).all()]
-    field = result.mission.avoidance.target
-    if target_ticks:
+    field = target_field(result)
+    shown = [int(i) for i in indices if np.isfinite(target[i]).all()]
+    if shown:
+        legend.add("target", body_handle("target"))
         if field is not None:
-            for k, index in enumerate(target_ticks):
-                detection, avoidance = draw_field(ax, target[index], field)
-                if k == 0:
-                    detection.set_label(f"detection region (R = {field.detection:g} m)")
-                    avoidance.set_label(f"avoidance region (r = {field.avoidance:g} m)")
-        ax.plot(target[target_ticks, 0], target[target_ticks, 1], linestyle="none", marker="*",
-                markersize=15, markerfacecolor=TARGET_FACE, markeredgecolor=TARGET_COLOR,
-                markeredgewidth=0.8, zorder=8.0, label="target", gid="target-marker")
+            region_handles(legend, "target", field, REGION_COLOR)
+            for index in shown:
+                draw_field(ax, target[index], field)
+        for index in shown:
+            draw_body(ax, "target", target[index], body_radius(result, field))
 
     for i, obstacle in enumerate(result.mission.obstacles):
         track = result.obstacles[:, i]
-        shown = [int(index) for index in indices] if obstacle.moving else [0]
+        at = [int(index) for index in indices] if obstacle.moving else [0]
+        at = [index for index in at if np.isfinite(track[index]).all()]
+        if not at:
+            continue
+        legend.add("obstacle", body_handle("obstacle"))
+        region_handles(legend, "obstacle", obstacle.field, OBSTACLE_COLOR)
+        size = body_radius(result, obstacle.field)
         if obstacle.moving:
-            ax.plot(track[:, 0], track[:, 1], color="0.35", linewidth=0.8, linestyle=":", zorder=2.0,
-                    label="obstacle path" if i == 0 else None, gid="obstacle-trail")
-        for k, index in enumerate(shown):
-            detection, avoidance = draw_field(ax, track[index], obstacle.field, edgecolor="0.25")
-            if i == 0 and k == 0:
-                detection.set_label("obstacle detection region (R)")
-                avoidance.set_label("obstacle avoidance region (r)")
-        ax.plot(track[shown, 0], track[shown, 1], linestyle="none", marker="X", markersize=8,
-                color="0.2", zorder=8.0, label="obstacle" if i == 0 else None, gid="obstacle-marker")
+            ax.plot(track[:, 0], track[:, 1], color=OBSTACLE_COLOR, linewidth=0.8, linestyle=":",
+                    zorder=2.0, gid="obstacle-trail")
+            legend.add("obstacle path", Line2D([], [], color=OBSTACLE_COLOR, linewidth=0.8, linestyle=":"))
+        for index in at:
+            draw_field(ax, track[index], obstacle.field, edgecolor=OBSTACLE_COLOR)
+            draw_body(ax, "obstacle", track[index], size)
+            if obstacle.moving:
+                ax.text(float(track[index, 0]), float(track[index, 1]) - 1.6 * size,
+                        time_label(float(result.t[index])), ha="center", va="top", fontsize=6.5,
+                        color=OBSTACLE_COLOR, zorder=7.0, gid="obstacle-time-label", clip_on=True)
 
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.grid(True, linewidth=0.5, alpha=0.5)
-    ax.margins(0.06)
-    mission = result.mission
-    ax.set_title(f"{mission.name} ({mission.mission.type}): paths")
-    if own_figure:
-        fig.legend(*ax.get_legend_handles_labels(), loc="outside right upper", fontsize=8)
-    else:
-        ax.legend(loc="best", fontsize=8)
+
+def plot_paths(result: SimResult, *, instants: Sequence[float] | ArrayLike | None = None,
+               ax: Axes | None = None, width: float = COLUMN, title: str | None = None) -> Figure:
+    """Paths of the robots and the target, with the formation at a few instants (paper Figs. 3-4, 6-7).
+
+    Draws to scale, in metres with equal aspect: each robot's trail (robot 1 red, 2 green, 3 blue, then
+    a qualitative palette) and the target's; at each of ``instants`` (times in s, nearest tick; default
+    about six evenly spaced, first and last included) the formation polygon labelled with its time, the
+    robots as circles of ``robots.radius`` with a heading tick, the target as a star and its detection
+    (dotted) and avoidance (dashed) regions; every obstacle with its regions (a moving one at each
+    instant, with its path and times); and for a ``move`` mission the desired centroid path and the goal
+    formation (dashed). The legend names each region with its radius.
+
+    ``ax``: draw into these axes (e.g. from ``matplotlib.pyplot.subplots``), with the legend inside them;
+    by default a new figure ``width`` inches wide (:data:`~clusterspace.viz.style.COLUMN`, one column of
+    a paper) with the legend below, not managed by pyplot (save it with ``fig.savefig``). ``title``: the
+    axes' title, by default the mission's name (``""`` for none). Returns the figure.
+    """
+    indices = instant_indices(result, instants)
+    legend = Legend()
+    with paper_style():
+        xlim, ylim = extent(result)
+        own = ax is None
+        if ax is None:
+            fig = Figure(figsize=figure_size(xlim, ylim, width, 0), dpi=DPI, layout="constrained")
+            ax = fig.add_subplot()
+        else:
+            fig = root_figure(ax)
+        draw_plane(ax, result, indices, legend)
+        frame(ax, xlim, ylim)
+        ax.set_xlabel("x (m)")
+        ax.set_ylabel("y (m)")
+        ax.grid(True, alpha=0.5)
+        ax.set_title(title_of(result.mission) if title is None else title)
+        if own:
+            place_legend(fig, legend, xlim, ylim, width)
+        else:
+            ax.legend(legend.handles, legend.labels, loc="best")
     return fig
-

@@ -1,56 +1,99 @@
-"""Colours, labels and small drawing helpers shared by the figures and the animation.
+"""Colours, sizes, fonts and labels shared by every figure and the animation.
 
 One colour per robot everywhere: robot 1 red, robot 2 green, robot 3 blue (as in the paper's figures),
-then a qualitative palette. Nothing here creates a figure.
+then the rest of matplotlib's qualitative palette. Cluster variables are drawn in black and greys with
+line styles, so that no error curve is ever mistaken for a robot. Figures are sized for a paper:
+:data:`COLUMN` (one column, 3.5 in) or :data:`PAGE` (the full width, 7.16 in) wide, with the fonts of
+:data:`PAPER` (7-9 pt), so that they stay readable when placed at that width. Nothing here creates a
+figure.
 """
 
 from __future__ import annotations
 
-import math
 import re
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any, cast
 
-import numpy as np
+from matplotlib import rc_context
 from matplotlib.axes import Axes
-from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
-from matplotlib.patches import Circle, Polygon
-from numpy.typing import NDArray
 
-from clusterspace.result import SimResult
+from clusterspace.avoidance import ObstacleField
+from clusterspace.missions import Mission
 from clusterspace.status import STATUS_NAMES
 
 __all__ = [
+    "COLUMN",
+    "DPI",
     "FORMATION_COLOR",
+    "GOAL_COLOR",
+    "OBSTACLE_COLOR",
+    "PAGE",
+    "PAPER",
     "REGION_COLOR",
     "ROBOT_COLORS",
     "STATUS_COLORS",
     "TARGET_COLOR",
     "TARGET_FACE",
     "TRANSIENT_COLOR",
-    "draw_formation",
-    "extent",
-    "figure_size",
-    "heading_segments",
+    "VARIABLE_STYLES",
+    "paper_style",
+    "region_label",
     "robot_color",
-    "robot_radius",
     "root_figure",
     "status_color",
     "status_name",
     "time_label",
+    "title_of",
     "variable_label",
+    "variable_style",
 ]
 
-Array = NDArray[np.float64]
+#: Width (in) of one column of a two-column paper, and of the whole text (IEEE's 3.5 in and 7.16 in).
+COLUMN = 3.5
+PAGE = 7.16
+#: Resolution (dots per inch) of the figures, for PNG files and for ``fig.savefig`` without ``dpi``.
+DPI = 200
+
+#: Font sizes and line widths of every figure (matplotlib rc parameters), for print at the figure's size.
+PAPER: dict[str, object] = {
+    "font.size": 8.0,
+    "axes.titlesize": 9.0,
+    "axes.labelsize": 8.0,
+    "xtick.labelsize": 7.0,
+    "ytick.labelsize": 7.0,
+    "legend.fontsize": 7.0,
+    "figure.titlesize": 9.0,
+    "axes.linewidth": 0.6,
+    "grid.linewidth": 0.4,
+    "xtick.major.width": 0.6,
+    "ytick.major.width": 0.6,
+    "lines.linewidth": 1.0,
+    "legend.handlelength": 2.2,
+    "legend.borderaxespad": 0.3,
+    "legend.columnspacing": 1.2,
+    "svg.fonttype": "none",      # text stays text in SVG ...
+    "pdf.fonttype": 42,          # ... and TrueType in PDF, so that journals accept it
+    "svg.hashsalt": "clusterspace",   # the same SVG for the same figure
+}
 
 #: Robot i (1-based) has colour ``ROBOT_COLORS[(i - 1) % len(ROBOT_COLORS)]``.
 ROBOT_COLORS: tuple[str, ...] = (
     "tab:red", "tab:green", "tab:blue",            # the paper's robots 1, 2, 3
     "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive", "tab:cyan", "tab:gray",
 )
+#: Colour and line style of the k-th cluster variable of an axis: black and a grey, then other dashes.
+VARIABLE_STYLES: tuple[tuple[str, str], ...] = (
+    ("black", "-"), ("0.55", "-"), ("black", "--"), ("0.55", "--"),
+    ("black", ":"), ("0.55", ":"), ("black", "-."), ("0.55", "-."),
+)
 TARGET_COLOR = "black"        # the target's trail and the star's edge
 TARGET_FACE = "gold"          # the star's face
+OBSTACLE_COLOR = "0.25"       # obstacles, their regions and paths
+GOAL_COLOR = "0.35"           # a move mission's desired centroid path and goal formation
 FORMATION_COLOR = "0.3"       # the formation polygon
-REGION_COLOR = "0.6"          # detection and avoidance regions (light)
+REGION_COLOR = "0.55"         # the target's detection and avoidance regions
 TRANSIENT_COLOR = "0.92"      # shading of the transient in error plots
 #: Colours of the controller statuses other than "ok" (names from ``STATUS_NAMES``).
 STATUS_COLORS: dict[str, str] = {
@@ -58,15 +101,29 @@ STATUS_COLORS: dict[str, str] = {
     "stale": "#e65c00",
     "near_singular": "#8c5ab4",
     "singular": "#1a1a1a",
+    "stalled": "#7f7f7f",
 }
 
 _GREEK = {"theta": "θ", "phi": "φ", "beta": "β", "alpha": "α", "gamma": "γ", "psi": "ψ", "delta": "δ"}
 _GREEK_PREFIX = re.compile(r"^(" + "|".join(sorted(_GREEK, key=len, reverse=True)) + r")(.*)$")
 
 
+@contextmanager
+def paper_style() -> Iterator[None]:
+    """matplotlib's rc parameters set to :data:`PAPER` while a figure is made."""
+    with rc_context(cast(Any, PAPER)):
+        yield
+
+
 def robot_color(index: int) -> str:
     """Colour of the robot with 0-based ``index`` (robot 1 is index 0); the palette repeats after 10."""
     return ROBOT_COLORS[index % len(ROBOT_COLORS)]
+
+
+def variable_style(k: int) -> dict[str, str]:
+    """Line colour and style of the ``k``-th (0-based) variable of an error axis."""
+    color, linestyle = VARIABLE_STYLES[k % len(VARIABLE_STYLES)]
+    return {"color": color, "linestyle": linestyle}
 
 
 def status_name(code: int) -> str:
@@ -90,85 +147,24 @@ def time_label(t: float) -> str:
     return f"t = {round(t, 1):g} s"
 
 
-def robot_radius(poses: Array) -> float:
-    """Radius (m) to draw robots with: a fifth of the formation's typical size.
-
-    ``poses`` ``(T, n, 3)``; the size is the median over ticks of the largest robot-to-centroid distance
-    (ticks with NaN are left out). 0.1 m when that is not available.
-    """
-    xy = poses[..., :2]
-    finite = np.isfinite(xy).all(axis=(-1, -2))
-    if not finite.any():
-        return 0.1
-    xy = xy[finite]
-    spread = np.linalg.norm(xy - xy.mean(axis=-2, keepdims=True), axis=-1).max(axis=-1)
-    size = float(np.median(spread))
-    return 0.2 * size if math.isfinite(size) and size > 0 else 0.1
+def title_of(mission: Mission) -> str:
+    """The mission's name, with its type when the name does not say it: ``"patrol"``,
+    ``"obstacle (move)"``."""
+    kind = mission.mission.type
+    return mission.name if kind in mission.name else f"{mission.name} ({kind})"
 
 
-def extent(result: SimResult, radius: float) -> tuple[tuple[float, float], tuple[float, float]]:
-    """Limits ``((x0, x1), (y0, y1))`` (m) that hold every finite robot and target position of the run,
-    the target's detection region, and a margin of 3 robot radii."""
-    points = [result.robots.reshape(-1, 3)[:, :2], result.target]
-    field = result.mission.avoidance.target
-    reach = field.detection * np.array([field.nu, field.xi]) if field is not None else np.zeros(2)
-    xy = np.concatenate(points)
-    xy = xy[np.isfinite(xy).all(axis=1)]
-    if len(xy) == 0:
-        return (-1.0, 1.0), (-1.0, 1.0)
-    target = result.target[np.isfinite(result.target).all(axis=1)]
-    low, high = xy.min(axis=0), xy.max(axis=0)
-    if len(target):
-        low = np.minimum(low, target.min(axis=0) - reach)
-        high = np.maximum(high, target.max(axis=0) + reach)
-    low, high = low - 3 * radius, high + 3 * radius
-    return (float(low[0]), float(high[0])), (float(low[1]), float(high[1]))
-
-
-def figure_size(xlim: tuple[float, float], ylim: tuple[float, float], *, axes_width: float = 6.5,
-                extra_width: float = 2.6, extra_height: float = 1.2) -> tuple[float, float]:
-    """Figure size (in) whose axes, ``axes_width`` wide, show ``xlim`` x ``ylim`` at equal aspect.
-
-    ``extra_width`` and ``extra_height`` leave room for an outside legend, labels and the title; the height
-    is kept between 3 and 9 inches.
-    """
-    ratio = (ylim[1] - ylim[0]) / max(xlim[1] - xlim[0], 1e-12)
-    height = min(max(axes_width * ratio + extra_height, 3.0), 9.0)
-    return axes_width + extra_width, height
+def region_label(what: str, region: str, field: ObstacleField) -> str:
+    """Legend text of a field's region, with its radius: ``"target avoidance region, r = 0.4 m"``; the
+    detection region's also gives ``ν``, ``ξ`` when the regions are ellipses. ``region``:
+    ``"detection"`` or ``"avoidance"``."""
+    if region == "avoidance":
+        return f"{what} avoidance region, r = {field.avoidance:g} m"
+    shape = "" if field.nu == field.xi == 1.0 else f" (ν = {field.nu:g}, ξ = {field.xi:g})"
+    return f"{what} detection region, R = {field.detection:g} m{shape}"
 
 
 def root_figure(ax: Axes) -> Figure:
     """The top-level figure that holds ``ax`` (also when ``ax`` is in a subfigure)."""
     fig = ax.figure
     return fig if isinstance(fig, Figure) else fig.figure
-
-
-def draw_formation(ax: Axes, pose: Array, radius: float, *, zorder: float = 3.0
-                   ) -> tuple[Polygon, list[Circle], LineCollection]:
-    """Draw one instant of the formation: polygon, robots and heading ticks.
-
-    ``pose`` ``(n, 3)`` rows ``(x, y, θ)`` (m, m, rad, yaw counter-clockwise from +x). The polygon joins
-    robots 1..n in order and closes; each robot is a circle of ``radius`` (m) in its colour with a tick
-    from its centre along its heading. Returns the artists (gids ``"formation"``, ``"robot"``,
-    ``"heading"``) so that an animation can move them.
-    """
-    polygon = Polygon(pose[:, :2], closed=True, fill=False, edgecolor=FORMATION_COLOR, linewidth=1.0,
-                      zorder=zorder, gid="formation")
-    ax.add_patch(polygon)
-    circles = []
-    for i, (x, y, _) in enumerate(pose):
-        circle = Circle((x, y), radius, facecolor=robot_color(i), edgecolor="black", linewidth=0.6,
-                        alpha=0.9, zorder=zorder + 1, gid="robot")
-        ax.add_patch(circle)
-        circles.append(circle)
-    ticks = LineCollection(list(heading_segments(pose, radius)), colors="black", linewidths=1.2,
-                           zorder=zorder + 2, gid="heading")
-    ax.add_collection(ticks, autolim=False)
-    return polygon, circles, ticks
-
-
-def heading_segments(pose: Array, radius: float) -> Array:
-    """Heading ticks ``(n, 2, 2)``: from each robot's centre 1.8 radii along its yaw. ``pose`` ``(n, 3)``."""
-    start = pose[:, :2]
-    end = start + 1.8 * radius * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=-1)
-    return np.stack([start, end], axis=1)
