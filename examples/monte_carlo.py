@@ -4,7 +4,8 @@ For every combination of tracker position noise (0.01-0.2 m) and latency (0-0.5 
 ``escort`` mission with 200 seeds, and plots the mean true tracking RMSE (after the transient) with the
 5-95 % band of the episodes. Writes ``monte_carlo.png`` and ``monte_carlo.csv`` (one row per point).
 
-Run: ``.venv/bin/python examples/monte_carlo.py [OUTDIR] [--seeds N]`` (default ``docs/figures``, 200).
+Run: ``.venv/bin/python examples/monte_carlo.py [OUTDIR] [--seeds N]`` (default ``runs/monte_carlo`` and
+200 seeds; ``docs/figures`` regenerates the committed figure and table of ``docs/batch.md``).
 The same study from the shell::
 
     clusterspace batch escort --seeds 200 --vary tracker.position_noise=0.01,0.05,0.1,0.15,0.2 \\
@@ -25,6 +26,8 @@ from clusterspace.sim.batch import BatchResult, simulate_batch
 
 NOISE = [0.01, 0.05, 0.1, 0.15, 0.2]        # m, 1 sigma
 LATENCY = [0.0, 0.1, 0.2, 0.3, 0.4, 0.5]    # s
+#: Where the figure and table go without an OUTDIR: not the committed docs/figures/.
+DEFAULT_OUT = Path("runs/monte_carlo")
 
 
 def study(seeds: int, noise: list[float] = NOISE, latency: list[float] = LATENCY,
@@ -40,7 +43,7 @@ def main(out: Path, seeds: int = 200, **kwargs: object) -> list[Path]:
     elapsed = time.perf_counter() - start
     fig = viz.plot_sweep(batch, "tracking_rmse", "tracker.latency", "tracker.position_noise",
                          xlabel="tracker latency (s)", ylabel="tracking RMSE (m)")
-    fig.savefig(out / "monte_carlo.png", dpi=120)
+    viz.save_figure(fig, out / "monte_carlo.png")
     table = batch.table()
     rows = ["position_noise,latency,episodes,tracking_rmse_mean,tracking_rmse_p95,min_target_distance_min"]
     for noise in sorted(set(table["tracker.position_noise"].tolist())):
@@ -57,7 +60,7 @@ def main(out: Path, seeds: int = 200, **kwargs: object) -> list[Path]:
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("out", nargs="?", default="docs/figures", type=Path)
+    parser.add_argument("out", nargs="?", default=DEFAULT_OUT, type=Path)
     parser.add_argument("--seeds", type=int, default=200)
     args = parser.parse_args()
     for path in main(args.out, args.seeds):

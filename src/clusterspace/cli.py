@@ -28,6 +28,9 @@ if TYPE_CHECKING:
 
 __all__ = ["main"]
 
+#: Figure formats of --format (clusterspace.viz.FORMATS, without importing matplotlib for --help).
+FIGURE_FORMATS = ("png", "pdf", "svg")
+
 def _parse_numbers(text: str, size: int, what: str, angular: Sequence[bool]) -> list[float]:
     """Parse ``"a,b,c;d,e,f"`` into ``size`` numbers; angle entries may be strings like ``60deg``."""
     from clusterspace.angles import parse_angle
@@ -85,8 +88,8 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
     return 0
 
 
-def _progress_bar(enabled: bool) -> Callable[[int, int], None] | None:
-    """A one-line progress bar on stderr (only on a terminal, never in CI)."""
+def _progress_bar(enabled: bool, label: str = "simulating") -> Callable[[int, int], None] | None:
+    """A one-line progress bar on stderr, named ``label`` (only on a terminal, never in CI)."""
     if not enabled:
         return None
     start = time.perf_counter()
@@ -100,7 +103,7 @@ def _progress_bar(enabled: bool) -> Callable[[int, int], None] | None:
             return
         shown[0] = percent
         bar = "#" * (percent // 4)
-        sys.stderr.write(f"\r[{bar:<25}] {percent:3d}%")
+        sys.stderr.write(f"\r{label} [{bar:<25}] {percent:3d}%")
         if done == total:
             sys.stderr.write("\n")
         sys.stderr.flush()
@@ -108,26 +111,43 @@ def _progress_bar(enabled: bool) -> Callable[[int, int], None] | None:
     return update
 
 
+def _show_progress() -> bool:
+    """Progress bars on a terminal only, never in CI."""
+    return sys.stderr.isatty() and not os.environ.get("CI")
+
+
 def _summary(result: SimResult) -> str:
+    """What ``run`` and ``replay`` print: each figure named for what it compares. A simulated run has the
+    truth (true centroid - true target) and what the tracker measured (measured centroid - measured
+    target, the paper's figure); a live run (a bridge's log) only the measurements."""
     m = result.metrics
-    rows = [("tracking RMSE x / y", "tracking_rmse_x", "tracking_rmse_y", "m"),
-            ("measured tracking RMSE x / y", "measured_tracking_rmse_x", "measured_tracking_rmse_y", "m")]
-    lines = [f"mission {result.mission.name} ({result.definition.name}, seed {result.mission.seed}): "
-             f"{m['duration']:.1f} s simulated"]
+    live = result.origin == "live"
 
     def fmt(value: object, unit: str) -> str:
         return f"{value:.4f} {unit}" if isinstance(value, float) else "n/a"
 
-    for label, kx, ky, unit in rows:
-        if m.get(kx) is not None:
-            lines.append(f"  {label:<30} {fmt(m[kx], unit)} / {fmt(m[ky], unit)}")
-    lines.append(f"  {'orientation RMSE':<30} {fmt(m['orientation_rmse'], 'rad')}")
+    def angle(value: object) -> str:
+        return f"{value:.4f} rad ({math.degrees(value):.2f}°)" if isinstance(value, float) else "n/a"
+
+    source = "live on robots: the poses are the tracker's, there is no truth" if live else "simulated"
+    lines = [f"mission {result.mission.name} ({result.definition.name}"
+             + ("" if live else f", seed {result.mission.seed}") + f"): {m['duration']:.1f} s {source}"]
+    if result.mission.target is not None:
+        after = f", after {result.mission.metrics.transient:g} s" if result.mission.metrics.transient else ""
+        lines.append(f"  tracking RMSE x / y (centroid − target{after})")
+        rows = ([("measured", "tracking_rmse_x", "tracking_rmse_y")] if live else
+                [("truth", "tracking_rmse_x", "tracking_rmse_y"),
+                 ("measured (as the paper)", "measured_tracking_rmse_x", "measured_tracking_rmse_y")])
+        for label, kx, ky in rows:
+            lines.append(f"    {label:<28} {fmt(m.get(kx), 'm')} / {fmt(m.get(ky), 'm')}")
+    lines.append(f"  {'orientation RMSE':<30} {angle(m['orientation_rmse'])}")
     shape = ", ".join(f"{k} {fmt(v, result.definition.units[result.definition.index(k)])}"
                       for k, v in m["shape_rmse"].items())
     lines.append(f"  {'shape RMSE':<30} {shape}")
     for label, key in (("min target distance", "min_target_distance"),
                        ("min obstacle distance", "min_obstacle_distance"),
-                       ("min robot separation", "min_robot_separation")):
+                       ("min robot separation", "min_robot_separation"),
+                       ("final position error", "final_position_error")):
         if m.get(key) is not None:
             lines.append(f"  {label:<30} {fmt(m[key], 'm')}")
     settling = m.get("settling_time")
@@ -137,6 +157,13 @@ def _summary(result: SimResult) -> str:
         counts = ", ".join(f"{k} {v}" for k, v in abnormal.items())
         lines.append(f"  {'controller status ticks':<30} {counts}")
     return "\n".join(lines)
+
+
+def _warn(mission: Mission) -> list[str]:
+    """The pre-flight problems of ``mission`` (:func:`clusterspace.preflight.check_mission`)."""
+    from clusterspace.preflight import check_mission
+
+    return check_mission(mission)
 
 
 @contextlib.contextmanager
@@ -161,15 +188,19 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.duration is not None and not args.duration > 0:
         raise ValueError(f"--duration must be positive, got {args.duration}")
     out = Path(args.out) if args.out else Path("runs") / mission.name
-    show_progress = sys.stderr.isatty() and not os.environ.get("CI") and not args.live
+    show_progress = _show_progress()
+    for problem in _warn(mission):
+        print(f"clusterspace: warning: {mission.source}: {problem}", file=sys.stderr)
     with _compiling():
         if args.live:
             result = _simulate_live(mission, args)
         else:
             result = simulate(mission, seed=args.seed, duration=args.duration,
-                              progress=_progress_bar(show_progress))
+                              progress=_progress_bar(show_progress))   # a live run shows itself
     text = Path(mission.source).read_text(encoding="utf-8")   # the file load_mission validated
-    written = write_run(result, out, plots=not args.no_plots, animate=args.animate, mission_text=text)
+    written = write_run(result, out, plots=not args.no_plots, animate=args.animate, mission_text=text,
+                        format=args.format,
+                        animation_progress=_progress_bar(show_progress and args.animate, "animation.gif"))
     print(_summary(result))
     if result.t.size and result.t[-1] < mission.metrics.transient:
         print(f"note: the run ({result.t[-1]:g} s) ended inside metrics.transient "
@@ -198,7 +229,7 @@ def _parse_vary(items: Sequence[str]) -> dict[str, list[float]]:
 
 def _cmd_batch(args: argparse.Namespace) -> int:
     from clusterspace.io.missions import load_mission
-    from clusterspace.io.runs import write_batch
+    from clusterspace.io.runs import summary_table, write_batch
     from clusterspace.sim.batch import simulate_batch
 
     mission = load_mission(args.mission)
@@ -209,7 +240,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     vary = _parse_vary(args.vary or [])
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     out = Path(args.out) if args.out else Path("runs") / f"{mission.name}-batch"
-    show_progress = sys.stderr.isatty() and not os.environ.get("CI")
+    show_progress = _show_progress()
     client = None
     executor = None
     if args.scheduler:
@@ -228,22 +259,50 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         if client is not None:
             client.close()
     elapsed = time.perf_counter() - start
-    written = write_batch(batch, out)
+    written = write_batch(batch, out, format=args.format)
     summary = batch.summary()
     print(f"batch {mission.name}: {summary['episodes']} episodes in {elapsed:.1f} s, "
           f"{summary['failures']} failed")
-    print(f"  {'metric':<32}{'mean':>10}{'std':>10}{'p5':>10}{'p50':>10}{'p95':>10}")
-    for name in _BATCH_SUMMARY:
-        s = summary["metrics"].get(name)
-        if s:
-            print(f"  {name:<32}" + "".join(f"{s[k]:>10.4f}" for k in ("mean", "std", "p5", "p50", "p95")))
+    if batch.varied:   # a sweep: its figures per grid point, not pooled over the grid
+        print("\n".join(_sweep_table(batch.varied, summary["points"])))
+        print("  (per grid point; every metric of every point in summary.txt, the figure in sweep."
+              f"{args.format})")
+    else:
+        print("\n".join(summary_table(summary["metrics"], _BATCH_SUMMARY)))
     print(f"wrote {', '.join(p.name for p in written)} to {out}/")
     return 1 if summary["failures"] else 0
 
 
-_BATCH_SUMMARY = ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "orientation_rmse",
-                  "min_target_distance", "min_obstacle_distance", "min_robot_separation", "settling_time",
-                  "final_position_error")
+#: The columns of a sweep's table on the terminal: (metric, statistic) for the metrics a batch has.
+_SWEEP_COLUMNS = (("tracking_rmse", "mean"), ("tracking_rmse", "p95"), ("final_position_error", "mean"),
+                  ("min_target_distance", "min"), ("min_obstacle_distance", "min"),
+                  ("min_robot_separation", "min"))
+
+
+def _sweep_table(varied: Sequence[str], points: Sequence[dict[str, Any]]) -> list[str]:
+    """One row per grid point: its values, its episodes and failures, and the figures of
+    :data:`_SWEEP_COLUMNS` that the batch has."""
+    from clusterspace.io.runs import METRIC_UNITS
+
+    columns = [(m, stat) for m, stat in _SWEEP_COLUMNS if any(m in p["metrics"] for p in points)]
+    widths = [max(len(name), 8) + 2 for name in varied] + [max(len(m), 11) + 2 for m, _ in columns]
+    names = [*varied, *(m for m, _ in columns)]
+    stats = [""] * len(varied) + [f"{stat} ({METRIC_UNITS.get(m, '')})" for m, stat in columns]
+    lines = ["  " + "".join(f"{n:<{w}}" for n, w in zip(names, widths, strict=True)) + "episodes  failed",
+             "  " + "".join(f"{s:<{w}}" for s, w in zip(stats, widths, strict=True))]
+    for point in points:
+        cells = [f"{point['parameters'][name]:g}" for name in varied]
+        cells += [f"{point['metrics'][m][stat]:.4g}" if m in point["metrics"] else "n/a"
+                  for m, stat in columns]
+        lines.append("  " + "".join(f"{c:<{w}}" for c, w in zip(cells, widths, strict=True))
+                     + f"{point['episodes']:<10}{point['failures']}")
+    return lines
+
+
+_BATCH_SUMMARY = ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "measured_tracking_rmse_x",
+                  "measured_tracking_rmse_y", "orientation_rmse", "min_target_distance",
+                  "min_obstacle_distance",
+                  "min_robot_separation", "settling_time", "final_position_error")
 
 
 def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
@@ -281,7 +340,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     result, text = read_mcap(path)
     out = Path(args.out) if args.out else path.parent
     written = write_run(result, out, plots=not args.no_plots, mission_text=text, mcap=False,
-                        trajectory=args.trajectory)
+                        trajectory=args.trajectory, format=args.format)
     print(_summary(result))
     print(f"re-created {', '.join(p.name for p in written)} in {out}/ from {path}")
     return 0
@@ -292,8 +351,12 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
     for name in args.missions:
         m = load_mission(name)
+        problems = _warn(m)
         print(f"{m.source}: ok ({m.mission.type} mission {m.name!r}, {m.cluster}, "
-              f"{len(m.initial_poses)} robots, {m.duration:g} s)")
+              f"{len(m.initial_poses)} robots, {m.duration:g} s)"
+              + (f", {len(problems)} warning{'s' * (len(problems) > 1)}:" if problems else ""))
+        for problem in problems:
+            print(f"  warning: {problem}")
     return 0
 
 
@@ -334,13 +397,17 @@ def _build_parser() -> argparse.ArgumentParser:
         "run", help="simulate a mission and write its results",
         description="Simulate a mission (a built-in name or a YAML file) and write metrics.json, "
                     "trajectory.csv, run.log, run.mcap (opens in Foxglove), mission.yaml, paths.png and "
-                    "errors.png to the output directory. A run that fails part-way still writes what it "
-                    "has, and exits 1.")
+                    "errors.png (or .pdf, .svg) to the output directory. A mission that the robots cannot "
+                    "do as asked (see `clusterspace validate`) runs with a warning. A run that fails "
+                    "part-way still writes what it has, and exits 1. The first run after installing "
+                    "compiles the simulation kernels (about a minute, once).")
     run.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
     run.add_argument("--out", metavar="DIR", help="output directory (default: runs/<mission name>/)")
     run.add_argument("--seed", type=int, help="random seed (default: the mission file's)")
     run.add_argument("--duration", type=float, metavar="S", help="simulated time in s (default: the file's)")
     run.add_argument("--no-plots", action="store_true", help="skip paths.png and errors.png")
+    run.add_argument("--format", choices=FIGURE_FORMATS, default="png",
+                     help="file format of the figures: png (default, 200 dpi), pdf or svg (vector)")
     run.add_argument("--animate", action="store_true", help="also write animation.gif")
     run.add_argument("--live", action="store_true",
                      help="simulate in real time and serve the run on a Foxglove WebSocket "
@@ -357,6 +424,8 @@ def _build_parser() -> argparse.ArgumentParser:
     rep.add_argument("log", metavar="RUN.mcap", help="the run log")
     rep.add_argument("--out", metavar="DIR", help="output directory (default: the log's directory)")
     rep.add_argument("--no-plots", action="store_true", help="skip paths.png and errors.png")
+    rep.add_argument("--format", choices=FIGURE_FORMATS, default="png",
+                     help="file format of the figures: png (default, 200 dpi), pdf or svg (vector)")
     rep.add_argument("--trajectory", action="store_true", help="also write trajectory.csv")
     rep.set_defaults(func=_cmd_replay)
 
@@ -364,8 +433,9 @@ def _build_parser() -> argparse.ArgumentParser:
         "batch", help="run many seeded episodes of a mission (Monte Carlo)",
         description="Run --seeds episodes of a mission for every combination of --vary values and write "
                     "episodes.csv (one row per episode: seed, varied values, metrics), episodes.parquet "
-                    "(with pyarrow installed), summary.json and summary.txt. Exits 1 if any episode "
-                    "failed.")
+                    "(with pyarrow installed), summary.json and summary.txt (per grid point, and all "
+                    "episodes together) and, with --vary, sweep.png: the metrics against the varied "
+                    "values. Exits 1 if any episode failed.")
     bat.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
     bat.add_argument("--seeds", type=int, required=True, metavar="N", help="episodes per parameter point")
     bat.add_argument("--first-seed", type=int, default=0, metavar="S",
@@ -374,6 +444,8 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="vary a numeric mission field (dotted, e.g. tracker.latency=0,0.2 or "
                           "control.position.kp=0.5,1) or initial_jitter (m); repeat for a grid")
     bat.add_argument("--duration", type=float, metavar="S", help="simulated time per episode (s)")
+    bat.add_argument("--format", choices=FIGURE_FORMATS, default="png",
+                     help="file format of sweep.png: png (default), pdf or svg")
     bat.add_argument("--out", metavar="DIR", help="output directory (default: runs/<mission name>-batch/)")
     bat.add_argument("--scheduler", metavar="ADDRESS",
                      help="run the chunks on a Dask cluster (e.g. tcp://127.0.0.1:8786)")
@@ -382,7 +454,11 @@ def _build_parser() -> argparse.ArgumentParser:
     bat.set_defaults(func=_cmd_batch)
 
     val = sub.add_parser("validate", help="check mission files without running them",
-                         description="Parse and validate mission files; print one line per file.")
+                         description="Parse and validate mission files; print one line per file, and a "
+                                     "warning for each thing the robots cannot do as asked (a robot's place "
+                                     "in the formation inside the target's regions, as with a cluster "
+                                     "whose frame sits on a robot asked to escort; robots' bodies "
+                                     "overlapping in the formation).")
     val.add_argument("missions", nargs="+", metavar="FILE", help="mission files or built-in names")
     val.set_defaults(func=_cmd_validate)
 

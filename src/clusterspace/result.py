@@ -43,6 +43,9 @@ class SimResult:
     stalled: NDArray[np.bool_]   # (T, n) robots held in a local minimum of the avoidance field
     metrics: dict[str, Any]
     failure: str | None = None   # why the run stopped early, if it did
+    #: "simulated", or "live" for a run on robots (a bridge's run.mcap replayed): there is no truth then,
+    #: and ``robots``/``target`` hold the measured poses, so "tracking" figures are measured ones.
+    origin: str = "simulated"
 
     @property
     def n_robots(self) -> int:

@@ -68,6 +68,23 @@ def test_table_and_summary(grid: cs.batch.BatchResult) -> None:
     assert grid.summary()["failures"] == 0
 
 
+def test_summary_per_grid_point(grid: cs.batch.BatchResult) -> None:
+    """A sweep is summarised per grid point (in grid order), each from its own episodes only."""
+    summary = grid.summary()
+    assert summary["varied"] == ["tracker.latency", "control.position.kp"] == list(grid.varied)
+    points = summary["points"]
+    assert [p["parameters"] for p in points] == grid.points() == [
+        {"tracker.latency": lat, "control.position.kp": kp} for lat in (0.0, 0.3) for kp in (0.5, 1.0)]
+    for point in points:
+        mine = [m["tracking_rmse"] for m, p in zip(grid.metrics, grid.parameters, strict=True)
+                if p == point["parameters"]]
+        assert point["episodes"] == len(mine) == 3
+        assert point["metrics"]["tracking_rmse"]["mean"] == pytest.approx(float(np.mean(mine)))
+        assert point["metrics"]["tracking_rmse"]["max"] == max(mine)
+    assert len({p["metrics"]["tracking_rmse"]["mean"] for p in points}) == 4   # not one pooled figure
+    assert "points" not in simulate_batch(MISSION, 2, duration=5.0).summary()   # nothing varied
+
+
 def test_chunking_and_executors_do_not_change_results() -> None:
     seeds = [0, 1, 2, 3]
     local = simulate_batch(MISSION, seeds, duration=20.0, chunk_size=100)
@@ -142,9 +159,22 @@ def test_batch_command_writes_the_table_and_summary(tmp_path: Path,
     assert parquet.num_rows == 6
     assert parquet.column("tracking_rmse_x").to_pylist() == pytest.approx(
         [float(r["tracking_rmse_x"]) for r in rows])
-    printed = capsys.readouterr().out
-    assert "6 episodes" in printed
-    assert "tracking_rmse_x" in printed
+    printed = capsys.readouterr().out.splitlines()
+    assert "6 episodes" in printed[0]
+    # One row per grid point on the terminal, with that point's own figures.
+    header = printed[1].split()
+    assert header[:3] == ["tracker.position_noise", "tracking_rmse", "tracking_rmse"]
+    assert printed[2].split()[:2] == ["mean", "(m)"]
+    by_noise = {float(line.split()[0]): line.split() for line in printed[3:5]}
+    assert set(by_noise) == {0.02, 0.1}
+    for noise, cells in by_noise.items():
+        point = next(p for p in summary["points"] if p["parameters"] == {"tracker.position_noise": noise})
+        assert float(cells[1]) == pytest.approx(point["metrics"]["tracking_rmse"]["mean"], rel=1e-3)
+        assert cells[-2:] == ["3", "0"]           # episodes, failures
+    text = (out / "summary.txt").read_text()
+    assert "tracker.position_noise = 0.02: 3 episodes, 0 failed" in text
+    assert "tracker.position_noise = 0.1: 3 episodes, 0 failed" in text
+    assert "sweep.png" in names
 
 
 @pytest.mark.parametrize(("argv", "message"), [

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
 import pytest
@@ -30,7 +31,13 @@ def test_run_writes_metrics_trajectory_log_and_figures(tmp_path: Path,
     assert len(lines) == 1 + 501
     assert lines[1].split(",")[1] == "ok"
     stdout = capsys.readouterr().out
-    assert "tracking RMSE x / y" in stdout
+    assert stdout.startswith("mission escort (triangle, seed 7): 50.0 s simulated\n")
+    rows = {line.split("  ")[2].strip(): line for line in stdout.splitlines() if line.startswith("    ")}
+    # Each tracking figure says what it compares: the truth, and what the tracker measured (the paper's).
+    assert "  tracking RMSE x / y (centroid − target, after 40 s)" in stdout
+    assert f"{metrics['tracking_rmse_x']:.4f} m / {metrics['tracking_rmse_y']:.4f} m" in rows["truth"]
+    assert (f"{metrics['measured_tracking_rmse_x']:.4f} m / {metrics['measured_tracking_rmse_y']:.4f} m"
+            in rows["measured (as the paper)"])
     assert str(out) in stdout
     assert (out / "mission.yaml").read_text() == mission_path("escort").read_text()
 
@@ -40,6 +47,37 @@ def test_run_without_plots_and_with_animation(tmp_path: Path) -> None:
     assert not (tmp_path / "a" / "paths.png").exists()
     assert main(["run", "move", "--duration", "3", "--out", str(tmp_path / "b"), "--animate"]) == 0
     assert (tmp_path / "b" / "animation.gif").stat().st_size > 0
+
+
+def test_run_writes_vector_figures(tmp_path: Path) -> None:
+    assert main(["run", "move", "--duration", "20", "--out", str(tmp_path), "--format", "pdf"]) == 0
+    assert {"paths.pdf", "errors.pdf"} <= {p.name for p in tmp_path.iterdir()}
+    assert not (tmp_path / "paths.png").exists()
+    assert (tmp_path / "paths.pdf").read_bytes().startswith(b"%PDF")
+
+
+def test_writing_the_animation_shows_its_progress(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.delenv("CI", raising=False)
+    monkeypatch.setattr("sys.stderr.isatty", lambda: True)
+    frames: list[tuple[int, int]] = []
+    from clusterspace import viz
+
+    animate = viz.animate
+
+    def slow(*args: object, progress: object = None, **kwargs: object) -> object:
+        def record(done: int, total: int) -> None:
+            frames.append((done, total))
+            time.sleep(1.1 / total)                 # the bar shows after a second
+            progress(done, total)                   # type: ignore[operator]
+        return animate(*args, progress=record, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(viz, "animate", slow)
+    assert main(["run", "move", "--duration", "10", "--out", str(tmp_path), "--animate", "--no-plots"]) == 0
+    assert frames[-1] == (frames[-1][1], frames[-1][1])
+    assert len(frames) == frames[-1][1]
+    err = capsys.readouterr().err
+    assert "animation.gif [#########################] 100%" in err
 
 
 def test_run_defaults_to_runs_directory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
@@ -93,6 +131,22 @@ def test_an_interrupted_run_writes_partial_results_and_exits_1(
     assert metrics["failure"] == "interrupted at t = 25.60 s"
     assert "FAILED" in (out / "run.log").read_text()
     assert len((out / "trajectory.csv").read_text().splitlines()) == 1 + 256
+
+
+def test_validate_and_run_warn_of_a_frame_on_a_robot_asked_to_escort(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "leader.yaml"
+    text = mission_path("escort").read_text()
+    path.write_text(text.replace("cluster: triangle", "cluster: triangle_leader"))
+    assert main(["validate", str(path), "escort"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].endswith("triangle_leader, 3 robots, 260 s), 1 warning:")
+    assert lines[1].startswith("  warning: robot 1 sits at the origin of the triangle_leader cluster's frame")
+    assert lines[2].endswith("escort mission 'escort', triangle, 3 robots, 260 s)")   # no warning
+    assert main(["run", str(path), "--duration", "5", "--no-plots", "--out", str(tmp_path / "out")]) == 0
+    err = capsys.readouterr().err
+    assert err.startswith(f"clusterspace: warning: {path}: robot 1 sits at the origin")
+    assert err.count("\n") == 1
 
 
 def test_validate_and_list(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

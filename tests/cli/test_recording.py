@@ -60,8 +60,8 @@ def test_every_message_is_valid_against_its_schema(logged: tuple[cs.SimResult, P
         assert counts[topic] == ticks, topic
 
 
-def test_scene_holds_formation_target_and_obstacle(logged: tuple[cs.SimResult, Path]) -> None:
-    _, path = logged
+def test_scene_holds_formation_target_and_obstacle_to_scale(logged: tuple[cs.SimResult, Path]) -> None:
+    result, path = logged
     with path.open("rb") as fh:
         reader = make_reader(fh)
         schema, _, message = next(iter(reader.iter_messages(topics=["/scene"])))
@@ -70,10 +70,24 @@ def test_scene_holds_formation_target_and_obstacle(logged: tuple[cs.SimResult, P
     ids = {entity.id for entity in scene.entities}
     assert ids == {"formation", "target", "obstacle1"}
     formation = next(e for e in scene.entities if e.id == "formation")
-    assert len(formation.spheres) == 3
+    radius = result.mission.robots.radius
+    sizes = [(c.size.x, c.size.y) for c in formation.cylinders]
+    assert sizes == [pytest.approx((2 * radius, 2 * radius))] * 3
+    np.testing.assert_allclose([[c.pose.position.x, c.pose.position.y] for c in formation.cylinders],
+                               result.poses[0, :, :2])
+    assert len(formation.arrows) == 3      # the headings
     assert len(formation.lines[0].points) == 3
+    target = next(e for e in scene.entities if e.id == "target")
+    field = result.mission.avoidance.target
+    assert field is not None
+    (body,) = target.cylinders              # the target: a body no wider than its avoidance region
+    assert body.size.x == pytest.approx(2 * min(radius, field.avoidance))
+    ring = np.array([[p.x, p.y] for p in target.lines[1].points])   # the avoidance region, r around it
+    np.testing.assert_allclose(np.hypot(*(ring - [body.pose.position.x, body.pose.position.y]).T),
+                               field.avoidance)
     obstacle = next(e for e in scene.entities if e.id == "obstacle1")
     assert len(obstacle.lines) == 2   # detection and avoidance regions
+    assert len(obstacle.cylinders) == 1
 
 
 def test_truth_poses_in_the_log_are_the_results(logged: tuple[cs.SimResult, Path]) -> None:
@@ -115,6 +129,28 @@ def test_replay_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     assert main(["replay", str(bogus)]) == 2
     assert capsys.readouterr().err.count("\n") == 1
     assert main(["replay", str(tmp_path / "missing.mcap")]) == 2
+
+
+def test_replay_of_a_live_log_names_its_figures_as_measured(logged: tuple[cs.SimResult, Path], tmp_path: Path,
+                                                           capsys: pytest.CaptureFixture[str]) -> None:
+    """A bridge's run.mcap (origin "live") holds measured poses where a simulation logs the truth: replay
+    says so, and calls its tracking figure measured, never truth, nor the run simulated."""
+    result, _ = logged
+    path = tmp_path / "live.mcap"
+    with RunRecorder(result.mission, result.definition, mcap_path=path, origin="live") as recorder:
+        for i in range(len(result.t)):
+            recorder.log(i, result)
+    replayed, _ = read_mcap(path)
+    assert replayed.origin == "live"
+    assert read_mcap(logged[1])[0].origin == "simulated"
+    assert main(["replay", str(path), "--out", str(tmp_path / "again"), "--no-plots"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("mission escort (triangle): 20.0 s live on robots: the poses are the tracker's, "
+                          "there is no truth\n")
+    assert "simulated" not in out
+    assert "truth " not in out
+    assert "    measured " in out
+    assert "ran live 20.00 s" in (tmp_path / "again" / "run.log").read_text()
 
 
 def _free_port() -> int:

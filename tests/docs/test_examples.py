@@ -28,3 +28,10 @@ def test_monte_carlo_example_on_a_small_grid(tmp_path: Path, capsys: pytest.Capt
     rmse = {tuple(line.split(",")[:2]): float(line.split(",")[3]) for line in lines[1:]}
     assert rmse[("0.2", "0.4")] > rmse[("0.02", "0")]    # more noise and latency track worse
     assert "8 episodes" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", ["avoidance_figures.py", "monte_carlo.py"])
+def test_examples_write_outside_the_committed_figures_by_default(name: str) -> None:
+    default = Path(runpy.run_path(str(EXAMPLES / name))["DEFAULT_OUT"])
+    assert default.parts[0] == "runs"           # ignored by git, like a run's results
+    assert "docs" not in default.parts

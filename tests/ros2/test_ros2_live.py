@@ -126,7 +126,8 @@ def test_mission_end_to_end(router: str, mission: Path, procs: Processes, tmp_pa
     assert np.sqrt(np.mean(ey**2)) < 0.05
     shape = np.array([[float(r["p"]), float(r["q"])] for r in late])
     np.testing.assert_allclose(shape, 2.0, atol=0.15)
-    assert "tracking RMSE x / y" in out
+    assert "centroid error RMS x / y (desired − measured centroid)" in out   # not the paper's tracking error
+    assert "tracking RMSE" not in out
     assert "/robot1/odom: attachment 3" in out
     assert "/robot1/odom: payload 3" in out
 
@@ -138,6 +139,9 @@ def test_mission_end_to_end(router: str, mission: Path, procs: Processes, tmp_pa
         ticks = [json.loads(m.data) for _, _, m in messages]
     assert len(ticks) == len(rows)
     assert ticks[-1]["t"] == pytest.approx(float(rows[-1]["t"]), abs=1e-3)
+    from clusterspace.io.mcap import read_mcap
+
+    assert read_mcap(tmp_path / "run.mcap")[0].origin == "live"   # replay calls its figures measured
 
     # Monitoring: the documented layout.
     label, data = cluster_states[-1]

@@ -5,16 +5,18 @@ Every run writes ``run.mcap`` beside ``metrics.json``. Channels (``log_time`` is
 - ``/robots/truth``, ``/robots/measured`` (``foxglove.PosesInFrame``, frame ``world``): the true robot
   poses and what the tracker reported (lost measurements omitted);
 - ``/target`` (``foxglove.PoseInFrame``): the true target, with a target;
-- ``/scene`` (``foxglove.SceneUpdate``): robots, the formation polygon, the target, and the obstacle and
-  avoidance regions, as a 3D scene;
+- ``/scene`` (``foxglove.SceneUpdate``): the robots to scale (discs of ``robots.radius`` with heading
+  arrows), the formation polygon, the target and the obstacles with their detection and avoidance
+  regions, as a 3D scene;
 - ``/cluster/state``, ``/cluster/desired`` (JSON, with a JSON Schema): the cluster state with named
   variables and units;
 - ``/commands`` (JSON): the body commands (v, v_lateral, ω) of every robot and the controller status;
 - ``/clusterspace/tick`` (JSON): every array of the result at that tick, for ``clusterspace replay``.
 
 The file's metadata record ``clusterspace`` holds the version, the mission exactly as run
-(:func:`clusterspace.io.missions.dump_mission`), the text of the mission file it came from, its source and
-seed, so :func:`read_mcap` can rebuild the :class:`~clusterspace.result.SimResult` and its metrics.
+(:func:`clusterspace.io.missions.dump_mission`), the text of the mission file it came from, its source,
+seed and origin (``simulated``, or ``live`` for a bridge's log, whose "truth" is measured), so
+:func:`read_mcap` can rebuild the :class:`~clusterspace.result.SimResult` and its metrics.
 """
 
 from __future__ import annotations
@@ -78,11 +80,14 @@ def _list(values: Array) -> list[float | None]:
 class RunRecorder:
     """Logs a run tick by tick to an MCAP file and/or a live Foxglove server (a context manager).
 
-    ``mcap_path`` None: no file; ``live``: a :class:`LiveView` to publish to as well.
+    ``mcap_path`` None: no file; ``live``: a :class:`LiveView` to publish to as well. ``origin``:
+    ``"simulated"`` (the robots' truth is logged) or ``"live"`` (robots on ROS 2: the poses logged as
+    truth are the measured ones), kept in the file's metadata for :func:`read_mcap`.
     """
 
     def __init__(self, mission: Mission, definition: ClusterDefinition, *, mcap_path: Path | None = None,
-                 live: LiveView | None = None, mission_text: str | None = None) -> None:
+                 live: LiveView | None = None, mission_text: str | None = None,
+                 origin: str = "simulated") -> None:
         import foxglove
         from foxglove.channels import PoseInFrameChannel, PosesInFrameChannel, SceneUpdateChannel
 
@@ -96,7 +101,7 @@ class RunRecorder:
             self.writer.write_metadata("clusterspace", {
                 "version": __version__, "mission": mission.name, "source": mission.source,
                 "seed": str(mission.seed), "mission_yaml": dump_mission(mission),
-                "mission_file": mission_text or ""})
+                "mission_file": mission_text or "", "origin": origin})
         ctx = self.context
         self.truth = PosesInFrameChannel("/robots/truth", context=ctx)
         self.measured = PosesInFrameChannel("/robots/measured", context=ctx)
@@ -143,48 +148,66 @@ class RunRecorder:
                              thickness=0.02, scale_invariant=False, points=points, color=color)
 
     def _scene(self, t: float, poses: Array, target: Array, obstacles: Array, status: int) -> Any:
+        """The 3D scene of one tick, to scale: each robot a disc of diameter ``2·robots.radius`` with an
+        arrow along its heading; the target (gold) and the obstacles (grey) discs of the robots' radius,
+        never wider than their avoidance regions; the regions as rings."""
         from foxglove.messages import (
+            ArrowPrimitive,
             Color,
+            CylinderPrimitive,
             LinePrimitive,
             LinePrimitiveLineType,
             Point3,
             SceneEntity,
             SceneUpdate,
-            SpherePrimitive,
             TextPrimitive,
             Vector3,
         )
 
         stamp = self._stamp(t)
         entities = []
+        radius = float(self.mission.robots.radius)
+        height = 0.5 * radius
+
+        def disc(x: float, y: float, r: float, color: Any) -> Any:
+            return CylinderPrimitive(pose=self._pose(x, y, 0.0), size=Vector3(x=2 * r, y=2 * r, z=height),
+                                     bottom_scale=1.0, top_scale=1.0, color=color)
+
+        def body(field: ObstacleField | None) -> float:
+            return radius if field is None else min(radius, field.avoidance * min(field.nu, field.xi))
+
         colors = [_COLORS[i % len(_COLORS)] for i in range(len(poses))]
-        spheres = [SpherePrimitive(pose=self._pose(*p), size=Vector3(x=0.4, y=0.4, z=0.2),
-                                   color=Color(r=c[0], g=c[1], b=c[2], a=1.0))
-                   for p, c in zip(poses, colors, strict=True)]
+        robots = [disc(p[0], p[1], radius, Color(r=c[0], g=c[1], b=c[2], a=1.0))
+                  for p, c in zip(poses, colors, strict=True)]
+        headings = [ArrowPrimitive(pose=self._pose(*p), shaft_length=1.2 * radius,
+                                   shaft_diameter=0.15 * radius, head_length=0.5 * radius,
+                                   head_diameter=0.4 * radius,
+                                   color=Color(r=0.05, g=0.05, b=0.05, a=1.0)) for p in poses]
         polygon = LinePrimitive(type=LinePrimitiveLineType.LineLoop, pose=self._pose(0, 0, 0),
                                 thickness=0.03, scale_invariant=False,
                                 points=[Point3(x=float(x), y=float(y), z=0.0) for x, y, _ in poses],
                                 color=Color(r=0.2, g=0.2, b=0.2, a=1.0))
-        above = self._pose(float(np.mean(poses[:, 0])), float(np.max(poses[:, 1])) + 0.6, 0)
+        above = self._pose(float(np.mean(poses[:, 0])), float(np.max(poses[:, 1])) + 3 * radius, 0)
         label = TextPrimitive(pose=above, billboard=True, font_size=14, scale_invariant=True,
                               color=Color(r=0.1, g=0.1, b=0.1, a=1.0),
                               text=f"t = {t:.1f} s  {STATUS_NAMES[status]}")
-        entities.append(SceneEntity(timestamp=stamp, frame_id="world", id="formation", spheres=spheres,
-                                    lines=[polygon], texts=[label]))
+        entities.append(SceneEntity(timestamp=stamp, frame_id="world", id="formation", cylinders=robots,
+                                    arrows=headings, lines=[polygon], texts=[label]))
         soft, hard = Color(r=0.4, g=0.4, b=0.4, a=0.6), Color(r=0.8, g=0.1, b=0.1, a=0.9)
         field = self.mission.avoidance.target
         if np.all(np.isfinite(target)):
             lines = [] if field is None else [self._ring(target, field, field.detection, soft),
                                               self._ring(target, field, field.avoidance, hard)]
-            star = SpherePrimitive(pose=self._pose(target[0], target[1], 0),
-                                   size=Vector3(x=0.3, y=0.3, z=0.3),
-                                   color=Color(r=1.0, g=0.84, b=0.0, a=1.0))
-            entities.append(SceneEntity(timestamp=stamp, frame_id="world", id="target", spheres=[star],
-                                        lines=lines))
+            entities.append(SceneEntity(timestamp=stamp, frame_id="world", id="target", lines=lines,
+                                        cylinders=[disc(target[0], target[1], body(field),
+                                                        Color(r=1.0, g=0.84, b=0.0, a=1.0))]))
         for i, obstacle in enumerate(self.mission.obstacles):
             c = obstacles[i]
+            if not np.all(np.isfinite(c)):
+                continue
             entities.append(SceneEntity(
                 timestamp=stamp, frame_id="world", id=f"obstacle{i + 1}",
+                cylinders=[disc(c[0], c[1], body(obstacle.field), Color(r=0.3, g=0.3, b=0.3, a=1.0))],
                 lines=[self._ring(c, obstacle.field, obstacle.field.detection, soft),
                        self._ring(c, obstacle.field, obstacle.field.avoidance, hard)]))
         return SceneUpdate(entities=entities)
@@ -293,6 +316,7 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
     mission = parse_mission(meta["mission_yaml"], source=meta.get("source", str(path)))
     mission = mission.replace(seed=int(meta.get("seed", mission.seed)))
     definition = mission.definition()
+    origin = "live" if meta.get("origin") == "live" else "simulated"
     n, k = definition.n_robots, len(mission.obstacles)
 
     def stack(name: str, shape: tuple[int, ...]) -> Array:
@@ -309,6 +333,7 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
         measured_obstacles=stack("measured_obstacles", (k, 2)) if k else np.zeros((len(ticks), 0, 2)),
         target_estimate=stack("target_estimate", (4,)), commands=stack("commands", (n, 3)), status=status,
         condition=_array([tick.get("condition") for tick in ticks]),
-        stalled=np.array([tick.get("stalled", [False] * n) for tick in ticks], dtype=bool), metrics={})
+        stalled=np.array([tick.get("stalled", [False] * n) for tick in ticks], dtype=bool), metrics={},
+        origin=origin)
     result.metrics.update(compute_metrics(result))
     return result, meta.get("mission_file") or meta["mission_yaml"]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import datetime
 import json
 import math
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -22,8 +23,8 @@ from clusterspace.status import STATUS_NAMES
 if TYPE_CHECKING:
     from clusterspace.sim.batch import BatchResult
 
-__all__ = ["status_events", "trajectory_columns", "write_batch", "write_metrics", "write_run",
-           "write_trajectory"]
+__all__ = ["METRIC_UNITS", "SWEEP_METRICS", "point_label", "status_events", "summary_table",
+           "trajectory_columns", "write_batch", "write_metrics", "write_run", "write_trajectory"]
 
 
 def _clean(value: Any) -> Any:
@@ -93,13 +94,16 @@ def status_events(result: SimResult) -> list[str]:
 
 
 def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate: bool = False,
-              mission_text: str | None = None, mcap: bool = True, trajectory: bool = True) -> list[Path]:
+              mission_text: str | None = None, mcap: bool = True, trajectory: bool = True,
+              format: str = "png", animation_progress: Callable[[int, int], None] | None = None
+              ) -> list[Path]:
     """Write the run into ``directory`` (created); return the files written.
 
     Always ``metrics.json`` and ``run.log``; ``trajectory.csv`` unless ``trajectory`` is false;
     ``run.mcap`` (the Foxglove log, :mod:`clusterspace.io.mcap`) unless ``mcap`` is false;
-    ``mission.yaml`` when the mission's text is given; ``paths.png`` and ``errors.png`` unless ``plots`` is
-    false; ``animation.gif`` when ``animate``.
+    ``mission.yaml`` when the mission's text is given; ``paths.<format>`` and ``errors.<format>``
+    (``png``, ``pdf`` or ``svg``) unless ``plots`` is false; ``animation.gif`` when ``animate``
+    (``animation_progress(done, total)`` after each frame).
     """
     directory.mkdir(parents=True, exist_ok=True)
     written = [write_metrics(result, directory / "metrics.json")]
@@ -118,15 +122,16 @@ def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate
 
         try:
             if plots:
-                written += viz.save_figures(result, directory)
+                written += viz.save_figures(result, directory, format=format)
             if animate:
-                written.append(viz.animate(result, directory / "animation.gif"))
+                written.append(viz.animate(result, directory / "animation.gif", progress=animation_progress))
         except (ValueError, RuntimeError, OSError) as exc:  # a figure must not lose the run's data
             figure_error = f"figures not written: {type(exc).__name__}: {exc}"
     log = [f"clusterspace {__version__}, {datetime.datetime.now(datetime.UTC).isoformat(timespec='seconds')}",
            f"mission {result.mission.name} from {result.mission.source}, seed {result.mission.seed}",
            f"cluster {result.definition.name}, {result.n_robots} robots, {result.mission.robots.model}",
-           f"simulated {result.metrics.get('duration', 0.0):.2f} s in {len(result.t)} ticks",
+           f"{'ran live' if result.origin == 'live' else 'simulated'} "
+           f"{result.metrics.get('duration', 0.0):.2f} s in {len(result.t)} ticks",
            "status changes:", *(f"  {e}" for e in status_events(result) or ["  none: ok throughout"])]
     if result.failure:
         log.append(f"FAILED: {result.failure}")
@@ -137,9 +142,11 @@ def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate
     return written
 
 
-def write_batch(batch: BatchResult, directory: Path) -> list[Path]:
+def write_batch(batch: BatchResult, directory: Path, *, format: str = "png") -> list[Path]:
     """Write a batch: ``episodes.csv``, ``episodes.parquet`` (when pyarrow is installed),
-    ``summary.json`` and ``summary.txt``; return the files written."""
+    ``summary.json`` and ``summary.txt`` (all episodes, and each grid point of a sweep) and, for a sweep,
+    ``sweep.<format>`` (:func:`clusterspace.viz.plot_sweep_metrics` of :data:`SWEEP_METRICS`); return
+    the files written."""
     directory.mkdir(parents=True, exist_ok=True)
     table = batch.table()
     names = list(table)
@@ -161,15 +168,55 @@ def write_batch(batch: BatchResult, directory: Path) -> list[Path]:
     summary = batch.summary()
     payload = {"mission": batch.mission.name, "source": batch.mission.source, **summary}
     (directory / "summary.json").write_text(json.dumps(_clean(payload), indent=2) + "\n")
-    lines = [f"{batch.mission.name}: {summary['episodes']} episodes, {summary['failures']} failed",
-             f"{'metric':<36}{'count':>7}{'mean':>11}{'std':>11}{'p5':>11}{'p50':>11}{'p95':>11}"]
-    for name, s in summary["metrics"].items():
-        lines.append(f"{name:<36}{s['count']:>7}" + "".join(f"{s[k]:>11.4g}" for k in
-                                                            ("mean", "std", "p5", "p50", "p95")))
+    lines = [f"{batch.mission.name}: {summary['episodes']} episodes, {summary['failures']} failed"]
+    if batch.varied:
+        lines[0] += f"; {len(summary['points'])} grid points of {', '.join(batch.varied)}"
+        for point in summary["points"]:
+            lines += ["", f"{point_label(point['parameters'])}: {point['episodes']} episodes, "
+                          f"{point['failures']} failed", *summary_table(point["metrics"])]
+        lines += ["", "all episodes together:"]
+    lines += summary_table(summary["metrics"])
     for failure in summary["failed_episodes"]:
         lines.append(f"episode {failure['episode']} failed: {failure['reason']}")
     (directory / "summary.txt").write_text("\n".join(lines) + "\n")
-    return [*written, directory / "summary.json", directory / "summary.txt"]
+    written += [directory / "summary.json", directory / "summary.txt"]
+    if batch.varied:
+        from clusterspace import viz
+
+        try:
+            fig = viz.plot_sweep_metrics(batch, SWEEP_METRICS, units=METRIC_UNITS)
+        except ValueError:   # nothing varies (e.g. every episode failed at once): no figure to draw
+            pass
+        else:
+            written.append(viz.save_figure(fig, directory / f"sweep.{format}"))
+    return written
+
+
+#: The metrics of a sweep's figure (those a batch has), and the units of the batch's headline metrics.
+SWEEP_METRICS = ("tracking_rmse", "final_position_error", "min_target_distance", "min_obstacle_distance",
+                 "min_robot_separation", "stalled_time")
+METRIC_UNITS = {"tracking_rmse": "m", "tracking_rmse_x": "m", "tracking_rmse_y": "m",
+                "measured_tracking_rmse_x": "m", "measured_tracking_rmse_y": "m", "orientation_rmse": "rad",
+                "final_position_error": "m", "min_target_distance": "m", "min_obstacle_distance": "m",
+                "min_robot_separation": "m", "settling_time": "s", "stalled_time": "s"}
+
+
+def point_label(parameters: dict[str, float]) -> str:
+    """``"tracker.latency = 0.2, tracker.position_noise = 0.05"``: a grid point's values."""
+    return ", ".join(f"{name} = {value:g}" for name, value in parameters.items())
+
+
+def summary_table(metrics: dict[str, dict[str, float | int]], names: Sequence[str] | None = None
+                  ) -> list[str]:
+    """Lines of a table of summary statistics (``BatchResult.summary()["metrics"]``): a header, then one
+    row per metric of ``names`` (default all) that has statistics."""
+    lines = [f"  {'metric':<34}{'count':>7}{'mean':>11}{'std':>11}{'p5':>11}{'p50':>11}{'p95':>11}"]
+    for name in names if names is not None else list(metrics):
+        s = metrics.get(name)
+        if s:
+            lines.append(f"  {name:<34}{s['count']:>7}" + "".join(f"{s[k]:>11.4g}" for k in
+                                                                    ("mean", "std", "p5", "p50", "p95")))
+    return lines
 
 
 def _cell(value: Any) -> str:

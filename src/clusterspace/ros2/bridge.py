@@ -104,17 +104,20 @@ class BridgeSummary:
     ticks: int
     duration: float                      # s of mission time run
     safety_ticks: dict[str, int]         # ticks per SAFETY_NAMES entry
-    tracking_rmse: tuple[float, float] | None  # (x, y) m: measured centroid vs desired after the transient
+    #: (x, y) m, after the transient: RMS of the desired centroid (for a target mission, the filtered
+    #: target estimate) minus the measured centroid, over the ticks the controller ran. Not the paper's
+    #: tracking error, which compares the measured centroid with the measured target.
+    tracking_rmse: tuple[float, float] | None
     errors: str                          # rejected messages per topic and reason
 
     def text(self, name: str) -> str:
         rmse = ("n/a" if self.tracking_rmse is None
                 else f"{self.tracking_rmse[0]:.4f} m / {self.tracking_rmse[1]:.4f} m")
         stops = ", ".join(f"{k} {v}" for k, v in self.safety_ticks.items() if v) or "none"
-        return (f"bridge {name}: {self.ticks} ticks, {self.duration:.1f} s\n"
-                f"  {'tracking RMSE x / y':<24} {rmse}\n"
-                f"  {'ticks by safety state':<24} {stops}\n"
-                f"  {'rejected messages':<24} {self.errors}")
+        return (f"bridge {name}: {self.ticks} ticks, {self.duration:.1f} s live\n"
+                f"  {'centroid error RMS x / y (desired − measured centroid)':<56} {rmse}\n"
+                f"  {'ticks by safety state':<56} {stops}\n"
+                f"  {'rejected messages':<56} {self.errors}")
 
 
 class _Bridge:

@@ -86,7 +86,7 @@ def _cmd_bridge(args: argparse.Namespace) -> int:
     if view is not None:
         print(f"live view: connect Foxglove to ws://127.0.0.1:{view.port}", flush=True)
     mcap = Path(args.mcap) if args.mcap else None
-    recorder = (RunRecorder(mission, mission.definition(), mcap_path=mcap, live=view)
+    recorder = (RunRecorder(mission, mission.definition(), mcap_path=mcap, live=view, origin="live")
                 if mcap is not None or view is not None else None)
     try:
         with stop_on_signals() as stop:

@@ -149,15 +149,44 @@ class BatchResult:
         """``(episode, reason)`` of every episode that stopped early."""
         return [(i, m["failure"]) for i, m in enumerate(self.metrics) if m.get("failure")]
 
+    @property
+    def varied(self) -> tuple[str, ...]:
+        """The names of the varied parameters (the keys of ``vary``), in order; empty without a grid."""
+        return tuple(self.parameters[0]) if self.parameters else ()
+
+    def points(self) -> list[dict[str, float]]:
+        """The grid points, in the order of the episodes, each once."""
+        seen: dict[tuple[float, ...], dict[str, float]] = {}
+        for p in self.parameters:
+            seen.setdefault(tuple(p.values()), p)
+        return list(seen.values())
+
     def summary(self) -> dict[str, Any]:
         """Mean, standard deviation, extremes and 5/50/95th percentiles of every numeric metric (over the
-        episodes where it is defined), and the failures."""
+        episodes where it is defined), and the failures: of all the episodes together and, for a batch
+        over a grid, of each grid point (``points``: one entry per point, in grid order, with its
+        ``parameters``)."""
+        pooled = self._summarise(np.ones(len(self), dtype=bool))
+        if not self.varied:
+            return pooled
+        table = self._columns
+        points = []
+        for point in self.points():
+            rows = np.ones(len(self), dtype=bool)
+            for name, value in point.items():
+                rows &= table[name] == value
+            points.append({"parameters": dict(point), **self._summarise(rows)})
+        return {**pooled, "varied": list(self.varied), "points": points}
+
+    def _summarise(self, rows: NDArray[np.bool_]) -> dict[str, Any]:
+        """:meth:`summary` of the episodes ``rows``."""
         stats: dict[str, dict[str, float | int]] = {}
-        skip = {"episode", "seed", *(k for p in self.parameters for k in p)}
+        skip = {"episode", "seed", *self.varied}
         for name, column in self._columns.items():
             if name in skip or column.dtype == object:
                 continue
-            values = column[np.isfinite(column)]
+            values = column[rows]
+            values = values[np.isfinite(values)]
             if values.size == 0:
                 continue
             p5, p50, p95 = np.percentile(values, [5, 50, 95])
@@ -165,8 +194,9 @@ class BatchResult:
                            "std": float(values.std(ddof=1)) if values.size > 1 else 0.0,
                            "min": float(values.min()), "p5": float(p5), "p50": float(p50),
                            "p95": float(p95), "max": float(values.max())}
-        return {"episodes": len(self), "failures": len(self.failures),
-                "failed_episodes": [{"episode": i, "reason": r} for i, r in self.failures],
+        failed = [(i, r) for i, r in self.failures if rows[i]]
+        return {"episodes": int(rows.sum()), "failures": len(failed),
+                "failed_episodes": [{"episode": i, "reason": r} for i, r in failed],
                 "metrics": stats}
 
 

@@ -1,0 +1,110 @@
+"""Pre-flight checks: the missions a valid file can ask for that the robots cannot do, and why."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+
+import clusterspace as cs
+from clusterspace.clusters import user
+from clusterspace.io.missions import builtin_missions, load_mission
+from clusterspace.preflight import check_mission, formation_places
+from helpers import tutorial
+
+
+def _with_shape(name: str, shape: tuple[float, ...], **spec: object) -> cs.Mission:
+    mission = load_mission(name)
+    return mission.replace(mission=dataclasses.replace(mission.mission, shape=shape, **spec))
+
+
+@pytest.mark.parametrize("name", list(builtin_missions()))
+def test_builtin_missions_have_no_problem(name: str) -> None:
+    assert check_mission(load_mission(name)) == []
+
+
+@pytest.fixture
+def leader_offset() -> Iterator[None]:
+    user.register_cluster(tutorial()["leader"], replace=True)
+    yield
+    user.unregister_cluster("leader_offset")
+
+
+@pytest.mark.parametrize(("cluster", "shape"), [("triangle_leader", (2.0, 2.0, math.pi / 3)),
+                                                ("leader_offset", (2.0, 1.0, -1.0))])
+@pytest.mark.parametrize("kind", ["escort", "patrol"])
+def test_a_frame_on_a_robot_asked_to_escort_is_named(cluster: str, shape: tuple[float, ...], kind: str,
+                                                     leader_offset: None) -> None:
+    mission = load_mission(kind)
+    mission = mission.replace(cluster=cluster, mission=dataclasses.replace(mission.mission, shape=shape))
+    (problem,) = check_mission(mission)
+    article = {"escort": "an", "patrol": "a"}[kind]
+    assert problem.startswith(f"robot 1 sits at the origin of the {cluster} cluster's frame (xc, yc), which "
+                              f"{article} {kind} mission puts on the target")
+    assert "avoidance region (r = 0.4 m)" in problem
+    # What the warning says to do: without a target field the robot may follow the target as a point.
+    quiet = mission.replace(avoidance=dataclasses.replace(mission.avoidance, target=None))
+    assert check_mission(quiet) == []
+    # A move mission has no target at the frame: nothing to say.
+    assert check_mission(load_mission("move").replace(cluster=cluster, mission=dataclasses.replace(
+        load_mission("move").mission, shape=shape))) == []
+
+
+def test_what_the_warning_foretells_happens() -> None:
+    """The robot on the frame is driven into the target's avoidance region and stalls there."""
+    mission = load_mission("escort").replace(cluster="triangle_leader", duration=120.0)
+    assert check_mission(mission)
+    m = cs.simulate(mission).metrics
+    assert m["entered_avoidance_region"] is True
+    assert m["target_clearance"] < 0
+    assert m["stalled_time"] > 30.0
+
+
+def test_places_inside_the_target_regions() -> None:
+    # Equilateral triangles: the robots sit side/√3 from the centroid, the target's.
+    near = check_mission(_with_shape("escort", (0.8, 0.8, math.pi / 3)))         # 0.46 m: inside r + margin
+    assert len(near) == 3
+    assert near[0] == ("robot 1's place in the formation is 0.462 m from the target, inside its avoidance "
+                       "region and safety margin (r + margin = 0.55 m): the robot cannot reach it and the "
+                       "formation never forms; make the formation larger (mission.shape)")
+    inside = check_mission(_with_shape("escort", (1.6, 1.6, math.pi / 3)))       # 0.92 m: inside R = 1 m
+    assert [p.split(" from")[0] for p in inside] == [f"robot {i}'s place in the formation is 0.924 m"
+                                                     for i in (1, 2, 3)]
+    assert all("detection region (R = 1 m)" in p for p in inside)
+
+
+def test_an_entrapment_is_checked_along_its_contraction() -> None:
+    entrapment = load_mission("entrapment")
+    assert check_mission(entrapment) == []            # 4 m to 2 m sides: 2.31 m to 1.155 m from the target
+    tight = entrapment.replace(mission=dataclasses.replace(entrapment.mission,
+                                                           final_shape=(1.2, 1.2, math.pi / 3)))
+    assert [p.split(" is ")[1].split(" m")[0] for p in check_mission(tight)] == ["0.693"] * 3
+
+
+def test_an_elliptical_target_field_is_checked_in_every_orientation_of_a_patrol() -> None:
+    # 1.155 m from the target is outside R = 1 m, but not outside R·ξ = 1.3 m along y: a patrol turns
+    # every robot through that direction.
+    patrol = load_mission("patrol")
+    stretched = dataclasses.replace(patrol.avoidance.target, xi=1.3)
+    patrol = patrol.replace(avoidance=dataclasses.replace(patrol.avoidance, target=stretched))
+    problems = check_mission(patrol)
+    assert len(problems) == 3
+    assert all("detection region" in p for p in problems)
+    places = formation_places(patrol)
+    assert places.shape == (36, 3, 2)
+    np.testing.assert_allclose(np.hypot(*places.transpose(2, 0, 1)), 2 / math.sqrt(3))
+    escort = load_mission("escort").replace(avoidance=patrol.avoidance)   # θc = 0: robot 1 due north ...
+    assert [p.split("'")[0] for p in check_mission(escort)] == ["robot 1"]   # ... the only one in R·ξ
+
+
+def test_robots_whose_bodies_overlap_in_the_formation() -> None:
+    mission = load_mission("move")
+    close = mission.replace(mission=dataclasses.replace(mission.mission, shape=(0.4, 2.0, math.pi / 3)))
+    (problem,) = check_mission(close)
+    assert problem == ("robots 1 and 2 are 0.4 m apart in the formation, less than two robot radii "
+                       "(2 × robots.radius = 0.52 m): their bodies would overlap")
+    small = close.replace(robots=dataclasses.replace(close.robots, radius=0.15))
+    assert check_mission(small) == []
