@@ -21,6 +21,7 @@ $(VENV)/.installed-test: $(VENV)/.installed pyproject.toml
 	touch $@
 
 demo: $(VENV)/.installed
+	$(BIN)/clusterspace compile
 	$(BIN)/clusterspace run escort --out runs/escort
 	$(BIN)/clusterspace run patrol --out runs/patrol
 	@echo "Results (metrics.json, trajectory.csv, run.log, run.mcap for Foxglove, paths.png, errors.png) are in runs/escort/ and runs/patrol/"

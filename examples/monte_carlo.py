@@ -42,7 +42,8 @@ def main(out: Path, seeds: int = 200, **kwargs: object) -> list[Path]:
     batch = study(seeds, **kwargs)  # type: ignore[arg-type]
     elapsed = time.perf_counter() - start
     fig = viz.plot_sweep(batch, "tracking_rmse", "tracker.latency", "tracker.position_noise",
-                         xlabel="tracker latency (s)", ylabel="tracking RMSE (m)")
+                         xlabel="tracker latency (s)", ylabel="true tracking RMSE (m)",
+                         series_label="tracker position noise, 1σ (m)")
     viz.save_figure(fig, out / "monte_carlo.png")
     table = batch.table()
     rows = ["position_noise,latency,episodes,tracking_rmse_mean,tracking_rmse_p95,min_target_distance_min"]

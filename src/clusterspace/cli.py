@@ -289,7 +289,7 @@ def _sweep_table(varied: Sequence[str], points: Sequence[dict[str, Any]]) -> lis
     names = [*varied, *(m for m, _ in columns)]
     stats = [""] * len(varied) + [f"{stat} ({METRIC_UNITS.get(m, '')})" for m, stat in columns]
     lines = ["  " + "".join(f"{n:<{w}}" for n, w in zip(names, widths, strict=True)) + "episodes  failed",
-             "  " + "".join(f"{s:<{w}}" for s, w in zip(stats, widths, strict=True))]
+             ("  " + "".join(f"{s:<{w}}" for s, w in zip(stats, widths, strict=True))).rstrip()]
     for point in points:
         cells = [f"{point['parameters'][name]:g}" for name in varied]
         cells += [f"{point['metrics'][m][stat]:.4g}" if m in point["metrics"] else "n/a"
@@ -357,6 +357,29 @@ def _cmd_validate(args: argparse.Namespace) -> int:
               + (f", {len(problems)} warning{'s' * (len(problems) > 1)}:" if problems else ""))
         for problem in problems:
             print(f"  warning: {problem}")
+    return 0
+
+
+def _cmd_compile(args: argparse.Namespace) -> int:
+    """Compile the kernels of ``run`` and ``batch`` now, so that the first run does not wait for them."""
+    from clusterspace._jit import JIT, cache_dir, needs_compile
+    from clusterspace.io.missions import load_mission
+    from clusterspace.sim import simulate
+    from clusterspace.sim.batch import simulate_batch
+
+    if not JIT:
+        print("clusterspace: kernels run as Python (CLUSTERSPACE_JIT=0): nothing to compile")
+        return 0
+    if not needs_compile("simulation"):
+        print(f"clusterspace: the simulation kernels are compiled already (in {cache_dir()})")
+        return 0
+    start = time.perf_counter()
+    with _compiling():
+        mission = load_mission("escort")
+        simulate(mission, duration=0.5)            # one episode, as `run` does ...
+        simulate_batch(mission, 2, duration=0.5)   # ... and a batch
+    print(f"clusterspace: compiled the simulation kernels in {time.perf_counter() - start:.0f} s "
+          f"(into {cache_dir()})")
     return 0
 
 
@@ -465,6 +488,14 @@ def _build_parser() -> argparse.ArgumentParser:
     lst = sub.add_parser("list", help="list the built-in missions", description="List the built-in "
                          "missions with their descriptions.")
     lst.set_defaults(func=_cmd_list)
+
+    comp = sub.add_parser("compile", help="compile the simulation kernels now (once per installation)",
+                          description="Compile the kernels that run and batch use, into the cache "
+                                      "(~/.cache/clusterspace/, or $CLUSTERSPACE_CACHE_DIR), so that the "
+                                      "first run does not wait for them. Runs compile them anyway when "
+                                      "needed; this takes about a minute, once per installation and "
+                                      "version.")
+    comp.set_defaults(func=_cmd_compile)
     _add_ros2_commands(sub)
     return parser
 

@@ -481,8 +481,9 @@ def test_field_and_sweep_figures_are_inside(tmp_path: Path) -> None:
     assert not _escaping(metrics)
     shown = [ax for ax in metrics.axes if ax.get_visible()]
     assert [ax.get_ylabel() for ax in shown] == ["tracking_rmse (m)", "min_target_distance"]   # 0 s stalled
-    assert [t.get_text() for t in metrics.legends[0].get_texts()] == [
-        "tracker.position_noise = 0.02", "tracker.position_noise = 0.1"]
+    assert [t.get_text() for t in metrics.legends[0].get_texts()] == ["0.02", "0.1"]
+    assert metrics.legends[0].get_title().get_text() == "tracker.position_noise"
+    assert sweep.legends[0].get_title().get_text() == "tracker.position_noise"
     with pytest.raises(ValueError, match="varies no parameter"):
         viz.plot_sweep_metrics(cs.simulate_batch(cs.load_mission("escort"), 2, duration=5.0),
                                ["tracking_rmse"])

@@ -46,8 +46,8 @@ def plot_field(field: ObstacleField, *, gain: tuple[float, float] = (0.5, 0.5), 
                   scale_units="xy", scale=max_speed / (coarse[1] - coarse[0]), color="0.15", width=0.004)
         draw_field(ax, center, field, edgecolor="0.1")
         ax.plot([0], [0], marker="X", color="0.1", markersize=6, linestyle="none")
-        ax.set_xlabel(f"x − x_a (m); an arrow one grid step long: {max_speed:g} m/s")
-        ax.set_ylabel("y − y_a (m)")
+        ax.set_xlabel(f"$x - x_a$ (m); arrows: one grid step = {max_speed:g} m/s")
+        ax.set_ylabel("$y - y_a$ (m)")
         ax.set_aspect("equal")
         ax.set_title(f"R = {field.detection:g} m, r = {field.avoidance:g} m, ν = {field.nu:g}, "
                      f"ξ = {field.xi:g}")

@@ -296,24 +296,23 @@ def extent(result: SimResult) -> tuple[tuple[float, float], tuple[float, float]]
     return (float(low[0]), float(high[0])), (float(low[1]), float(high[1]))
 
 
-def grid_step(span: float) -> float:
-    """A round spacing (m) of about six grid lines over ``span`` metres: 1, 2, 2.5 or 5 times a power of
-    ten."""
-    raw = max(span, 1e-9) / 6
+def grid_step(span: float, lines: float) -> float:
+    """The round spacing (m: 1, 2, 2.5 or 5 times a power of ten) nearest to ``lines`` grid lines over
+    ``span`` metres."""
+    raw = max(span, 1e-9) / lines
     power = 10.0 ** math.floor(math.log10(raw))
-    return next(m * power for m in (1.0, 2.0, 2.5, 5.0, 10.0) if m * power >= raw)
+    return min((m * power for m in (1.0, 2.0, 2.5, 5.0, 10.0)), key=lambda step: abs(math.log(step / raw)))
 
 
 def frame(ax: Axes, xlim: tuple[float, float], ylim: tuple[float, float]) -> None:
-    """Show ``xlim`` x ``ylim`` (from :func:`extent`) at equal aspect, with the same grid in x and y:
-    the axes' box takes the shape of the limits (:func:`fit_height` sizes the figure to it). The ticks do
-    not depend on the size of the axes, so that the layout settles."""
+    """Show ``xlim`` x ``ylim`` (from :func:`extent`) at equal aspect, with about six grid lines along x
+    and four along y: the axes' box takes the shape of the limits (:func:`fit_height` sizes the figure to
+    it). The ticks do not depend on the size of the axes, so that the layout settles."""
     ax.set_xlim(*xlim)
     ax.set_ylim(*ylim)
     ax.set_aspect("equal", adjustable="box")
-    step = grid_step(max(xlim[1] - xlim[0], ylim[1] - ylim[0]))
-    ax.xaxis.set_major_locator(MultipleLocator(step))
-    ax.yaxis.set_major_locator(MultipleLocator(step))
+    ax.xaxis.set_major_locator(MultipleLocator(grid_step(xlim[1] - xlim[0], 6)))
+    ax.yaxis.set_major_locator(MultipleLocator(grid_step(ylim[1] - ylim[0], 4)))
 
 
 def figure_size(xlim: tuple[float, float], ylim: tuple[float, float], width: float, legend_rows: int

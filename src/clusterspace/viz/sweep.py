@@ -29,7 +29,8 @@ Series = list[tuple[str | None, NDArray[np.bool_]]]
 
 
 def _series(table: dict[str, NDArray[Any]], names: Sequence[str]) -> Series:
-    """One ``(label, rows)`` per combination of the values of ``names`` (one unlabelled series without)."""
+    """One ``(label, rows)`` per combination of the values of ``names`` (one unlabelled series without);
+    the label is the values, ``"0.05, 0.2"`` (the legend's title names the parameters)."""
     rows = len(next(iter(table.values())))
     if not names:
         return [(None, np.ones(rows, dtype=bool))]
@@ -39,7 +40,7 @@ def _series(table: dict[str, NDArray[Any]], names: Sequence[str]) -> Series:
         mask = np.ones(rows, dtype=bool)
         for name, value in zip(names, combo, strict=True):
             mask &= table[name] == value
-        out.append((", ".join(f"{n} = {v:g}" for n, v in zip(names, combo, strict=True)), mask))
+        out.append((", ".join(f"{v:g}" for v in combo), mask))
     return out
 
 
@@ -64,14 +65,16 @@ def _check(table: dict[str, NDArray[Any]], names: Sequence[str]) -> None:
 
 
 def plot_sweep(batch: BatchResult, metric: str, x: str, series: str | None = None, *,
-               xlabel: str | None = None, ylabel: str | None = None, width: float = COLUMN) -> Figure:
-    """Mean of ``metric`` over the seeds at each value of parameter ``x`` (a line per value of ``series``),
-    with the 5-95 % band of the episodes shaded. Names are columns of :meth:`BatchResult.table`
-    (``"tracking_rmse"``, ``"tracker.latency"``, ...). The figure is ``width`` inches wide."""
+               xlabel: str | None = None, ylabel: str | None = None, series_label: str | None = None,
+               width: float = COLUMN) -> Figure:
+    """Mean of ``metric`` over the seeds at each value of parameter ``x`` (a line per value of ``series``,
+    in a legend below titled ``series_label``, by default the parameter's name), with the 5-95 % band of
+    the episodes shaded. Names are columns of :meth:`BatchResult.table` (``"tracking_rmse"``,
+    ``"tracker.latency"``, ...). The figure is ``width`` inches wide."""
     table = batch.table()
     _check(table, [metric, x, *([series] if series else [])])
     with paper_style():
-        fig = Figure(figsize=(width, 0.75 * width), dpi=DPI, layout="constrained")
+        fig = Figure(figsize=(width, 0.75 * width + 0.35 * bool(series)), dpi=DPI, layout="constrained")
         ax = fig.add_subplot()
         for label, rows in _series(table, [series] if series else []):
             _draw(ax, table, metric, x, rows, label)
@@ -81,7 +84,9 @@ def plot_sweep(batch: BatchResult, metric: str, x: str, series: str | None = Non
         seeds = len(set(batch.seeds))
         ax.set_title(f"{batch.mission.name}: mean of {seeds} seeds, 5-95 % band")
         if series:
-            ax.legend()
+            handles, labels = ax.get_legend_handles_labels()
+            fig.legend(handles, labels, title=series_label or series, loc="outside lower center",
+                       ncols=min(5, len(labels)), frameon=False)
     return fig
 
 
@@ -106,8 +111,7 @@ def plot_sweep_metrics(batch: BatchResult, metrics: Sequence[str], *, units: dic
     columns = min(3, len(shown))
     rows = math.ceil(len(shown) / columns)
     with paper_style():
-        fig = Figure(figsize=(width, 0.45 + 1.9 * rows + 0.16 * bool(rest) * len(_series(table, rest))),
-                     dpi=DPI, layout="constrained")
+        fig = Figure(figsize=(width, 0.45 + 1.9 * rows + 0.4 * bool(rest)), dpi=DPI, layout="constrained")
         axes = fig.subplots(rows, columns, squeeze=False)
         for ax, metric in zip(axes.flat, shown, strict=False):
             for label, selected in _series(table, rest):
@@ -120,7 +124,8 @@ def plot_sweep_metrics(batch: BatchResult, metrics: Sequence[str], *, units: dic
             ax.set_visible(False)
         if rest:
             handles, labels = axes.flat[0].get_legend_handles_labels()
-            fig.legend(handles, labels, loc="outside lower center", ncols=min(3, len(labels)), frameon=False)
+            fig.legend(handles, labels, title=", ".join(rest), loc="outside lower center",
+                       ncols=min(6, len(labels)), frameon=False)
         seeds = len(set(batch.seeds))
         fig.suptitle(f"{batch.mission.name}: mean of {seeds} seeds per grid point, 5-95 % band")
     return fig

@@ -1,5 +1,5 @@
 name: obstacle_split
-description: The obstacle lies dead ahead of robot 1; an elliptical field sends robot 2 past it on the left, robots 1 and 3 on the right (paper Fig. 4).
+description: The obstacle lies 0.1 m left of robot 1's path, which takes robot 1 past it on the right with robot 3 and robot 2 on the left (paper Fig. 4).
 duration: 90                     # s
 seed: 1
 cluster: triangle
@@ -8,15 +8,15 @@ robots:
   max_speed: 0.5                 # m/s
   max_turn_rate: 2.0             # rad/s
   initial_poses:
-    - [-5.85, -0.1, 0.0]
+    - [-5.85, -0.1, 0.0]         # robot 1 heads along y = -0.1: 0.1 m right of the obstacle's centre
     - [-7.0, 0.9, 0.0]
     - [-7.0, -1.1, 0.0]
 obstacles:
   - position: [0.0, 0.0]         # m
     detection: 1.5               # R, m
     avoidance: 0.5               # r, m
-    nu: 1.0                      # eq. 27: an ellipse, longer across the path than along it
-    xi: 1.2
+    nu: 1.0                      # eq. 27: an ellipse, longer across the path than along it, as in
+    xi: 1.2                      # the paper's Fig. 4; it does not decide the sides (docs/avoidance.md)
 tracker:
   rate: 10
   position_noise: 0.05
