@@ -47,3 +47,17 @@ def test_usage_errors_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
         main(["kinematics"])
     assert excinfo.value.code == 2
     assert capsys.readouterr().err.count("\n") == 1
+
+
+def test_compile_warms_the_kernel_cache_once(capsys: pytest.CaptureFixture[str]) -> None:
+    from clusterspace._jit import JIT, needs_compile
+
+    assert main(["compile"]) == 0
+    first = capsys.readouterr().out
+    if not JIT:
+        assert "nothing to compile" in first
+        return
+    assert "compiled the simulation kernels in" in first or "compiled already" in first
+    assert not needs_compile("simulation")      # what `run` and `batch` ask before they say "compiling"
+    assert main(["compile"]) == 0
+    assert "the simulation kernels are compiled already" in capsys.readouterr().out

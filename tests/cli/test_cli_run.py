@@ -73,7 +73,7 @@ def test_writing_the_animation_shows_its_progress(tmp_path: Path, monkeypatch: p
         return animate(*args, progress=record, **kwargs)  # type: ignore[arg-type]
 
     monkeypatch.setattr(viz, "animate", slow)
-    assert main(["run", "move", "--duration", "10", "--out", str(tmp_path), "--animate", "--no-plots"]) == 0
+    assert main(["run", "move", "--duration", "3", "--out", str(tmp_path), "--animate", "--no-plots"]) == 0
     assert frames[-1] == (frames[-1][1], frames[-1][1])
     assert len(frames) == frames[-1][1]
     err = capsys.readouterr().err

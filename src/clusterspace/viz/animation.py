@@ -8,13 +8,15 @@ import math
 import os
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
-from matplotlib.animation import PillowWriter
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Ellipse, Polygon
 from numpy.typing import NDArray
+from PIL import Image
 
 from clusterspace.result import SimResult
 from clusterspace.viz.scene import (
@@ -121,6 +123,10 @@ class Frames:
             self.clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, ha="left", va="top",
                                  bbox={"facecolor": "white", "edgecolor": "0.8", "alpha": 0.85})
             self.legend = place_legend(fig, legend, xlim, ylim, width)
+            # The layout is settled (place_legend drew it): keep it for every frame rather than lay the
+            # figure out again at each one, which took most of the time of writing a GIF.
+            fig.draw_without_rendering()
+            fig.set_layout_engine(None)
 
     def show(self, index: int) -> None:
         """Move the artists to tick ``index``."""
@@ -162,7 +168,7 @@ class Frames:
 
 
 def animate(result: SimResult, path: str | os.PathLike[str], *, fps: int = 10, max_frames: int = 200,
-            trail: float = 10.0, dpi: float = 100.0, width: float = PAGE,
+            trail: float = 10.0, dpi: float = 120.0, width: float = PAGE,
             progress: Callable[[int, int], None] | None = None) -> Path:
     """Write an animated GIF of the run to ``path`` (which must end in ``.gif``) and return its path.
 
@@ -172,7 +178,8 @@ def animate(result: SimResult, path: str | os.PathLike[str], *, fps: int = 10, m
     obstacles with theirs, a move mission's desired path and goal, and the time (with the controller
     status when it is not ``ok``). Ticks are subsampled evenly to at most ``max_frames`` frames, played at
     ``fps`` frames per second, ``width`` inches wide at ``dpi``. ``progress(done, total)`` is called after
-    each frame. Uses matplotlib's :class:`~matplotlib.animation.PillowWriter`; no display is needed.
+    each frame. Frames are drawn with matplotlib's Agg renderer and written by Pillow, with one palette
+    of 256 colours for the whole GIF; no display is needed.
     """
     out = Path(path)
     if out.suffix.lower() != ".gif":
@@ -185,11 +192,20 @@ def animate(result: SimResult, path: str | os.PathLike[str], *, fps: int = 10, m
         raise ValueError(f"trail must be a non-negative number of seconds, got {trail!r}")
     frames = frame_indices(len(result.t), max_frames)
     scene = Frames(result, trail=trail, width=width)
-    writer = PillowWriter(fps=fps)
-    with writer.saving(scene.figure, str(out), dpi):
-        for done, index in enumerate(frames, start=1):
-            scene.show(int(index))
-            writer.grab_frame()
-            if progress is not None:
-                progress(done, len(frames))
+    scene.figure.set_dpi(dpi)
+    canvas: Any = FigureCanvasAgg(scene.figure)   # Agg's draw and buffer_rgba are not annotated
+    images: list[Image.Image] = []
+    palette: Image.Image | None = None
+    for done, index in enumerate(frames, start=1):
+        scene.show(int(index))
+        canvas.draw()
+        image = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba()).convert("RGB")
+        # One palette, from the first frame, for every frame: mapping to it is quick, where choosing a
+        # palette per frame took most of the time of writing the GIF; the first frame has every colour.
+        palette = palette or image.quantize(colors=256)
+        images.append(image.quantize(palette=palette, dither=Image.Dither.NONE))
+        if progress is not None:
+            progress(done, len(frames))
+    images[0].save(out, format="GIF", save_all=True, append_images=images[1:], duration=round(1000 / fps),
+                   loop=0)
     return out
