@@ -1,18 +1,43 @@
-"""README.md's Python block runs as written and writes the files it says."""
+"""The Python blocks of README.md and docs/missions.md run as written and do what they say.
+
+(docs/clusters.md's blocks run in tests/properties/test_user_clusters.py, docs/batch.md's in
+tests/behaviour/test_batch.py, on a smaller grid.)
+"""
 
 from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import Any
 
 import pytest
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _blocks(doc: str) -> list[str]:
+    return re.findall(r"^```python\n(.*?)^```", (ROOT / doc).read_text(encoding="utf-8"), flags=re.S | re.M)
+
+
+def _run(block: str, name: str) -> dict[str, Any]:
+    namespace: dict[str, Any] = {"__name__": "doc_block"}
+    exec(compile(block, name, "exec"), namespace)
+    return namespace
 
 
 def test_readme_python_block_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
-    (block,) = re.findall(r"^```python\n(.*?)^```", README.read_text(encoding="utf-8"), flags=re.S | re.M)
-    exec(compile(block, "README.md", "exec"), {"__name__": "readme"})
+    (block,) = _blocks("README.md")
+    _run(block, "README.md")
     assert (tmp_path / "paths.pdf").read_bytes().startswith(b"%PDF")
     assert sorted(p.name for p in (tmp_path / "figures").iterdir()) == ["errors.svg", "paths.svg"]
+
+
+def test_missions_python_blocks_run(capsys: pytest.CaptureFixture[str]) -> None:
+    running, patrol = _blocks("docs/missions.md")
+    namespace = _run(running, "docs/missions.md")
+    result = namespace["result"]
+    assert result.failure is None
+    assert result.t[-1] == pytest.approx(60.0)
+    assert capsys.readouterr().out.split() == [repr(result.metrics["tracking_rmse_x"]), "None"]
+    _run(patrol, "docs/missions.md")   # its printed figures: tests/docs/test_docs_figures.py
