@@ -107,7 +107,12 @@ def test_readme_seed_range_noise_floor_and_what_the_paper_implies() -> None:
     assert all(abs(m / noise_floor(escort) - 1) < 0.05 for m in measured)
     says("README.md", "(ours are {}–{} m; a little below {} m where", min(measured), max(measured),
          noise_floor(escort))
-    assert max(PAPER["escort"][0], *PAPER["patrol"]) < noise_floor(escort) / 2
+    below = (PAPER["escort"][0], *PAPER["patrol"])
+    assert max(below) < noise_floor(escort) / 2
+    says("README.md", "Three of the paper's four figures are well below that, {} m to {} m", min(below),
+         max(below))
+    says("README.md", "(its escort y, {} m, is about our floor)", PAPER["escort"][1])
+    assert abs(PAPER["escort"][1] / noise_floor(escort) - 1) < 0.1
     paper_y = PAPER["patrol"][1]
     says("README.md", "(patrol y, {} m, would need σ ≤ {} m", paper_y, paper_y / math.sqrt(1 + 1 / 3))
     says("README.md", "Seed 1, after the {} s transient", escort.metrics.transient)
@@ -185,6 +190,11 @@ def test_missions_patrol_example_and_its_kinematics_block() -> None:
 
 def test_missions_oriented_escort_example() -> None:
     res = run("oriented_escort")
+    target = res.mission.target
+    assert target is not None
+    corner = target.start_time + math.dist(*target.waypoints[:2]) / target.speed
+    says("docs/missions.md", "The target moves east from t = {} s, turns north at (12, 0) at t = {} s and "
+         "stops at t = {} s", target.start_time, corner, target.end_time)
     desired = np.degrees(res.desired[:, 2])
     says("docs/missions.md", "at the default `turn_rate` of {} °/s: {}° at t = 155 s, {}° at t = 160 s, "
          "about {}° by t = 170 s", math.degrees(res.mission.mission.turn_rate), desired[at(res, 155.0)],
