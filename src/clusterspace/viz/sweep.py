@@ -108,7 +108,7 @@ def plot_sweep_metrics(batch: BatchResult, metrics: Sequence[str], *, units: dic
     if not shown:
         raise ValueError(f"none of the metrics {', '.join(metrics)} varies over the batch")
     x, rest = varied[0], varied[1:]
-    columns = min(3, len(shown))
+    columns = 2 if len(shown) == 4 else min(3, len(shown))   # rows as full as they can be
     rows = math.ceil(len(shown) / columns)
     with paper_style():
         fig = Figure(figsize=(width, 0.45 + 1.9 * rows + 0.4 * bool(rest)), dpi=DPI, layout="constrained")
