@@ -214,7 +214,8 @@ def fields(model: FieldModel, max_speed: float, poses: Array, centers: Array, pu
             rel0, rel1 = x - cx, y - cy
             d = ellipsoidal_distance(x, y, cx, cy, nu, xi)
             outside = (not (math.isfinite(cx) and math.isfinite(cy))
-                       or (d >= R and rel0 * rel0 * (1.0 / (nu * nu)) + rel1 * rel1 * (1.0 / (xi * xi)) >= R * R))
+                       or (d >= R
+                           and rel0 * rel0 * (1.0 / (nu * nu)) + rel1 * rel1 * (1.0 / (xi * xi)) >= R * R))
             if outside:
                 continue
             p0, p1 = push(x, y, cx, cy, R, r, nu, xi, model.gain_x, model.gain_y, max_speed)
@@ -255,12 +256,14 @@ def stall(model: FieldModel, max_speed: float, dt: float, poses: Array, goal: Ar
 
     With ``escape``, a stalled robot slides round the field that holds it: its world velocity
     ``world (n, 3)`` loses any component against its push ``push_in (n, 2)`` (into the obstacle) and gains
-    ``escape_speed · max_speed`` along the push turned by ±90°, toward the side of its place. The side is chosen
+    ``escape_speed · max_speed`` along the push turned by ±90°, toward the side of its place. The side is
+    chosen
     once, when the escape starts, and kept in ``escaping (n,)`` (+1 / −1; 0: not escaping) until the robot
     is out of every detection region or the way to its place no longer runs against the push — so the
     robot goes round the obstacle rather than turning back and forth; a robot that made less than half the
     ground of its escape speed over a whole stall window of escaping (``escape_time (n,)``, s, on this side)
-    has no way round on that side (another region or robot closes it) and turns to the other. Stores the positions in the trail;
+    has no way round on that side (another region or robot closes it) and turns to the other. Stores the
+    positions in the trail;
     writes ``stalled (n,)``; returns whether any robot is stalled."""
     window = trail.shape[0]
     any_stalled = False

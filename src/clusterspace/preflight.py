@@ -7,7 +7,7 @@ will make the run go wrong, and says why, in one line per problem (``clusterspac
 - a robot whose place in the formation lies inside the target's avoidance region (plus the safety
   margin) — always so when the cluster's frame sits on a robot (``triangle_leader``, the tutorial's
   ``leader_offset``) and the mission puts the frame on the target: the robot is driven at the target,
-  into its avoidance region, and stalls there, while the formation never forms;
+  against its avoidance region, and stalls there, while the formation never forms;
 - a robot whose place lies inside the target's detection region: the field pushes it out of formation
   all the time;
 - two robots whose places are closer than two robot radii (``robots.radius``): their bodies overlap.
@@ -99,7 +99,7 @@ def check_mission(mission: Mission) -> list[str]:
                 problems.append(
                     f"robot {i} sits at the origin of the {name} cluster's frame (xc, yc), which "
                     f"{_article(spec.type)} {spec.type} mission puts on the target: the robot is driven at "
-                    f"the target, into its avoidance region (r = {field.avoidance:g} m), and stalls there; "
+                    f"the target, against its avoidance region (r = {field.avoidance:g} m), and stalls there; "
                     f"the formation never forms. Use a cluster whose frame is not on a robot (such as "
                     f"triangle, framed at the centroid), or avoidance.target: null if the target is not a "
                     f"body")

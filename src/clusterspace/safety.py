@@ -21,7 +21,8 @@ distance left before contact (m) and ``s`` the speed at which it closes (m/s), t
 ``H = sqrt(2 κ a δ) − s ≥ 0``: the pair can still stop, braking at the fraction κ (``deceleration``) of the
 deceleration ``a`` the robots have (``max_acceleration``; for a differential-drive robot at most what its
 steered point gets from the angular-acceleration limit, ``offset · max_angular_acceleration``, whatever its
-heading; two robots brake together, an obstacle does not). Each tick asks ``H(k+1) ≥ (1 − λ) H(k)`` (discrete-time barrier, ``λ = rate·dt``), with the distance at
+heading; two robots brake together, an obstacle does not). Each tick asks ``H(k+1) ≥ (1 − λ) H(k)``
+(discrete-time barrier, ``λ = rate·dt``), with the distance at
 the next tick bounded by the closing speed now and the robots' acceleration. That is one linear
 constraint on the closing speed at the next tick, ``s' ≤ s*``. Contact distances: two robot bodies
 ``2·radius`` apart (plus twice the offset of the steered points, plus ``margin``); a robot *centre* and the
@@ -117,7 +118,8 @@ def safety_model(params: SafetyParams, radius: float, limits: Limits, dt: float)
     """The kernels' model of ``params`` for robots of body ``radius`` (m) and ``limits``, at period ``dt``."""
     braking = limits.max_acceleration * (OCTAGON if limits.holonomic else 1.0)
     offset = 0.0 if limits.holonomic else params.offset
-    return SafetyModel(params.enabled, params.robots, contact(params, radius, limits.holonomic), params.margin,
+    return SafetyModel(params.enabled, params.robots, contact(params, radius, limits.holonomic),
+                       params.margin,
                        offset, min(1.0, params.rate * dt),
                        params.deceleration, braking, offset * limits.max_angular_acceleration)
 
@@ -167,7 +169,8 @@ def workspace(batch: int, n: int, rows: int) -> Workspace:
                      barrier=np.zeros((batch, rows)), brake=np.zeros((batch, nv)),
                      nominal=np.zeros((batch, nv)), reached=np.zeros((batch, nv)), z=np.zeros((batch, nv)),
                      reach=np.zeros((batch, n, 3)),
-                     active=np.zeros((batch, nv), dtype=np.int64), is_active=np.zeros((batch, rows), dtype=bool),
+                     active=np.zeros((batch, nv), dtype=np.int64),
+                     is_active=np.zeros((batch, rows), dtype=bool),
                      multiplier=np.zeros((batch, nv)), gram=np.zeros((batch, nv, nv)),
                      direction=np.zeros((batch, nv)), dual=np.zeros((batch, nv)), work=np.zeros((batch, nv)))
 
@@ -201,8 +204,10 @@ def barrier_bound(gap: float, closing: float, braking: float, model: SafetyModel
 
 
 @kernel()
-def _frame(poses: Array, velocity: Array, i: int, offset: float, dt: float) -> tuple[float, float, float, float]:
-    """The steered point of robot ``i`` now and its heading at the end of the tick, ``(px, py, cos θ', sin θ')``
+def _frame(poses: Array, velocity: Array, i: int, offset: float, dt: float
+           ) -> tuple[float, float, float, float]:
+    """The steered point of robot ``i`` now and its heading at the end of the tick,
+    ``(px, py, cos θ', sin θ')``
     with ``θ' = θ + ω dt`` (ω the yaw rate it is expected to have: the velocity of the steered point turns
     with the robot, and the constraint is on that velocity at the next tick)."""
     theta = poses[i, 2]
@@ -389,7 +394,7 @@ def _violation(rows: Array, lower: Array, k: int, z: Array) -> float:
     along = 0.0
     for j in range(z.shape[0]):
         along += rows[k, j] * z[j]
-    return lower[k] - along
+    return float(lower[k]) - along
 
 
 @kernel()
@@ -597,7 +602,8 @@ def filter_commands(model: SafetyModel, limits: Limits, dt: float, poses: Array,
             _brake(velocity, body, limits, dt)
             return INFEASIBLE
     for i in range(body.shape[0]):
-        if abs(z[2 * i] - reached[2 * i]) <= TOLERANCE and abs(z[2 * i + 1] - reached[2 * i + 1]) <= TOLERANCE:
+        if (abs(z[2 * i] - reached[2 * i]) <= TOLERANCE
+                and abs(z[2 * i + 1] - reached[2 * i + 1]) <= TOLERANCE):
             continue  # no safety row moved it (only its own limits): it keeps its command, which reaches z
         body[i, 0] = z[2 * i]
         if limits.holonomic:

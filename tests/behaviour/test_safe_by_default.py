@@ -4,14 +4,13 @@ in which no robot enters an avoidance region."""
 from __future__ import annotations
 
 import dataclasses
-import math
 from typing import Any
 
 import pytest
 
 from clusterspace.avoidance import ObstacleField
 from clusterspace.io.missions import load_mission
-from clusterspace.missions import Mission, MissionSpec, Obstacle, WaypointPath
+from clusterspace.missions import Mission, Obstacle, WaypointPath
 from clusterspace.sim import simulate
 from clusterspace.studies.safety import GROUPS, run_study, summarise
 

@@ -342,9 +342,13 @@ def test_avoidance_what_splits_the_formation_in_obstacle_split() -> None:
     assert base.initial_poses[0][1] == base.mission.goal[1] == -offset   # its path: y = -0.1
     assert base.obstacles[0].position == (0.0, 0.0)
     seeds = range(1, 6)
-    assert quoted(doc, "The split is the same on seeds {}–{} with ξ = {} and with a circular field") == [
-        "1", "5", f"{base.obstacles[0].field.xi:g}"]
-    assert {_sides(base, s) for s in seeds} == {"RLR"}                   # robot 2 left, robots 1 and 3 right
+    count, first, last, xi, everyone = quoted(
+        doc, "The split is the same\non {} of seeds {}–{} with ξ = {} (on the other robot 1 goes left too) and "
+             "on all {} with a circular field")
+    assert [first, last, xi, everyone] == ["1", "5", f"{base.obstacles[0].field.xi:g}", "5"]
+    sides = [_sides(base, s) for s in seeds]
+    assert sides.count("RLR") == int(count)                             # robot 2 left, robots 1 and 3 right
+    assert set(sides) - {"RLR"} <= {"LLR"}
     assert {_sides(_split(1.0, 0.0), s) for s in seeds} == {"RLR"}       # the ellipse does not decide it
     through = {_sides(_split(base.obstacles[0].field.xi, offset), s)[0] for s in seeds}
     assert through == {"L", "R"}                                        # through the centre: the noise

@@ -334,7 +334,8 @@ def test_robots_that_crowd_each_other_stall_and_slide_round_each_other() -> None
     result, stalled, world = run(poses, goal, np.zeros((3, 2)), out.near, crowd=out.crowd)
     assert result
     assert stalled.tolist() == [True, True, False]
-    assert world[0, 1] > 0.0 and world[1, 1] < 0.0                      # each to its own side of the other
+    assert world[0, 1] > 0.0                      # each to its own side of the other
+    assert world[1, 1] < 0.0
 
 
 def test_stall_needs_a_field_and_reports_without_escaping_when_escape_is_off() -> None:

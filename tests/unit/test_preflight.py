@@ -54,13 +54,15 @@ def test_a_frame_on_a_robot_asked_to_escort_is_named(cluster: str, shape: tuple[
 
 
 def test_what_the_warning_foretells_happens() -> None:
-    """The robot on the frame is driven into the target's avoidance region and stalls there."""
+    """The robot on the frame is driven against the target's avoidance region and stalls there: the
+    formation never forms."""
     mission = load_mission("escort").replace(cluster="triangle_leader", duration=120.0)
     assert check_mission(mission)
     m = cs.simulate(mission).metrics
-    assert m["entered_avoidance_region"] is True
-    assert m["target_clearance"] < 0
-    assert m["stalled_time"] > 30.0
+    assert m["entered_avoidance_region"] is False      # the field and the safety filter keep it out ...
+    assert m["stalled_time"] > 30.0                    # ... where it stalls
+    assert m["settling_time"] is None
+    assert m["tracking_rmse"] > 0.5
 
 
 def test_places_inside_the_target_regions() -> None:
@@ -68,7 +70,7 @@ def test_places_inside_the_target_regions() -> None:
     near = check_mission(_with_shape("escort", (0.8, 0.8, math.pi / 3)))         # 0.46 m: inside r + margin
     assert len(near) == 3
     assert near[0] == ("robot 1's place in the formation is 0.462 m from the target, inside its avoidance "
-                       "region and safety margin (r + margin = 0.55 m): the robot cannot reach it and the "
+                       "region and safety margin (r + margin = 0.5 m): the robot cannot reach it and the "
                        "formation never forms; make the formation larger (mission.shape)")
     inside = check_mission(_with_shape("escort", (1.6, 1.6, math.pi / 3)))       # 0.92 m: inside R = 1 m
     assert [p.split(" from")[0] for p in inside] == [f"robot {i}'s place in the formation is 0.924 m"

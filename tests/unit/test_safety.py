@@ -101,7 +101,8 @@ def rows_for(model: SafetyModel, robots: RobotParams, poses: Array, velocity: Ar
     n = poses.shape[0]
     size = row_count(n, centers.shape[0], model.robots, robots.model == "holonomic")
     rows, lower = np.zeros((size, 2 * n)), np.zeros(size)
-    m = barrier_rows(model, robots.limits(), DT, poses, velocity, centers, center_velocity, fields, rows, lower,
+    m = barrier_rows(model, robots.limits(), DT, poses, velocity, centers, center_velocity, fields, rows,
+                     lower,
                      np.zeros(2 * n))
     return rows, lower, m
 
@@ -240,7 +241,8 @@ def test_solve_finds_the_nearest_feasible_point_or_says_there_is_none(problem: t
 def test_solve_returns_the_nominal_when_it_is_feasible_and_detects_contradictions() -> None:
     rows = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
     ok, z = solve_rows(rows, np.array([-1.0, -1.0]), np.array([0.3, 0.2, -0.5, 0.1]))
-    assert ok and z.tolist() == [0.3, 0.2, -0.5, 0.1]
+    assert ok
+    assert z.tolist() == [0.3, 0.2, -0.5, 0.1]
     ok, _ = solve_rows(np.array([[1.0, 0, 0, 0], [-1.0, 0, 0, 0]]), np.array([0.5, 0.0]), np.zeros(4))
     assert not ok                                          # x ≥ 0.5 and x ≤ 0
 
@@ -305,7 +307,7 @@ def test_a_robot_driving_at_an_obstacle_is_slowed_just_enough() -> None:
     assert out[0, 2] == 0.0                               # facing the obstacle: turning does not help
     assert stage.satisfied(poses, velocity, out, np.zeros((1, 2)))
     # The bound binds: a little faster breaks it.
-    assert not stage.satisfied(poses, velocity, out + [[1e-3, 0.0, 0.0]], np.zeros((1, 2)))
+    assert not stage.satisfied(poses, velocity, out + np.array([[1e-3, 0.0, 0.0]]), np.zeros((1, 2)))
 
 
 def test_two_robots_driving_at_each_other_both_brake() -> None:
@@ -314,7 +316,8 @@ def test_two_robots_driving_at_each_other_both_brake() -> None:
     velocity = np.array([[0.4, 0.0, 0.0], [0.4, 0.0, 0.0]])
     result, out = stage(poses, velocity, velocity.copy(), np.zeros((0, 2)))
     assert result == FILTERED
-    assert out[0, 0] < 0.4 and out[1, 0] < 0.4
+    assert out[0, 0] < 0.4
+    assert out[1, 0] < 0.4
     assert out[0, 0] == pytest.approx(out[1, 0], abs=1e-9)      # symmetric
     assert stage.satisfied(poses, velocity, out, np.zeros((0, 2)))
 

@@ -202,7 +202,8 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         estimate=np.zeros((batch, n, 3)), estimate_velocity=np.zeros((batch, n, 3)),
         estimate_history=np.zeros((batch, observer.lag + 1, n, 3)),
         estimate_newest=np.zeros(batch, dtype=np.int64), estimated=np.zeros((batch, n), dtype=bool),
-        sent=np.zeros((batch, n, 3)), velocity=np.zeros((batch, n, 3)), pose_age=np.full((batch, n), np.inf), target_age=np.full(batch, np.inf),
+        sent=np.zeros((batch, n, 3)), velocity=np.zeros((batch, n, 3)), pose_age=np.full((batch, n), np.inf),
+        target_age=np.full(batch, np.inf),
         filter_x=np.zeros((batch, 1 + k, 4)), filter_P=np.zeros((batch, 1 + k, 4, 4)),
         filter_bias=np.zeros((batch, 1 + k, 2)), filtered=np.zeros((batch, 1 + k), dtype=bool),
         integral=np.zeros((batch, size)), previous=np.zeros((batch, size)),
@@ -228,7 +229,8 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         desired_velocity=z(size),
         target_estimate=z(4), body=z(n, 3), world=z(n, 3), cluster=z(size), stalled=flags(n),
         status=np.zeros(batch, dtype=np.int8), condition=z(), poses=z(n, 3), R=z(size), error=z(size),
-        command=z(size), rdot=z(size), goal=z(size), push=z(n, 2), crowd=z(n, 2), near=flags(n), centers=z(count, 2),
+        command=z(size), rdot=z(size), goal=z(size), push=z(n, 2), crowd=z(n, 2), near=flags(n),
+        centers=z(count, 2),
         center_velocity=z(count, 2), fresh=flags(n), update=flags(n), work=z(abi.work_size(size)),
         guard=np.zeros(batch, dtype=np.int8), safety=workspace(batch, n, rows))
     return model, state, tick
@@ -464,7 +466,8 @@ def step(b: int, t: float, model: Model, st: State, io: Tick) -> None:
 
     centers(b, model, st, io, px, py, vx, vy)
     limits = model.limits
-    st.avoiding[b] = fields(model.fields, limits.max_speed, io.poses[b], io.centers[b], io.push[b], io.near[b],
+    st.avoiding[b] = fields(model.fields, limits.max_speed, io.poses[b], io.centers[b], io.push[b],
+                            io.near[b],
                             io.crowd[b])
     st.saturated[b] = saturate(b, model, io)
     if st.avoiding[b]:  # where each robot belongs: only the stall detector needs it, inside a field
@@ -477,7 +480,8 @@ def step(b: int, t: float, model: Model, st: State, io: Tick) -> None:
     st.trail_index[b] = (index + 1) % st.trail.shape[1]
 
     commands(b, model, io)
-    guard = filter_commands(model.safety, limits, model.dt, io.poses[b], st.velocity[b], io.body[b], io.centers[b],
+    guard = filter_commands(model.safety, limits, model.dt, io.poses[b], st.velocity[b], io.body[b],
+                            io.centers[b],
                             io.center_velocity[b], model.fields.fields, io.safety, b)
     io.guard[b] = guard
     if guard == INFEASIBLE and status != STALE:

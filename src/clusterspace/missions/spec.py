@@ -247,9 +247,9 @@ class Mission:
     avoidance: AvoidanceParams = dataclasses.field(
         default=AvoidanceParams(), metadata=_doc("potential-field avoidance (eqs. 27-30) and the "
                                                  "local-minimum escape"))
-    safety: SafetyParams = dataclasses.field(default=SafetyParams(),
-                                             metadata=_doc("the safety filter: bodies apart, robots out of the "
-                                                           "avoidance regions"))
+    safety: SafetyParams = dataclasses.field(
+        default=SafetyParams(),
+        metadata=_doc("the safety filter: bodies apart, robots out of the avoidance regions"))
     control: ControlParams = dataclasses.field(default=ControlParams(),
                                                metadata=_doc("PID gains and controller settings"))
     metrics: MetricsParams = dataclasses.field(default=MetricsParams(),

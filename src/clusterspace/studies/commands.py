@@ -1,4 +1,4 @@
-"""``clusterspace study``: run a study and write its summary, its episodes and a figure of its hardest case."""
+"""``clusterspace study``: run a study; write its summary, its episodes and a figure of its hardest case."""
 
 from __future__ import annotations
 
@@ -21,7 +21,8 @@ COLUMNS = ("tracking_rmse", "final_position_error", "entered_avoidance_region", 
            "min_obstacle_distance", "target_clearance", "stalled_time", "longest_stall")
 
 _LABELS = {
-    "episodes": "episodes", "region_entries": "avoidance-region entries", "body_overlaps": "robot-body overlaps",
+    "episodes": "episodes", "region_entries": "avoidance-region entries",
+    "body_overlaps": "robot-body overlaps",
     "unsafe_episodes": "episodes with unsafe ticks", "unsafe_ticks": "unsafe ticks", "failed": "failed jobs",
     "stalled_episodes": "episodes with a stall", "min_clearance": "smallest region clearance (m)",
     "min_body_gap": "smallest gap between bodies (m)",
@@ -37,7 +38,8 @@ def table(rows: dict[str, dict[str, Any]]) -> str:
         cells = []
         for g in groups:
             value = rows[g][key]
-            cells.append(f"{'-' if value is None else (f'{value:.3f}' if isinstance(value, float) else value):>15}")
+            text = "-" if value is None else (f"{value:.3f}" if isinstance(value, float) else str(value))
+            cells.append(f"{text:>15}")
         lines.append(f"{label:<32}" + "".join(cells))
     return "\n".join(lines)
 
@@ -70,7 +72,8 @@ def _cmd_safety(args: argparse.Namespace) -> int:
         writer = csv.writer(f)
         writer.writerow(["group", "index", "seed", *COLUMNS, "unsafe_ticks"])
         for e, m in zip(study.episodes, study.metrics, strict=True):
-            writer.writerow([e.group, e.index, e.seed, *(m.get(c) for c in COLUMNS), m["status_ticks"]["unsafe"]])
+            writer.writerow([e.group, e.index, e.seed, *(m.get(c) for c in COLUMNS),
+                             m["status_ticks"]["unsafe"]])
     written = ["summary.txt", "summary.json", "episodes.csv"]
     if not args.no_figure:
         from clusterspace.sim import simulate
