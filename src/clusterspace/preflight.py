@@ -99,7 +99,8 @@ def check_mission(mission: Mission) -> list[str]:
                 problems.append(
                     f"robot {i} sits at the origin of the {name} cluster's frame (xc, yc), which "
                     f"{_article(spec.type)} {spec.type} mission puts on the target: the robot is driven at "
-                    f"the target, against its avoidance region (r = {field.avoidance:g} m), and stalls there; "
+                    f"the target, against its avoidance region (r = {field.avoidance:g} m), and stalls "
+                    f"there; "
                     f"the formation never forms. Use a cluster whose frame is not on a robot (such as "
                     f"triangle, framed at the centroid), or avoidance.target: null if the target is not a "
                     f"body")

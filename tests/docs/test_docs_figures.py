@@ -343,8 +343,8 @@ def test_avoidance_what_splits_the_formation_in_obstacle_split() -> None:
     assert base.obstacles[0].position == (0.0, 0.0)
     seeds = range(1, 6)
     count, first, last, xi, everyone = quoted(
-        doc, "The split is the same\non {} of seeds {}–{} with ξ = {} (on the other robot 1 goes left too) and "
-             "on all {} with a circular field")
+        doc, "The split is the same\non {} of seeds {}–{} with ξ = {} (on the other robot 1 goes left too) "
+             "and on all {} with a circular field")
     assert [first, last, xi, everyone] == ["1", "5", f"{base.obstacles[0].field.xi:g}", "5"]
     sides = [_sides(base, s) for s in seeds]
     assert sides.count("RLR") == int(count)                             # robot 2 left, robots 1 and 3 right
