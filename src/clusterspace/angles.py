@@ -53,7 +53,10 @@ def parse_angle(value: object, *, rate: bool = False) -> float:
     if isinstance(value, bool):
         raise ValueError(f"expected an angle, got {value!r}")
     if isinstance(value, int | float):
-        result = float(value)
+        try:
+            result = float(value)
+        except OverflowError:   # an integer beyond any float
+            raise ValueError(f"expected a finite angle, got an integer of {len(str(value))} digits") from None
     elif isinstance(value, str):
         m = _ANGLE.match(value)
         if m is None or (m.group("per") and not rate):

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace._jit import elementwise, kernel
-from clusterspace.parameters import ParameterError, flag, number, validate
+from clusterspace.parameters import MAX_LENGTH, MIN_POSITIVE, ParameterError, flag, number, validate
 from clusterspace.safety import barrier
 from clusterspace.scalars import TINY, hypot, maximum, scale_to
 
@@ -47,17 +47,21 @@ __all__ = ["AvoidanceParams", "FieldModel", "ObstacleField", "avoidance_velociti
 Array = NDArray[np.float64]
 
 
+_AXES = "an ellipse whose axes differ by more than 10⁶ is a line"
+
+
 @dataclasses.dataclass(frozen=True)
 class ObstacleField:
     """The eq. 27-28 field of one obstacle (or of the target, or around every robot)."""
 
     detection: float = number(dataclasses.MISSING, "m", "R, eq. 28: the field is zero at d ≥ R; greater than "
-                              "the avoidance radius", sign="positive")
+                              "the avoidance radius", sign="positive", low=MIN_POSITIVE, high=MAX_LENGTH)
     avoidance: float = number(dataclasses.MISSING, "m", "r, eq. 28: the region no robot may enter",
-                              sign="positive")
-    nu: float = number(1.0, "", "ν, eq. 27: scale of the x axis of the ellipsoidal distance", sign="positive")
+                              sign="positive", low=MIN_POSITIVE, high=MAX_LENGTH)
+    nu: float = number(1.0, "", "ν, eq. 27: scale of the x axis of the ellipsoidal distance", sign="positive",
+                       low=MIN_POSITIVE, high=1000.0, why=_AXES)
     xi: float = number(1.0, "", "ξ, eq. 27: scale of the y axis; ν ≠ ξ makes the field elliptical",
-                       sign="positive")
+                       sign="positive", low=MIN_POSITIVE, high=1000.0, why=_AXES)
 
     def __post_init__(self) -> None:
         validate(self)
@@ -75,25 +79,31 @@ class AvoidanceParams:
         metadata={"doc": "the field around the target; `target: null` switches it (and its safety "
                          "constraint) off"})
     gain: tuple[float, float] = number((0.5, 0.5), "m²/s", "(k_ax, k_ay), the gains of eqs. 29-30, shared by "
-                                       "all fields", sign="non-negative", size=2,
-                                       words="two non-negative gains [k_ax, k_ay] (m²/s)")
+                                       "all fields", sign="non-negative", size=2, high=1000.0,
+                                       words="two non-negative gains [k_ax, k_ay] (m²/s), each at most 1000",
+                                       why="the push is capped at robots.max_speed anyway")
     margin: float = number(0.15, "m", "the safety layer keeps d ≥ r + margin (as measured)",
-                           sign="non-negative")
+                           sign="non-negative", high=MAX_LENGTH)
     barrier_rate: float = number(1.0, "1/s", "how fast the safety layer lets the margin be used up",
-                                 sign="positive")
+                                 sign="positive", low=MIN_POSITIVE, high=1000.0,
+                                 why="1000/s uses the margin up within 1 ms, faster than any control period")
     robots: ObstacleField | None = dataclasses.field(
         default=None, metadata={"doc": "a field around every robot that acts on the other robots "
                                        "(robot-robot avoidance, with its safety constraint); null: off"})
     stall_time: float = number(3.0, "s", "how long a robot must make little ground inside a field before it "
-                               "counts as stalled", sign="positive")
+                               "counts as stalled", sign="positive", low=MIN_POSITIVE, high=60.0,
+                               why="a minute of little progress is a stall (and the controller keeps "
+                                   "stall_time × tracker.rate positions of every robot)")
     stall_fraction: float = number(0.4, "", "a robot is slow when it covered less than this fraction of the "
-                                   "ground its top speed covers in `stall_time`", sign="positive", high=1.0)
+                                   "ground its top speed covers in `stall_time`", sign="positive", high=1.0,
+                                   why="a fraction: no robot covers more than its top speed allows")
     stall_distance: float = number(0.5, "m", "... and stalled when it is also farther than this from its "
-                                   "place in the formation", sign="non-negative")
+                                   "place in the formation", sign="non-negative", high=MAX_LENGTH)
     escape: bool = flag(True, "give stalled robots the escape velocity; with false they are only reported "
                         "(status `stalled`, `stalled_time`)")
     escape_speed: float = number(0.5, "", "the escape velocity, as a fraction of `robots.max_speed`",
-                                 sign="positive", high=1.0)
+                                 sign="positive", high=1.0, why="a fraction: no robot is faster than its "
+                                                                "top speed")
 
     def __post_init__(self) -> None:
         validate(self)

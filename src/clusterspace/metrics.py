@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from clusterspace._jit import kernel
 from clusterspace.angles import wrap
 from clusterspace.clusters import abi
-from clusterspace.parameters import angle, number, validate
+from clusterspace.parameters import MAX_LENGTH, MAX_TIME, angle, number, validate
 from clusterspace.status import STATUS_NAMES
 
 if TYPE_CHECKING:
@@ -44,13 +44,15 @@ class MetricsParams:
     """How a run is scored."""
 
     transient: float = number(0.0, "s", "ticks with t < transient are left out of the tracking and RMS "
-                              "statistics; less than the duration", sign="non-negative")
+                              "statistics; less than the duration", sign="non-negative", high=MAX_TIME)
     settling_position: float = number(0.1, "m", "tolerance of the position and length-shape errors for "
-                                      "settling_time, deformed_time and recovery_time", sign="positive")
+                                      "settling_time, deformed_time and recovery_time", sign="positive",
+                                      high=MAX_LENGTH)
     settling_angle: float = angle(0.1, "tolerance of the θc and angle-shape errors for the same figures",
-                                  sign="positive")
+                                  sign="positive", high=math.pi, why="π: any angle is within π of another")
     settling_hold: float = number(10.0, "s", "how long the errors must stay inside the tolerances for the "
-                                  "formation to count as acquired (settling_time)", sign="positive")
+                                  "formation to count as acquired (settling_time)", sign="positive",
+                                  high=MAX_TIME)
 
     def __post_init__(self) -> None:
         validate(self)

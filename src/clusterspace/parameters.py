@@ -10,6 +10,10 @@ object). The field's :class:`Spec` is the one description of the setting:
   :meth:`Spec.problem` check, with the value as written in the file);
 - the reference tables of ``docs/missions.md`` are checked against the specs.
 
+Every number has a physical range (``low``/``high``/``below``) with the reason for it (``why``): what
+passes validation is a mission that runs, in finite time and memory, with finite outputs. The limits
+shared by many fields are the constants below (``MAX_SPEED``, ...), each with its reason.
+
 Only rules that tie several fields together are written by hand, each in its class's
 ``__post_init__``.
 """
@@ -18,15 +22,46 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Literal
+import re
+from typing import Any, Literal, NamedTuple
 
-__all__ = ["Kind", "ParameterError", "Sign", "Spec", "angle", "choice", "flag", "integer", "number", "rate",
-           "spec_of", "text", "validate"]
+__all__ = ["MAX_ANGLE", "MAX_ANGULAR_RATE", "MAX_GAIN", "MAX_LENGTH", "MAX_POSITION", "MAX_RATE", "MAX_SPEED",
+           "MAX_TIME", "MIN_POSITIVE", "Kind", "Limit", "ParameterError", "Sign", "Spec", "angle", "choice",
+           "field_spec", "flag", "integer", "number", "parse_text", "rate", "spec_of", "text", "validate"]
 
 Kind = Literal["number", "angle", "rate", "integer", "flag", "choice", "text"]
 Sign = Literal["any", "positive", "non-negative"]
 
 _SIGN_WORDS: dict[Sign, str] = {"any": "", "positive": "positive ", "non-negative": "non-negative "}
+
+
+class Limit(NamedTuple):
+    """A bound shared by many fields, and why it is there."""
+
+    value: float
+    why: str
+
+
+#: m/s: speeds of robots, bodies and paths.
+MAX_SPEED = Limit(100.0, "100 m/s (360 km/h) is faster than any mobile robot or anything it escorts")
+#: rad/s: turn rates.
+MAX_ANGULAR_RATE = Limit(100.0, "100 rad/s is 16 turns a second, faster than any robot turns")
+#: s: times and time constants.
+MAX_TIME = Limit(86400.0, "a day: longer than any mission's time or time constant")
+#: Hz: the tracker's and the physics' rates.
+MAX_RATE = Limit(1000.0, "a 1 ms period resolves the motion of any mobile robot, and a faster one only "
+                         "costs time and memory")
+#: m: sizes (radii, formations, fields, margins, tolerances).
+MAX_LENGTH = Limit(1e4, "10 km is larger than any formation, body or field around one")
+#: m: coordinates of positions (poses, waypoints, goals).
+MAX_POSITION = Limit(1e7, "10,000 km holds any local or UTM frame with millimetre resolution")
+#: rad: angles (wrapped to [-π, π) anyway).
+MAX_ANGLE = Limit(1000.0, "angles are wrapped to [-π, π): more than 1000 rad is a typing error")
+#: 1/s and other gains.
+MAX_GAIN = Limit(1000.0, "a gain of 1000 acts within 1 ms, faster than any control period")
+#: The smallest value of a positive quantity that the controller divides by or scales with.
+MIN_POSITIVE = Limit(1e-3, "0.001 in the field's unit is below any physical value and keeps its "
+                           "reciprocal finite")
 
 
 class ParameterError(ValueError):
@@ -52,6 +87,8 @@ class Spec:
     size: int | None = None              # a list of exactly this many values (e.g. [k_ax, k_ay])
     below: float | None = None           # exclusive upper limit
     words: str | None = None             # what a valid value is, when the generic words say it badly
+    why: str = ""                        # the reason for the range (docs/missions.md states it)
+    pattern: str | None = None           # text: a regular expression the whole string must match
 
     @property
     def expected(self) -> str:
@@ -64,7 +101,7 @@ class Spec:
         if self.kind == "flag":
             return "true or false"
         if self.kind == "text":
-            return "a string"
+            return "a string" if self.high is None else f"a string of at most {_show(self.high)} characters"
         if self.kind == "choice":
             return f"one of {', '.join(self.choices)}"
         sign = _SIGN_WORDS[self.sign]
@@ -76,12 +113,15 @@ class Spec:
             phrase = f"{sign}{noun} ({self.unit} or e.g. {example})"
         text = f"{'an' if phrase[0] in 'aeiou' else 'a'} {phrase}"
         bounds = []
-        if self.low is not None:
-            bounds.append(f"at least {self.low:g}")
-        if self.high is not None:
-            bounds.append(f"at most {self.high:g}")
+        if self.low is not None and self.high is not None and self.low == -self.high:
+            bounds.append(f"at most {_show(self.high)} in magnitude")
+        else:
+            if self.low is not None:
+                bounds.append(f"at least {_show(self.low)}")
+            if self.high is not None:
+                bounds.append(f"at most {_show(self.high)}")
         if self.below is not None:
-            bounds.append(f"less than {self.below:g}")
+            bounds.append(f"less than {_show(self.below)}")
         return text + (f", {' and '.join(bounds)}" if bounds else "")
 
     def problem(self, value: object) -> str | None:
@@ -96,16 +136,25 @@ class Spec:
         if self.kind == "flag":
             return None if isinstance(value, bool) else self.expected
         if self.kind == "text":
-            return None if isinstance(value, str) else self.expected
+            if not isinstance(value, str) or not (value == "" or value.isprintable()):
+                return self.expected    # control characters, lone surrogates, line breaks
+            if (self.high is not None and len(value) > self.high) or (
+                    self.pattern is not None and re.fullmatch(self.pattern, value) is None):
+                return self.expected
+            return None
         if self.kind == "choice":
-            return None if value in self.choices else self.expected
+            return None if isinstance(value, str) and value in self.choices else self.expected
         if isinstance(value, bool) or not isinstance(value, int | float):
             return self.expected
         if self.kind == "integer" and not isinstance(value, int):
             return self.expected
-        x = float(value) if not isinstance(value, int) or abs(value) < 2**1023 else math.inf
-        if not math.isfinite(x):
-            return self.expected
+        x: float | int
+        if self.kind == "integer":   # compared exactly: 2**63 is not at most 2**63 - 1
+            x = value
+        else:
+            x = float(value) if not isinstance(value, int) or abs(value) < 2**1023 else math.inf
+            if not math.isfinite(x):
+                return self.expected
         if (self.sign == "positive" and not x > 0) or (self.sign == "non-negative" and not x >= 0):
             return self.expected
         if ((self.low is not None and x < self.low) or (self.high is not None and x > self.high)
@@ -114,33 +163,76 @@ class Spec:
         return None
 
 
+def parse_text(spec: Spec, text: str) -> Any:
+    """The value of ``text`` (a command-line argument) for a number or integer ``spec``, checked against
+    it; raises ``ValueError`` with ``"expected <what>, got <text>"``."""
+    shown = repr(text) if len(text) <= 40 else repr(text[:30] + "...")
+    try:
+        value: float | int = int(text) if spec.kind == "integer" else float(text)
+    except (ValueError, OverflowError):
+        value = math.nan if spec.kind != "integer" else 0.5   # not a number: rejected below
+    if spec.problem(value) is not None:
+        raise ValueError(f"expected {spec.expected}, got {shown}")
+    return value
+
+
+def _show(bound: float) -> str:
+    """A bound as written: integers exactly, other numbers with %g."""
+    return str(bound) if isinstance(bound, int) else f"{bound:g}"
+
+
 def _field(default: Any, spec: Spec) -> Any:
     return dataclasses.field(default=default, metadata={"spec": spec})
 
 
-def number(default: Any, unit: str, doc: str, *, sign: Sign = "any", low: float | None = None,
-           high: float | None = None, below: float | None = None, size: int | None = None,
-           words: str | None = None) -> Any:
-    """A real number in ``unit`` ("" dimensionless), or a tuple of ``size`` of them. ``default`` may be
+def _bound(limit: Limit | float | None) -> float | None:
+    return limit.value if isinstance(limit, Limit) else limit
+
+
+def _why(why: str, *limits: Limit | float | None) -> str:
+    """The reasons of the shared limits and ``why``, joined by "; " (no reason holds one)."""
+    return "; ".join(dict.fromkeys([*(lim.why for lim in limits if isinstance(lim, Limit)),
+                                    *([why] if why else [])]))
+
+
+def number(default: Any, unit: str, doc: str, *, sign: Sign = "any", low: Limit | float | None = None,
+           high: Limit | float | None = None, below: float | None = None, size: int | None = None,
+           words: str | None = None, why: str = "") -> Any:
+    """A real number in ``unit`` ("" dimensionless), or a tuple of ``size`` of them, in ``[low, high]``
+    (and below ``below``); a :class:`Limit` bound brings its reason into ``why``. ``default`` may be
     ``dataclasses.MISSING`` (a required field); ``words`` replace the generic description of a valid
     value in messages."""
-    return _field(default, Spec("number", doc, unit, sign, low, high, size=size, below=below, words=words))
+    return _field(default, Spec("number", doc, unit, sign, _bound(low), _bound(high), size=size, below=below,
+                                words=words, why=_why(why, low, high)))
 
 
-def angle(default: Any, doc: str, *, sign: Sign = "any", high: float | None = None) -> Any:
-    """An angle (rad; mission files also take ``"60deg"``)."""
-    return _field(default, Spec("angle", doc, "rad", sign, None, high))
+def angle(default: Any, doc: str, *, sign: Sign = "any", low: Limit | float | None = None,
+          high: Limit | float = MAX_ANGLE, why: str = "") -> Any:
+    """An angle (rad; mission files also take ``"60deg"``), by default at most ``MAX_ANGLE`` in
+    magnitude."""
+    return _field(default, Spec("angle", doc, "rad", sign, _symmetric(low, high, sign), _bound(high),
+                                why=_why(why, low, high)))
 
 
-def rate(default: Any, doc: str, *, sign: Sign = "any", high: float | None = None,
-         unit: str = "rad/s") -> Any:
-    """An angular rate (rad/s; mission files also take ``"6deg/s"``)."""
-    return _field(default, Spec("rate", doc, unit, sign, None, high))
+def rate(default: Any, doc: str, *, sign: Sign = "any", low: Limit | float | None = None,
+         high: Limit | float = MAX_ANGULAR_RATE, unit: str = "rad/s", why: str = "") -> Any:
+    """An angular rate (rad/s; mission files also take ``"6deg/s"``), by default at most
+    ``MAX_ANGULAR_RATE`` in magnitude."""
+    return _field(default, Spec("rate", doc, unit, sign, _symmetric(low, high, sign), _bound(high),
+                                why=_why(why, low, high)))
 
 
-def integer(default: Any, doc: str, *, sign: Sign = "non-negative", high: float | None = None) -> Any:
-    """An integer."""
-    return _field(default, Spec("integer", doc, "", sign, None, high))
+def _symmetric(low: Limit | float | None, high: Limit | float, sign: Sign) -> float | None:
+    """``low``, or ``-high`` for a quantity of either sign."""
+    if low is None and sign == "any":
+        return -float(_bound(high))  # type: ignore[arg-type]
+    return _bound(low)
+
+
+def integer(default: Any, doc: str, *, sign: Sign = "non-negative", low: float | None = None,
+            high: float | None = None, why: str = "") -> Any:
+    """An integer in ``[low, high]``."""
+    return _field(default, Spec("integer", doc, "", sign, low, high, why=why))
 
 
 def flag(default: bool, doc: str) -> Any:
@@ -153,15 +245,27 @@ def choice(default: Any, choices: tuple[str, ...], doc: str) -> Any:
     return _field(default, Spec("choice", doc, choices=choices))
 
 
-def text(default: Any, doc: str) -> Any:
-    """A string."""
-    return _field(default, Spec("text", doc))
+def text(default: Any, doc: str, *, high: int | None = None, pattern: str | None = None,
+         words: str | None = None, why: str = "") -> Any:
+    """A string of printable characters (at most ``high`` of them, matching ``pattern``)."""
+    return _field(default, Spec("text", doc, high=high, pattern=pattern, words=words, why=why))
 
 
 def spec_of(field: dataclasses.Field[Any]) -> Spec | None:
     """The spec of a parameter field (None for the fields declared without one)."""
     spec = field.metadata.get("spec")
     return spec if isinstance(spec, Spec) else None
+
+
+def field_spec(cls: Any, name: str) -> Spec:
+    """The spec of field ``name`` of the parameter dataclass ``cls``."""
+    for field in dataclasses.fields(cls):
+        if field.name == name:
+            spec = spec_of(field)
+            if spec is None:
+                raise TypeError(f"{cls.__name__}.{name} has no spec")
+            return spec
+    raise TypeError(f"{cls.__name__} has no field {name!r}")
 
 
 def validate(obj: object) -> None:

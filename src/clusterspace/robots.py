@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from clusterspace._jit import kernel
 from clusterspace.angles import wrap
-from clusterspace.parameters import choice, flag, number, rate, validate
+from clusterspace.parameters import MAX_GAIN, MAX_SPEED, MIN_POSITIVE, choice, flag, number, rate, validate
 from clusterspace.scalars import clip, hypot, maximum, scale_to
 
 __all__ = ["MODELS", "Limits", "RobotParams", "heading_loop", "integrate", "limit_commands", "limit_speed"]
@@ -58,21 +58,25 @@ class RobotParams:
     radius: float = number(0.26, "m", "radius of the circle that holds each robot's body, about its centre "
                            "(0.26 m: a Pioneer 3-DX's circumscribed radius); two robots are in contact when "
                            "their centres are 2·radius apart. Figures and the MCAP scene draw it to scale",
-                           sign="positive")
+                           sign="positive", low=MIN_POSITIVE, high=100.0,
+                           why="a body between 1 mm and 100 m across is a mobile robot")
     max_speed: float = number(1.2, "m/s", "limit on the magnitude of each robot's linear velocity (forward "
                               "and lateral together); also the cap of the avoidance velocity and the bound "
-                              "of the formation-preserving scaling", sign="positive")
+                              "of the formation-preserving scaling", sign="positive", low=MIN_POSITIVE,
+                              high=MAX_SPEED)
     max_turn_rate: float = rate(math.radians(300.0), "limit on the magnitude of each robot's yaw rate ω",
-                                sign="positive")
+                                sign="positive", low=MIN_POSITIVE)
     max_acceleration: float = number(0.3, "m/s²", "limit on the change of the linear body velocity (as a "
-                                     "vector) per second", sign="positive")
+                                     "vector) per second", sign="positive", low=MIN_POSITIVE,
+                                     high=1000.0, why="1000 m/s² is 100 g, more than any wheel can grip")
     max_angular_acceleration: float = rate(math.radians(100.0), "limit on the change of ω per second "
                                            "(read like a rate: a number is rad/s², \"100deg\" or "
                                            "\"100deg/s\" is 100 °/s²)",
-                                           sign="positive", unit="rad/s²")
+                                           sign="positive", unit="rad/s²", low=MIN_POSITIVE, high=10000.0,
+                                           why="10,000 rad/s² reaches the fastest turn rate in 10 ms")
     heading_gain: float = number(3.0, "1/s", "differential drive: inner heading loop ω = k (ψ − θ), ψ the "
                                  "direction of the desired velocity; unused by holonomic robots",
-                                 sign="positive")
+                                 sign="positive", low=MIN_POSITIVE, high=MAX_GAIN)
     allow_reverse: bool = flag(True, "differential drive: a robot may face ψ + π and back up when that needs "
                                "the smaller turn; with false it only drives forward")
 

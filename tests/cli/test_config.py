@@ -125,17 +125,23 @@ BAD: list[tuple[dict[str, Any], str]] = [
     (variant(control={"position": {"kpp": 1.0}}), "control.position.kpp: unknown key; did you mean 'kp'?"),
     (variant(metrics__transients=1.0), "metrics.transients: unknown key; did you mean 'transient'?"),
     # wrong types
-    (variant(robots__max_speed="fast"), "robots.max_speed: expected a positive number (m/s), got 'fast'"),
-    (variant(robots__max_speed=True), "robots.max_speed: expected a positive number (m/s), got true"),
-    (variant(robots__max_speed=[1]), "robots.max_speed: expected a positive number (m/s), got [1]"),
+    (variant(robots__max_speed="fast"), "robots.max_speed: expected a positive number (m/s), at least 0.001 "
+                                        "and at most 100, got 'fast'"),
+    (variant(robots__max_speed=True), "robots.max_speed: expected a positive number (m/s), at least 0.001 "
+                                      "and at most 100, got true"),
+    (variant(robots__max_speed=[1]), "robots.max_speed: expected a positive number (m/s), at least 0.001 "
+                                     "and at most 100, got [1]"),
     (variant(robots=[1, 2]), "robots: expected a mapping with keys model, "),
-    (variant(name=3), "name: expected a string, got 3"),
-    (variant(name=None), "name: expected a string, got null"),
+    (variant(name=3), "name: expected a folder name (1 to 100 printable characters, no / or \\, not . or .., "
+     "not starting with a space), got 3"),
+    (variant(name=None), "name: expected a folder name (1 to 100 printable characters, no / or \\, not . or "
+                         ".., "
+     "not starting with a space), got null"),
     (variant(mission__type=None), "mission.type: expected one of escort, patrol, oriented_escort, "
                                   "entrapment, move, got null"),
     (variant(tracker=None), "tracker: expected a mapping with keys rate, position_noise, "),
-    (variant(seed=1.5), "seed: expected a non-negative integer, got 1.5"),
-    (variant(seed=-1), "seed: expected a non-negative integer, got -1"),
+    (variant(seed=1.5), "seed: expected a non-negative integer, at most 9223372036854775807, got 1.5"),
+    (variant(seed=-1), "seed: expected a non-negative integer, at most 9223372036854775807, got -1"),
     (variant(robots__allow_reverse="yes"), "robots.allow_reverse: expected true or false, got 'yes'"),
     (variant(robots__model="tracked"),
      "robots.model: expected one of differential_drive, holonomic, got 'tracked'"),
@@ -143,57 +149,74 @@ BAD: list[tuple[dict[str, Any], str]] = [
     (variant(mission__type="escrot"), "mission.type: expected one of escort, patrol, oriented_escort, "
                                       "entrapment, move, got 'escrot' (did you mean 'escort'?)"),
     # non-positive speeds, rates and durations; negative noise; probabilities
-    (variant(robots__max_speed=-1), "robots.max_speed: expected a positive number (m/s), got -1"),
+    (variant(robots__max_speed=-1), "robots.max_speed: expected a positive number (m/s), at least 0.001 and "
+                                    "at most 100, got -1"),
     (variant(robots__max_turn_rate="-6deg/s"),
-     "robots.max_turn_rate: expected a positive angular rate (rad/s or e.g. \"6deg/s\"), got '-6deg/s'"),
-    (variant(duration=0), "duration: expected a positive number (s), got 0"),
-    (variant(duration=math.inf), "duration: expected a positive number (s), got inf"),
-    (variant(tracker__rate=0), "tracker.rate: expected a positive number (Hz), got 0"),
-    (variant(tracker__rate=math.nan), "tracker.rate: expected a positive number (Hz), got nan"),
+     "robots.max_turn_rate: expected a positive angular rate (rad/s or e.g. \"6deg/s\"), at least 0.001 and "
+     "at most 100, got '-6deg/s'"),
+    (variant(duration=0), "duration: expected a positive number (s), at most 86400, got 0"),
+    (variant(duration=math.inf), "duration: expected a positive number (s), at most 86400, got inf"),
+    (variant(tracker__rate=0), "tracker.rate: expected a positive number (Hz), at least 0.1 and at most "
+                               "1000, got 0"),
+    (variant(tracker__rate=math.nan), "tracker.rate: expected a positive number (Hz), at least 0.1 and at "
+                                      "most 1000, got nan"),
     (variant(tracker__position_noise=-0.1),
-     "tracker.position_noise: expected a non-negative number (m), got -0.1"),
+     "tracker.position_noise: expected a non-negative number (m), at most 100, got -0.1"),
     (variant(tracker__heading_noise="-1deg"), "tracker.heading_noise: expected a non-negative angle"),
     (variant(tracker__dropout=1.0), "tracker.dropout: expected a probability in [0, 1), got 1.0"),
     (variant(tracker__dropout=-0.1), "tracker.dropout: expected a probability in [0, 1), got -0.1"),
     (variant(physics_rate=5), "physics_rate: expected at least the tracker rate (10 Hz), got 5"),
-    (variant(target__speed=0), "target.speed: expected a positive number (m/s), got 0"),
-    (variant(target__start_time=-5), "target.start_time: expected a non-negative number (s), got -5"),
-    (variant(mission__shape__p=0), "mission.shape.p: expected a positive number (m), got 0"),
+    (variant(target__speed=0), "target.speed: expected a positive number (m/s), at least 0.001 and at most "
+                               "100, got 0"),
+    (variant(target__start_time=-5), "target.start_time: expected a non-negative number (s), at most 86400, "
+                                     "got -5"),
+    (variant(mission__shape__p=0), "mission.shape.p: expected a positive number (m), at least 0.001 and at "
+                                   "most 10000, got 0"),
     (variant(metrics__transient=300), "metrics.transient: expected less than the duration (260 s), got 300"),
     (variant(control={"position": {"kp": -1}}),
-     "control.position.kp: expected a non-negative number (1/s), got -1"),
-    (variant(avoidance__gain=[0.5, -1]), "avoidance.gain[1]: expected a non-negative number (m²/s), got -1"),
+     "control.position.kp: expected a non-negative number (1/s), at most 1000, got -1"),
+    (variant(avoidance__gain=[0.5, -1]), "avoidance.gain[1]: expected a non-negative number (m²/s), at most "
+                                         "1000, got -1"),
     (variant(avoidance__gain=[0.5]), "avoidance.gain: expected two non-negative gains [k_ax, k_ay] (m²/s), "
+                                     "each at most 1000, "
                                      "got 1 item: [0.5]"),
     # obstacle fields
     (variant(avoidance__target__detection=0.3), "avoidance.target.detection: expected a detection radius R "
                                                 "greater than the avoidance radius r = 0.4 (m), got 0.3"),
     (variant(avoidance__target__avoidance=0),
-     "avoidance.target.avoidance: expected a positive number (m), got 0"),
-    (variant(avoidance__target__nu=0), "avoidance.target.nu: expected a positive number, got 0"),
-    (variant(avoidance__target__xi=-1), "avoidance.target.xi: expected a positive number, got -1"),
+     "avoidance.target.avoidance: expected a positive number (m), at least 0.001 and at most 10000, got 0"),
+    (variant(avoidance__target__nu=0), "avoidance.target.nu: expected a positive number, at least 0.001 and "
+                                       "at most 1000, got 0"),
+    (variant(avoidance__target__xi=-1), "avoidance.target.xi: expected a positive number, at least 0.001 "
+                                        "and at most 1000, got -1"),
     (variant(avoidance__target__detection=DELETE),
-     "avoidance.target.detection: expected a positive number (m), got nothing (this key is required)"),
+     "avoidance.target.detection: expected a positive number (m), at least 0.001 and at most 10000, got "
+     "nothing (this key is required)"),
     # malformed angles
     (variant(mission__shape__beta="60 degrees"),
-     'mission.shape.beta: expected an angle (rad or e.g. "60deg"), '
+     'mission.shape.beta: expected an angle (rad or e.g. "60deg"), at most 1000 in magnitude, '
      "got '60 degrees'"),
     (variant(mission__orientation="6deg/s"), 'mission.orientation: expected an angle (rad or e.g. "60deg"), '
+                                             "at most 1000 in magnitude, "
                                              "got '6deg/s'"),
     (variant(robots__initial_poses__2__2="north"), "robots.initial_poses[2][2]: expected an angle"),
     # singular shapes
-    (variant(mission__shape__q=0.0), "mission.shape.q: expected a positive number (m), got 0.0"),
+    (variant(mission__shape__q=0.0), "mission.shape.q: expected a positive number (m), at least 0.001 and "
+                                     "at most 10000, got 0.0"),
     (variant(mission__shape__beta="180deg"),
      "mission.shape: expected a shape that is not singular for the triangle cluster, "
      "got p = 2, q = 2, beta = 3.14159 (singular triangle cluster state: robot 1 at the centroid"),
     # missing required keys
-    (variant(name=DELETE), "name: expected a string, got nothing (this key is required)"),
+    (variant(name=DELETE), "name: expected a folder name (1 to 100 printable characters, no / or \\, not . "
+                           "or .., "
+     "not starting with a space), got nothing (this key is required)"),
     (variant(duration=DELETE),
-     "duration: expected a positive number (s), got nothing (this key is required)"),
+     "duration: expected a positive number (s), at most 86400, got nothing (this key is required)"),
     (variant(mission__type=DELETE), "mission.type: expected one of escort, patrol, oriented_escort, "
                                     "entrapment, move, got nothing (this key is required)"),
     (variant(mission__shape__q=DELETE),
-     "mission.shape.q: expected a positive number (m), got nothing (this key is required)"),
+     "mission.shape.q: expected a positive number (m), at least 0.001 and at most 10000, got nothing (this "
+     "key is required)"),
     (variant(mission__shape=DELETE),
      "mission.shape: expected a mapping of the shape variables p, q, beta, got nothing"),
     (variant(robots__initial_poses=DELETE),
@@ -210,7 +233,8 @@ BAD: list[tuple[dict[str, Any], str]] = [
      "triangle cluster, got 2 items"),
     (variant(robots__initial_poses__1=[1.0, 2.0]),
      "robots.initial_poses[1]: expected a pose [x, y, yaw] (m, m, rad) for robot 2, got 2 items: [1.0, 2.0]"),
-    (variant(robots__initial_poses__0__1="3"), "robots.initial_poses[0][1]: expected a number (m), got '3'"),
+    (variant(robots__initial_poses__0__1="3"), "robots.initial_poses[0][1]: expected a number (m), at most "
+                                               "1e+07 in magnitude, got '3'"),
     (variant(target__waypoints=[[0.0, 0.0], [17.0, 0.0, 1.0]]),
      "target.waypoints[1]: expected a point [x, y] (m), got 3 items"),
     (variant(target__waypoints=[]),
@@ -237,14 +261,14 @@ BAD: list[tuple[dict[str, Any], str]] = [
     (variant(mission__type="patrol", mission__rate=0),
      "mission.rate: expected a non-zero angular rate ω (rad/s or e.g. \"6deg/s\"), got 0"),
     (variant(mission__type="entrapment", mission__final_shape={"p": 1.0, "q": 1.0, "beta": "60deg"}),
-     "mission.contract_time: expected a positive number (s), got nothing"),
+     "mission.contract_time: expected a positive number (s), at least 0.001 and at most 86400, got nothing"),
     (variant(mission__type="entrapment", mission__contract_time=10.0,
              mission__final_shape={"p": 1.0, "q": 1.0, "beta": "180deg"}),
      "mission.final_shape: expected a shape that is not singular for the triangle cluster"),
     (variant(mission__type="move"),
      "mission.goal: expected a goal {xc, yc, thetac} or waypoints for a move mission, got neither"),
     (variant(mission__type="move", mission__waypoints=[[1.0, 1.0]]),
-     "mission.speed: expected a positive number (m/s), got nothing"),
+     "mission.speed: expected a positive number (m/s), at least 0.001 and at most 100, got nothing"),
     (variant(mission__type="move", mission__goal={"xc": 1.0}),
      "mission.goal.yc: expected a number (m), got nothing"),
     (variant(mission__headings=[0, 0, 0]),
@@ -278,8 +302,8 @@ def test_bad_yaml_raises_one_line_with_the_file(tmp_path: Path, text: str, expec
 
 def test_yaml_syntax_error_gives_the_line(tmp_path: Path) -> None:
     path = write(tmp_path, "name: x\nduration: 3\nrobots: {max_speed: 1\n")
-    assert error_of(path) == (f"{path}: line 4, column 1: invalid YAML: expected ',' or '}}', but got "
-                              "'<stream end>' (while parsing a flow mapping that starts on line 3)")
+    assert error_of(path) == (f"{path}: line 4, column 1: invalid YAML: did not find expected ',' or '}}' "
+                              "(while parsing a flow mapping that starts on line 3)")
 
 
 def test_dataclass_value_errors_become_mission_errors(tmp_path: Path,

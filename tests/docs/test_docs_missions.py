@@ -302,3 +302,40 @@ def test_stated_kinds_units_and_signs_are_the_specs(section: str) -> None:
             assert words in cell, f"{section}.{key}: the doc says {cell!r}, the code {spec.sign}"
         checked += 1
     assert checked > 0 or section == "target"
+
+
+def _bound_stated(cell: str, bound: float) -> bool:
+    """Whether a "type / unit" cell states ``bound`` (as a number, ``π`` or ``2⁶³ − 1``)."""
+    if bound == math.pi:
+        return "π" in cell
+    if bound == 2**63 - 1:
+        return "2⁶³ − 1" in cell
+    return any(math.isclose(abs(x), abs(bound), rel_tol=1e-9) for x in _numbers(cell))
+
+
+@pytest.mark.parametrize("section", SECTIONS)
+def test_stated_ranges_are_the_specs(section: str) -> None:
+    """Every bound of a key's spec is in its "type / unit" cell, and the spec says why it is there."""
+    for key, row in _rows(section).items():
+        spec = _spec(section, key)
+        if spec is None:
+            continue
+        bounds = [b for b in (spec.low, spec.high, spec.below) if b is not None]
+        if bounds and spec.kind != "text":
+            for bound in bounds:
+                assert _bound_stated(row.kind, bound), f"{section}.{key}: {row.kind!r} does not state {bound}"
+        if bounds:
+            assert spec.why, f"{section}.{key}: a range without a reason (Spec.why)"
+
+
+def test_every_reason_for_a_range_is_in_the_limits_table() -> None:
+    text = DOC.read_text(encoding="utf-8")
+    limits = text[text.index("### Limits"):text.index("### Running a mission")]
+    for section in SECTIONS:
+        for key in _rows(section):
+            spec = _spec(section, key)
+            for reason in (spec.why.split("; ") if spec is not None and spec.why else []):
+                line = next((ln for ln in limits.splitlines() if ln.startswith(f"| {reason} |")), None)
+                name = key if section == "Top level" else f"{section}.{key}"
+                assert line is not None, f"{name}: the reason {reason!r} is not in docs/missions.md's limits"
+                assert f"`{name}`" in line, f"{name}: not listed with its reason {reason!r}"

@@ -94,7 +94,14 @@ def test_non_move_missions_need_a_target(kind: str) -> None:
     ({"physics_rate": -1.0}, "physics_rate", "positive number"),
     ({"physics_rate": 5.0}, "physics_rate", r"at least the tracker rate \(10 Hz\)"),
     ({"physics_rate": 15.0, "tracker": TrackerParams(rate=20.0)}, "physics_rate", r"tracker rate \(20 Hz\)"),
-    ({"name": 3}, "name", "a string"),
+    ({"name": 3}, "name", "a folder name"),
+    ({"name": "../escape"}, "name", "a folder name"),
+    ({"name": "two\nlines"}, "name", "a folder name"),
+    ({"name": "x" * 101}, "name", "a folder name"),
+    ({"description": "one\ntwo"}, "description", "one line"),
+    ({"seed": 2**63}, "seed", "at most 9223372036854775807"),
+    ({"duration": 86400.0, "tracker": TrackerParams(rate=100.0)}, "duration", "at most 1,000,000 control "
+                                                                              "ticks"),
     ({"seed": -1}, "seed", "non-negative integer"),
     ({"seed": 1.5}, "seed", "integer"),
 ])

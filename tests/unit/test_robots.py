@@ -135,8 +135,9 @@ def test_integrate_moves_every_robot_of_an_episode_independently() -> None:
 
 # -- limit_speed, limit_commands -------------------------------------------------------------------
 
-UNLIMITED_ACCELERATION = RobotParams(model="holonomic", max_speed=1.0, max_turn_rate=2.0,
-                                     max_acceleration=1e9, max_angular_acceleration=1e9).limits()
+# Beyond RobotParams' ranges (the kernels' view of the limits), to test the speed limits alone.
+UNLIMITED_ACCELERATION = RobotParams(model="holonomic", max_speed=1.0, max_turn_rate=2.0).limits()._replace(
+    max_acceleration=1e9, max_angular_acceleration=1e9)
 
 
 def limited(command: Array, previous: Array, limits: Limits, dt: float) -> Array:

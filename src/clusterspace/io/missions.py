@@ -30,15 +30,25 @@ from clusterspace.avoidance import AvoidanceParams, ObstacleField
 from clusterspace.clusters import ClusterDefinition, available, cluster
 from clusterspace.control import ControlParams, Gains
 from clusterspace.errors import MissionError, SingularConfigurationError
-from clusterspace.io.reader import Place, Section, as_list, convert, load_yaml, read_text
+from clusterspace.io.reader import Place, Section, as_list, convert, file_kind, load_yaml, read_text
 from clusterspace.metrics import MetricsParams
 from clusterspace.missions import Mission, MissionSpec, Obstacle, WaypointPath
-from clusterspace.parameters import Spec, spec_of
+from clusterspace.missions.spec import MAX_OBSTACLES, MAX_WAYPOINTS
+from clusterspace.parameters import (
+    MAX_ANGLE,
+    MAX_LENGTH,
+    MAX_POSITION,
+    MAX_SPEED,
+    MIN_POSITIVE,
+    Spec,
+    field_spec,
+    spec_of,
+)
 from clusterspace.robots import RobotParams
 from clusterspace.sensing import TrackerParams
 
-__all__ = ["SECTIONS", "builtin_missions", "dump_mission", "load_mission", "mission_path", "mission_to_dict",
-           "parse_mission"]
+__all__ = ["MAX_ROBOTS", "ROBOTS", "SECTIONS", "builtin_missions", "dump_mission", "load_mission",
+           "mission_path", "mission_to_dict", "parse_mission"]
 
 
 def _keys(cls: Any, *extra: str, skip: tuple[str, ...] = ()) -> tuple[str, ...]:
@@ -65,31 +75,34 @@ SECTIONS: dict[str, tuple[tuple[str, ...], dict[str, tuple[str, ...]]]] = {
 
 # -- values ------------------------------------------------------------------------------------------
 
-_NUMBER = Spec("number", "", "m")
-_ANGLE = Spec("angle", "", "rad")
+#: A coordinate (m), an angle as written in poses and goals, a length of a shape, a velocity component.
+_NUMBER = Spec("number", "", "m", low=-MAX_POSITION.value, high=MAX_POSITION.value, why=MAX_POSITION.why)
+_ANGLE = Spec("angle", "", "rad", low=-MAX_ANGLE.value, high=MAX_ANGLE.value, why=MAX_ANGLE.why)
+_LENGTH = Spec("number", "", "m", "positive", low=MIN_POSITIVE.value, high=MAX_LENGTH.value,
+               why=MAX_LENGTH.why)
+_VELOCITY = Spec("number", "", "m/s", low=-MAX_SPEED.value, high=MAX_SPEED.value, why=MAX_SPEED.why)
+#: Robots of a sized cluster (``cluster: {name: polygon, n: N}``) at most: the controller inverts a
+#: 3n × 3n Jacobian every tick.
+MAX_ROBOTS = 100
+ROBOTS = Spec("integer", "robots of a sized cluster", sign="positive", high=MAX_ROBOTS,
+              why="the controller inverts a 3n × 3n Jacobian every tick")
 
 
-def _point(value: object, place: Place, expected: str = "a point [x, y] (m)") -> tuple[float, float]:
+def _point(value: object, place: Place, expected: str = "a point [x, y] (m)",
+           spec: Spec = _NUMBER) -> tuple[float, float]:
     items = as_list(value, place, expected, length=2)
-    x, y = (float(convert(_NUMBER, v, place.child(i))) for i, v in enumerate(items))
+    x, y = (float(convert(spec, v, place.child(i))) for i, v in enumerate(items))
     return x, y
 
 
 def _points(sec: Section, key: str) -> tuple[tuple[float, float], ...]:
-    """A list of at least one ``[x, y]`` point (m)."""
+    """A list of at least one ``[x, y]`` point (m), at most :data:`MAX_WAYPOINTS`."""
     expected = "a list of points [[x, y], ...] (m)"
-    items = as_list(sec.get(key, expected), sec.at(key), expected, minimum=1)
+    items = as_list(sec.get(key, expected), sec.at(key), expected, minimum=1, maximum=MAX_WAYPOINTS)
     return tuple(_point(v, sec.at(key).child(i)) for i, v in enumerate(items))
 
 
 Reader = Callable[[Section, str], object]
-
-
-def _spec(cls: Any, name: str) -> Spec:
-    """The spec of field ``name`` of the parameter dataclass ``cls``."""
-    spec = spec_of(next(f for f in dataclasses.fields(cls) if f.name == name))
-    assert spec is not None, f"{cls.__name__}.{name} has no spec"
-    return spec
 
 
 def _fields(cls: Any, sec: Section, readers: Mapping[str, Reader] | None = None,
@@ -171,7 +184,8 @@ def _obstacle(sec: Section) -> Obstacle:
             raise sec.at(key).bad("it only with waypoints (use velocity: [vx, vy] for a straight line)",
                                   sec.data[key])
     position = _point(sec.get("position", "[x, y] (m)"), sec.at("position"))
-    velocity = _point(sec.data["velocity"], sec.at("velocity")) if sec.has("velocity") else (0.0, 0.0)
+    velocity = (_point(sec.data["velocity"], sec.at("velocity"), "a velocity [vx, vy] (m/s)", _VELOCITY)
+                if sec.has("velocity") else (0.0, 0.0))
     with sec.checked():
         return Obstacle(field=field, position=position, velocity=velocity)
 
@@ -183,7 +197,7 @@ def _shape(value: object, place: Place, definition: ClusterDefinition) -> tuple[
     values = []
     for name in names:
         angular = definition.units[definition.index(name)] == "rad"
-        spec = _ANGLE if angular else Spec("number", "", "m", "positive")
+        spec = _ANGLE if angular else _LENGTH
         values.append(float(convert(spec, sec.get(name, spec.expected), sec.at(name))))
     C = np.zeros(definition.size)
     C[[definition.index(name) for name in names]] = values
@@ -197,7 +211,7 @@ def _shape(value: object, place: Place, definition: ClusterDefinition) -> tuple[
 
 
 def _mission_spec(sec: Section, definition: ClusterDefinition, robots: RobotParams) -> MissionSpec:
-    kind = convert(_spec(MissionSpec, "type"), sec.get("type", _spec(MissionSpec, "type").expected),
+    kind = convert(field_spec(MissionSpec, "type"), sec.get("type", field_spec(MissionSpec, "type").expected),
                    sec.at("type"))
     for key, types in MissionSpec.ONLY.items():
         if sec.has(key) and kind not in types:
@@ -210,7 +224,7 @@ def _mission_spec(sec: Section, definition: ClusterDefinition, robots: RobotPara
         required = ("speed",)
     for key in required:
         if not sec.has(key):
-            expected = shape_expected + " to contract to" if key == "final_shape" else _spec(MissionSpec,
+            expected = shape_expected + " to contract to" if key == "final_shape" else field_spec(MissionSpec,
                                                                                              key).expected
             raise sec.at(key).error(expected, "nothing (this key is required)")
 
@@ -265,7 +279,7 @@ def _cluster(sec: Section) -> tuple[str, int | None, ClusterDefinition]:
         inner = Section(raw, sec.at("cluster"), ("name", "n"))
         name = convert(Spec("text", ""), inner.get("name", "a string"), inner.at("name"))
         if inner.has("n"):
-            size = int(convert(Spec("integer", ""), inner.data["n"], inner.at("n")))
+            size = int(convert(ROBOTS, inner.data["n"], inner.at("n")))
     else:
         name = convert(Spec("text", ""), raw, sec.at("cluster"))
     try:
@@ -284,11 +298,11 @@ def _mission(data: object, file: str) -> Mission:
     if data is None:
         raise top.error("a mapping of mission keys", "an empty document")
     sec = Section(data, top, SECTIONS["Top level"][0])
-    name = sec.value("name", _spec(Mission, "name"))
+    name = sec.value("name", field_spec(Mission, "name"))
     _, cluster_size, definition = _cluster(sec)
-    duration = sec.value("duration", _spec(Mission, "duration"))
+    duration = sec.value("duration", field_spec(Mission, "duration"))
     tracker = _fields(TrackerParams, sec.section("tracker", SECTIONS["tracker"][0]))
-    physics_rate = sec.value("physics_rate", _spec(Mission, "physics_rate"), 100.0)
+    physics_rate = sec.value("physics_rate", field_spec(Mission, "physics_rate"), 100.0)
     if physics_rate < tracker.rate:
         raise sec.at("physics_rate").bad(f"at least the tracker rate ({tracker.rate:g} Hz)",
                                          sec.data["physics_rate"])
@@ -303,7 +317,7 @@ def _mission(data: object, file: str) -> Mission:
     obstacles = tuple(_obstacle(Section(item, sec.at("obstacles").child(i), SECTIONS["obstacles"][0]))
                       for i, item in enumerate(as_list(sec.data.get("obstacles", []), sec.at("obstacles"),
                                                        "a list of obstacles (each a mapping with position, "
-                                                       "detection, avoidance, ...)")))
+                                                       "detection, avoidance, ...)", maximum=MAX_OBSTACLES)))
     avoidance = _fields(AvoidanceParams, sec.section("avoidance", SECTIONS["avoidance"][0]),
                         {"target": _field_or_null, "robots": _field_or_null})
     control = _fields(ControlParams, sec.section("control", SECTIONS["control"][0]), {
@@ -312,7 +326,7 @@ def _mission(data: object, file: str) -> Mission:
         for group in ("position", "orientation", "shape")})
     metrics = sec.section("metrics", SECTIONS["metrics"][0])
     if metrics.has("transient"):
-        transient = metrics.value("transient", _spec(MetricsParams, "transient"))
+        transient = metrics.value("transient", field_spec(MetricsParams, "transient"))
         if not transient < duration:
             raise metrics.at("transient").bad(f"less than the duration ({duration:g} s)",
                                               metrics.data["transient"])
@@ -321,8 +335,8 @@ def _mission(data: object, file: str) -> Mission:
               "obstacles": obstacles, "tracker": tracker, "avoidance": avoidance, "control": control,
               "metrics": _fields(MetricsParams, metrics)}
     with sec.checked():
-        return Mission(**values, description=sec.value("description", _spec(Mission, "description"), ""),
-                       seed=sec.value("seed", _spec(Mission, "seed"), 0), source=file,
+        return Mission(**values, description=sec.value("description", field_spec(Mission, "description"), ""),
+                       seed=sec.value("seed", field_spec(Mission, "seed"), 0), source=file,
                        cluster_size=cluster_size)
 
 
@@ -352,10 +366,11 @@ def mission_path(name_or_path: str | os.PathLike[str]) -> Path:
                                f"built-in missions: {', '.join(_builtin_names()) or 'none'}")
         return path
     path = Path(text)
-    if not path.exists():
+    kind = file_kind(path)
+    if kind is None:
         raise MissionError(f"{text}: the mission file does not exist")
-    if not path.is_file():
-        raise MissionError(f"{text}: expected a mission file, got a directory")
+    if kind != "a file":
+        raise MissionError(f"{text}: expected a mission file, got {kind}")
     return path
 
 
@@ -367,7 +382,7 @@ def load_mission(name_or_path: str | os.PathLike[str]) -> Mission:
     """
     path = mission_path(name_or_path)
     file = str(path)
-    return _mission(load_yaml(read_text(path, file), file), file)
+    return _mission(load_yaml(read_text(path, file, "mission file"), file), file)
 
 
 def parse_mission(data: Mapping[str, object] | str, source: str = "<string>") -> Mission:

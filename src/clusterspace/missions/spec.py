@@ -19,17 +19,39 @@ from clusterspace.avoidance import AvoidanceParams, ObstacleField
 from clusterspace.clusters import ClusterDefinition
 from clusterspace.control.params import ControlParams
 from clusterspace.metrics import MetricsParams
-from clusterspace.parameters import ParameterError, angle, choice, integer, number, text, validate
+from clusterspace.parameters import (
+    MAX_POSITION,
+    MAX_RATE,
+    MAX_SPEED,
+    MAX_TIME,
+    MIN_POSITIVE,
+    ParameterError,
+    angle,
+    choice,
+    integer,
+    number,
+    text,
+    validate,
+)
 from clusterspace.parameters import rate as angular_rate
 from clusterspace.robots import RobotParams
 from clusterspace.scalars import clip, maximum
 from clusterspace.sensing.tracker import TrackerParams
 
-__all__ = ["MISSION_TYPES", "Mission", "MissionSpec", "Obstacle", "WaypointPath", "path_state", "path_states"]
+__all__ = ["MAX_OBSTACLES", "MAX_TICKS", "MAX_WAYPOINTS", "MISSION_TYPES", "Mission", "MissionSpec",
+           "Obstacle", "WaypointPath", "path_state", "path_states"]
 
 Array = NDArray[np.float64]
 MissionType = Literal["escort", "patrol", "oriented_escort", "entrapment", "move"]
 MISSION_TYPES: tuple[MissionType, ...] = ("escort", "patrol", "oriented_escort", "entrapment", "move")
+
+#: Control ticks of a run at most (duration × tracker.rate): a recorded run keeps every tick in memory
+#: (about 0.5 kB a tick for three robots) and writes it to trajectory.csv and run.mcap.
+MAX_TICKS = 1_000_000
+#: Waypoints of one path at most (a path is searched by arc length at every tick).
+MAX_WAYPOINTS = 10_000
+#: Obstacles of a mission at most (each has a field and a filter that every tick evaluates).
+MAX_OBSTACLES = 100
 
 
 def _doc(doc: str, **extra: Any) -> dict[str, Any]:
@@ -38,15 +60,22 @@ def _doc(doc: str, **extra: Any) -> dict[str, Any]:
 
 def _finite(obj: object, *names: str) -> None:
     """Raise :class:`ParameterError` for the first of the fields ``names`` of ``obj`` (numbers or nested
-    tuples of numbers, or None) with a value that is not a finite number."""
+    tuples of numbers, or None) with a value that is not a finite number of magnitude at most
+    ``MAX_POSITION`` (coordinates; the mission parser checks angles and lengths more tightly)."""
     for name in names:
         value = getattr(obj, name)
         if value is None:
             continue
         array = np.asarray(value, dtype=object).ravel()
         if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-                   for v in array):
-            raise ParameterError(name, "finite numbers", value)
+                   and abs(v) <= MAX_POSITION.value for v in array):
+            raise ParameterError(name, f"finite numbers of magnitude at most {MAX_POSITION.value:g}", value)
+
+
+def _waypoints(obj: object, name: str) -> None:
+    value = getattr(obj, name)
+    if value is not None and len(value) > MAX_WAYPOINTS:
+        raise ParameterError(name, f"at most {MAX_WAYPOINTS} waypoints", f"{len(value)} waypoints")
 
 
 @kernel()
@@ -90,12 +119,14 @@ class WaypointPath:
         metadata=_doc("list of [x, y] (m), at least one: the body waits at the first until `start_time`, "
                       "moves through them at `speed` and stops at the last; one waypoint is a static body"))
     speed: float = number(1.0, "m/s", "speed along the waypoints; required with two or more (a single "
-                          "waypoint is a static body)", sign="positive")
-    start_time: float = number(0.0, "s", "when the body leaves its first waypoint", sign="non-negative")
+                          "waypoint is a static body)", sign="positive", low=MIN_POSITIVE, high=MAX_SPEED)
+    start_time: float = number(0.0, "s", "when the body leaves its first waypoint", sign="non-negative",
+                               high=MAX_TIME)
 
     def __post_init__(self) -> None:
         validate(self)
         _finite(self, "waypoints")
+        _waypoints(self, "waypoints")
         if len(self.waypoints) == 0:
             raise ParameterError("waypoints", "at least one waypoint [x, y]", self.waypoints)
 
@@ -176,26 +207,28 @@ class MissionSpec:
                                "θc = θ0 + ω t (patrol), θc until the target is first known to move "
                                "(oriented_escort), the default of goal.thetac (move)")
     rate: float = angular_rate(0.0, "ω in θc = θ0 + ω t, non-zero, either sign; positive ω turns the "
-                       "formation clockwise seen from above")
+                               "formation clockwise seen from above")
     final_shape: tuple[float, ...] | None = dataclasses.field(
         default=None, metadata=_doc("the shape to contract (or expand) to, a mapping like `shape`"))
     contract_time: float | None = number(None, "s", "how long the change from `shape` to `final_shape` takes",
-                                         sign="positive")
+                                         sign="positive", low=MIN_POSITIVE, high=MAX_TIME)
     contract_start: float = number(0.0, "s", "when the change starts (time since the start of the run)",
-                                   sign="non-negative")
+                                   sign="non-negative", high=MAX_TIME)
     goal: tuple[float, float, float] | None = dataclasses.field(
         default=None, metadata=_doc("(xc, yc, θc) of the goal (m, m, angle); θc is commanded from t = 0"))
     waypoints: tuple[tuple[float, float], ...] | None = dataclasses.field(
         default=None, metadata=_doc("centroid waypoints [[x, y], ...] (m) followed at `speed`, before the "
                                     "goal if one is given"))
     speed: float | None = number(None, "m/s", "speed of the desired centroid along the path; without it the "
-                                 "desired centroid jumps to the goal at t = 0", sign="positive")
+                                 "desired centroid jumps to the goal at t = 0", sign="positive",
+                                 low=MIN_POSITIVE, high=MAX_SPEED)
     headings: tuple[float, ...] | None = dataclasses.field(
         default=None, metadata=_doc("holonomic robots only: the desired φi = θi + θc of every robot "
                                     "(angles)"))
-    min_speed: float = number(0.02, "m/s", "below this estimated target speed θc is held", sign="positive")
+    min_speed: float = number(0.02, "m/s", "below this estimated target speed θc is held", sign="positive",
+                              low=MIN_POSITIVE, high=MAX_SPEED)
     turn_rate: float = angular_rate(math.radians(10.0), "the desired θc turns toward the target's heading at "
-                            "most this fast", sign="positive")
+                                    "most this fast", sign="positive", low=MIN_POSITIVE)
 
     #: The fields that only some mission types take.
     ONLY: ClassVar[Mapping[str, tuple[str, ...]]] = types.MappingProxyType({
@@ -206,6 +239,7 @@ class MissionSpec:
     def __post_init__(self) -> None:
         validate(self)
         _finite(self, "shape", "final_shape", "goal", "waypoints", "headings")
+        _waypoints(self, "waypoints")
         if self.type == "move" and self.goal is None and not self.waypoints:
             raise ParameterError("goal", "a goal {xc, yc, thetac} or waypoints for a move mission", None)
         if self.waypoints and self.speed is None:
@@ -224,17 +258,25 @@ class MissionSpec:
 class Mission:
     """Everything a run needs, as parsed from a mission file (see ``docs/missions.md``)."""
 
-    name: str = text(dataclasses.MISSING, "the mission's name; the default output directory is runs/<name>/")
-    description: str = text("", "one line shown by `clusterspace list`")
+    name: str = text(dataclasses.MISSING, "the mission's name; the default output directory is runs/<name>/",
+                     high=100, pattern=r"(?!\.\.?$)[^/\\\s][^/\\]*",
+                     words="a folder name (1 to 100 printable characters, no / or \\, not . or .., not "
+                           "starting with a space)",
+                     why="it names the run's folder")
+    description: str = text("", "one line shown by `clusterspace list`", high=500,
+                            words="one line of at most 500 printable characters",
+                            why="`clusterspace list` shows it on one line")
     duration: float = number(dataclasses.MISSING, "s", "simulated time; the run has "
-                             "floor(duration · tracker.rate) + 1 control ticks", sign="positive")
-    seed: int = integer(0, "seed of the tracker's noise and dropouts; the same seed gives the same run")
+                             "floor(duration · tracker.rate) + 1 control ticks, at most 1,000,000",
+                             sign="positive", high=MAX_TIME)
+    seed: int = integer(0, "seed of the tracker's noise and dropouts; the same seed gives the same run",
+                        high=2**63 - 1, why="a 64-bit seed")
     cluster: str = text("triangle", "the cluster definition: triangle (the paper's), triangle_leader, pair, "
                         "square, a registered user cluster, or {name: polygon, n: 6} for a definition "
                         "sized by its number of robots")
     physics_rate: float = number(100.0, "Hz", "rate of the world simulation, at least tracker.rate: each "
                                  "control tick is integrated in ceil(physics_rate / tracker.rate) sub-steps",
-                                 sign="positive")
+                                 sign="positive", high=MAX_RATE)
     robots: RobotParams = dataclasses.field(default=RobotParams(), metadata=_doc("the robots: model, limits"))
     target: WaypointPath | None = dataclasses.field(
         default=None, metadata=_doc("the target's path; required for every mission type except move"))
@@ -264,6 +306,21 @@ class Mission:
             raise ParameterError("target", f"a target section (every {self.mission.type} mission follows a "
                                  "target)", None)
         _finite(self, "initial_poses")
+        if self.ticks() > MAX_TICKS:
+            raise ParameterError("duration", f"at most {MAX_TICKS:,} control ticks (duration × tracker.rate: "
+                                 f"at most {MAX_TICKS / self.tracker.rate:g} s at {self.tracker.rate:g} Hz)",
+                                 self.duration)
+        if len(self.obstacles) > MAX_OBSTACLES:
+            raise ParameterError("obstacles", f"at most {MAX_OBSTACLES} obstacles", f"{len(self.obstacles)}")
+        gate = self.control.gate_speed
+        moving = [("target", self.target.speed if self.target is not None and len(self.target.waypoints) > 1
+                   else 0.0)]
+        moving += [("obstacles", ob.path.speed if ob.path is not None and len(ob.path.waypoints) > 1
+                    else math.hypot(*ob.velocity)) for ob in self.obstacles]
+        for name, speed in moving:
+            if speed > gate:
+                raise ParameterError(name, f"a body no faster than control.gate_speed ({gate:g} m/s), which "
+                                     "the controller's outlier gate assumes", f"one at {speed:g} m/s")
         n = self.definition().n_robots
         if len(self.initial_poses) != n or any(len(p) != 3 for p in self.initial_poses):
             raise ParameterError("initial_poses", f"{n} poses (x, y, yaw), one per robot of the "

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from clusterspace._jit import kernel, split
 from clusterspace.angles import wrap
-from clusterspace.parameters import angle, number, validate
+from clusterspace.parameters import MAX_RATE, MAX_TIME, MIN_POSITIVE, angle, number, validate
 from clusterspace.scalars import copy2
 
 __all__ = ["NOISE_BLOCK", "TrackerParams", "delayed", "draw_noise", "history_lag", "measure"]
@@ -38,19 +38,26 @@ class TrackerParams:
     """The tracker and radio link."""
 
     rate: float = number(10.0, "Hz", "measurements per second; the control loop runs at this rate",
-                         sign="positive")
+                         sign="positive", low=0.1, high=MAX_RATE,
+                         why="at least 0.1 Hz: a control period of more than 10 s steers nothing")
     position_noise: float = number(0.05, "m", "standard deviation of the Gaussian noise on each position "
-                                   "coordinate", sign="non-negative")
+                                   "coordinate", sign="non-negative", high=100.0,
+                                   why="100 m is worse than any tracker a formation can be steered with")
     heading_noise: float = angle(0.02, "standard deviation of the Gaussian noise on each yaw",
-                                 sign="non-negative")
+                                 sign="non-negative", high=math.pi,
+                                 why="π: a heading known to no better than half a turn")
     latency: float = number(0.1, "s", "age of a measurement when the controller receives it; the controller "
                             "compensates it (the target estimate is extrapolated, the robot pose observer "
-                            "compares against its estimate of `latency` ago)", sign="non-negative")
+                            "compares against its estimate of `latency` ago)", sign="non-negative", high=5.0,
+                            why="a measurement 5 s old cannot steer a robot (and the simulator keeps "
+                                "latency × physics_rate steps of history)")
     dropout: float = number(0.0, "", "chance that one body's measurement is lost at one tick (independently "
                             "per body and tick)", sign="non-negative", below=1.0,
-                            words="a probability in [0, 1)")
+                            words="a probability in [0, 1)",
+                            why="a probability: at 1 nothing is ever measured")
     stale_timeout: float = number(0.5, "s", "when any robot's or the target's last measurement is older than "
-                                  "this, the controller stops the robots (status `stale`)", sign="positive")
+                                  "this, the controller stops the robots (status `stale`)", sign="positive",
+                                  low=MIN_POSITIVE, high=MAX_TIME)
 
     def __post_init__(self) -> None:
         validate(self)
