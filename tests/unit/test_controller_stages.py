@@ -16,7 +16,7 @@ from clusterspace.control import ControlParams, Gains
 from clusterspace.control import step as control
 from clusterspace.control.pid import formation_scale
 from clusterspace.missions import Mission, MissionSpec, Obstacle, WaypointPath
-from clusterspace.robots import RobotParams, heading_loop, limit_speed
+from clusterspace.robots import Limits, RobotParams, heading_loop, limit_speed
 from clusterspace.safety import barrier
 from clusterspace.sensing import TrackerParams
 from clusterspace.status import HELD, NEAR_SINGULAR, OK, SINGULAR, STALE, STALLED, STATUS_NAMES
@@ -53,10 +53,12 @@ class Tick:
     """One episode of the controller of ``m``: the Model, State and Tick of :func:`control.build`, stepped
     with :func:`control.step_one` (what ClusterController calls)."""
 
-    def __init__(self, m: Mission) -> None:
+    def __init__(self, m: Mission, limits: Limits | None = None) -> None:
         self.mission, self.definition = m, m.definition()
         self.model, self.state, self.io = control.build(m, self.definition, 1,
                                                         np.array(m.initial_poses, dtype=np.float64)[None])
+        if limits is not None:   # beyond what a mission may ask (RobotParams' ranges), to isolate a stage
+            self.model = self.model._replace(limits=limits)
         self.k = len(m.obstacles)
         self.t = 0.0
 
@@ -175,7 +177,8 @@ def test_the_target_estimate_is_extrapolated_by_the_latency() -> None:
     ((0.0, 0.0, 0.0), (-1.0, 0.0, 0.0), (1.0, 0.0, 0.0)),     # robot 1 at the centroid
 ])
 def test_a_singular_measured_configuration_stops_the_robots(poses: tuple[tuple[float, ...], ...]) -> None:
-    tick = Tick(mission())
+    # Robots fast enough that the jump into the singular configuration and back passes the outlier gate.
+    tick = Tick(mission(robots=RobotParams(max_speed=100.0, max_turn_rate=2.0)))
     tick()
     integral = tick.state.integral[0].copy()
     assert tick(poses) == SINGULAR
@@ -218,10 +221,10 @@ NEAR = ((0.0, 0.004, 0.0), (-1.0, 0.0, 0.0), (1.0, 0.0, 0.0))   # robot 1 just o
 
 
 def test_near_singular_commands_are_scaled_by_threshold_over_condition() -> None:
-    fast = RobotParams(max_speed=1e6, max_turn_rate=1e6)            # nothing saturates
-    scaled = Tick(mission(robots=fast, initial_poses=NEAR))
-    unscaled = Tick(mission(robots=fast, initial_poses=NEAR, control=ControlParams(
-        estimator_time_constant=0.0, condition_threshold=1e12)))
+    fast = RobotParams().limits()._replace(max_speed=1e6, max_turn_rate=1e6)   # nothing saturates
+    scaled = Tick(mission(initial_poses=NEAR), fast)
+    unscaled = Tick(mission(initial_poses=NEAR, control=ControlParams(
+        estimator_time_constant=0.0, condition_threshold=1e12)), fast)
     assert scaled(NEAR) == NEAR_SINGULAR
     assert unscaled(NEAR) == OK
     condition = float(scaled.io.condition[0])
@@ -289,7 +292,8 @@ def test_no_derivative_kick_after_a_pause(pause: str) -> None:
     gains = ControlParams(estimator_time_constant=0.0, position=Gains(kp=0.8, ki=0.0, kd=1.0))
     alpha = DT / (gains.derivative_filter + DT)
     moved = np.array(POSES) + np.array([0.5, 0.0, 0.0])                    # the robots are 0.5 m further on
-    paused, straight = Tick(mission(control=gains)), Tick(mission(control=gains))
+    fast = RobotParams(max_speed=100.0, max_turn_rate=2.0)   # the 0.5 m jump passes the outlier gate
+    paused, straight = (Tick(mission(control=gains, robots=fast)), Tick(mission(control=gains, robots=fast)))
     for tick in (paused, straight):
         for _ in range(3):
             tick()

@@ -56,8 +56,8 @@ class Target:
 
 
 def test_target_model_constants() -> None:
-    m = target_model(1e-6, 0.05, 0.5, 1.0, 0.2, 2.0, 0.1)
-    assert_close(np.array(m), [1e-6, 0.0025, 0.04, 1.0, 0.2, 2.0], atol=0.0, rtol=1e-15)
+    m = target_model(1e-6, 0.05, 0.5, 1.0, 0.2, 2.0, 0.1, gate_speed=10.0, stale=0.5)
+    assert_close(np.array(m), [1e-6, 0.0025, 0.04, 1.0, 0.2, 2.0, 10.0, 0.5], atol=0.0, rtol=1e-15)
     floor = target_model(1e-6, 0.0, 0.5, 1.0, 0.2, 2.0, 0.1)          # σ floored at 1e-4
     assert floor.r == pytest.approx(1e-8, rel=1e-12)
     assert target_model(1e-6, 0.05, 0.05, 1.0, 0.2, 2.0, 0.1).beta == 1.0                   # window < dt
@@ -208,10 +208,11 @@ LIMITS = ROBOTS.limits()
 
 
 def test_observer_model() -> None:
-    assert observer_model(0.0, 0.1, 0.0) == ObserverModel(1.0, 0)
-    gain, lag = observer_model(0.5, 0.1, 0.3)
+    assert observer_model(0.0, 0.1, 0.0) == ObserverModel(1.0, 0)       # no gate
+    gain, lag, speed, settle, sigma, stale = observer_model(0.5, 0.1, 0.3, max_speed=1.5, noise=0.05,
+                                                            stale=0.5)
     assert gain == pytest.approx(1 - math.exp(-0.2), rel=1e-15)
-    assert lag == 3
+    assert (lag, speed, settle, sigma, stale) == (3, 3.0, 0.5, 0.05, 0.5)   # the gate: twice the top speed
 
 
 class Observer:
@@ -223,6 +224,7 @@ class Observer:
         self.history = np.zeros((self.model.lag + 1, n, 3))
         self.initialised = np.zeros(n, dtype=bool)
         self.fresh, self.update = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+        self.age = np.full(n, np.inf)
         self.newest = 0
 
     def tick(self, measured: Array, sent: Array) -> Array:
@@ -230,7 +232,8 @@ class Observer:
         self.newest = observe(self.estimate, self.velocity, self.history, self.initialised, self.newest,
                               np.ascontiguousarray(measured, dtype=np.float64),
                               np.ascontiguousarray(sent, dtype=np.float64), self.fresh, self.update, LIMITS,
-                              self.model, self.dt)
+                              self.model, self.dt, self.age)
+        self.age = np.where(self.fresh, 0.0, self.age + self.dt)
         return self.estimate.copy()
 
 

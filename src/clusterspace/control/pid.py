@@ -24,7 +24,7 @@ from clusterspace.angles import wrap
 from clusterspace.control.params import ControlParams
 from clusterspace.scalars import clip, maximum, minimum
 
-__all__ = ["PIDModel", "formation_scale", "pid", "pid_model"]
+__all__ = ["PIDModel", "formation_scale", "pid", "pid_model", "pid_restart"]
 
 Array = NDArray[np.float64]
 
@@ -85,6 +85,13 @@ def pid(model: PIDModel, error: Array, feed_forward: Array, integral: Array, pre
             command[j] = value
         else:
             command[j] = 0.0
+
+
+@kernel()
+def pid_restart(integral: Array, previous: Array, derivative: Array) -> None:
+    """Forget every variable's integral, previous error and filtered derivative (each ``(3n,)``)."""
+    for j in range(integral.shape[0]):
+        integral[j], previous[j], derivative[j] = 0.0, 0.0, 0.0
 
 
 @kernel()

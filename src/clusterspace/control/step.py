@@ -35,15 +35,18 @@ from clusterspace._jit import kernel
 from clusterspace.angles import wrap
 from clusterspace.avoidance import FieldModel, ObstacleField, field_rows, fields, stall
 from clusterspace.clusters import ClusterDefinition, abi
-from clusterspace.control.pid import PIDModel, formation_scale, pid, pid_model
+from clusterspace.control.pid import PIDModel, formation_scale, pid, pid_model, pid_restart
 from clusterspace.missions import Mission
 from clusterspace.missions.profiles import ProfileModel, desired, profile_model
 from clusterspace.robots import Limits, heading_loop, limit_speed
 from clusterspace.safety import forward_speed, project
 from clusterspace.scalars import copy2, fill2
 from clusterspace.sensing.filters import (
+    REJECT,
+    RESTART,
     ObserverModel,
     TargetModel,
+    filter_gate,
     observe,
     observer_model,
     target_model,
@@ -88,6 +91,7 @@ class State(NamedTuple):
     sent: Array                    # (B, n, 3) the last body commands
     pose_age: Array                # (B, n) s since each robot was last measured
     target_age: Array              # (B,) s since the target was
+    obstacle_age: Array            # (B, k) s since each obstacle was
     filter_x: Array                # (B, 1 + k, 4) target (0) and obstacle filters
     filter_P: Array                # (B, 1 + k, 4, 4)
     filter_bias: Array             # (B, 1 + k, 2)
@@ -145,7 +149,9 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
     tracker, control, avoidance = mission.tracker, mission.control, mission.avoidance
     dt = tracker.period
     holonomic = mission.robots.model == "holonomic"
-    observer = observer_model(control.estimator_time_constant, dt, tracker.latency)
+    observer = observer_model(control.estimator_time_constant, dt, tracker.latency,
+                              max_speed=mission.robots.max_speed, noise=tracker.position_noise,
+                              stale=tracker.stale_timeout)
     target_field = mission.target is not None and avoidance.target is not None
     field_list = (([cast(ObstacleField, avoidance.target)] if target_field else [])
                   + [ob.field for ob in mission.obstacles])
@@ -153,7 +159,8 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         kin=definition.kinematics, limits=mission.robots.limits(), dt=dt, latency=tracker.latency,
         stale_timeout=tracker.stale_timeout, observer=observer,
         target=target_model(control.target_process_noise, tracker.position_noise, control.manoeuvre_window,
-                            control.manoeuvre_threshold, control.manoeuvre_speed, control.motion_sigmas, dt),
+                            control.manoeuvre_threshold, control.manoeuvre_speed, control.motion_sigmas, dt,
+                            gate_speed=control.gate_speed, stale=tracker.stale_timeout),
         pid=pid_model(control, definition.variables, definition.shape_variables, n, holonomic, dt,
                       definition.angular),
         profile=profile_model(mission.mission, definition, goals is not None),
@@ -175,6 +182,7 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         estimate_history=np.zeros((batch, observer.lag + 1, n, 3)),
         estimate_newest=np.zeros(batch, dtype=np.int64), estimated=np.zeros((batch, n), dtype=bool),
         sent=np.zeros((batch, n, 3)), pose_age=np.full((batch, n), np.inf), target_age=np.full(batch, np.inf),
+        obstacle_age=np.full((batch, k), np.inf),
         filter_x=np.zeros((batch, 1 + k, 4)), filter_P=np.zeros((batch, 1 + k, 4, 4)),
         filter_bias=np.zeros((batch, 1 + k, 2)), filtered=np.zeros((batch, 1 + k), dtype=bool),
         integral=np.zeros((batch, size)), previous=np.zeros((batch, size)),
@@ -208,32 +216,43 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
 @kernel(inline=True)
 def estimate(b: int, model: Model, st: State, io: Tick) -> bool:
     """Observer, filters and measurement ages; returns whether any robot's or the target's measurement was
-    lost this tick."""
+    lost (or dropped as an outlier) this tick. A robot whose estimate starts (or starts again) restarts
+    the PID: its memory is of errors of a configuration that was not there."""
     dt = model.dt
     st.estimate_newest[b] = observe(st.estimate[b], st.estimate_velocity[b], st.estimate_history[b],
                                     st.estimated[b], st.estimate_newest[b], io.robots[b], st.sent[b],
-                                    io.fresh[b], io.update[b], model.limits, model.observer, dt)
+                                    io.fresh[b], io.update[b], model.limits, model.observer, dt,
+                                    st.pose_age[b])
     lost_any = False
     for i in range(io.fresh.shape[1]):
         lost_any = lost_any or not io.fresh[b, i]
         st.pose_age[b, i] = 0.0 if io.fresh[b, i] else st.pose_age[b, i] + dt
+        if io.fresh[b, i] and not io.update[b, i]:
+            pid_restart(st.integral[b], st.previous[b], st.derivative[b])
+            st.started[b] = False
     q = model.target.q
-    if model.has_target:
-        z0, z1 = io.target_measured[b, 0], io.target_measured[b, 1]
+    for j in range(1 + io.obstacles.shape[1]):   # the target (0, when the mission has one), the obstacles
+        if j == 0 and not model.has_target:
+            continue
+        z0 = io.target_measured[b, 0] if j == 0 else io.obstacles[b, j - 1, 0]
+        z1 = io.target_measured[b, 1] if j == 0 else io.obstacles[b, j - 1, 1]
+        age = st.target_age[b] if j == 0 else st.obstacle_age[b, j - 1]
+        target_predict(st.filter_x[b, j], st.filter_P[b, j], dt, q)
         seen = math.isfinite(z0) and math.isfinite(z1)
-        lost_any = lost_any or not seen
-        st.target_age[b] = 0.0 if seen else st.target_age[b] + dt
-        target_predict(st.filter_x[b, 0], st.filter_P[b, 0], dt, q)
         if seen:
-            st.filtered[b, 0] = target_update(st.filter_x[b, 0], st.filter_P[b, 0], st.filter_bias[b, 0],
-                                              st.filtered[b, 0], z0, z1, model.target)
-    for j in range(io.obstacles.shape[1]):
-        z0, z1 = io.obstacles[b, j, 0], io.obstacles[b, j, 1]
-        target_predict(st.filter_x[b, j + 1], st.filter_P[b, j + 1], dt, q)
-        if math.isfinite(z0) and math.isfinite(z1):
-            st.filtered[b, j + 1] = target_update(st.filter_x[b, j + 1], st.filter_P[b, j + 1],
-                                                  st.filter_bias[b, j + 1], st.filtered[b, j + 1], z0, z1,
-                                                  model.target)
+            verdict = filter_gate(st.filter_x[b, j], st.filter_P[b, j], st.filtered[b, j], z0, z1, age, dt,
+                                  model.target)
+            if verdict == RESTART:
+                st.filtered[b, j] = False   # the update starts the filter again from this measurement
+            seen = verdict != REJECT
+        if seen:
+            st.filtered[b, j] = target_update(st.filter_x[b, j], st.filter_P[b, j], st.filter_bias[b, j],
+                                              st.filtered[b, j], z0, z1, model.target)
+        if j == 0:
+            lost_any = lost_any or not seen
+            st.target_age[b] = 0.0 if seen else age + dt
+        else:
+            st.obstacle_age[b, j - 1] = 0.0 if seen else age + dt
     return lost_any
 
 

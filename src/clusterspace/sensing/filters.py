@@ -16,6 +16,14 @@ innovation compares a measurement with the estimate of ``lag`` ticks ago (the la
 ticks), so a late measurement does not pull the estimate back in time. With ``τ = 0`` the estimate is
 the latest measurement plus the motion commanded since it was taken (pure latency compensation); with
 no latency either, it is the latest measurement.
+
+**Outliers and re-acquisition.** Both estimators gate what they fuse (:func:`plausible`): a measurement
+farther from its estimate than the body could have moved since its last accepted measurement — at twice
+its top speed (robots ``max_speed``, for the observer also over its time constant, which it lags by; the
+target and obstacles ``control.gate_speed``), plus :data:`GATE_SIGMAS` σ of tracker noise — is dropped
+as lost. A body whose measurements have all been dropped for longer than the stale timeout is
+re-acquired from its next one, and an estimate that is not finite restarts from the next measurement:
+one absurd measurement never holds an estimate, and through it the controller, for good.
 """
 
 from __future__ import annotations
@@ -31,10 +39,26 @@ from clusterspace.angles import wrap
 from clusterspace.robots import Limits, integrate, limit_commands
 from clusterspace.scalars import copy2, hypot, maximum
 
-__all__ = ["ObserverModel", "TargetModel", "observe", "observer_model", "target_model", "target_moving",
-           "target_predict", "target_update"]
+__all__ = ["FUSE", "GATE_SIGMAS", "REJECT", "RESTART", "ObserverModel", "TargetModel", "filter_gate",
+           "observe", "observer_model", "plausible", "target_model", "target_moving", "target_predict",
+           "target_update"]
+
+#: Standard deviations of tracker noise (per axis) that a measurement may stray beyond the motion a gate
+#: allows: a Gaussian error beyond 6 σ√2 in distance happens once in ~10⁸ measurements.
+GATE_SIGMAS = 6.0
+#: What :func:`filter_gate` says of a measurement.
+FUSE, REJECT, RESTART = 0, 1, 2
 
 Array = NDArray[np.float64]
+
+
+@kernel()
+def plausible(dx: float, dy: float, speed: float, elapsed: float, sigma: float) -> bool:
+    """Whether a body no faster than ``speed`` (m/s), measured with noise ``sigma`` (m per axis), can be
+    ``(dx, dy)`` (m) from where it was ``elapsed`` s before: ``|d| ≤ speed·elapsed + GATE_SIGMAS·√2·σ``
+    (plus a millimetre). Not for NaN or an infinite displacement."""
+    reach = speed * elapsed + GATE_SIGMAS * math.sqrt(2.0) * sigma + 1e-3
+    return abs(dx) <= reach and abs(dy) <= reach and dx * dx + dy * dy <= reach * reach  # no overflow
 
 
 class TargetModel(NamedTuple):
@@ -46,14 +70,39 @@ class TargetModel(NamedTuple):
     threshold: float       # manoeuvre threshold of the normalised innovation's mean
     beta: float            # weight of one update in that mean
     motion_sigmas: float   # a body moves when its speed exceeds this many σ of its estimate
+    gate_speed: float = math.inf   # m/s: the fastest the body moves (inf: no outlier gate)
+    stale: float = math.inf        # s: a body unseen this long is re-acquired from its next measurement
 
 
 def target_model(process_noise: float, measurement_noise: float, window: float, threshold: float,
-                 manoeuvre_speed: float, motion_sigmas: float, dt: float) -> TargetModel:
+                 manoeuvre_speed: float, motion_sigmas: float, dt: float, *, gate_speed: float = math.inf,
+                 stale: float = math.inf) -> TargetModel:
     """The filter of a body measured every ``dt`` s with position noise σ ``measurement_noise`` (m); the
-    manoeuvre detector's mean has time constant ``window`` (s)."""
+    manoeuvre detector's mean has time constant ``window`` (s); ``gate_speed`` (m/s) and ``stale`` (s)
+    as in :func:`filter_gate`."""
     return TargetModel(process_noise, max(measurement_noise, 1e-4) ** 2, manoeuvre_speed**2, threshold,
-                       min(1.0, dt / window), motion_sigmas)
+                       min(1.0, dt / window), motion_sigmas, gate_speed, stale)
+
+
+@kernel()
+def filter_gate(x: Array, P: Array, initialised: bool, z0: float, z1: float, age: float, dt: float,
+                model: TargetModel) -> int:
+    """What to do with the finite measurement ``(z0, z1)`` of a body whose filter (already predicted to
+    now) holds ``x``, ``P``, last updated ``age`` s before the previous tick: :data:`FUSE` it (also to start
+    the filter); :data:`REJECT` it as an outlier, farther from the prediction than twice ``gate_speed``
+    over ``age + dt`` allows (:func:`plausible`); or :data:`RESTART` the filter from it, when its state is
+    not finite or an outlier comes once the body is stale (it moved; the estimate did not follow)."""
+    if not initialised:
+        return FUSE
+    for i in range(4):
+        if not math.isfinite(x[i]):
+            return RESTART
+        for j in range(4):
+            if not math.isfinite(P[i, j]):
+                return RESTART
+    if plausible(z0 - x[0], z1 - x[1], 2.0 * model.gate_speed, age + dt, math.sqrt(model.r)):
+        return FUSE
+    return RESTART if age > model.stale else REJECT
 
 
 @kernel()
@@ -130,36 +179,56 @@ def target_moving(x: Array, P: Array, initialised: bool, sigmas: float) -> bool:
 class ObserverModel(NamedTuple):
     """The pose observer's constants (:func:`observer_model`)."""
 
-    gain: float    # fraction of an innovation applied
-    lag: int       # ticks: the latency rounded to whole ticks
+    gain: float                # fraction of an innovation applied
+    lag: int                   # ticks: the latency rounded to whole ticks
+    gate_speed: float = math.inf   # m/s: twice the robots' top speed (inf: no outlier gate)
+    settle: float = 0.0        # s: the time constant, over which the estimate may lag a robot
+    sigma: float = 0.0         # m: the tracker's position noise
+    stale: float = math.inf    # s: a robot unseen this long is re-acquired from its next measurement
 
 
-def observer_model(time_constant: float, dt: float, latency: float) -> ObserverModel:
+def observer_model(time_constant: float, dt: float, latency: float, *, max_speed: float = math.inf,
+                   noise: float = 0.0, stale: float = math.inf) -> ObserverModel:
     """The observer with correction time constant ``time_constant`` (s; 0: measurements replace the
-    estimate) at a control period ``dt`` and tracker ``latency`` (s)."""
+    estimate) at a control period ``dt`` and tracker ``latency`` (s), of robots no faster than
+    ``max_speed`` (m/s) measured with position noise ``noise`` (m), re-acquired after ``stale`` s."""
     return ObserverModel(1.0 if time_constant <= 0 else 1.0 - math.exp(-dt / time_constant),
-                         round(latency / dt))
+                         round(latency / dt), 2.0 * max_speed, time_constant, noise, stale)
 
 
 @kernel(inline=True)
 def observe(estimate: Array, velocity: Array, history: Array, initialised: NDArray[np.bool_], newest: int,
             measured: Array, sent: Array, fresh: NDArray[np.bool_], update: NDArray[np.bool_], limits: Limits,
-            model: ObserverModel, dt: float) -> int:
+            model: ObserverModel, dt: float, age: Array) -> int:
     """One tick of the observer of n robots: predict ``estimate (n, 3)`` with the commands ``sent (n, 3)``
     at the last tick (``velocity (n, 3)``: the velocities it predicts), then fuse the measurements
-    ``measured (n, 3)`` (NaN: lost). ``history (lag + 1, n, 3)`` is the ring of past estimates, newest at
-    ``newest``; a robot's first measurement initialises it. Writes ``fresh (n,)`` (measured this tick)
-    and ``update (n,)`` (measured and corrected) and returns the new ``newest``."""
+    ``measured (n, 3)`` (NaN: lost) of the robots last measured ``age (n,)`` s before the previous tick.
+    ``history (lag + 1, n, 3)`` is the ring of past estimates, newest at ``newest``; a robot's first
+    measurement initialises it, and so does one that follows only outliers for longer than
+    ``model.stale``, or an estimate that is not finite. Writes ``fresh (n,)`` (measured and taken this
+    tick) and ``update (n,)`` (taken and corrected; fresh but not updated: initialised) and returns the new
+    ``newest``."""
     n = estimate.shape[0]
     limit_commands(sent, velocity, limits, dt)
     integrate(estimate, velocity, dt)
     size = history.shape[0]
     newest = (newest + 1) % size
     copy2(history[newest], estimate)
+    past = (newest - model.lag) % size
     any_update = False
     for i in range(n):
         fresh[i] = (math.isfinite(measured[i, 0]) and math.isfinite(measured[i, 1])
                     and math.isfinite(measured[i, 2]))
+        known = initialised[i] and (math.isfinite(estimate[i, 0]) and math.isfinite(estimate[i, 1])
+                                    and math.isfinite(estimate[i, 2]))
+        if fresh[i] and known and not plausible(measured[i, 0] - history[past, i, 0],
+                                                measured[i, 1] - history[past, i, 1], model.gate_speed,
+                                                age[i] + dt + model.settle, model.sigma):
+            if age[i] > model.stale:
+                known = False   # outliers for longer than the stale timeout: the robot moved; re-acquire it
+            else:
+                fresh[i] = False   # an outlier: as if lost
+        initialised[i] = initialised[i] and known
         update[i] = fresh[i] and initialised[i]
         any_update = any_update or update[i]
         if fresh[i] and not initialised[i]:
@@ -170,7 +239,6 @@ def observe(estimate: Array, velocity: Array, history: Array, initialised: NDArr
             initialised[i] = True
     if any_update:
         gain = model.gain
-        past = (newest - model.lag) % size
         for i in range(n):
             i0 = measured[i, 0] - history[past, i, 0] if update[i] else 0.0
             i1 = measured[i, 1] - history[past, i, 1] if update[i] else 0.0
