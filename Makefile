@@ -21,8 +21,8 @@ $(VENV)/.installed-test: $(VENV)/.installed pyproject.toml
 	touch $@
 
 demo: $(VENV)/.installed
-	$(BIN)/clusterspace run escort --out runs/escort
-	$(BIN)/clusterspace run patrol --out runs/patrol
+	$(BIN)/clusterspace run escort --out runs/escort --force
+	$(BIN)/clusterspace run patrol --out runs/patrol --force
 	@echo "Results (metrics.json, trajectory.csv, run.log, run.mcap for Foxglove, paths.png, errors.png) are in runs/escort/ and runs/patrol/"
 
 lint: $(VENV)/.installed-test

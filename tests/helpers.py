@@ -188,6 +188,14 @@ class Watch:
             return [c for (s, c) in self.twists[i] if s >= t]
 
 
+def zenoh_node(endpoint: str) -> Any:
+    """The test's own ROS 2 node (:class:`clusterspace.ros2.node.Node`) on the Zenoh router at
+    ``endpoint``."""
+    from clusterspace.ros2.node import Node, Transport
+
+    return Node("clusterspace_test", Transport(connect=(endpoint,), listen=("tcp/127.0.0.1:0",)))
+
+
 def moving(watch: Watch, robots: range, t: float) -> bool:
     """Every robot in ``robots`` got a non-zero command since ``t`` (monotonic s)."""
     return all(any(np.any(np.abs(c) > 1e-6) for c in watch.since(i, t)) for i in robots)

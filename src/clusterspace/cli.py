@@ -1,7 +1,13 @@
 """The ``clusterspace`` command: argument parsing, files and exit codes.
 
-User errors (bad input, a singular configuration, a bad mission file) are printed as one line on stderr
-and exit with status 2; there is never a traceback for them.
+User errors (bad input, a singular configuration, a bad mission file, a bad flag) are printed as one line
+on stderr and exit with status 2; there is never a traceback for them. A run that stops part-way writes what
+it has and exits with status 1. SIGINT (Ctrl-C) and SIGTERM end a command with its files consistent, one
+line on stderr and the exit status 130 or 143 (128 + the signal's number).
+
+Flags that mirror a mission field (``--duration``, ``--seed``, ``--first-seed``) are checked by that field's
+spec (:mod:`clusterspace.parameters`), the others by specs of their own, so a flag and a mission file
+accept the same values with the same message.
 """
 
 from __future__ import annotations
@@ -10,6 +16,7 @@ import argparse
 import contextlib
 import math
 import os
+import signal
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -19,7 +26,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from clusterspace import __version__
-from clusterspace.errors import USER_ERRORS, OneLineParser, report_user_error
+from clusterspace.errors import (
+    EXIT_FAILED,
+    USER_ERRORS,
+    Interrupted,
+    OneLineParser,
+    flag_type,
+    report_user_error,
+)
+from clusterspace.parameters import Spec, field_spec
+from clusterspace.ros2.commands import PORT, SPEED
 from clusterspace.ros2.commands import add_commands as _add_ros2_commands
 
 if TYPE_CHECKING:
@@ -152,15 +168,40 @@ def _compiling(name: str = "simulation") -> Iterator[None]:
     mark_compiled(name)
 
 
+def _run_duration(mission: Mission, duration: float | None) -> None:
+    """``--duration`` against the mission's rule on the number of control ticks."""
+    from clusterspace.missions.spec import MAX_TICKS
+
+    if duration is not None and mission.ticks(duration) > MAX_TICKS:
+        raise ValueError(f"--duration: expected at most {MAX_TICKS:,} control ticks (at most "
+                         f"{MAX_TICKS / mission.tracker.rate:g} s at the mission's "
+                         f"{mission.tracker.rate:g} Hz), "
+                         f"got {duration:g} s")
+
+
+def _out(args: argparse.Namespace, parent: Path, label: str) -> Path:
+    """``--out`` (claimed when written), or a new folder ``parent/<time>-<label>`` with ``parent/latest``."""
+    from clusterspace.io.runs import new_run_folder
+
+    return Path(args.out) if args.out else new_run_folder(parent, label)
+
+
+def _interrupted_line(what: str, result: SimResult, out: Path, written: Sequence[Path]) -> str:
+    return (f"clusterspace: {what} {result.failure or 'interrupted'}; wrote "
+            f"{', '.join(p.name for p in written) or 'nothing'} to {out}/")
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from clusterspace.io.missions import load_mission
-    from clusterspace.io.runs import write_run
+    from clusterspace.io.reader import read_text
+    from clusterspace.io.runs import RUN_FILES, claim_folder, write_run
     from clusterspace.sim import simulate
 
     mission = load_mission(args.mission)
-    if args.duration is not None and not args.duration > 0:
-        raise ValueError(f"--duration must be positive, got {args.duration}")
-    out = Path(args.out) if args.out else Path("runs") / mission.name
+    _run_duration(mission, args.duration)
+    seed = mission.seed if args.seed is None else args.seed
+    if args.out:   # refuse an earlier run before simulating, not after
+        claim_folder(Path(args.out), RUN_FILES, force=args.force)
     show_progress = sys.stderr.isatty() and not os.environ.get("CI") and not args.live
     with _compiling():
         if args.live:
@@ -168,47 +209,96 @@ def _cmd_run(args: argparse.Namespace) -> int:
         else:
             result = simulate(mission, seed=args.seed, duration=args.duration,
                               progress=_progress_bar(show_progress))
-    text = Path(mission.source).read_text(encoding="utf-8")   # the file load_mission validated
-    written = write_run(result, out, plots=not args.no_plots, animate=args.animate, mission_text=text)
+    text = read_text(Path(mission.source), mission.source, "mission file")   # the file load_mission read
+    out = _out(args, Path("runs") / mission.name, f"seed{seed}")
+    written: list[Path] = []
+    try:
+        written = write_run(result, out, plots=not args.no_plots, animate=args.animate, mission_text=text,
+                            force=args.force,
+                            progress=_writing(show_progress and (args.animate or not args.no_plots)))
+    except KeyboardInterrupt as exc:
+        print(f"clusterspace: interrupted ({Interrupted.name_of(exc)}) while writing the run; "
+              f"{result.failure + '; ' if result.failure else ''}metrics.json and run.log in {out}/ say "
+              "which files were written", file=sys.stderr)
+        return Interrupted.status_of(exc)
     print(_summary(result))
     if result.t.size and result.t[-1] < mission.metrics.transient:
         print(f"note: the run ({result.t[-1]:g} s) ended inside metrics.transient "
               f"({mission.metrics.transient:g} s), so the tracking statistics are empty")
     print(f"wrote {len(written)} files to {out}/: " + ", ".join(p.name for p in written))
+    if result.ended == "interrupted":
+        print(_interrupted_line("run", result, out, written), file=sys.stderr)
+        return 128 + (_SIGNALS.last or signal.SIGINT)
     if result.failure:
         print(f"clusterspace: error: run failed: {result.failure} (partial results in {out}/)",
               file=sys.stderr)
-        return 1
+        return EXIT_FAILED
     return 0
 
 
-def _parse_vary(items: Sequence[str]) -> dict[str, list[float]]:
-    """``["tracker.latency=0,0.1,0.2", ...]`` -> ``{"tracker.latency": [0.0, 0.1, 0.2], ...}``."""
+def _writing(enabled: bool) -> Callable[[str], None] | None:
+    """Say on stderr which file is being written (only on a terminal): figures and animations take
+    seconds after the simulation's progress bar reaches 100 %."""
+    if not enabled:
+        return None
+
+    def say(name: str) -> None:
+        sys.stderr.write(f"\rwriting {name} ...{' ' * 20}")
+        sys.stderr.flush()
+
+    return say
+
+
+def _parse_vary(items: Sequence[str], mission: Mission) -> dict[str, list[float]]:
+    """``["tracker.latency=0,0.1,0.2", ...]`` -> ``{"tracker.latency": [0.0, 0.1, 0.2], ...}``, each value
+    checked against the mission (the field's spec and the mission's rules), errors naming ``--vary``."""
+    from clusterspace.sim.batch import INITIAL_JITTER, INITIAL_JITTER_SPEC, apply_parameters
+
     vary: dict[str, list[float]] = {}
     for item in items:
         key, sep, values = item.partition("=")
-        if not sep or not key.strip() or not values.strip():
+        key = key.strip()
+        if not sep or not key or not values.strip():
             raise ValueError(f"--vary expects KEY=V1,V2,... (e.g. tracker.latency=0,0.1), got {item!r}")
-        try:
-            vary[key.strip()] = [float(v) for v in values.split(",") if v.strip()]
-        except ValueError:
-            raise ValueError(f"--vary {key.strip()}: values must be numbers, got {values!r}") from None
+        numbers = []
+        for text in (v.strip() for v in values.split(",")):
+            if not text:
+                continue
+            try:
+                value = float(text)
+            except ValueError:
+                raise ValueError(f"--vary {key}: expected numbers, got {text!r}") from None
+            try:
+                if key == INITIAL_JITTER:
+                    if INITIAL_JITTER_SPEC.problem(value) is not None:
+                        raise ValueError(f"expected {INITIAL_JITTER_SPEC.expected}, got {value:g}")
+                else:
+                    apply_parameters(mission, {key: value})
+            except (ValueError, KeyError) as exc:
+                message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
+                raise ValueError(f"--vary {key}={text}: {message}") from None
+            numbers.append(value)
+        vary[key] = numbers
     return vary
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
     from clusterspace.io.missions import load_mission
-    from clusterspace.io.runs import write_batch
-    from clusterspace.sim.batch import simulate_batch
+    from clusterspace.io.runs import BATCH_FILES, claim_folder, write_batch
+    from clusterspace.sim.batch import MAX_EPISODES, simulate_batch
 
     mission = load_mission(args.mission)
-    if args.seeds < 1:
-        raise ValueError(f"--seeds must be at least 1, got {args.seeds}")
-    if args.duration is not None and not args.duration > 0:
-        raise ValueError(f"--duration must be positive, got {args.duration}")
-    vary = _parse_vary(args.vary or [])
+    _run_duration(mission, args.duration)
+    last = args.first_seed + args.seeds - 1
+    if field_spec(type(mission), "seed").problem(last) is not None:
+        raise ValueError(f"--first-seed + --seeds - 1: expected a seed, at most {2**63 - 1}, got {last}")
+    vary = _parse_vary(args.vary or [], mission)
+    episodes = args.seeds * math.prod(len(v) for v in vary.values())
+    if episodes > MAX_EPISODES:
+        raise ValueError(f"--seeds × --vary: expected at most {MAX_EPISODES:,} episodes, got {episodes:,}")
     seeds = range(args.first_seed, args.first_seed + args.seeds)
-    out = Path(args.out) if args.out else Path("runs") / f"{mission.name}-batch"
+    if args.out:
+        claim_folder(Path(args.out), BATCH_FILES, force=args.force)
     show_progress = sys.stderr.isatty() and not os.environ.get("CI")
     client = None
     executor = None
@@ -228,7 +318,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         if client is not None:
             client.close()
     elapsed = time.perf_counter() - start
-    written = write_batch(batch, out)
+    out = _out(args, Path("runs") / f"{mission.name}-batch", f"seeds{args.first_seed}-{last}")
+    written = write_batch(batch, out, force=args.force)
     summary = batch.summary()
     print(f"batch {mission.name}: {summary['episodes']} episodes in {elapsed:.1f} s, "
           f"{summary['failures']} failed")
@@ -238,7 +329,11 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         if s:
             print(f"  {name:<32}" + "".join(f"{s[k]:>10.4f}" for k in ("mean", "std", "p5", "p50", "p95")))
     print(f"wrote {', '.join(p.name for p in written)} to {out}/")
-    return 1 if summary["failures"] else 0
+    if batch.interrupted:
+        print(f"clusterspace: batch {batch.interrupted}; wrote the {summary['episodes']} episodes that "
+              f"completed to {out}/", file=sys.stderr)
+        return 128 + (_SIGNALS.last or signal.SIGINT)
+    return EXIT_FAILED if summary["failures"] else 0
 
 
 _BATCH_SUMMARY = ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "orientation_rmse",
@@ -252,8 +347,6 @@ def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
     from clusterspace.io.mcap import LiveView, RunRecorder
     from clusterspace.sim import simulate
 
-    if not args.speed > 0:
-        raise ValueError(f"--speed must be positive, got {args.speed}")
     view = LiveView(port=args.port)
     try:
         print(f"live view: connect Foxglove to ws://127.0.0.1:{view.port} (Ctrl-C ends the run)", flush=True)
@@ -272,18 +365,30 @@ def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from clusterspace.io.mcap import read_mcap
+    from clusterspace.io.mcap import TRUNCATED, read_mcap
+    from clusterspace.io.reader import file_kind
     from clusterspace.io.runs import write_run
 
     path = Path(args.log)
-    if not path.is_file():
-        raise ValueError(f"{path}: no such run log")
+    kind = file_kind(path)
+    if kind != "a file":
+        raise ValueError(f"{path}: no such run log" if kind is None
+                         else f"{path}: expected a run log, got {kind}")
     result, text = read_mcap(path)
+    truncated = (result.failure or "").startswith(TRUNCATED)
+    # Into the log's own folder, replay re-creates that run's files from its own complete log; anything
+    # else replaces no run without --force.
+    if args.out is None and truncated and not args.force:
+        raise ValueError(f"{path}: {result.failure}; give --out DIR to replay what it has (--force to "
+                         "replace the files of the run beside it)")
     out = Path(args.out) if args.out else path.parent
     written = write_run(result, out, plots=not args.no_plots, mission_text=text, mcap=False,
-                        trajectory=args.trajectory)
+                        trajectory=args.trajectory, force=args.force or args.out is None)
     print(_summary(result))
     print(f"re-created {', '.join(p.name for p in written)} in {out}/ from {path}")
+    if result.failure:
+        print(f"clusterspace: error: {path}: {result.failure}", file=sys.stderr)
+        return EXIT_FAILED
     return 0
 
 
@@ -307,6 +412,27 @@ def _cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
+def _mission_spec(name: str) -> Spec:
+    from clusterspace.missions import Mission
+
+    return field_spec(Mission, name)
+
+
+def _robots_spec() -> Spec:
+    from clusterspace.io.missions import ROBOTS
+
+    return ROBOTS
+
+
+#: The flags that mirror a mission field take its spec; the others have their own.
+_SEED = _mission_spec("seed")
+_DURATION = _mission_spec("duration")
+_SEEDS = Spec("integer", "episodes per parameter point", sign="positive", high=1_000_000,
+              why="the table of a batch's metrics is kept in memory")
+_CHUNK = Spec("integer", "episodes per task", sign="positive", high=100_000, why="a chunk is one batched "
+              "simulation in memory")
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="clusterspace",
                      description="Cluster space control for teams of mobile robots.")
@@ -327,7 +453,8 @@ def _build_parser() -> argparse.ArgumentParser:
     kin.add_argument("--cluster-name", default="triangle", metavar="NAME",
                      help="cluster definition: pair, triangle (default), triangle_leader, square, polygon "
                           "(with --robots) or a registered user cluster")
-    kin.add_argument("--robots", type=int, metavar="N", help="number of robots, for sized clusters (polygon)")
+    kin.add_argument("--robots", type=flag_type(_robots_spec()), metavar="N",
+                     help="number of robots, for sized clusters (polygon)")
     kin.set_defaults(func=_cmd_kinematics)
 
     run = sub.add_parser(
@@ -337,16 +464,22 @@ def _build_parser() -> argparse.ArgumentParser:
                     "errors.png to the output directory. A run that fails part-way still writes what it "
                     "has, and exits 1.")
     run.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
-    run.add_argument("--out", metavar="DIR", help="output directory (default: runs/<mission name>/)")
-    run.add_argument("--seed", type=int, help="random seed (default: the mission file's)")
-    run.add_argument("--duration", type=float, metavar="S", help="simulated time in s (default: the file's)")
+    run.add_argument("--out", metavar="DIR",
+                     help="output directory; it must not hold a run yet (see --force). Default: a new folder "
+                          "runs/<mission name>/<date>-<time>-seed<N>/ for every run, with "
+                          "runs/<mission name>/latest pointing at the newest")
+    run.add_argument("--force", action="store_true", help="replace the run already in --out")
+    run.add_argument("--seed", type=flag_type(_SEED), help="random seed (default: the mission file's)")
+    run.add_argument("--duration", type=flag_type(_DURATION), metavar="S",
+                     help="simulated time in s (default: the file's)")
     run.add_argument("--no-plots", action="store_true", help="skip paths.png and errors.png")
     run.add_argument("--animate", action="store_true", help="also write animation.gif")
     run.add_argument("--live", action="store_true",
                      help="simulate in real time and serve the run on a Foxglove WebSocket "
                           "(ws://127.0.0.1:PORT) as it happens")
-    run.add_argument("--port", type=int, default=8765, help="port of the live view (default 8765)")
-    run.add_argument("--speed", type=float, default=1.0,
+    run.add_argument("--port", type=flag_type(PORT), default=8765,
+                     help="port of the live view (default 8765; 0: any free port)")
+    run.add_argument("--speed", type=flag_type(SPEED), default=1.0,
                      help="with --live, times real time (default 1)")
     run.set_defaults(func=_cmd_run)
 
@@ -355,7 +488,10 @@ def _build_parser() -> argparse.ArgumentParser:
         description="Read a run.mcap written by `clusterspace run` and write metrics.json, run.log and the "
                     "figures again (recomputed from the logged arrays).")
     rep.add_argument("log", metavar="RUN.mcap", help="the run log")
-    rep.add_argument("--out", metavar="DIR", help="output directory (default: the log's directory)")
+    rep.add_argument("--out", metavar="DIR",
+                     help="output directory; it must not hold a run yet (see --force). Default: the log's "
+                          "directory, whose files replay re-creates from a complete log")
+    rep.add_argument("--force", action="store_true", help="replace the run already in --out")
     rep.add_argument("--no-plots", action="store_true", help="skip paths.png and errors.png")
     rep.add_argument("--trajectory", action="store_true", help="also write trajectory.csv")
     rep.set_defaults(func=_cmd_replay)
@@ -367,17 +503,23 @@ def _build_parser() -> argparse.ArgumentParser:
                     "(with pyarrow installed), summary.json and summary.txt. Exits 1 if any episode "
                     "failed.")
     bat.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
-    bat.add_argument("--seeds", type=int, required=True, metavar="N", help="episodes per parameter point")
-    bat.add_argument("--first-seed", type=int, default=0, metavar="S",
+    bat.add_argument("--seeds", type=flag_type(_SEEDS), required=True, metavar="N",
+                     help="episodes per parameter point")
+    bat.add_argument("--first-seed", type=flag_type(_SEED), default=0, metavar="S",
                      help="seeds are S .. S+N-1 (default 0)")
     bat.add_argument("--vary", action="append", metavar="KEY=V1,V2,...",
                      help="vary a numeric mission field (dotted, e.g. tracker.latency=0,0.2 or "
                           "control.position.kp=0.5,1) or initial_jitter (m); repeat for a grid")
-    bat.add_argument("--duration", type=float, metavar="S", help="simulated time per episode (s)")
-    bat.add_argument("--out", metavar="DIR", help="output directory (default: runs/<mission name>-batch/)")
+    bat.add_argument("--duration", type=flag_type(_DURATION), metavar="S",
+                     help="simulated time per episode (s)")
+    bat.add_argument("--out", metavar="DIR",
+                     help="output directory; it must not hold a batch yet (see --force). Default: a new "
+                          "folder "
+                          "runs/<mission name>-batch/<date>-<time>-seeds<S>-<E>/, with latest beside it")
+    bat.add_argument("--force", action="store_true", help="replace the batch already in --out")
     bat.add_argument("--scheduler", metavar="ADDRESS",
                      help="run the chunks on a Dask cluster (e.g. tcp://127.0.0.1:8786)")
-    bat.add_argument("--chunk-size", type=int, default=100, metavar="N",
+    bat.add_argument("--chunk-size", type=flag_type(_CHUNK), default=100, metavar="N",
                      help="episodes per task (default 100)")
     bat.set_defaults(func=_cmd_batch)
 
@@ -393,15 +535,49 @@ def _build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Signals:
+    """SIGINT and SIGTERM raise :class:`~clusterspace.errors.Interrupted` while a command runs; ``last``
+    is the number of the last one received."""
+
+    def __init__(self) -> None:
+        self.last: int | None = None
+
+    def handle(self, signum: int, frame: object) -> None:
+        self.last = signum
+        raise Interrupted(signum)
+
+    @contextlib.contextmanager
+    def installed(self) -> Iterator[None]:
+        import threading
+
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        self.last = None
+        previous = {s: signal.signal(s, self.handle) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+
+
+_SIGNALS = _Signals()
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     parser = _build_parser()
-    args = parser.parse_args(argv)
     try:
-        status: int = args.func(args)
+        with _SIGNALS.installed():
+            args = parser.parse_args(argv)
+            status: int = args.func(args)
     except BrokenPipeError:  # the reader went away (`clusterspace ... | head`): not an error
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
+    except KeyboardInterrupt as exc:
+        print(f"clusterspace: interrupted ({Interrupted.name_of(exc)})", file=sys.stderr)
+        return Interrupted.status_of(exc)
     except USER_ERRORS as exc:
         return report_user_error(exc)
     return status

@@ -7,13 +7,42 @@ message that says what was expected, and is printed by the CLI as one line with 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
 
-__all__ = ["EXIT_USAGE", "USER_ERRORS", "ClusterspaceError", "InverseKinematicsError", "MissionError",
-           "OneLineParser", "SingularConfigurationError", "report_user_error"]
+if TYPE_CHECKING:
+    from clusterspace.parameters import Spec
+
+__all__ = ["EXIT_FAILED", "EXIT_USAGE", "USER_ERRORS", "ClusterspaceError", "Interrupted",
+           "InverseKinematicsError", "MissionError", "OneLineParser", "OutputError",
+           "SingularConfigurationError", "flag_type", "report_user_error"]
 
 #: The exit status of a usage error (argparse's own), for bad arguments and bad input alike.
 EXIT_USAGE = 2
+#: The exit status of a run that stopped part-way (what it has is written).
+EXIT_FAILED = 1
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGINT or SIGTERM while a command runs (the ``clusterspace`` command raises it from its signal
+    handlers): what was interrupted writes what it has and the command exits with ``128 + signum``
+    (130 for Ctrl-C, 143 for SIGTERM). A plain ``KeyboardInterrupt`` counts as SIGINT."""
+
+    def __init__(self, signum: int = signal.SIGINT) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = int(signum)
+
+    @staticmethod
+    def name_of(exc: BaseException) -> str:
+        """``"SIGINT"`` or ``"SIGTERM"``: the signal behind an interruption."""
+        return signal.Signals(getattr(exc, "signum", signal.SIGINT)).name
+
+    @staticmethod
+    def status_of(exc: BaseException) -> int:
+        """The exit status of an interruption: 128 + the signal number."""
+        return 128 + int(getattr(exc, "signum", signal.SIGINT))
 
 
 class ClusterspaceError(Exception):
@@ -43,6 +72,11 @@ class InverseKinematicsError(ClusterspaceError, ValueError):
     """
 
 
+class OutputError(ClusterspaceError, OSError):
+    """An output that cannot be written: a folder that already holds a run (without ``--force``), a path
+    that is not a folder, a file that cannot be created. The message names the path."""
+
+
 #: What a command reports as the user's error (one line, exit status 2) rather than as a crash.
 USER_ERRORS: tuple[type[Exception], ...] = (ClusterspaceError, ValueError, KeyError, OSError)
 
@@ -59,3 +93,18 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
+
+
+def flag_type(spec: Spec) -> Callable[[str], Any]:
+    """An argparse ``type=`` that converts a flag's text by ``spec`` (the spec of the mission field it
+    mirrors, or one of its own): a bad value is argparse's one-line usage error, exit status 2."""
+    from clusterspace.parameters import parse_text
+
+    def convert(text: str) -> Any:
+        try:
+            return parse_text(spec, text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    convert.__name__ = spec.kind   # argparse names the type in some messages
+    return convert

@@ -15,7 +15,10 @@ from numpy.typing import NDArray
 from clusterspace.clusters import ClusterDefinition
 from clusterspace.missions import Mission
 
-__all__ = ["SimResult"]
+__all__ = ["ENDINGS", "SimResult"]
+
+#: How a run ends: it ran to its duration, it stopped on an error, or SIGINT/SIGTERM stopped it.
+ENDINGS = ("completed", "failed", "interrupted")
 
 Array = NDArray[np.float64]
 
@@ -43,6 +46,7 @@ class SimResult:
     stalled: NDArray[np.bool_]   # (T, n) robots held in a local minimum of the avoidance field
     metrics: dict[str, Any]
     failure: str | None = None   # why the run stopped early, if it did
+    ended: str = "completed"     # how it ended: one of ENDINGS
 
     @property
     def n_robots(self) -> int:

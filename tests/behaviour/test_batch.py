@@ -148,9 +148,15 @@ def test_batch_command_writes_the_table_and_summary(tmp_path: Path,
 
 
 @pytest.mark.parametrize(("argv", "message"), [
-    (["batch", "escort", "--seeds", "0"], "--seeds must be at least 1"),
+    (["batch", "escort", "--seeds", "2", "--first-seed", "9223372036854775807"], "--first-seed + --seeds"),
     (["batch", "escort", "--seeds", "2", "--vary", "tracker.latency"], "KEY=V1,V2"),
-    (["batch", "escort", "--seeds", "2", "--vary", "tracker.latency=a,b"], "must be numbers"),
+    (["batch", "escort", "--seeds", "2", "--vary", "tracker.latency=a,b"], "expected numbers"),
+    (["batch", "escort", "--seeds", "1", "--vary", "tracker.rate=1e308"],
+     "--vary tracker.rate=1e308: rate: expected a positive number (Hz), at least 0.1 and at most 1000"),
+    (["batch", "escort", "--seeds", "1", "--vary", "physics_rate=1"],
+     "--vary physics_rate=1: physics_rate: expected at least the tracker rate"),
+    (["batch", "escort", "--seeds", "1", "--vary", "initial_jitter=nan"],
+     "--vary initial_jitter=nan: expected a non-negative number (m)"),
     (["batch", "escort", "--seeds", "2", "--vary", "tracker.rat=1"], "no field 'rat'"),
 ])
 def test_batch_command_errors_are_one_line(argv: list[str], message: str,

@@ -219,7 +219,8 @@ def test_a_run_interrupted_part_way_keeps_what_it_has() -> None:
             raise KeyboardInterrupt
 
     res = simulate(load_mission("escort"), observer=interrupt)
-    assert res.failure == "interrupted at t = 5.00 s"
+    assert res.failure == "interrupted (SIGINT) at t = 5.00 s"
+    assert res.ended == "interrupted"
     assert len(res.t) == 50
     assert res.metrics["failure"] == res.failure
     assert res.metrics["ticks"] == 50

@@ -42,10 +42,38 @@ def test_run_without_plots_and_with_animation(tmp_path: Path) -> None:
     assert (tmp_path / "b" / "animation.gif").stat().st_size > 0
 
 
-def test_run_defaults_to_runs_directory(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_every_run_gets_its_own_folder_and_latest_points_at_the_newest(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
     assert main(["run", "move", "--duration", "2", "--no-plots"]) == 0
-    assert (tmp_path / "runs" / "move" / "metrics.json").exists()
+    assert main(["run", "move", "--duration", "2", "--no-plots", "--seed", "3"]) == 0
+    runs = sorted(p for p in (tmp_path / "runs" / "move").iterdir() if not p.is_symlink())
+    assert len(runs) == 2                                    # nothing replaced
+    assert runs[0].name.endswith("-seed1")
+    assert runs[1].name.endswith("-seed3")
+    assert all((run / "metrics.json").exists() for run in runs)
+    latest = tmp_path / "runs" / "move" / "latest"
+    assert latest.resolve() == runs[1].resolve()
+    assert json.loads((latest / "metrics.json").read_text())["seed"] == 3
+
+
+def test_an_explicit_out_holding_a_run_is_refused_without_force(tmp_path: Path,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "run"
+    assert main(["run", "move", "--duration", "2", "--no-plots", "--out", str(out)]) == 0
+    before = (out / "metrics.json").read_bytes()
+    capsys.readouterr()
+    assert main(["run", "move", "--duration", "3", "--no-plots", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "already holds a run" in err
+    assert "--force" in err
+    assert (out / "metrics.json").read_bytes() == before     # untouched
+    (out / "animation.gif").write_bytes(b"an older run's")
+    assert main(["run", "move", "--duration", "3", "--no-plots", "--out", str(out), "--force"]) == 0
+    assert json.loads((out / "metrics.json").read_text())["duration"] == pytest.approx(3.0)
+    assert not (out / "animation.gif").exists()              # the folder holds one run, not two mixed
+    assert not [p for p in out.iterdir() if p.name.startswith(".")]   # no staging left behind
 
 
 @pytest.mark.parametrize(("text", "message"), [
@@ -68,11 +96,14 @@ def test_bad_mission_file_is_one_line_exit_2(tmp_path: Path, capsys: pytest.Capt
 def test_missing_file_and_bad_duration_exit_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", str(tmp_path / "nope.yaml")]) == 2
     assert "does not exist" in capsys.readouterr().err
-    assert main(["run", "escort", "--duration", "0", "--out", str(tmp_path)]) == 2
-    assert "--duration" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as info:    # a bad flag is argparse's usage error
+        main(["run", "escort", "--duration", "0", "--out", str(tmp_path)])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert "argument --duration: expected a positive number (s), at most 86400, got '0'" in err
 
 
-def test_an_interrupted_run_writes_partial_results_and_exits_1(
+def test_an_interrupted_run_writes_partial_results_and_exits_130(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     from clusterspace.sim import run
 
@@ -87,11 +118,16 @@ def test_an_interrupted_run_writes_partial_results_and_exits_1(
     draw_noise = run.draw_noise
     monkeypatch.setattr(run, "draw_noise", interrupt_the_second_block)
     out = tmp_path / "partial"
-    assert main(["run", "escort", "--out", str(out)]) == 1
-    assert "run failed" in capsys.readouterr().err
+    assert main(["run", "escort", "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "interrupted (SIGINT) at t = 25.60 s" in err
     metrics = json.loads((out / "metrics.json").read_text())
-    assert metrics["failure"] == "interrupted at t = 25.60 s"
-    assert "FAILED" in (out / "run.log").read_text()
+    assert metrics["failure"] == "interrupted (SIGINT) at t = 25.60 s"
+    assert metrics["end"]["state"] == "interrupted"
+    assert metrics["end"]["t"] == pytest.approx(25.5)
+    assert set(metrics["end"]["files"]) == {p.name for p in out.iterdir()}
+    assert "INTERRUPTED" in (out / "run.log").read_text()
     assert len((out / "trajectory.csv").read_text().splitlines()) == 1 + 256
 
 

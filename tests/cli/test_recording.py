@@ -107,6 +107,7 @@ def test_replay_command(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     original = json.loads((run / "metrics.json").read_text())
     assert main(["replay", str(run / "run.mcap"), "--out", str(tmp_path / "again")]) == 0
     again = json.loads((tmp_path / "again" / "metrics.json").read_text())
+    assert again.pop("end")["state"] == original.pop("end")["state"] == "completed"   # files differ
     assert again == original
     assert (tmp_path / "again" / "paths.png").stat().st_size > 0
     bogus = tmp_path / "bogus.mcap"

@@ -67,7 +67,15 @@ watchdog: {pose_timeout: 0.3, max_lag: 0.05}
     ("robots: [{pose_type: odom}, {}, {}]", "b.yaml: robots[0].pose_type: expected one of odometry, "
                                             "pose_stamped, got 'odom' (did you mean 'odometry'?)"),
     ("robots: [{pose_topic: /a b}, {}, {}]", "b.yaml: robots[0].pose_topic: expected a ROS topic name"),
-    ("watchdog: {pose_timeout: 0}", "b.yaml: watchdog.pose_timeout: expected a positive number (s), got 0"),
+    ("watchdog: {pose_timeout: 0}", "b.yaml: watchdog.pose_timeout: expected a positive number (s), at least "
+                                    "0.001 and at most 3600, got 0"),
+    ("zenoh: {connect: [garbage]}",
+     "b.yaml: zenoh.connect[0]: expected a Zenoh endpoint <protocol>/<address>"),
+    ("gates: {workspace: [[0, 0], [1, 1]]}", "b.yaml: gates.workspace: expected a workspace that holds the "
+                                             "mission's poses, target and obstacles"),
+    ("gates: {workspace: [[1, 0], [0, 1]]}", "b.yaml: gates.workspace: expected [[x_min, y_min], [x_max, "
+                                             "y_max]]"),
+    ("gates: {max_clock_offset: -1}", "b.yaml: gates.max_clock_offset: expected a non-negative number (s)"),
     ("ros: {domain_id: 300}", "b.yaml: ros.domain_id: expected a ROS domain id 0..232, got 300"),
     ("zenoh: {mode: router}", "b.yaml: zenoh.mode: expected one of peer, client, got 'router'"),
     ("zenoh: {connect: [7447]}", "b.yaml: zenoh.connect[0]: expected an endpoint like tcp/localhost:7447"),

@@ -10,10 +10,7 @@ from __future__ import annotations
 import csv
 import json
 import signal
-import socket
-import subprocess
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -22,66 +19,14 @@ import pytest
 zenoh = pytest.importorskip("zenoh")
 pytest.importorskip("rosbags")
 
-from clusterspace.ros2.node import Node, Transport  # noqa: E402
 from clusterspace.ros2.wire import Attachment, encode_attachment, topic_keyexpr  # noqa: E402
-from helpers import LIVE_MISSION as MISSION  # noqa: E402
 from helpers import Processes, Watch, moving, until  # noqa: E402
+from helpers import zenoh_node as _test_node  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
 TIMEOUT = 0.5        # s, the bridge's watchdog.pose_timeout (its default)
 SLACK = 0.6          # s, scheduling and transport allowance on top of it
-
-def _free_port() -> int:
-    try:
-        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-            s.bind(("127.0.0.1", 0))
-            return int(s.getsockname()[1])
-    except OSError as exc:
-        pytest.skip(f"cannot open a TCP listener on 127.0.0.1: {exc}")
-
-
-def _wait_for_port(port: int, process: subprocess.Popen[str], timeout: float = 10.0) -> None:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if process.poll() is not None:
-            pytest.skip(f"the Zenoh router could not start on 127.0.0.1:{port}: {process.communicate()[1]}")
-        try:
-            with socket.create_connection(("127.0.0.1", port), timeout=0.2):
-                return
-        except OSError:
-            time.sleep(0.05)
-    pytest.skip(f"the Zenoh router did not listen on 127.0.0.1:{port} within {timeout} s")
-
-
-@pytest.fixture
-def procs() -> Iterator[Processes]:
-    group = Processes()
-    try:
-        yield group
-    finally:
-        group.close()
-
-
-@pytest.fixture
-def router(procs: Processes, tmp_path: Path) -> str:
-    port = _free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
-    p = procs.start("-m", "clusterspace", "router", "--listen", endpoint, cwd=tmp_path)
-    _wait_for_port(port, p)
-    return endpoint
-
-
-@pytest.fixture
-def mission(tmp_path: Path) -> Path:
-    path = tmp_path / "live.yaml"
-    path.write_text(MISSION)
-    return path
-
-
-def _test_node(endpoint: str) -> Node:
-    return Node("clusterspace_test", Transport(connect=(endpoint,), listen=("tcp/127.0.0.1:0",)))
-
 
 def test_mission_end_to_end(router: str, mission: Path, procs: Processes, tmp_path: Path) -> None:
     """The escort runs live: the centroid tracks the target, the graph shows the bridge's entities,

@@ -14,13 +14,19 @@ Every run writes ``run.mcap`` beside ``metrics.json``. Channels (``log_time`` is
 
 The file's metadata record ``clusterspace`` holds the version, the mission exactly as run
 (:func:`clusterspace.io.missions.dump_mission`), the text of the mission file it came from, its source and
-seed, so :func:`read_mcap` can rebuild the :class:`~clusterspace.result.SimResult` and its metrics.
+seed, so :func:`read_mcap` can rebuild the :class:`~clusterspace.result.SimResult` and its metrics. A last
+metadata record ``clusterspace.end``, written when the log is closed, says how the run ended (``state``:
+completed, failed, interrupted; ``ticks``; ``t``; ``reason``): a log without it, or with fewer ticks than
+it says, is truncated, and :func:`read_mcap` says so. The file is written under the name ``<name>.part``
+and takes its name when it is closed.
 """
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -35,7 +41,12 @@ from clusterspace.missions import Mission
 from clusterspace.result import SimResult
 from clusterspace.status import STATUS_NAMES
 
-__all__ = ["TICK_SCHEMA", "LiveView", "RunRecorder", "read_mcap", "write_mcap"]
+__all__ = ["END_RECORD", "TICK_SCHEMA", "TRUNCATED", "LiveView", "RunRecorder", "read_mcap", "write_mcap"]
+
+#: The name of the metadata record that closes a complete log.
+END_RECORD = "clusterspace.end"
+#: How the failure of a replayed truncated log begins.
+TRUNCATED = "the log is truncated"
 
 Array = NDArray[np.float64]
 
@@ -78,7 +89,8 @@ def _list(values: Array) -> list[float | None]:
 class RunRecorder:
     """Logs a run tick by tick to an MCAP file and/or a live Foxglove server (a context manager).
 
-    ``mcap_path`` None: no file; ``live``: a :class:`LiveView` to publish to as well.
+    ``mcap_path`` None: no file (written as ``<mcap_path>.part`` until :meth:`close`); ``live``: a
+    :class:`LiveView` to publish to as well.
     """
 
     def __init__(self, mission: Mission, definition: ClusterDefinition, *, mcap_path: Path | None = None,
@@ -89,10 +101,12 @@ class RunRecorder:
         self.mission, self.definition = mission, definition
         self.context = live.context if live is not None else foxglove.Context()
         self.writer = None
+        self.path = mcap_path
+        self.ticks, self.t = 0, 0.0
         if mcap_path is not None:
             from clusterspace.io.missions import dump_mission
 
-            self.writer = foxglove.open_mcap(str(mcap_path), allow_overwrite=True, context=self.context)
+            self.writer = foxglove.open_mcap(str(self._partial), allow_overwrite=True, context=self.context)
             self.writer.write_metadata("clusterspace", {
                 "version": __version__, "mission": mission.name, "source": mission.source,
                 "seed": str(mission.seed), "mission_yaml": dump_mission(mission),
@@ -110,14 +124,27 @@ class RunRecorder:
     def __enter__(self) -> RunRecorder:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, kind: type[BaseException] | None, *exc: object) -> None:
+        if kind is None:
+            self.close()
+        else:
+            self.close("interrupted" if issubclass(kind, KeyboardInterrupt) else "failed", f"{kind.__name__}")
 
-    def close(self) -> None:
-        """Finish the MCAP file (the live view stays up until it is stopped)."""
-        if self.writer is not None:
-            self.writer.close()
-            self.writer = None
+    @property
+    def _partial(self) -> Path:
+        assert self.path is not None
+        return self.path.with_name(self.path.name + ".part")
+
+    def close(self, state: str = "completed", reason: str | None = None) -> None:
+        """Finish the MCAP file with its end record (``state``: how the run ended, ``reason``) and give it
+        its name (the live view stays up until it is stopped). Idempotent."""
+        if self.writer is None:
+            return
+        writer, self.writer = self.writer, None
+        writer.write_metadata(END_RECORD, {"state": state, "ticks": str(self.ticks), "t": repr(self.t),
+                                           "reason": reason or ""})
+        writer.close()
+        os.replace(self._partial, self.path)  # type: ignore[arg-type]
 
     # -- messages ----------------------------------------------------------------------------------
     @staticmethod
@@ -206,6 +233,7 @@ class RunRecorder:
         """Log one tick (arrays of one episode, shapes as in :class:`SimResult`)."""
         from foxglove.messages import PoseInFrame, PosesInFrame
 
+        self.ticks, self.t = self.ticks + 1, float(t)
         ns = round(t * 1e9)
         stamp = self._stamp(t)
         poses = np.asarray(robots, dtype=float).reshape(-1, 3)
@@ -257,7 +285,73 @@ def write_mcap(result: SimResult, path: Path, mission_text: str | None = None) -
     with RunRecorder(result.mission, result.definition, mcap_path=path, mission_text=mission_text) as rec:
         for i in range(len(result.t)):
             rec.log(i, result)
+        rec.close(result.ended, result.failure)
     return path
+
+
+#: Magnitude of a logged number at most (positions are within 1e7 m): larger is a corrupt log.
+_LOGGED_MAX = 1e15
+
+
+def _logged_number(v: object) -> bool:
+    return v is None or (isinstance(v, int | float) and not isinstance(v, bool) and abs(v) <= _LOGGED_MAX)
+
+
+def _tick_problem(tick: object, sizes: dict[str, int], n: int) -> str | None:
+    """What is wrong with a decoded ``/clusterspace/tick`` message (``sizes``: of its arrays; ``n``
+    robots), or None."""
+    if not isinstance(tick, dict):
+        return "expected a JSON object"
+    t = tick.get("t")
+    if isinstance(t, bool) or not isinstance(t, int | float) or not (0 <= t <= 1e7):
+        return f"expected a time t (s), got {t!r:.40}"
+    if tick.get("status") not in STATUS_NAMES:
+        return f"expected a status ({', '.join(STATUS_NAMES)}), got {tick.get('status')!r:.40}"
+    for name, size in sizes.items():
+        values = tick.get(name)
+        if values is None and name not in TICK_SCHEMA["required"]:
+            continue
+        if not isinstance(values, list) or len(values) != size or not all(map(_logged_number, values)):
+            return f"{name}: expected {size} numbers (or null) of magnitude at most {_LOGGED_MAX:g}"
+    condition = tick.get("condition")
+    if condition is not None and (isinstance(condition, bool) or not isinstance(condition, int | float)):
+        return f"condition: expected a number or null, got {condition!r:.40}"
+    stalled = tick.get("stalled", [False] * n)
+    if not isinstance(stalled, list) or len(stalled) != n or not all(isinstance(v, bool) for v in stalled):
+        return f"stalled: expected {n} booleans"
+    return None
+
+
+def _records(path: Path) -> tuple[dict[str, str], dict[str, str], list[tuple[int, bytes]], str | None]:
+    """The ``clusterspace`` and end metadata, the tick messages (log time, JSON bytes) and, if the file
+    stops early or breaks off, what went wrong; reading as far as it can (no index needed)."""
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Message, Metadata
+    from mcap.stream_reader import StreamReader
+
+    meta: dict[str, str] = {}
+    end: dict[str, str] = {}
+    ticks: list[tuple[int, bytes]] = []
+    channel: int | None = None
+    problem = None
+    size = path.stat().st_size
+    with path.open("rb") as fh:
+        try:
+            for record in StreamReader(fh, record_size_limit=max(size, 1)).records:
+                if isinstance(record, Metadata):
+                    if record.name == "clusterspace":
+                        meta = dict(record.metadata)
+                    elif record.name == END_RECORD:
+                        end = dict(record.metadata)
+                elif isinstance(record, Channel) and record.topic == "/clusterspace/tick":
+                    channel = record.id
+                elif isinstance(record, Message) and record.channel_id == channel:
+                    ticks.append((record.log_time, bytes(record.data)))
+        except (McapError, OSError, ValueError, EOFError, KeyError, IndexError, OverflowError, MemoryError,
+                RuntimeError) as exc:   # the mcap and zstd readers raise all of these on bad bytes
+            detail = " ".join(str(exc).split())[:200]
+            problem = f"{type(exc).__name__}: {detail}" if detail else type(exc).__name__
+    return meta, end, ticks, problem
 
 
 def _array(values: Sequence[float | None]) -> Array:
@@ -266,34 +360,54 @@ def _array(values: Sequence[float | None]) -> Array:
 
 def read_mcap(path: Path) -> tuple[SimResult, str]:
     """Rebuild the result of a run from its ``run.mcap``: returns the result (with metrics recomputed
-    from the log) and the text of the mission file (the mission as run, when there was no file)."""
-    from mcap.exceptions import McapError
-    from mcap.reader import make_reader
+    from the log) and the text of the mission file (the mission as run, when there was no file).
 
+    A run that did not complete has its ``failure`` and ``ended`` from the log's end record; a truncated
+    log (no end record, fewer ticks than it says, or bytes that break off) is replayed as far as it goes,
+    with ``failure`` saying where it stops. Raises ``MissionError`` (one line naming the file) for a file
+    that is not a clusterspace run log or holds a malformed tick."""
     from clusterspace.errors import MissionError
     from clusterspace.io.missions import parse_mission
     from clusterspace.metrics import compute_metrics
 
-    ticks: list[dict[str, Any]] = []
-    meta: dict[str, str] = {}
-    try:
-        with open(path, "rb") as fh:
-            reader = make_reader(fh)
-            for record in reader.iter_metadata():
-                if record.name == "clusterspace":
-                    meta = dict(record.metadata)
-            for _, _, message in reader.iter_messages(topics=["/clusterspace/tick"]):
-                ticks.append(json.loads(message.data))
-    except (McapError, OSError, ValueError, EOFError) as exc:
-        raise MissionError(f"{path}: not a readable MCAP run log ({type(exc).__name__}: {exc})") from None
+    meta, end, raw, broken = _records(path)
     if not meta.get("mission_yaml"):
-        raise MissionError(f"{path}: not a clusterspace run log (no mission in its metadata)")
-    if not ticks:
-        raise MissionError(f"{path}: the log has no /clusterspace/tick messages")
-    mission = parse_mission(meta["mission_yaml"], source=meta.get("source", str(path)))
-    mission = mission.replace(seed=int(meta.get("seed", mission.seed)))
+        detail = f" ({broken})" if broken else ""
+        raise MissionError(f"{path}: not a clusterspace run log (no mission in its metadata){detail}")
+    mission = parse_mission(meta["mission_yaml"], source=f"{path} (the mission in its metadata)")
+    seed = meta.get("seed", "")
+    if not seed.isdigit():
+        raise MissionError(f"{path}: metadata seed: expected a non-negative integer, got {seed!r:.40}")
+    mission = mission.replace(seed=int(seed), source=meta.get("source", str(path)))
     definition = mission.definition()
     n, k = definition.n_robots, len(mission.obstacles)
+    sizes = {"robots": 3 * n, "measured_robots": 3 * n, "target": 2, "measured_target": 2,
+             "target_estimate": 4, "cluster": 3 * n, "desired": 3 * n, "desired_velocity": 3 * n,
+             "commands": 3 * n, "obstacles": 2 * k, "measured_obstacles": 2 * k}
+    ticks: list[dict[str, Any]] = []
+    for i, (_, data) in enumerate(raw):
+        try:
+            tick = json.loads(data)
+        except (ValueError, RecursionError):
+            raise MissionError(f"{path}: /clusterspace/tick message {i + 1}: expected JSON") from None
+        problem = _tick_problem(tick, sizes, n)
+        if problem is not None:
+            raise MissionError(f"{path}: /clusterspace/tick message {i + 1}: {problem}")
+        ticks.append(tick)
+    if not ticks:
+        raise MissionError(f"{path}: the log has no /clusterspace/tick messages"
+                           + (f" (it breaks off: {broken})" if broken else ""))
+    times = [float(tick["t"]) for tick in ticks]
+    if any(b <= a for a, b in itertools.pairwise(times)):
+        raise MissionError(f"{path}: /clusterspace/tick: expected increasing times")
+    failure, ended = None, "completed"
+    expected = end.get("ticks", "")
+    if broken or not end or not expected.isdigit() or int(expected) != len(ticks):
+        why = (f"it breaks off ({broken})" if broken else "it has no end record" if not end
+               else f"it has {len(ticks)} of its {expected} ticks")
+        failure, ended = f"{TRUNCATED} at t = {times[-1]:.2f} s: {why}", "failed"
+    elif end.get("state") in ("failed", "interrupted"):
+        failure, ended = end.get("reason") or f"the run was {end['state']}", str(end["state"])
 
     def stack(name: str, shape: tuple[int, ...]) -> Array:
         return np.stack([_array(tick[name]).reshape(shape) if tick.get(name) else np.full(shape, np.nan)
@@ -301,7 +415,7 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
 
     status = np.array([STATUS_NAMES.index(tick["status"]) for tick in ticks], dtype=np.int8)
     result = SimResult(
-        mission=mission, definition=definition, t=_array([tick["t"] for tick in ticks]),
+        mission=mission, definition=definition, t=_array(times),
         robots=stack("robots", (3 * n,)), target=stack("target", (2,)), cluster=stack("cluster", (3 * n,)),
         desired=stack("desired", (3 * n,)), desired_velocity=stack("desired_velocity", (3 * n,)),
         measured_robots=stack("measured_robots", (3 * n,)), measured_target=stack("measured_target", (2,)),
@@ -309,6 +423,7 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
         measured_obstacles=stack("measured_obstacles", (k, 2)) if k else np.zeros((len(ticks), 0, 2)),
         target_estimate=stack("target_estimate", (4,)), commands=stack("commands", (n, 3)), status=status,
         condition=_array([tick.get("condition") for tick in ticks]),
-        stalled=np.array([tick.get("stalled", [False] * n) for tick in ticks], dtype=bool), metrics={})
+        stalled=np.array([tick.get("stalled", [False] * n) for tick in ticks], dtype=bool).reshape(-1, n),
+        metrics={}, failure=failure, ended=ended)
     result.metrics.update(compute_metrics(result))
     return result, meta.get("mission_file") or meta["mission_yaml"]

@@ -1,29 +1,159 @@
 """Writing a run to disk: ``metrics.json``, ``trajectory.csv``, ``run.log``, the mission and the figures.
 
-This and :mod:`clusterspace.cli` are the only modules that write files. :func:`write_run` writes whatever
-the result holds — a run that failed part-way is written too, with the reason in ``metrics.json``
-(``failure``) and ``run.log``.
+This and :mod:`clusterspace.cli` are the only modules that write files. Runs never lie and are never lost:
+
+- **Whole files only.** Every file is written under a temporary name in a staging folder inside the run's
+  folder and moved into place when it is complete; ``metrics.json`` and ``run.log`` come last and say how
+  the run ended (``end``: completed, failed at t, interrupted) and which files it has. An interruption
+  while writing (SIGINT, SIGTERM) leaves the files already in place, writes ``metrics.json`` and
+  ``run.log`` saying so, and raises it again.
+- **No silent replacement.** :func:`new_run_folder` gives every run its own folder (``<parent>/<time>-seed
+  <seed>/``) and points ``<parent>/latest`` at it; :func:`claim_folder` refuses a folder that already
+  holds a run's files unless told to replace them (``--force``), and then removes them first, so that a
+  folder never mixes two runs.
+
+:func:`write_run` writes whatever the result holds: a run that failed part-way is written too, with the
+reason in ``metrics.json`` (``failure``, ``end``) and ``run.log``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import datetime
 import json
 import math
+import os
+import shutil
+import signal
+import threading
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from clusterspace import __version__
+from clusterspace.errors import OutputError
+from clusterspace.io.reader import file_kind
 from clusterspace.result import SimResult
 from clusterspace.status import STATUS_NAMES
 
 if TYPE_CHECKING:
     from clusterspace.sim.batch import BatchResult
 
-__all__ = ["status_events", "trajectory_columns", "write_batch", "write_metrics", "write_run",
-           "write_trajectory"]
+__all__ = ["BATCH_FILES", "RUN_FILES", "claim_folder", "new_run_folder", "status_events",
+           "trajectory_columns", "write_batch", "write_metrics", "write_run", "write_trajectory"]
+
+#: Every file a run folder can hold (``clusterspace run``, ``replay``).
+RUN_FILES = ("metrics.json", "trajectory.csv", "run.log", "mission.yaml", "run.mcap", "paths.png",
+             "errors.png", "animation.gif")
+#: Every file a batch folder can hold (``clusterspace batch``).
+BATCH_FILES = ("episodes.csv", "episodes.parquet", "summary.json", "summary.txt")
+#: The link in a parent folder of runs to its newest run.
+LATEST = "latest"
+
+
+# -- folders ---------------------------------------------------------------------------------------------
+
+def new_run_folder(parent: Path, label: str) -> Path:
+    """A new folder ``parent/<YYYYmmdd-HHMMSS>-<label>`` (``-2``, ``-3``, ... when that exists), created,
+    with the symbolic link ``parent/latest`` pointing at it (replaced atomically; left out where the file
+    system has no symbolic links)."""
+    _check_folder(parent)
+    stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S")
+    for k in range(1, 10_000):
+        folder = parent / (f"{stamp}-{label}" if k == 1 else f"{stamp}-{label}-{k}")
+        try:
+            folder.mkdir(parents=True)
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            raise OutputError(f"{folder}: cannot create the run folder: {exc.strerror or exc}") from None
+        _point_latest(parent, folder.name)
+        return folder
+    raise OutputError(f"{parent}: cannot find a free name for a new run folder")
+
+
+def _point_latest(parent: Path, name: str) -> None:
+    link, temporary = parent / LATEST, parent / f".{LATEST}-{os.getpid()}"
+    if link.exists() and not link.is_symlink():
+        return   # a folder of the user's called "latest": not ours to replace
+    with contextlib.suppress(OSError, NotImplementedError):
+        with contextlib.suppress(FileNotFoundError):
+            temporary.unlink()
+        temporary.symlink_to(name, target_is_directory=True)
+        os.replace(temporary, link)
+
+
+def _check_folder(directory: Path) -> None:
+    kind = file_kind(directory)
+    if kind is not None and kind != "a directory":
+        raise OutputError(f"{directory}: expected a folder for the output, got {kind}")
+
+
+def claim_folder(directory: Path, names: Sequence[str], *, force: bool = False) -> None:
+    """Make ``directory`` ready for the files ``names``: create it; refuse it when it already holds any of
+    them (another run's), unless ``force``, which removes them first. Raises :class:`OutputError`."""
+    _check_folder(directory)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"{directory}: cannot create the output folder: {exc.strerror or exc}") from None
+    present = [name for name in names if os.path.lexists(directory / name)]
+    if not present:
+        return
+    if not force:
+        raise OutputError(f"{directory}: already holds a run ({', '.join(present)}); pass --force to replace "
+                          "it, or give another --out")
+    for name in present:
+        path = directory / name
+        if path.is_dir() and not path.is_symlink():
+            raise OutputError(f"{path}: expected a file the run may replace, got a directory")
+        try:
+            path.unlink()
+        except OSError as exc:
+            raise OutputError(f"{path}: cannot remove the earlier run's file: {exc.strerror or exc}"
+                              ) from None
+
+
+@contextlib.contextmanager
+def _staging(directory: Path) -> Iterator[Path]:
+    """A staging folder inside ``directory`` for files being written, removed on leaving."""
+    stage = directory / f".writing-{os.getpid()}"
+    shutil.rmtree(stage, ignore_errors=True)
+    try:
+        stage.mkdir()
+    except OSError as exc:
+        raise OutputError(f"{directory}: cannot write into the folder: {exc.strerror or exc}") from None
+    try:
+        yield stage
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+
+
+def _publish(staged: Path, directory: Path) -> Path:
+    """Move a complete file from the staging folder into ``directory`` (atomic on one file system)."""
+    target = directory / staged.name
+    try:
+        os.replace(staged, target)
+    except OSError as exc:
+        raise OutputError(f"{target}: cannot write: {exc.strerror or exc}") from None
+    return target
+
+
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """SIGINT and SIGTERM held back inside the block (a few milliseconds of final writes), then delivered."""
+    block = getattr(signal, "pthread_sigmask", None)
+    if block is None or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = {signal.SIGINT, signal.SIGTERM}
+    previous = block(signal.SIG_BLOCK, held)
+    try:
+        yield
+    finally:
+        block(signal.SIG_SETMASK, previous)
 
 
 def _clean(value: Any) -> Any:
@@ -39,11 +169,26 @@ def _clean(value: Any) -> Any:
     return value
 
 
-def write_metrics(result: SimResult, path: Path) -> Path:
-    """``metrics.json``: the run's metrics plus the mission name, seed and source."""
+def _end(result: SimResult, files: Sequence[str], interrupted: str | None) -> dict[str, Any]:
+    """How the run ended and what it left: ``metrics.json``'s ``end``."""
+    t = float(result.t[-1]) if len(result.t) else 0.0
+    reason: str | None
+    if interrupted is not None:
+        state, reason = "interrupted", f"{interrupted} while its files were written"
+        if result.failure:
+            reason = f"{result.failure}; then {reason}"
+    else:
+        state, reason = result.ended, result.failure
+    return {"state": state, "t": t, "reason": reason, "files": [*files, "metrics.json", "run.log"]}
+
+
+def write_metrics(result: SimResult, path: Path, end: dict[str, Any] | None = None) -> Path:
+    """``metrics.json``: the run's metrics plus the mission name, seed and source, and ``end`` (how the
+    run ended and which files it has)."""
     payload = {"mission": result.mission.name, "source": result.mission.source,
-               "seed": result.mission.seed, **result.metrics}
-    path.write_text(json.dumps(_clean(payload), indent=2) + "\n")
+               "seed": result.mission.seed, **result.metrics,
+               "end": end if end is not None else _end(result, [], None)}
+    path.write_text(json.dumps(_clean(payload), indent=2) + "\n", encoding="utf-8")
     return path
 
 
@@ -67,13 +212,13 @@ def write_trajectory(result: SimResult, path: Path) -> Path:
     """``trajectory.csv``: one row per control tick (truth, measurements, commands, cluster states)."""
     T = len(result.t)
     columns = [result.t[:, None], result.status[:, None].astype(float), result.robots,
-               result.measured_robots, result.commands.reshape(T, -1), result.target,
+               result.measured_robots, result.commands.reshape(T, 3 * result.n_robots), result.target,
                result.measured_target, result.target_estimate, result.cluster, result.desired,
                result.condition[:, None]]
     names = trajectory_columns(result)
     table = np.hstack(columns) if T else np.zeros((0, len(names)))
     header = ",".join(names)
-    with path.open("w") as fh:
+    with path.open("w", encoding="utf-8") as fh:
         fh.write(header + "\n")
         for row in table:
             status = STATUS_NAMES[int(row[1])]
@@ -92,84 +237,136 @@ def status_events(result: SimResult) -> list[str]:
     return events
 
 
+def _run_log(result: SimResult, end: dict[str, Any], notes: Sequence[str]) -> str:
+    lines = [f"clusterspace {__version__}, "
+             f"{datetime.datetime.now(datetime.UTC).isoformat(timespec='seconds')}",
+             f"mission {result.mission.name} from {result.mission.source}, seed {result.mission.seed}",
+             f"cluster {result.definition.name}, {result.n_robots} robots, {result.mission.robots.model}",
+             f"simulated {result.metrics.get('duration', 0.0):.2f} s in {len(result.t)} ticks",
+             "status changes:", *(f"  {e}" for e in status_events(result) or ["none: ok throughout"])]
+    if result.failure and end["state"] == "failed":
+        lines.append(f"FAILED: {result.failure}")
+    elif end["state"] == "interrupted":
+        lines.append(f"INTERRUPTED: {end['reason']}")
+    else:
+        lines.append(f"ended: {end['state']} at t = {end['t']:.2f} s")
+    lines += list(notes)
+    lines.append(f"files: {', '.join(end['files'])}")
+    return "\n".join(lines) + "\n"
+
+
 def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate: bool = False,
-              mission_text: str | None = None, mcap: bool = True, trajectory: bool = True) -> list[Path]:
-    """Write the run into ``directory`` (created); return the files written.
+              mission_text: str | None = None, mcap: bool = True, trajectory: bool = True,
+              force: bool = False, progress: Callable[[str], None] | None = None) -> list[Path]:
+    """Write the run into ``directory`` (created; :func:`claim_folder` refuses it when it holds any of the
+    files to write, unless ``force``, which replaces them); return the files written.
 
-    Always ``metrics.json`` and ``run.log``; ``trajectory.csv`` unless ``trajectory`` is false;
-    ``run.mcap`` (the Foxglove log, :mod:`clusterspace.io.mcap`) unless ``mcap`` is false;
-    ``mission.yaml`` when the mission's text is given; ``paths.png`` and ``errors.png`` unless ``plots`` is
-    false; ``animation.gif`` when ``animate``.
+    ``trajectory.csv`` unless ``trajectory`` is false; ``mission.yaml`` when the mission's text is given;
+    ``run.mcap`` (the Foxglove log, :mod:`clusterspace.io.mcap`) unless ``mcap`` is false; ``paths.png``
+    and ``errors.png`` unless ``plots`` is false; ``animation.gif`` when ``animate``; then always
+    ``metrics.json`` and ``run.log``. Each file appears whole or not at all. ``progress(name)`` is called
+    before each file. An interruption while writing is raised again once ``metrics.json`` and ``run.log``
+    say what was written.
     """
-    directory.mkdir(parents=True, exist_ok=True)
-    written = [write_metrics(result, directory / "metrics.json")]
+    from clusterspace.io.mcap import write_mcap
+
+    say = progress or (lambda name: None)
+    writers: list[tuple[str, Callable[[Path], object]]] = []
     if trajectory:
-        written.append(write_trajectory(result, directory / "trajectory.csv"))
+        writers.append(("trajectory.csv", lambda stage: write_trajectory(result, stage / "trajectory.csv")))
     if mission_text is not None:
-        (directory / "mission.yaml").write_text(mission_text)
-        written.append(directory / "mission.yaml")
+        writers.append(("mission.yaml", lambda stage: (stage / "mission.yaml").write_text(
+            mission_text, encoding="utf-8")))
     if mcap:
-        from clusterspace.io.mcap import write_mcap
-
-        written.append(write_mcap(result, directory / "run.mcap", mission_text))
-    figure_error = None
-    if (plots or animate) and len(result.t) > 1:
-        from clusterspace import viz
-
+        writers.append(("run.mcap", lambda stage: write_mcap(result, stage / "run.mcap", mission_text)))
+    figures = (plots or animate) and len(result.t) > 1
+    if figures and plots:
+        writers.append(("paths.png, errors.png", lambda stage: _figures(result, stage)))
+    if figures and animate:
+        writers.append(("animation.gif", lambda stage: _animation(result, stage / "animation.gif")))
+    names = [name for label, _ in writers for name in label.split(", ")]
+    claim_folder(directory, [*names, "metrics.json", "run.log"], force=force)
+    written: list[Path] = []
+    notes: list[str] = []
+    interrupted: KeyboardInterrupt | None = None
+    with _staging(directory) as stage:
         try:
-            if plots:
-                written += viz.save_figures(result, directory)
-            if animate:
-                written.append(viz.animate(result, directory / "animation.gif"))
-        except (ValueError, RuntimeError, OSError) as exc:  # a figure must not lose the run's data
-            figure_error = f"figures not written: {type(exc).__name__}: {exc}"
-    log = [f"clusterspace {__version__}, {datetime.datetime.now(datetime.UTC).isoformat(timespec='seconds')}",
-           f"mission {result.mission.name} from {result.mission.source}, seed {result.mission.seed}",
-           f"cluster {result.definition.name}, {result.n_robots} robots, {result.mission.robots.model}",
-           f"simulated {result.metrics.get('duration', 0.0):.2f} s in {len(result.t)} ticks",
-           "status changes:", *(f"  {e}" for e in status_events(result) or ["  none: ok throughout"])]
-    if result.failure:
-        log.append(f"FAILED: {result.failure}")
-    if figure_error:
-        log.append(figure_error)
-    (directory / "run.log").write_text("\n".join(log) + "\n")
-    written.append(directory / "run.log")
+            for label, write in writers:
+                say(label)
+                try:
+                    write(stage)
+                except (ValueError, RuntimeError) as exc:
+                    if label.endswith(".png") or label.endswith(".gif"):   # a figure must not lose the data
+                        notes.append(f"{label} not written: {type(exc).__name__}: {exc}")
+                        continue
+                    raise
+                except OSError as exc:
+                    raise OutputError(f"{directory / label}: cannot write: {exc.strerror or exc}") from None
+                for staged in sorted(stage.iterdir()):
+                    written.append(_publish(staged, directory))
+        except KeyboardInterrupt as exc:
+            interrupted = exc
+        with _signals_deferred():
+            from clusterspace.errors import Interrupted
+
+            end = _end(result, [p.name for p in written],
+                       None if interrupted is None else f"interrupted ({Interrupted.name_of(interrupted)})")
+            write_metrics(result, stage / "metrics.json", end)
+            (stage / "run.log").write_text(_run_log(result, end, notes), encoding="utf-8")
+            written += [_publish(stage / "metrics.json", directory), _publish(stage / "run.log", directory)]
+    if interrupted is not None:
+        raise interrupted
     return written
 
 
-def write_batch(batch: BatchResult, directory: Path) -> list[Path]:
+def _figures(result: SimResult, stage: Path) -> None:
+    from clusterspace import viz
+
+    viz.save_figures(result, stage)
+
+
+def _animation(result: SimResult, path: Path) -> None:
+    from clusterspace import viz
+
+    viz.animate(result, path)
+
+
+def write_batch(batch: BatchResult, directory: Path, *, force: bool = False) -> list[Path]:
     """Write a batch: ``episodes.csv``, ``episodes.parquet`` (when pyarrow is installed),
-    ``summary.json`` and ``summary.txt``; return the files written."""
-    directory.mkdir(parents=True, exist_ok=True)
+    ``summary.json`` and ``summary.txt``, each whole or not at all (see :func:`claim_folder` for
+    ``force``); return the files written."""
+    claim_folder(directory, BATCH_FILES, force=force)
     table = batch.table()
     names = list(table)
     rows = len(batch)
-    csv = directory / "episodes.csv"
-    with csv.open("w") as fh:
-        fh.write(",".join(names) + "\n")
-        for i in range(rows):
-            fh.write(",".join(_cell(table[name][i]) for name in names) + "\n")
-    written = [csv]
-    try:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-    except ImportError:
-        pass
-    else:
-        pq.write_table(pa.table({name: table[name] for name in names}), directory / "episodes.parquet")
-        written.append(directory / "episodes.parquet")
-    summary = batch.summary()
-    payload = {"mission": batch.mission.name, "source": batch.mission.source, **summary}
-    (directory / "summary.json").write_text(json.dumps(_clean(payload), indent=2) + "\n")
-    lines = [f"{batch.mission.name}: {summary['episodes']} episodes, {summary['failures']} failed",
-             f"{'metric':<36}{'count':>7}{'mean':>11}{'std':>11}{'p5':>11}{'p50':>11}{'p95':>11}"]
-    for name, s in summary["metrics"].items():
-        lines.append(f"{name:<36}{s['count']:>7}" + "".join(f"{s[k]:>11.4g}" for k in
-                                                            ("mean", "std", "p5", "p50", "p95")))
-    for failure in summary["failed_episodes"]:
-        lines.append(f"episode {failure['episode']} failed: {failure['reason']}")
-    (directory / "summary.txt").write_text("\n".join(lines) + "\n")
-    return [*written, directory / "summary.json", directory / "summary.txt"]
+    written: list[Path] = []
+    with _staging(directory) as stage:
+        with (stage / "episodes.csv").open("w", encoding="utf-8") as fh:
+            fh.write(",".join(names) + "\n")
+            for i in range(rows):
+                fh.write(",".join(_cell(table[name][i]) for name in names) + "\n")
+        written.append(_publish(stage / "episodes.csv", directory))
+        try:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+        except ImportError:
+            pass
+        else:
+            pq.write_table(pa.table({name: table[name] for name in names}), stage / "episodes.parquet")
+            written.append(_publish(stage / "episodes.parquet", directory))
+        summary = batch.summary()
+        payload = {"mission": batch.mission.name, "source": batch.mission.source, **summary}
+        (stage / "summary.json").write_text(json.dumps(_clean(payload), indent=2) + "\n", encoding="utf-8")
+        lines = [f"{batch.mission.name}: {summary['episodes']} episodes, {summary['failures']} failed",
+                 f"{'metric':<36}{'count':>7}{'mean':>11}{'std':>11}{'p5':>11}{'p50':>11}{'p95':>11}"]
+        for name, s in summary["metrics"].items():
+            lines.append(f"{name:<36}{s['count']:>7}" + "".join(f"{s[k]:>11.4g}" for k in
+                                                                ("mean", "std", "p5", "p50", "p95")))
+        for failure in summary["failed_episodes"]:
+            lines.append(f"episode {failure['episode']} failed: {failure['reason']}")
+        (stage / "summary.txt").write_text("\n".join(lines) + "\n", encoding="utf-8")
+        written += [_publish(stage / "summary.json", directory), _publish(stage / "summary.txt", directory)]
+    return written
 
 
 def _cell(value: Any) -> str:

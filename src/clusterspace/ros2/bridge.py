@@ -7,11 +7,23 @@ and publishes each robot's ``geometry_msgs/Twist``, clipped to the robot limits 
 :func:`~clusterspace.robots.limit_commands`, once per tick. It also publishes the measured and desired
 cluster states for monitoring (``std_msgs/Float64MultiArray``, see :func:`monitoring_labels`).
 
+Plausibility gates (:class:`PoseGates`, ``gates`` in bridge.yaml): a pose reaches the controller only
+when it is finite, inside the workspace, stamped sanely (not ahead of this computer's clock, nor older than
+the watchdog allows, by more than ``gates.max_clock_offset``; not older than the body's last pose) and no
+farther from the body's last pose than it can move — ``robots.max_speed`` for a robot, ``control.gate_speed``
+for the target and obstacles, plus 6 σ of ``tracker.position_noise`` (the law of
+:func:`clusterspace.sensing.filters.plausible`). Anything else is dropped and counted; the watchdog then
+sees that body's pose age grow, and once it has been stale the body is taken again from its next pose
+inside the workspace (it may really have moved). A publisher's sequence number is tracked only from the
+messages that pass (:mod:`.node`).
+
 Safety (the ``safety`` code of every tick, :data:`SAFETY_NAMES`): every robot gets a zero Twist while
 any pose has not arrived yet or is older than ``watchdog.pose_timeout`` (wall clock), when a tick
 publishes later than ``watchdog.max_lag`` after its schedule (the controller fell behind), while the
-e-stop topic (``std_msgs/Bool``) last said ``true``, and if the controller raises. On leaving — the
-duration is over, Ctrl-C or SIGTERM (set ``stop``) — it sends zero commands before closing the session.
+e-stop topic (``std_msgs/Bool``) last said ``true``, and if the controller raises. The log says why once
+when it stops the robots, then every 10 s while they stay stopped, and when control resumes. On leaving —
+the duration is over, Ctrl-C or SIGTERM (set ``stop``) — it sends zero commands before closing the
+session.
 
 Run it with ``clusterspace bridge MISSION --robots bridge.yaml`` or ``python -m clusterspace bridge``.
 """
@@ -36,14 +48,15 @@ from numpy.typing import NDArray
 from clusterspace.control.controller import ClusterController
 from clusterspace.missions import Mission
 from clusterspace.robots import limit_commands
-from clusterspace.ros2.config import BridgeConfig, check_run
-from clusterspace.ros2.middleware import SENSOR_QOS, Callback, RosNode, RosPublisher, open_node
-from clusterspace.ros2.wire import Attachment, Codec, QoS
+from clusterspace.ros2.config import BodyTopics, BridgeConfig, check_run
+from clusterspace.ros2.middleware import SENSOR_QOS, Callback, Rejected, RosNode, RosPublisher, open_node
+from clusterspace.ros2.wire import Attachment, Codec, QoS, WireError
+from clusterspace.sensing.filters import plausible
 
 if TYPE_CHECKING:
     from clusterspace.io.mcap import RunRecorder
 
-__all__ = ["SAFETY_NAMES", "BridgeSummary", "monitoring_labels", "run_bridge"]
+__all__ = ["SAFETY_NAMES", "BridgeSummary", "PoseGates", "monitoring_labels", "run_bridge"]
 
 Array = NDArray[np.float64]
 log = logging.getLogger("clusterspace.ros2")
@@ -60,6 +73,8 @@ SAFETY_NAMES: tuple[str, ...] = (
 OK, WAITING, STALE, BEHIND, ESTOP, FAULT = range(6)
 #: Zero commands sent on shutdown (a few, in case one is lost).
 SHUTDOWN_REPEATS = 3
+#: s between the log lines that say the robots are still stopped.
+STILL_STOPPED_EVERY = 10.0
 
 
 def monitoring_labels(variables: Sequence[str]) -> str:
@@ -70,6 +85,66 @@ def monitoring_labels(variables: Sequence[str]) -> str:
     the 3n cluster variables in the cluster definition's order (SI units, radians).
     """
     return ",".join(("t", "status", "safety", *variables))
+
+
+class PoseGates:
+    """The plausibility gates of the poses of ``m`` bodies (robots first): :meth:`check` raises
+    :class:`~clusterspace.ros2.middleware.Rejected` for a pose the controller must not see (see the module
+    doc). Thread-safe: the middleware calls it from its threads."""
+
+    def __init__(self, names: list[str], speeds: list[float], noise: float, config: BridgeConfig,
+                 period: float) -> None:
+        self.names, self.speeds, self.noise, self.period = names, speeds, noise, period
+        self.workspace, self.clock = config.gates.workspace, config.gates.max_clock_offset
+        self.timeout = config.watchdog.pose_timeout
+        m = len(names)
+        self._lock = threading.Lock()
+        self._pose = np.full((m, 2), np.nan)       # the last pose taken
+        self._arrived = np.full(m, -np.inf)        # monotonic s
+        self._stamp = np.zeros(m, dtype=np.int64)  # ns, 0: unstamped
+
+    def check(self, index: int, pose: tuple[float, float, float], stamp: int, now: float,
+              wall: int) -> None:
+        """Take ``pose`` (stamped ``stamp`` ns, 0: unstamped) of body ``index``, arrived at monotonic
+        ``now`` s and wall clock ``wall`` ns, or raise ``Rejected``."""
+        x, y, _ = pose
+        name = self.names[index]
+        (x0, y0), (x1, y1) = self.workspace
+        if not (x0 <= x <= x1 and y0 <= y <= y1):
+            raise Rejected("outside the workspace", f"{name} at ({x:.4g}, {y:.4g}) m, outside "
+                                                    f"gates.workspace "
+                           f"[[{x0:g}, {y0:g}], [{x1:g}, {y1:g}]]")
+        if stamp and self.clock is not None:
+            ahead = (stamp - wall) / 1e9
+            if ahead > self.clock:
+                raise Rejected("stamp ahead", f"{name}: stamped {ahead:.3g} s ahead of this clock (more than "
+                               f"gates.max_clock_offset {self.clock:g} s: are the clocks synchronised?)")
+            if -ahead > self.timeout + self.clock:
+                raise Rejected("stamp too old", f"{name}: stamped {-ahead:.3g} s ago (watchdog.pose_timeout "
+                               f"{self.timeout:g} s + gates.max_clock_offset {self.clock:g} s)")
+        with self._lock:
+            last, reacquire = self._stamp[index], now - self._arrived[index] > self.timeout
+            if stamp and last and stamp < last and not reacquire:
+                raise Rejected("stamp out of order", f"{name}: stamped {(last - stamp) / 1e9:.3g} s before "
+                               "its last pose")
+            elapsed = max(now - self._arrived[index], (stamp - last) / 1e9 if stamp and last else 0.0)
+            dx, dy = x - self._pose[index, 0], y - self._pose[index, 1]
+            if not reacquire and not plausible(dx, dy, self.speeds[index], elapsed + self.period, self.noise):
+                raise Rejected("implausible", f"{name} jumped {math.hypot(dx, dy):.4g} m in {elapsed:.3g} s "
+                               f"(faster than {self.speeds[index]:g} m/s)")
+            self._pose[index] = x, y
+            self._arrived[index], self._stamp[index] = now, stamp
+
+
+def body_names(config: BridgeConfig) -> list[str]:
+    """``"robot 1 (/robot1/odom)"``, ..., ``"the target (/target/odom)"``, ``"obstacle 1 (...)"``: every
+    tracked body, as the log names it."""
+    def named(label: str, body: BodyTopics) -> str:
+        return f"{label} ({body.pose_topic})"
+
+    return ([named(f"robot {i + 1}", b) for i, b in enumerate(config.robots)]
+            + ([named("the target", config.target)] if config.target else [])
+            + [named(f"obstacle {j + 1}", b) for j, b in enumerate(config.obstacles)])
 
 
 class _Inbox:
@@ -126,6 +201,11 @@ class _Bridge:
         self.limits = mission.robots.limits()
         self.n = self.controller.n
         self.bodies = [*config.robots, *([config.target] if config.target else []), *config.obstacles]
+        self.names = body_names(config)
+        gate_speed = mission.control.gate_speed
+        self.gates = PoseGates(self.names, [mission.robots.max_speed] * self.n
+                               + [gate_speed] * (len(self.bodies) - self.n), mission.tracker.position_noise,
+                               config, mission.tracker.period)
         self.inbox = _Inbox(len(self.bodies))
         self.estop = False
         for i, body in enumerate(self.bodies):
@@ -142,7 +222,12 @@ class _Bridge:
 
     def _pose_callback(self, index: int) -> Callback:
         def on_pose(message: object, attachment: Attachment | None) -> None:
-            self.inbox.put(index, Codec.pose_of(message))
+            try:
+                pose = Codec.pose_of(message)
+            except WireError as exc:
+                raise Rejected("not finite" if "finite" in str(exc) else "not a pose", str(exc)) from None
+            self.gates.check(index, pose, Codec.stamp_of(message), time.monotonic(), time.time_ns())
+            self.inbox.put(index, pose)
         return on_pose
 
     def _on_estop(self, message: object, attachment: Attachment | None) -> None:
@@ -172,20 +257,51 @@ class _Bridge:
         self.desired_pub.publish(codec.float64_array(self.labels, [*head, *desired]))
 
 
-def _safety(ages: Array, lag: float, estop: bool, config: BridgeConfig) -> tuple[int, str]:
-    """The safety code of a tick and a reason for the log."""
+def _safety(ages: Array, lag: float, estop: bool, config: BridgeConfig,
+            names: Sequence[str]) -> tuple[int, int, str]:
+    """The safety code of a tick, the body it is about (-1: none) and a reason for the log."""
     if estop:
-        return ESTOP, "e-stop"
+        return ESTOP, -1, "e-stop"
     never = ~np.isfinite(ages)
     if never.any():
-        return WAITING, f"no pose yet from body {int(np.argmax(never)) + 1}"
+        i = int(np.argmax(never))
+        return WAITING, i, f"no pose yet from {names[i]}"
     old = ages > config.watchdog.pose_timeout
     if old.any():
         i = int(np.argmax(ages))
-        return STALE, f"pose of body {i + 1} is {ages[i]:.2f} s old"
+        return STALE, i, f"the pose of {names[i]} is {ages[i]:.2f} s old"
     if lag > config.watchdog.max_lag:
-        return BEHIND, f"tick {lag:.3f} s late"
-    return OK, ""
+        return BEHIND, -1, f"tick {lag:.3f} s late"
+    return OK, -1, ""
+
+
+class _SafetyLog:
+    """Says why the robots are stopped once, then every :data:`STILL_STOPPED_EVERY` s while they stay so,
+    and when control resumes: not a line per tick."""
+
+    def __init__(self, node: RosNode, config: BridgeConfig) -> None:
+        self.node, self.bodies = node, [*config.robots, *([config.target] if config.target else []),
+                                        *config.obstacles]
+        self.state: tuple[int, int] = (OK, -1)
+        self.since, self.said, self.ticks = 0.0, 0.0, 0
+
+    def tick(self, t: float, safety: int, body: int, reason: str) -> None:
+        state = (safety, body)
+        if state == self.state:
+            self.ticks += 1
+            if safety != OK and t - self.said >= STILL_STOPPED_EVERY:
+                log.warning("t = %.1f s: still stopping every robot (%s for %.1f s): %s", t,
+                            SAFETY_NAMES[safety], t - self.since, reason)
+                self.said = t
+            return
+        if safety == OK:
+            log.warning("t = %.1f s: resuming control (after %.1f s %s)", t, t - self.since,
+                        SAFETY_NAMES[self.state[0]])
+        else:
+            link = (self.node.link_problem(self.bodies[body].pose_topic)
+                    if safety in (WAITING, STALE) and body >= 0 else None)
+            log.warning("t = %.1f s: stopping every robot: %s%s", t, reason, f"; {link}" if link else "")
+        self.state, self.since, self.said, self.ticks = state, t, t, 1
 
 
 def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None = None,
@@ -219,7 +335,7 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                                  *[f"{c}{i + 1}" for i in range(bridge.n) for c in ("v", "vl", "w")]])
             m = len(bridge.bodies)
             start = time.monotonic()
-            last_reason = ""
+            safety_log = _SafetyLog(node, config)
             try:
                 k = 0
                 while k * period <= duration + 1e-9 and not stop.is_set():
@@ -240,7 +356,8 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                         command, fault = None, f"{type(exc).__name__}: {exc}"
                     stepped = command is not None
                     lag = time.monotonic() - deadline
-                    safety, reason = (FAULT, fault) if fault else _safety(ages, lag, bridge.estop, config)
+                    safety, body_index, reason = ((FAULT, -1, fault) if fault
+                                                  else _safety(ages, lag, bridge.estop, config, bridge.names))
                     body = bridge.sent.copy()
                     if safety == OK and command is not None:
                         limit_commands(command, body, bridge.limits, period)
@@ -248,11 +365,7 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                         body = np.zeros((bridge.n, 3))
                     bridge.send(body)
                     bridge.monitor(t, stepped, safety)
-                    if reason != last_reason and reason:
-                        log.warning("t = %.1f s: stopping every robot: %s", t, reason)
-                    elif last_reason and not reason:
-                        log.warning("t = %.1f s: resuming control", t)
-                    last_reason = reason
+                    safety_log.tick(t, safety, body_index, reason)
                     counts[safety] += 1
                     ticks += 1
                     if stepped and recorder is not None:
@@ -295,3 +408,9 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                             tracking_rmse=rmse, errors=error_text)
     print(summary.text(mission.name), file=out or sys.stdout, flush=True)
     return summary
+
+
+if __name__ == "__main__":  # pragma: no cover - `python -m clusterspace.ros2.bridge` is `clusterspace bridge`
+    from clusterspace.cli import main
+
+    sys.exit(main(["bridge", *sys.argv[1:]]))

@@ -2,8 +2,11 @@
 
 ``add_commands(subparsers)`` adds ``bridge``, ``fleet`` and ``router`` to the ``clusterspace`` command
 (also ``python -m clusterspace bridge ...``).
-User errors print one line on stderr and exit with status 2. SIGINT (Ctrl-C) and SIGTERM stop the loop
-cleanly: the bridge sends zero commands, every session is closed, and the exit status is 0.
+User errors print one line on stderr and exit with status 2; flags are checked by specs
+(:mod:`clusterspace.parameters`), ``--duration`` by the mission field it mirrors and ``--connect`` by the same
+check as ``zenoh.connect`` in bridge.yaml. SIGINT (Ctrl-C) and SIGTERM stop the loop cleanly: the bridge sends
+zero commands, every session is closed, the ``--log`` and ``--mcap`` files are complete, and the exit status
+is 0 (the bridge and the fleet are services: being stopped is how they end).
 """
 
 from __future__ import annotations
@@ -20,9 +23,44 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
-from clusterspace.errors import EXIT_USAGE
+from clusterspace.errors import EXIT_USAGE, flag_type
+from clusterspace.parameters import Spec
 
-__all__ = ["add_commands", "stop_on_signals"]
+__all__ = ["PORT", "SPEED", "add_commands", "stop_on_signals"]
+
+#: A TCP port (0: any free one).
+PORT = Spec("integer", "a TCP port", high=65535, why="TCP ports are 16-bit")
+#: Times real time, for ``run --live``.
+SPEED = Spec("number", "times real time", sign="positive", low=1e-3, high=1000.0,
+             why="faster than 1000 times real time is no live view")
+_DOMAIN = Spec("integer", "a ROS domain id", high=232, why="ROS 2 domain ids are 0 to 232")
+_TIMEOUT = Spec("number", "a timeout", "s", "positive", low=1e-3, high=3600.0, why="an hour")
+
+
+def _duration() -> Spec:
+    from clusterspace.missions import Mission
+    from clusterspace.parameters import field_spec
+
+    return field_spec(Mission, "duration")
+
+
+def _seed() -> Spec:
+    from clusterspace.missions import Mission
+    from clusterspace.parameters import field_spec
+
+    return field_spec(Mission, "seed")
+
+
+def _endpoint(text: str) -> str:
+    """``--connect``: an endpoint Zenoh accepts (the check of bridge.yaml's ``zenoh.connect``)."""
+    from clusterspace.ros2.node import check_endpoints
+    from clusterspace.ros2.wire import WireError
+
+    try:
+        check_endpoints([text])
+    except WireError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 @contextmanager
 def stop_on_signals() -> Iterator[threading.Event]:
@@ -60,8 +98,6 @@ def _config(args: argparse.Namespace, mission: Any, path: str | None) -> Any:
     if args.connect:
         transport = dataclasses.replace(transport, connect=tuple(args.connect), config_file=None)
     if args.domain is not None:
-        if not 0 <= args.domain <= 232:
-            raise ValueError(f"--domain expects a ROS domain id 0..232, got {args.domain}")
         transport = dataclasses.replace(transport, domain_id=args.domain)
     if args.humble:
         transport = dataclasses.replace(transport, humble=True)
@@ -80,21 +116,28 @@ def _cmd_bridge(args: argparse.Namespace) -> int:
     mission = load_mission(args.mission)
     config = _config(args, mission, args.robots)
     _logging(args.verbose)
+    from clusterspace.errors import OutputError
     from clusterspace.io.mcap import LiveView, RunRecorder
 
+    for option, given in (("--log", args.log), ("--mcap", args.mcap)):
+        if given and Path(given).exists() and not args.force:
+            raise OutputError(f"{given}: already exists (an earlier run's {option} file?); pass --force to "
+                              f"replace it, or give another {option}")
     view = LiveView(port=args.port) if args.live else None
     if view is not None:
         print(f"live view: connect Foxglove to ws://127.0.0.1:{view.port}", flush=True)
     mcap = Path(args.mcap) if args.mcap else None
     recorder = (RunRecorder(mission, mission.definition(), mcap_path=mcap, live=view)
                 if mcap is not None or view is not None else None)
+    state, reason = "failed", "the bridge stopped on an error"
     try:
         with stop_on_signals() as stop:
             run_bridge(mission, config, duration=args.duration, log_path=args.log, stop=stop,
                        recorder=recorder)
+            state, reason = ("interrupted", "stopped by a signal") if stop.is_set() else ("completed", "")
     finally:
         if recorder is not None:
-            recorder.close()
+            recorder.close(state, reason)
         if view is not None:
             view.stop()
     return 0
@@ -121,14 +164,16 @@ def _transport_options(p: argparse.ArgumentParser) -> None:
                    help="the ROS 2 middleware: zenoh (rmw_zenoh's protocol) or dds (real rclpy on Fast DDS; "
                         "needs the dds extra: pip install 'clusterspace[dds]'); default: the configuration's "
                         "transport, else zenoh")
-    p.add_argument("--connect", action="append", metavar="ENDPOINT",
+    p.add_argument("--connect", action="append", metavar="ENDPOINT", type=_endpoint,
                    help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable; overrides "
                         "zenoh.connect of the configuration)")
-    p.add_argument("--domain", type=int, metavar="ID", help="ROS domain id (default: the configuration's, "
+    p.add_argument("--domain", type=flag_type(_DOMAIN), metavar="ID", help="ROS domain id (default: the "
+                                                                           "configuration's, "
                    "else ROS_DOMAIN_ID, else 0)")
     p.add_argument("--humble", action="store_true",
                    help="use rmw_zenoh's Humble wire format (no type hashes; zenoh only)")
-    p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument("--duration", type=flag_type(_duration()), metavar="S",
+                   help="stop after S seconds (default: the mission's duration)")
     p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
 
 
@@ -151,7 +196,11 @@ def add_commands(subparsers: Any) -> None:
     bridge.add_argument("--mcap", metavar="FILE", help="log every tick to an MCAP file (opens in Foxglove)")
     bridge.add_argument("--live", action="store_true",
                         help="serve the run live on a Foxglove WebSocket (ws://127.0.0.1:PORT)")
-    bridge.add_argument("--port", type=int, default=8765, help="port of the live view (default 8765)")
+    bridge.add_argument("--port", type=flag_type(PORT), default=8765,
+                        help="port of the live view (default 8765; 0: any free port)")
+    bridge.add_argument("--force", action="store_true", help="replace the --log and --mcap files of an "
+                                                             "earlier "
+                        "run")
     _transport_options(bridge)
     bridge.set_defaults(func=_cmd_bridge)
 
@@ -165,8 +214,8 @@ def add_commands(subparsers: Any) -> None:
                        help="bodies to simulate: all (default), or e.g. 1,2,target or 3 or obstacles")
     fleet.add_argument("--config", metavar="BRIDGE_YAML", help="the bridge's topic mapping (default topics "
                        "without)")
-    fleet.add_argument("--seed", type=int, help="noise seed (default: the mission's)")
-    fleet.add_argument("--cmd-timeout", type=float, default=0.5, metavar="S",
+    fleet.add_argument("--seed", type=flag_type(_seed()), help="noise seed (default: the mission's)")
+    fleet.add_argument("--cmd-timeout", type=flag_type(_TIMEOUT), default=0.5, metavar="S",
                        help="a robot stops when its last command is older (default 0.5 s)")
     _transport_options(fleet)
     fleet.set_defaults(func=_cmd_fleet)
@@ -175,7 +224,7 @@ def add_commands(subparsers: Any) -> None:
         "router", help="run a Zenoh router for rmw_zenoh systems (no ROS 2 installation needed)",
         description="A Zenoh router (what `ros2 run rmw_zenoh_cpp rmw_zenohd` starts), without multicast "
                     "scouting, until Ctrl-C or SIGTERM.")
-    router.add_argument("--listen", action="append", metavar="ENDPOINT",
+    router.add_argument("--listen", action="append", metavar="ENDPOINT", type=_endpoint,
                         help="endpoint to listen on (repeatable; default tcp/[::]:7447, rmw_zenohd's)")
     router.set_defaults(func=_cmd_router)
 

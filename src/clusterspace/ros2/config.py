@@ -15,6 +15,7 @@ wrong type or a bad value raises :class:`~clusterspace.errors.MissionError` with
     estop_topic: /clusterspace/estop
     monitoring: {cluster_topic: /clusterspace/cluster_state, desired_topic: /clusterspace/desired_state}
     watchdog: {pose_timeout: 0.5, max_lag: 0.2}
+    gates: {workspace: [[-10000, -10000], [10000, 10000]], max_clock_offset: 1.0}
 """
 
 from __future__ import annotations
@@ -25,24 +26,28 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from clusterspace.errors import MissionError
-from clusterspace.io.reader import Place, Section, as_list, load_yaml, read_text
+from clusterspace.io.reader import Place, Section, as_list, convert, load_yaml, read_text
 from clusterspace.missions import Mission
+from clusterspace.parameters import MAX_POSITION, Spec
 from clusterspace.ros2.middleware import MIDDLEWARES
-from clusterspace.ros2.node import Transport, default_domain_id
+from clusterspace.ros2.node import Transport, check_endpoints, default_domain_id
 from clusterspace.ros2.wire import POSE_TYPES, WireError, fully_qualified
 
-__all__ = ["BodyTopics", "BridgeConfig", "Watchdog", "check_run", "default_bridge_config",
+__all__ = ["BodyTopics", "BridgeConfig", "Gates", "Watchdog", "check_run", "default_bridge_config",
            "load_bridge_config", "parse_bridge_config"]
 
 _TOP_KEYS = ("transport", "ros", "zenoh", "robots", "target", "obstacles", "estop_topic", "monitoring",
-             "watchdog")
+             "watchdog", "gates")
 _ROS_KEYS = ("domain_id", "humble", "namespace", "node_name")
 _ZENOH_KEYS = ("mode", "connect", "listen", "config_file")
 _ROBOT_KEYS = ("pose_topic", "pose_type", "cmd_vel_topic")
 _BODY_KEYS = ("pose_topic", "pose_type")
 _MONITORING_KEYS = ("cluster_topic", "desired_topic")
 _WATCHDOG_KEYS = ("pose_timeout", "max_lag")
+_GATES_KEYS = ("workspace", "max_clock_offset")
+
+
+_COORDINATE = Spec("number", "", "m", low=-MAX_POSITION.value, high=MAX_POSITION.value)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,6 +68,19 @@ class Watchdog:
 
 
 @dataclasses.dataclass(frozen=True)
+class Gates:
+    """Which poses the bridge takes; any other is dropped (and counted) before it reaches the controller,
+    and the watchdog sees that body's pose age grow. The speed gate is the mission's (see
+    :func:`clusterspace.ros2.bridge.run_bridge`)."""
+
+    #: ((x_min, y_min), (x_max, y_max)) m: poses outside are dropped
+    workspace: tuple[tuple[float, float], tuple[float, float]] = ((-1e4, -1e4), (1e4, 1e4))
+    #: s: a pose stamped further ahead of this computer's clock, or older than watchdog.pose_timeout by
+    #: more, is dropped; None: stamps are not compared with the clock (only with each other)
+    max_clock_offset: float | None = 1.0
+
+
+@dataclasses.dataclass(frozen=True)
 class BridgeConfig:
     """A parsed ``bridge.yaml``."""
 
@@ -76,6 +94,7 @@ class BridgeConfig:
     cluster_topic: str = "/clusterspace/cluster_state"
     desired_topic: str = "/clusterspace/desired_state"
     watchdog: Watchdog = Watchdog()
+    gates: Gates = Gates()
     source: str = "<defaults>"
 
 
@@ -107,11 +126,52 @@ def _endpoints(sec: Section, key: str, default: tuple[str, ...]) -> tuple[str, .
         return default
     expected = "a list of Zenoh endpoints like [tcp/localhost:7447]"
     raw = sec.data[key]
-    items = as_list([raw] if isinstance(raw, str) else raw, sec.at(key), expected)
+    items = as_list([raw] if isinstance(raw, str) else raw, sec.at(key), expected, maximum=100)
     for i, item in enumerate(items):
-        if not (isinstance(item, str) and "/" in item):
+        if not isinstance(item, str):
             raise sec.at(key).child(i).bad("an endpoint like tcp/localhost:7447", item)
+        try:
+            check_endpoints([item], key)
+        except WireError as exc:
+            raise sec.at(key).child(i).problem(str(exc)) from None
     return tuple(str(item) for item in items)
+
+
+def _gates(sec: Section, mission: Mission) -> Gates:
+    """The ``gates`` section; the workspace must hold the mission's own poses, target and obstacles."""
+    default = Gates()
+    workspace = default.workspace
+    if sec.has("workspace"):
+        expected = "[[x_min, y_min], [x_max, y_max]] (m)"
+        corners = as_list(sec.data["workspace"], sec.at("workspace"), expected, length=2)
+        (x0, y0), (x1, y1) = (_point(corner, sec.at("workspace").child(i), expected)
+                              for i, corner in enumerate(corners))
+        if not (x0 < x1 and y0 < y1):
+            raise sec.at("workspace").bad(f"{expected} with x_min < x_max and y_min < y_max",
+                                          sec.data["workspace"])
+        workspace = ((x0, y0), (x1, y1))
+    points = [p[:2] for p in mission.initial_poses]
+    if mission.target is not None:
+        points += list(mission.target.waypoints)
+    points += [ob.position for ob in mission.obstacles]
+    (x0, y0), (x1, y1) = workspace
+    for x, y in points:
+        if not (x0 <= x <= x1 and y0 <= y <= y1):
+            raise sec.at("workspace").error(f"a workspace that holds the mission's poses, target and "
+                                            f"obstacles "
+                                            f"({expected.split(' (')[0]})", f"[{x:g}, {y:g}] outside it")
+    offset = default.max_clock_offset
+    if sec.has("max_clock_offset"):
+        offset = None if sec.data["max_clock_offset"] is None else sec.number(
+            "max_clock_offset", "s", sign="non-negative", high=86400.0)
+    return Gates(workspace=workspace, max_clock_offset=offset)
+
+
+def _point(value: object, place: Place, expected: str) -> tuple[float, float]:
+    """A corner of ``gates.workspace``: two numbers (m) within the limit of a mission's coordinates."""
+    x, y = (float(convert(_COORDINATE, c, place.child(i)))
+            for i, c in enumerate(as_list(value, place, expected, length=2)))
+    return x, y
 
 
 def _body(sec: Section, namespace: str, default: BodyTopics, robot: bool) -> BodyTopics:
@@ -183,6 +243,7 @@ def _config(data: object, file: str, mission: Mission) -> BridgeConfig:
                         defaults.obstacles, robot=False)
     mon = sec.section("monitoring", _MONITORING_KEYS)
     wd = sec.section("watchdog", _WATCHDOG_KEYS)
+    gates = _gates(sec.section("gates", _GATES_KEYS), mission)
     w = Watchdog()
     return BridgeConfig(
         transport=transport, robots=robots, target=target, obstacles=obstacles, namespace=namespace,
@@ -190,9 +251,10 @@ def _config(data: object, file: str, mission: Mission) -> BridgeConfig:
         cluster_topic=_topic(mon, "cluster_topic", namespace, defaults.cluster_topic),
         desired_topic=_topic(mon, "desired_topic", namespace, defaults.desired_topic),
         watchdog=Watchdog(
-            pose_timeout=wd.number("pose_timeout", "s", sign="positive", default=w.pose_timeout),
-            max_lag=wd.number("max_lag", "s", sign="positive", default=w.max_lag)),
-        source=file)
+            pose_timeout=wd.number("pose_timeout", "s", sign="positive", default=w.pose_timeout, low=1e-3,
+                                   high=3600.0),
+            max_lag=wd.number("max_lag", "s", sign="positive", default=w.max_lag, low=1e-3, high=3600.0)),
+        gates=gates, source=file)
 
 
 def parse_bridge_config(text: str, mission: Mission, source: str = "<string>") -> BridgeConfig:
@@ -204,9 +266,7 @@ def load_bridge_config(path: str | os.PathLike[str], mission: Mission) -> Bridge
     """Read and validate a bridge.yaml file for ``mission``; raises ``MissionError`` (one line)."""
     file = os.fspath(path)
     p = Path(file)
-    if not p.is_file():
-        raise MissionError(f"{file}: the bridge configuration file does not exist")
-    return _config(load_yaml(read_text(p, file), file), file, mission)
+    return _config(load_yaml(read_text(p, file, "bridge configuration file"), file), file, mission)
 
 
 def check_run(config: BridgeConfig, mission: Mission, duration: float | None) -> None:

@@ -230,3 +230,14 @@ class DdsNode:
     def error_summary(self) -> str:
         """``"none"`` or ``"<topic>: <reason> N, ..."``."""
         return self._receiver.summary()
+
+    def link_problem(self, topic: str) -> str | None:
+        """``"no publisher ... discovered"`` when DDS discovery has found no publisher of ``topic``."""
+        name = fully_qualified(topic, self.namespace)
+        try:
+            if self.node.count_publishers(name):
+                return None
+        except Exception:  # the context is shutting down: nothing to say
+            return None
+        return (f"no publisher of {name} has been discovered on DDS domain {self.transport.domain_id} "
+                "(is the robot's driver running, on this ROS_DOMAIN_ID and discovery range?)")

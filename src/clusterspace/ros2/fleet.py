@@ -176,3 +176,9 @@ def run_fleet(mission: Mission, config: BridgeConfig, selection: Selection, *,
         print(f"fleet {mission.name} ({selection.label}): {ticks} ticks; commands received: {received}; "
               f"rejected messages: {node.error_summary()}", file=out or sys.stdout, flush=True)
     return ticks
+
+
+if __name__ == "__main__":  # pragma: no cover - `python -m clusterspace.ros2.fleet` is `clusterspace fleet`
+    from clusterspace.cli import main
+
+    sys.exit(main(["fleet", *sys.argv[1:]]))

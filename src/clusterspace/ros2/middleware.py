@@ -14,6 +14,7 @@ from __future__ import annotations
 import collections
 import logging
 import threading
+import time
 from collections.abc import Callable
 from types import TracebackType
 from typing import TYPE_CHECKING, Literal, Protocol
@@ -23,8 +24,8 @@ from clusterspace.ros2.wire import Attachment, Codec, QoS, WireError
 if TYPE_CHECKING:
     from clusterspace.ros2.node import Transport
 
-__all__ = ["DEFAULT_QOS", "MIDDLEWARES", "SENSOR_QOS", "Callback", "Middleware", "Receiver", "RosNode",
-           "RosPublisher", "open_node"]
+__all__ = ["DEFAULT_QOS", "MIDDLEWARES", "SENSOR_QOS", "Callback", "Middleware", "Receiver", "Rejected",
+           "RosNode", "RosPublisher", "Throttle", "open_node"]
 
 log = logging.getLogger("clusterspace.ros2")
 
@@ -35,6 +36,40 @@ MIDDLEWARES: tuple[Middleware, ...] = ("zenoh", "dds")
 #: ``callback(message, attachment)``: a decoded message and, where the middleware reports them, its
 #: sequence number and source timestamp (see :class:`~clusterspace.ros2.wire.Attachment`).
 Callback = Callable[[object, "Attachment | None"], None]
+
+
+class Rejected(WireError):
+    """A message that decodes but that a subscriber will not take (the callback raises it): ``reason``
+    counts it (``"implausible"``, ``"outside the workspace"``, ...); the text says why."""
+
+    def __init__(self, reason: str, detail: str) -> None:
+        super().__init__(detail)
+        self.reason = reason
+
+
+class Throttle:
+    """Warnings that say a thing once, then at most every ``interval`` s how often it happened since: a
+    bad publisher at 50 Hz gives one line, then one line every 10 s, not 50 lines a second."""
+
+    def __init__(self, logger: logging.Logger, interval: float = 10.0) -> None:
+        self.logger, self.interval = logger, interval
+        self._lock = threading.Lock()
+        self._last: dict[str, float] = {}
+        self._since: collections.Counter[str] = collections.Counter()
+
+    def warn(self, key: str, message: str) -> None:
+        """Log ``message`` if ``key`` is new or was last logged ``interval`` s ago (with the count since)."""
+        now = time.monotonic()
+        with self._lock:
+            last = self._last.get(key)
+            if last is not None and now - last < self.interval:
+                self._since[key] += 1
+                return
+            skipped = self._since.pop(key, 0)
+            self._last[key] = now
+        if skipped and last is not None:
+            message += f" ({skipped} more like it in the last {now - last:.0f} s)"
+        self.logger.warning("%s", message)
 
 #: Reliable, volatile, keep last 10: rclcpp's and rclpy's default.
 DEFAULT_QOS = QoS()
@@ -72,6 +107,10 @@ class RosNode(Protocol):
     def error_summary(self) -> str:
         """``"none"`` or ``"<topic>: <reason> N, ..."``."""
 
+    def link_problem(self, topic: str) -> str | None:
+        """Why ``topic`` may be receiving nothing, when the middleware can tell (nothing is connected, no
+        publisher is discovered), else None."""
+
     def close(self) -> None:
         """Close every entity and the session (idempotent)."""
 
@@ -85,35 +124,41 @@ class Receiver:
     """Decodes what a subscription receives and counts what it rejects, for either middleware.
 
     ``errors`` counts rejected messages by ``"<topic>: <reason>"`` (reasons: ``attachment``, ``payload``,
-    ``out of order``, ``rejected``); the first three of each kind, and then every 100th, are logged at
-    WARNING on the ``clusterspace.ros2`` logger.
+    ``out of order``, ``rejected``, and those of :class:`Rejected`); each kind is logged at WARNING on the
+    ``clusterspace.ros2`` logger once, then at most every 10 s with the count since (:class:`Throttle`).
     """
 
     def __init__(self, node: str, codec: Codec) -> None:
         self.node, self.codec = node, codec
         self.errors: collections.Counter[str] = collections.Counter()
         self._lock = threading.Lock()
+        self._throttle = Throttle(log)
 
     def deliver(self, topic: str, typename: str, payload: bytes, attachment: Attachment | None,
-                callback: Callback) -> None:
-        """Decode ``payload`` and call ``callback``; never raises (it runs on a middleware thread)."""
+                callback: Callback) -> bool:
+        """Decode ``payload`` and call ``callback``; returns whether the message was taken (it decoded and
+        the callback did not reject it). Never raises (it runs on a middleware thread)."""
         try:
             message = self.codec.deserialize(payload, typename)
         except WireError as exc:
             self.count(topic, "payload", exc)
-            return
+            return False
         try:
             callback(message, attachment)
+        except Rejected as exc:
+            self.count(topic, exc.reason, exc)
+            return False
         except Exception as exc:  # never let a bad message kill the middleware's callback thread
             self.count(topic, "rejected", exc)
+            return False
+        return True
 
     def count(self, topic: str, reason: str, detail: object) -> None:
         key = f"{topic}: {reason}"
         with self._lock:
             self.errors[key] += 1
             count = self.errors[key]
-        if count <= 3 or count % 100 == 0:
-            log.warning("%s: %s message #%d dropped: %s", self.node, key, count, detail)
+        self._throttle.warn(key, f"{self.node}: {key} message #{count} dropped: {detail}")
 
     def summary(self) -> str:
         """``"none"`` or ``"<topic>: <reason> N, ..."``."""

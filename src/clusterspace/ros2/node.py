@@ -4,7 +4,11 @@
 :class:`Node` opens the session, announces itself with liveliness tokens (so ``ros2 node list`` and
 ``ros2 topic list`` on an ``rmw_zenoh`` system see it), and makes publishers (CDR payload, attachment
 with sequence number, timestamp and GID) and subscriptions (attachment and CDR decoded; malformed,
-duplicated or out-of-order messages are counted and logged, never raised into Zenoh's threads). It is a
+duplicated or out-of-order messages are counted and logged, never raised into Zenoh's threads). A
+publisher's sequence number is tracked from the messages that were taken (decoded and accepted by the
+subscriber), so a garbage message carrying a publisher's GID and a sequence number far ahead does not
+make its genuine messages "out of order"; and after :data:`RESYNC` out-of-order messages in a row from
+one publisher, the tracking follows it again (it restarted, or a forged message was taken). It is a
 context manager: leaving the ``with`` block closes every entity and the session (an open Zenoh session
 keeps the interpreter from exiting).
 """
@@ -38,9 +42,23 @@ from clusterspace.ros2.wire import (
     topic_keyexpr,
 )
 
-__all__ = ["Callback", "Node", "Publisher", "Transport", "default_domain_id"]
+__all__ = ["RESYNC", "Callback", "Node", "Publisher", "Sequences", "Transport", "check_endpoints",
+           "default_domain_id"]
 
 ZenohMode = Literal["peer", "client"]
+#: Out-of-order messages in a row from one publisher after which its sequence is followed again.
+RESYNC = 5
+
+
+def check_endpoints(endpoints: tuple[str, ...] | list[str], key: str = "connect") -> None:
+    """Raise :class:`WireError` unless every endpoint is one Zenoh accepts (``tcp/127.0.0.1:7447``,
+    ``udp/[::1]:7447``, ...), naming the first bad one."""
+    for endpoint in endpoints:
+        try:
+            zenoh.Config().insert_json5(f"{key}/endpoints", json.dumps([endpoint]))
+        except (zenoh.ZError, TypeError, ValueError):
+            raise WireError(f"expected a Zenoh endpoint <protocol>/<address>, e.g. tcp/127.0.0.1:7447, got "
+                            f"{endpoint!r:.80}") from None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,6 +84,9 @@ class Transport:
     def __post_init__(self) -> None:
         if self.middleware not in MIDDLEWARES:
             raise ValueError(f"expected a middleware ({', '.join(MIDDLEWARES)}), got {self.middleware!r}")
+        if self.config_file is None:
+            check_endpoints(self.connect)
+            check_endpoints(self.listen, "listen")
 
     def zenoh_config(self) -> zenoh.Config:
         """The Zenoh configuration of a session with these settings."""
@@ -79,6 +100,36 @@ class Transport:
             config.insert_json5("listen/endpoints", json.dumps(listen))
             config.insert_json5("scouting/multicast/enabled", "false")
         return config
+
+
+class Sequences:
+    """The sequence numbers of the publishers on one subscription (by GID), from the messages taken.
+
+    :meth:`late` is asked before a message is delivered, :meth:`taken` told after it was taken (decoded
+    and accepted), so that nothing a message that is dropped carries — a garbage payload with a
+    publisher's GID and a sequence number far ahead — holds back that publisher's later messages. After
+    :data:`RESYNC` late messages in a row from one publisher, the next is let through: it restarted, or a
+    forged message was taken. Thread-safe."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self._last: dict[bytes, int] = {}
+        self._behind: dict[bytes, int] = {}
+
+    def late(self, gid: bytes, sequence: int) -> int | None:
+        """The sequence number taken last from ``gid`` when ``sequence`` is not after it (drop the
+        message), else None (deliver it)."""
+        with self._lock:
+            previous = self._last.get(gid)
+            if previous is None or sequence > previous:
+                return None
+            self._behind[gid] = self._behind.get(gid, 0) + 1
+            return previous if self._behind[gid] < RESYNC else None
+
+    def taken(self, gid: bytes, sequence: int) -> None:
+        """A message of ``gid`` numbered ``sequence`` was taken: the publisher's sequence moves on to it."""
+        with self._lock:
+            self._last[gid], self._behind[gid] = sequence, 0
 
 
 class Publisher:
@@ -181,7 +232,7 @@ class Node:
         qualified topic name. The callback runs on a Zenoh thread; a :class:`WireError` (or any other
         exception) it raises counts the message as ``rejected``."""
         name, key, token = self._entity("MS", topic, typename, qos)
-        last: dict[bytes, int] = {}
+        sequences = Sequences()
 
         def handler(sample: zenoh.Sample) -> None:
             attachment = None
@@ -192,13 +243,14 @@ class Node:
                 self._receiver.count(name, "attachment", exc)
                 return
             if attachment is not None:
-                previous = last.get(attachment.gid)
-                if previous is not None and attachment.sequence_number <= previous:
+                previous = sequences.late(attachment.gid, attachment.sequence_number)
+                if previous is not None:
                     self._receiver.count(name, "out of order",
                                          f"sequence {attachment.sequence_number} after {previous}")
                     return
-                last[attachment.gid] = attachment.sequence_number
-            self._receiver.deliver(name, typename, sample.payload.to_bytes(), attachment, callback)
+            if self._receiver.deliver(name, typename, sample.payload.to_bytes(), attachment, callback) \
+                    and attachment is not None:
+                sequences.taken(attachment.gid, attachment.sequence_number)
 
         subscriber = self.session.declare_subscriber(key, handler)
         try:
@@ -212,6 +264,17 @@ class Node:
     def error_summary(self) -> str:
         """``"none"`` or ``"<topic>: <reason> N, ..."``."""
         return self._receiver.summary()
+
+    def link_problem(self, topic: str) -> str | None:
+        """``"nothing is connected ..."`` when the session reaches no Zenoh router or peer, else None."""
+        info = self.session.info
+        if list(info.routers_zid()) or list(info.peers_zid()):
+            return None
+        t = self.transport
+        where = (f"the configuration {t.config_file}" if t.config_file is not None
+                 else ", ".join(t.connect) or "no endpoint")
+        return (f"nothing is connected: this {t.mode} reaches no Zenoh router or peer (it tried {where}; is "
+                "a router running, e.g. `clusterspace router` or `ros2 run rmw_zenoh_cpp rmw_zenohd`?)")
 
 
 def default_domain_id() -> int:

@@ -361,6 +361,16 @@ class Codec:
         return x, y, yaw
 
     @staticmethod
+    def stamp_of(message: object) -> int:
+        """The header stamp of an Odometry or PoseStamped in ns since the UNIX epoch; 0 when it has none
+        (ROS's "unset" time, which many drivers send)."""
+        stamp = getattr(getattr(message, "header", None), "stamp", None)
+        try:
+            return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)  # type: ignore[union-attr]
+        except (AttributeError, TypeError, ValueError, OverflowError):
+            return 0
+
+    @staticmethod
     def twist_of(message: object) -> tuple[float, float, float]:
         """``(linear.x, linear.y, angular.z)`` of a Twist; raises :class:`WireError` for NaN."""
         try:

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
+import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from concurrent.futures import Executor
 from typing import Any
@@ -22,15 +23,22 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from clusterspace.errors import Interrupted
 from clusterspace.missions import Mission
+from clusterspace.parameters import MAX_LENGTH, Spec, field_spec
 from clusterspace.result import SimResult
 from clusterspace.sim.run import episode_metrics, run_episodes
 
-__all__ = ["BatchResult", "apply_parameters", "flatten_metrics", "simulate_batch"]
+__all__ = ["INITIAL_JITTER", "INITIAL_JITTER_SPEC", "MAX_EPISODES", "BatchResult", "apply_parameters",
+           "flatten_metrics", "simulate_batch"]
 
 #: A parameter that is not a mission field: the 1σ (m) of a Gaussian offset added to every robot's initial
 #: position, drawn per episode from its own stream (``numpy.random.default_rng([seed, 1])``).
 INITIAL_JITTER = "initial_jitter"
+INITIAL_JITTER_SPEC = Spec("number", "1σ of the offset of every robot's initial position", "m",
+                           "non-negative", high=MAX_LENGTH.value, why=MAX_LENGTH.why)
+#: Episodes of one batch at most (seeds × grid points): the table of their metrics is kept in memory.
+MAX_EPISODES = 1_000_000
 
 
 def _replace_path(obj: Any, path: Sequence[str], value: object, full: str) -> Any:
@@ -116,6 +124,7 @@ class BatchResult:
     parameters: tuple[dict[str, float], ...]
     metrics: tuple[dict[str, Any], ...]
     results: tuple[SimResult, ...] | None = None   # trajectories, when kept
+    interrupted: str | None = None                  # "interrupted (SIGINT) after N of M episodes", or None
 
     def __len__(self) -> int:
         return len(self.seeds)
@@ -177,6 +186,10 @@ def _grid(vary: Mapping[str, Sequence[float]] | None) -> list[dict[str, float]]:
     for key, values in vary.items():
         if len(values) == 0:
             raise ValueError(f"vary {key!r}: give at least one value")
+        if key == INITIAL_JITTER:
+            for value in values:
+                if INITIAL_JITTER_SPEC.problem(value) is not None:
+                    raise ValueError(f"vary {key!r}: expected {INITIAL_JITTER_SPEC.expected}, got {value!r}")
     return [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*(vary[k] for k in keys))]
 
 
@@ -197,9 +210,16 @@ def simulate_batch(mission: Mission, seeds: Sequence[int] | int, *,
     the episodes are the Cartesian product of the values times the seeds. ``executor`` spreads chunks of
     ``chunk_size`` episodes over workers. Episode order: grid point by grid point, seed by seed.
     """
+    count = seeds if isinstance(seeds, int) else len(seeds)
+    if count * math.prod(len(v) for v in (vary or {}).values()) > MAX_EPISODES:
+        raise ValueError(f"expected a batch of at most {MAX_EPISODES:,} episodes (seeds × grid points)")
     seed_list = list(range(seeds)) if isinstance(seeds, int) else [int(s) for s in seeds]
     if not seed_list:
         raise ValueError("a batch needs at least one seed")
+    seed_spec = field_spec(Mission, "seed")
+    for seed in seed_list:
+        if seed_spec.problem(seed) is not None:
+            raise ValueError(f"seed: expected {seed_spec.expected}, got {seed}")
     if chunk_size < 1:
         raise ValueError(f"chunk_size must be at least 1, got {chunk_size}")
     points = _grid(vary)
@@ -223,12 +243,19 @@ def simulate_batch(mission: Mission, seeds: Sequence[int] | int, *,
         outputs = (future.result() for future in futures)
     metrics: list[dict[str, Any]] = []
     kept: list[SimResult] = []
-    for chunk_metrics, chunk_results in outputs:
-        metrics += chunk_metrics
-        kept += chunk_results or []
-        if progress:
-            progress(len(metrics), len(episodes))
-    return BatchResult(mission=mission, seeds=tuple(s for _, s in episodes), parameters=tuple(parameters),
-                       metrics=tuple(metrics), results=tuple(kept) if keep_trajectories else None)
+    interrupted = None
+    try:
+        for chunk_metrics, chunk_results in outputs:
+            metrics += chunk_metrics
+            kept += chunk_results or []
+            if progress:
+                progress(len(metrics), len(episodes))
+    except KeyboardInterrupt as exc:   # keep the chunks that completed
+        interrupted = (f"interrupted ({Interrupted.name_of(exc)}) after {len(metrics)} of {len(episodes)} "
+                       "episodes")
+    done = len(metrics)
+    return BatchResult(mission=mission, seeds=tuple(s for _, s in episodes[:done]),
+                       parameters=tuple(parameters[:done]), metrics=tuple(metrics),
+                       results=tuple(kept) if keep_trajectories else None, interrupted=interrupted)
 
 

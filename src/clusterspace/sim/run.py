@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from clusterspace._jit import specialised, split
 from clusterspace.clusters import ClusterDefinition
 from clusterspace.control import step as control
+from clusterspace.errors import Interrupted
 from clusterspace.metrics import episode_metrics as finish_metrics
 from clusterspace.metrics import new_score, score_model
 from clusterspace.missions import Mission
@@ -95,10 +96,13 @@ class _Run:
     t: Array                       # (done,) the tick times run
     failure: str | None
     metrics: list[dict[str, Any]]  # per episode
+    ended: str                     # one of result.ENDINGS
 
 
 def _run(batch: _Batch, duration: float | None, progress: Progress | None, recording: bool,
-         observer: Observer | None, definition: ClusterDefinition) -> _Run:
+         observer: Observer | None, definition: ClusterDefinition, partial: bool = True) -> _Run:
+    """Run the episodes of ``batch``. With ``partial``, an interruption (SIGINT, SIGTERM) or an error part-way
+    ends the run with what it has (``failure`` says why); without, an interruption propagates."""
     base = batch.missions[0]
     B, n, k = len(batch.seeds), definition.n_robots, len(base.obstacles)
     ticks = base.ticks(duration)
@@ -130,12 +134,18 @@ def _run(batch: _Batch, duration: float | None, progress: Progress | None, recor
                         done += 1
                 if progress is not None:
                     progress(done, ticks)
-    except KeyboardInterrupt:
-        failure = f"interrupted at t = {done * dt:.2f} s"
+    except KeyboardInterrupt as exc:
+        if not partial:
+            raise
+        failure, ended = f"interrupted ({Interrupted.name_of(exc)}) at t = {done * dt:.2f} s", "interrupted"
+    except Exception as exc:  # a fault of the engine: keep the ticks that ran, say where it stopped
+        failure, ended = f"failed at t = {done * dt:.2f} s: {type(exc).__name__}: {exc}", "failed"
+    else:
+        ended = "completed"
     end = float(t[done - 1]) if done else 0.0
     metrics = [finish_metrics(sc, b, mission, definition, end, done, dt, failure)
                for b, mission in enumerate(batch.missions)]
-    return _Run(lp.record, t[:done], failure, metrics)
+    return _Run(lp.record, t[:done], failure, metrics, ended)
 
 
 def _tick(record: loop.Record, i: int, t: float, definition: ClusterDefinition) -> dict[str, Any]:
@@ -157,7 +167,7 @@ def episode_metrics(mission: Mission | Sequence[Mission], seeds: Sequence[int], 
     trajectories: the loop accumulates them tick by tick and keeps no per-tick arrays, so memory does not
     grow with the duration."""
     batch = _batch(mission, seeds)
-    return _run(batch, duration, progress, False, None, batch.missions[0].definition()).metrics
+    return _run(batch, duration, progress, False, None, batch.missions[0].definition(), partial=False).metrics
 
 
 def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
@@ -181,7 +191,7 @@ def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
             cluster = definition.wrap_cluster(definition.raw_forward(arrays["robots"]))
         results.append(SimResult(
             mission=episode if seed == episode.seed else episode.replace(seed=seed), definition=definition,
-            t=run.t, cluster=cluster, metrics=run.metrics[b], failure=run.failure, **arrays))
+            t=run.t, cluster=cluster, metrics=run.metrics[b], failure=run.failure, ended=run.ended, **arrays))
     return results
 
 
