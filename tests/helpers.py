@@ -2,17 +2,19 @@
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import importlib
 import itertools
 import math
 import os
 import re
+import signal
 import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -249,3 +251,90 @@ def tutorial() -> dict[str, Any]:
     for name in set(user.registered()) - before:
         user.unregister_cluster(name)
     return namespace
+
+
+# -- the promise of every command (issue 16) ---------------------------------------------------------
+
+class Hang(BaseException):
+    """A command that did not finish within its deadline (a BaseException: nothing in it catches it)."""
+
+
+@contextlib.contextmanager
+def deadline(seconds: float) -> Iterator[None]:
+    """Raise :class:`Hang` in the main thread if the block takes longer than ``seconds``."""
+    def expire(signum: int, frame: object) -> None:
+        raise Hang(f"no answer within {seconds} s")
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+#: What a command may say on stderr with exit status 0: that it compiles the kernels (once).
+_COMPILING = re.compile(r"^clusterspace: compiling the \w+ kernels .*\n", re.M)
+
+
+def invoke(argv: list[str], capsys: pytest.CaptureFixture[str],
+           seconds: float = 60.0) -> tuple[int, str, str]:
+    """``clusterspace argv`` in process: (exit status, stdout, stderr); a bad flag's SystemExit is its
+    status. Fails the test on a hang; any exception that escapes is a traceback (the test fails)."""
+    from clusterspace.cli import main
+
+    capsys.readouterr()
+    with deadline(seconds):
+        try:
+            status = main(argv)
+        except SystemExit as exc:
+            status = exc.code if isinstance(exc.code, int) else 2
+    out, err = capsys.readouterr()
+    return status, out, _COMPILING.sub("", err)
+
+
+def assert_promise(status: int, err: str, place: str | None = None) -> None:
+    """Exit 0 with nothing on stderr, or exit 1/2 with one line on stderr (naming ``place``)."""
+    if status == 0:
+        assert err == "", f"exit 0 with stderr: {err!r}"
+        return
+    assert status in (1, 2), f"exit {status}: {err!r}"
+    assert err.endswith("\n"), f"not one line: {err!r}"
+    assert err.count("\n") == 1, f"not one line: {err!r}"
+    assert "Traceback" not in err
+    if place is not None:
+        assert place in err, f"the line does not name {place!r}: {err!r}"
+
+
+#: trajectory.csv columns that may be NaN (what was lost or not known), never infinite.
+_MAY_BE_NAN = re.compile(r"^(measured_|estimated_|target_|desired_|condition$)")
+
+
+def assert_finite_outputs(folder: Path) -> None:
+    """A run folder's metrics.json has no NaN or infinity (null stands for undefined) and its trajectory
+    only finite numbers, but for measurements that were lost (NaN, never infinite)."""
+    import csv
+    import json
+
+    def check(value: object, where: str) -> None:
+        if isinstance(value, dict):
+            for k, v in value.items():
+                check(v, f"{where}.{k}")
+        elif isinstance(value, list):
+            for i, v in enumerate(value):
+                check(v, f"{where}[{i}]")
+        elif isinstance(value, float):
+            assert math.isfinite(value), f"metrics.json {where} = {value}"
+
+    check(json.loads((folder / "metrics.json").read_text(), parse_constant=float), "")
+    path = folder / "trajectory.csv"
+    if path.exists():
+        with path.open(newline="") as fh:
+            for row in csv.DictReader(fh):
+                for name, text in row.items():
+                    if name == "status":
+                        continue
+                    value = float(text)
+                    assert not math.isinf(value), f"trajectory.csv {name} = {text} at t = {row['t']}"
+                    assert math.isfinite(value) or _MAY_BE_NAN.match(name), f"trajectory.csv {name} = {text}"

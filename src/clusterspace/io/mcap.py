@@ -325,7 +325,6 @@ def _tick_problem(tick: object, sizes: dict[str, int], n: int) -> str | None:
 def _records(path: Path) -> tuple[dict[str, str], dict[str, str], list[tuple[int, bytes]], str | None]:
     """The ``clusterspace`` and end metadata, the tick messages (log time, JSON bytes) and, if the file
     stops early or breaks off, what went wrong; reading as far as it can (no index needed)."""
-    from mcap.exceptions import McapError
     from mcap.records import Channel, Message, Metadata
     from mcap.stream_reader import StreamReader
 
@@ -347,8 +346,7 @@ def _records(path: Path) -> tuple[dict[str, str], dict[str, str], list[tuple[int
                     channel = record.id
                 elif isinstance(record, Message) and record.channel_id == channel:
                     ticks.append((record.log_time, bytes(record.data)))
-        except (McapError, OSError, ValueError, EOFError, KeyError, IndexError, OverflowError, MemoryError,
-                RuntimeError) as exc:   # the mcap and zstd readers raise all of these on bad bytes
+        except Exception as exc:   # McapError, struct.error, zstd's, EOFError, ...: the readers' on bad bytes
             detail = " ".join(str(exc).split())[:200]
             problem = f"{type(exc).__name__}: {detail}" if detail else type(exc).__name__
     return meta, end, ticks, problem
@@ -402,12 +400,17 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
         raise MissionError(f"{path}: /clusterspace/tick: expected increasing times")
     failure, ended = None, "completed"
     expected = end.get("ticks", "")
-    if broken or not end or not expected.isdigit() or int(expected) != len(ticks):
+    whole = bool(end) and expected.isdigit() and int(expected) == len(ticks)
+    state = end.get("state") if end.get("state") in ("completed", "failed", "interrupted") else "failed"
+    if not whole:
         why = (f"it breaks off ({broken})" if broken else "it has no end record" if not end
                else f"it has {len(ticks)} of its {expected} ticks")
         failure, ended = f"{TRUNCATED} at t = {times[-1]:.2f} s: {why}", "failed"
-    elif end.get("state") in ("failed", "interrupted"):
-        failure, ended = end.get("reason") or f"the run was {end['state']}", str(end["state"])
+    elif broken:   # every tick and the end record are there; the index after them is cut
+        failure, ended = (f"{TRUNCATED} after its end record ({broken}): the run's {len(ticks)} ticks are all "
+                          "there", state)
+    elif state != "completed":
+        failure, ended = end.get("reason") or f"the run {state}", state
 
     def stack(name: str, shape: tuple[int, ...]) -> Array:
         return np.stack([_array(tick[name]).reshape(shape) if tick.get(name) else np.full(shape, np.nan)

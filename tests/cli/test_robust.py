@@ -1,0 +1,278 @@
+"""Issue 16, example by example: every input a new user or a fuzzer tried gives exit 0 with finite outputs
+and nothing on stderr, or exit 1/2 with one line naming the place; never a traceback or a hang; no run is
+lost or replaced, and a partial one says so."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from clusterspace.io.missions import mission_path
+from helpers import assert_finite_outputs, assert_promise, invoke
+
+
+def builtin(name: str) -> dict[str, Any]:
+    data: dict[str, Any] = yaml.safe_load(mission_path(name).read_text(encoding="utf-8"))
+    return data
+
+
+def write(tmp_path: Path, data: dict[str, Any] | str, name: str = "m.yaml") -> Path:
+    path = tmp_path / name
+    text = data if isinstance(data, str) else yaml.safe_dump(data, sort_keys=False)
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def changed(name: str, dotted: str, value: object) -> dict[str, Any]:
+    data = builtin(name)
+    *parents, last = dotted.split(".")
+    node: Any = data
+    for key in parents:
+        node = node[int(key)] if isinstance(node, list) else node[key]
+    if isinstance(node, list):
+        node[int(last)] = value
+    else:
+        node[last] = value
+    return data
+
+
+# -- values that validate accepted and run broke on, or that validate spun on ---------------------
+
+@pytest.mark.parametrize(("mission", "key", "value"), [
+    ("patrol_hexagon", "robots.max_speed", 1e308),
+    ("escort", "tracker.rate", 1e-320),
+    ("escort", "tracker.rate", 1e-300),
+    ("escort", "tracker.latency", 1e308),
+    ("escort", "tracker.position_noise", 1e308),
+    ("escort", "physics_rate", 1e308),
+    ("patrol_hexagon", "physics_rate", 1e7),
+    ("obstacle", "obstacles.0.nu", 1e-300),
+    ("escort", "robots.initial_poses.0.0", 1e308),
+    ("escort", "duration", 1e9),
+])
+def test_values_beyond_physics_are_refused_naming_the_key(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                           mission: str, key: str, value: object) -> None:
+    path = write(tmp_path, changed(mission, key, value))
+    status, _, err = invoke(["validate", str(path)], capsys, seconds=10)
+    assert status == 2
+    place = key.replace(".0.0", "[0][0]").replace(".0.", "[0].")
+    assert_promise(status, err, f"{path}: {place}")
+
+
+@pytest.mark.parametrize(("replace", "by", "place"), [
+    ("latency: 0.1", "latency: 1" + "0" * 320, "tracker.latency: expected"),       # beyond any float
+    ("latency: 0.1", "latency: 1" + "0" * 5000, "tracker.latency: expected"),      # beyond int() of a str
+    ("name: escort", "name: " + "9" * 5000, "name: expected"),
+    ("orientation: 0deg", "orientation: 1" + "0" * 400, "mission.orientation"),
+    ("latency: 0.1", "latency: 0.1\x00", "line "),                                    # a NUL
+    ("latency: 0.1", "latency: \x07", "line "),                                       # a control character
+    ("name: escort", 'name: "\\ud800"', "line "),                                     # a lone surrogate
+])
+def test_text_that_broke_the_parser_is_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                replace: str, by: str, place: str) -> None:
+    text = mission_path("escort").read_text(encoding="utf-8")
+    assert replace in text
+    path = write(tmp_path, text.replace(replace, by, 1))
+    status, _, err = invoke(["validate", str(path)], capsys, seconds=10)
+    assert status == 2
+    assert_promise(status, err, f"{path}: ")
+    assert place in err
+
+
+def test_deep_nesting_many_values_aliases_and_size_are_refused_in_time(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    base = mission_path("escort").read_text(encoding="utf-8")
+    laughs = ['&a [' + ",".join(['"lol"'] * 50) + ']']
+    for i in range(1, 8):            # 50⁸ strings if expanded: a billion laughs
+        laughs.append(f"&{chr(97 + i)} [" + ",".join([f"*{chr(96 + i)}"] * 50) + "]")
+    cases = {
+        "laughs.yaml": base.replace("name: escort", "name: [" + ", ".join(laughs) + "]"),
+        "deep.yaml": base + "junk:" + "".join(f"\n{'  ' * (i + 1)}k{i}:" for i in range(40)) + " 1\n",
+        "flow.yaml": base + "junk: " + "[" * 5000 + "]" * 5000 + "\n",
+        "values.yaml": base + "junk: [" + ",".join(["1"] * 300_000) + "]\n",
+        "big.yaml": base + "junk: [" + ",".join(["1"] * 25_000_000) + "]\n",
+    }
+    for name, text in cases.items():
+        path = write(tmp_path, text, name)
+        start = time.perf_counter()
+        status, _, err = invoke(["validate", str(path)], capsys, seconds=10)
+        assert status == 2, name
+        assert_promise(status, err, f"{path}: ")
+        assert time.perf_counter() - start < 5.0, name
+
+
+def test_what_is_not_a_mission_file_is_named_for_what_it_is(tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    fifo = tmp_path / "pipe.yaml"
+    os.mkfifo(fifo)
+    for path, kind in ((fifo, "a named pipe (FIFO)"), (Path("/dev/zero"), "a character device"),
+                       (tmp_path, "a directory")):
+        status, _, err = invoke(["validate", str(path)], capsys, seconds=10)
+        assert status == 2
+        assert_promise(status, err, f"{path}: expected a mission file, got {kind}")
+
+
+# -- flags -----------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize(("argv", "place"), [
+    (["run", "escort", "--duration", "inf"], "argument --duration"),
+    (["run", "escort", "--duration", "1e308"], "argument --duration"),
+    (["run", "escort", "--duration", "1e9"], "argument --duration"),
+    (["run", "escort", "--duration", "nan"], "argument --duration"),
+    (["run", "escort", "--seed", "-1"], "argument --seed"),
+    (["run", "escort", "--live", "--port", "-1"], "argument --port"),
+    (["run", "escort", "--live", "--port", "70000"], "argument --port"),
+    (["run", "escort", "--live", "--speed", "0"], "argument --speed"),
+    (["batch", "escort", "--seeds", "1180591620717411303424"], "argument --seeds"),
+    (["batch", "escort", "--seeds", "0"], "argument --seeds"),
+    (["batch", "escort", "--seeds", "2", "--first-seed", "1180591620717411303424"], "argument --first-seed"),
+    (["batch", "escort", "--seeds", "2", "--duration", "1e308"], "argument --duration"),
+    (["batch", "escort", "--seeds", "1", "--vary", "tracker.rate=1e308"], "--vary tracker.rate=1e308"),
+    (["batch", "escort", "--seeds", "1", "--vary", "initial_jitter=nan"], "--vary initial_jitter=nan"),
+    (["batch", "escort", "--seeds", "1", "--vary", "physics_rate=1"], "--vary physics_rate=1"),
+    (["batch", "escort", "--seeds", "1000", "--vary", "tracker.latency=" + ",".join(["0.1"] * 1001)],
+     "--seeds × --vary"),
+    (["bridge", "escort", "--connect", "garbage"], "argument --connect"),
+    (["fleet", "escort", "--cmd-timeout", "-1"], "argument --cmd-timeout"),
+    (["bridge", "escort", "--domain", "233"], "argument --domain"),
+    (["kinematics", "--cluster-name", "polygon", "--robots", "1000000", "--poses", "0,0,0"],
+     "argument --robots"),
+    (["run", "escort", "--duration", "100000", "--out", "x"], "--duration"),
+])
+def test_flags_are_checked_by_specs(argv: list[str], place: str, capsys: pytest.CaptureFixture[str]) -> None:
+    status, _, err = invoke(argv, capsys, seconds=20)
+    assert status == 2
+    assert_promise(status, err, place)
+
+
+# -- runs that never lie ---------------------------------------------------------------------------
+
+def test_an_output_folder_that_cannot_hold_the_run_is_named(tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "run"
+    (out / "run.mcap").mkdir(parents=True)       # a directory where a file goes
+    status, _, err = invoke(["run", "move", "--duration", "1", "--out", str(out), "--force"], capsys)
+    assert status == 2
+    assert_promise(status, err, str(out / "run.mcap"))
+    status, _, err = invoke(["run", "move", "--duration", "1", "--out", "/dev/zero"], capsys)
+    assert status == 2
+    assert_promise(status, err, "/dev/zero: expected a folder for the output, got a character device")
+
+
+@pytest.mark.parametrize("how", ["interrupted", "failed"])
+def test_a_run_that_stops_at_the_first_tick_writes_what_it_has(
+        how: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from clusterspace.sim import run
+
+    def stop(*args: object) -> None:
+        raise KeyboardInterrupt if how == "interrupted" else RuntimeError("a fault of the engine")
+
+    monkeypatch.setattr(run, "draw_noise", stop)
+    out = tmp_path / "run"
+    status, _, err = invoke(["run", "patrol_hexagon", "--out", str(out)], capsys)
+    assert status == (130 if how == "interrupted" else 1)
+    assert err.count("\n") == 1
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["ticks"] == 0
+    assert metrics["end"]["state"] == how
+    assert metrics["end"]["reason"].startswith("interrupted (SIGINT) at t = 0.00 s" if how == "interrupted"
+                                               else "failed at t = 0.00 s: RuntimeError: a fault of the "
+                                                    "engine")
+    assert set(metrics["end"]["files"]) == {p.name for p in out.iterdir()}
+    assert (out / "trajectory.csv").read_text().count("\n") == 1        # the header
+    assert ("INTERRUPTED" if how == "interrupted" else "FAILED") in (out / "run.log").read_text()
+
+
+def test_replay_says_when_a_log_is_truncated(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    run = tmp_path / "run"
+    assert invoke(["run", "escort", "--duration", "30", "--no-plots", "--out", str(run)], capsys)[0] == 0
+    log = run / "run.mcap"
+    status, _, err = invoke(["replay", str(log), "--no-plots"], capsys)          # a complete log, in place
+    assert_promise(status, err)
+    assert status == 0
+    data = log.read_bytes()
+    for cut, state, where in ((2 * len(data) // 3, "failed", "at t = "),             # in the messages
+                              (len(data) - 100, "completed", "after its end record")):  # in the index
+        truncated = tmp_path / f"cut{cut}.mcap"
+        truncated.write_bytes(data[:cut])
+        again = tmp_path / f"r{cut}"
+        status, _, err = invoke(["replay", str(truncated), "--no-plots", "--out", str(again)], capsys)
+        assert status == 1
+        assert_promise(status, err, f"{truncated}: the log is truncated {where}")
+        metrics = json.loads((again / "metrics.json").read_text())
+        assert metrics["end"]["state"] == state
+        assert "truncated" in metrics["end"]["reason"]
+        assert (metrics["duration"] < 30.0) == (state == "failed")
+    shutil.copy(tmp_path / f"cut{2 * len(data) // 3}.mcap", run / "cut.mcap")
+    status, _, err = invoke(["replay", str(run / "cut.mcap")], capsys)     # not over the complete run
+    assert status == 2
+    assert_promise(status, err, "--out")
+    assert json.loads((run / "metrics.json").read_text())["duration"] == pytest.approx(30.0)
+
+
+# -- signals (in a subprocess: the command's own handlers; warnings are errors there too) ---------
+
+def _start(argv: list[str], cwd: Path) -> subprocess.Popen[str]:
+    env = {**os.environ, "PYTHONWARNINGS": "error"}
+    return subprocess.Popen([sys.executable, "-W", "error", "-m", "clusterspace", *argv], cwd=cwd, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _wait_for(condition: Any, timeout: float, process: subprocess.Popen[str]) -> None:
+    end = time.monotonic() + timeout
+    while not condition():
+        assert process.poll() is None, process.communicate()
+        assert time.monotonic() < end, "timed out"
+        time.sleep(0.005)
+
+
+@pytest.mark.slow
+def test_sigterm_while_the_run_is_written_leaves_consistent_files_and_exits_143(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    p = _start(["run", "escort", "--out", str(out)], tmp_path)
+    _wait_for(lambda: any(out.glob(".writing-*/*")) or (out / "trajectory.csv").exists(), 60, p)
+    p.send_signal(signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 143, err
+    assert err.count("\n") == 1, err
+    assert "Traceback" not in err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["end"]["state"] == "interrupted"
+    assert "SIGTERM" in metrics["end"]["reason"]
+    present = {q.name for q in out.iterdir()}
+    assert present == set(metrics["end"]["files"])              # no partial file, nothing unlisted
+    assert "INTERRUPTED" in (out / "run.log").read_text()
+
+
+@pytest.mark.slow
+def test_ctrl_c_during_the_simulation_exits_130_and_replay_says_the_run_was_interrupted(
+        tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    p = _start(["run", "patrol_hexagon", "--duration", "3000", "--no-plots", "--out", str(out)], tmp_path)
+    _wait_for(out.exists, 60, p)       # claimed before the simulation starts
+    time.sleep(0.5)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert err.count("\n") == 1, err
+    assert "interrupted (SIGINT) at t = " in err
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["end"]["state"] == "interrupted"
+    assert_finite_outputs(out)
+    replay = _start(["replay", str(out / "run.mcap"), "--no-plots", "--out", str(tmp_path / "again")],
+                    tmp_path)
+    _, err = replay.communicate(timeout=60)
+    assert replay.returncode == 1, err
+    assert err.count("\n") == 1
+    assert "interrupted (SIGINT)" in err
