@@ -338,3 +338,27 @@ def assert_finite_outputs(folder: Path) -> None:
                     value = float(text)
                     assert not math.isinf(value), f"trajectory.csv {name} = {text} at t = {row['t']}"
                     assert math.isfinite(value) or _MAY_BE_NAN.match(name), f"trajectory.csv {name} = {text}"
+
+
+# -- fuzzers: a fixed budget in CI, a longer one on request -------------------------------------------
+
+#: Seconds of fuzzing asked for (``CLUSTERSPACE_FUZZ_SECONDS``); 0: the fixed CI budget.
+FUZZ_SECONDS = float(os.environ.get("CLUSTERSPACE_FUZZ_SECONDS", "0") or 0)
+#: The fuzz tests that share the budget (one share each).
+FUZZERS = 5
+
+
+def fuzz(body: Callable[..., None], strategies: Mapping[str, Any], examples: int, *args: object) -> None:
+    """Run ``body(*args, **drawn)`` on values drawn from ``strategies`` (hypothesis): ``examples`` fixed,
+    derandomised examples (CI); with ``CLUSTERSPACE_FUZZ_SECONDS``, rounds of ``examples`` random ones
+    until its share of that time (one of :data:`FUZZERS`) is spent."""
+    from hypothesis import HealthCheck, given, settings
+
+    if not FUZZ_SECONDS:
+        settings(max_examples=examples, deadline=None, derandomize=True, database=None,
+                 suppress_health_check=list(HealthCheck))(given(**strategies)(body))(*args)
+        return
+    end = time.monotonic() + FUZZ_SECONDS / FUZZERS
+    while time.monotonic() < end:
+        settings(max_examples=examples, deadline=None, derandomize=False,
+                 suppress_health_check=list(HealthCheck))(given(**strategies)(body))(*args)

@@ -194,6 +194,32 @@ def test_a_run_that_stops_at_the_first_tick_writes_what_it_has(
     assert ("INTERRUPTED" if how == "interrupted" else "FAILED") in (out / "run.log").read_text()
 
 
+def test_an_interrupted_batch_writes_the_episodes_that_completed(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    from clusterspace.sim import run
+
+    draws = []
+
+    def interrupt_the_second_chunk(*args: object) -> None:
+        draws.append(1)
+        if len(draws) == 2:      # a 2 s episode is one block of noise: the second chunk's first draw
+            raise KeyboardInterrupt
+        draw_noise(*args)  # type: ignore[arg-type]
+
+    draw_noise = run.draw_noise
+    monkeypatch.setattr(run, "draw_noise", interrupt_the_second_chunk)
+    out = tmp_path / "batch"
+    status, _, err = invoke(["batch", "escort", "--seeds", "3", "--chunk-size", "1", "--duration", "2",
+                             "--out", str(out)], capsys)
+    assert status == 130
+    assert_promise(1, err, "interrupted (SIGINT) after 1 of 3 episodes")
+    assert len((out / "episodes.csv").read_text().splitlines()) == 1 + 1
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["episodes"] == 1
+    assert summary["interrupted"] == "interrupted (SIGINT) after 1 of 3 episodes"
+    assert "INTERRUPTED" in (out / "summary.txt").read_text()
+
+
 def test_replay_says_when_a_log_is_truncated(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     run = tmp_path / "run"
     assert invoke(["run", "escort", "--duration", "30", "--no-plots", "--out", str(run)], capsys)[0] == 0

@@ -86,6 +86,22 @@ def test_a_robot_that_really_moved_is_re_acquired_after_the_stale_timeout() -> N
     assert statuses[-1] == "ok"
 
 
+@pytest.mark.parametrize("off", [1.7, 1.95, 2.1])
+def test_a_wrong_first_pose_near_the_truth_is_re_acquired_not_corrected_by_fractions(off: float) -> None:
+    """A first pose of robot 3 ``off`` m from the truth (found by the fuzzer): valid poses are outliers at
+    first, then plausible over the time since; taken as a fraction of the innovation they would leave the
+    estimate where the bad pose was, and the next ones outliers again (held on and off for seconds)."""
+    def robots(k: int, p: np.ndarray) -> np.ndarray:
+        if k == 0:
+            p[2, :2] += off * np.array([-math.sqrt(0.5), math.sqrt(0.5)])
+        return p
+
+    statuses, c = run(ESCORT, 30, robots)
+    assert set(statuses[1 + STALE_TICKS + 1:]) == {"ok"}, runs(statuses)   # within the stale timeout
+    _, clean = run(ESCORT, 30)
+    np.testing.assert_allclose(c.cluster, clean.cluster, atol=0.05)   # where the robots are, not the bad pose
+
+
 @pytest.mark.parametrize("absurd", [1e300, 1e6, 50.0])
 def test_an_absurd_target_measurement_is_dropped(absurd: float) -> None:
     def target(k: int, g: np.ndarray) -> np.ndarray:

@@ -401,14 +401,15 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
     failure, ended = None, "completed"
     expected = end.get("ticks", "")
     whole = bool(end) and expected.isdigit() and int(expected) == len(ticks)
-    state = end.get("state") if end.get("state") in ("completed", "failed", "interrupted") else "failed"
+    state = end.get("state") or ""
+    state = state if state in ("completed", "failed", "interrupted") else "failed"
     if not whole:
         why = (f"it breaks off ({broken})" if broken else "it has no end record" if not end
                else f"it has {len(ticks)} of its {expected} ticks")
         failure, ended = f"{TRUNCATED} at t = {times[-1]:.2f} s: {why}", "failed"
     elif broken:   # every tick and the end record are there; the index after them is cut
-        failure, ended = (f"{TRUNCATED} after its end record ({broken}): the run's {len(ticks)} ticks are all "
-                          "there", state)
+        failure, ended = (f"{TRUNCATED} after its end record ({broken}): the run's {len(ticks)} ticks are "
+                          "all there", state)
     elif state != "completed":
         failure, ended = end.get("reason") or f"the run {state}", state
 

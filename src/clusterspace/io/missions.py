@@ -304,8 +304,11 @@ def _mission(data: object, file: str) -> Mission:
     tracker = _fields(TrackerParams, sec.section("tracker", SECTIONS["tracker"][0]))
     physics_rate = sec.value("physics_rate", field_spec(Mission, "physics_rate"), 100.0)
     if physics_rate < tracker.rate:
-        raise sec.at("physics_rate").bad(f"at least the tracker rate ({tracker.rate:g} Hz)",
-                                         sec.data["physics_rate"])
+        expected = f"at least the tracker rate ({tracker.rate:g} Hz)"
+        if not sec.has("physics_rate"):
+            raise sec.at("physics_rate").error(expected,
+                                               f"nothing (its default, {physics_rate:g} Hz, is less)")
+        raise sec.at("physics_rate").bad(expected, sec.data["physics_rate"])
     robots_section = sec.section("robots", SECTIONS["robots"][0])
     robots = _fields(RobotParams, robots_section)
     poses = _poses(robots_section, definition.n_robots, definition.name)

@@ -355,7 +355,8 @@ def write_batch(batch: BatchResult, directory: Path, *, force: bool = False) -> 
             pq.write_table(pa.table({name: table[name] for name in names}), stage / "episodes.parquet")
             written.append(_publish(stage / "episodes.parquet", directory))
         summary = batch.summary()
-        payload = {"mission": batch.mission.name, "source": batch.mission.source, **summary}
+        payload = {"mission": batch.mission.name, "source": batch.mission.source, **summary,
+                   "interrupted": batch.interrupted}
         (stage / "summary.json").write_text(json.dumps(_clean(payload), indent=2) + "\n", encoding="utf-8")
         lines = [f"{batch.mission.name}: {summary['episodes']} episodes, {summary['failures']} failed",
                  f"{'metric':<36}{'count':>7}{'mean':>11}{'std':>11}{'p5':>11}{'p50':>11}{'p95':>11}"]
@@ -364,6 +365,8 @@ def write_batch(batch: BatchResult, directory: Path, *, force: bool = False) -> 
                                                                 ("mean", "std", "p5", "p50", "p95")))
         for failure in summary["failed_episodes"]:
             lines.append(f"episode {failure['episode']} failed: {failure['reason']}")
+        if batch.interrupted:
+            lines.append(f"INTERRUPTED: {batch.interrupted}")
         (stage / "summary.txt").write_text("\n".join(lines) + "\n", encoding="utf-8")
         written += [_publish(stage / "summary.json", directory), _publish(stage / "summary.txt", directory)]
     return written

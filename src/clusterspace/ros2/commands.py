@@ -33,7 +33,8 @@ PORT = Spec("integer", "a TCP port", sign="non-negative", high=65535, why="TCP p
 #: Times real time, for ``run --live``.
 SPEED = Spec("number", "times real time", sign="positive", low=1e-3, high=1000.0,
              why="faster than 1000 times real time is no live view")
-_DOMAIN = Spec("integer", "a ROS domain id", sign="non-negative", high=232, why="ROS 2 domain ids are 0 to 232")
+_DOMAIN = Spec("integer", "a ROS domain id", sign="non-negative", high=232,
+               why="ROS 2 domain ids are 0 to 232")
 _TIMEOUT = Spec("number", "a timeout", "s", "positive", low=1e-3, high=3600.0, why="an hour")
 
 

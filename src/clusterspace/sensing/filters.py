@@ -23,7 +23,10 @@ its top speed (robots ``max_speed``, for the observer also over its time constan
 target and obstacles ``control.gate_speed``), plus :data:`GATE_SIGMAS` σ of tracker noise — is dropped
 as lost. A body whose measurements have all been dropped for longer than the stale timeout is
 re-acquired from its next one, and an estimate that is not finite restarts from the next measurement:
-one absurd measurement never holds an estimate, and through it the controller, for good.
+one absurd measurement never holds an estimate, and through it the controller, for good. The observer
+also re-acquires a robot from a measurement that follows dropped or lost ones and is plausible only over
+that gap (farther from the estimate than one tick allows): correcting a fraction of it would leave the
+estimate where the outliers put it, and the next measurements outliers again.
 """
 
 from __future__ import annotations
@@ -221,13 +224,18 @@ def observe(estimate: Array, velocity: Array, history: Array, initialised: NDArr
                     and math.isfinite(measured[i, 2]))
         known = initialised[i] and (math.isfinite(estimate[i, 0]) and math.isfinite(estimate[i, 1])
                                     and math.isfinite(estimate[i, 2]))
-        if fresh[i] and known and not plausible(measured[i, 0] - history[past, i, 0],
-                                                measured[i, 1] - history[past, i, 1], model.gate_speed,
-                                                age[i] + dt + model.settle, model.sigma):
-            if age[i] > model.stale:
-                known = False   # outliers for longer than the stale timeout: the robot moved; re-acquire it
-            else:
-                fresh[i] = False   # an outlier: as if lost
+        if fresh[i] and known:
+            dx, dy = measured[i, 0] - history[past, i, 0], measured[i, 1] - history[past, i, 1]
+            if not plausible(dx, dy, model.gate_speed, age[i] + dt + model.settle, model.sigma):
+                if age[i] > model.stale:
+                    known = False   # outliers for longer than the stale timeout: it moved; re-acquire it
+                else:
+                    fresh[i] = False   # an outlier: as if lost
+            elif age[i] > 0.0 and not plausible(dx, dy, model.gate_speed, dt + model.settle, model.sigma):
+                # Plausible only over the time it was unseen: the estimate is where outliers put it, or the
+                # robot moved; either way a fraction of the innovation would leave it there (and the next
+                # measurements outliers again): re-acquire it from this one.
+                known = False
         initialised[i] = initialised[i] and known
         update[i] = fresh[i] and initialised[i]
         any_update = any_update or update[i]
