@@ -15,7 +15,10 @@ from numpy.typing import NDArray
 from clusterspace.clusters import ClusterDefinition
 from clusterspace.missions import Mission
 
-__all__ = ["SimResult"]
+__all__ = ["ENDINGS", "SimResult"]
+
+#: How a run ends: it ran to its duration, it stopped on an error, or SIGINT/SIGTERM stopped it.
+ENDINGS = ("completed", "failed", "interrupted")
 
 Array = NDArray[np.float64]
 
@@ -46,6 +49,7 @@ class SimResult:
     #: "simulated", or "live" for a run on robots (a bridge's run.mcap replayed): there is no truth then,
     #: and ``robots``/``target`` hold the measured poses, so "tracking" figures are measured ones.
     origin: str = "simulated"
+    ended: str = "completed"     # how it ended: one of ENDINGS
 
     @property
     def n_robots(self) -> int:

@@ -220,7 +220,8 @@ def test_a_run_interrupted_part_way_keeps_what_it_has() -> None:
             raise KeyboardInterrupt
 
     res = simulate(load_mission("escort"), progress=interrupt)
-    assert res.failure == f"interrupted at t = {NOISE_BLOCK * 0.1:.2f} s"
+    assert res.failure == f"interrupted (SIGINT) at t = {NOISE_BLOCK * 0.1:.2f} s"
+    assert res.ended == "interrupted"
     assert len(res.t) == NOISE_BLOCK
     assert res.metrics["failure"] == res.failure
     assert res.metrics["ticks"] == NOISE_BLOCK

@@ -127,8 +127,10 @@ class LiveSession:
         return episode_metrics(self._lp.score, 0, self.mission, self.definition, end, self.ticks, self.dt,
                                failure)
 
-    def result(self, failure: str | None = None) -> SimResult:
-        """The result of the ticks run so far (a session made with ``keep=True``)."""
+    def result(self, failure: str | None = None, ended: str | None = None) -> SimResult:
+        """The result of the ticks run so far (a session made with ``keep=True``); ``failure``: why it ended
+        early, ``ended``: how (one of :data:`clusterspace.result.ENDINGS`; default ``completed``, or
+        ``failed`` with a ``failure``)."""
         if self._kept is None:
             raise ValueError("this session keeps no ticks: make it with keep=True to get its result")
         kept, empty = self._kept, loop.record_arrays(1, 0, self.n, self.k)
@@ -138,4 +140,5 @@ class LiveSession:
             fields[name] = np.array([tick[_LOG_NAMES.get(name, name)] for tick in kept],
                                     dtype=like.dtype).reshape(len(kept), *like.shape[1:])
         return result(self.mission, self.definition, tick_times(self.ticks, self.dt), fields,
-                      self.metrics(failure), failure)
+                      self.metrics(failure), failure,
+                      ended or ("completed" if failure is None else "failed"))

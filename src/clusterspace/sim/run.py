@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from clusterspace._jit import specialised, split
 from clusterspace.clusters import ClusterDefinition
 from clusterspace.control import step as control
+from clusterspace.errors import Interrupted
 from clusterspace.metrics import episode_metrics as finish_metrics
 from clusterspace.metrics import new_score, score_model
 from clusterspace.missions import Mission
@@ -95,6 +96,7 @@ class _Run:
     t: Array                       # (done,) the tick times run
     failure: str | None
     metrics: list[dict[str, Any]]  # per episode
+    ended: str                     # one of result.ENDINGS
 
 
 def build_loop(batch: _Batch, definition: ClusterDefinition, ticks: int) -> loop.Loop:
@@ -117,7 +119,9 @@ def block_tables(mission: Mission, lp: loop.Loop, first: int, ticks: int) -> Tab
 
 
 def _run(batch: _Batch, duration: float | None, progress: Progress | None, recording: bool,
-         definition: ClusterDefinition) -> _Run:
+         definition: ClusterDefinition, partial: bool = True) -> _Run:
+    """Run the episodes of ``batch``. With ``partial``, an interruption (SIGINT, SIGTERM) or an error
+    part-way ends the run with what it has (``failure`` says why); without, an interruption propagates."""
     base = batch.missions[0]
     B = len(batch.seeds)
     ticks = base.ticks(duration)
@@ -136,12 +140,18 @@ def _run(batch: _Batch, duration: float | None, progress: Progress | None, recor
                 done += count
                 if progress is not None:
                     progress(done, ticks)
-    except KeyboardInterrupt:
-        failure = f"interrupted at t = {done * dt:.2f} s"
+    except KeyboardInterrupt as exc:
+        if not partial:
+            raise
+        failure, ended = f"interrupted ({Interrupted.name_of(exc)}) at t = {done * dt:.2f} s", "interrupted"
+    except Exception as exc:  # a fault of the engine: keep the ticks that ran, say where it stopped
+        failure, ended = f"failed at t = {done * dt:.2f} s: {type(exc).__name__}: {exc}", "failed"
+    else:
+        ended = "completed"
     end = (done - 1) * dt if done else 0.0
     metrics = [finish_metrics(lp.score, b, mission, definition, end, done, dt, failure)
                for b, mission in enumerate(batch.missions)]
-    return _Run(lp.record, tick_times(done, dt), failure, metrics)
+    return _Run(lp.record, tick_times(done, dt), failure, metrics, ended)
 
 
 def tick_times(ticks: int, dt: float) -> Array:
@@ -150,12 +160,12 @@ def tick_times(ticks: int, dt: float) -> Array:
 
 
 def result(mission: Mission, definition: ClusterDefinition, t: Array, arrays: dict[str, Any],
-           metrics: dict[str, Any], failure: str | None) -> SimResult:
+           metrics: dict[str, Any], failure: str | None, ended: str = "completed") -> SimResult:
     """The result of one episode from its arrays (the fields of :class:`~clusterspace.sim.loop.Record`)."""
     with np.errstate(all="ignore"):
         cluster = definition.wrap_cluster(definition.raw_forward(arrays["robots"]))
     return SimResult(mission=mission, definition=definition, t=t, cluster=cluster, metrics=metrics,
-                     failure=failure, **arrays)
+                     failure=failure, ended=ended, **arrays)
 
 
 def episode_metrics(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
@@ -164,7 +174,7 @@ def episode_metrics(mission: Mission | Sequence[Mission], seeds: Sequence[int], 
     trajectories: the loop accumulates them tick by tick and keeps no per-tick arrays, so memory does not
     grow with the duration."""
     batch = _batch(mission, seeds)
-    return _run(batch, duration, progress, False, batch.missions[0].definition()).metrics
+    return _run(batch, duration, progress, False, batch.missions[0].definition(), partial=False).metrics
 
 
 def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
@@ -181,7 +191,7 @@ def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
     run = _run(batch, duration, progress, True, definition)
     return [result(episode if seed == episode.seed else episode.replace(seed=seed), definition, run.t,
                    {name: getattr(run.record, name)[b, :run.t.size] for name in run.record._fields},
-                   run.metrics[b], run.failure)
+                   run.metrics[b], run.failure, run.ended)
             for b, (episode, seed) in enumerate(zip(batch.missions, batch.seeds, strict=True))]
 
 
