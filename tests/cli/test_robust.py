@@ -285,7 +285,10 @@ def test_sigterm_while_the_run_is_written_leaves_consistent_files_and_exits_143(
 def test_ctrl_c_during_the_simulation_exits_130_and_replay_says_the_run_was_interrupted(
         tmp_path: Path) -> None:
     out = tmp_path / "run"
-    p = _start(["run", "patrol_hexagon", "--duration", "3000", "--no-plots", "--out", str(out)], tmp_path)
+    # The finest physics (100 sub-steps a tick) makes the simulation take seconds: at 100 Hz it took a
+    # quarter of a second on an idle machine, and the signal came while the run was written.
+    mission = write(tmp_path, changed("patrol_hexagon", "physics_rate", 1000))
+    p = _start(["run", str(mission), "--duration", "3000", "--no-plots", "--out", str(out)], tmp_path)
     _wait_for(out.exists, 60, p)       # claimed before the simulation starts
     time.sleep(0.5)
     p.send_signal(signal.SIGINT)
