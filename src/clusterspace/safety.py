@@ -54,7 +54,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace._jit import kernel
-from clusterspace.parameters import flag, number, validate
+from clusterspace.parameters import MAX_GAIN, MAX_LENGTH, MIN_POSITIVE, flag, number, validate
 from clusterspace.robots import Limits, limit_commands
 from clusterspace.scalars import clip, copy2, hypot, maximum, minimum
 
@@ -87,14 +87,17 @@ class SafetyParams:
                          "regions of obstacles and the target and, with `robots`, out of each other)")
     robots: bool = flag(True, "keep the robots' bodies (`robots.radius`) apart")
     margin: float = number(0.1, "m", "extra clearance on every constraint, for the error of the estimated "
-                           "positions", sign="non-negative", high=10.0)
+                           "positions", sign="non-negative", high=MAX_LENGTH)
     offset: float = number(0.1, "m", "differential drive: the filter steers the point this far ahead of the "
-                           "axle, whose velocity (v, ω) sets one-to-one", sign="positive", high=1.0)
+                           "axle, whose velocity (v, ω) sets one-to-one", sign="positive", low=MIN_POSITIVE,
+                           high=MAX_LENGTH)
     rate: float = number(2.0, "1/s", "how fast the barrier lets a pair's stopping margin be used up "
-                         "(at most one control period's worth per tick)", sign="positive")
+                         "(at most one control period's worth per tick)", sign="positive", low=MIN_POSITIVE,
+                         high=MAX_GAIN)
     deceleration: float = number(0.5, "", "the fraction of the robots' acceleration limit the barrier counts "
                                  "on for braking; the rest is slack for the discrete time steps",
-                                 sign="positive", below=1.0)
+                                 sign="positive", low=MIN_POSITIVE, below=1.0,
+                                 why="a fraction: below 1 leaves the slack the discrete time steps need")
 
     def __post_init__(self) -> None:
         validate(self)

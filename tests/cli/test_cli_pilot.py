@@ -34,14 +34,18 @@ def test_help_names_every_option(capsys: pytest.CaptureFixture[str]) -> None:
     (["pilot", "move", "--mode", "warp"], "mode 'warp'"),
     (["pilot", "--replay", "nowhere.mcap"], "no such run log"),
     (["pilot", "move", "--replay", "nowhere.mcap"], "give no MISSION"),
-    (["pilot", "move", "--duration", "-1"], "--duration must be positive"),
+    (["pilot", "move", "--duration", "-1"], "argument --duration: expected a positive number (s)"),
     (["pilot", "no_such_mission"], "no_such_mission"),
 ])
 def test_user_errors_are_one_line_and_exit_2(args: list[str], message: str, tmp_path: Path,
                                              capsys: pytest.CaptureFixture[str],
                                              monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
-    assert main([*args, "--no-browser"]) == 2
+    try:
+        status = main([*args, "--no-browser"])
+    except SystemExit as exc:   # argparse's own usage errors
+        status = exc.code
+    assert status == 2
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1, err
     assert message in err

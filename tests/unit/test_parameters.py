@@ -16,6 +16,7 @@ import clusterspace.control.params
 import clusterspace.metrics
 import clusterspace.missions.spec
 import clusterspace.robots
+import clusterspace.safety
 import clusterspace.sensing.tracker
 from clusterspace.avoidance import AvoidanceParams, ObstacleField
 from clusterspace.control import ControlParams, Gains
@@ -23,6 +24,7 @@ from clusterspace.metrics import MetricsParams
 from clusterspace.missions import Mission, MissionSpec, WaypointPath
 from clusterspace.parameters import ParameterError, Spec, spec_of, validate
 from clusterspace.robots import RobotParams
+from clusterspace.safety import SafetyParams
 from clusterspace.sensing import TrackerParams
 
 SHAPE = (2.0, 2.0, math.pi / 3)
@@ -127,13 +129,14 @@ CLASSES: dict[type, dict[str, Any]] = {
     Gains: {"kp": 1.0},
     ControlParams: {},
     MetricsParams: {},
+    SafetyParams: {},
     WaypointPath: {"waypoints": ((0.0, 0.0),)},
     MissionSpec: {"type": "escort", "shape": SHAPE},
     Mission: {"name": "m", "initial_poses": POSES, "duration": 10.0,
               "mission": MissionSpec("move", SHAPE, goal=(1.0, 0.0, 0.0))},
 }
 MODULES = (clusterspace.robots, clusterspace.avoidance, clusterspace.sensing.tracker,
-           clusterspace.control.params, clusterspace.metrics, clusterspace.missions.spec)
+           clusterspace.control.params, clusterspace.metrics, clusterspace.missions.spec, clusterspace.safety)
 
 
 def test_every_parameter_class_is_covered() -> None:

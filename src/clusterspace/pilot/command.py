@@ -64,8 +64,6 @@ def _cmd_pilot(args: argparse.Namespace) -> int:
     from clusterspace.pilot.server import create_app
     from clusterspace.ros2.commands import stop_on_signals
 
-    if args.duration is not None and not args.duration > 0:
-        raise ValueError(f"--duration must be positive, got {args.duration}")
     cockpit, driver, recorder, out = _session(args)
     token = session_token(args.host, args.token)
     sock = listen(args.host, args.port)
