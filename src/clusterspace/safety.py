@@ -491,7 +491,8 @@ def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, b: i
             along = 0.0
             for c in range(nv):
                 along += direction[c] * direction[c]
-            full = _violation(rows, lower, p, z) / along if along > EPSILON else math.inf
+            # With nv rows active the null space is empty: what is left of the direction is round-off.
+            full = _violation(rows, lower, p, z) / along if along > EPSILON and q < nv else math.inf
             partial, drop = math.inf, -1
             for i in range(q):
                 if dual[i] > EPSILON and mu[i] / dual[i] < partial:

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 
@@ -351,6 +351,10 @@ def test_no_safe_command_is_reported_and_the_least_unsafe_one_returned() -> None
        st.lists(st.tuples(st.floats(-0.5, 0.5), st.floats(-2.0, 2.0)), min_size=3, max_size=3),
        st.tuples(st.floats(-3, 3), st.floats(-3, 3)), st.tuples(st.floats(-0.2, 0.2), st.floats(-0.2, 0.2)),
        st.booleans())
+# Found in CI: two coincident robots and a third beside them give more binding rows than variables; the
+# solver must not let its active set outgrow them (it wrote past its arrays, and the process aborted).
+@example([(-1.0, 0.0, 0.0), (-1.0, 0.0, 1.0), (-0.5, 5.960464477539063e-08, 0.0)], [(0.0, 0.0)] * 3,
+         [(0.0, 0.0)] * 3, (0.0, 0.0), (0.0, 0.0), True)
 def test_the_filter_meets_every_constraint_when_it_can_and_never_returns_nan(
         poses: list[tuple[float, float, float]], now: list[tuple[float, float]],
         nominal: list[tuple[float, float]], center: tuple[float, float], center_velocity: tuple[float, float],
