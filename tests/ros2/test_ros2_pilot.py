@@ -23,8 +23,6 @@ pytest.importorskip("zenoh")
 websockets = pytest.importorskip("websockets")
 websockets_sync = pytest.importorskip("websockets.sync.client")
 
-from test_ros2_live import mission, procs, router  # noqa: E402, F401  (fixtures)
-
 from clusterspace.ros2.node import Node, Transport  # noqa: E402
 from helpers import Processes, Watch, moving, until  # noqa: E402
 
@@ -83,7 +81,7 @@ def stack() -> Iterator[contextlib.ExitStack]:
 
 
 def test_the_page_drives_the_bridge_and_its_heartbeat_is_a_deadman(
-        router: str, mission: Path, procs: Processes,  # noqa: F811 (test_ros2_live's fixtures)
+        router: str, mission: Path, procs: Processes,
         tmp_path: Path, stack: contextlib.ExitStack) -> None:
     fleet = procs.start("-m", "clusterspace", "fleet", str(mission), "--connect", router, cwd=tmp_path)
     with Node("clusterspace_test", Transport(connect=(router,), listen=("tcp/127.0.0.1:0",))) as node:
