@@ -67,7 +67,7 @@ def _poll(url: str, seen: list[dict[str, object]], stop: threading.Event) -> Non
         try:
             with urllib.request.urlopen(url, timeout=2) as response:
                 seen.append(json.load(response))
-        except (urllib.error.URLError, ConnectionError, json.JSONDecodeError):
+        except (OSError, json.JSONDecodeError):   # not up yet, gone, or slow (a loaded machine): next time
             pass
         time.sleep(0.1)
 

@@ -285,12 +285,13 @@ def test_sigterm_while_the_run_is_written_leaves_consistent_files_and_exits_143(
 def test_ctrl_c_during_the_simulation_exits_130_and_replay_says_the_run_was_interrupted(
         tmp_path: Path) -> None:
     out = tmp_path / "run"
-    # The finest physics (100 sub-steps a tick) makes the simulation take seconds: at 100 Hz it took a
-    # quarter of a second on an idle machine, and the signal came while the run was written.
+    # The finest physics (100 sub-steps a tick) and a long run make the simulation take long enough (about
+    # 15 s on an idle machine) for the signal to come while it runs, after the kernels have loaded (under
+    # load that took more than half a second, and an interruption before the first tick leaves no ticks).
     mission = write(tmp_path, changed("patrol_hexagon", "physics_rate", 1000))
-    p = _start(["run", str(mission), "--duration", "3000", "--no-plots", "--out", str(out)], tmp_path)
+    p = _start(["run", str(mission), "--duration", "20000", "--no-plots", "--out", str(out)], tmp_path)
     _wait_for(out.exists, 60, p)       # claimed before the simulation starts
-    time.sleep(0.5)
+    time.sleep(2.0)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
     assert p.returncode == 130, err
