@@ -514,9 +514,15 @@ def _robots_spec() -> Spec:
     return ROBOTS
 
 
-#: The flags that mirror a mission field take its spec; the others have their own.
-_SEED = _mission_spec("seed")
-_DURATION = _mission_spec("duration")
+# The flags that mirror a mission field take its spec, looked up when given (the schema imports numba);
+# the others have their own.
+def _seed_spec() -> Spec:
+    return _mission_spec("seed")
+
+
+def _duration_spec() -> Spec:
+    return _mission_spec("duration")
+
 _SEEDS = Spec("integer", "episodes per parameter point", sign="positive", high=1_000_000,
               why="the table of a batch's metrics is kept in memory")
 _CHUNK = Spec("integer", "episodes per task", sign="positive", high=100_000, why="a chunk is one batched "
@@ -543,7 +549,7 @@ def _build_parser() -> argparse.ArgumentParser:
     kin.add_argument("--cluster-name", default="triangle", metavar="NAME",
                      help="cluster definition: pair, triangle (default), triangle_leader, square, polygon "
                           "(with --robots) or a registered user cluster")
-    kin.add_argument("--robots", type=flag_type(_robots_spec()), metavar="N",
+    kin.add_argument("--robots", type=flag_type(_robots_spec), metavar="N",
                      help="number of robots, for sized clusters (polygon)")
     kin.set_defaults(func=_cmd_kinematics)
 
@@ -561,8 +567,8 @@ def _build_parser() -> argparse.ArgumentParser:
                           "runs/<mission name>/<date>-<time>-seed<N>/ for every run, with "
                           "runs/<mission name>/latest pointing at the newest")
     run.add_argument("--force", action="store_true", help="replace the run already in --out")
-    run.add_argument("--seed", type=flag_type(_SEED), help="random seed (default: the mission file's)")
-    run.add_argument("--duration", type=flag_type(_DURATION), metavar="S",
+    run.add_argument("--seed", type=flag_type(_seed_spec), help="random seed (default: the mission file's)")
+    run.add_argument("--duration", type=flag_type(_duration_spec), metavar="S",
                      help="simulated time in s (default: the file's)")
     run.add_argument("--no-plots", action="store_true", help="skip paths.png and errors.png")
     run.add_argument("--format", choices=FIGURE_FORMATS, default="png",
@@ -602,12 +608,12 @@ def _build_parser() -> argparse.ArgumentParser:
     bat.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
     bat.add_argument("--seeds", type=flag_type(_SEEDS), required=True, metavar="N",
                      help="episodes per parameter point")
-    bat.add_argument("--first-seed", type=flag_type(_SEED), default=0, metavar="S",
+    bat.add_argument("--first-seed", type=flag_type(_seed_spec), default=0, metavar="S",
                      help="seeds are S .. S+N-1 (default 0)")
     bat.add_argument("--vary", action="append", metavar="KEY=V1,V2,...",
                      help="vary a numeric mission field (dotted, e.g. tracker.latency=0,0.2 or "
                           "control.position.kp=0.5,1) or initial_jitter (m); repeat for a grid")
-    bat.add_argument("--duration", type=flag_type(_DURATION), metavar="S",
+    bat.add_argument("--duration", type=flag_type(_duration_spec), metavar="S",
                      help="simulated time per episode (s)")
     bat.add_argument("--format", choices=FIGURE_FORMATS, default="png",
                      help="file format of sweep.png: png (default), pdf or svg")

@@ -95,16 +95,18 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
-def flag_type(spec: Spec) -> Callable[[str], Any]:
+def flag_type(spec: Spec | Callable[[], Spec]) -> Callable[[str], Any]:
     """An argparse ``type=`` that converts a flag's text by ``spec`` (the spec of the mission field it
-    mirrors, or one of its own): a bad value is argparse's one-line usage error, exit status 2."""
+    mirrors, or one of its own; or a function that returns it, called only when the flag is given, so
+    that ``--help`` need not import the mission schema and numba): a bad value is argparse's one-line usage
+    error, exit status 2."""
     from clusterspace.parameters import parse_text
 
     def convert(text: str) -> Any:
         try:
-            return parse_text(spec, text)
+            return parse_text(spec() if callable(spec) else spec, text)
         except ValueError as exc:
             raise argparse.ArgumentTypeError(str(exc)) from None
 
-    convert.__name__ = spec.kind   # argparse names the type in some messages
+    convert.__name__ = "value" if callable(spec) else spec.kind   # argparse names the type in some messages
     return convert

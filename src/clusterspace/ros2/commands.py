@@ -173,7 +173,7 @@ def _transport_options(p: argparse.ArgumentParser) -> None:
                    "else ROS_DOMAIN_ID, else 0)")
     p.add_argument("--humble", action="store_true",
                    help="use rmw_zenoh's Humble wire format (no type hashes; zenoh only)")
-    p.add_argument("--duration", type=flag_type(_duration()), metavar="S",
+    p.add_argument("--duration", type=flag_type(_duration), metavar="S",
                    help="stop after S seconds (default: the mission's duration)")
     p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
 
@@ -215,7 +215,7 @@ def add_commands(subparsers: Any) -> None:
                        help="bodies to simulate: all (default), or e.g. 1,2,target or 3 or obstacles")
     fleet.add_argument("--config", metavar="BRIDGE_YAML", help="the bridge's topic mapping (default topics "
                        "without)")
-    fleet.add_argument("--seed", type=flag_type(_seed()), help="noise seed (default: the mission's)")
+    fleet.add_argument("--seed", type=flag_type(_seed), help="noise seed (default: the mission's)")
     fleet.add_argument("--cmd-timeout", type=flag_type(_TIMEOUT), default=0.5, metavar="S",
                        help="a robot stops when its last command is older (default 0.5 s)")
     _transport_options(fleet)
