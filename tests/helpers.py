@@ -294,8 +294,14 @@ def invoke(argv: list[str], capsys: pytest.CaptureFixture[str],
     return status, out, _COMPILING.sub("", err)
 
 
+#: A warning of `validate` or `run` about a valid mission (clusterspace.preflight), one line each.
+_WARNING = re.compile(r"^clusterspace: warning: [^\n]+\n", re.M)
+
+
 def assert_promise(status: int, err: str, place: str | None = None) -> None:
-    """Exit 0 with nothing on stderr, or exit 1/2 with one line on stderr (naming ``place``)."""
+    """Exit 0 with nothing on stderr but the preflight's one-line warnings, or exit 1/2 with one line on
+    stderr (after those warnings; naming ``place``)."""
+    err = _WARNING.sub("", err)
     if status == 0:
         assert err == "", f"exit 0 with stderr: {err!r}"
         return

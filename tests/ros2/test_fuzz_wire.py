@@ -127,8 +127,9 @@ def _wire_messages(messages: list[tuple[bytes | None, bytes]]) -> None:
 MEASUREMENTS = st.one_of(FLOATS, st.just(math.nan))
 def test_fuzz_the_controller_recovers_once_valid_measurements_return() -> None:
     """Any measurements at all (finite, absurd, NaN, inf) for a while, then valid ones: the controller
-    never raises, never commands anything but finite values within the limits, and is in control (ok)
-    within the stale timeout of valid data (plus two ticks)."""
+    never raises, never commands anything but finite values within the limits, and is in control within a
+    second of valid data (issue 16): no longer stale, singular or holding, though the safety filter may
+    still find no safe command (`unsafe`) while the re-acquired estimates settle; `ok` within two."""
     fuzz(_controller_recovers, {"garbage": st.lists(st.tuples(st.lists(MEASUREMENTS, min_size=9, max_size=9),
                                                               st.lists(MEASUREMENTS, min_size=2, max_size=2)),
                                                     min_size=1, max_size=30)}, 40)
@@ -147,11 +148,12 @@ def _controller_recovers(garbage: list[tuple[list[float], list[float]]]) -> None
             assert np.isfinite(body).all()
             assert np.all(np.hypot(body[:, 0], body[:, 1]) <= limits.max_speed + 1e-9)
         statuses = []
-        for _ in range(math.ceil(MISSION.tracker.stale_timeout / dt) + 3):
+        for _ in range(math.ceil(2.0 / dt)):
             body = c.step(k * dt, poses, target)
             k += 1
             assert np.isfinite(body).all()
             statuses.append(STATUS_NAMES[c.status])
+    assert not {"stale", "singular", "held"} & set(statuses[math.ceil(1.0 / dt) - 1:]), statuses
     assert statuses[-1] == "ok", statuses
     assert np.isfinite(c.cluster).all()
 
