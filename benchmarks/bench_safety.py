@@ -13,17 +13,12 @@ Run: ``.venv/bin/python benchmarks/bench_safety.py [--episodes 10000] [--seed 1]
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import time
 
 import clusterspace as cs
 from clusterspace.missions import Mission
 from clusterspace.studies.commands import table
-from clusterspace.studies.safety import run_study, summarise
-
-
-def without_filter(mission: Mission) -> Mission:
-    return mission.replace(safety=dataclasses.replace(mission.safety, enabled=False))
+from clusterspace.studies.safety import run_study, summarise, without_filter
 
 
 def steps_per_second(mission: Mission, episodes: int) -> float:

@@ -13,19 +13,27 @@ accept the same values with the same message.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import math
 import os
-import signal
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from clusterspace import __version__
+from clusterspace.console import (
+    SIGNALS,
+    check_duration,
+    compiling,
+    duration_spec,
+    output_folder,
+    progress_bar,
+    seed_spec,
+    show_progress,
+)
 from clusterspace.errors import (
     EXIT_FAILED,
     USER_ERRORS,
@@ -106,34 +114,6 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
     return 0
 
 
-def _progress_bar(enabled: bool, label: str = "simulating") -> Callable[[int, int], None] | None:
-    """A one-line progress bar on stderr, named ``label`` (only on a terminal, never in CI)."""
-    if not enabled:
-        return None
-    start = time.perf_counter()
-    shown = [-1]
-
-    def update(done: int, total: int) -> None:
-        if time.perf_counter() - start < 1.0 and done < total:
-            return
-        percent = 100 * done // total
-        if percent == shown[0]:
-            return
-        shown[0] = percent
-        bar = "#" * (percent // 4)
-        sys.stderr.write(f"\r{label} [{bar:<25}] {percent:3d}%")
-        if done == total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-
-    return update
-
-
-def _show_progress() -> bool:
-    """Progress bars on a terminal only, never in CI."""
-    return sys.stderr.isatty() and not os.environ.get("CI")
-
-
 def _summary(result: SimResult) -> str:
     """What ``run`` and ``replay`` print: each figure named for what it compares. A simulated run has the
     truth (true centroid - true target) and what the tracker measured (measured centroid - measured
@@ -184,37 +164,6 @@ def _warn(mission: Mission) -> list[str]:
     return check_mission(mission)
 
 
-@contextlib.contextmanager
-def _compiling(name: str = "simulation") -> Iterator[None]:
-    """Say so on stderr when the kernels behind a command will compile (the first run after installing):
-    otherwise a minute without output looks like a hang."""
-    from clusterspace._jit import mark_compiled, needs_compile
-
-    if needs_compile(name):
-        print(f"clusterspace: compiling the {name} kernels for this installation (once; about a minute) ...",
-              file=sys.stderr, flush=True)
-    yield
-    mark_compiled(name)
-
-
-def _run_duration(mission: Mission, duration: float | None) -> None:
-    """``--duration`` against the mission's rule on the number of control ticks."""
-    from clusterspace.missions.spec import MAX_TICKS
-
-    if duration is not None and mission.ticks(duration) > MAX_TICKS:
-        raise ValueError(f"--duration: expected at most {MAX_TICKS:,} control ticks (at most "
-                         f"{MAX_TICKS / mission.tracker.rate:g} s at the mission's "
-                         f"{mission.tracker.rate:g} Hz), "
-                         f"got {duration:g} s")
-
-
-def _out(args: argparse.Namespace, parent: Path, label: str) -> Path:
-    """``--out`` (claimed when written), or a new folder ``parent/<time>-<label>`` with ``parent/latest``."""
-    from clusterspace.io.runs import new_run_folder
-
-    return Path(args.out) if args.out else new_run_folder(parent, label)
-
-
 def _interrupted_line(what: str, result: SimResult, out: Path, written: Sequence[Path]) -> str:
     return (f"clusterspace: {what} {result.failure or 'interrupted'}; wrote "
             f"{', '.join(p.name for p in written) or 'nothing'} to {out}/")
@@ -227,27 +176,27 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from clusterspace.sim import simulate
 
     mission = load_mission(args.mission)
-    _run_duration(mission, args.duration)
+    check_duration(mission, args.duration)
     seed = mission.seed if args.seed is None else args.seed
     if args.out:   # refuse an earlier run before simulating, not after
         claim_folder(Path(args.out), RUN_FILES, force=args.force)
-    show_progress = _show_progress() and not args.live   # a live run shows itself
+    bars = show_progress() and not args.live   # a live run shows itself
     for problem in _warn(mission):
         print(f"clusterspace: warning: {mission.source}: {problem}", file=sys.stderr)
-    with _compiling():
+    with compiling():
         if args.live:
             result = _simulate_live(mission, args)
         else:
             result = simulate(mission, seed=args.seed, duration=args.duration,
-                              progress=_progress_bar(show_progress))
+                              progress=progress_bar(bars))
     text = read_text(Path(mission.source), mission.source, "mission file")   # the file load_mission read
-    out = _out(args, Path("runs") / mission.name, f"seed{seed}")
+    out = output_folder(args, Path("runs") / mission.name, f"seed{seed}")
     written: list[Path] = []
     try:
         written = write_run(result, out, plots=not args.no_plots, animate=args.animate, mission_text=text,
                             force=args.force, format=args.format,
-                            progress=_writing(show_progress and (args.animate or not args.no_plots)),
-                            animation_progress=_progress_bar(show_progress and args.animate, "animation.gif"))
+                            progress=_writing(bars and (args.animate or not args.no_plots)),
+                            animation_progress=progress_bar(bars and args.animate, "animation.gif"))
     except KeyboardInterrupt as exc:
         print(f"clusterspace: interrupted ({Interrupted.name_of(exc)}) while writing the run; "
               f"{result.failure + '; ' if result.failure else ''}metrics.json and run.log in {out}/ say "
@@ -260,7 +209,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     print(f"wrote {len(written)} files to {out}/: " + ", ".join(p.name for p in written))
     if result.ended == "interrupted":
         print(_interrupted_line("run", result, out, written), file=sys.stderr)
-        return 128 + (_SIGNALS.last or signal.SIGINT)
+        return SIGNALS.status()
     if result.failure:
         print(f"clusterspace: error: run failed: {result.failure} (partial results in {out}/)",
               file=sys.stderr)
@@ -320,7 +269,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     from clusterspace.sim.batch import MAX_EPISODES, simulate_batch
 
     mission = load_mission(args.mission)
-    _run_duration(mission, args.duration)
+    check_duration(mission, args.duration)
     last = args.first_seed + args.seeds - 1
     if field_spec(type(mission), "seed").problem(last) is not None:
         raise ValueError(f"--first-seed + --seeds - 1: expected a seed, at most {2**63 - 1}, got {last}")
@@ -331,7 +280,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     if args.out:
         claim_folder(Path(args.out), BATCH_FILES, force=args.force)
-    show_progress = _show_progress()
+    bars = show_progress()
     client = None
     executor = None
     if args.scheduler:
@@ -343,14 +292,14 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         executor = client.get_executor()
     start = time.perf_counter()
     try:
-        with _compiling():
+        with compiling():
             batch = simulate_batch(mission, list(seeds), vary=vary, duration=args.duration, executor=executor,
-                                   chunk_size=args.chunk_size, progress=_progress_bar(show_progress))
+                                   chunk_size=args.chunk_size, progress=progress_bar(bars))
     finally:
         if client is not None:
             client.close()
     elapsed = time.perf_counter() - start
-    out = _out(args, Path("runs") / f"{mission.name}-batch", f"seeds{args.first_seed}-{last}")
+    out = output_folder(args, Path("runs") / f"{mission.name}-batch", f"seeds{args.first_seed}-{last}")
     written = write_batch(batch, out, force=args.force, format=args.format)
     summary = batch.summary()
     print(f"batch {mission.name}: {summary['episodes']} episodes in {elapsed:.1f} s, "
@@ -365,7 +314,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     if batch.interrupted:
         print(f"clusterspace: batch {batch.interrupted}; wrote the {summary['episodes']} episodes that "
               f"completed to {out}/", file=sys.stderr)
-        return 128 + (_SIGNALS.last or signal.SIGINT)
+        return SIGNALS.status()
     return EXIT_FAILED if summary["failures"] else 0
 
 
@@ -483,7 +432,7 @@ def _cmd_compile(args: argparse.Namespace) -> int:
         print(f"clusterspace: the simulation kernels are compiled already (in {cache_dir()})")
         return 0
     start = time.perf_counter()
-    with _compiling():
+    with compiling():
         mission = load_mission("escort")
         simulate(mission, duration=0.5)            # one episode, as `run` does ...
         simulate_batch(mission, 2, duration=0.5)   # ... and a batch
@@ -502,26 +451,11 @@ def _cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _mission_spec(name: str) -> Spec:
-    from clusterspace.missions import Mission
-
-    return field_spec(Mission, name)
-
-
 def _robots_spec() -> Spec:
     from clusterspace.io.missions import ROBOTS
 
     return ROBOTS
 
-
-# The flags that mirror a mission field take its spec, looked up when given (the schema imports numba);
-# the others have their own.
-def _seed_spec() -> Spec:
-    return _mission_spec("seed")
-
-
-def _duration_spec() -> Spec:
-    return _mission_spec("duration")
 
 _SEEDS = Spec("integer", "episodes per parameter point", sign="positive", high=1_000_000,
               why="the table of a batch's metrics is kept in memory")
@@ -567,8 +501,8 @@ def _build_parser() -> argparse.ArgumentParser:
                           "runs/<mission name>/<date>-<time>-seed<N>/ for every run, with "
                           "runs/<mission name>/latest pointing at the newest")
     run.add_argument("--force", action="store_true", help="replace the run already in --out")
-    run.add_argument("--seed", type=flag_type(_seed_spec), help="random seed (default: the mission file's)")
-    run.add_argument("--duration", type=flag_type(_duration_spec), metavar="S",
+    run.add_argument("--seed", type=flag_type(seed_spec), help="random seed (default: the mission file's)")
+    run.add_argument("--duration", type=flag_type(duration_spec), metavar="S",
                      help="simulated time in s (default: the file's)")
     run.add_argument("--no-plots", action="store_true", help="skip paths.png and errors.png")
     run.add_argument("--format", choices=FIGURE_FORMATS, default="png",
@@ -608,12 +542,12 @@ def _build_parser() -> argparse.ArgumentParser:
     bat.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
     bat.add_argument("--seeds", type=flag_type(_SEEDS), required=True, metavar="N",
                      help="episodes per parameter point")
-    bat.add_argument("--first-seed", type=flag_type(_seed_spec), default=0, metavar="S",
+    bat.add_argument("--first-seed", type=flag_type(seed_spec), default=0, metavar="S",
                      help="seeds are S .. S+N-1 (default 0)")
     bat.add_argument("--vary", action="append", metavar="KEY=V1,V2,...",
                      help="vary a numeric mission field (dotted, e.g. tracker.latency=0,0.2 or "
                           "control.position.kp=0.5,1) or initial_jitter (m); repeat for a grid")
-    bat.add_argument("--duration", type=flag_type(_duration_spec), metavar="S",
+    bat.add_argument("--duration", type=flag_type(duration_spec), metavar="S",
                      help="simulated time per episode (s)")
     bat.add_argument("--format", choices=FIGURE_FORMATS, default="png",
                      help="file format of sweep.png: png (default), pdf or svg")
@@ -649,46 +583,16 @@ def _build_parser() -> argparse.ArgumentParser:
                                       "version.")
     comp.set_defaults(func=_cmd_compile)
     _add_ros2_commands(sub)
-    _add_study_commands(sub, _compiling, _progress_bar)
+    _add_study_commands(sub)
     _add_pilot_command(sub)
     return parser
-
-
-class _Signals:
-    """SIGINT and SIGTERM raise :class:`~clusterspace.errors.Interrupted` while a command runs; ``last``
-    is the number of the last one received."""
-
-    def __init__(self) -> None:
-        self.last: int | None = None
-
-    def handle(self, signum: int, frame: object) -> None:
-        self.last = signum
-        raise Interrupted(signum)
-
-    @contextlib.contextmanager
-    def installed(self) -> Iterator[None]:
-        import threading
-
-        if threading.current_thread() is not threading.main_thread():
-            yield
-            return
-        self.last = None
-        previous = {s: signal.signal(s, self.handle) for s in (signal.SIGINT, signal.SIGTERM)}
-        try:
-            yield
-        finally:
-            for s, handler in previous.items():
-                signal.signal(s, handler)
-
-
-_SIGNALS = _Signals()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     parser = _build_parser()
     try:
-        with _SIGNALS.installed():
+        with SIGNALS.installed():
             args = parser.parse_args(argv)
             status: int = args.func(args)
     except BrokenPipeError:  # the reader went away (`clusterspace ... | head`): not an error

@@ -3,7 +3,6 @@ in which no robot enters an avoidance region."""
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import pytest
@@ -12,7 +11,7 @@ from clusterspace.avoidance import ObstacleField
 from clusterspace.io.missions import load_mission
 from clusterspace.missions import Mission, Obstacle, WaypointPath
 from clusterspace.sim import simulate
-from clusterspace.studies.safety import GROUPS, run_study, summarise
+from clusterspace.studies.safety import GROUPS, run_study, summarise, without_filter
 
 FIELD = ObstacleField(detection=1.5, avoidance=0.5)
 
@@ -84,8 +83,7 @@ def test_a_randomized_study_enters_no_region_and_overlaps_no_bodies() -> None:
 
 def test_without_the_filter_the_same_study_hits_things() -> None:
     # The figures above are the filter's: switched off, the potential field alone enters regions.
-    study = run_study(200, seed=2, change=lambda m: m.replace(
-        safety=dataclasses.replace(m.safety, enabled=False)))
+    study = run_study(200, seed=2, change=without_filter)
     assert summarise(study)["all"]["region_entries"] > 0
 
 
@@ -93,5 +91,5 @@ def test_without_the_filter_the_same_study_hits_things() -> None:
 def test_far_from_everything_the_filter_changes_nothing(name: str) -> None:
     m = load_mission(name)
     on = simulate(m, duration=80.0).metrics
-    off = simulate(m.replace(safety=dataclasses.replace(m.safety, enabled=False)), duration=80.0).metrics
+    off = simulate(without_filter(m), duration=80.0).metrics
     assert on["position_rmse"] == pytest.approx(off["position_rmse"], rel=0.05)

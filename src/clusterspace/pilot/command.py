@@ -117,7 +117,7 @@ def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
         replay = Replay(result, read_inputs(path))
         return replay, replay.run, None, None
 
-    from clusterspace.cli import _compiling
+    from clusterspace.console import compiling
     from clusterspace.io.missions import load_mission
     from clusterspace.pilot import drivers
     from clusterspace.pilot.reference import parse_mode, prepare
@@ -128,7 +128,7 @@ def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
         mission = mission.replace(seed=args.seed)
     groups = parse_mode(args.mode) if args.mode is not None else None
     definition = mission.definition()
-    with _compiling():
+    with compiling():
         prepare(definition)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     out = Path(args.out) if args.out else Path("runs") / f"{mission.name}-pilot-{stamp}"
@@ -147,7 +147,7 @@ def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
     else:
         from clusterspace.sim.live import LiveSession
 
-        with _compiling():
+        with compiling():
             session = LiveSession(mission, definition=definition)
         pilot = Pilot(mission, definition, source="sim", groups=groups)
 

@@ -23,6 +23,7 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
+from clusterspace.console import duration_spec, seed_spec
 from clusterspace.errors import EXIT_USAGE, flag_type
 from clusterspace.parameters import Spec
 
@@ -36,20 +37,6 @@ SPEED = Spec("number", "times real time", sign="positive", low=1e-3, high=1000.0
 _DOMAIN = Spec("integer", "a ROS domain id", sign="non-negative", high=232,
                why="ROS 2 domain ids are 0 to 232")
 _TIMEOUT = Spec("number", "a timeout", "s", "positive", low=1e-3, high=3600.0, why="an hour")
-
-
-def _duration() -> Spec:
-    from clusterspace.missions import Mission
-    from clusterspace.parameters import field_spec
-
-    return field_spec(Mission, "duration")
-
-
-def _seed() -> Spec:
-    from clusterspace.missions import Mission
-    from clusterspace.parameters import field_spec
-
-    return field_spec(Mission, "seed")
 
 
 def _endpoint(text: str) -> str:
@@ -173,7 +160,7 @@ def _transport_options(p: argparse.ArgumentParser) -> None:
                    "else ROS_DOMAIN_ID, else 0)")
     p.add_argument("--humble", action="store_true",
                    help="use rmw_zenoh's Humble wire format (no type hashes; zenoh only)")
-    p.add_argument("--duration", type=flag_type(_duration), metavar="S",
+    p.add_argument("--duration", type=flag_type(duration_spec), metavar="S",
                    help="stop after S seconds (default: the mission's duration)")
     p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
 
@@ -215,7 +202,7 @@ def add_commands(subparsers: Any) -> None:
                        help="bodies to simulate: all (default), or e.g. 1,2,target or 3 or obstacles")
     fleet.add_argument("--config", metavar="BRIDGE_YAML", help="the bridge's topic mapping (default topics "
                        "without)")
-    fleet.add_argument("--seed", type=flag_type(_seed), help="noise seed (default: the mission's)")
+    fleet.add_argument("--seed", type=flag_type(seed_spec), help="noise seed (default: the mission's)")
     fleet.add_argument("--cmd-timeout", type=flag_type(_TIMEOUT), default=0.5, metavar="S",
                        help="a robot stops when its last command is older (default 0.5 s)")
     _transport_options(fleet)

@@ -4,15 +4,12 @@ from __future__ import annotations
 
 import argparse
 import csv
-import dataclasses
 import json
-import os
-import sys
 import time
-from collections.abc import Callable
-from contextlib import AbstractContextManager as ContextManager
 from pathlib import Path
 from typing import Any
+
+from clusterspace.console import compiling, progress_bar, show_progress
 
 __all__ = ["add_commands", "table"]
 
@@ -45,22 +42,17 @@ def table(rows: dict[str, dict[str, Any]]) -> str:
 
 
 def _cmd_safety(args: argparse.Namespace) -> int:
-    from clusterspace.studies.safety import run_study, summarise, worst
-
-    compiling, progress_bar = args.compiling, args.progress_bar
+    from clusterspace.studies.safety import run_study, summarise, without_filter, worst
 
     if args.episodes < 1:
         raise ValueError(f"--episodes must be at least 1, got {args.episodes}")
-    change = None
-    if args.filter == "off":
-        def change(m: Any) -> Any:
-            return m.replace(safety=dataclasses.replace(m.safety, enabled=False))
+    change = without_filter if args.filter == "off" else None
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     with compiling():
         study = run_study(args.episodes, args.seed, change=change,
-                          progress=progress_bar(sys.stderr.isatty() and not os.environ.get("CI")))
+                          progress=progress_bar(show_progress()))
     elapsed = time.perf_counter() - start
     rows = summarise(study)
     text = (f"safety study: {args.episodes} episodes, seed {args.seed}, safety filter {args.filter}, "
@@ -92,10 +84,8 @@ def _cmd_safety(args: argparse.Namespace) -> int:
     return 1 if broken else 0
 
 
-def add_commands(sub: Any, compiling: Callable[[], ContextManager[None]],
-                 progress_bar: Callable[[bool], Callable[[int, int], None] | None]) -> None:
-    """Add ``study`` and its subcommands to the ``clusterspace`` parser's subparsers; ``compiling`` and
-    ``progress_bar`` are the CLI's notice of a first compile and its progress bar."""
+def add_commands(sub: Any) -> None:
+    """Add ``study`` and its subcommands to the ``clusterspace`` parser's subparsers."""
     study = sub.add_parser("study", help="run a randomized study with the batch engine",
                            description="Run a randomized study and write summary.txt, summary.json, "
                                        "episodes.csv and a figure of its hardest case.")
@@ -115,4 +105,4 @@ def add_commands(sub: Any, compiling: Callable[[], ContextManager[None]],
     safety.add_argument("--out", metavar="DIR", default="runs/study-safety",
                         help="output directory (default: runs/study-safety/)")
     safety.add_argument("--no-figure", action="store_true", help="skip hardest.png")
-    safety.set_defaults(func=_cmd_safety, compiling=compiling, progress_bar=progress_bar)
+    safety.set_defaults(func=_cmd_safety)

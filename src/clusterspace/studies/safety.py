@@ -31,7 +31,8 @@ from numpy.typing import NDArray
 from clusterspace.avoidance import ObstacleField
 from clusterspace.missions import Mission, Obstacle
 
-__all__ = ["GROUPS", "Episode", "Study", "group_mission", "run_study", "scenarios", "summarise"]
+__all__ = ["GROUPS", "Episode", "Study", "group_mission", "run_study", "scenarios", "summarise",
+           "without_filter", "worst"]
 
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
@@ -138,6 +139,11 @@ class Study:
 
     episodes: list[Episode]
     metrics: list[dict[str, Any]]
+
+
+def without_filter(mission: Mission) -> Mission:
+    """``mission`` with the safety filter off: the paper's field alone (the study's comparison)."""
+    return mission.replace(safety=dataclasses.replace(mission.safety, enabled=False))
 
 
 def run_study(episodes: int, seed: int = 1, *, change: Callable[[Mission], Mission] | None = None,

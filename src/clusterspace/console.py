@@ -1,0 +1,140 @@
+"""What every ``clusterspace`` command shares on the terminal and around its run: progress bars, the notice
+of a first compile, the signals that end it, where its files go, and the specs of the flags that mirror a
+mission field. The commands themselves live in :mod:`clusterspace.cli` and in the ``commands`` modules of
+their packages (``ros2``, ``pilot``, ``studies``); all of them use these.
+
+Nothing here imports numba or the mission schema at import time, so that ``clusterspace --help`` stays quick.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import signal
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from clusterspace.errors import Interrupted
+from clusterspace.parameters import Spec, field_spec
+
+if TYPE_CHECKING:
+    from clusterspace.missions import Mission
+
+__all__ = ["SIGNALS", "Signals", "check_duration", "compiling", "duration_spec", "output_folder",
+           "progress_bar", "seed_spec", "show_progress"]
+
+
+def progress_bar(enabled: bool, label: str = "simulating") -> Callable[[int, int], None] | None:
+    """A one-line progress bar on stderr, named ``label``, called with ``(done, total)`` (None unless
+    ``enabled``: see :func:`show_progress`). It shows after a second, so quick runs stay quiet."""
+    if not enabled:
+        return None
+    start = time.perf_counter()
+    shown = [-1]
+
+    def update(done: int, total: int) -> None:
+        if time.perf_counter() - start < 1.0 and done < total:
+            return
+        percent = 100 * done // total
+        if percent == shown[0]:
+            return
+        shown[0] = percent
+        bar = "#" * (percent // 4)
+        sys.stderr.write(f"\r{label} [{bar:<25}] {percent:3d}%")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    return update
+
+
+def show_progress() -> bool:
+    """Progress bars on a terminal only, never in CI."""
+    return sys.stderr.isatty() and not os.environ.get("CI")
+
+
+@contextlib.contextmanager
+def compiling(name: str = "simulation") -> Iterator[None]:
+    """Say so on stderr when the kernels behind a command will compile (the first run after installing):
+    otherwise a minute without output looks like a hang."""
+    from clusterspace._jit import mark_compiled, needs_compile
+
+    if needs_compile(name):
+        print(f"clusterspace: compiling the {name} kernels for this installation (once; about a minute) ...",
+              file=sys.stderr, flush=True)
+    yield
+    mark_compiled(name)
+
+
+class Signals:
+    """SIGINT and SIGTERM raise :class:`~clusterspace.errors.Interrupted` while a command runs
+    (:meth:`installed`); ``last`` is the number of the last one received."""
+
+    def __init__(self) -> None:
+        self.last: int | None = None
+
+    def handle(self, signum: int, frame: object) -> None:
+        self.last = signum
+        raise Interrupted(signum)
+
+    @contextlib.contextmanager
+    def installed(self) -> Iterator[None]:
+        import threading
+
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        self.last = None
+        previous = {s: signal.signal(s, self.handle) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+
+    def status(self) -> int:
+        """The exit status of a command that the last signal ended: 128 + its number (SIGINT if none)."""
+        return 128 + (self.last or signal.SIGINT)
+
+
+#: The signal handlers of the running command (:func:`clusterspace.cli.main` installs them).
+SIGNALS = Signals()
+
+
+def output_folder(args: argparse.Namespace, parent: Path, label: str) -> Path:
+    """``--out`` (claimed when written), or a new folder ``parent/<time>-<label>`` with ``parent/latest``."""
+    from clusterspace.io.runs import new_run_folder
+
+    return Path(args.out) if args.out else new_run_folder(parent, label)
+
+
+def check_duration(mission: Mission, duration: float | None) -> None:
+    """``--duration`` against the mission's rule on the number of control ticks (its own range is checked
+    by :func:`duration_spec` when it is parsed)."""
+    from clusterspace.missions.spec import MAX_TICKS
+
+    if duration is not None and mission.ticks(duration) > MAX_TICKS:
+        raise ValueError(f"--duration: expected at most {MAX_TICKS:,} control ticks (at most "
+                         f"{MAX_TICKS / mission.tracker.rate:g} s at the mission's "
+                         f"{mission.tracker.rate:g} Hz), "
+                         f"got {duration:g} s")
+
+
+# The flags that mirror a mission field take its spec (clusterspace.errors.flag_type calls these when the
+# flag is given: the schema imports numba).
+def seed_spec() -> Spec:
+    """The spec of ``seed`` (``--seed``, ``--first-seed``)."""
+    from clusterspace.missions import Mission
+
+    return field_spec(Mission, "seed")
+
+
+def duration_spec() -> Spec:
+    """The spec of ``duration`` (``--duration``)."""
+    from clusterspace.missions import Mission
+
+    return field_spec(Mission, "duration")
