@@ -44,6 +44,7 @@ class SimResult:
     status: NDArray[np.int8]     # (T,) index into clusterspace.status.STATUS_NAMES
     condition: Array             # (T,) κ_F of J at the measured configuration
     stalled: NDArray[np.bool_]   # (T, n) robots held in a local minimum of the avoidance field
+    reshaped: NDArray[np.bool_]  # (T,) the formation turned or scaled to pass (clusterspace.reshape)
     metrics: dict[str, Any]
     failure: str | None = None   # why the run stopped early, if it did
     #: "simulated", or "live" for a run on robots (a bridge's run.mcap replayed): there is no truth then,

@@ -3,6 +3,7 @@ in which no robot enters an avoidance region."""
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import pytest
@@ -64,6 +65,25 @@ def test_an_obstacle_parked_on_the_targets_path() -> None:
     m = base.replace(obstacles=(Obstacle(FIELD, position=(8.0, 0.0)),), duration=200.0)
     metrics = simulate(m).metrics
     safe(metrics)
+
+
+def test_the_formation_reshapes_to_pass_an_obstacle_where_a_place_will_be() -> None:
+    # An obstacle 0.9 m beside the escort's path, where robot 3's place passes: the formation turns and
+    # widens so that the obstacle goes through its middle, and the escort is kept; with the field alone
+    # robot 3 is held beside the obstacle and the tracking is worse.
+    base = load_mission("escort").replace(obstacles=(Obstacle(FIELD, position=(6.0, -0.9)),), duration=200.0)
+    on = simulate(base).metrics
+    off = simulate(base.replace(reshape=dataclasses.replace(base.reshape, enabled=False))).metrics
+    safe(on)
+    assert on["reshaped_time"] > 10.0
+    assert off["reshaped_time"] == 0.0
+    assert on["tracking_rmse"] < 0.1 < off["tracking_rmse"]
+    assert on["stalled_time"] < off["stalled_time"]
+
+
+def test_far_from_everything_the_formation_is_not_reshaped() -> None:
+    metrics = simulate(load_mission("escort")).metrics
+    assert metrics["reshaped_time"] == 0.0
 
 
 def test_a_randomized_study_enters_no_region_and_overlaps_no_bodies() -> None:

@@ -83,7 +83,7 @@ def _result(*, with_target: bool = True) -> SimResult:
         target_estimate=np.concatenate([target_xy, np.zeros_like(target_xy)], axis=1),
         commands=np.zeros((len(t), 3, 3)), status=status, condition=np.ones(len(t)), metrics={},
         obstacles=tracks, measured_obstacles=tracks.copy(),
-        stalled=np.zeros((len(t), 3), dtype=bool),
+        stalled=np.zeros((len(t), 3), dtype=bool), reshaped=np.zeros(len(t), dtype=bool),
     )
 
 
@@ -260,7 +260,8 @@ def _circling(n: int) -> SimResult:
                      measured_target=np.zeros((len(t), 2)), target_estimate=np.zeros((len(t), 4)),
                      commands=np.zeros((len(t), n, 3)), status=np.zeros(len(t), dtype=np.int8),
                      condition=np.ones(len(t)), metrics={}, obstacles=np.zeros((len(t), 0, 2)),
-                     measured_obstacles=np.zeros((len(t), 0, 2)), stalled=np.zeros((len(t), n), dtype=bool))
+                     measured_obstacles=np.zeros((len(t), 0, 2)), stalled=np.zeros((len(t), n), dtype=bool),
+                     reshaped=np.zeros(len(t), dtype=bool))
 
 
 @pytest.mark.parametrize("n", [2, 4, 12])

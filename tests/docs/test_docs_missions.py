@@ -19,6 +19,7 @@ from clusterspace.io.missions import builtin_missions, mission_path, parse_missi
 from clusterspace.metrics import MetricsParams
 from clusterspace.missions import MISSION_TYPES, Mission, MissionSpec, Obstacle, WaypointPath
 from clusterspace.parameters import Spec, spec_of
+from clusterspace.reshape import ReshapeParams
 from clusterspace.robots import RobotParams
 from clusterspace.safety import SafetyParams
 from clusterspace.sensing import TrackerParams
@@ -37,6 +38,7 @@ CLASSES: dict[str, tuple[Any, dict[str, Any]]] = {
     "Top level": (Mission, {}), "robots": (RobotParams, {}), "target": (WaypointPath, {}),
     "obstacles": (ObstacleField, {}), "tracker": (TrackerParams, {}), "mission": (MissionSpec, {}),
     "avoidance": (AvoidanceParams, {"target": ObstacleField, "robots": ObstacleField}),
+    "reshape": (ReshapeParams, {}),
     "safety": (SafetyParams, {}),
     "control": (ControlParams, {group: Gains for group in ("position", "orientation", "shape")}),
     "metrics": (MetricsParams, {}),
@@ -57,6 +59,7 @@ DEFAULTS: dict[str, Any] = {
     "tracker": TrackerParams(),
     "mission": _defaults(MissionSpec),
     "avoidance": AvoidanceParams(),
+    "reshape": ReshapeParams(),
     "safety": SafetyParams(),
     "control": ControlParams(),
     "metrics": MetricsParams(),

@@ -79,14 +79,17 @@ def test_a_robot_that_really_moved_is_re_acquired_after_the_stale_timeout() -> N
             p[1, 0] += 5.0                        # relocalised 5 m away, for good
         return p
 
-    statuses, _ = run(ESCORT, 90, robots)
+    statuses, c = run(ESCORT, 90, robots)
+    commanded = c.velocity.copy()   # the world velocities behind the last commands
     held = runs(statuses[60:])
     assert held[0][0] == "held"
     assert held[0][1] <= STALE_TICKS
     # In control again: robot 2, relocalised 1 m from robot 3 and (in this open-loop test) never moving,
-    # is held by it for the safety filter and the stall detector, which is all that is left.
+    # is held by it for the safety filter and the stall detector (status `stalled`), which is all that is
+    # left: the controller commands the robots again.
     assert set(statuses[-15:]) <= {"ok", "stalled"}
-    assert "ok" in statuses[-15:]
+    assert np.all(np.isfinite(commanded))
+    assert np.abs(commanded).max() > 0.01
 
 
 @pytest.mark.parametrize("off", [1.7, 1.95, 2.1])

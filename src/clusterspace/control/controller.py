@@ -151,3 +151,8 @@ class ClusterController:
         """Robots held in a local minimum of the avoidance field ``(n,)``."""
         value: NDArray[np.bool_] = self._tick.stalled[0]
         return value
+
+    @property
+    def reshaped(self) -> bool:
+        """Whether the formation is turned or scaled to pass an obstacle (:mod:`clusterspace.reshape`)."""
+        return bool(self._tick.reshaped[0])

@@ -9,10 +9,12 @@ Measurements in, robot commands out. :func:`step` runs, for one episode ``b`` of
    singular;
 3. :func:`target` — the filtered target, latency compensated;
 4. the profile manager (:func:`clusterspace.missions.profiles.desired`, Table I), :func:`override` (the
-   desired variables a pilot owns) and :func:`errors`;
+   desired variables a pilot owns), :func:`centers` (the bodies' estimates), the reshape stage
+   (:func:`clusterspace.reshape.reference`: the formation turned and scaled to pass what it cannot pass
+   as it is) and :func:`errors` (from that reference);
 5. the PID (:func:`clusterspace.control.pid.pid`), frozen while saturated or avoiding;
 6. :func:`robot_velocities` — the inverse Jacobian, scaled down near singularities (κ_F);
-7. :func:`centers` and :func:`clusterspace.avoidance.fields` — the eq. 27-30 pushes;
+7. :func:`clusterspace.avoidance.fields` — the eq. 27-30 pushes;
 8. :func:`saturate` — one scale for the whole cluster command, so the formation is preserved;
 9. :func:`clusterspace.avoidance.stall` — local-minimum detection and escape;
 10. :func:`commands` — the inner heading loop and the robots' speed and turn limits;
@@ -47,11 +49,13 @@ from clusterspace.clusters import ClusterDefinition, abi
 from clusterspace.control.pid import PIDModel, formation_scale, pid, pid_model, pid_restart
 from clusterspace.missions import Mission
 from clusterspace.missions.profiles import ProfileModel, desired, profile_model
+from clusterspace.reshape import ReshapeModel, due, reference, reshape_model
 from clusterspace.robots import Limits, heading_loop, limit_commands, limit_speed
 from clusterspace.safety import (
     INFEASIBLE,
     SafetyModel,
     Workspace,
+    contact,
     crowding,
     filter_commands,
     row_count,
@@ -93,6 +97,7 @@ class Model(NamedTuple):
     pid: PIDModel
     profile: ProfileModel
     fields: FieldModel
+    reshape: ReshapeModel
     safety: SafetyModel
     condition_threshold: float
     has_target: bool
@@ -129,6 +134,10 @@ class State(NamedTuple):
     escaping: Array                # (B, n) the side a robot goes round an obstacle (+1/-1; 0: it does not)
     escape_time: Array             # (B, n) s it has gone round on that side
     trail_index: NDArray[np.int64]  # (B,) its oldest entry
+    reshape_applied: Array         # (B, 2) the formation's turn (rad) and scale now (reshape.reference)
+    reshape_chosen: Array          # (B, 2) ... and the last ones chosen
+    reshape_clock: Array           # (B, 1) ticks to the next choice
+    reshape_rate: Array            # (B, 3) the smoothed rates of (xc, yc, θc) it predicts with
 
 
 class Tick(NamedTuple):
@@ -143,6 +152,9 @@ class Tick(NamedTuple):
     stop: Bools                    # (B,) a stop request: zero commands
     desired: Array                 # (B, 3n) desired cluster state — outputs
     desired_velocity: Array        # (B, 3n)
+    reference: Array               # (B, 3n) what the PID tracks: the desired state reshaped ...
+    reference_velocity: Array      # (B, 3n) ... and its rate
+    reshaped: Bools                # (B,) the reference differs from the desired state
     target_estimate: Array         # (B, 4) filtered target (x, y, vx, vy) now
     body: Array                    # (B, n, 3) commands (v_forward, v_lateral, ω)
     world: Array                   # (B, n, 3) the world velocities behind them
@@ -155,12 +167,14 @@ class Tick(NamedTuple):
     error: Array                   # (B, 3n)
     command: Array                 # (B, 3n) the PID's cluster velocity
     rdot: Array                    # (B, 3n) robot velocities from J⁻¹
-    goal: Array                    # (B, 3n) robot poses of the desired state
+    goal: Array                    # (B, 3n) robot poses of the desired state (the reference, for the stall)
+    places: Array                  # (B, n, 2) scratch of the reshape stage
     push: Array                    # (B, n, 2)
     crowd: Array                   # (B, n, 2) away from the robots crowding each one (avoidance.fields)
     near: Bools                    # (B, n)
     centers: Array                 # (B, F, 2) field centres
     center_velocity: Array         # (B, F, 2)
+    center_course: Array           # (B, F, 2) ... the same where the filter knows the body moves, else 0
     fresh: Bools                   # (B, n)
     update: Bools                  # (B, n)
     work: Array                    # (B, abi.work_size)
@@ -197,6 +211,11 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
             gain_y=avoidance.gain[1], escape=avoidance.escape, stall_fraction=avoidance.stall_fraction,
             stall_distance=avoidance.stall_distance, escape_speed=avoidance.escape_speed,
             crowd=crowding(mission.safety, mission.robots.radius, holonomic)),
+        reshape=reshape_model(mission.reshape, definition,
+                              np.asarray(initial_poses, dtype=np.float64).reshape(batch, size)[0],
+                              field_rows(field_list), target_field,
+                              contact(mission.safety, mission.robots.radius, holonomic),
+                              0.0 if holonomic else mission.safety.offset, mission.safety.margin, dt),
         safety=safety_model(mission.safety, mission.robots.radius, mission.robots.limits(), dt),
         condition_threshold=control.condition_threshold, has_target=mission.target is not None,
         target_field=target_field)
@@ -220,7 +239,9 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         origin=np.ascontiguousarray(origin),
         goal=np.zeros((batch, 3)) if goals is None else np.array(goals, dtype=np.float64).reshape(batch, 3),
         trail=np.full((batch, window, n, 2), np.nan), trail_index=np.zeros(batch, dtype=np.int64),
-        escaping=np.zeros((batch, n)), escape_time=np.zeros((batch, n)))
+        escaping=np.zeros((batch, n)), escape_time=np.zeros((batch, n)),
+        reshape_applied=np.tile([0.0, 1.0], (batch, 1)), reshape_chosen=np.tile([0.0, 1.0], (batch, 1)),
+        reshape_clock=np.zeros((batch, 1)), reshape_rate=np.zeros((batch, 3)))
     count = len(field_list)
     rows = row_count(n, count, mission.safety.robots, holonomic)
 
@@ -233,12 +254,14 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
     tick = Tick(
         robots=z(n, 3), target_measured=z(2), obstacles=z(k, 2), override=flags(size),
         override_desired=z(size), override_velocity=z(size), stop=flags(), desired=z(size),
-        desired_velocity=z(size),
+        desired_velocity=z(size), reference=z(size), reference_velocity=z(size), reshaped=flags(),
         target_estimate=z(4), body=z(n, 3), world=z(n, 3), cluster=z(size), stalled=flags(n),
         status=np.zeros(batch, dtype=np.int8), condition=z(), poses=z(n, 3), R=z(size), error=z(size),
-        command=z(size), rdot=z(size), goal=z(size), push=z(n, 2), crowd=z(n, 2), near=flags(n),
+        command=z(size), rdot=z(size), goal=z(size), places=z(n, 2), push=z(n, 2), crowd=z(n, 2),
+        near=flags(n),
         centers=z(count, 2),
-        center_velocity=z(count, 2), fresh=flags(n), update=flags(n), work=z(abi.work_size(size)),
+        center_velocity=z(count, 2), center_course=z(count, 2), fresh=flags(n), update=flags(n),
+        work=z(abi.work_size(size)),
         guard=np.zeros(batch, dtype=np.int8), safety=workspace(batch, n, rows))
     return model, state, tick
 
@@ -349,17 +372,18 @@ def override(b: int, io: Tick) -> None:
 
 @kernel(inline=True)
 def errors(b: int, model: Model, io: Tick) -> None:
-    """``error = C_d - C`` (angles wrapped); for differential drive the φi are not regulated (their error
-    and feed-forward are zero)."""
-    Cd, Cdot, C, error = io.desired[b], io.desired_velocity[b], io.cluster[b], io.error[b]
+    """``error = C_r - C`` from the reference C_r (angles wrapped); for differential drive the φi are not
+    regulated (their error and feed-forward, desired and reference, are zero)."""
+    Cr, C, error = io.reference[b], io.cluster[b], io.error[b]
     for j in range(C.shape[0]):
-        error[j] = Cd[j] - C[j]
+        error[j] = Cr[j] - C[j]
         if model.pid.angular[j]:
             error[j] = wrap(error[j])
     if not model.limits.holonomic:
         for i in range(io.poses.shape[1]):
             error[3 + i] = 0.0
-            Cdot[3 + i] = 0.0
+            io.desired_velocity[b, 3 + i] = 0.0
+            io.reference_velocity[b, 3 + i] = 0.0
 
 
 @kernel(inline=True)
@@ -380,8 +404,10 @@ def robot_velocities(b: int, model: Model, io: Tick) -> tuple[float, bool]:
 @kernel(inline=True)
 def centers(b: int, model: Model, st: State, io: Tick, px: float, py: float, vx: float, vy: float) -> None:
     """The field centres and their velocities: the target's (if it has a field), then the obstacles'
-    latency-compensated estimates (NaN where an obstacle was never measured)."""
-    out, velocity = io.centers[b], io.center_velocity[b]
+    latency-compensated estimates (NaN where an obstacle was never measured); and their courses, the
+    velocities where the filter knows the body moves (its speed beyond ``control.motion_sigmas`` of its
+    uncertainty) and zero where it does not."""
+    out, velocity, course = io.centers[b], io.center_velocity[b], io.center_course[b]
     m = 0
     if model.target_field:
         out[0, 0], out[0, 1], velocity[0, 0], velocity[0, 1] = px, py, vx, vy
@@ -395,6 +421,12 @@ def centers(b: int, model: Model, st: State, io: Tick, px: float, py: float, vx:
         else:
             out[m + j, 0], out[m + j, 1] = math.nan, math.nan
             velocity[m + j, 0], velocity[m + j, 1] = 0.0, 0.0
+    for j in range(out.shape[0]):
+        f = j + 1 - m   # its filter: the target's is 0, obstacle o's is o + 1
+        moving = target_moving(st.filter_x[b, f], st.filter_P[b, f], st.filtered[b, f],
+                               model.target.motion_sigmas)
+        course[j, 0] = velocity[j, 0] if moving else 0.0
+        course[j, 1] = velocity[j, 1] if moving else 0.0
 
 
 @kernel(inline=True)
@@ -466,11 +498,19 @@ def step(b: int, t: float, model: Model, st: State, io: Tick) -> None:
     desired(model.profile, t, model.dt, px, py, vx, vy, moving, st.origin[b], st.goal[b], st.orientation[b],
             io.desired[b], io.desired_velocity[b])
     override(b, io)
+    centers(b, model, st, io, px, py, vx, vy)
+    search = due(model.reshape, st.reshape_clock[b])
+    if search:  # the places of the desired state
+        abi.inverse(model.kin, io.desired[b], io.R[b], io.goal[b], io.work[b])
+    io.reshaped[b] = reference(model.reshape, model.dt, search, io.desired[b], io.desired_velocity[b],
+                               io.override[b], io.goal[b], io.places[b], io.centers[b], io.center_course[b],
+                               model.fields.fields, st.reshape_applied[b], st.reshape_chosen[b],
+                               st.reshape_rate[b], io.reference[b], io.reference_velocity[b])
     errors(b, model, io)
     active = not (stale or singular or io.stop[b])
     # The integrator pauses while the command saturates and while any robot is inside an avoidance field
     # (a deliberate deformation, not a steady-state error to integrate away).
-    pid(model.pid, io.error[b], io.desired_velocity[b], st.integral[b], st.previous[b], st.derivative[b],
+    pid(model.pid, io.error[b], io.reference_velocity[b], st.integral[b], st.previous[b], st.derivative[b],
         st.started[b], active, active and not (st.saturated[b] or st.avoiding[b]), model.dt, io.command[b])
     st.started[b] = active  # a paused episode restarts its derivative from zero (no kick)
     if singular:  # no velocities from a singular configuration (it is halted below)
@@ -482,14 +522,16 @@ def step(b: int, t: float, model: Model, st: State, io: Tick) -> None:
     if near_singular and status == OK:
         status = NEAR_SINGULAR
 
-    centers(b, model, st, io, px, py, vx, vy)
     limits = model.limits
     st.avoiding[b] = fields(model.fields, limits.max_speed, io.poses[b], io.centers[b], io.push[b],
                             io.near[b],
                             io.crowd[b])
     st.saturated[b] = saturate(b, model, io)
-    if st.avoiding[b]:  # where each robot belongs: only the stall detector needs it, inside a field
-        abi.inverse(model.kin, io.desired[b], io.R[b], io.goal[b], io.work[b])
+    crowded = False
+    for i in range(io.crowd.shape[1]):
+        crowded = crowded or io.crowd[b, i, 0] != 0.0 or io.crowd[b, i, 1] != 0.0
+    if st.avoiding[b] or crowded:  # where each robot belongs: the stall detector needs it near or crowded
+        abi.inverse(model.kin, io.reference[b], io.R[b], io.goal[b], io.work[b])
     index = st.trail_index[b]
     if stall(model.fields, limits.max_speed, model.dt, io.poses[b], io.goal[b], io.push[b], io.near[b],
              io.crowd[b], st.trail[b], index, io.world[b], io.stalled[b], st.escaping[b], st.escape_time[b]) \

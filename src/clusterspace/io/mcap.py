@@ -62,7 +62,7 @@ TICK_SCHEMA: dict[str, Any] = {
         **{name: _NUMBERS for name in ("robots", "measured_robots", "target", "measured_target",
                                        "target_estimate", "cluster", "desired", "desired_velocity",
                                        "commands", "obstacles", "measured_obstacles")},
-        "stalled": {"type": "array", "items": {"type": "boolean"}},
+        "stalled": {"type": "array", "items": {"type": "boolean"}}, "reshaped": {"type": "boolean"},
     },
     "required": ["t", "status", "robots", "cluster", "desired", "commands"],
     "additionalProperties": False,
@@ -247,12 +247,13 @@ class RunRecorder:
                       desired=result.desired[i], desired_velocity=result.desired_velocity[i],
                       commands=result.commands[i], status=int(result.status[i]),
                       condition=float(result.condition[i]), obstacles=result.obstacles[i],
-                      measured_obstacles=result.measured_obstacles[i], stalled=result.stalled[i])
+                      measured_obstacles=result.measured_obstacles[i], stalled=result.stalled[i],
+                      reshaped=bool(result.reshaped[i]))
 
     def log_tick(self, *, t: float, robots: Array, measured: Array, target: Array, measured_target: Array,
                  target_estimate: Array, cluster: Array, desired: Array, desired_velocity: Array,
                  commands: Array, status: int, condition: float, obstacles: Array,
-                 measured_obstacles: Array, stalled: NDArray[np.bool_]) -> None:
+                 measured_obstacles: Array, stalled: NDArray[np.bool_], reshaped: bool = False) -> None:
         """Log one tick (arrays of one episode, shapes as in :class:`SimResult`)."""
         from foxglove.messages import PoseInFrame, PosesInFrame
 
@@ -284,7 +285,8 @@ class RunRecorder:
             "measured_target": _list(measured_target), "target_estimate": _list(target_estimate),
             "cluster": _list(cluster), "desired": _list(desired), "desired_velocity": _list(desired_velocity),
             "commands": _list(commands), "obstacles": _list(obstacles),
-            "measured_obstacles": _list(measured_obstacles), "stalled": [bool(s) for s in stalled]},
+            "measured_obstacles": _list(measured_obstacles), "stalled": [bool(s) for s in stalled],
+            "reshaped": bool(reshaped)},
             log_time=ns)
 
 
@@ -342,6 +344,8 @@ def _tick_problem(tick: object, sizes: dict[str, int], n: int) -> str | None:
     stalled = tick.get("stalled", [False] * n)
     if not isinstance(stalled, list) or len(stalled) != n or not all(isinstance(v, bool) for v in stalled):
         return f"stalled: expected {n} booleans"
+    if not isinstance(tick.get("reshaped", False), bool):
+        return "reshaped: expected a boolean"
     return None
 
 
@@ -452,6 +456,7 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
         target_estimate=stack("target_estimate", (4,)), commands=stack("commands", (n, 3)), status=status,
         condition=_array([tick.get("condition") for tick in ticks]),
         stalled=np.array([tick.get("stalled", [False] * n) for tick in ticks], dtype=bool).reshape(-1, n),
+        reshaped=np.array([bool(tick.get("reshaped", False)) for tick in ticks], dtype=bool),
         metrics={}, failure=failure, ended=ended, origin=origin)
     result.metrics.update(compute_metrics(result))
     return result, meta.get("mission_file") or meta["mission_yaml"]

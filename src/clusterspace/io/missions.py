@@ -44,6 +44,7 @@ from clusterspace.parameters import (
     field_spec,
     spec_of,
 )
+from clusterspace.reshape import ReshapeParams
 from clusterspace.robots import RobotParams
 from clusterspace.safety import SafetyParams
 from clusterspace.sensing import TrackerParams
@@ -68,6 +69,7 @@ SECTIONS: dict[str, tuple[tuple[str, ...], dict[str, tuple[str, ...]]]] = {
     "tracker": (_keys(TrackerParams), {}),
     "mission": (_keys(MissionSpec), {"goal": _GOAL_KEYS}),
     "avoidance": (_keys(AvoidanceParams), {"target": _keys(ObstacleField), "robots": _keys(ObstacleField)}),
+    "reshape": (_keys(ReshapeParams), {}),
     "safety": (_keys(SafetyParams), {}),
     "control": (_keys(ControlParams), {group: _keys(Gains) for group in ("position", "orientation",
                                                                          "shape")}),
@@ -325,6 +327,7 @@ def _mission(data: object, file: str) -> Mission:
                                                        "detection, avoidance, ...)", maximum=MAX_OBSTACLES)))
     avoidance = _fields(AvoidanceParams, sec.section("avoidance", SECTIONS["avoidance"][0]),
                         {"target": _field_or_null, "robots": _field_or_null})
+    reshape = _fields(ReshapeParams, sec.section("reshape", SECTIONS["reshape"][0]))
     safety = _fields(SafetyParams, sec.section("safety", SECTIONS["safety"][0]))
     control = _fields(ControlParams, sec.section("control", SECTIONS["control"][0]), {
         # absent gains keep their group's defaults
@@ -338,7 +341,8 @@ def _mission(data: object, file: str) -> Mission:
                                               metrics.data["transient"])
     values = {"name": name, "cluster": definition.name, "initial_poses": poses, "mission": spec,
               "duration": duration, "physics_rate": physics_rate, "robots": robots, "target": target,
-              "obstacles": obstacles, "tracker": tracker, "avoidance": avoidance, "safety": safety,
+              "obstacles": obstacles, "tracker": tracker, "avoidance": avoidance, "reshape": reshape,
+              "safety": safety,
               "control": control,
               "metrics": _fields(MetricsParams, metrics)}
     with sec.checked():
@@ -463,6 +467,7 @@ def mission_to_dict(mission: Mission) -> dict[str, object]:
         section["headings"] = list(spec.headings)
     data["mission"] = section
     data["avoidance"] = _plain(mission.avoidance)
+    data["reshape"] = _plain(mission.reshape)
     data["safety"] = _plain(mission.safety)
     data["control"] = _plain(mission.control)
     data["metrics"] = _plain(mission.metrics)

@@ -34,6 +34,7 @@ from clusterspace.parameters import (
     validate,
 )
 from clusterspace.parameters import rate as angular_rate
+from clusterspace.reshape import ReshapeParams
 from clusterspace.robots import RobotParams
 from clusterspace.safety import SafetyParams
 from clusterspace.scalars import clip, maximum
@@ -289,6 +290,10 @@ class Mission:
     avoidance: AvoidanceParams = dataclasses.field(
         default=AvoidanceParams(), metadata=_doc("potential-field avoidance (eqs. 27-30) and the "
                                                  "local-minimum escape"))
+    reshape: ReshapeParams = dataclasses.field(
+        default=ReshapeParams(),
+        metadata=_doc("cluster-level reshaping: the formation turns and scales to pass what it cannot pass "
+                      "as it is"))
     safety: SafetyParams = dataclasses.field(
         default=SafetyParams(),
         metadata=_doc("the safety filter: bodies apart, robots out of the avoidance regions"))

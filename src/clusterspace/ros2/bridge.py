@@ -404,7 +404,7 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                             commands=body, status=controller.status, condition=controller.condition,
                             obstacles=obstacles if obstacles is not None else np.zeros((0, 2)),
                             measured_obstacles=obstacles if obstacles is not None else np.zeros((0, 2)),
-                            stalled=controller.stalled)
+                            stalled=controller.stalled, reshaped=controller.reshaped)
                     if stepped:
                         if safety == OK and t >= transient:
                             errors.append(controller.desired[:2] - controller.cluster[:2])

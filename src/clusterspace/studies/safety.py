@@ -14,8 +14,9 @@ Four groups of episodes, drawn by one seeded generator (:func:`scenarios`):
 
 Every obstacle has the field of the built-in ``obstacle`` mission (R = 1.5 m, r = 0.5 m); centres are at
 least 3 m apart and clear of the robots' start and of the goal; every robot's start position is moved by up
-to 0.4 m. An escort fails when its tracking RMSE exceeds 0.3 m, a move when it ends more than 0.2 m from its
-goal.
+to 0.4 m. Every scenario runs with the default reshaping (``reshape``; the built-in ``obstacle`` switches it
+off to reproduce the paper's Fig. 3). An escort fails when its tracking RMSE exceeds 0.3 m, a move when it
+ends more than 0.2 m from its goal.
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from numpy.typing import NDArray
 
 from clusterspace.avoidance import ObstacleField
 from clusterspace.missions import Mission, Obstacle
+from clusterspace.reshape import ReshapeParams
 
 __all__ = ["GROUPS", "Episode", "Study", "group_mission", "run_study", "scenarios", "summarise",
            "without_filter", "worst"]
@@ -114,7 +116,7 @@ def group_mission(group: str, base: Mission, rng: np.random.Generator) -> Missio
             speed, heading = rng.uniform(*SPEEDS), rng.uniform(0.0, 2.0 * math.pi)
             velocity = (float(speed * math.cos(heading)), float(speed * math.sin(heading)))
         obstacles.append(Obstacle(field=FIELD, position=centre, velocity=velocity))
-    return base.replace(name=f"{name}", obstacles=tuple(obstacles),
+    return base.replace(name=f"{name}", obstacles=tuple(obstacles), reshape=ReshapeParams(),
                         initial_poses=tuple(tuple(float(v) for v in p) for p in poses))
 
 

@@ -29,5 +29,7 @@ mission:
   speed: 0.25                    # m/s
 avoidance:
   gain: [0.5, 0.5]
+reshape:                         # the paper's experiment: the field alone deforms the formation
+  enabled: false                 # (remove to let the formation turn and scale past the obstacle)
 metrics:
   transient: 0
