@@ -97,6 +97,19 @@ def test_a_session_runs_for_its_duration_and_its_log_replays(tmp_path: Path,
     assert metrics["ticks"] == 21                     # 2 s at 10 Hz, both ends
 
 
+def test_without_out_a_session_gets_a_new_run_folder_linked_as_latest(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.chdir(tmp_path)
+    for _ in range(2):
+        assert main(["pilot", "move", "--no-browser", "--port", str(_free_port()), "--duration", "0.5"]) == 0
+    folders = sorted(p for p in (tmp_path / "runs" / "move").iterdir() if p.name != "latest")
+    assert len(folders) == 2
+    assert all(p.name.endswith(("-pilot", "-pilot-2")) and (p / "run.mcap").is_file() for p in folders)
+    latest = tmp_path / "runs" / "move" / "latest"
+    assert latest.resolve() == folders[-1].resolve()            # the newer (names sort by time, then -2)
+    assert f"wrote {Path('runs') / 'move' / latest.resolve().name / 'run.mcap'}" in capsys.readouterr().out
+
+
 def test_with_a_token_a_request_without_it_is_refused(tmp_path: Path) -> None:
     port = _free_port()
     codes: list[int] = []

@@ -13,7 +13,6 @@ import ipaddress
 import secrets
 import socket
 import threading
-import time
 from pathlib import Path
 from typing import Any
 
@@ -117,7 +116,7 @@ def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
         replay = Replay(result, read_inputs(path))
         return replay, replay.run, None, None
 
-    from clusterspace.console import compiling
+    from clusterspace.console import compiling, output_folder
     from clusterspace.io.missions import load_mission
     from clusterspace.pilot import drivers
     from clusterspace.pilot.reference import parse_mode, prepare
@@ -130,8 +129,6 @@ def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
     definition = mission.definition()
     with compiling():
         prepare(definition)
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    out = Path(args.out) if args.out else Path("runs") / f"{mission.name}-pilot-{stamp}"
     if args.bridge is not None:
         from clusterspace.ros2.commands import _config, _logging
         from clusterspace.ros2.config import check_run
@@ -154,6 +151,7 @@ def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
         def simulation(publish: drivers.Publish, stop: threading.Event) -> None:
             drivers.run_simulation(session, pilot, publish, stop, recorder=recorder, duration=args.duration)
         driver = simulation
+    out = output_folder(args, Path("runs") / mission.name, "pilot")   # once the settings are checked
     out.mkdir(parents=True, exist_ok=True)
     text = Path(mission.source).read_text(encoding="utf-8") if Path(mission.source).is_file() else None
     recorder = RunRecorder(mission, definition, mcap_path=out / "run.mcap", mission_text=text)
@@ -187,7 +185,8 @@ def add_command(subparsers: Any) -> None:
                             "joined by + (default: centroid on a move, orientation+shape otherwise)")
     pilot.add_argument("--seed", type=int, help="random seed of the simulation (default: the mission's)")
     pilot.add_argument("--out", metavar="DIR",
-                       help="where run.mcap is written (default: runs/<mission>-pilot-<date-time>/)")
+                       help="where run.mcap is written (default: a new runs/<mission>/<date-time>-pilot/, "
+                            "linked from runs/<mission>/latest)")
     pilot.add_argument("--replay", metavar="RUN.mcap", help="play a recorded run with a timeline instead")
     pilot.add_argument("--bridge", nargs="?", const="", metavar="BRIDGE_YAML",
                        help="drive ROS 2 robots through the bridge, with this topic mapping and safety "
