@@ -156,13 +156,15 @@ class Workspace(NamedTuple):
     reached: Array       # (B, nv) the velocity it reaches within the robots' limits, as z
     z: Array             # (B, nv) the solution
     reach: Array         # (B, n, 3) the velocity each robot reaches under the nominal command
+    columns: Ints        # (B, m, nv) each row's non-zero columns, ascending ...
+    width: Ints          # (B, m) ... how many ...
+    norm: Array          # (B, m) ... and its length (:func:`_support`)
     active: Ints         # (B, nv) the active constraints' rows
     is_active: Bools     # (B, m)
     multiplier: Array    # (B, nv)
-    gram: Array          # (B, nv, nv)
+    gram: Array          # (B, nv, nv) the Cholesky factor of the active rows' Gram matrix (lower triangle)
     direction: Array     # (B, nv)
     dual: Array          # (B, nv)
-    work: Array          # (B, nv)
 
 
 def workspace(batch: int, n: int, rows: int) -> Workspace:
@@ -172,10 +174,12 @@ def workspace(batch: int, n: int, rows: int) -> Workspace:
                      barrier=np.zeros((batch, rows)), brake=np.zeros((batch, nv)),
                      nominal=np.zeros((batch, nv)), reached=np.zeros((batch, nv)), z=np.zeros((batch, nv)),
                      reach=np.zeros((batch, n, 3)),
+                     columns=np.zeros((batch, rows, nv), dtype=np.int64),
+                     width=np.zeros((batch, rows), dtype=np.int64), norm=np.zeros((batch, rows)),
                      active=np.zeros((batch, nv), dtype=np.int64),
                      is_active=np.zeros((batch, rows), dtype=bool),
                      multiplier=np.zeros((batch, nv)), gram=np.zeros((batch, nv, nv)),
-                     direction=np.zeros((batch, nv)), dual=np.zeros((batch, nv)), work=np.zeros((batch, nv)))
+                     direction=np.zeros((batch, nv)), dual=np.zeros((batch, nv)))
 
 
 # -- the barrier ------------------------------------------------------------------------------------
@@ -392,70 +396,84 @@ def limit_rows(model: SafetyModel, limits: Limits, dt: float, velocity: Array, r
 # -- the solver -------------------------------------------------------------------------------------
 
 @kernel()
-def _violation(rows: Array, lower: Array, k: int, z: Array) -> float:
-    """How much row ``k`` is violated at ``z`` (≤ 0: satisfied)."""
+def _support(rows: Array, m: int, columns: Ints, width: Ints, norm: Array) -> None:
+    """The non-zero columns of each row ``k < m``, ascending, as ``columns[k, :width[k]]``, and its length
+    ``norm[k]`` (at least :data:`EPSILON`). A row involves one or two robots of many: the solver's sums run
+    over these columns only, in the order of the dense sums, which skipping exact zeros does not change."""
+    for k in range(m):
+        w = 0
+        size = 0.0
+        for c in range(rows.shape[1]):
+            if rows[k, c] != 0.0:
+                columns[k, w] = c
+                w += 1
+                size += rows[k, c] * rows[k, c]
+        width[k] = w
+        norm[k] = maximum(math.sqrt(size), EPSILON)
+
+
+@kernel()
+def _violation(rows: Array, lower: Array, k: int, z: Array, columns: Ints, width: Ints) -> float:
+    """How much row ``k`` (its columns from :func:`_support`) is violated at ``z`` (≤ 0: satisfied)."""
     along = 0.0
-    for j in range(z.shape[0]):
-        along += rows[k, j] * z[j]
+    for w in range(width[k]):
+        c = columns[k, w]
+        along += rows[k, c] * z[c]
     return float(lower[k]) - along
 
 
 @kernel()
-def _cholesky_solve(gram: Array, q: int, rhs: Array, out: Array) -> bool:
-    """Solve ``gram[:q, :q] x = rhs[:q]`` in place of a Cholesky factor of ``gram`` (overwritten); returns
-    False if it is not positive definite."""
-    for j in range(q):
-        total = gram[j, j]
-        for k in range(j):
-            total -= gram[j, k] * gram[j, k]
-        if total <= EPSILON:
-            return False
-        gram[j, j] = math.sqrt(total)
-        for i in range(j + 1, q):
-            acc = gram[i, j]
-            for k in range(j):
-                acc -= gram[i, k] * gram[j, k]
-            gram[i, j] = acc / gram[j, j]
-    for i in range(q):  # forward: L y = rhs
-        acc = rhs[i]
-        for k in range(i):
-            acc -= gram[i, k] * out[k]
-        out[i] = acc / gram[i, i]
-    for i in range(q - 1, -1, -1):  # back: Lᵀ x = y
-        acc = out[i]
-        for k in range(i + 1, q):
-            acc -= gram[k, i] * out[k]
-        out[i] = acc / gram[i, i]
-    return True
+def _dot(rows: Array, i: int, j: int, columns: Ints, width: Ints) -> float:
+    """``rows[i] · rows[j]`` over the columns both have."""
+    acc = 0.0
+    a, b = 0, 0
+    while a < width[i] and b < width[j]:
+        ca, cb = columns[i, a], columns[j, b]
+        if ca == cb:
+            acc += rows[i, ca] * rows[j, ca]
+        a += 1 if ca <= cb else 0
+        b += 1 if cb <= ca else 0
+    return acc
 
 
 @kernel()
-def _directions(rows: Array, active: Ints, q: int, p: int, gram: Array, direction: Array, dual: Array,
-                work: Array) -> bool:
+def _directions(rows: Array, active: Ints, q: int, factored: int, p: int, columns: Ints, width: Ints,
+                factor: Array, direction: Array, dual: Array) -> bool:
     """For the active rows ``N`` and the new row ``a = rows[p]``: ``dual = (NᵀN)⁻¹ Nᵀ a`` and the primal
-    direction ``direction = a − N dual`` (``a`` projected onto the null space of the active rows). False
-    when the active rows are numerically dependent."""
-    nv = rows.shape[1]
-    for i in range(q):
+    direction ``direction = a − N dual`` (``a`` projected onto the null space of the active rows). The
+    rows ``[:factored]`` of ``factor``, the Cholesky factor of ``NᵀN``, are those of the same leading active
+    rows at an earlier call (a Cholesky row depends on the rows above it only); the rest are computed here.
+    False when the active rows are numerically dependent."""
+    for i in range(factored, q):
         ai = active[i]
-        for j in range(i + 1):
-            aj = active[j]
-            acc = 0.0
-            for c in range(nv):
-                acc += rows[ai, c] * rows[aj, c]
-            gram[i, j] = acc
-            gram[j, i] = acc
-        acc = 0.0
-        for c in range(nv):
-            acc += rows[ai, c] * rows[p, c]
-        work[i] = acc
-    if q and not _cholesky_solve(gram, q, work, dual):
-        return False
-    for c in range(nv):
+        for j in range(i):
+            acc = _dot(rows, ai, active[j], columns, width)
+            for k in range(j):
+                acc -= factor[i, k] * factor[j, k]
+            factor[i, j] = acc / factor[j, j]
+        total = _dot(rows, ai, ai, columns, width)
+        for k in range(i):
+            total -= factor[i, k] * factor[i, k]
+        if total <= EPSILON:
+            return False
+        factor[i, i] = math.sqrt(total)
+    for i in range(q):  # forward: L y = Nᵀ a
+        acc = _dot(rows, active[i], p, columns, width)
+        for k in range(i):
+            acc -= factor[i, k] * dual[k]
+        dual[i] = acc / factor[i, i]
+    for i in range(q - 1, -1, -1):  # back: Lᵀ dual = y
+        acc = dual[i]
+        for k in range(i + 1, q):
+            acc -= factor[k, i] * dual[k]
+        dual[i] = acc / factor[i, i]
+    for c in range(rows.shape[1]):
         direction[c] = rows[p, c]
     for i in range(q):
-        for c in range(nv):
-            direction[c] -= dual[i] * rows[active[i], c]
+        ai = active[i]
+        for w in range(width[ai]):
+            c = columns[ai, w]
+            direction[c] -= dual[i] * rows[ai, c]
     return True
 
 
@@ -465,23 +483,25 @@ def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, b: i
     active set, identity Hessian); returns False when the rows are infeasible (``z`` is then the last
     iterate)."""
     z, active, is_active, mu = ws.z[b], ws.active[b], ws.is_active[b], ws.multiplier[b]
-    gram, direction, dual, work = ws.gram[b], ws.direction[b], ws.dual[b], ws.work[b]
+    factor, direction, dual = ws.gram[b], ws.direction[b], ws.dual[b]
+    columns, width, norm = ws.columns[b], ws.width[b], ws.norm[b]
+    _support(rows, m, columns, width, norm)
     nv = z.shape[0]
     for c in range(nv):
         z[c] = nominal[c]
     for k in range(m):
         is_active[k] = False
     q = 0
+    factored = 0  # the leading rows of the active set's Cholesky factor that are up to date
     for _ in range(4 * m + 8):
         p, worst = -1, 0.0
         for k in range(m):  # the most violated row, by distance
-            gap = _violation(rows, lower, k, z)
-            if is_active[k] or not gap > TOLERANCE * (1.0 + abs(lower[k])):
+            if is_active[k]:
                 continue
-            size = 0.0
-            for c in range(nv):
-                size += rows[k, c] * rows[k, c]
-            distance = gap / maximum(math.sqrt(size), EPSILON)
+            gap = _violation(rows, lower, k, z, columns, width)
+            if not gap > TOLERANCE * (1.0 + abs(lower[k])):
+                continue
+            distance = gap / norm[k]
             if distance > worst:
                 p, worst = k, distance
         if p < 0:
@@ -489,13 +509,15 @@ def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, b: i
         added = 0.0  # the new row's multiplier
         joined = False
         for _inner in range(nv + 2):
-            if not _directions(rows, active, q, p, gram, direction, dual, work):
+            if not _directions(rows, active, q, factored, p, columns, width, factor, direction, dual):
                 return False
+            factored = q
             along = 0.0
             for c in range(nv):
                 along += direction[c] * direction[c]
             # With nv rows active the null space is empty: what is left of the direction is round-off.
-            full = _violation(rows, lower, p, z) / along if along > EPSILON and q < nv else math.inf
+            full = (_violation(rows, lower, p, z, columns, width) / along if along > EPSILON and q < nv
+                    else math.inf)
             partial, drop = math.inf, -1
             for i in range(q):
                 if dual[i] > EPSILON and mu[i] / dual[i] < partial:
@@ -519,6 +541,7 @@ def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, b: i
             for i in range(drop, q - 1):
                 active[i], mu[i] = active[i + 1], mu[i + 1]
             q -= 1
+            factored = min(factored, drop)
         if not joined:
             return False
     return False
@@ -552,8 +575,8 @@ def _relax(rows: Array, lower: Array, m: int, total: int, nominal: Array, veloci
     _brake(velocity, ws.reach[b], limits, dt)
     _to_z(ws.reach[b], brake, model.offset, limits.holonomic)
     high = 0.0
-    for k in range(m):
-        high = maximum(high, _violation(rows, lower, k, brake))
+    for k in range(m):  # the columns of every row are those of the solve that found no safe command
+        high = maximum(high, _violation(rows, lower, k, brake, ws.columns[b], ws.width[b]))
     high = high + TOLERANCE
     low = 0.0
     for _ in range(RELAX_STEPS):
@@ -589,9 +612,11 @@ def filter_commands(model: SafetyModel, limits: Limits, dt: float, poses: Array,
     copy2(reach, velocity)  # what the robots reach this tick under the nominal command
     limit_commands(body, reach, limits, dt)
     _to_z(reach, z, model.offset, limits.holonomic)
+    columns, width = ws.columns[b], ws.width[b]
+    _support(rows, m, columns, width, ws.norm[b])
     safe = True
     for k in range(m):
-        safe = safe and _violation(rows, lower, k, z) <= TOLERANCE * (1.0 + abs(lower[k]))
+        safe = safe and _violation(rows, lower, k, z, columns, width) <= TOLERANCE * (1.0 + abs(lower[k]))
     if safe:
         return NOMINAL
     reached, nominal = ws.reached[b], ws.nominal[b]
