@@ -156,6 +156,7 @@ class Workspace(NamedTuple):
     reached: Array       # (B, nv) the velocity it reaches within the robots' limits, as z
     z: Array             # (B, nv) the solution
     reach: Array         # (B, n, 3) the velocity each robot reaches under the nominal command
+    points: Array        # (B, n, 6) each robot's steered point, heading and point velocity (:func:`_points`)
     columns: Ints        # (B, m, nv) each row's non-zero columns, ascending ...
     width: Ints          # (B, m) ... how many ...
     norm: Array          # (B, m) ... and its length (:func:`_support`)
@@ -173,7 +174,7 @@ def workspace(batch: int, n: int, rows: int) -> Workspace:
     return Workspace(rows=np.zeros((batch, rows, nv)), lower=np.zeros((batch, rows)),
                      barrier=np.zeros((batch, rows)), brake=np.zeros((batch, nv)),
                      nominal=np.zeros((batch, nv)), reached=np.zeros((batch, nv)), z=np.zeros((batch, nv)),
-                     reach=np.zeros((batch, n, 3)),
+                     reach=np.zeros((batch, n, 3)), points=np.zeros((batch, n, 6)),
                      columns=np.zeros((batch, rows, nv), dtype=np.int64),
                      width=np.zeros((batch, rows), dtype=np.int64), norm=np.zeros((batch, rows)),
                      active=np.zeros((batch, nv), dtype=np.int64),
@@ -224,9 +225,22 @@ def _frame(poses: Array, velocity: Array, i: int, offset: float, dt: float
 
 
 @kernel()
-def _point_velocity(z: Array, i: int, c: float, s: float) -> tuple[float, float]:
-    """The world velocity of robot ``i``'s steered point from its decision variables ``z[2i:2i+2]``."""
-    return z[2 * i] * c - z[2 * i + 1] * s, z[2 * i] * s + z[2 * i + 1] * c
+def _points(poses: Array, velocity: Array, offset: float, holonomic: bool, dt: float, points: Array) -> None:
+    """Every robot's :func:`_frame` and the world velocity of its steered point (its velocity now as
+    decision variables, turned with the heading at the end of the tick):
+    ``points[i] = (px, py, cos θ', sin θ', ṗx, ṗy)``, once per tick for all the rows it enters."""
+    for i in range(poses.shape[0]):
+        x, y, c, s = _frame(poses, velocity, i, offset, dt)
+        z0 = velocity[i, 0]
+        z1 = velocity[i, 1] if holonomic else offset * velocity[i, 2]
+        points[i, 0], points[i, 1], points[i, 2], points[i, 3] = x, y, c, s
+        points[i, 4], points[i, 5] = z0 * c - z1 * s, z0 * s + z1 * c
+
+
+@kernel()
+def _point(points: Array, i: int) -> tuple[float, float, float, float, float, float]:
+    """Robot ``i``'s entry of :func:`_points`."""
+    return points[i, 0], points[i, 1], points[i, 2], points[i, 3], points[i, 4], points[i, 5]
 
 
 @kernel()
@@ -271,14 +285,15 @@ def _speed_bound(offset: float, limits: Limits) -> float:
 @kernel()
 def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, velocity: Array,
                  centers: Array, center_velocity: Array, fields: Array, rows: Array, lower: Array,
-                 z: Array) -> int:
+                 points: Array) -> int:
     """The barrier constraints of one episode that can bind this tick, as rows ``rows[:m] · z ≥ lower[:m]``;
     returns m. ``poses (n, 3)`` are the estimated poses (NaN: unknown, no constraint), ``velocity (n, 3)``
     the body velocities the robots are expected to have now, ``centers (F, 2)``, ``center_velocity (F, 2)``
-    and ``fields (F, 4)`` the avoidance regions (NaN centre: not seen yet). ``z`` is scratch."""
+    and ``fields (F, 4)`` the avoidance regions (NaN centre: not seen yet). ``points (n, 6)`` is scratch
+    (:func:`_points`)."""
     n = poses.shape[0]
     offset = model.offset
-    _to_z(velocity, z, offset, limits.holonomic)
+    _points(poses, velocity, offset, limits.holonomic, dt, points)
     fastest = _speed_bound(offset, limits)
     # The most a robot's steered point can speed up along any line in a tick (m/s per s), for leaving out
     # the rows that cannot bind.
@@ -287,15 +302,13 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
     if model.robots:
         contact = model.contact
         for i in range(n):
-            xi, yi, ci, si = _frame(poses, velocity, i, offset, dt)
+            xi, yi, ci, si, vi0, vi1 = _point(points, i)
             if not (math.isfinite(xi) and math.isfinite(yi)):
                 continue
-            vi0, vi1 = _point_velocity(z, i, ci, si)
             for j in range(i + 1, n):
-                xj, yj, cj, sj = _frame(poses, velocity, j, offset, dt)
+                xj, yj, cj, sj, vj0, vj1 = _point(points, j)
                 if not (math.isfinite(xj) and math.isfinite(yj)):
                     continue
-                vj0, vj1 = _point_velocity(z, j, cj, sj)
                 r0, r1 = xi - xj, yi - yj
                 distance = hypot(r0, r1)
                 if distance > 1e-9:
@@ -320,7 +333,7 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
         r, nu, xi_ = fields[f, 1], fields[f, 2], fields[f, 3]
         widen = (offset + model.margin) / minimum(nu, xi_)
         for i in range(n):
-            x, y, c, s = _frame(poses, velocity, i, offset, dt)
+            x, y, c, s, v0, v1 = _point(points, i)
             if not (math.isfinite(x) and math.isfinite(y)):
                 continue
             rel0, rel1 = x - cx, y - cy
@@ -333,7 +346,6 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
             else:  # on the centre: a fixed direction
                 n0, n1 = 1.0, 0.0
                 gap = -(r + widen) * minimum(nu, xi_)
-            v0, v1 = _point_velocity(z, i, c, s)
             closing = -(n0 * (v0 - wx) + n1 * (v1 - wy))
             braking = _braking(model, limits.holonomic)
             bound = barrier_bound(gap, closing, braking, model, dt)
@@ -606,7 +618,8 @@ def filter_commands(model: SafetyModel, limits: Limits, dt: float, poses: Array,
     if not model.enabled:
         return NOMINAL
     rows, lower, z, reach = ws.rows[b], ws.lower[b], ws.z[b], ws.reach[b]
-    m = barrier_rows(model, limits, dt, poses, velocity, centers, center_velocity, fields, rows, lower, z)
+    m = barrier_rows(model, limits, dt, poses, velocity, centers, center_velocity, fields, rows, lower,
+                     ws.points[b])
     if m == 0:
         return NOMINAL
     copy2(reach, velocity)  # what the robots reach this tick under the nominal command

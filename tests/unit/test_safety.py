@@ -103,7 +103,7 @@ def rows_for(model: SafetyModel, robots: RobotParams, poses: Array, velocity: Ar
     rows, lower = np.zeros((size, 2 * n)), np.zeros(size)
     m = barrier_rows(model, robots.limits(), DT, poses, velocity, centers, center_velocity, fields, rows,
                      lower,
-                     np.zeros(2 * n))
+                     np.zeros((n, 6)))
     return rows, lower, m
 
 
@@ -276,7 +276,7 @@ class Stage:
         n = poses.shape[0]
         rows, lower = np.zeros((self.ws.rows.shape[1], 2 * n)), np.zeros(self.ws.rows.shape[1])
         m = barrier_rows(self.model, self.limits, DT, poses, velocity, centers, cv, self.fields, rows, lower,
-                         np.zeros(2 * n))
+                         np.zeros((n, 6)))
         reach = velocity.copy()
         limit_commands(np.array(body, dtype=np.float64), reach, self.limits, DT)
         z = np.zeros(2 * n)
