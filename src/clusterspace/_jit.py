@@ -183,9 +183,33 @@ def specialised(function: Any, *args: Any) -> Callable[..., Any]:
     function itself."""
     if not JIT:
         return cast(Callable[..., Any], function)
-    signature = tuple(numba.typeof(a) for a in args)
-    function.compile(signature)
-    return cast(Callable[..., Any], function.overloads[signature].entry_point)
+    key = (function, _type_key(args))
+    if key not in _entry_points:  # numba's typeof of the loop's hundreds of arrays takes milliseconds
+        signature = tuple(numba.typeof(a) for a in args)
+        function.compile(signature)
+        _entry_points[key] = function.overloads[signature].entry_point
+    return _entry_points[key]
+
+
+#: The entry points :func:`specialised` has made, by kernel and :func:`_type_key` of the arguments.
+_entry_points: dict[tuple[Any, Any], Callable[..., Any]] = {}
+
+
+def _type_key(value: Any) -> Any:
+    """What numba's type of ``value`` depends on, found fast: an array's dtype, dimensions, layout and
+    writability; a tuple's class (a named tuple's too) and items; a Python number's class (and whether an
+    int needs 64 bits); anything else is typed by numba itself."""
+    kind = type(value)
+    if kind is np.ndarray:
+        flags = value.flags
+        return value.dtype, value.ndim, flags.c_contiguous, flags.f_contiguous, flags.writeable
+    if isinstance(value, tuple):
+        return kind, *(_type_key(item) for item in value)
+    if kind is int:
+        return kind, value.bit_length() < 64
+    if kind is bool or kind is float:
+        return kind
+    return numba.typeof(value)
 
 
 def kinematic(signature: Any) -> Callable[[_F], Any]:

@@ -199,3 +199,28 @@ def test_kernels_are_cached_per_source_version() -> None:
     assert any(folder.rglob("*.nbi"))   # the compiled kernels of this test session are on disk
     assert Path(_jit.__file__).name == "_jit.py"
 
+
+
+def test_specialised_entry_points_are_told_apart_by_exactly_what_numba_types() -> None:
+    """:func:`clusterspace._jit.specialised` keys its entry points by a quick structural key of the
+    arguments: arguments of one shape share a key, and any difference numba's type sees (dtype, dimensions,
+    layout, writability, a named tuple's class, an int's width) gives another key."""
+    import numba
+
+    from clusterspace import _jit
+    from clusterspace.robots import RobotParams
+    from clusterspace.safety import SafetyParams, safety_model
+
+    base = np.zeros((3, 4))
+    frozen = np.zeros((3, 4))
+    frozen.flags.writeable = False
+    model = safety_model(SafetyParams(), 0.26, RobotParams().limits(), 0.1)
+    variants = [base, np.zeros((3, 4), dtype=np.int64), np.zeros(12), base.T, base[:, ::2], frozen, 1, 2**63,
+                1.0, True, (base, 1), (1, base), model, tuple(model), np.float64(1.0)]
+    for a in variants:
+        for b in variants:
+            if _jit._type_key(a) == _jit._type_key(b):
+                assert numba.typeof(a) == numba.typeof(b), (a, b)
+    assert len({numba.typeof(a) for a in variants}) == len({_jit._type_key(a) for a in variants}) - 1  # 1.0
+    assert _jit._type_key(np.ones((3, 4))) == _jit._type_key(base)
+    assert _jit._type_key(model._replace(margin=0.3)) == _jit._type_key(model)
