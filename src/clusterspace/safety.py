@@ -33,7 +33,10 @@ error of the estimated positions; elliptical fields use their first-order distan
 Hessian is the identity: start from the nominal command (the unconstrained optimum), add the most violated
 constraint, step along its projection onto the null space of the active ones, drop constraints whose
 multipliers reach zero. It ends at the exact optimum in finitely many steps, or proves the constraints
-infeasible. Then no command within the robots' limits is safe: the tick is ``unsafe``
+infeasible. A row involves one or two robots, so its sums run over its non-zero columns only
+(:func:`_support`), and the Cholesky factor of the active rows' Gram matrix is kept from one step to the
+next, recomputed from the first row that changed (:func:`_directions`): the dense arithmetic, in the same
+order. Then no command within the robots' limits is safe: the tick is ``unsafe``
 (:data:`clusterspace.status.UNSAFE`) and the filter returns the command that violates the barrier
 constraints least (all relaxed by the smallest common amount that a command within the limits meets, found by
 bisection; braking meets them at some relaxation, so there is one), never a halt that would leave the robots
