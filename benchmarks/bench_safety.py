@@ -17,6 +17,7 @@ import time
 
 import clusterspace as cs
 from clusterspace.missions import Mission
+from clusterspace.reshape import ReshapeParams
 from clusterspace.studies.commands import table
 from clusterspace.studies.safety import run_study, summarise, without_filter
 
@@ -54,6 +55,12 @@ def main() -> None:
         on = steps_per_second(mission, args.batch)
         off = steps_per_second(without_filter(mission), args.batch)
         print(f"  {name:<10} filter on {on:12,.0f}   off {off:12,.0f}   on/off {on / off:6.1%}")
+    # The reshape stage, which the built-in obstacle switches off to reproduce the paper's Fig. 3.
+    obstacle = cs.load_mission("obstacle")
+    reshaping = obstacle.replace(reshape=ReshapeParams())
+    steps_per_second(reshaping, 8)
+    on, off = steps_per_second(reshaping, args.batch), steps_per_second(obstacle, args.batch)
+    print(f"  {'obstacle':<10} reshape on {on:11,.0f}   off {off:12,.0f}   on/off {on / off:6.1%}")
 
 
 if __name__ == "__main__":

@@ -31,9 +31,11 @@ feed-forward. Once the applied turn is 0 and the scale 1 the reference is the de
 bit. The desired state the metrics compare with stays the mission's: a reshape counts as deformation, and
 ``reshaped_time`` says how long the formation was reshaped. A pilot's owned variables are not reshaped.
 
-The prediction takes the places as turning rigidly about the cluster frame's origin (xc, yc), in the
-direction :func:`turn_direction` measures on the definition, and as scaling with the length variables
-(true of every built-in cluster; tests check it); the safety filter, not this stage, is the guarantee.
+Without obstacles the stage is off (the escorted target moves with the formation: nothing to pass), so
+obstacle-free missions run exactly as without it. The prediction takes the places as turning rigidly
+about the cluster frame's origin (xc, yc), in the direction :func:`turn_direction` measures on the
+definition, and as scaling with the length variables (true of every built-in cluster; tests check it);
+the safety filter, not this stage, is the guarantee.
 """
 
 from __future__ import annotations
@@ -177,7 +179,9 @@ def reshape_model(params: ReshapeParams, definition: ClusterDefinition, poses: A
     rows = np.asarray(fields, dtype=np.float64).reshape(-1, 4)
     return ReshapeModel(
         follows=0 if target_field else -1, direction=direction,
-        enabled=params.enabled and (turn >= 0 or bool(lengths.any())) and len(rows) > 0, turn=turn,
+        # The escorted target moves with the formation: without obstacles there is nothing to pass.
+        enabled=params.enabled and (turn >= 0 or bool(lengths.any())) and len(rows) > int(target_field),
+        turn=turn,
         lengths=lengths,
         contact=rows[:, 1] + offset + margin + params.clearance, detection=rows[:, 0].copy(),
         robot_contact=robot_contact + params.clearance,

@@ -163,6 +163,9 @@ def test_switched_off_or_without_bodies_it_is_the_desired_state() -> None:
     bare = reshape_model(ReshapeParams(), d, d.raw_inverse(C)[0], np.zeros((0, 4)), False, 0.82, 0.1, 0.1,
                          0.1)
     assert not bare.enabled
+    target_only = reshape_model(ReshapeParams(), d, d.raw_inverse(C)[0], np.array([[1.0, 0.4, 1.0, 1.0]]),
+                                True, 0.82, 0.1, 0.1, 0.1)
+    assert not target_only.enabled                    # the escorted target moves with the formation
 
 
 def test_the_built_in_paper_missions_switch_it_off() -> None:
