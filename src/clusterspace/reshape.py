@@ -33,9 +33,10 @@ bit. The desired state the metrics compare with stays the mission's: a reshape c
 
 Without obstacles the stage is off (the escorted target moves with the formation: nothing to pass), so
 obstacle-free missions run exactly as without it. The prediction takes the places as turning rigidly
-about the cluster frame's origin (xc, yc), in the direction :func:`turn_direction` measures on the
-definition, and as scaling with the length variables (true of every built-in cluster; tests check it);
-the safety filter, not this stage, is the guarantee.
+about the cluster frame's origin (xc, yc), in the direction
+:meth:`~clusterspace.clusters.ClusterDefinition.turn_direction` measures on the definition, and as scaling
+with the length variables (true of every built-in cluster; tests check it); the safety filter, not this
+stage, is the guarantee.
 """
 
 from __future__ import annotations
@@ -55,7 +56,7 @@ from clusterspace.scalars import hypot
 if TYPE_CHECKING:
     from clusterspace.clusters import ClusterDefinition
 
-__all__ = ["ReshapeModel", "ReshapeParams", "due", "reference", "reshape_model", "turn_direction"]
+__all__ = ["ReshapeModel", "ReshapeParams", "due", "reference", "reshape_model"]
 
 Array = NDArray[np.float64]
 Bools = NDArray[np.bool_]
@@ -123,7 +124,7 @@ class ReshapeModel(NamedTuple):
 
     enabled: bool
     follows: int          # the body that moves with the formation (the escorted target's field; -1: none)
-    direction: float      # how the places turn as θc grows (turn_direction)
+    direction: float      # how the places turn as θc grows (ClusterDefinition.turn_direction)
     turn: int             # the index of θc among the cluster variables (-1: the cluster cannot turn)
     lengths: Bools        # (3n,) the length shape variables (scaled)
     contact: Array        # (F,) m, how near a place may come to each field's centre
@@ -140,26 +141,6 @@ class ReshapeModel(NamedTuple):
     period: int           # ticks between searches
 
 
-def turn_direction(definition: ClusterDefinition, poses: Array) -> float:
-    """How the robots' places turn about the cluster frame's origin as θc grows, at the configuration of
-    the robot ``poses (3n,)``: +1 counter-clockwise, -1 clockwise, 0 when they do not turn rigidly (or
-    the cluster has no θc)."""
-    if len(definition.units) < 3 or definition.units[2] != "rad":
-        return 0.0
-    C = definition.raw_forward(np.asarray(poses, dtype=np.float64))
-    turned = C.copy()
-    turned[2] += 0.1
-    before, after = definition.raw_inverse(C, poses)[0], definition.raw_inverse(turned, poses)[0]
-    rel0 = before.reshape(-1, 3)[:, :2] - C[:2]
-    rel1 = after.reshape(-1, 3)[:, :2] - C[:2]
-    far = int(np.argmax(np.hypot(*rel0.T)))
-    cross = rel0[far, 0] * rel1[far, 1] - rel0[far, 1] * rel1[far, 0]
-    angle = math.atan2(cross, float(rel0[far] @ rel1[far]))
-    if not math.isfinite(angle) or abs(abs(angle) - 0.1) > 1e-3:
-        return 0.0
-    return 1.0 if angle > 0 else -1.0
-
-
 def reshape_model(params: ReshapeParams, definition: ClusterDefinition, poses: Array, fields: Array,
                   target_field: bool, robot_contact: float, offset: float, margin: float,
                   dt: float) -> ReshapeModel:
@@ -168,7 +149,7 @@ def reshape_model(params: ReshapeParams, definition: ClusterDefinition, poses: A
     ``target_field``), with the safety filter's robot contact, steered-point ``offset`` and ``margin``
     (m), at control period ``dt`` (s)."""
     variables, units, shape_variables = definition.variables, definition.units, definition.shape_variables
-    direction = turn_direction(definition, poses)
+    direction = definition.turn_direction(definition.raw_forward(np.asarray(poses, dtype=np.float64)))
     turn = 2 if direction != 0.0 else -1
     lengths = np.array([v in shape_variables and u == "m" for v, u in zip(variables, units, strict=True)])
     below = np.linspace(params.smallest, 1.0, SCALES + 1)[:-1] if params.smallest < 1.0 else np.zeros(0)

@@ -21,7 +21,6 @@ from clusterspace.pilot.reference import (
     mode_name,
     parse_mode,
     rates,
-    turn_sign,
 )
 
 TRIANGLE = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0, 2.0, math.pi / 3])
@@ -77,7 +76,7 @@ def test_turn_sign_is_the_sense_robot_1_turns_about_the_centroid(name: str, n: i
         C[j] = 2.0 if d.units[j] == "m" else 2 * math.pi / max(d.n_robots, 3)
     if name == "triangle":
         C = TRIANGLE.copy()
-    sign = turn_sign(d, C)
+    sign = d.turn_direction(C)
     # turn the formation by a small +sign·δ of θc: robot 1's bearing from the centroid grows (CCW)
     before, after = d.inverse(C), d.inverse(C + np.eye(d.size)[2] * sign * 1e-3)
     bearing = [math.atan2(R[1] - C[1], R[0] - C[0]) for R in (before, after)]

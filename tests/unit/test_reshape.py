@@ -12,7 +12,7 @@ import pytest
 from clusterspace import reshape as rs
 from clusterspace.clusters import cluster as get_cluster
 from clusterspace.io.missions import load_mission
-from clusterspace.reshape import ReshapeParams, reshape_model, turn_direction
+from clusterspace.reshape import ReshapeParams, reshape_model
 
 CLUSTERS = ["pair", "triangle", "triangle_leader", "square"]
 
@@ -34,7 +34,7 @@ def test_places_turn_rigidly_about_the_origin_and_scale_with_the_lengths(name: s
     rng = np.random.default_rng(3)
     poses = rng.normal(size=d.size) * 2.0
     C = d.raw_forward(poses)
-    direction = turn_direction(d, poses)
+    direction = d.turn_direction(C)
     assert direction in (-1.0, 1.0)
     model = reshape_model(ReshapeParams(), d, poses, np.array([[1.5, 0.5, 1.0, 1.0]]), False, 0.82, 0.1,
                           0.1, 0.1)
@@ -52,7 +52,7 @@ def test_the_triangle_turns_clockwise_as_thetac_grows() -> None:
     # θc = 0 puts robot 1 on +y, θc = 90° on +x (the built-in move's goal): clockwise.
     d = get_cluster("triangle")
     poses = np.array([0.0, 1.155, 0.0, -1.0, -0.577, 0.0, 1.0, -0.577, 0.0])
-    assert turn_direction(d, poses) == -1.0
+    assert d.turn_direction(d.raw_forward(poses)) == -1.0
 
 
 def _escort_model(**changes: object) -> tuple[rs.ReshapeModel, np.ndarray]:
@@ -65,7 +65,7 @@ def _escort_model(**changes: object) -> tuple[rs.ReshapeModel, np.ndarray]:
 
 
 def _choose(model: rs.ReshapeModel, C: np.ndarray, obstacle: tuple[float, float],
-            applied: tuple[float, float] = (0.0, 1.0)) -> tuple[np.ndarray, tuple[float, float]]:
+            applied: tuple[float, float] = (0.0, 1.0)) -> np.ndarray:
     d = get_cluster("triangle")
     places = np.ascontiguousarray(_places(d, C))
     rate = np.array([0.1, 0.0, 0.0])                              # the target drives along +x
@@ -74,12 +74,12 @@ def _choose(model: rs.ReshapeModel, C: np.ndarray, obstacle: tuple[float, float]
     fields = np.array([[1.0, 0.4, 1.0, 1.0], [1.5, 0.5, 1.0, 1.0]])
     chosen = np.array(applied, dtype=np.float64)
     rs._choose(model, places, C, rate, centers, velocity, fields, np.array(applied, dtype=np.float64), chosen)
-    return chosen, (float(places[0, 0]), float(places[0, 1]))
+    return chosen
 
 
 def test_a_clear_way_is_no_reshape() -> None:
     model, C = _escort_model()
-    chosen, _ = _choose(model, C, (3.0, -3.0))                      # 3 m beside the path: clear
+    chosen = _choose(model, C, (3.0, -3.0))                      # 3 m beside the path: clear
     assert tuple(chosen) == (0.0, 1.0)
 
 
@@ -87,7 +87,7 @@ def test_an_obstacle_where_robot_3_will_be_is_passed_by_a_clear_reshape() -> Non
     # 0.9 m beside the path, 2.4 m ahead: robot 3's place (1, -0.58) runs into it within seconds; turned
     # by ±60° and widened the formation lets it through its middle.
     model, C = _escort_model()
-    chosen, _ = _choose(model, C, (2.4, -0.9))
+    chosen = _choose(model, C, (2.4, -0.9))
     assert tuple(chosen) != (0.0, 1.0)
     d = get_cluster("triangle")
     places = np.ascontiguousarray(_places(d, C) - C[:2])
@@ -108,7 +108,7 @@ def test_with_no_clear_candidate_the_formation_stays_as_it_is(obstacle: tuple[fl
     # 1.1 m beside the path there is no room for a place between the obstacle's contact distance and the
     # target's, whatever the turn and scale (and none on the target itself): no reshape for nothing.
     model, C = _escort_model()
-    chosen, _ = _choose(model, C, obstacle)
+    chosen = _choose(model, C, obstacle)
     assert tuple(chosen) == (0.0, 1.0)
 
 

@@ -218,6 +218,23 @@ class ClusterDefinition:
         abi.map_inverse_jacobian(self.kinematics, rows, starts, out, np.empty(abi.work_size(self.size)))
         return out.reshape(*shape, self.size)
 
+    def turn_direction(self, C: ArrayLike) -> float:
+        """How the robots' places turn about the cluster frame's origin (xc, yc) as θc grows, at the cluster
+        state ``C (3n,)``: +1 counter-clockwise, -1 clockwise (every built-in: eq. 5 measures θc clockwise
+        from +y), 0 when they do not turn rigidly with it (or the definition has no θc)."""
+        if len(self.units) < 3 or self.units[2] != "rad":
+            return 0.0
+        C = np.asarray(C, dtype=np.float64)
+        R, _ = self.raw_inverse(C)
+        rdot = self.raw_inverse_jacobian(C, guess=R)[:, 2]
+        rel = R.reshape(-1, 3)[:, :2] - C[:2]
+        velocity = rdot.reshape(-1, 3)[:, :2]
+        far = int(np.argmax(np.hypot(*rel.T)))
+        spin = (rel[far, 0] * velocity[far, 1] - rel[far, 1] * velocity[far, 0]) / float(rel[far] @ rel[far])
+        if not np.isfinite(spin) or abs(abs(spin) - 1.0) > 1e-6:
+            return 0.0
+        return 1.0 if spin > 0 else -1.0
+
     # -- singularities ---------------------------------------------------------------------------
     def _codes(self, V: Array, robot: bool) -> NDArray[np.int64]:
         rows = _rows(V, self.size)

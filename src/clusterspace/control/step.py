@@ -406,7 +406,7 @@ def centers(b: int, model: Model, st: State, io: Tick, px: float, py: float, vx:
     """The field centres and their velocities: the target's (if it has a field), then the obstacles'
     latency-compensated estimates (NaN where an obstacle was never measured); and their courses, the
     velocities where the filter knows the body moves (its speed beyond ``control.motion_sigmas`` of its
-    uncertainty) and zero where it does not."""
+    uncertainty) and zero where it does not (when the reshape stage is on)."""
     out, velocity, course = io.centers[b], io.center_velocity[b], io.center_course[b]
     m = 0
     if model.target_field:
@@ -421,7 +421,7 @@ def centers(b: int, model: Model, st: State, io: Tick, px: float, py: float, vx:
         else:
             out[m + j, 0], out[m + j, 1] = math.nan, math.nan
             velocity[m + j, 0], velocity[m + j, 1] = 0.0, 0.0
-    for j in range(out.shape[0]):
+    for j in range(out.shape[0] if model.reshape.enabled else 0):   # only the reshape stage reads them
         f = j + 1 - m   # its filter: the target's is 0, obstacle o's is o + 1
         moving = target_moving(st.filter_x[b, f], st.filter_P[b, f], st.filtered[b, f],
                                model.target.motion_sigmas)

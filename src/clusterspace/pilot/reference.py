@@ -35,7 +35,7 @@ from clusterspace.control.pid import formation_scale
 from clusterspace.missions import Mission
 
 __all__ = ["GROUPS", "MISSION_MODE", "Axes", "Envelope", "Governed", "default_groups", "describe", "envelope",
-           "govern", "group_mask", "mode_name", "parse_mode", "prepare", "rates", "turn_sign"]
+           "govern", "group_mask", "mode_name", "parse_mode", "prepare", "rates"]
 
 Array = NDArray[np.float64]
 
@@ -135,19 +135,12 @@ class Axes:
         return any(v != 0.0 for v in (self.x, self.y, self.turn, self.scale, *self.shape.values()))
 
 
-def turn_sign(definition: ClusterDefinition, C: Array) -> float:
-    """+1 if θc grows counter-clockwise at the cluster state ``C``, -1 if clockwise (eq. 5 measures it
-    clockwise from +y): the sense in which robot 1 moves about the centroid when θc grows."""
-    R, _ = definition.raw_inverse(C)
-    rdot = definition.raw_inverse_jacobian(C, guess=R)[:, 2]
-    cross = (R[0] - C[0]) * rdot[1] - (R[1] - C[1]) * rdot[0]
-    return 1.0 if not cross < 0 else -1.0
-
-
 def rates(definition: ClusterDefinition, env: Envelope, axes: Axes, C: Array, speed: float,
           sign: float) -> Array:
     """The desired cluster velocity ``(3n,)`` the axes ask for at the cluster state ``C`` and the speed
-    setting ``speed`` in (0, 1]; ``sign``: :func:`turn_sign`."""
+    setting ``speed`` in (0, 1]; ``sign``: how θc turns the formation
+    (:meth:`~clusterspace.clusters.ClusterDefinition.turn_direction`; +1 where it does not turn it
+    rigidly)."""
     rate = np.zeros(definition.size)
     rate[0], rate[1] = axes.x * speed * env.speed, axes.y * speed * env.speed
     rate[2] = sign * axes.turn * speed * TURN_RATE

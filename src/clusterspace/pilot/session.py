@@ -42,7 +42,6 @@ from clusterspace.pilot.reference import (
     mode_name,
     parse_mode,
     rates,
-    turn_sign,
 )
 from clusterspace.status import STATUS_NAMES
 
@@ -302,7 +301,7 @@ class Pilot:
                 self.holding |= owned
                 base = np.where(owned, self.values, last_desired)
                 if self.sign is None:
-                    self.sign = turn_sign(self.definition, base)
+                    self.sign = self.definition.turn_direction(base) or 1.0
                 asked = rates(self.definition, self.envelope, axes, base, self.speed, self.sign)
                 governed = govern(self.definition, self.envelope, base, asked, self.dt, owned)
                 self.values[owned] = governed.desired[owned]
