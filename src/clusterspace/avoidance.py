@@ -252,7 +252,7 @@ def fields(model: FieldModel, max_speed: float, poses: Array, centers: Array, pu
 @kernel(inline=True)
 def stall(model: FieldModel, max_speed: float, dt: float, poses: Array, goal: Array, push_in: Array,
           near: NDArray[np.bool_], crowd: Array, trail: Array, index: int, world: Array,
-          stalled: NDArray[np.bool_], escaping: Array, escape_time: Array) -> bool:
+          stalled: NDArray[np.bool_], escaping: Array, escape_time: Array, turning: Array) -> bool:
     """Stall detection and escape for one episode. A robot inside a detection region (``near``) whose
     position ``poses (n, 3)`` moved less than ``stall_fraction`` of what its top speed covers in the
     ``trail`` window (``trail (W, n, 2)``: the positions of the last W ticks, the oldest at ``index``; NaN
@@ -265,15 +265,21 @@ def stall(model: FieldModel, max_speed: float, dt: float, poses: Array, goal: Ar
 
     With ``escape``, a stalled robot slides round the field that holds it: its world velocity
     ``world (n, 3)`` loses any component against its push ``push_in (n, 2)`` (into the obstacle) and gains
-    ``escape_speed · max_speed`` along the push turned by ±90°, toward the side of its place. The side is
-    chosen
-    once, when the escape starts, and kept in ``escaping (n,)`` (+1 / −1; 0: not escaping) until the robot
-    is out of every detection region or the way to its place no longer runs against the push — so the
-    robot goes round the obstacle rather than turning back and forth; a robot that made less than half the
-    ground of its escape speed over a whole stall window of escaping (``escape_time (n,)``, s, on this side)
-    has no way round on that side (another region or robot closes it) and turns to the other. Stores the
-    positions in the trail;
-    writes ``stalled (n,)``; returns whether any robot is stalled."""
+    ``escape_speed · max_speed`` along the push turned by ±90°, toward the side of its place — or, when
+    robots hold it more than the fields do, always by +90°: two robots that block each other then circle
+    each other instead of sliding side by side. The side is chosen once, when the escape starts, and kept
+    in ``escaping (n,)`` (+1 / −1; 0: not escaping) until the robot is no longer stalled and either out of
+    every detection region or its way to its place no longer runs against the push — so the robot goes
+    round the obstacle rather than turning back and forth; a robot that made less than half the ground of
+    its escape speed over a whole stall window of escaping (``escape_time (n,)``, s, on this side) has no
+    way round on that side (another region or robot closes it) and turns to the other.
+
+    With ``escape``, a stalled robot also keeps one way of turning, ``turning (n,)`` (+1 counterclockwise,
+    −1 clockwise, 0 either, for :func:`clusterspace.robots.heading_loop`): the way that swings the point
+    ahead of its axle (which the safety filter steers) away from what holds it, chosen when the stall
+    starts — turning the shorter way toward its place could swing that point into the obstacle or robot,
+    where the filter stops it and the robot could neither turn nor drive. Stores the positions in the
+    trail; writes ``stalled (n,)``; returns whether any robot is stalled."""
     window = trail.shape[0]
     any_stalled = False
     speed = model.escape_speed * max_speed
@@ -291,12 +297,22 @@ def stall(model: FieldModel, max_speed: float, dt: float, poses: Array, goal: Ar
             continue
         p0, p1 = push_in[i, 0] + max_speed * crowd[i, 0], push_in[i, 1] + max_speed * crowd[i, 1]
         length = hypot(p0, p1)
+        if not stalled[i]:
+            turning[i] = 0.0
+        elif turning[i] == 0.0 and length > 0.0:   # the sweep of the point ahead: (-sin θ, cos θ) per +ω
+            sweep = -math.sin(poses[i, 2]) * p0 + math.cos(poses[i, 2]) * p1
+            turning[i] = 1.0 if sweep >= 0.0 else -1.0
         # Held only where the pushes do not cancel, and while the way to its place runs against the push.
         held = (near[i] or crowded) and length > PUSHED * max_speed and p0 * g0 + p1 * g1 < 0.0
-        if not held:
+        # An escape goes on while the robot is stalled: at a region's edge, where the push fades, ending
+        # and starting it tick by tick would turn the robot back and forth on the spot.
+        keep = escaping[i] != 0.0 and stalled[i] and length > TINY
+        if not (held or keep):
             escaping[i], escape_time[i] = 0.0, 0.0
         elif stalled[i] and escaping[i] == 0.0:
             along = -p1 * g0 + p0 * g1  # the push turned +90°, along the way to its place
+            if hypot(crowd[i, 0], crowd[i, 1]) * max_speed > hypot(push_in[i, 0], push_in[i, 1]):
+                along = 1.0   # held mostly by robots: all turn the same way, so two circle each other
             escaping[i], escape_time[i] = (1.0 if along >= 0.0 else -1.0), 0.0
         elif escape_time[i] >= window * dt and ground < 0.5 * speed * window * dt:
             escaping[i], escape_time[i] = -escaping[i], 0.0  # no way round on this side: the other side

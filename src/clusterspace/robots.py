@@ -141,16 +141,33 @@ def integrate(poses: Array, body: Array, dt: float) -> None:
         poses[i, 2] = wrap(theta + 2.0 * half)
 
 
+#: rad: a turn larger than this goes the way a stalled robot keeps (heading_loop's ``turn``); smaller
+#: corrections go the shorter way, so that a robot facing its way does not spin round for a degree.
+SWEEP = math.pi / 4
+
+
+@kernel(inline=True)
+def _turned(error: float, turn: float) -> float:
+    """The heading error ``error`` (rad, within ±π) the way ``turn`` asks (+1 / −1; 0: the shorter way)."""
+    if turn != 0.0 and abs(error) > SWEEP and error * turn < 0.0:
+        return error + turn * 2.0 * math.pi
+    return error
+
+
 @kernel()
-def heading_loop(theta: float, wx: float, wy: float, wz: float, limits: Limits) -> tuple[float, float, float]:
+def heading_loop(theta: float, wx: float, wy: float, wz: float, limits: Limits,
+                 turn: float = 0.0) -> tuple[float, float, float]:
     """The inner heading loop (paper Sec. II-C): a desired world velocity ``(ẋ, ẏ, θ̇)`` of a robot of
     yaw ``theta`` as a body command ``(v_forward, v_lateral, ω)``, before limits.
 
     Differential drive (``v_lateral = 0``, θ̇ ignored: the cluster does not regulate φi): the robot
     turns toward the desired direction ψ = atan2(ẏ, ẋ) with ``ω = k (ψ - θ)`` and drives with the
     projection ``v = ẋ cos θ + ẏ sin θ``, so it never moves across the desired direction. With
-    ``allow_reverse`` it may face ψ + π instead and back up, whichever needs the smaller turn. A robot asked
-    to stand still does not turn. Holonomic: the world velocity rotated into the body frame, ω = θ̇.
+    ``allow_reverse`` it may face ψ + π instead and back up, whichever needs the smaller turn. With
+    ``turn`` = ±1 a turn of more than :data:`SWEEP` goes only that way (counterclockwise / clockwise), the
+    long way round if need be (a stalled robot whose shorter turn would swing the point ahead of its axle
+    into what holds it: :func:`clusterspace.avoidance.stall`). A robot asked to stand still does not turn.
+    Holonomic: the world velocity rotated into the body frame, ω = θ̇.
     """
     c, s = math.cos(theta), math.sin(theta)
     forward = wx * c + wy * s
@@ -158,9 +175,12 @@ def heading_loop(theta: float, wx: float, wy: float, wz: float, limits: Limits) 
         return forward, -wx * s + wy * c, wz
     error = wrap(math.atan2(wy, wx) - theta)
     if limits.allow_reverse:
-        if abs(error) > math.pi / 2:
-            error = wrap(error + math.pi)
+        flipped = _turned(wrap(error + math.pi), turn)   # facing ψ + π
+        error = _turned(error, turn)
+        if abs(flipped) < abs(error):
+            error = flipped
     else:
+        error = _turned(error, turn)
         forward = maximum(forward, 0.0)
     omega = limits.heading_gain * error if hypot(wx, wy) > 1e-9 else 0.0
     return forward, 0.0, omega

@@ -67,6 +67,21 @@ def test_an_obstacle_parked_on_the_targets_path() -> None:
     safe(metrics)
 
 
+def test_a_robot_stalled_beside_the_target_turns_away_from_it_and_is_not_run_over() -> None:
+    # The escort with a noisy, late tracker (0.1 m, 0.4 s; seed 170 of docs/batch.md's study): robot 3 is
+    # held below the target's path facing away from its place. Turning the shorter way would swing the
+    # point ahead of its axle toward the target, which the filter forbids: it stood there while the target
+    # passed over it, 0.47 m away. Turning the other way it drives off, and stays beyond the filter's
+    # contact distance (r + offset + margin = 0.6 m) of the target.
+    base = load_mission("escort")
+    m = base.replace(tracker=dataclasses.replace(base.tracker, position_noise=0.1, latency=0.4),
+                     duration=260.0, seed=170)
+    metrics = simulate(m).metrics
+    safe(metrics)
+    assert metrics["min_target_distance"] > 0.6
+    assert metrics["longest_stall"] < 10.0
+
+
 def test_the_formation_reshapes_to_pass_an_obstacle_where_a_place_will_be() -> None:
     # An obstacle 0.9 m beside the escort's path, where robot 3's place passes: the formation turns and
     # widens so that the obstacle goes through its middle, and the escort is kept; with the field alone

@@ -259,7 +259,7 @@ class Stall:
     def __init__(self, model: FieldModel, n: int, window: int = 30, fill: float = 0.0) -> None:
         self.model, self.index = model, 0
         self.trail = np.full((window, n, 2), fill)
-        self.escaping, self.escape_time = np.zeros(n), np.zeros(n)
+        self.escaping, self.escape_time, self.turning = np.zeros(n), np.zeros(n), np.zeros(n)
 
     def __call__(self, poses: Array, goal: Array, push_in: Array, near: NDArray[np.bool_],
                  world: Array | None = None, crowd: Array | None = None) -> tuple[bool, Array, Array]:
@@ -268,7 +268,7 @@ class Stall:
         stalled = np.zeros(n, dtype=bool)
         crowd = np.zeros((n, 2)) if crowd is None else crowd
         result = stall(self.model, 0.5, 0.1, poses, goal, push_in, near, crowd, self.trail, self.index, world,
-                       stalled, self.escaping, self.escape_time)
+                       stalled, self.escaping, self.escape_time, self.turning)
         self.index = (self.index + 1) % self.trail.shape[0]
         return result, stalled, world
 
@@ -315,8 +315,16 @@ def test_the_escape_keeps_its_side_turns_when_it_gets_nowhere_and_ends_when_the_
     # ... until a whole window of escaping made less than half its escape speed's ground: the other way.
     run(poses, goal_below, push_in, np.array([True]))
     assert run.escaping.tolist() == [1.0]
-    # The way to its place no longer runs against the push: the escape ends.
-    _, _, world = run(poses, np.array([-3.0, 0.0, 0.0]), push_in, np.array([True]))
+    # The way to its place no longer runs against the push: the escape goes on while the robot is still
+    # stalled (ending and starting it tick by tick at a region's edge would turn the robot on the spot) ...
+    way_clear = np.array([-3.0, 0.0, 0.0])
+    _, stalled, world = run(poses, way_clear, push_in, np.array([True]))
+    assert stalled.tolist() == [True]
+    assert run.escaping.tolist() == [1.0]
+    # ... and ends once it makes ground again.
+    run.trail[:] = [[-2.0, 0.0]]
+    _, stalled, world = run(poses, way_clear, push_in, np.array([True]))
+    assert stalled.tolist() == [False]
     assert run.escaping.tolist() == [0.0]
     assert world.tolist() == [[0.0, 0.0, 0.0]]
 
@@ -334,8 +342,33 @@ def test_robots_that_crowd_each_other_stall_and_slide_round_each_other() -> None
     result, stalled, world = run(poses, goal, np.zeros((3, 2)), out.near, crowd=out.crowd)
     assert result
     assert stalled.tolist() == [True, True, False]
-    assert world[0, 1] > 0.0                      # each to its own side of the other
-    assert world[1, 1] < 0.0
+    # Held by robots, each turns its push by +90°: the two circle each other (each keeps to its right),
+    # whichever side their places are on.
+    assert world[0, 1] < 0.0 < world[1, 1]
+    mirrored = goal.copy()
+    mirrored[1::3] *= -1.0
+    result, stalled, world = Stall(model, 3)(poses, mirrored, np.zeros((3, 2)), out.near, crowd=out.crowd)
+    assert stalled.tolist() == [True, True, False]
+    assert world[0, 1] < 0.0 < world[1, 1]
+
+
+def test_a_stalled_robot_keeps_the_turning_way_that_swings_its_point_away_from_what_holds_it() -> None:
+    # Pushed along -x (an obstacle at +x): facing +y, turning counterclockwise swings the point ahead of
+    # the axle toward -x, away; facing -y it is clockwise. The way is kept while the robot is stalled,
+    # whatever its heading does, and forgotten once it makes ground.
+    push_in, goal = np.array([[-0.3, 0.0]]), np.array([3.0, 0.5, 0.0])
+    for heading, way in ((math.pi / 2, 1.0), (-math.pi / 2, -1.0)):
+        run = Stall(field_model([ObstacleField(1.5, 0.5)]), 1)
+        poses = np.array([[0.0, 0.0, heading]])
+        _, stalled, _ = run(poses, goal, push_in, np.array([True]))
+        assert stalled.tolist() == [True]
+        assert run.turning.tolist() == [way]
+        _, _, _ = run(np.array([[0.0, 0.0, -heading]]), goal, push_in, np.array([True]))
+        assert run.turning.tolist() == [way]
+        run.trail[:] = [[-2.0, 0.0]]
+        _, stalled, _ = run(poses, goal, push_in, np.array([True]))
+        assert stalled.tolist() == [False]
+        assert run.turning.tolist() == [0.0]
 
 
 def test_stall_needs_a_field_and_reports_without_escaping_when_escape_is_off() -> None:

@@ -329,10 +329,24 @@ def test_saturated_commands_keep_every_robot_within_max_speed_along_the_cluster_
     tick = Tick(mission())
     tick()
     rdot, push = tick.io.rdot[0], tick.io.push[0]
-    s = float(formation_scale(rdot, push, 0.5, 2.0, False))
+    s = float(formation_scale(rdot, 0.5, 2.0, False))
     assert 0.0 < s < 1.0
     assert_close(tick.world[:, :2], s * rdot.reshape(3, 3)[:, :2] + push, atol=1e-15)
     assert np.max(np.hypot(tick.world[:, 0], tick.world[:, 1])) == pytest.approx(0.5, rel=1e-12)
+
+
+def test_a_robot_pushed_at_full_speed_does_not_stop_the_formation() -> None:
+    """The pushes come after the formation's scale: robot 1 pushed at the top speed along its cluster
+    velocity keeps the others moving at theirs, and its own command is capped at the top speed."""
+    tick = Tick(mission(obstacles=(Obstacle(ObstacleField(1.5, 0.5)),)))
+    tick(obstacles=[(-0.6, 1.2)])   # 0.6 m behind robot 1, on the way it goes
+    rdot, push = tick.io.rdot[0].reshape(3, 3)[:, :2], tick.io.push[0]
+    assert np.hypot(*push[0]) == pytest.approx(0.5, rel=1e-9)      # robot 1 is pushed at the top speed
+    assert np.all(push[1:] == 0.0)
+    s = float(formation_scale(tick.io.rdot[0], 0.5, 2.0, False))
+    assert s > 0.1
+    assert_close(tick.world[1:, :2], s * rdot[1:], atol=1e-15)
+    assert np.hypot(*tick.world[0, :2]) <= 0.5 * (1 + 1e-12)
 
 
 def in_field_mission(robots: RobotParams) -> Mission:

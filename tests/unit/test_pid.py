@@ -197,70 +197,50 @@ component = st.floats(-10.0, 10.0)
 
 
 @st.composite
-def scaling_problem(draw: st.DrawFn) -> tuple[Array, Array, float]:
-    """u (n, 2) and a (n, 2) with |a_i| <= vmax, for 1-4 robots."""
+def scaling_problem(draw: st.DrawFn) -> tuple[Array, float]:
+    """u (n, 2) for 1-4 robots and a top speed."""
     n = draw(st.integers(1, 4))
-    vmax = draw(st.floats(0.1, 2.0))
-    u = np.array([[draw(component), draw(component)] for _ in range(n)])
-    a = []
-    for _ in range(n):
-        angle = draw(st.floats(-math.pi, math.pi))
-        size = draw(st.one_of(st.floats(0.0, 1.0), st.just(1.0), st.just(0.0))) * vmax
-        a.append([size * math.cos(angle), size * math.sin(angle)])
-    return u, np.array(a), vmax
+    return np.array([[draw(component), draw(component)] for _ in range(n)]), draw(st.floats(0.1, 2.0))
 
 
-def scale_of(u: Array, a: Array, vmax: float, spin: Array | None = None, max_turn_rate: float = 1.0,
+def scale_of(u: Array, vmax: float, spin: Array | None = None, max_turn_rate: float = 1.0,
              holonomic: bool = False) -> float:
     rdot = np.zeros(3 * len(u))
     rdot[0::3], rdot[1::3] = u[:, 0], u[:, 1]
     if spin is not None:
         rdot[2::3] = spin
-    push = np.ascontiguousarray(a, dtype=np.float64)
-    return float(formation_scale(rdot, push, vmax, max_turn_rate, holonomic))
+    return float(formation_scale(rdot, vmax, max_turn_rate, holonomic))
 
 
 @given(scaling_problem())
 def test_formation_scale_keeps_every_robot_within_max_speed_and_is_the_largest_such(
-        problem: tuple[Array, Array, float]) -> None:
-    u, a, vmax = problem
-    s = scale_of(u, a, vmax)
+        problem: tuple[Array, float]) -> None:
+    u, vmax = problem
+    s = scale_of(u, vmax)
     assert 0.0 <= s <= 1.0
-    speeds = np.hypot(*(s * u + a).T)
-    assert np.all(speeds <= vmax * (1 + 1e-9) + 1e-12)
-    if s < 1.0:
-        # Largest: a little more and some robot is at or over the limit (|s·u + a| is convex in s, so
-        # every larger s is then infeasible); the tolerance covers a robot whose speed is stationary there.
-        bigger = s + 1e-6
-        assert np.max(np.hypot(*(bigger * u + a).T)) >= vmax * (1 - 1e-12)
+    speeds = np.hypot(*(s * u).T)
+    assert np.all(speeds <= vmax * (1 + 1e-12))
+    if s < 1.0:  # largest: the fastest robot is at the limit
+        assert np.max(speeds) == pytest.approx(vmax, rel=1e-12)
 
 
 def test_formation_scale_known_values() -> None:
-    s = scale_of(np.array([[3.0, 4.0], [0.5, 0.0]]), np.zeros((2, 2)), 1.0)
-    assert s == pytest.approx(0.2, rel=1e-15)
-    assert scale_of(np.array([[0.3, 0.0], [0.0, 0.4]]), np.array([[0.0, 0.0], [0.0, -0.5]]), 1.0) == 1.0
-    # With a = (0.6, 0): |2s + 0.6| = 1 at s = 0.2.
-    s = scale_of(np.array([[2.0, 0.0], [0.0, 0.0]]), np.array([[0.6, 0.0], [0.0, 0.0]]), 1.0)
-    assert s == pytest.approx(0.2, rel=1e-15)
-    # Perpendicular extra: |(2s, 0.6)| = 1 → s = 0.4.
-    assert scale_of(np.array([[2.0, 0.0]]), np.array([[0.0, 0.6]]), 1.0) == pytest.approx(0.4, rel=1e-15)
-    # An extra at the limit pointing along u leaves no room: s = 0; against u it leaves 2·vmax.
-    assert scale_of(np.array([[1.0, 0.0]]), np.array([[1.0, 0.0]]), 1.0) == 0.0
-    assert scale_of(np.array([[-4.0, 0.0]]), np.array([[1.0, 0.0]]), 1.0) == pytest.approx(0.5, rel=1e-15)
+    assert scale_of(np.array([[3.0, 4.0], [0.5, 0.0]]), 1.0) == pytest.approx(0.2, rel=1e-15)
+    assert scale_of(np.array([[0.3, 0.0], [0.0, 0.4]]), 1.0) == 1.0
+    assert scale_of(np.array([[-4.0, 0.0]]), 1.0) == pytest.approx(0.25, rel=1e-15)
 
 
 def test_formation_scale_with_robots_at_rest_is_one() -> None:
-    assert scale_of(np.zeros((3, 2)), np.zeros((3, 2)), 0.5) == 1.0
-    assert scale_of(np.zeros((3, 2)), np.array([[0.5, 0.0], [0.0, 0.0], [0.0, -0.5]]), 0.5) == 1.0
+    assert scale_of(np.zeros((3, 2)), 0.5) == 1.0
 
 
 def test_formation_scale_of_holonomic_robots_also_bounds_the_yaw_rates() -> None:
-    u, a = np.array([[0.1, 0.0], [0.0, 0.1]]), np.zeros((2, 2))
+    u = np.array([[0.1, 0.0], [0.0, 0.1]])
     spin = np.array([1.0, -4.0])
-    assert scale_of(u, a, 1.0, spin, 2.0, holonomic=True) == pytest.approx(0.5, rel=1e-15)
-    assert scale_of(u, a, 1.0, spin, 2.0, holonomic=False) == 1.0       # differential drive: yaw ignored
+    assert scale_of(u, 1.0, spin, 2.0, holonomic=True) == pytest.approx(0.5, rel=1e-15)
+    assert scale_of(u, 1.0, spin, 2.0, holonomic=False) == 1.0       # differential drive: yaw ignored
     # The tighter of the two limits wins.
-    assert scale_of(np.array([[4.0, 0.0], [0.0, 0.0]]), a, 1.0, spin, 2.0, holonomic=True) == pytest.approx(
+    assert scale_of(np.array([[4.0, 0.0], [0.0, 0.0]]), 1.0, spin, 2.0, holonomic=True) == pytest.approx(
         0.25, rel=1e-15)
 
 

@@ -12,7 +12,15 @@ from hypothesis import strategies as st
 from numpy.typing import NDArray
 
 from clusterspace.parameters import ParameterError
-from clusterspace.robots import Limits, RobotParams, heading_loop, integrate, limit_commands, limit_speed
+from clusterspace.robots import (
+    SWEEP,
+    Limits,
+    RobotParams,
+    heading_loop,
+    integrate,
+    limit_commands,
+    limit_speed,
+)
 from helpers import assert_close, robot_angular
 
 Array = NDArray[np.float64]
@@ -285,6 +293,39 @@ def test_reverse_is_chosen_exactly_when_it_needs_the_smaller_turn(behind: float)
         v, _, omega = heading_loop(0.0, math.cos(inside), math.sin(inside), 0.0, limits)
         assert v > 0.0
         assert omega == pytest.approx(2.0 * inside, abs=1e-12)
+
+
+@given(any_yaw, st.floats(-math.pi, math.pi), st.booleans(), st.sampled_from([1.0, -1.0]))
+def test_a_kept_turning_way_is_the_way_every_large_turn_goes(th: float, bearing: float, reverse: bool,
+                                                             turn: float) -> None:
+    # turn = ±1: a turn of more than SWEEP goes that way (the long way round if need be) toward ψ or, with
+    # reverse, ψ + π; the projection is the same; smaller corrections go the shorter way as without it.
+    limits = DIFF if reverse else FORWARD_ONLY
+    vx, vy = 0.3 * math.cos(th + bearing), 0.3 * math.sin(th + bearing)
+    free = heading_loop(th, vx, vy, 0.0, limits)
+    v, lateral, omega = heading_loop(th, vx, vy, 0.0, limits, turn)
+    assert (v, lateral) == (free[0], free[1])
+    error = omega / 2.0                                 # heading_gain 2
+    if abs(free[2]) / 2.0 <= SWEEP or free[2] * turn >= 0.0:
+        assert omega == free[2]
+        return
+    assert error * turn > 0.0
+    assert abs(error) <= (math.pi if reverse else 2.0 * math.pi)
+    ends = math.cos(th + error - (th + bearing))        # facing ψ (1) or ψ + π (-1)
+    assert ends == pytest.approx(1.0, abs=1e-9) or (reverse and ends == pytest.approx(-1.0, abs=1e-9))
+
+
+def test_a_kept_turning_way_known_values() -> None:
+    # Facing +x, asked to go at -100°: forward only, the shorter turn is 100° clockwise; kept
+    # counterclockwise it is 260° the other way. With reverse, facing ψ + π = 80° counterclockwise.
+    vx, vy = math.cos(math.radians(-100)), math.sin(math.radians(-100))
+    assert heading_loop(0.0, vx, vy, 0.0, FORWARD_ONLY, 1.0)[2] == pytest.approx(2.0 * math.radians(260))
+    assert heading_loop(0.0, vx, vy, 0.0, FORWARD_ONLY, -1.0)[2] == pytest.approx(2.0 * math.radians(-100))
+    assert heading_loop(0.0, vx, vy, 0.0, DIFF, 1.0)[2] == pytest.approx(2.0 * math.radians(80))
+    assert heading_loop(0.0, vx, vy, 0.0, DIFF, -1.0)[2] == pytest.approx(2.0 * math.radians(-100))
+    # A correction of 30° the other way goes the shorter way.
+    vx, vy = math.cos(math.radians(-30)), math.sin(math.radians(-30))
+    assert heading_loop(0.0, vx, vy, 0.0, DIFF, 1.0)[2] == pytest.approx(2.0 * math.radians(-30))
 
 
 @given(any_yaw, st.floats(-3, 3), st.booleans())

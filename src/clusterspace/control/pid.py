@@ -13,7 +13,6 @@ and spread over the cluster variables by :func:`pid_model`.
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numpy as np
@@ -22,7 +21,7 @@ from numpy.typing import NDArray
 from clusterspace._jit import kernel
 from clusterspace.angles import wrap
 from clusterspace.control.params import ControlParams
-from clusterspace.scalars import clip, maximum, minimum
+from clusterspace.scalars import clip, hypot, maximum, minimum
 
 __all__ = ["PIDModel", "formation_scale", "pid", "pid_model", "pid_restart"]
 
@@ -95,30 +94,20 @@ def pid_restart(integral: Array, previous: Array, derivative: Array) -> None:
 
 
 @kernel()
-def formation_scale(rdot: Array, push: Array, max_speed: float, max_turn_rate: float,
-                    holonomic: bool) -> float:
-    """The largest ``s`` in [0, 1] with ``|s·u_i + a_i| <= max_speed`` for every robot i.
+def formation_scale(rdot: Array, max_speed: float, max_turn_rate: float, holonomic: bool) -> float:
+    """The largest ``s`` in [0, 1] with ``|s·u_i| <= max_speed`` for every robot i.
 
-    ``rdot (3n,)`` holds the robots' inverse-Jacobian velocities u_i, ``push (n, 2)`` the velocities added
-    unscaled (avoidance, already at most ``max_speed``). Scaling every robot's cluster velocity by one
-    ``s`` keeps the commanded cluster motion's direction: the formation is preserved rather than
-    distorted by clipping robots one by one. For holonomic robots ``s`` also keeps every yaw rate within
-    ``max_turn_rate``.
+    ``rdot (3n,)`` holds the robots' inverse-Jacobian velocities u_i. Scaling every robot's cluster
+    velocity by one ``s`` keeps the commanded cluster motion's direction: the formation is preserved rather
+    than distorted by clipping robots one by one. The avoidance pushes are added after the scale, robot by
+    robot (:func:`clusterspace.control.step.saturate`): a robot pushed at full speed must not stop the
+    whole formation. For holonomic robots ``s`` also keeps every yaw rate within ``max_turn_rate``.
     """
-    scale = math.inf
-    vmax2 = max_speed * max_speed
-    for i in range(push.shape[0]):
-        u0, u1, a0, a1 = rdot[3 * i], rdot[3 * i + 1], push[i, 0], push[i, 1]
-        uu = u0 * u0 + u1 * u1
-        ua = u0 * a0 + u1 * a1
-        slack = vmax2 - (a0 * a0 + a1 * a1)
-        disc = maximum(ua * ua + uu * maximum(slack, 0.0), 0.0)
-        s = (-ua + math.sqrt(disc)) / maximum(uu, 1e-18) if uu > 1e-18 else 1.0
-        scale = s if i == 0 else minimum(scale, s)
-    scale = clip(scale, 0.0, 1.0)
-    if holonomic:
-        spin = 0.0
-        for i in range(push.shape[0]):
-            spin = abs(rdot[3 * i + 2]) if i == 0 else maximum(spin, abs(rdot[3 * i + 2]))
-        scale = minimum(scale, max_turn_rate / maximum(spin, 1e-300) if spin > 0 else 1.0)
+    fastest, spin = 0.0, 0.0
+    for i in range(rdot.shape[0] // 3):
+        fastest = maximum(fastest, hypot(rdot[3 * i], rdot[3 * i + 1]))
+        spin = maximum(spin, abs(rdot[3 * i + 2]))
+    scale = minimum(1.0, max_speed / fastest) if fastest > 0.0 else 1.0
+    if holonomic and spin > 0.0:
+        scale = minimum(scale, max_turn_rate / spin)
     return scale

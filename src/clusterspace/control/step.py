@@ -15,7 +15,8 @@ Measurements in, robot commands out. :func:`step` runs, for one episode ``b`` of
 5. the PID (:func:`clusterspace.control.pid.pid`), frozen while saturated or avoiding;
 6. :func:`robot_velocities` — the inverse Jacobian, scaled down near singularities (κ_F);
 7. :func:`clusterspace.avoidance.fields` — the eq. 27-30 pushes;
-8. :func:`saturate` — one scale for the whole cluster command, so the formation is preserved;
+8. :func:`saturate` — one scale for the whole cluster command, so the formation is preserved, then the
+   pushes;
 9. :func:`clusterspace.avoidance.stall` — local-minimum detection and escape;
 10. :func:`commands` — the inner heading loop and the robots' speed and turn limits;
 11. :func:`clusterspace.safety.filter_commands` — the joint safety filter (bodies apart, robots out of the
@@ -62,7 +63,7 @@ from clusterspace.safety import (
     safety_model,
     workspace,
 )
-from clusterspace.scalars import copy2, fill2
+from clusterspace.scalars import copy2, fill2, scale_to
 from clusterspace.sensing.filters import (
     REJECT,
     RESTART,
@@ -133,6 +134,7 @@ class State(NamedTuple):
     trail: Array                   # (B, W, n, 2) positions over the stall window
     escaping: Array                # (B, n) the side a robot goes round an obstacle (+1/-1; 0: it does not)
     escape_time: Array             # (B, n) s it has gone round on that side
+    turning: Array                 # (B, n) the way a stalled robot turns (+1/-1; 0: either)
     trail_index: NDArray[np.int64]  # (B,) its oldest entry
     reshape_applied: Array         # (B, 2) the formation's turn (rad) and scale now (reshape.reference)
     reshape_chosen: Array          # (B, 2) ... and the last ones chosen
@@ -239,7 +241,7 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         origin=np.ascontiguousarray(origin),
         goal=np.zeros((batch, 3)) if goals is None else np.array(goals, dtype=np.float64).reshape(batch, 3),
         trail=np.full((batch, window, n, 2), np.nan), trail_index=np.zeros(batch, dtype=np.int64),
-        escaping=np.zeros((batch, n)), escape_time=np.zeros((batch, n)),
+        escaping=np.zeros((batch, n)), escape_time=np.zeros((batch, n)), turning=np.zeros((batch, n)),
         reshape_applied=np.tile([0.0, 1.0], (batch, 1)), reshape_chosen=np.tile([0.0, 1.0], (batch, 1)),
         reshape_clock=np.zeros((batch, 1)), reshape_rate=np.zeros((batch, 3)))
     count = len(field_list)
@@ -431,25 +433,28 @@ def centers(b: int, model: Model, st: State, io: Tick, px: float, py: float, vx:
 
 @kernel(inline=True)
 def saturate(b: int, model: Model, io: Tick) -> bool:
-    """The world velocities ``s·(J⁻¹ u) + push`` with the one formation-preserving scale ``s``; returns
-    whether the command was scaled down."""
+    """The world velocities ``s·(J⁻¹ u) + push``: the one formation-preserving scale ``s`` of the cluster
+    command, then each robot's push, the sum capped at the top speed (keeping its direction); returns
+    whether the cluster command was scaled down."""
     limits = model.limits
     rdot, push, world = io.rdot[b], io.push[b], io.world[b]
-    scale = formation_scale(rdot, push, limits.max_speed, limits.max_turn_rate, limits.holonomic)
+    scale = formation_scale(rdot, limits.max_speed, limits.max_turn_rate, limits.holonomic)
     for i in range(world.shape[0]):
-        world[i, 0] = scale * rdot[3 * i] + push[i, 0]
-        world[i, 1] = scale * rdot[3 * i + 1] + push[i, 1]
+        world[i, 0], world[i, 1] = scale_to(scale * rdot[3 * i] + push[i, 0],
+                                            scale * rdot[3 * i + 1] + push[i, 1], limits.max_speed)
         world[i, 2] = scale * rdot[3 * i + 2]
     return scale < 1.0 - 1e-9
 
 
 @kernel(inline=True)
-def commands(b: int, model: Model, io: Tick) -> None:
-    """World velocities to body commands: the inner heading loop and the robots' speed and turn limits."""
+def commands(b: int, model: Model, st: State, io: Tick) -> None:
+    """World velocities to body commands: the inner heading loop (turning the way a stalled robot keeps)
+    and the robots' speed and turn limits."""
     limits = model.limits
     world, body, poses = io.world[b], io.body[b], io.poses[b]
     for i in range(world.shape[0]):
-        v, lateral, omega = heading_loop(poses[i, 2], world[i, 0], world[i, 1], world[i, 2], limits)
+        v, lateral, omega = heading_loop(poses[i, 2], world[i, 0], world[i, 1], world[i, 2], limits,
+                                         st.turning[b, i])
         body[i, 0], body[i, 1], body[i, 2] = limit_speed(v, lateral, omega, limits)
 
 
@@ -534,12 +539,12 @@ def step(b: int, t: float, model: Model, st: State, io: Tick) -> None:
         abi.inverse(model.kin, io.reference[b], io.R[b], io.goal[b], io.work[b])
     index = st.trail_index[b]
     if stall(model.fields, limits.max_speed, model.dt, io.poses[b], io.goal[b], io.push[b], io.near[b],
-             io.crowd[b], st.trail[b], index, io.world[b], io.stalled[b], st.escaping[b], st.escape_time[b]) \
-            and status == OK:
+             io.crowd[b], st.trail[b], index, io.world[b], io.stalled[b], st.escaping[b], st.escape_time[b],
+             st.turning[b]) and status == OK:
         status = STALLED
     st.trail_index[b] = (index + 1) % st.trail.shape[1]
 
-    commands(b, model, io)
+    commands(b, model, st, io)
     guard = filter_commands(model.safety, limits, model.dt, io.poses[b], st.velocity[b], io.body[b],
                             io.centers[b],
                             io.center_velocity[b], model.fields.fields, io.safety, b)

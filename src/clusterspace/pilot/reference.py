@@ -202,8 +202,7 @@ def govern(definition: ClusterDefinition, env: Envelope, C: Array, rate: Array, 
     rdot = np.zeros(size)
     abi.robot_velocity(definition.kinematics, np.ascontiguousarray(R), np.ascontiguousarray(C), rate, rdot,
                        np.zeros(abi.work_size(size)))
-    scale = formation_scale(rdot, np.zeros((definition.n_robots, 2)), env.max_speed, env.max_turn_rate,
-                            env.holonomic)
+    scale = formation_scale(rdot, env.max_speed, env.max_turn_rate, env.holonomic)
     limit = "speed" if scale < 1.0 - 1e-9 else ""
     rate = rate * scale
     now, _ = _badness(env, condition, separation)
@@ -229,11 +228,11 @@ def govern(definition: ClusterDefinition, env: Envelope, C: Array, rate: Array, 
 def prepare(definition: ClusterDefinition) -> None:
     """Compile (or load) the kernels :func:`govern` calls, for ``definition``'s arrays: done before a
     session starts, so that its first ticks do not wait for them."""
-    size, n = definition.size, definition.n_robots
+    size = definition.size
     zeros = np.zeros(size)
     abi.robot_velocity(definition.kinematics, zeros.copy(), zeros.copy(), zeros.copy(), zeros.copy(),
                        np.zeros(abi.work_size(size)))
-    formation_scale(zeros.copy(), np.zeros((n, 2)), 1.0, 1.0, False)
+    formation_scale(zeros.copy(), 1.0, 1.0, False)
 
 
 def describe(definition: ClusterDefinition) -> dict[str, list[str] | int | str]:
