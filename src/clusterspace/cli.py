@@ -66,22 +66,15 @@ def _parse_numbers(text: str, size: int, what: str, angular: Sequence[bool]) -> 
         raise ValueError(f"{what} needs {size} comma- or semicolon-separated numbers, got {len(fields)}")
     values = []
     for field, is_angle in zip(fields, angular, strict=True):
-        if is_angle:
-            values.append(parse_angle(field if not _is_number(field) else float(field)))
-        else:
-            try:
-                values.append(float(field))
-            except ValueError:
+        try:
+            number = float(field)
+        except ValueError:
+            if not is_angle:
                 raise ValueError(f"{what}: {field!r} is not a number") from None
+            values.append(parse_angle(field))
+        else:
+            values.append(parse_angle(number) if is_angle else number)
     return values
-
-
-def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
 
 
 def _format_rows(names: Sequence[str], values: Sequence[float], units: Sequence[str]) -> str:
@@ -157,13 +150,6 @@ def _summary(result: SimResult) -> str:
     return "\n".join(lines)
 
 
-def _warn(mission: Mission) -> list[str]:
-    """The pre-flight problems of ``mission`` (:func:`clusterspace.preflight.check_mission`)."""
-    from clusterspace.preflight import check_mission
-
-    return check_mission(mission)
-
-
 def _interrupted_line(what: str, result: SimResult, out: Path, written: Sequence[Path]) -> str:
     return (f"clusterspace: {what} {result.failure or 'interrupted'}; wrote "
             f"{', '.join(p.name for p in written) or 'nothing'} to {out}/")
@@ -173,6 +159,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from clusterspace.io.missions import load_mission
     from clusterspace.io.reader import read_text
     from clusterspace.io.runs import RUN_FILES, claim_folder, write_run
+    from clusterspace.preflight import check_mission
     from clusterspace.sim import simulate
 
     mission = load_mission(args.mission)
@@ -181,7 +168,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if args.out:   # refuse an earlier run before simulating, not after
         claim_folder(Path(args.out), RUN_FILES, force=args.force)
     bars = show_progress() and not args.live   # a live run shows itself
-    for problem in _warn(mission):
+    for problem in check_mission(mission):
         print(f"clusterspace: warning: {mission.source}: {problem}", file=sys.stderr)
     with compiling():
         if args.live:
@@ -406,10 +393,11 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 def _cmd_validate(args: argparse.Namespace) -> int:
     from clusterspace.io.missions import load_mission
+    from clusterspace.preflight import check_mission
 
     for name in args.missions:
         m = load_mission(name)
-        problems = _warn(m)
+        problems = check_mission(m)
         print(f"{m.source}: ok ({m.mission.type} mission {m.name!r}, {m.cluster}, "
               f"{len(m.initial_poses)} robots, {m.duration:g} s)"
               + (f", {len(problems)} warning{'s' * (len(problems) > 1)}:" if problems else ""))
@@ -463,6 +451,21 @@ _CHUNK = Spec("integer", "episodes per task", sign="positive", high=100_000, why
               "simulation in memory")
 
 
+def _output_options(parser: argparse.ArgumentParser, what: str, default: str) -> None:
+    """``--out`` (its default described by ``default``) and ``--force`` of a command that writes a
+    ``what`` (run, batch) into a folder."""
+    parser.add_argument("--out", metavar="DIR", help=f"output directory; it must not hold a {what} yet (see "
+                                                     f"--force). Default: {default}")
+    parser.add_argument("--force", action="store_true", help=f"replace the {what} already in --out")
+
+
+def _figure_options(parser: argparse.ArgumentParser) -> None:
+    """``--no-plots`` and ``--format`` of the run's figures."""
+    parser.add_argument("--no-plots", action="store_true", help="skip paths.png and errors.png")
+    parser.add_argument("--format", choices=FIGURE_FORMATS, default="png",
+                        help="file format of the figures: png (default, 200 dpi), pdf or svg (vector)")
+
+
 def _build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="clusterspace",
                      description="Cluster space control for teams of mobile robots.")
@@ -496,17 +499,12 @@ def _build_parser() -> argparse.ArgumentParser:
                     "part-way still writes what it has, and exits 1. The first run after installing "
                     "compiles the simulation kernels (about a minute, once).")
     run.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
-    run.add_argument("--out", metavar="DIR",
-                     help="output directory; it must not hold a run yet (see --force). Default: a new folder "
-                          "runs/<mission name>/<date>-<time>-seed<N>/ for every run, with "
-                          "runs/<mission name>/latest pointing at the newest")
-    run.add_argument("--force", action="store_true", help="replace the run already in --out")
+    _output_options(run, "run", "a new folder runs/<mission name>/<date>-<time>-seed<N>/ for every run, with "
+                    "runs/<mission name>/latest pointing at the newest")
     run.add_argument("--seed", type=flag_type(seed_spec), help="random seed (default: the mission file's)")
     run.add_argument("--duration", type=flag_type(duration_spec), metavar="S",
                      help="simulated time in s (default: the file's)")
-    run.add_argument("--no-plots", action="store_true", help="skip paths.png and errors.png")
-    run.add_argument("--format", choices=FIGURE_FORMATS, default="png",
-                     help="file format of the figures: png (default, 200 dpi), pdf or svg (vector)")
+    _figure_options(run)
     run.add_argument("--animate", action="store_true", help="also write animation.gif")
     run.add_argument("--live", action="store_true",
                      help="simulate in real time and serve the run on a Foxglove WebSocket "
@@ -522,13 +520,8 @@ def _build_parser() -> argparse.ArgumentParser:
         description="Read a run.mcap written by `clusterspace run` and write metrics.json, run.log and the "
                     "figures again (recomputed from the logged arrays).")
     rep.add_argument("log", metavar="RUN.mcap", help="the run log")
-    rep.add_argument("--out", metavar="DIR",
-                     help="output directory; it must not hold a run yet (see --force). Default: the log's "
-                          "directory, whose files replay re-creates from a complete log")
-    rep.add_argument("--force", action="store_true", help="replace the run already in --out")
-    rep.add_argument("--no-plots", action="store_true", help="skip paths.png and errors.png")
-    rep.add_argument("--format", choices=FIGURE_FORMATS, default="png",
-                     help="file format of the figures: png (default, 200 dpi), pdf or svg (vector)")
+    _output_options(rep, "run", "the log's directory, whose files replay re-creates from a complete log")
+    _figure_options(rep)
     rep.add_argument("--trajectory", action="store_true", help="also write trajectory.csv")
     rep.set_defaults(func=_cmd_replay)
 
@@ -551,11 +544,8 @@ def _build_parser() -> argparse.ArgumentParser:
                      help="simulated time per episode (s)")
     bat.add_argument("--format", choices=FIGURE_FORMATS, default="png",
                      help="file format of sweep.png: png (default), pdf or svg")
-    bat.add_argument("--out", metavar="DIR",
-                     help="output directory; it must not hold a batch yet (see --force). Default: a new "
-                          "folder "
-                          "runs/<mission name>-batch/<date>-<time>-seeds<S>-<E>/, with latest beside it")
-    bat.add_argument("--force", action="store_true", help="replace the batch already in --out")
+    _output_options(bat, "batch", "a new folder runs/<mission name>-batch/<date>-<time>-seeds<S>-<E>/, with "
+                    "latest beside it")
     bat.add_argument("--scheduler", metavar="ADDRESS",
                      help="run the chunks on a Dask cluster (e.g. tcp://127.0.0.1:8786)")
     bat.add_argument("--chunk-size", type=flag_type(_CHUNK), default=100, metavar="N",

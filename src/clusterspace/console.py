@@ -16,7 +16,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from clusterspace.errors import Interrupted
 from clusterspace.parameters import Spec, field_spec
@@ -24,7 +24,7 @@ from clusterspace.parameters import Spec, field_spec
 if TYPE_CHECKING:
     from clusterspace.missions import Mission
 
-__all__ = ["SIGNALS", "Signals", "check_duration", "compiling", "duration_spec", "output_folder",
+__all__ = ["SIGNALS", "Signals", "check_duration", "compiling", "duration_spec", "handled", "output_folder",
            "progress_bar", "seed_spec", "show_progress"]
 
 
@@ -70,6 +70,17 @@ def compiling(name: str = "simulation") -> Iterator[None]:
     mark_compiled(name)
 
 
+@contextlib.contextmanager
+def handled(handler: Callable[[int, Any], None]) -> Iterator[None]:
+    """``handler`` for SIGINT and SIGTERM inside the block (the previous handlers come back after)."""
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
 class Signals:
     """SIGINT and SIGTERM raise :class:`~clusterspace.errors.Interrupted` while a command runs
     (:meth:`installed`); ``last`` is the number of the last one received."""
@@ -89,12 +100,8 @@ class Signals:
             yield
             return
         self.last = None
-        previous = {s: signal.signal(s, self.handle) for s in (signal.SIGINT, signal.SIGTERM)}
-        try:
+        with handled(self.handle):
             yield
-        finally:
-            for s, handler in previous.items():
-                signal.signal(s, handler)
 
     def status(self) -> int:
         """The exit status of a command that the last signal ended: 128 + its number (SIGINT if none)."""

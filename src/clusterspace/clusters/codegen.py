@@ -132,10 +132,7 @@ def _source(name: str, doc: str, inputs: Sequence[tuple[str, Sequence[Any]]], ou
     for k, e in enumerate(reduced[len(exprs) - len(checks or ()):]):
         test = (f"not math.isfinite({printer.doprint(e)})" if finite
                 else f"{printer.doprint(e)} <= {SINGULAR_TOLERANCE!r}")
-        if finite:
-            lines.append(f"    if {test}:\n        return 1")
-        else:
-            lines.append(f"    if {test}:\n        return {k + 1}")
+        lines.append(f"    if {test}:\n        return {1 if finite else k + 1}")
     if checks is not None:  # a singularity test, even of no conditions
         lines.append("    return 0")
     if fixed_return is not None:
@@ -167,6 +164,7 @@ def function_sources(sym: SymbolicCluster) -> dict[str, str]:
         raise ValueError("a symbolic cluster needs 3n robot symbols, cluster symbols, forward and "
                          "inverse expressions, all of the same length")
     jac = sympy.Matrix(sym.forward).jacobian(sympy.Matrix(robot))
+    ijac = None if sym.inverse is None else sympy.Matrix(sym.inverse).jacobian(sympy.Matrix(cluster))
     out: dict[str, str] = {
         "forward_one": _source("forward_one", f"Forward kinematics: robot space ({n},) -> out ({n},), angles "
                                "unwrapped.", [("V", robot)], sym.forward),
@@ -176,7 +174,7 @@ def function_sources(sym: SymbolicCluster) -> dict[str, str]:
                                       f"({n},).", [("V", robot)], [], returned=_squared_norm(jac)),
     }
     if sym.inverse is not None:
-        ijac = sympy.Matrix(sym.inverse).jacobian(sympy.Matrix(cluster))
+        assert ijac is not None
         u = sympy.symbols(f"_u0:{n}", real=True)
         out["inverse_one"] = _source(
             "inverse_one", f"Inverse kinematics: cluster space ({n},) -> out ({n},), angles unwrapped "
@@ -196,12 +194,10 @@ def function_sources(sym: SymbolicCluster) -> dict[str, str]:
         else [*sym.forward, *jac], finite=robot_checks is None)
     cluster_checks = sym.cluster_singularities
     if cluster_checks is not None or sym.inverse is not None:
-        ijac_all = [] if sym.inverse is None else list(
-            sympy.Matrix(sym.inverse).jacobian(sympy.Matrix(cluster)))
         out["cluster_singular_one"] = _source(
             "cluster_singular_one", "0, or 1 + the index of the cluster-space singularity that holds.",
             [("V", cluster)], [], checks=[e for _, e in cluster_checks] if cluster_checks is not None
-            else [*(sym.inverse or []), *ijac_all], finite=cluster_checks is None)
+            else [*(sym.inverse or []), *(ijac if ijac is not None else [])], finite=cluster_checks is None)
     else:
         out["cluster_singular_one"] = ("def cluster_singular_one(V):\n"
                                        '    """No cluster-space checks (the inverse is solved).'

@@ -192,12 +192,9 @@ class ClusterDefinition:
         from (default :attr:`newton_guess`; a closed form ignores it)."""
         shape = np.shape(C)
         rows = _rows(np.asarray(C), self.size)
-        start = self.newton_guess if guess is None else guess
-        if start is None:
-            start = np.zeros(self.size)
-        starts = _rows(np.broadcast_to(np.asarray(start, dtype=np.float64), shape), self.size)
         out, residual = np.empty_like(rows), np.empty(rows.shape[0])
-        abi.map_inverse(self.kinematics, rows, starts, out, residual, np.empty(abi.work_size(self.size)))
+        abi.map_inverse(self.kinematics, rows, self._starts(guess, shape), out, residual,
+                        np.empty(abi.work_size(self.size)))
         return out.reshape(shape), residual.reshape(shape[:-1])
 
     def raw_jacobian(self, R: ArrayLike) -> Array:
@@ -211,12 +208,17 @@ class ClusterDefinition:
         """``dR/dC (..., 3n, 3n)`` at cluster states ``(..., 3n)``."""
         shape = np.shape(C)
         rows = _rows(np.asarray(C), self.size)
-        start = self.newton_guess if guess is None else guess
-        starts = _rows(np.broadcast_to(np.asarray(0.0 if start is None else start, dtype=np.float64),
-                                       shape), self.size)
         out = np.empty((rows.shape[0], self.size, self.size))
-        abi.map_inverse_jacobian(self.kinematics, rows, starts, out, np.empty(abi.work_size(self.size)))
+        abi.map_inverse_jacobian(self.kinematics, rows, self._starts(guess, shape), out,
+                                 np.empty(abi.work_size(self.size)))
         return out.reshape(*shape, self.size)
+
+    def _starts(self, guess: ArrayLike | None, shape: tuple[int, ...]) -> Array:
+        """Newton's starting poses ``(M, 3n)`` for cluster states of ``shape``: ``guess``, else
+        :attr:`newton_guess`, else zeros."""
+        start = self.newton_guess if guess is None else guess
+        return _rows(np.broadcast_to(np.asarray(0.0 if start is None else start, dtype=np.float64), shape),
+                     self.size)
 
     def turn_direction(self, C: ArrayLike) -> float:
         """How the robots' places turn about the cluster frame's origin (xc, yc) as θc grows, at the cluster

@@ -67,11 +67,5 @@ def definition() -> ClusterDefinition:
     from clusterspace.clusters._generated import pair as gen
 
     return ClusterDefinition.compile(
-        vars(gen),
-        name="pair",
-        n_robots=2,
-        variables=VARIABLES,
-        units=UNITS,
-        shape_variables=("d",),
-        description="2-robot cluster: frame at the midpoint, Y_c toward robot 1; shape d, the separation.",
-    )
+        vars(gen), name="pair", n_robots=2, variables=VARIABLES, units=UNITS, shape_variables=("d",),
+        description="2-robot cluster: frame at the midpoint, Y_c toward robot 1; shape d, the separation.")

@@ -307,11 +307,8 @@ def definition(n: int) -> ClusterDefinition:
                           for i in range(1, n)]
     return ClusterDefinition.compile(
         {**_FUNCTIONS, "ROBOT_CONDITIONS": robot_conditions, "CLUSTER_CONDITIONS": cluster_conditions},
-        name="polygon",
-        n_robots=n,
-        variables=variable_names(n),
+        name="polygon", n_robots=n, variables=variable_names(n),
         units=("m", "m", "rad", *("rad",) * n, "m", *("m", "rad") * (n - 2)),
         shape_variables=shape_variable_names(n),
         description=f"{n}-robot polygon cluster: frame at the centroid, Y_c toward robot 1; shape r1 and "
-                    f"the polar coordinates (ri, ai) of robots 2..{n - 1} about the centroid.",
-    )
+                    f"the polar coordinates (ri, ai) of robots 2..{n - 1} about the centroid.")

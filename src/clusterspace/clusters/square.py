@@ -95,12 +95,7 @@ def definition() -> ClusterDefinition:
     from clusterspace.clusters._generated import square as gen
 
     return ClusterDefinition.compile(
-        vars(gen),
-        name="square",
-        n_robots=4,
-        variables=VARIABLES,
-        units=UNITS,
+        vars(gen), name="square", n_robots=4, variables=VARIABLES, units=UNITS,
         shape_variables=("r1", "r2", "a2", "r3", "a3"),
         description="4-robot cluster: frame at the centroid, Y_c toward robot 1; shape r1 and the polar "
-                    "coordinates (r2, a2), (r3, a3) of robots 2 and 3 about the centroid.",
-    )
+                    "coordinates (r2, a2), (r3, a3) of robots 2 and 3 about the centroid.")

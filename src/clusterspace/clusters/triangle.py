@@ -96,12 +96,7 @@ def definition() -> ClusterDefinition:
     from clusterspace.clusters._generated import triangle as gen
 
     return ClusterDefinition.compile(
-        vars(gen),
-        name="triangle",
-        n_robots=3,
-        variables=VARIABLES,
-        units=UNITS,
+        vars(gen), name="triangle", n_robots=3, variables=VARIABLES, units=UNITS,
         shape_variables=("p", "q", "beta"),
-        description="The paper's 3-robot cluster: frame at the centroid, Y_c toward robot 1; "
-                    "shape (p, q, β) at robot 1.",
-    )
+        description="The paper's 3-robot cluster: frame at the centroid, Y_c toward robot 1; shape (p, q, β) "
+                    "at robot 1.")

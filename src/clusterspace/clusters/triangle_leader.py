@@ -92,12 +92,7 @@ def definition() -> ClusterDefinition:
     from clusterspace.clusters._generated import triangle_leader as gen
 
     return ClusterDefinition.compile(
-        vars(gen),
-        name="triangle_leader",
-        n_robots=3,
-        variables=VARIABLES,
-        units=UNITS,
+        vars(gen), name="triangle_leader", n_robots=3, variables=VARIABLES, units=UNITS,
         shape_variables=("p", "q", "beta"),
         description="Leader-follower 3-robot cluster: frame at robot 1, Y_c toward the midpoint of "
-                    "robots 2 and 3; shape (p, q, β) at robot 1.",
-    )
+                    "robots 2 and 3; shape (p, q, β) at robot 1.")

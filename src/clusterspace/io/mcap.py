@@ -52,16 +52,23 @@ TRUNCATED = "the log is truncated"
 
 Array = NDArray[np.float64]
 
+
+
+def _shapes(n: int, k: int) -> dict[str, tuple[int, ...]]:
+    """The arrays of a ``/clusterspace/tick`` message (as named in :class:`SimResult`) and their shapes
+    for ``n`` robots and ``k`` obstacles."""
+    return {"robots": (3 * n,), "measured_robots": (3 * n,), "target": (2,), "measured_target": (2,),
+            "target_estimate": (4,), "cluster": (3 * n,), "desired": (3 * n,), "desired_velocity": (3 * n,),
+            "commands": (n, 3), "obstacles": (k, 2), "measured_obstacles": (k, 2)}
+
+
 _NUMBERS = {"type": "array", "items": {"type": ["number", "null"]}}
 #: JSON Schema of the ``/clusterspace/tick`` messages (NaN is written as null).
 TICK_SCHEMA: dict[str, Any] = {
     "type": "object",
     "properties": {
         "t": {"type": "number"}, "status": {"type": "string", "enum": list(STATUS_NAMES)},
-        "condition": {"type": ["number", "null"]},
-        **{name: _NUMBERS for name in ("robots", "measured_robots", "target", "measured_target",
-                                       "target_estimate", "cluster", "desired", "desired_velocity",
-                                       "commands", "obstacles", "measured_obstacles")},
+        "condition": {"type": ["number", "null"]}, **{name: _NUMBERS for name in _shapes(0, 0)},
         "stalled": {"type": "array", "items": {"type": "boolean"}}, "reshaped": {"type": "boolean"},
     },
     "required": ["t", "status", "robots", "cluster", "desired", "commands"],
@@ -165,14 +172,18 @@ class RunRecorder:
         sec = math.floor(t)
         return Timestamp(sec=sec, nsec=round((t - sec) * 1e9) % 1_000_000_000)
 
-    def _ring(self, center: Array, field: ObstacleField, radius: float, color: Any) -> Any:
-        from foxglove.messages import LinePrimitive, LinePrimitiveLineType, Point3
+    def _rings(self, center: Array, field: ObstacleField) -> list[Any]:
+        """The detection (grey) and avoidance (red) regions of ``field`` around ``center``."""
+        from foxglove.messages import Color, LinePrimitive, LinePrimitiveLineType, Point3
 
         a = np.linspace(0, 2 * math.pi, 48, endpoint=False)
-        points = [Point3(x=float(center[0] + radius * field.nu * math.cos(u)),
-                         y=float(center[1] + radius * field.xi * math.sin(u)), z=0.0) for u in a]
-        return LinePrimitive(type=LinePrimitiveLineType.LineLoop, pose=self._pose(0, 0, 0),
-                             thickness=0.02, scale_invariant=False, points=points, color=color)
+        return [LinePrimitive(type=LinePrimitiveLineType.LineLoop, pose=self._pose(0, 0, 0), thickness=0.02,
+                              scale_invariant=False, color=color,
+                              points=[Point3(x=float(center[0] + radius * field.nu * math.cos(u)),
+                                             y=float(center[1] + radius * field.xi * math.sin(u)), z=0.0)
+                                      for u in a])
+                for radius, color in ((field.detection, Color(r=0.4, g=0.4, b=0.4, a=0.6)),
+                                      (field.avoidance, Color(r=0.8, g=0.1, b=0.1, a=0.9)))]
 
     def _scene(self, t: float, poses: Array, target: Array, obstacles: Array, status: int) -> Any:
         """The 3D scene of one tick, to scale: each robot a disc of diameter ``2·robots.radius`` with an
@@ -220,11 +231,9 @@ class RunRecorder:
                               text=f"t = {t:.1f} s  {STATUS_NAMES[status]}")
         entities.append(SceneEntity(timestamp=stamp, frame_id="world", id="formation", cylinders=robots,
                                     arrows=headings, lines=[polygon], texts=[label]))
-        soft, hard = Color(r=0.4, g=0.4, b=0.4, a=0.6), Color(r=0.8, g=0.1, b=0.1, a=0.9)
         field = self.mission.avoidance.target
         if np.all(np.isfinite(target)):
-            lines = [] if field is None else [self._ring(target, field, field.detection, soft),
-                                              self._ring(target, field, field.avoidance, hard)]
+            lines = [] if field is None else self._rings(target, field)
             entities.append(SceneEntity(timestamp=stamp, frame_id="world", id="target", lines=lines,
                                         cylinders=[disc(target[0], target[1], body(field),
                                                         Color(r=1.0, g=0.84, b=0.0, a=1.0))]))
@@ -235,20 +244,15 @@ class RunRecorder:
             entities.append(SceneEntity(
                 timestamp=stamp, frame_id="world", id=f"obstacle{i + 1}",
                 cylinders=[disc(c[0], c[1], body(obstacle.field), Color(r=0.3, g=0.3, b=0.3, a=1.0))],
-                lines=[self._ring(c, obstacle.field, obstacle.field.detection, soft),
-                       self._ring(c, obstacle.field, obstacle.field.avoidance, hard)]))
+                lines=self._rings(c, obstacle.field)))
         return SceneUpdate(entities=entities)
 
     def log(self, i: int, result: SimResult) -> None:
         """Log tick ``i`` of ``result``."""
-        self.log_tick(t=float(result.t[i]), robots=result.robots[i], measured=result.measured_robots[i],
-                      target=result.target[i], measured_target=result.measured_target[i],
-                      target_estimate=result.target_estimate[i], cluster=result.cluster[i],
-                      desired=result.desired[i], desired_velocity=result.desired_velocity[i],
-                      commands=result.commands[i], status=int(result.status[i]),
-                      condition=float(result.condition[i]), obstacles=result.obstacles[i],
-                      measured_obstacles=result.measured_obstacles[i], stalled=result.stalled[i],
-                      reshaped=bool(result.reshaped[i]))
+        arrays = {name: getattr(result, name)[i] for name in (*_shapes(0, 0), "stalled")}
+        self.log_tick(t=float(result.t[i]), measured=arrays.pop("measured_robots"),
+                      status=int(result.status[i]), condition=float(result.condition[i]),
+                      reshaped=bool(result.reshaped[i]), **arrays)
 
     def log_tick(self, *, t: float, robots: Array, measured: Array, target: Array, measured_target: Array,
                  target_estimate: Array, cluster: Array, desired: Array, desired_velocity: Array,
@@ -322,8 +326,8 @@ def _logged_number(v: object) -> bool:
     return v is None or (isinstance(v, int | float) and not isinstance(v, bool) and abs(v) <= _LOGGED_MAX)
 
 
-def _tick_problem(tick: object, sizes: dict[str, int], n: int) -> str | None:
-    """What is wrong with a decoded ``/clusterspace/tick`` message (``sizes``: of its arrays; ``n``
+def _tick_problem(tick: object, shapes: dict[str, tuple[int, ...]], n: int) -> str | None:
+    """What is wrong with a decoded ``/clusterspace/tick`` message (``shapes``: of its arrays; ``n``
     robots), or None."""
     if not isinstance(tick, dict):
         return "expected a JSON object"
@@ -332,7 +336,8 @@ def _tick_problem(tick: object, sizes: dict[str, int], n: int) -> str | None:
         return f"expected a time t (s), got {t!r:.40}"
     if tick.get("status") not in STATUS_NAMES:
         return f"expected a status ({', '.join(STATUS_NAMES)}), got {tick.get('status')!r:.40}"
-    for name, size in sizes.items():
+    for name, shape in shapes.items():
+        size = math.prod(shape)
         values = tick.get(name)
         if values is None and name not in TICK_SCHEMA["required"]:
             continue
@@ -407,16 +412,14 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
     definition = mission.definition()
     origin = "live" if meta.get("origin") == "live" else "simulated"
     n, k = definition.n_robots, len(mission.obstacles)
-    sizes = {"robots": 3 * n, "measured_robots": 3 * n, "target": 2, "measured_target": 2,
-             "target_estimate": 4, "cluster": 3 * n, "desired": 3 * n, "desired_velocity": 3 * n,
-             "commands": 3 * n, "obstacles": 2 * k, "measured_obstacles": 2 * k}
+    shapes = _shapes(n, k)
     ticks: list[dict[str, Any]] = []
     for i, (_, data) in enumerate(raw):
         try:
             tick = json.loads(data)
         except (ValueError, RecursionError):
             raise MissionError(f"{path}: /clusterspace/tick message {i + 1}: expected JSON") from None
-        problem = _tick_problem(tick, sizes, n)
+        problem = _tick_problem(tick, shapes, n)
         if problem is not None:
             raise MissionError(f"{path}: /clusterspace/tick message {i + 1}: {problem}")
         ticks.append(tick)
@@ -448,12 +451,7 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
     status = np.array([STATUS_NAMES.index(tick["status"]) for tick in ticks], dtype=np.int8)
     result = SimResult(
         mission=mission, definition=definition, t=_array(times),
-        robots=stack("robots", (3 * n,)), target=stack("target", (2,)), cluster=stack("cluster", (3 * n,)),
-        desired=stack("desired", (3 * n,)), desired_velocity=stack("desired_velocity", (3 * n,)),
-        measured_robots=stack("measured_robots", (3 * n,)), measured_target=stack("measured_target", (2,)),
-        obstacles=stack("obstacles", (k, 2)) if k else np.zeros((len(ticks), 0, 2)),
-        measured_obstacles=stack("measured_obstacles", (k, 2)) if k else np.zeros((len(ticks), 0, 2)),
-        target_estimate=stack("target_estimate", (4,)), commands=stack("commands", (n, 3)), status=status,
+        **{name: stack(name, shape) for name, shape in shapes.items()}, status=status,
         condition=_array([tick.get("condition") for tick in ticks]),
         stalled=np.array([tick.get("stalled", [False] * n) for tick in ticks], dtype=bool).reshape(-1, n),
         reshaped=np.array([bool(tick.get("reshaped", False)) for tick in ticks], dtype=bool),

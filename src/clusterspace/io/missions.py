@@ -153,15 +153,20 @@ def _poses(sec: Section, n_robots: int, cluster_name: str) -> tuple[tuple[float,
     return tuple(poses)
 
 
-def _path(sec: Section, what: str = "position: [x, y] or waypoints: [[x, y], ...]") -> WaypointPath:
+def _only_with_waypoints(sec: Section, why: str) -> None:
+    """Refuse ``speed`` and ``start_time`` in a section that gives a position (``why``: what instead)."""
+    for key in ("speed", "start_time"):
+        if sec.has(key):
+            raise sec.at(key).bad(f"it only with waypoints ({why})", sec.data[key])
+
+
+def _path(sec: Section) -> WaypointPath:
     """A target (or obstacle) path: a static ``position`` or ``waypoints`` with ``speed``."""
     if sec.has("position") == sec.has("waypoints"):
-        raise sec.place.error(f"either {what}", "both" if sec.has("position") else "neither")
+        raise sec.place.error("either position: [x, y] or waypoints: [[x, y], ...]",
+                              "both" if sec.has("position") else "neither")
     if sec.has("position"):
-        for key in ("speed", "start_time"):
-            if sec.has(key):
-                raise sec.at(key).bad("it only with waypoints (a target at a fixed position does not move)",
-                                      sec.data[key])
+        _only_with_waypoints(sec, "a target at a fixed position does not move")
         with sec.checked():
             return WaypointPath((_point(sec.get("position", "[x, y] (m)"), sec.at("position")),))
     waypoints = _points(sec, "waypoints")
@@ -183,10 +188,7 @@ def _obstacle(sec: Section) -> Obstacle:
         path = _path(Section({k: v for k, v in sec.data.items() if k in _PATH_KEYS}, sec.place, _PATH_KEYS))
         with sec.checked():
             return Obstacle(field=field, path=path)
-    for key in ("speed", "start_time"):
-        if sec.has(key):
-            raise sec.at(key).bad("it only with waypoints (use velocity: [vx, vy] for a straight line)",
-                                  sec.data[key])
+    _only_with_waypoints(sec, "use velocity: [vx, vy] for a straight line")
     position = _point(sec.get("position", "[x, y] (m)"), sec.at("position"))
     velocity = (_point(sec.data["velocity"], sec.at("velocity"), "a velocity [vx, vy] (m/s)", _VELOCITY)
                 if sec.has("velocity") else (0.0, 0.0))
@@ -339,14 +341,13 @@ def _mission(data: object, file: str) -> Mission:
         if not transient < duration:
             raise metrics.at("transient").bad(f"less than the duration ({duration:g} s)",
                                               metrics.data["transient"])
-    values = {"name": name, "cluster": definition.name, "initial_poses": poses, "mission": spec,
-              "duration": duration, "physics_rate": physics_rate, "robots": robots, "target": target,
-              "obstacles": obstacles, "tracker": tracker, "avoidance": avoidance, "reshape": reshape,
-              "safety": safety,
-              "control": control,
-              "metrics": _fields(MetricsParams, metrics)}
+    metrics_params = _fields(MetricsParams, metrics)
     with sec.checked():
-        return Mission(**values, description=sec.value("description", field_spec(Mission, "description"), ""),
+        return Mission(name=name, cluster=definition.name, initial_poses=poses, mission=spec,
+                       duration=duration, physics_rate=physics_rate, robots=robots, target=target,
+                       obstacles=obstacles, tracker=tracker, avoidance=avoidance, reshape=reshape,
+                       safety=safety, control=control, metrics=metrics_params,
+                       description=sec.value("description", field_spec(Mission, "description"), ""),
                        seed=sec.value("seed", field_spec(Mission, "seed"), 0), source=file,
                        cluster_size=cluster_size)
 
@@ -466,11 +467,8 @@ def mission_to_dict(mission: Mission) -> dict[str, object]:
     if spec.headings is not None:
         section["headings"] = list(spec.headings)
     data["mission"] = section
-    data["avoidance"] = _plain(mission.avoidance)
-    data["reshape"] = _plain(mission.reshape)
-    data["safety"] = _plain(mission.safety)
-    data["control"] = _plain(mission.control)
-    data["metrics"] = _plain(mission.metrics)
+    for key in ("avoidance", "reshape", "safety", "control", "metrics"):
+        data[key] = _plain(getattr(mission, key))
     return data
 
 

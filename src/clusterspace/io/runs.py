@@ -199,12 +199,9 @@ def trajectory_columns(result: SimResult) -> list[str]:
     """Column names of ``trajectory.csv``."""
     d = result.definition
     cols = ["t", "status"]
-    for i in range(1, d.n_robots + 1):
-        cols += [f"x{i}", f"y{i}", f"theta{i}"]
-    for i in range(1, d.n_robots + 1):
-        cols += [f"measured_x{i}", f"measured_y{i}", f"measured_theta{i}"]
-    for i in range(1, d.n_robots + 1):
-        cols += [f"cmd_v{i}", f"cmd_vlateral{i}", f"cmd_omega{i}"]
+    for names in (("x", "y", "theta"), ("measured_x", "measured_y", "measured_theta"),
+                  ("cmd_v", "cmd_vlateral", "cmd_omega")):
+        cols += [f"{name}{i}" for i in range(1, d.n_robots + 1) for name in names]
     cols += ["target_x", "target_y", "measured_target_x", "measured_target_y",
              "estimated_target_x", "estimated_target_y", "estimated_target_vx", "estimated_target_vy"]
     cols += list(d.variables) + [f"desired_{v}" for v in d.variables] + ["condition"]
@@ -287,11 +284,13 @@ def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate
         writers.append(("run.mcap", lambda stage: write_mcap(result, stage / "run.mcap", mission_text)))
     figures = (plots or animate) and len(result.t) > 1
     figure_labels = [f"paths.{format}, errors.{format}", "animation.gif"]
+    if figures:
+        from clusterspace import viz
     if figures and plots:
-        writers.append((figure_labels[0], lambda stage: _figures(result, stage, format)))
+        writers.append((figure_labels[0], lambda stage: viz.save_figures(result, stage, format=format)))
     if figures and animate:
-        writers.append((figure_labels[1], lambda stage: _animation(result, stage / "animation.gif",
-                                                                   animation_progress)))
+        writers.append((figure_labels[1], lambda stage: viz.animate(result, stage / "animation.gif",
+                                                                    progress=animation_progress)))
     names = [name for label, _ in writers for name in label.split(", ")]
     claim_folder(directory, [*names, "metrics.json", "run.log"], force=force)
     written: list[Path] = []
@@ -325,18 +324,6 @@ def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate
     if interrupted is not None:
         raise interrupted
     return written
-
-
-def _figures(result: SimResult, stage: Path, format: str) -> None:
-    from clusterspace import viz
-
-    viz.save_figures(result, stage, format=format)
-
-
-def _animation(result: SimResult, path: Path, progress: Callable[[int, int], None] | None) -> None:
-    from clusterspace import viz
-
-    viz.animate(result, path, progress=progress)
 
 
 def write_batch(batch: BatchResult, directory: Path, *, force: bool = False, format: str = "png"

@@ -21,7 +21,7 @@ import numpy as np
 
 from clusterspace.pilot.drivers import INPUT_TOPIC, Publish
 from clusterspace.pilot.reference import group_mask, parse_mode
-from clusterspace.pilot.session import MessageError, tick_state, world_info
+from clusterspace.pilot.session import MessageError, Pages, check_keys, page_message, tick_state, world_info
 from clusterspace.result import SimResult
 
 __all__ = ["RATES", "Replay", "read_inputs"]
@@ -39,20 +39,17 @@ def read_inputs(path: Path) -> list[dict[str, Any]]:
         return [json.loads(m.data) for _, _, m in make_reader(fh).iter_messages(topics=[INPUT_TOPIC])]
 
 
-class Replay:
+class Replay(Pages):
     """A recorded run (``result``) and the pilot's inputs during it, played back."""
 
     def __init__(self, result: SimResult, inputs: list[dict[str, Any]]) -> None:
         if not len(result.t):
             raise ValueError("the run has no ticks to replay")
+        super().__init__()
         self.result, self.inputs = result, inputs
         self._input_t = np.array([i["t"] for i in inputs], dtype=float)
-        self.lock = threading.Lock()
         self.index, self.playing, self.rate = 0, True, 1.0
         self.clients: set[int] = set()
-        self.rejected: dict[str, int] = {}
-        self._next = 1
-        self._snapshot: dict[str, Any] = {}
         self.world = world_info(result.mission, result.definition)
         self.dt = float(result.t[1] - result.t[0]) if len(result.t) > 1 else result.mission.tracker.period
 
@@ -66,7 +63,7 @@ class Replay:
 
     def connect(self) -> int:
         with self.lock:
-            client, self._next = self._next, self._next + 1
+            client = self._new_client()
             self.clients.add(client)
             return client
 
@@ -74,33 +71,18 @@ class Replay:
         with self.lock:
             self.clients.discard(client)
 
-    def reject(self, error: MessageError) -> dict[str, Any]:
-        with self.lock:
-            self.rejected[error.kind] = self.rejected.get(error.kind, 0) + 1
-            return {"type": "error", "kind": error.kind, "reason": str(error),
-                    "rejected": sum(self.rejected.values())}
-
     def set_estop(self, on: bool) -> None:
         raise MessageError("replay", "a replay has no robots to stop")
 
-    def handle(self, client: int, message: object) -> dict[str, Any] | None:
-        try:
-            return self._handle(message)
-        except MessageError as exc:
-            return self.reject(exc)
-
-    def _handle(self, message: object) -> dict[str, Any] | None:
-        if not isinstance(message, dict):
-            raise MessageError("format", f"a message is a JSON object, got {type(message).__name__}")
+    def _handle(self, client: int, message: object) -> dict[str, Any] | None:
+        message = page_message(message)
         kind = message.get("type")
         if kind == "heartbeat":
             return None
         if kind != "replay":
             raise MessageError("replay", f"{kind!r}: this is a replay; only heartbeat and replay messages "
                                "are taken")
-        extra = set(message) - {"type", "action", "t", "rate"}
-        if extra:
-            raise MessageError("key", f"replay: unknown key(s) {', '.join(sorted(map(str, extra)))}")
+        check_keys(message, ("action", "t", "rate"))
         action = message.get("action")
         if action not in _ACTIONS:
             raise MessageError("range", f"replay: action must be one of {', '.join(_ACTIONS)}, "
@@ -123,10 +105,6 @@ class Replay:
                     raise MessageError("range", f"replay: rate must be one of {list(RATES)}, got {rate!r}")
                 self.rate = float(rate)
         return None
-
-    def snapshot(self) -> dict[str, Any]:
-        with self.lock:
-            return dict(self._snapshot)
 
     # -- playing ------------------------------------------------------------------------------------
     def state(self, i: int) -> dict[str, Any]:

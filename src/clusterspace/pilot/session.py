@@ -45,7 +45,8 @@ from clusterspace.pilot.reference import (
 )
 from clusterspace.status import STATUS_NAMES
 
-__all__ = ["HEARTBEAT_TIMEOUT", "INPUT_TIMEOUT", "Hook", "MessageError", "Pilot", "listed", "tick_state"]
+__all__ = ["HEARTBEAT_TIMEOUT", "INPUT_TIMEOUT", "Hook", "MessageError", "Pages", "Pilot", "check_keys",
+           "listed", "page_message", "tick_state"]
 
 Array = NDArray[np.float64]
 
@@ -132,72 +133,34 @@ def tick_state(definition: ClusterDefinition, tick: Mapping[str, Any]) -> dict[s
     }
 
 
-def _number(value: object, name: str, low: float, high: float) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise MessageError("type", f"{name} must be a finite number, got {value!r}")
-    if not low <= value <= high:
-        raise MessageError("range", f"{name} must be in [{low:g}, {high:g}], got {value!r}")
-    return float(value)
+def page_message(message: object) -> dict[str, Any]:
+    """A page's message (parsed JSON), refused unless it is a JSON object."""
+    if not isinstance(message, dict):
+        raise MessageError("format", f"a message is a JSON object, got {type(message).__name__}")
+    return message
 
 
-class Pilot:
-    """The pilot of ``mission`` (cluster ``definition``) for a session whose ticks come from ``source``
-    (``"sim"`` or ``"bridge"``). ``groups``: what the pilot owns at the start (default
-    :func:`~clusterspace.pilot.reference.default_groups`); ``stop_on_silence``: stop the controller when
-    the heartbeat is lost (real robots); ``clock``: monotonic seconds."""
+def check_keys(message: dict[str, Any], allowed: tuple[str, ...]) -> None:
+    """Refuse a message with keys besides "type" and ``allowed``."""
+    extra = set(message) - {"type", *allowed}
+    if extra:
+        raise MessageError("key", f"{message['type']}: unknown key(s) {', '.join(sorted(map(str, extra)))}")
 
-    def __init__(self, mission: Mission, definition: ClusterDefinition, *, source: str,
-                 groups: tuple[str, ...] | None = None, stop_on_silence: bool = False,
-                 clock: Callable[[], float] = time.monotonic) -> None:
-        self.mission, self.definition, self.source = mission, definition, source
-        self.stop_on_silence = stop_on_silence
-        self.clock = clock
-        self.envelope = envelope(mission)
-        self.dt = mission.tracker.period
+
+class Pages:
+    """What the web server talks to, live (:class:`Pilot`) or in a replay: the lock, the next client id,
+    the refused messages counted by kind and the state of the last tick. Subclasses write
+    ``_handle(client, message)``."""
+
+    def __init__(self) -> None:
         self.lock = threading.Lock()
-        self.groups = default_groups(mission.mission.type) if groups is None else groups
-        self.owned = group_mask(definition, self.groups)
-        self.values = np.zeros(definition.size)       # the pilot's desired values of what it owns
-        self.holding = np.zeros(definition.size, dtype=bool)  # values taken over from the last desired
-        self.speed = DEFAULT_SPEED
-        self.estop = False
-        self.axes, self.axes_time = Axes(), -math.inf
-        self.clients: dict[int, float] = {}            # client id -> when it last sent anything
-        self.pilot: int | None = None
         self.rejected: collections.Counter[str] = collections.Counter()
-        self.limit = ""
-        self.rate = np.zeros(definition.size)
-        self.sign: float | None = None
-        self.silent = True
         self._next_client = 1
         self._snapshot: dict[str, Any] = {}
-        self.world = world_info(mission, definition)   # once: it imports matplotlib for the colours
 
-    # -- the pages ----------------------------------------------------------------------------------
-    def hello(self, client: int) -> dict[str, Any]:
-        """What a page is told when it connects: the mission, the cluster, the world's fixed parts."""
-        with self.lock:
-            return {**self.world, "type": "hello", "client": client,
-                    "pilot": self.pilot == client, "source": self.source, "mode": mode_name(self.groups),
-                    "heartbeat_timeout": HEARTBEAT_TIMEOUT, "input_timeout": INPUT_TIMEOUT,
-                    "speed": self.speed, "speed_range": list(SPEED_RANGE), "messages": sorted(MESSAGES)}
-
-    def connect(self) -> int:
-        """A new page; returns its client id (the first becomes the pilot)."""
-        with self.lock:
-            client = self._next_client
-            self._next_client += 1
-            self.clients[client] = self.clock()
-            if self.pilot is None:
-                self.pilot = client
-            return client
-
-    def disconnect(self, client: int) -> None:
-        with self.lock:
-            self.clients.pop(client, None)
-            if self.pilot == client:
-                self.pilot = None
-                self.axes = Axes()
+    def _new_client(self) -> int:
+        client, self._next_client = self._next_client, self._next_client + 1
+        return client
 
     def reject(self, error: MessageError) -> dict[str, Any]:
         """Count a refused message; the reply to send."""
@@ -215,15 +178,84 @@ class Pilot:
             return self.reject(exc)
 
     def _handle(self, client: int, message: object) -> dict[str, Any] | None:
-        if not isinstance(message, dict):
-            raise MessageError("format", f"a message is a JSON object, got {type(message).__name__}")
+        raise NotImplementedError
+
+    def snapshot(self) -> dict[str, Any]:
+        """The state of the last tick (``{}`` before the first)."""
+        with self.lock:
+            return dict(self._snapshot)
+
+
+def _number(value: object, name: str, low: float, high: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise MessageError("type", f"{name} must be a finite number, got {value!r}")
+    if not low <= value <= high:
+        raise MessageError("range", f"{name} must be in [{low:g}, {high:g}], got {value!r}")
+    return float(value)
+
+
+class Pilot(Pages):
+    """The pilot of ``mission`` (cluster ``definition``) for a session whose ticks come from ``source``
+    (``"sim"`` or ``"bridge"``). ``groups``: what the pilot owns at the start (default
+    :func:`~clusterspace.pilot.reference.default_groups`); ``stop_on_silence``: stop the controller when
+    the heartbeat is lost (real robots); ``clock``: monotonic seconds."""
+
+    def __init__(self, mission: Mission, definition: ClusterDefinition, *, source: str,
+                 groups: tuple[str, ...] | None = None, stop_on_silence: bool = False,
+                 clock: Callable[[], float] = time.monotonic) -> None:
+        super().__init__()
+        self.mission, self.definition, self.source = mission, definition, source
+        self.stop_on_silence = stop_on_silence
+        self.clock = clock
+        self.envelope = envelope(mission)
+        self.dt = mission.tracker.period
+        self.groups = default_groups(mission.mission.type) if groups is None else groups
+        self.owned = group_mask(definition, self.groups)
+        self.values = np.zeros(definition.size)       # the pilot's desired values of what it owns
+        self.holding = np.zeros(definition.size, dtype=bool)  # values taken over from the last desired
+        self.speed = DEFAULT_SPEED
+        self.estop = False
+        self.axes, self.axes_time = Axes(), -math.inf
+        self.clients: dict[int, float] = {}            # client id -> when it last sent anything
+        self.pilot: int | None = None
+        self.limit = ""
+        self.rate = np.zeros(definition.size)
+        self.sign: float | None = None
+        self.silent = True
+        self.world = world_info(mission, definition)   # once: it imports matplotlib for the colours
+
+    # -- the pages ----------------------------------------------------------------------------------
+    def hello(self, client: int) -> dict[str, Any]:
+        """What a page is told when it connects: the mission, the cluster, the world's fixed parts."""
+        with self.lock:
+            return {**self.world, "type": "hello", "client": client,
+                    "pilot": self.pilot == client, "source": self.source, "mode": mode_name(self.groups),
+                    "heartbeat_timeout": HEARTBEAT_TIMEOUT, "input_timeout": INPUT_TIMEOUT,
+                    "speed": self.speed, "speed_range": list(SPEED_RANGE), "messages": sorted(MESSAGES)}
+
+    def connect(self) -> int:
+        """A new page; returns its client id (the first becomes the pilot)."""
+        with self.lock:
+            client = self._new_client()
+            self.clients[client] = self.clock()
+            if self.pilot is None:
+                self.pilot = client
+            return client
+
+    def disconnect(self, client: int) -> None:
+        with self.lock:
+            self.clients.pop(client, None)
+            if self.pilot == client:
+                self.pilot = None
+                self.axes = Axes()
+
+    def _handle(self, client: int, message: object) -> dict[str, Any] | None:
+        message = page_message(message)
         kind = message.get("type")
         if kind not in MESSAGES:
             raise MessageError("type", f"unknown message type {kind!r}: expected one of "
                                f"{', '.join(sorted(MESSAGES))}")
-        extra = set(message) - {"type", *MESSAGES[kind]}
-        if extra:
-            raise MessageError("key", f"{kind}: unknown key(s) {', '.join(sorted(map(str, extra)))}")
+        check_keys(message, MESSAGES[kind])
         with self.lock:
             self.clients[client] = self.clock()
             if kind == "heartbeat":
@@ -339,8 +371,3 @@ class Pilot:
             }
             self._snapshot = snapshot
             return snapshot
-
-    def snapshot(self) -> dict[str, Any]:
-        """The state of the last tick (``{}`` before the first)."""
-        with self.lock:
-            return dict(self._snapshot)

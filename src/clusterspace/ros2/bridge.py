@@ -217,7 +217,7 @@ class _Bridge:
         self.controller = ClusterController(mission)
         self.limits = mission.robots.limits()
         self.n = self.controller.n
-        self.bodies = [*config.robots, *([config.target] if config.target else []), *config.obstacles]
+        self.bodies = config.bodies
         self.names = body_names(config)
         gate_speed = mission.control.gate_speed
         self.gates = PoseGates(self.names, [mission.robots.max_speed] * self.n
@@ -297,8 +297,7 @@ class _SafetyLog:
     and when control resumes: not a line per tick."""
 
     def __init__(self, node: RosNode, config: BridgeConfig) -> None:
-        self.node, self.bodies = node, [*config.robots, *([config.target] if config.target else []),
-                                        *config.obstacles]
+        self.node, self.bodies = node, config.bodies
         self.state: tuple[int, int] = (OK, -1)
         self.since, self.said, self.ticks = 0.0, 0.0, 0
 
@@ -395,16 +394,15 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                         hook.after(t, controller, obstacles, body, safety)
                     if stepped and recorder is not None:
                         flat = poses[:bridge.n].reshape(-1)
+                        seen = target if target is not None else np.full(2, np.nan)
+                        around = obstacles if obstacles is not None else np.zeros((0, 2))
                         recorder.log_tick(
-                            t=t, robots=flat, measured=flat,
-                            target=target if target is not None else np.full(2, np.nan),
-                            measured_target=target if target is not None else np.full(2, np.nan),
+                            t=t, robots=flat, measured=flat, target=seen, measured_target=seen,
                             target_estimate=controller.target_estimate, cluster=controller.cluster,
                             desired=controller.desired, desired_velocity=controller.desired_velocity,
                             commands=body, status=controller.status, condition=controller.condition,
-                            obstacles=obstacles if obstacles is not None else np.zeros((0, 2)),
-                            measured_obstacles=obstacles if obstacles is not None else np.zeros((0, 2)),
-                            stalled=controller.stalled, reshaped=controller.reshaped)
+                            obstacles=around, measured_obstacles=around, stalled=controller.stalled,
+                            reshaped=controller.reshaped)
                     if stepped:
                         if safety == OK and t >= transient:
                             errors.append(controller.desired[:2] - controller.cluster[:2])
@@ -423,14 +421,12 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
     finally:
         if log_file:
             log_file.close()
-    rmse = None
     finite = [e for e in errors if np.all(np.isfinite(e))]
-    if finite:
-        e = np.asarray(finite)
-        rmse = (float(np.sqrt(np.mean(e[:, 0] ** 2))), float(np.sqrt(np.mean(e[:, 1] ** 2))))
+    rms = np.sqrt(np.mean(np.square(finite), axis=0)) if finite else None
     summary = BridgeSummary(ticks=ticks, duration=max(ticks - 1, 0) * period,
                             safety_ticks={name: counts[i] for i, name in enumerate(SAFETY_NAMES)},
-                            tracking_rmse=rmse, errors=error_text)
+                            tracking_rmse=None if rms is None else (float(rms[0]), float(rms[1])),
+                            errors=error_text)
     print(summary.text(mission.name), file=out or sys.stdout, flush=True)
     return summary
 

@@ -14,16 +14,14 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import signal
 import sys
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
-from clusterspace.console import duration_spec, seed_spec
+from clusterspace.console import duration_spec, handled, seed_spec
 from clusterspace.errors import EXIT_USAGE, flag_type
 from clusterspace.parameters import Spec
 
@@ -54,16 +52,8 @@ def _endpoint(text: str) -> str:
 def stop_on_signals() -> Iterator[threading.Event]:
     """An event set by SIGINT or SIGTERM while inside the block (the previous handlers come back after)."""
     stop = threading.Event()
-
-    def handler(signum: int, frame: FrameType | None) -> None:
-        stop.set()
-
-    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
+    with handled(lambda signum, frame: stop.set()):
         yield stop
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
 
 
 def _config(args: argparse.Namespace, mission: Any, path: str | None) -> Any:
@@ -74,22 +64,19 @@ def _config(args: argparse.Namespace, mission: Any, path: str | None) -> Any:
     from clusterspace.ros2.config import default_bridge_config, load_bridge_config
 
     config = load_bridge_config(path, mission) if path else default_bridge_config(mission)
-    transport = config.transport
-    if args.transport is not None:
-        transport = dataclasses.replace(transport, middleware=args.transport)
-    if transport.middleware == "dds":
+    changes: dict[str, Any] = {} if args.transport is None else {"middleware": args.transport}
+    if changes.get("middleware", config.transport.middleware) == "dds":
         for given, option in ((args.connect, "--connect"), (args.humble, "--humble")):
             if given:
                 raise ValueError(f"{option} applies to --transport zenoh only (this run uses dds)")
-        if transport.humble:
-            transport = dataclasses.replace(transport, humble=False)  # a zenoh bridge.yaml run over dds
+        changes["humble"] = False  # a zenoh bridge.yaml run over dds
     if args.connect:
-        transport = dataclasses.replace(transport, connect=tuple(args.connect), config_file=None)
+        changes.update(connect=tuple(args.connect), config_file=None)
     if args.domain is not None:
-        transport = dataclasses.replace(transport, domain_id=args.domain)
+        changes["domain_id"] = args.domain
     if args.humble:
-        transport = dataclasses.replace(transport, humble=True)
-    return dataclasses.replace(config, transport=transport)
+        changes["humble"] = True
+    return dataclasses.replace(config, transport=dataclasses.replace(config.transport, **changes))
 
 
 def _logging(verbose: bool) -> None:

@@ -97,6 +97,11 @@ class BridgeConfig:
     gates: Gates = Gates()
     source: str = "<defaults>"
 
+    @property
+    def bodies(self) -> tuple[BodyTopics, ...]:
+        """Every tracked body's topics: the robots, then the target (if any), then the obstacles."""
+        return (*self.robots, *([self.target] if self.target else []), *self.obstacles)
+
 
 def _default_robot(i: int) -> BodyTopics:
     return BodyTopics(f"/robot{i}/odom", POSE_TYPES["odometry"], f"/robot{i}/cmd_vel")

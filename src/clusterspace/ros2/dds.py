@@ -29,12 +29,11 @@ import threading
 import types
 import warnings
 from collections.abc import Iterator
-from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
 from clusterspace.errors import ClusterspaceError
-from clusterspace.ros2.middleware import DEFAULT_QOS, Callback, Receiver
-from clusterspace.ros2.wire import Attachment, Codec, QoS, WireError, fully_qualified
+from clusterspace.ros2.middleware import DEFAULT_QOS, Callback, NodeBase
+from clusterspace.ros2.wire import Attachment, Codec, QoS, fully_qualified, split_typename
 
 if TYPE_CHECKING:
     from rclpy.qos import QoSProfile
@@ -99,10 +98,7 @@ def _rclpy() -> types.SimpleNamespace:
 def message_class(typename: str) -> Any:
     """rclpy's message class of ``typename`` (``"nav_msgs/msg/Odometry"`` -> ``nav_msgs.msg.Odometry``);
     raises :class:`DdsUnavailableError` when its package is not installed."""
-    parts = typename.split("/")
-    if len(parts) != 3 or not all(parts):
-        raise WireError(f"expected a type name like geometry_msgs/msg/Twist, got {typename!r}")
-    package, kind, name = parts
+    package, kind, name = split_typename(typename)
     try:
         with quiet_rosidl():
             cls = getattr(importlib.import_module(f"{package}.{kind}"), name)
@@ -135,7 +131,7 @@ class DdsPublisher:
         self._publisher.publish(self._codec.serialize(message, self.typename))
 
 
-class DdsNode:
+class DdsNode(NodeBase):
     """One ROS 2 node on its own rclpy context (DDS participant). Use as a context manager.
 
     ``errors`` counts rejected messages as :class:`~clusterspace.ros2.middleware.Receiver` does (over DDS
@@ -147,11 +143,8 @@ class DdsNode:
     def __init__(self, name: str, transport: Transport, namespace: str = "/") -> None:
         fully_qualified("x", namespace)  # the same names as the Zenoh node accepts
         r = _rclpy()
-        self.name, self.namespace, self.transport = name, namespace, transport
-        self.codec = Codec()  # DDS carries no type hashes: the Jazzy definitions serve every distro
-        self._receiver = Receiver(name, self.codec)
-        self.errors = self._receiver.errors
-        self._closed = False
+        # DDS carries no type hashes: the Jazzy definitions serve every distro.
+        super().__init__(name, transport, namespace, Codec())
         self._stop = threading.Event()
         self.context = r.rclpy.Context()
         try:
@@ -182,13 +175,6 @@ class DdsNode:
                 if not self._stop.is_set():
                     log.error("%s: rclpy executor stopped: %s: %s", self.name, type(exc).__name__, exc)
                 return
-
-    def __enter__(self) -> DdsNode:
-        return self
-
-    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
-                 traceback: TracebackType | None) -> None:
-        self.close()
 
     def close(self) -> None:
         """Stop the executor thread, destroy the node and shut the context down (the participant leaves
@@ -226,10 +212,6 @@ class DdsNode:
             self.node.create_subscription(message_class(typename), name, on_message, qos_profile(qos),
                                           raw=True)
         return name
-
-    def error_summary(self) -> str:
-        """``"none"`` or ``"<topic>: <reason> N, ..."``."""
-        return self._receiver.summary()
 
     def link_problem(self, topic: str) -> str | None:
         """``"no publisher ... discovered"`` when DDS discovery has found no publisher of ``topic``."""

@@ -17,15 +17,15 @@ import threading
 import time
 from collections.abc import Callable
 from types import TracebackType
-from typing import TYPE_CHECKING, Literal, Protocol
+from typing import TYPE_CHECKING, Literal, Protocol, Self
 
 from clusterspace.ros2.wire import Attachment, Codec, QoS, WireError
 
 if TYPE_CHECKING:
     from clusterspace.ros2.node import Transport
 
-__all__ = ["DEFAULT_QOS", "MIDDLEWARES", "SENSOR_QOS", "Callback", "Middleware", "Receiver", "Rejected",
-           "RosNode", "RosPublisher", "Throttle", "open_node"]
+__all__ = ["DEFAULT_QOS", "MIDDLEWARES", "SENSOR_QOS", "Callback", "Middleware", "NodeBase", "Receiver",
+           "Rejected", "RosNode", "RosPublisher", "Throttle", "open_node"]
 
 log = logging.getLogger("clusterspace.ros2")
 
@@ -165,6 +165,32 @@ class Receiver:
         with self._lock:
             items = sorted(self.errors.items())
         return ", ".join(f"{k} {v}" for k, v in items) or "none"
+
+
+class NodeBase:
+    """What both middlewares' nodes share: their name, namespace, transport and codec, the
+    :class:`Receiver` that counts what they reject (``errors``), and :meth:`close` on leaving a ``with``
+    block."""
+
+    def __init__(self, name: str, transport: Transport, namespace: str, codec: Codec) -> None:
+        self.name, self.namespace, self.transport, self.codec = name, namespace, transport, codec
+        self._receiver = Receiver(name, codec)
+        self.errors = self._receiver.errors
+        self._closed = False
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
+                 traceback: TracebackType | None) -> None:
+        self.close()
+
+    def close(self) -> None:
+        raise NotImplementedError
+
+    def error_summary(self) -> str:
+        """``"none"`` or ``"<topic>: <reason> N, ..."``."""
+        return self._receiver.summary()
 
 
 def open_node(name: str, transport: Transport, namespace: str = "/") -> RosNode:

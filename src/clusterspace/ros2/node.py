@@ -21,12 +21,11 @@ import json
 import os
 import threading
 import time
-from types import TracebackType
 from typing import Literal
 
 import zenoh
 
-from clusterspace.ros2.middleware import DEFAULT_QOS, MIDDLEWARES, Callback, Middleware, Receiver
+from clusterspace.ros2.middleware import DEFAULT_QOS, MIDDLEWARES, Callback, Middleware, NodeBase
 from clusterspace.ros2.wire import (
     Attachment,
     Codec,
@@ -155,7 +154,7 @@ class Publisher:
                 entity.undeclare()  # type: ignore[no-untyped-call]
 
 
-class Node:
+class Node(NodeBase):
     """One ROS 2 node on its own Zenoh session. Use as a context manager.
 
     ``errors`` counts rejected messages by ``"<topic>: <reason>"`` (see
@@ -164,13 +163,9 @@ class Node:
     """
 
     def __init__(self, name: str, transport: Transport, namespace: str = "/") -> None:
-        self.name, self.namespace, self.transport = name, namespace, transport
-        self.codec = Codec(transport.humble)
-        self._receiver = Receiver(name, self.codec)
-        self.errors = self._receiver.errors
+        super().__init__(name, transport, namespace, Codec(transport.humble))
         self._entities: list[Publisher | zenoh.Subscriber[None] | zenoh.LivelinessToken] = []
         self._next_id = 1
-        self._closed = False
         self.session = zenoh.open(transport.zenoh_config())
         try:
             self.zid = str(self.session.zid())
@@ -180,13 +175,6 @@ class Node:
         except BaseException:
             self.session.close()  # type: ignore[no-untyped-call]
             raise
-
-    def __enter__(self) -> Node:
-        return self
-
-    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
-                 traceback: TracebackType | None) -> None:
-        self.close()
 
     def close(self) -> None:
         """Undeclare every entity (its liveliness token disappears from the graph) and close the session."""
@@ -260,10 +248,6 @@ class Node:
             raise
         self._entities += [subscriber, live]
         return name
-
-    def error_summary(self) -> str:
-        """``"none"`` or ``"<topic>: <reason> N, ..."``."""
-        return self._receiver.summary()
 
     def link_problem(self, topic: str) -> str | None:
         """``"nothing is connected ..."`` when the session reaches no Zenoh router or peer, else None."""

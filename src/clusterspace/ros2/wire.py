@@ -55,6 +55,7 @@ __all__ = [
     "mangle",
     "node_liveliness_keyexpr",
     "qos_keyexpr",
+    "split_typename",
     "topic_keyexpr",
     "type_hash",
 ]
@@ -121,13 +122,19 @@ def mangle(name: str) -> str:
     return name.replace("/", "%")
 
 
-def dds_type_name(typename: str) -> str:
-    """The DDS type name of a ROS 2 type (as rmw_zenoh names it in key expressions):
-    ``"geometry_msgs/msg/Twist"`` -> ``"geometry_msgs::msg::dds_::Twist_"``."""
+def split_typename(typename: str) -> tuple[str, str, str]:
+    """``"geometry_msgs/msg/Twist"`` -> ``("geometry_msgs", "msg", "Twist")``; :class:`WireError` for
+    anything else."""
     parts = typename.split("/")
     if len(parts) != 3 or not all(parts):
         raise WireError(f"expected a type name like geometry_msgs/msg/Twist, got {typename!r}")
-    package, kind, name = parts
+    return parts[0], parts[1], parts[2]
+
+
+def dds_type_name(typename: str) -> str:
+    """The DDS type name of a ROS 2 type (as rmw_zenoh names it in key expressions):
+    ``"geometry_msgs/msg/Twist"`` -> ``"geometry_msgs::msg::dds_::Twist_"``."""
+    package, kind, name = split_typename(typename)
     return f"{package}::{kind}::dds_::{name}_"
 
 

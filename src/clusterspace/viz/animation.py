@@ -28,6 +28,7 @@ from clusterspace.viz.scene import (
     draw_field,
     draw_formation,
     draw_goal,
+    draw_path,
     extent,
     figure_size,
     frame,
@@ -77,11 +78,7 @@ class Frames:
         with paper_style():
             self.figure = fig = Figure(figsize=figure_size(xlim, ylim, width, 0), layout="constrained")
             ax = fig.add_subplot()
-            frame(ax, xlim, ylim)
-            ax.set_xlabel("x (m)")
-            ax.set_ylabel("y (m)")
-            ax.grid(True, alpha=0.5)
-            ax.set_title(title_of(result.mission))
+            frame(ax, xlim, ylim, title_of(result.mission))
 
             robot_handles(legend, result.n_robots)
             self.trails = [ax.plot([], [], color=robot_color(i), linewidth=1.0, zorder=2.0)[0]
@@ -95,9 +92,8 @@ class Frames:
             self.star_radius = body_radius(result, target_field(result))
             if has_target(result):
                 first = result.target[np.flatnonzero(np.isfinite(result.target).all(axis=1))[0]]
-                self.target_trail = ax.plot([], [], color=TARGET_COLOR, linewidth=0.8, linestyle="-.",
-                                            zorder=2.0)[0]
-                legend.add("target path", Line2D([], [], color=TARGET_COLOR, linewidth=0.8, linestyle="-."))
+                self.target_trail = draw_path(ax, legend, "target path", result.target[:0], TARGET_COLOR,
+                                              "-.", "target-trail")
                 legend.add("target", body_handle("target"))
                 field = target_field(result)
                 if field is not None:
@@ -112,11 +108,8 @@ class Frames:
                 start = np.nan_to_num(result.obstacles[0, i])
                 size = body_radius(result, obstacle.field)
                 if obstacle.moving:
-                    track = result.obstacles[:, i]
-                    ax.plot(track[:, 0], track[:, 1], color=OBSTACLE_COLOR, linewidth=0.8, linestyle=":",
-                            zorder=2.0)
-                    legend.add("obstacle path", Line2D([], [], color=OBSTACLE_COLOR, linewidth=0.8,
-                                                       linestyle=":"))
+                    draw_path(ax, legend, "obstacle path", result.obstacles[:, i], OBSTACLE_COLOR, ":",
+                              "obstacle-trail")
                 self.obstacles.append((draw_body(ax, "obstacle", start, size),
                                        draw_field(ax, start, obstacle.field, edgecolor=OBSTACLE_COLOR), size))
 
@@ -146,25 +139,24 @@ class Frames:
             self.ticks.set_segments(list(heading_segments(pose, self.radius)))
         if self.target_trail is not None and self.star is not None:
             self.target_trail.set_data(target[recent, 0], target[recent, 1])
-            here = target[index]
-            shown = bool(np.isfinite(here).all())
-            for artist in (self.star, *self.regions):
-                artist.set_visible(shown)
-            if shown:
-                self.star.set_xy(star_vertices(here, self.star_radius))
-                for region in self.regions:
-                    region.set_center((float(here[0]), float(here[1])))
+            _move(self.star, self.regions, target[index], star_vertices(target[index], self.star_radius))
         for i, (cross, regions, size) in enumerate(self.obstacles):
             here = result.obstacles[index, i]
-            shown = bool(np.isfinite(here).all())
-            for artist in (cross, *regions):
-                artist.set_visible(shown)
-            if shown:
-                cross.set_xy(cross_vertices(here, size))
-                for region in regions:
-                    region.set_center((float(here[0]), float(here[1])))
+            _move(cross, regions, here, cross_vertices(here, size))
         code = int(result.status[index])
         self.clock.set_text(f"t = {t[index]:.1f} s" + ("" if code == 0 else f"  [{status_name(code)}]"))
+
+
+def _move(marker: Polygon, regions: tuple[Ellipse, ...], here: Array, vertices: Array) -> None:
+    """Show the target or an obstacle (its ``marker`` at ``vertices`` and its ``regions``) at ``here``, or
+    hide it where that is not finite."""
+    shown = bool(np.isfinite(here).all())
+    for artist in (marker, *regions):
+        artist.set_visible(shown)
+    if shown:
+        marker.set_xy(vertices)
+        for region in regions:
+            region.set_center((float(here[0]), float(here[1])))
 
 
 def animate(result: SimResult, path: str | os.PathLike[str], *, fps: int = 10, max_frames: int = 200,

@@ -13,7 +13,6 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
 from numpy.typing import ArrayLike, NDArray
 
 from clusterspace.result import SimResult
@@ -25,6 +24,7 @@ from clusterspace.viz.scene import (
     draw_field,
     draw_formation,
     draw_goal,
+    draw_path,
     extent,
     figure_size,
     frame,
@@ -107,9 +107,7 @@ def draw_plane(ax: Axes, result: SimResult, indices: Sequence[int] | NDArray[np.
                 gid="robot-trail")
     draw_goal(ax, result, legend)
     if has_target(result):
-        ax.plot(target[:, 0], target[:, 1], color=TARGET_COLOR, linewidth=0.8, linestyle="-.",
-                zorder=2.0, gid="target-trail")
-        legend.add("target path", Line2D([], [], color=TARGET_COLOR, linewidth=0.8, linestyle="-."))
+        draw_path(ax, legend, "target path", target, TARGET_COLOR, "-.", "target-trail")
 
     for index in indices:
         pose = poses[index]
@@ -141,9 +139,7 @@ def draw_plane(ax: Axes, result: SimResult, indices: Sequence[int] | NDArray[np.
         region_handles(legend, "obstacle", obstacle.field, OBSTACLE_COLOR)
         size = body_radius(result, obstacle.field)
         if obstacle.moving:
-            ax.plot(track[:, 0], track[:, 1], color=OBSTACLE_COLOR, linewidth=0.8, linestyle=":",
-                    zorder=2.0, gid="obstacle-trail")
-            legend.add("obstacle path", Line2D([], [], color=OBSTACLE_COLOR, linewidth=0.8, linestyle=":"))
+            draw_path(ax, legend, "obstacle path", track, OBSTACLE_COLOR, ":", "obstacle-trail")
         for index in at:
             draw_field(ax, track[index], obstacle.field, edgecolor=OBSTACLE_COLOR)
             draw_body(ax, "obstacle", track[index], size)
@@ -181,11 +177,7 @@ def plot_paths(result: SimResult, *, instants: Sequence[float] | ArrayLike | Non
         else:
             fig = root_figure(ax)
         draw_plane(ax, result, indices, legend)
-        frame(ax, xlim, ylim)
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        ax.grid(True, alpha=0.5)
-        ax.set_title(title_of(result.mission) if title is None else title)
+        frame(ax, xlim, ylim, title_of(result.mission) if title is None else title)
         if own:
             place_legend(fig, legend, xlim, ylim, width)
         else:

@@ -47,6 +47,7 @@ __all__ = [
     "draw_field",
     "draw_formation",
     "draw_goal",
+    "draw_path",
     "extent",
     "figure_size",
     "fit_height",
@@ -304,15 +305,29 @@ def grid_step(span: float, lines: float) -> float:
     return min((m * power for m in (1.0, 2.0, 2.5, 5.0, 10.0)), key=lambda step: abs(math.log(step / raw)))
 
 
-def frame(ax: Axes, xlim: tuple[float, float], ylim: tuple[float, float]) -> None:
+def frame(ax: Axes, xlim: tuple[float, float], ylim: tuple[float, float], title: str) -> None:
     """Show ``xlim`` x ``ylim`` (from :func:`extent`) at equal aspect, with about six grid lines along x
     and four along y: the axes' box takes the shape of the limits (:func:`fit_height` sizes the figure to
-    it). The ticks do not depend on the size of the axes, so that the layout settles."""
+    it). The ticks do not depend on the size of the axes, so that the layout settles. The axes are
+    labelled in metres, with a grid and ``title``."""
     ax.set_xlim(*xlim)
     ax.set_ylim(*ylim)
     ax.set_aspect("equal", adjustable="box")
     ax.xaxis.set_major_locator(MultipleLocator(grid_step(xlim[1] - xlim[0], 6)))
     ax.yaxis.set_major_locator(MultipleLocator(grid_step(ylim[1] - ylim[0], 4)))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(True, alpha=0.5)
+    ax.set_title(title)
+
+
+def draw_path(ax: Axes, legend: Legend, label: str, xy: Array, color: str, linestyle: LineStyleType,
+              gid: str) -> Line2D:
+    """The path ``xy (T, 2)`` (m) of the target or an obstacle, thin, and its legend entry ``label``."""
+    legend.add(label, Line2D([], [], color=color, linewidth=0.8, linestyle=linestyle))
+    line: Line2D = ax.plot(xy[:, 0], xy[:, 1], color=color, linewidth=0.8, linestyle=linestyle, zorder=2.0,
+                           gid=gid)[0]
+    return line
 
 
 def figure_size(xlim: tuple[float, float], ylim: tuple[float, float], width: float, legend_rows: int
