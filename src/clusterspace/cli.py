@@ -135,12 +135,10 @@ def _summary(result: SimResult) -> str:
     shape = ", ".join(f"{k} {fmt(v, result.definition.units[result.definition.index(k)])}"
                       for k, v in m["shape_rmse"].items())
     lines.append(f"  {'shape RMSE':<30} {shape}")
-    for label, key in (("min target distance", "min_target_distance"),
-                       ("min obstacle distance", "min_obstacle_distance"),
-                       ("min robot separation", "min_robot_separation"),
-                       ("final position error", "final_position_error")):
+    for key in ("min_target_distance", "min_obstacle_distance", "min_robot_separation",
+                "final_position_error"):
         if m.get(key) is not None:
-            lines.append(f"  {label:<30} {fmt(m[key], 'm')}")
+            lines.append(f"  {key.replace('_', ' '):<30} {fmt(m[key], 'm')}")
     settling = m.get("settling_time")
     lines.append(f"  {'settling time':<30} {fmt(settling, 's') if settling is not None else 'not settled'}")
     abnormal = {k: v for k, v in m["status_ticks"].items() if k != "ok" and v}
@@ -268,8 +266,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     if args.out:
         claim_folder(Path(args.out), BATCH_FILES, force=args.force)
     bars = show_progress()
-    client = None
-    executor = None
+    client = executor = None
     if args.scheduler:
         try:
             from distributed import Client

@@ -210,23 +210,22 @@ def angle(default: Any, doc: str, *, sign: Sign = "any", low: Limit | float | No
           high: Limit | float = MAX_ANGLE, why: str = "") -> Any:
     """An angle (rad; mission files also take ``"60deg"``), by default at most ``MAX_ANGLE`` in
     magnitude."""
-    return _field(default, Spec("angle", doc, "rad", sign, _symmetric(low, high, sign), _bound(high),
-                                why=_why(why, low, high)))
+    return _angular("angle", default, doc, "rad", sign, low, high, why)
 
 
 def rate(default: Any, doc: str, *, sign: Sign = "any", low: Limit | float | None = None,
          high: Limit | float = MAX_ANGULAR_RATE, unit: str = "rad/s", why: str = "") -> Any:
     """An angular rate (rad/s; mission files also take ``"6deg/s"``), by default at most
     ``MAX_ANGULAR_RATE`` in magnitude."""
-    return _field(default, Spec("rate", doc, unit, sign, _symmetric(low, high, sign), _bound(high),
-                                why=_why(why, low, high)))
+    return _angular("rate", default, doc, unit, sign, low, high, why)
 
 
-def _symmetric(low: Limit | float | None, high: Limit | float, sign: Sign) -> float | None:
-    """``low``, or ``-high`` for a quantity of either sign."""
-    if low is None and sign == "any":
-        return -float(_bound(high))  # type: ignore[arg-type]
-    return _bound(low)
+def _angular(kind: Kind, default: Any, doc: str, unit: str, sign: Sign, low: Limit | float | None,
+             high: Limit | float, why: str) -> Any:
+    """An angle or a rate in ``[low, high]``; without ``low``, a quantity of either sign is at least
+    ``-high``."""
+    bottom = -float(_bound(high)) if low is None and sign == "any" else _bound(low)  # type: ignore[arg-type]
+    return _field(default, Spec(kind, doc, unit, sign, bottom, _bound(high), why=_why(why, low, high)))
 
 
 def integer(default: Any, doc: str, *, sign: Sign = "non-negative", low: float | None = None,

@@ -30,20 +30,12 @@ from clusterspace.avoidance import AvoidanceParams, ObstacleField
 from clusterspace.clusters import ClusterDefinition, available, cluster
 from clusterspace.control import ControlParams, Gains
 from clusterspace.errors import MissionError, SingularConfigurationError
-from clusterspace.io.reader import Place, Section, as_list, convert, file_kind, load_yaml, read_text
+from clusterspace.io import reader
+from clusterspace.io.reader import Place, Section, as_list, check_file, convert, load_yaml, point, read_text
 from clusterspace.metrics import MetricsParams
 from clusterspace.missions import Mission, MissionSpec, Obstacle, WaypointPath
 from clusterspace.missions.spec import MAX_OBSTACLES, MAX_WAYPOINTS
-from clusterspace.parameters import (
-    MAX_ANGLE,
-    MAX_LENGTH,
-    MAX_POSITION,
-    MAX_SPEED,
-    MIN_POSITIVE,
-    Spec,
-    field_spec,
-    spec_of,
-)
+from clusterspace.parameters import MAX_ANGLE, MAX_LENGTH, MAX_SPEED, MIN_POSITIVE, Spec, field_spec, spec_of
 from clusterspace.reshape import ReshapeParams
 from clusterspace.robots import RobotParams
 from clusterspace.safety import SafetyParams
@@ -79,8 +71,7 @@ SECTIONS: dict[str, tuple[tuple[str, ...], dict[str, tuple[str, ...]]]] = {
 
 # -- values ------------------------------------------------------------------------------------------
 
-#: A coordinate (m), an angle as written in poses and goals, a length of a shape, a velocity component.
-_NUMBER = Spec("number", "", "m", low=-MAX_POSITION.value, high=MAX_POSITION.value, why=MAX_POSITION.why)
+#: An angle as written in poses and goals, a length of a shape, a velocity component.
 _ANGLE = Spec("angle", "", "rad", low=-MAX_ANGLE.value, high=MAX_ANGLE.value, why=MAX_ANGLE.why)
 _LENGTH = Spec("number", "", "m", "positive", low=MIN_POSITIVE.value, high=MAX_LENGTH.value,
                why=MAX_LENGTH.why)
@@ -92,18 +83,11 @@ ROBOTS = Spec("integer", "robots of a sized cluster", sign="positive", high=MAX_
               why="the controller inverts a 3n × 3n Jacobian every tick")
 
 
-def _point(value: object, place: Place, expected: str = "a point [x, y] (m)",
-           spec: Spec = _NUMBER) -> tuple[float, float]:
-    items = as_list(value, place, expected, length=2)
-    x, y = (float(convert(spec, v, place.child(i))) for i, v in enumerate(items))
-    return x, y
-
-
 def _points(sec: Section, key: str) -> tuple[tuple[float, float], ...]:
     """A list of at least one ``[x, y]`` point (m), at most :data:`MAX_WAYPOINTS`."""
     expected = "a list of points [[x, y], ...] (m)"
     items = as_list(sec.get(key, expected), sec.at(key), expected, minimum=1, maximum=MAX_WAYPOINTS)
-    return tuple(_point(v, sec.at(key).child(i)) for i, v in enumerate(items))
+    return tuple(point(v, sec.at(key).child(i)) for i, v in enumerate(items))
 
 
 Reader = Callable[[Section, str], object]
@@ -145,11 +129,10 @@ def _poses(sec: Section, n_robots: int, cluster_name: str) -> tuple[tuple[float,
     place = sec.at("initial_poses")
     items = as_list(sec.get("initial_poses", expected), place, expected, length=n_robots)
     poses = []
-    angle = _ANGLE
     for i, item in enumerate(items):
         pose = as_list(item, place.child(i), f"a pose [x, y, yaw] (m, m, rad) for robot {i + 1}", length=3)
-        x, y = (float(convert(_NUMBER, v, place.child(i).child(k))) for k, v in enumerate(pose[:2]))
-        poses.append((x, y, float(convert(angle, pose[2], place.child(i).child(2)))))
+        x, y = point(pose[:2], place.child(i))
+        poses.append((x, y, float(convert(_ANGLE, pose[2], place.child(i).child(2)))))
     return tuple(poses)
 
 
@@ -168,7 +151,7 @@ def _path(sec: Section) -> WaypointPath:
     if sec.has("position"):
         _only_with_waypoints(sec, "a target at a fixed position does not move")
         with sec.checked():
-            return WaypointPath((_point(sec.get("position", "[x, y] (m)"), sec.at("position")),))
+            return WaypointPath((point(sec.get("position", "[x, y] (m)"), sec.at("position")),))
     waypoints = _points(sec, "waypoints")
     if len(waypoints) > 1 and not sec.has("speed"):
         raise sec.at("speed").error("a positive number (m/s) for a path with several waypoints",
@@ -189,8 +172,8 @@ def _obstacle(sec: Section) -> Obstacle:
         with sec.checked():
             return Obstacle(field=field, path=path)
     _only_with_waypoints(sec, "use velocity: [vx, vy] for a straight line")
-    position = _point(sec.get("position", "[x, y] (m)"), sec.at("position"))
-    velocity = (_point(sec.data["velocity"], sec.at("velocity"), "a velocity [vx, vy] (m/s)", _VELOCITY)
+    position = point(sec.get("position", "[x, y] (m)"), sec.at("position"))
+    velocity = (point(sec.data["velocity"], sec.at("velocity"), "a velocity [vx, vy] (m/s)", _VELOCITY)
                 if sec.has("velocity") else (0.0, 0.0))
     with sec.checked():
         return Obstacle(field=field, position=position, velocity=velocity)
@@ -248,7 +231,7 @@ def _mission_spec(sec: Section, definition: ClusterDefinition, robots: RobotPara
         if not s.has(key):
             return None
         g = s.section(key, _GOAL_KEYS)
-        xc, yc = (float(convert(_NUMBER, g.get(k, "a number (m)"), g.at(k))) for k in ("xc", "yc"))
+        xc, yc = (float(convert(reader.COORDINATE, g.get(k, "a number (m)"), g.at(k))) for k in ("xc", "yc"))
         theta = angle(g.data["thetac"], g.at("thetac")) if g.has("thetac") else angle(
             s.data.get("orientation", 0.0), s.at("orientation"))
         return xc, yc, theta
@@ -377,13 +360,8 @@ def mission_path(name_or_path: str | os.PathLike[str]) -> Path:
             raise MissionError(f"{text}: no built-in mission of that name (the file {path} does not exist); "
                                f"built-in missions: {', '.join(_builtin_names()) or 'none'}")
         return path
-    path = Path(text)
-    kind = file_kind(path)
-    if kind is None:
-        raise MissionError(f"{text}: the mission file does not exist")
-    if kind != "a file":
-        raise MissionError(f"{text}: expected a mission file, got {kind}")
-    return path
+    check_file(Path(text), text, "mission file")
+    return Path(text)
 
 
 def load_mission(name_or_path: str | os.PathLike[str]) -> Mission:

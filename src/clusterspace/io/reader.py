@@ -23,9 +23,10 @@ import yaml
 
 from clusterspace.angles import parse_angle
 from clusterspace.errors import MissionError, SingularConfigurationError
-from clusterspace.parameters import ParameterError, Sign, Spec
+from clusterspace.parameters import MAX_POSITION, ParameterError, Sign, Spec
 
 __all__ = [
+    "COORDINATE",
     "MAX_DEPTH",
     "MAX_FILE_SIZE",
     "MAX_NODES",
@@ -33,9 +34,11 @@ __all__ = [
     "Place",
     "Section",
     "as_list",
+    "check_file",
     "convert",
     "file_kind",
     "load_yaml",
+    "point",
     "read_text",
     "show",
 ]
@@ -354,6 +357,18 @@ def as_list(value: object, place: Place, expected: str, length: int | None = Non
     return list(value)
 
 
+#: A coordinate (m) of a position: a pose, a waypoint, a goal, a corner of the bridge's workspace.
+COORDINATE = Spec("number", "", "m", low=-MAX_POSITION.value, high=MAX_POSITION.value, why=MAX_POSITION.why)
+
+
+def point(value: object, place: Place, expected: str = "a point [x, y] (m)",
+          spec: Spec = COORDINATE) -> tuple[float, float]:
+    """Two numbers ``[x, y]`` of ``spec`` (by default coordinates, m)."""
+    items = as_list(value, place, expected, length=2)
+    x, y = (float(convert(spec, v, place.child(i))) for i, v in enumerate(items))
+    return x, y
+
+
 def file_kind(path: Path) -> str | None:
     """What is at ``path``: ``"a file"``, ``"a directory"``, ``"a named pipe (FIFO)"``, ``"a character
     device"``, ``"a block device"``, ``"a socket"``, ``"something else"``; None when nothing is."""
@@ -369,14 +384,20 @@ def file_kind(path: Path) -> str | None:
     return "something else"
 
 
-def read_text(path: Path, file: str, what: str = "file") -> str:
-    """The UTF-8 text of the regular file ``path`` (at most :data:`MAX_FILE_SIZE` bytes); ``file`` names
-    it in errors, ``what`` says what it should be (``"mission file"``)."""
+def check_file(path: Path, file: str, what: str = "file") -> None:
+    """Raise ``MissionError`` unless ``path`` is a regular file; ``file`` names it in errors, ``what`` says
+    what it should be (``"mission file"``)."""
     kind = file_kind(path)
     if kind is None:
         raise MissionError(f"{file}: the {what} does not exist")
     if kind != "a file":
         raise MissionError(f"{file}: expected a {what}, got {kind}")   # a FIFO blocks, /dev/zero never ends
+
+
+def read_text(path: Path, file: str, what: str = "file") -> str:
+    """The UTF-8 text of the regular file ``path`` (at most :data:`MAX_FILE_SIZE` bytes); ``file`` and
+    ``what`` as for :func:`check_file`."""
+    check_file(path, file, what)
     try:
         with path.open("rb") as fh:
             data = fh.read(MAX_FILE_SIZE + 1)

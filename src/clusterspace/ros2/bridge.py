@@ -265,13 +265,11 @@ class _Bridge:
         self.send(np.zeros((self.n, 3)))
 
     def monitor(self, t: float, stepped: bool, safety: int) -> None:
-        codec, size, c = self.node.codec, self.controller.definition.size, self.controller
-        status = float(c.status) if stepped else float("nan")
-        cluster = c.cluster if stepped else np.full(size, np.nan)
-        desired = c.desired if stepped else np.full(size, np.nan)
-        head = [t, status, float(safety)]
-        self.cluster_pub.publish(codec.float64_array(self.labels, [*head, *cluster]))
-        self.desired_pub.publish(codec.float64_array(self.labels, [*head, *desired]))
+        c, unknown = self.controller, np.full(self.controller.definition.size, np.nan)
+        head = [t, float(c.status) if stepped else math.nan, float(safety)]
+        for publisher, values in ((self.cluster_pub, c.cluster), (self.desired_pub, c.desired)):
+            publisher.publish(self.node.codec.float64_array(self.labels,
+                                                            [*head, *(values if stepped else unknown)]))
 
 
 def _safety(ages: Array, lag: float, estop: bool, config: BridgeConfig,

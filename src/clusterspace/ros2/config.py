@@ -26,9 +26,8 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from clusterspace.io.reader import Place, Section, as_list, convert, load_yaml, read_text
+from clusterspace.io.reader import Place, Section, as_list, load_yaml, point, read_text
 from clusterspace.missions import Mission
-from clusterspace.parameters import MAX_POSITION, Spec
 from clusterspace.ros2.middleware import MIDDLEWARES
 from clusterspace.ros2.node import Transport, check_endpoints, default_domain_id
 from clusterspace.ros2.wire import POSE_TYPES, WireError, fully_qualified
@@ -45,9 +44,6 @@ _BODY_KEYS = ("pose_topic", "pose_type")
 _MONITORING_KEYS = ("cluster_topic", "desired_topic")
 _WATCHDOG_KEYS = ("pose_timeout", "max_lag")
 _GATES_KEYS = ("workspace", "max_clock_offset")
-
-
-_COORDINATE = Spec("number", "", "m", low=-MAX_POSITION.value, high=MAX_POSITION.value)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -149,7 +145,7 @@ def _gates(sec: Section, mission: Mission) -> Gates:
     if sec.has("workspace"):
         expected = "[[x_min, y_min], [x_max, y_max]] (m)"
         corners = as_list(sec.data["workspace"], sec.at("workspace"), expected, length=2)
-        (x0, y0), (x1, y1) = (_point(corner, sec.at("workspace").child(i), expected)
+        (x0, y0), (x1, y1) = (point(corner, sec.at("workspace").child(i), expected)
                               for i, corner in enumerate(corners))
         if not (x0 < x1 and y0 < y1):
             raise sec.at("workspace").bad(f"{expected} with x_min < x_max and y_min < y_max",
@@ -170,13 +166,6 @@ def _gates(sec: Section, mission: Mission) -> Gates:
         offset = None if sec.data["max_clock_offset"] is None else sec.number(
             "max_clock_offset", "s", sign="non-negative", high=86400.0)
     return Gates(workspace=workspace, max_clock_offset=offset)
-
-
-def _point(value: object, place: Place, expected: str) -> tuple[float, float]:
-    """A corner of ``gates.workspace``: two numbers (m) within the limit of a mission's coordinates."""
-    x, y = (float(convert(_COORDINATE, c, place.child(i)))
-            for i, c in enumerate(as_list(value, place, expected, length=2)))
-    return x, y
 
 
 def _body(sec: Section, namespace: str, default: BodyTopics, robot: bool) -> BodyTopics:
@@ -220,9 +209,7 @@ def _config(data: object, file: str, mission: Mission) -> BridgeConfig:
     config_file = None
     if z.has("config_file") and z.data["config_file"] is not None:
         config_file = z.string("config_file")
-        path = Path(config_file)
-        if not path.is_absolute():  # relative to bridge.yaml
-            path = Path(file).parent / path
+        path = Path(file).parent / config_file   # relative to bridge.yaml (an absolute path stays)
         if not path.is_file():
             raise z.at("config_file").bad("an existing Zenoh JSON5 configuration file", config_file)
         config_file = os.fspath(path)
@@ -255,10 +242,8 @@ def _config(data: object, file: str, mission: Mission) -> BridgeConfig:
         node_name=node_name, estop_topic=_topic(sec, "estop_topic", namespace, defaults.estop_topic),
         cluster_topic=_topic(mon, "cluster_topic", namespace, defaults.cluster_topic),
         desired_topic=_topic(mon, "desired_topic", namespace, defaults.desired_topic),
-        watchdog=Watchdog(
-            pose_timeout=wd.number("pose_timeout", "s", sign="positive", default=w.pose_timeout, low=1e-3,
-                                   high=3600.0),
-            max_lag=wd.number("max_lag", "s", sign="positive", default=w.max_lag, low=1e-3, high=3600.0)),
+        watchdog=Watchdog(**{key: wd.number(key, "s", sign="positive", default=getattr(w, key), low=1e-3,
+                                            high=3600.0) for key in _WATCHDOG_KEYS}),
         gates=gates, source=file)
 
 

@@ -21,7 +21,7 @@ from PIL import Image
 from clusterspace.result import SimResult
 from clusterspace.viz.scene import (
     Legend,
-    body_handle,
+    body_handles,
     body_radius,
     cross_vertices,
     draw_body,
@@ -35,7 +35,6 @@ from clusterspace.viz.scene import (
     has_target,
     heading_segments,
     place_legend,
-    region_handles,
     robot_handles,
     robot_radius,
     star_vertices,
@@ -44,7 +43,6 @@ from clusterspace.viz.scene import (
 from clusterspace.viz.style import (
     OBSTACLE_COLOR,
     PAGE,
-    REGION_COLOR,
     TARGET_COLOR,
     paper_style,
     robot_color,
@@ -94,17 +92,15 @@ class Frames:
                 first = result.target[np.flatnonzero(np.isfinite(result.target).all(axis=1))[0]]
                 self.target_trail = draw_path(ax, legend, "target path", result.target[:0], TARGET_COLOR,
                                               "-.", "target-trail")
-                legend.add("target", body_handle("target"))
                 field = target_field(result)
+                body_handles(legend, "target", field)
                 if field is not None:
-                    region_handles(legend, "target", field, REGION_COLOR)
                     self.regions = draw_field(ax, first, field)
                 self.star = draw_body(ax, "target", first, self.star_radius)
 
             self.obstacles: list[tuple[Polygon, tuple[Ellipse, Ellipse], float]] = []
             for i, obstacle in enumerate(result.mission.obstacles):
-                legend.add("obstacle", body_handle("obstacle"))
-                region_handles(legend, "obstacle", obstacle.field, OBSTACLE_COLOR)
+                body_handles(legend, "obstacle", obstacle.field)
                 start = np.nan_to_num(result.obstacles[0, i])
                 size = body_radius(result, obstacle.field)
                 if obstacle.moving:

@@ -18,7 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 from clusterspace.result import SimResult
 from clusterspace.viz.scene import (
     Legend,
-    body_handle,
+    body_handles,
     body_radius,
     draw_body,
     draw_field,
@@ -30,7 +30,6 @@ from clusterspace.viz.scene import (
     frame,
     has_target,
     place_legend,
-    region_handles,
     robot_handles,
     robot_radius,
     target_field,
@@ -39,7 +38,6 @@ from clusterspace.viz.style import (
     COLUMN,
     DPI,
     OBSTACLE_COLOR,
-    REGION_COLOR,
     TARGET_COLOR,
     paper_style,
     robot_color,
@@ -121,9 +119,8 @@ def draw_plane(ax: Axes, result: SimResult, indices: Sequence[int] | NDArray[np.
     field = target_field(result)
     shown = [int(i) for i in indices if np.isfinite(target[i]).all()]
     if shown:
-        legend.add("target", body_handle("target"))
+        body_handles(legend, "target", field)
         if field is not None:
-            region_handles(legend, "target", field, REGION_COLOR)
             for index in shown:
                 draw_field(ax, target[index], field)
         for index in shown:
@@ -135,8 +132,7 @@ def draw_plane(ax: Axes, result: SimResult, indices: Sequence[int] | NDArray[np.
         at = [index for index in at if np.isfinite(track[index]).all()]
         if not at:
             continue
-        legend.add("obstacle", body_handle("obstacle"))
-        region_handles(legend, "obstacle", obstacle.field, OBSTACLE_COLOR)
+        body_handles(legend, "obstacle", obstacle.field)
         size = body_radius(result, obstacle.field)
         if obstacle.moving:
             draw_path(ax, legend, "obstacle path", track, OBSTACLE_COLOR, ":", "obstacle-trail")

@@ -41,6 +41,7 @@ from clusterspace.viz.style import (
 
 __all__ = [
     "Legend",
+    "body_handles",
     "body_radius",
     "cross_vertices",
     "draw_body",
@@ -144,12 +145,20 @@ def draw_field(ax: Axes, center_xy: ArrayLike, field: ObstacleField, **style: An
     return patches[0], patches[1]
 
 
-def region_handles(legend: Legend, what: str, field: ObstacleField, color: str) -> None:
-    """Add the legend entries of a field's two regions (their radii in the labels)."""
+def body_handles(legend: Legend, kind: str, field: ObstacleField | None) -> None:
+    """Add the legend entries of the target (``kind="target"``) or of an obstacle (``"obstacle"``), as
+    :func:`draw_body` draws them, and of its field's two regions (their radii in the labels)."""
+    target = kind == "target"
+    legend.add(kind, Line2D([], [], linestyle="none", marker="*", markersize=8, markerfacecolor=TARGET_FACE,
+                            markeredgecolor=TARGET_COLOR, markeredgewidth=0.5) if target else
+               Line2D([], [], linestyle="none", marker="X", markersize=6, color=OBSTACLE_COLOR))
+    if field is None:
+        return
     styles: tuple[tuple[str, LineStyleType], ...] = (("detection", ":"), ("avoidance", "--"))
     for region, linestyle in styles:
-        legend.add(region_label(what, region, field),
-                   Line2D([], [], color=color, linestyle=linestyle, linewidth=0.8))
+        legend.add(region_label(kind, region, field),
+                   Line2D([], [], color=REGION_COLOR if target else OBSTACLE_COLOR,
+                          linestyle=linestyle, linewidth=0.8))
 
 
 def draw_formation(ax: Axes, pose: Array, radius: float, *, zorder: float = 3.0
@@ -203,14 +212,6 @@ def draw_body(ax: Axes, kind: str, center: ArrayLike, radius: float) -> Polygon:
                         edgecolor=OBSTACLE_COLOR, linewidth=0.3, zorder=8.0, gid="obstacle-marker")
     ax.add_patch(patch)
     return patch
-
-
-def body_handle(kind: str) -> Line2D:
-    """The legend entry of the target or of an obstacle (as :func:`draw_body` draws them)."""
-    if kind == "target":
-        return Line2D([], [], linestyle="none", marker="*", markersize=8, markerfacecolor=TARGET_FACE,
-                      markeredgecolor=TARGET_COLOR, markeredgewidth=0.5)
-    return Line2D([], [], linestyle="none", marker="X", markersize=6, color=OBSTACLE_COLOR)
 
 
 def target_field(result: SimResult) -> ObstacleField | None:
