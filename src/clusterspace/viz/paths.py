@@ -13,24 +13,23 @@ from collections.abc import Sequence
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
 from numpy.typing import ArrayLike, NDArray
 
 from clusterspace.result import SimResult
 from clusterspace.viz.scene import (
     Legend,
-    body_handle,
+    body_handles,
     body_radius,
     draw_body,
     draw_field,
     draw_formation,
     draw_goal,
+    draw_path,
     extent,
     figure_size,
     frame,
     has_target,
     place_legend,
-    region_handles,
     robot_handles,
     robot_radius,
     target_field,
@@ -39,7 +38,6 @@ from clusterspace.viz.style import (
     COLUMN,
     DPI,
     OBSTACLE_COLOR,
-    REGION_COLOR,
     TARGET_COLOR,
     paper_style,
     robot_color,
@@ -107,9 +105,7 @@ def draw_plane(ax: Axes, result: SimResult, indices: Sequence[int] | NDArray[np.
                 gid="robot-trail")
     draw_goal(ax, result, legend)
     if has_target(result):
-        ax.plot(target[:, 0], target[:, 1], color=TARGET_COLOR, linewidth=0.8, linestyle="-.",
-                zorder=2.0, gid="target-trail")
-        legend.add("target path", Line2D([], [], color=TARGET_COLOR, linewidth=0.8, linestyle="-."))
+        draw_path(ax, legend, "target path", target, TARGET_COLOR, "-.", "target-trail")
 
     for index in indices:
         pose = poses[index]
@@ -123,9 +119,8 @@ def draw_plane(ax: Axes, result: SimResult, indices: Sequence[int] | NDArray[np.
     field = target_field(result)
     shown = [int(i) for i in indices if np.isfinite(target[i]).all()]
     if shown:
-        legend.add("target", body_handle("target"))
+        body_handles(legend, "target", field)
         if field is not None:
-            region_handles(legend, "target", field, REGION_COLOR)
             for index in shown:
                 draw_field(ax, target[index], field)
         for index in shown:
@@ -137,13 +132,10 @@ def draw_plane(ax: Axes, result: SimResult, indices: Sequence[int] | NDArray[np.
         at = [index for index in at if np.isfinite(track[index]).all()]
         if not at:
             continue
-        legend.add("obstacle", body_handle("obstacle"))
-        region_handles(legend, "obstacle", obstacle.field, OBSTACLE_COLOR)
+        body_handles(legend, "obstacle", obstacle.field)
         size = body_radius(result, obstacle.field)
         if obstacle.moving:
-            ax.plot(track[:, 0], track[:, 1], color=OBSTACLE_COLOR, linewidth=0.8, linestyle=":",
-                    zorder=2.0, gid="obstacle-trail")
-            legend.add("obstacle path", Line2D([], [], color=OBSTACLE_COLOR, linewidth=0.8, linestyle=":"))
+            draw_path(ax, legend, "obstacle path", track, OBSTACLE_COLOR, ":", "obstacle-trail")
         for index in at:
             draw_field(ax, track[index], obstacle.field, edgecolor=OBSTACLE_COLOR)
             draw_body(ax, "obstacle", track[index], size)
@@ -181,11 +173,7 @@ def plot_paths(result: SimResult, *, instants: Sequence[float] | ArrayLike | Non
         else:
             fig = root_figure(ax)
         draw_plane(ax, result, indices, legend)
-        frame(ax, xlim, ylim)
-        ax.set_xlabel("x (m)")
-        ax.set_ylabel("y (m)")
-        ax.grid(True, alpha=0.5)
-        ax.set_title(title_of(result.mission) if title is None else title)
+        frame(ax, xlim, ylim, title_of(result.mission) if title is None else title)
         if own:
             place_legend(fig, legend, xlim, ylim, width)
         else:

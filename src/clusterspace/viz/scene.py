@@ -41,12 +41,14 @@ from clusterspace.viz.style import (
 
 __all__ = [
     "Legend",
+    "body_handles",
     "body_radius",
     "cross_vertices",
     "draw_body",
     "draw_field",
     "draw_formation",
     "draw_goal",
+    "draw_path",
     "extent",
     "figure_size",
     "fit_height",
@@ -143,12 +145,20 @@ def draw_field(ax: Axes, center_xy: ArrayLike, field: ObstacleField, **style: An
     return patches[0], patches[1]
 
 
-def region_handles(legend: Legend, what: str, field: ObstacleField, color: str) -> None:
-    """Add the legend entries of a field's two regions (their radii in the labels)."""
+def body_handles(legend: Legend, kind: str, field: ObstacleField | None) -> None:
+    """Add the legend entries of the target (``kind="target"``) or of an obstacle (``"obstacle"``), as
+    :func:`draw_body` draws them, and of its field's two regions (their radii in the labels)."""
+    target = kind == "target"
+    legend.add(kind, Line2D([], [], linestyle="none", marker="*", markersize=8, markerfacecolor=TARGET_FACE,
+                            markeredgecolor=TARGET_COLOR, markeredgewidth=0.5) if target else
+               Line2D([], [], linestyle="none", marker="X", markersize=6, color=OBSTACLE_COLOR))
+    if field is None:
+        return
     styles: tuple[tuple[str, LineStyleType], ...] = (("detection", ":"), ("avoidance", "--"))
     for region, linestyle in styles:
-        legend.add(region_label(what, region, field),
-                   Line2D([], [], color=color, linestyle=linestyle, linewidth=0.8))
+        legend.add(region_label(kind, region, field),
+                   Line2D([], [], color=REGION_COLOR if target else OBSTACLE_COLOR,
+                          linestyle=linestyle, linewidth=0.8))
 
 
 def draw_formation(ax: Axes, pose: Array, radius: float, *, zorder: float = 3.0
@@ -202,14 +212,6 @@ def draw_body(ax: Axes, kind: str, center: ArrayLike, radius: float) -> Polygon:
                         edgecolor=OBSTACLE_COLOR, linewidth=0.3, zorder=8.0, gid="obstacle-marker")
     ax.add_patch(patch)
     return patch
-
-
-def body_handle(kind: str) -> Line2D:
-    """The legend entry of the target or of an obstacle (as :func:`draw_body` draws them)."""
-    if kind == "target":
-        return Line2D([], [], linestyle="none", marker="*", markersize=8, markerfacecolor=TARGET_FACE,
-                      markeredgecolor=TARGET_COLOR, markeredgewidth=0.5)
-    return Line2D([], [], linestyle="none", marker="X", markersize=6, color=OBSTACLE_COLOR)
 
 
 def target_field(result: SimResult) -> ObstacleField | None:
@@ -304,15 +306,29 @@ def grid_step(span: float, lines: float) -> float:
     return min((m * power for m in (1.0, 2.0, 2.5, 5.0, 10.0)), key=lambda step: abs(math.log(step / raw)))
 
 
-def frame(ax: Axes, xlim: tuple[float, float], ylim: tuple[float, float]) -> None:
+def frame(ax: Axes, xlim: tuple[float, float], ylim: tuple[float, float], title: str) -> None:
     """Show ``xlim`` x ``ylim`` (from :func:`extent`) at equal aspect, with about six grid lines along x
     and four along y: the axes' box takes the shape of the limits (:func:`fit_height` sizes the figure to
-    it). The ticks do not depend on the size of the axes, so that the layout settles."""
+    it). The ticks do not depend on the size of the axes, so that the layout settles. The axes are
+    labelled in metres, with a grid and ``title``."""
     ax.set_xlim(*xlim)
     ax.set_ylim(*ylim)
     ax.set_aspect("equal", adjustable="box")
     ax.xaxis.set_major_locator(MultipleLocator(grid_step(xlim[1] - xlim[0], 6)))
     ax.yaxis.set_major_locator(MultipleLocator(grid_step(ylim[1] - ylim[0], 4)))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(True, alpha=0.5)
+    ax.set_title(title)
+
+
+def draw_path(ax: Axes, legend: Legend, label: str, xy: Array, color: str, linestyle: LineStyleType,
+              gid: str) -> Line2D:
+    """The path ``xy (T, 2)`` (m) of the target or an obstacle, thin, and its legend entry ``label``."""
+    legend.add(label, Line2D([], [], color=color, linewidth=0.8, linestyle=linestyle))
+    line: Line2D = ax.plot(xy[:, 0], xy[:, 1], color=color, linewidth=0.8, linestyle=linestyle, zorder=2.0,
+                           gid=gid)[0]
+    return line
 
 
 def figure_size(xlim: tuple[float, float], ylim: tuple[float, float], width: float, legend_rows: int
