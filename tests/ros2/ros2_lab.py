@@ -10,7 +10,8 @@ processes by tests/test_ros2_dds.py. The domain and discovery come from the envi
 one JSON line: per robot, the Twists received and the last one.
 
 ``listen``: subscribes to ``/robot<i>/odom`` of n robots and sends a constant Twist to ``/robot1/cmd_vel``
-for a few seconds, then prints one JSON line: per robot, the Odometry messages received and the last pose.
+for a few seconds from the first message, then prints one JSON line: per robot, the Odometry messages
+received and the last pose.
 """
 
 from __future__ import annotations
@@ -119,6 +120,10 @@ class Listener(Node):
         self.cmd.publish(message)
 
 
+#: s a listener waits for the first Odometry message.
+STARTUP = 30.0
+
+
 def _pose(text: str) -> tuple[str, list[float]]:
     name, _, numbers = text.partition(":")
     return name, [float(v) for v in numbers.split(",")]
@@ -133,7 +138,8 @@ def main() -> int:
     robots.add_argument("--best-effort", action="append", default=[], metavar="NAME")
     listen = sub.add_parser("listen")
     listen.add_argument("--robots", type=int, required=True)
-    listen.add_argument("--seconds", type=float, required=True)
+    listen.add_argument("--seconds", type=float, required=True,
+                        help="how long to listen after the first message")
     listen.add_argument("--cmd", default="0.2,0,0.1")
     args = parser.parse_args()
 
@@ -147,9 +153,13 @@ def main() -> int:
         print(json.dumps(node.report()), flush=True)
     else:
         node = Listener(args.robots, [float(v) for v in args.cmd.split(",")])
-        end = time.monotonic() + args.seconds
+        # --seconds from the first message on: the fleet may still be starting (slower on a loaded machine).
+        end = time.monotonic() + STARTUP
+        first = False
         while time.monotonic() < end and rclpy.ok():
             rclpy.spin_once(node, timeout_sec=0.05)
+            if node.seen and not first:
+                first, end = True, time.monotonic() + args.seconds
         print(json.dumps(node.seen), flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
