@@ -107,7 +107,7 @@ class ReshapeParams:
     smallest: float = number(0.6, "", "the smallest scale of the formation's lengths", sign="positive",
                              low=0.1, high=1.0, why="a fraction of the mission's formation: at most 1, "
                                                     "and below 0.1 its robots are on top of each other")
-    largest: float = number(1.5, "", "the largest scale of the formation's lengths", sign="positive",
+    largest: float = number(2.5, "", "the largest scale of the formation's lengths", sign="positive",
                             low=1.0, high=10.0, why="at least the mission's formation, and 10 times "
                                                     "wider is no longer that formation")
     turn_rate: float = number(0.3, "rad/s", "how fast the formation turns while it reshapes",

@@ -107,19 +107,18 @@ def test_a_randomized_study_enters_no_region_and_overlaps_no_bodies() -> None:
     assert rows["all"]["episodes"] == 1000
     assert {g[0] for g in GROUPS} <= set(rows)
     assert rows["all"]["region_entries"] == 0
-    # Bodies: a few episodes in a thousand still touch, by centimetres (docs/safety.md, "What is not yet
-    # guaranteed": two differential-drive robots that turn hard while backing into each other).
-    assert rows["all"]["body_overlaps"] <= 5
-    assert rows["all"]["min_body_gap"] > -0.1
+    assert rows["all"]["body_overlaps"] == 0
+    assert rows["all"]["min_body_gap"] >= 0.0
     # The study does exercise the filter: robots come close and some episodes stall.
     assert rows["all"]["min_clearance"] < 0.3
     assert rows["all"]["stalled_episodes"] > 0
 
 
 def test_without_the_filter_the_same_study_hits_things() -> None:
-    # The figures above are the filter's: switched off, the potential field alone enters regions.
-    study = run_study(200, seed=2, change=without_filter)
-    assert summarise(study)["all"]["region_entries"] > 0
+    # The figures above are the filter's: switched off, the field and the reshaping alone let bodies overlap.
+    rows = summarise(run_study(200, seed=2, change=without_filter))
+    assert rows["all"]["body_overlaps"] > 0
+    assert rows["all"]["min_body_gap"] < -0.1
 
 
 @pytest.mark.parametrize("name", ["escort", "patrol", "oriented_escort", "entrapment", "patrol_hexagon"])

@@ -17,9 +17,9 @@ received and the last pose.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import math
+import signal
 import sys
 import time
 from collections.abc import Callable
@@ -27,9 +27,9 @@ from collections.abc import Callable
 import rclpy
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, qos_profile_sensor_data
+from rclpy.signals import SignalHandlerOptions
 
 RATE = 20.0        # Hz, odometry
 CMD_TIMEOUT = 0.5  # s
@@ -143,20 +143,25 @@ def main() -> int:
     listen.add_argument("--cmd", default="0.2,0,0.1")
     args = parser.parse_args()
 
-    rclpy.init()
+    # SIGINT and SIGTERM end the spin between callbacks (rclpy's own handlers shut the context down, and a
+    # timer callback running at that moment fails to publish).
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    stopped: list[int] = []
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, lambda received, _frame: stopped.append(received))
     if args.mode == "robots":
         target = [float(v) for v in args.target.split(",")] if args.target else None
         node: Robots | Listener = Robots(dict(args.robot), target, set(args.best_effort))
         print("ready", flush=True)
-        with contextlib.suppress(KeyboardInterrupt, ExternalShutdownException):
-            rclpy.spin(node)
+        while not stopped and rclpy.ok():
+            rclpy.spin_once(node, timeout_sec=0.05)
         print(json.dumps(node.report()), flush=True)
     else:
         node = Listener(args.robots, [float(v) for v in args.cmd.split(",")])
         # --seconds from the first message on: the fleet may still be starting (slower on a loaded machine).
         end = time.monotonic() + STARTUP
         first = False
-        while time.monotonic() < end and rclpy.ok():
+        while time.monotonic() < end and not stopped and rclpy.ok():
             rclpy.spin_once(node, timeout_sec=0.05)
             if node.seen and not first:
                 first, end = True, time.monotonic() + args.seconds

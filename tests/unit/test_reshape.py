@@ -89,27 +89,40 @@ def test_an_obstacle_where_robot_3_will_be_is_passed_by_a_clear_reshape() -> Non
     model, C = _escort_model()
     chosen = _choose(model, C, (2.4, -0.9))
     assert tuple(chosen) != (0.0, 1.0)
-    d = get_cluster("triangle")
-    places = np.ascontiguousarray(_places(d, C) - C[:2])
+    assert _hard(model, C, (2.4, -0.9), 0.0, 1.0) > rs.CLEAR
+    assert _hard(model, C, (2.4, -0.9), chosen[0], chosen[1]) <= rs.CLEAR
+
+
+def _hard(model: rs.ReshapeModel, C: np.ndarray, obstacle: tuple[float, float], turn: float,
+          scale: float) -> float:
+    """The hard cost of a reshape from the mission's shape (the escort of a target driving along +x)."""
+    places = np.ascontiguousarray(_places(get_cluster("triangle"), C) - C[:2])
     radius = max(math.hypot(*p) for p in places) * model.largest
-    centers = np.array([[0.0, 0.0], [2.4, -0.9]])
+    centers = np.array([[0.0, 0.0], list(obstacle)])
     velocity = np.array([[0.1, 0.0], [0.0, 0.0]])
     fields = np.array([[1.0, 0.4, 1.0, 1.0], [1.5, 0.5, 1.0, 1.0]])
-
-    def hard(turn: float, scale: float) -> float:
-        return rs._cost(model, places, radius, rs.LONGEST, 0.0, 0.0, 0.1, 0.0, 0.0, centers, velocity, fields,
-                        np.array([0.0, 1.0]), turn, scale)[0]
-    assert hard(0.0, 1.0) > rs.CLEAR
-    assert hard(chosen[0], chosen[1]) <= rs.CLEAR
+    return float(rs._cost(model, places, radius, rs.LONGEST, 0.0, 0.0, 0.1, 0.0, 0.0, centers, velocity,
+                          fields, np.array([0.0, 1.0]), turn, scale)[0])
 
 
-@pytest.mark.parametrize("obstacle", [(2.4, -1.1), (0.8, 0.0)])
-def test_with_no_clear_candidate_the_formation_stays_as_it_is(obstacle: tuple[float, float]) -> None:
+@pytest.mark.parametrize(("obstacle", "largest"), [((2.4, -1.1), 1.5), ((0.8, 0.0), 2.5)])
+def test_with_no_clear_candidate_the_formation_stays_as_it_is(obstacle: tuple[float, float],
+                                                              largest: float) -> None:
     # 1.1 m beside the path there is no room for a place between the obstacle's contact distance and the
-    # target's, whatever the turn and scale (and none on the target itself): no reshape for nothing.
-    model, C = _escort_model()
+    # target's, and at most 1.5 times wider no place passes outside it either; on the target itself there
+    # is no room at all: no reshape for nothing.
+    model, C = _escort_model(largest=largest)
     chosen = _choose(model, C, obstacle)
     assert tuple(chosen) == (0.0, 1.0)
+
+
+def test_an_obstacle_too_near_the_path_to_pass_beside_passes_through_a_wider_formation() -> None:
+    # The same obstacle 1.1 m beside the path: with the default scales (up to 2.5) the formation widens so
+    # that the obstacle passes between the target and the robots.
+    model, C = _escort_model()
+    chosen = _choose(model, C, (2.4, -1.1))
+    assert chosen[1] >= 2.0
+    assert _hard(model, C, (2.4, -1.1), chosen[0], chosen[1]) <= rs.CLEAR
 
 
 def _reference(model: rs.ReshapeModel, C: np.ndarray, applied: np.ndarray, chosen: np.ndarray,
