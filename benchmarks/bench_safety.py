@@ -1,6 +1,6 @@
 """The safety filter: the study of docs/safety.md and what the filter costs the batch engine.
 
-Run: ``.venv/bin/python benchmarks/bench_safety.py [--episodes 10000] [--seed 1] [--batch 400]``. Prints
+Run: ``.venv/bin/python benchmarks/bench_safety.py [--episodes 10000] [--seed 1] [--batch 2000]``. Prints
 (never asserts), with the kernels already compiled (a warm-up run first):
 
 - the safety study (``clusterspace study safety``) with the filter on, per group and in all: avoidance-region
@@ -34,7 +34,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=10_000, help="episodes of the study (default 10000)")
     parser.add_argument("--seed", type=int, default=1, help="seed of the study's generator (default 1)")
-    parser.add_argument("--batch", type=int, default=400, help="episodes of each speed run (default 400)")
+    parser.add_argument("--batch", type=int, default=2000,
+                        help="episodes of each speed run (default 2000: shorter ones vary more than "
+                             "the filter costs)")
     args = parser.parse_args()
 
     run_study(8, args.seed)                      # compile the kernels
