@@ -98,8 +98,8 @@ class AvoidanceParams:
                                    why="a fraction: no robot covers more than its top speed allows")
     stall_distance: float = number(0.5, "m", "... and stalled when it is also farther than this from its "
                                    "place in the formation", sign="non-negative", high=MAX_LENGTH)
-    escape: bool = flag(True, "give stalled robots the escape velocity; with false they are only reported "
-                        "(status `stalled`, `stalled_time`)")
+    escape: bool = flag(True, "give stalled robots the escape velocity and a kept way of turning; with "
+                        "false they are only reported (status `stalled`, `stalled_time`)")
     escape_speed: float = number(0.5, "", "the escape velocity, as a fraction of `robots.max_speed`",
                                  sign="positive", high=1.0, why="a fraction: no robot is faster than its "
                                                                 "top speed")
