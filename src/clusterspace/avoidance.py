@@ -295,6 +295,9 @@ def stall(model: FieldModel, max_speed: float, dt: float, poses: Array, goal: Ar
         any_stalled = any_stalled or stalled[i]
         if not model.escape:
             continue
+        if not (near[i] or crowded):   # free: no escape, no kept way of turning
+            escaping[i], escape_time[i], turning[i] = 0.0, 0.0, 0.0
+            continue
         p0, p1 = push_in[i, 0] + max_speed * crowd[i, 0], push_in[i, 1] + max_speed * crowd[i, 1]
         length = hypot(p0, p1)
         if not stalled[i]:
