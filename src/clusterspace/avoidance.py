@@ -306,7 +306,7 @@ def stall(model: FieldModel, max_speed: float, dt: float, poses: Array, goal: Ar
             sweep = -math.sin(poses[i, 2]) * p0 + math.cos(poses[i, 2]) * p1
             turning[i] = 1.0 if sweep >= 0.0 else -1.0
         # Held only where the pushes do not cancel, and while the way to its place runs against the push.
-        held = (near[i] or crowded) and length > PUSHED * max_speed and p0 * g0 + p1 * g1 < 0.0
+        held = length > PUSHED * max_speed and p0 * g0 + p1 * g1 < 0.0
         # An escape goes on while the robot is stalled: at a region's edge, where the push fades, ending
         # and starting it tick by tick would turn the robot back and forth on the spot.
         keep = escaping[i] != 0.0 and stalled[i] and length > TINY
