@@ -3,9 +3,15 @@
 Run: ``.venv/bin/python benchmarks/bench_sim.py [--batch 1000]``. Prints (never asserts), with the kernels
 already compiled (a warm-up run first): control steps per second of one episode recorded as
 ``cs.simulate`` records it and with metrics only (``episode_metrics``), for the triangle escort, the
-hexagon patrol (polygon 6), a 12-robot polygon patrol and the escort of the user-defined side-length
-triangle of ``docs/clusters.md`` (Newton's inverse); episode-steps per second of ``cs.simulate_batch`` of
-the triangle escort; the first call in this process and in a fresh one; import and ``--help`` times.
+hexagon patrol (polygon 6), a 12-robot polygon patrol twice and the escort of the user-defined
+side-length triangle of ``docs/clusters.md`` (Newton's inverse); episode-steps per second of
+``cs.simulate_batch`` of the triangle escort (best of three); the first call in this process and in a fresh
+one; import and ``--help`` times.
+
+The 12-robot patrol starts its robots mirrored (clockwise, where the formation numbers them
+counter-clockwise), so each must cross the formation to its place: a crowd in which a third of the ticks
+are stalled and some have no safe command, the safety filter's hardest case. The same patrol started in
+place (counter-clockwise, as ``patrol_hexagon`` starts) is the second figure.
 """
 
 from __future__ import annotations
@@ -56,12 +62,15 @@ def missions() -> dict[str, cs.Mission]:
     twelve = polygon.regular_shape(12, 3.0)
     angles = [2 * math.pi * i / 12 for i in range(12)]
     side_length_triangle()
+    patrol = at_50_hz(cs.load_mission("patrol_hexagon")).replace(
+        cluster_size=12, mission=MissionSpec("patrol", twelve, rate=math.radians(6)))
     return {
         "escort (triangle)": escort,
         "patrol_hexagon (polygon 6)": at_50_hz(cs.load_mission("patrol_hexagon")),
-        "patrol, polygon 12": at_50_hz(cs.load_mission("patrol_hexagon")).replace(
-            cluster_size=12, initial_poses=tuple((2.4 * math.sin(a), 2.4 * math.cos(a), 0.0) for a in angles),
-            mission=MissionSpec("patrol", twelve, rate=math.radians(6))),
+        "patrol, polygon 12": patrol.replace(
+            initial_poses=tuple((2.4 * math.sin(a), 2.4 * math.cos(a), 0.0) for a in angles)),
+        "patrol, polygon 12, started in place": patrol.replace(
+            initial_poses=tuple((-2.4 * math.sin(a), 2.4 * math.cos(a), 0.0) for a in angles)),
         "escort, user side-length triangle": escort.replace(cluster="triangle_sides",
                                                             mission=MissionSpec("escort", (2.0, 2.0, 2.0))),
     }
@@ -99,13 +108,13 @@ def main() -> None:
         run_episodes(mission, [1], duration=1.0)   # warm up (load this cluster's functions)
         recorded = best(lambda m=mission: run_episodes(m, [1], duration=DURATION))
         metrics = best(lambda m=mission: episode_metrics(m, [1], duration=DURATION))
-        print(f"one episode, {name:<34} {ticks / recorded:>10,.0f} steps/s recorded   "
+        print(f"one episode, {name:<38} {ticks / recorded:>10,.0f} steps/s recorded   "
               f"{ticks / metrics:>10,.0f} steps/s metrics only")
     cs.simulate_batch(escort, 2, duration=1.0)
-    batch = best(lambda: cs.simulate_batch(escort, args.batch, duration=DURATION), 1)
+    batch = best(lambda: cs.simulate_batch(escort, args.batch, duration=DURATION), 3)
     print(f"cs.simulate_batch, escort, {args.batch} episodes: {args.batch * ticks / batch:,.0f} "
-          "episode-steps/s "
-          f"({batch:.1f} s; chunks of 100 over {threads()} threads, metrics accumulated in the loop)")
+          f"episode-steps/s (best of 3, {batch:.1f} s; chunks of 100 over {threads()} threads, metrics "
+          "accumulated in the loop)")
     help_code = ("import sys; from clusterspace.cli import main; sys.argv = ['clusterspace', '--help']\n"
                  "try:\n    main()\nexcept SystemExit:\n    pass")
     print(f"python -c pass {fresh_process('pass') * 1e3:.0f} ms; import clusterspace "

@@ -33,15 +33,16 @@ error of the estimated positions; elliptical fields use their first-order distan
 Hessian is the identity: start from the nominal command (the unconstrained optimum), add the most violated
 constraint, step along its projection onto the null space of the active ones, drop constraints whose
 multipliers reach zero. It ends at the exact optimum in finitely many steps, or proves the constraints
-infeasible. A row involves one or two robots, so its sums run over its non-zero columns only
-(:func:`_support`), and the Cholesky factor of the active rows' Gram matrix is kept from one step to the
-next, recomputed from the first row that changed (:func:`_directions`): the dense arithmetic, in the same
-order. Then no command within the robots' limits is safe: the tick is ``unsafe``
-(:data:`clusterspace.status.UNSAFE`) and the filter returns the command that violates the barrier
-constraints least (all relaxed by the smallest common amount that a command within the limits meets, found by
-bisection; braking meets them at some relaxation, so there is one), never a halt that would leave the robots
-stuck. A command that already satisfies every barrier constraint (as the robot
-will execute it) is returned unchanged. Nothing here allocates, and nothing returns NaN: coincident robots
+infeasible. A row involves one or two robots, so its sums run over its non-zero columns only, and the
+dot products of two rows over the robots both involve (:func:`_support`, once per row and tick); the
+Cholesky factor of the active rows' Gram matrix is kept from one step to the next, recomputed from the first
+row that changed (:func:`_directions`). That is the dense arithmetic in the same order: skipped terms are
+exact zeros. When the constraints are infeasible, no command within the robots' limits is safe: the tick
+is ``unsafe`` (:data:`clusterspace.status.UNSAFE`) and the filter returns the command that violates the
+barrier constraints least (all relaxed by the smallest common amount that a command within the limits meets,
+found by bisection; braking meets them at some relaxation, so there is one), never a halt that would leave
+the robots stuck. A command that already satisfies every barrier constraint (as the robot will execute it)
+is returned unchanged. Nothing here allocates, and nothing returns NaN: coincident robots
 and a robot on an obstacle's centre get a fixed direction.
 
 See ``docs/safety.md`` for the guarantee, its assumptions and the study that measures it.
@@ -162,7 +163,8 @@ class Workspace(NamedTuple):
     points: Array        # (B, n, 6) each robot's steered point, heading and point velocity (:func:`_points`)
     columns: Ints        # (B, m, nv) each row's non-zero columns, ascending ...
     width: Ints          # (B, m) ... how many ...
-    norm: Array          # (B, m) ... and its length (:func:`_support`)
+    norm: Array          # (B, m) ... its length ...
+    robots: Ints         # (B, m, 2) ... and the robots it involves, ascending, −1 for none (:func:`_support`)
     active: Ints         # (B, nv) the active constraints' rows
     is_active: Bools     # (B, m)
     multiplier: Array    # (B, nv)
@@ -180,6 +182,7 @@ def workspace(batch: int, n: int, rows: int) -> Workspace:
                      reach=np.zeros((batch, n, 3)), points=np.zeros((batch, n, 6)),
                      columns=np.zeros((batch, rows, nv), dtype=np.int64),
                      width=np.zeros((batch, rows), dtype=np.int64), norm=np.zeros((batch, rows)),
+                     robots=np.zeros((batch, rows, 2), dtype=np.int64),
                      active=np.zeros((batch, nv), dtype=np.int64),
                      is_active=np.zeros((batch, rows), dtype=bool),
                      multiplier=np.zeros((batch, nv)), gram=np.zeros((batch, nv, nv)),
@@ -411,18 +414,26 @@ def limit_rows(model: SafetyModel, limits: Limits, dt: float, velocity: Array, r
 # -- the solver -------------------------------------------------------------------------------------
 
 @kernel()
-def _support(rows: Array, m: int, columns: Ints, width: Ints, norm: Array) -> None:
-    """The non-zero columns of each row ``k < m``, ascending, as ``columns[k, :width[k]]``, and its length
-    ``norm[k]`` (at least :data:`EPSILON`). A row involves one or two robots of many: the solver's sums run
-    over these columns only, in the order of the dense sums, which skipping exact zeros does not change."""
-    for k in range(m):
+def _support(rows: Array, start: int, stop: int, columns: Ints, width: Ints, norm: Array, robots: Ints
+             ) -> None:
+    """The non-zero columns of each row ``start ≤ k < stop``, ascending, as ``columns[k, :width[k]]``, its
+    length ``norm[k]`` (at least :data:`EPSILON`) and the robots of those columns, ``robots[k]`` (the lower
+    first; −1 where there is none). A row involves one or two robots of many: the solver's sums run over
+    these columns or robots only, in the order of the dense sums, which skipping exact zeros does not
+    change."""
+    for k in range(start, stop):
         w = 0
         size = 0.0
+        robots[k, 0], robots[k, 1] = -1, -1
         for c in range(rows.shape[1]):
             if rows[k, c] != 0.0:
                 columns[k, w] = c
                 w += 1
                 size += rows[k, c] * rows[k, c]
+                if robots[k, 0] < 0:
+                    robots[k, 0] = c // 2
+                elif robots[k, 0] != c // 2:
+                    robots[k, 1] = c // 2
         width[k] = w
         norm[k] = maximum(math.sqrt(size), EPSILON)
 
@@ -438,22 +449,21 @@ def _violation(rows: Array, lower: Array, k: int, z: Array, columns: Ints, width
 
 
 @kernel()
-def _dot(rows: Array, i: int, j: int, columns: Ints, width: Ints) -> float:
-    """``rows[i] · rows[j]`` over the columns both have."""
+def _dot(rows: Array, i: int, j: int, robots: Ints) -> float:
+    """``rows[i] · rows[j]`` over the robots both involve (:func:`_support`), ascending: the columns where
+    either row is zero add exact zeros to the dense sum."""
     acc = 0.0
-    a, b = 0, 0
-    while a < width[i] and b < width[j]:
-        ca, cb = columns[i, a], columns[j, b]
-        if ca == cb:
-            acc += rows[i, ca] * rows[j, ca]
-        a += 1 if ca <= cb else 0
-        b += 1 if cb <= ca else 0
+    for a in range(2):
+        r = robots[i, a]
+        if r >= 0 and (r == robots[j, 0] or r == robots[j, 1]):
+            acc += rows[i, 2 * r] * rows[j, 2 * r]
+            acc += rows[i, 2 * r + 1] * rows[j, 2 * r + 1]
     return acc
 
 
 @kernel()
 def _directions(rows: Array, active: Ints, q: int, factored: int, p: int, columns: Ints, width: Ints,
-                factor: Array, direction: Array, dual: Array) -> bool:
+                robots: Ints, factor: Array, direction: Array, dual: Array) -> bool:
     """For the active rows ``N`` and the new row ``a = rows[p]``: ``dual = (NᵀN)⁻¹ Nᵀ a`` and the primal
     direction ``direction = a − N dual`` (``a`` projected onto the null space of the active rows). The
     rows ``[:factored]`` of ``factor``, the Cholesky factor of ``NᵀN``, are those of the same leading active
@@ -462,18 +472,18 @@ def _directions(rows: Array, active: Ints, q: int, factored: int, p: int, column
     for i in range(factored, q):
         ai = active[i]
         for j in range(i):
-            acc = _dot(rows, ai, active[j], columns, width)
+            acc = _dot(rows, ai, active[j], robots)
             for k in range(j):
                 acc -= factor[i, k] * factor[j, k]
             factor[i, j] = acc / factor[j, j]
-        total = _dot(rows, ai, ai, columns, width)
+        total = _dot(rows, ai, ai, robots)
         for k in range(i):
             total -= factor[i, k] * factor[i, k]
         if total <= EPSILON:
             return False
         factor[i, i] = math.sqrt(total)
     for i in range(q):  # forward: L y = Nᵀ a
-        acc = _dot(rows, active[i], p, columns, width)
+        acc = _dot(rows, active[i], p, robots)
         for k in range(i):
             acc -= factor[i, k] * dual[k]
         dual[i] = acc / factor[i, i]
@@ -493,14 +503,15 @@ def _directions(rows: Array, active: Ints, q: int, factored: int, p: int, column
 
 
 @kernel()
-def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, b: int) -> bool:
+def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, b: int, supported: int = 0
+          ) -> bool:
     """The point ``ws.z[b]`` nearest ``nominal`` with ``rows[:m] · z ≥ lower[:m]`` (Goldfarb-Idnani dual
     active set, identity Hessian); returns False when the rows are infeasible (``z`` is then the last
-    iterate)."""
+    iterate). The first ``supported`` rows already have their :func:`_support` in ``ws``."""
     z, active, is_active, mu = ws.z[b], ws.active[b], ws.is_active[b], ws.multiplier[b]
     factor, direction, dual = ws.gram[b], ws.direction[b], ws.dual[b]
-    columns, width, norm = ws.columns[b], ws.width[b], ws.norm[b]
-    _support(rows, m, columns, width, norm)
+    columns, width, norm, robots = ws.columns[b], ws.width[b], ws.norm[b], ws.robots[b]
+    _support(rows, supported, m, columns, width, norm, robots)
     nv = z.shape[0]
     for c in range(nv):
         z[c] = nominal[c]
@@ -524,7 +535,7 @@ def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, b: i
         added = 0.0  # the new row's multiplier
         joined = False
         for _inner in range(nv + 2):
-            if not _directions(rows, active, q, factored, p, columns, width, factor, direction, dual):
+            if not _directions(rows, active, q, factored, p, columns, width, robots, factor, direction, dual):
                 return False
             factored = q
             along = 0.0
@@ -598,13 +609,13 @@ def _relax(rows: Array, lower: Array, m: int, total: int, nominal: Array, veloci
         middle = 0.5 * (low + high)
         for k in range(m):
             lower[k] = barrier[k] - middle
-        if solve(rows, lower, total, nominal, ws, b):
+        if solve(rows, lower, total, nominal, ws, b, total):
             high = middle
         else:
             low = middle
     for k in range(m):
         lower[k] = barrier[k] - high
-    return solve(rows, lower, total, nominal, ws, b)
+    return solve(rows, lower, total, nominal, ws, b, total)
 
 
 # -- the stage --------------------------------------------------------------------------------------
@@ -629,7 +640,7 @@ def filter_commands(model: SafetyModel, limits: Limits, dt: float, poses: Array,
     limit_commands(body, reach, limits, dt)
     _to_z(reach, z, model.offset, limits.holonomic)
     columns, width = ws.columns[b], ws.width[b]
-    _support(rows, m, columns, width, ws.norm[b])
+    _support(rows, 0, m, columns, width, ws.norm[b], ws.robots[b])
     safe = True
     for k in range(m):
         safe = safe and _violation(rows, lower, k, z, columns, width) <= TOLERANCE * (1.0 + abs(lower[k]))
@@ -641,7 +652,7 @@ def filter_commands(model: SafetyModel, limits: Limits, dt: float, poses: Array,
     _to_z(body, nominal, model.offset, limits.holonomic)
     total = limit_rows(model, limits, dt, velocity, rows, lower, m)
     outcome = FILTERED
-    if not solve(rows, lower, total, nominal, ws, b):
+    if not solve(rows, lower, total, nominal, ws, b, m):
         outcome = INFEASIBLE
         if not _relax(rows, lower, m, total, nominal, velocity, model, limits, dt, ws, b):
             _brake(velocity, body, limits, dt)

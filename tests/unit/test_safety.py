@@ -22,6 +22,8 @@ from clusterspace.safety import (
     TOLERANCE,
     SafetyModel,
     SafetyParams,
+    _dot,
+    _support,
     barrier_bound,
     barrier_rows,
     contact,
@@ -236,6 +238,33 @@ def test_solve_finds_the_nearest_feasible_point_or_says_there_is_none(problem: t
         assert ok
         assert np.all(rows @ z >= lower - 1e-7)
         assert_close(z, expected, atol=1e-6)
+
+
+#: Constraint rows of 5 robots (10 columns) that involve one or two of them, some entries exactly zero.
+sparse_rows = st.lists(st.tuples(st.integers(0, 4), st.integers(0, 4),
+                                 st.lists(coefficient, min_size=4, max_size=4)), min_size=2, max_size=6)
+
+
+@settings(max_examples=300, deadline=None)
+@given(sparse_rows)
+def test_row_dot_products_over_shared_robots_are_the_dense_ones_to_the_bit(
+        spec: list[tuple[int, int, list[float]]]) -> None:
+    rows = np.zeros((len(spec), 10))
+    for k, (i, j, values) in enumerate(spec):
+        rows[k, 2 * i:2 * i + 2] = values[:2]
+        rows[k, 2 * j:2 * j + 2] += values[2:] if j != i else 0.0
+    m = rows.shape[0]
+    columns, width = np.zeros((m, 10), dtype=np.int64), np.zeros(m, dtype=np.int64)
+    norm, robots = np.zeros(m), np.zeros((m, 2), dtype=np.int64)
+    _support(rows, 0, m, columns, width, norm, robots)
+    for a in range(m):
+        involved = sorted({c // 2 for c in np.flatnonzero(rows[a])})
+        assert robots[a].tolist() == [*involved, -1, -1][:2]
+        for b in range(m):
+            dense = 0.0
+            for c in range(10):           # the dense sum, column by column
+                dense += rows[a, c] * rows[b, c]
+            assert _dot(rows, a, b, robots) == dense
 
 
 def test_solve_returns_the_nominal_when_it_is_feasible_and_detects_contradictions() -> None:
