@@ -27,7 +27,7 @@ from clusterspace._jit import threads
 from clusterspace.clusters import polygon
 from clusterspace.missions import MissionSpec
 from clusterspace.sensing import TrackerParams
-from clusterspace.sim import episode_metrics, run_episodes
+from clusterspace.sim import episode_metrics, loop, run_episodes
 
 DURATION = 200.0
 
@@ -62,15 +62,18 @@ def missions() -> dict[str, cs.Mission]:
     twelve = polygon.regular_shape(12, 3.0)
     angles = [2 * math.pi * i / 12 for i in range(12)]
     side_length_triangle()
-    patrol = at_50_hz(cs.load_mission("patrol_hexagon")).replace(
-        cluster_size=12, mission=MissionSpec("patrol", twelve, rate=math.radians(6)))
+    hexagon = at_50_hz(cs.load_mission("patrol_hexagon"))
+
+    def patrol(way: float) -> cs.Mission:   # way -1: counter-clockwise, as the formation numbers them
+        return hexagon.replace(cluster_size=12, mission=MissionSpec("patrol", twelve, rate=math.radians(6)),
+                               initial_poses=tuple((way * 2.4 * math.sin(a), 2.4 * math.cos(a), 0.0)
+                                                   for a in angles))
+
     return {
         "escort (triangle)": escort,
-        "patrol_hexagon (polygon 6)": at_50_hz(cs.load_mission("patrol_hexagon")),
-        "patrol, polygon 12": patrol.replace(
-            initial_poses=tuple((2.4 * math.sin(a), 2.4 * math.cos(a), 0.0) for a in angles)),
-        "patrol, polygon 12, started in place": patrol.replace(
-            initial_poses=tuple((-2.4 * math.sin(a), 2.4 * math.cos(a), 0.0) for a in angles)),
+        "patrol_hexagon (polygon 6)": hexagon,
+        "patrol, polygon 12": patrol(1.0),
+        "patrol, polygon 12, started in place": patrol(-1.0),
         "escort, user side-length triangle": escort.replace(cluster="triangle_sides",
                                                             mission=MissionSpec("escort", (2.0, 2.0, 2.0))),
     }
@@ -100,10 +103,11 @@ def main() -> None:
     print(f"control loop 50 Hz, physics {escort.physics_rate:g} Hz, {DURATION:g} s = {ticks} ticks, "
           "avoidance on")
     first = best(lambda: run_episodes(escort, [1], duration=1.0), 1)
+    compiled = sum(loop.run.stats.cache_misses.values()) > 0
     fresh = fresh_process("import clusterspace as cs; cs.simulate(cs.load_mission('escort'), duration=1.0)",
                           3)
-    print(f"first run in this process {first:.2f} s (kernels loaded from the cache); a fresh process "
-          f"simulating 1 s: {fresh:.2f} s")
+    how = "kernels compiled: the cache did not have them" if compiled else "kernels loaded from the cache"
+    print(f"first run in this process {first:.2f} s ({how}); a fresh process simulating 1 s: {fresh:.2f} s")
     for name, mission in cases.items():
         run_episodes(mission, [1], duration=1.0)   # warm up (load this cluster's functions)
         recorded = best(lambda m=mission: run_episodes(m, [1], duration=DURATION))
