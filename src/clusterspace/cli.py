@@ -28,6 +28,7 @@ from clusterspace.console import (
     SIGNALS,
     check_duration,
     compiling,
+    controller_kernels,
     duration_spec,
     output_folder,
     progress_bar,
@@ -404,7 +405,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_compile(args: argparse.Namespace) -> int:
-    """Compile the kernels of ``run`` and ``batch`` now, so that the first run does not wait for them."""
+    """Compile the kernels of the simulation (``run``, ``batch``) and of the live controller (``bridge``)
+    now, so that the first run does not wait for them."""
     from clusterspace._jit import JIT, cache_dir, needs_compile
     from clusterspace.io.missions import load_mission
     from clusterspace.sim import simulate
@@ -413,15 +415,18 @@ def _cmd_compile(args: argparse.Namespace) -> int:
     if not JIT:
         print("clusterspace: kernels run as Python (CLUSTERSPACE_JIT=0): nothing to compile")
         return 0
-    if not needs_compile("simulation"):
-        print(f"clusterspace: the simulation kernels are compiled already (in {cache_dir()})")
+    names = [name for name in ("simulation", "controller") if needs_compile(name)]
+    if not names:
+        print(f"clusterspace: the simulation and controller kernels are compiled already (in {cache_dir()})")
         return 0
     start = time.perf_counter()
-    with compiling():
-        mission = load_mission("escort")
-        simulate(mission, duration=0.5)            # one episode, as `run` does ...
-        simulate_batch(mission, 2, duration=0.5)   # ... and a batch
-    print(f"clusterspace: compiled the simulation kernels in {time.perf_counter() - start:.0f} s "
+    mission = load_mission("escort")
+    if "simulation" in names:
+        with compiling():
+            simulate(mission, duration=0.5)            # one episode, as `run` does ...
+            simulate_batch(mission, 2, duration=0.5)   # ... and a batch
+    controller_kernels(mission)
+    print(f"clusterspace: compiled the {' and '.join(names)} kernels in {time.perf_counter() - start:.0f} s "
           f"(into {cache_dir()})")
     return 0
 
@@ -562,12 +567,12 @@ def _build_parser() -> argparse.ArgumentParser:
                          "missions with their descriptions.")
     lst.set_defaults(func=_cmd_list)
 
-    comp = sub.add_parser("compile", help="compile the simulation kernels now (once per installation)",
-                          description="Compile the kernels that run and batch use, into the cache "
-                                      "(~/.cache/clusterspace/, or $CLUSTERSPACE_CACHE_DIR), so that the "
-                                      "first run does not wait for them. Runs compile them anyway when "
-                                      "needed; this takes about a minute, once per installation and "
-                                      "version.")
+    comp = sub.add_parser("compile", help="compile the kernels now (once per installation)",
+                          description="Compile the kernels that run, batch and bridge use (the simulation "
+                                      "and the live controller) into the cache (~/.cache/clusterspace/, or "
+                                      "$CLUSTERSPACE_CACHE_DIR), so that the first run does not wait for "
+                                      "them. Commands compile them anyway when needed; this takes a minute "
+                                      "or two, once per installation and version.")
     comp.set_defaults(func=_cmd_compile)
     _add_ros2_commands(sub)
     _add_study_commands(sub)

@@ -24,8 +24,8 @@ from clusterspace.parameters import Spec, field_spec
 if TYPE_CHECKING:
     from clusterspace.missions import Mission
 
-__all__ = ["SIGNALS", "Signals", "check_duration", "compiling", "duration_spec", "handled", "output_folder",
-           "progress_bar", "seed_spec", "show_progress"]
+__all__ = ["SIGNALS", "Signals", "check_duration", "compiling", "controller_kernels", "duration_spec",
+           "handled", "output_folder", "progress_bar", "seed_spec", "show_progress"]
 
 
 def progress_bar(enabled: bool, label: str = "simulating") -> Callable[[int, int], None] | None:
@@ -60,14 +60,26 @@ def show_progress() -> bool:
 @contextlib.contextmanager
 def compiling(name: str = "simulation") -> Iterator[None]:
     """Say so on stderr when the kernels behind a command will compile (the first run after installing):
-    otherwise a minute without output looks like a hang."""
+    otherwise a minute without output looks like a hang. ``name``: ``simulation`` (the simulation loop:
+    ``run``, ``batch``, the studies, the pilot's simulator) or ``controller`` (the live
+    :class:`~clusterspace.control.controller.ClusterController`: ``bridge``, ``pilot --bridge``)."""
     from clusterspace._jit import mark_compiled, needs_compile
 
     if needs_compile(name):
-        print(f"clusterspace: compiling the {name} kernels for this installation (once; about a minute) ...",
+        print(f"clusterspace: compiling the {name} kernels for this installation (once; up to a minute) ...",
               file=sys.stderr, flush=True)
     yield
     mark_compiled(name)
+
+
+def controller_kernels(mission: Mission) -> None:
+    """Load the live controller's kernels for ``mission`` before a live loop starts (``bridge``, ``pilot
+    --bridge``), compiling them first if this installation has not, and saying so: the loop's first tick
+    then does not wait for them."""
+    from clusterspace.control.controller import ClusterController
+
+    with compiling("controller"):
+        ClusterController(mission)
 
 
 @contextlib.contextmanager

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from clusterspace.cli import main
@@ -57,7 +59,27 @@ def test_compile_warms_the_kernel_cache_once(capsys: pytest.CaptureFixture[str])
     if not JIT:
         assert "nothing to compile" in first
         return
-    assert "compiled the simulation kernels in" in first or "compiled already" in first
-    assert not needs_compile("simulation")      # what `run` and `batch` ask before they say "compiling"
+    assert re.search(r"compiled the (simulation|controller|simulation and controller) kernels in", first) \
+        or "compiled already" in first
+    # what `run` and `batch`, and `bridge`, ask before they say "compiling"
+    assert not needs_compile("simulation")
+    assert not needs_compile("controller")
     assert main(["compile"]) == 0
-    assert "the simulation kernels are compiled already" in capsys.readouterr().out
+    assert "the simulation and controller kernels are compiled already" in capsys.readouterr().out
+
+
+def test_a_live_loop_says_when_it_compiles_the_controller_first(monkeypatch: pytest.MonkeyPatch,
+                                                               capsys: pytest.CaptureFixture[str]) -> None:
+    import clusterspace._jit as jit
+    from clusterspace.console import controller_kernels
+    from clusterspace.io.missions import load_mission
+
+    marked: list[str] = []
+    monkeypatch.setattr(jit, "needs_compile", lambda name: name not in marked)
+    monkeypatch.setattr(jit, "mark_compiled", marked.append)
+    controller_kernels(load_mission("escort"))
+    assert capsys.readouterr().err == ("clusterspace: compiling the controller kernels for this installation "
+                                       "(once; up to a minute) ...\n")
+    assert marked == ["controller"]
+    controller_kernels(load_mission("patrol"))                 # compiled: nothing said
+    assert capsys.readouterr().err == ""

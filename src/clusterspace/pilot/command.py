@@ -116,7 +116,7 @@ def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
         replay = Replay(result, read_inputs(path))
         return replay, replay.run, None, None
 
-    from clusterspace.console import compiling, output_folder
+    from clusterspace.console import compiling, controller_kernels, output_folder
     from clusterspace.io.missions import load_mission
     from clusterspace.pilot import drivers
     from clusterspace.pilot.reference import parse_mode, prepare
@@ -136,6 +136,7 @@ def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
         config = _config(args, mission, args.bridge or None)
         check_run(config, mission, args.duration)
         _logging(args.verbose)
+        controller_kernels(mission)
         pilot = Pilot(mission, definition, source="bridge", groups=groups, stop_on_silence=True)
 
         def robots(publish: drivers.Publish, stop: threading.Event) -> None:

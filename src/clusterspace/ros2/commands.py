@@ -21,7 +21,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from clusterspace.console import duration_spec, handled, seed_spec
+from clusterspace.console import controller_kernels, duration_spec, handled, seed_spec
 from clusterspace.errors import EXIT_USAGE, flag_type
 from clusterspace.parameters import Spec
 
@@ -98,6 +98,7 @@ def _cmd_bridge(args: argparse.Namespace) -> int:
         if given and Path(given).exists() and not args.force:
             raise OutputError(f"{given}: already exists (an earlier run's {option} file?); pass --force to "
                               f"replace it, or give another {option}")
+    controller_kernels(mission)   # before the live view and the node: a first compile takes a while
     view = LiveView(port=args.port) if args.live else None
     if view is not None:
         print(f"live view: connect Foxglove to ws://127.0.0.1:{view.port}", flush=True)
