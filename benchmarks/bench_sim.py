@@ -9,7 +9,7 @@ side-length triangle of ``docs/clusters.md`` (Newton's inverse); episode-steps p
 one; import and ``--help`` times.
 
 The 12-robot patrol starts its robots mirrored (clockwise, where the formation numbers them
-counter-clockwise), so each must cross the formation to its place: a crowd in which a third of the ticks
+counter-clockwise), so each must cross the formation to its place: a crowd in which a fifth of the ticks
 are stalled and some have no safe command, the safety filter's hardest case. The same patrol started in
 place (counter-clockwise, as ``patrol_hexagon`` starts) is the second figure.
 """

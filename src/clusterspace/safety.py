@@ -34,15 +34,17 @@ Hessian is the identity: start from the nominal command (the unconstrained optim
 constraint, step along its projection onto the null space of the active ones, drop constraints whose
 multipliers reach zero. It ends at the exact optimum in finitely many steps, or proves the constraints
 infeasible. A row involves one or two robots, so its sums run over its non-zero columns only, and the
-dot products of two rows over the robots both involve (:func:`_support`, once per row and tick); the
+dot products of two rows over the robots both involve (:func:`_support`); the
 Cholesky factor of the active rows' Gram matrix is kept from one step to the next, recomputed from the first
 row that changed (:func:`_directions`). That is the dense arithmetic in the same order: skipped terms are
 exact zeros. When the constraints are infeasible, no command within the robots' limits is safe: the tick
 is ``unsafe`` (:data:`clusterspace.status.UNSAFE`) and the filter returns the command that violates the
-barrier constraints least (all relaxed by the smallest common amount that a command within the limits meets,
-found by bisection; braking meets them at some relaxation, so there is one), never a halt that would leave
-the robots stuck. A command that already satisfies every barrier constraint (as the robot will execute it)
-is returned unchanged. Nothing here allocates, and nothing returns NaN: coincident robots
+barrier constraints least (:func:`_soften`: each barrier row gets a slack variable, and the same solver
+finds the command with the least sum of squared violations, a violation of :data:`SOFTNESS` m/s weighing
+as much as 1 m/s of change to the commands, within the robots' limits, which a command always meets), so
+only the constraints that cannot all hold are broken, each by no more than it must; never a halt that
+would leave the robots stuck. A command that already satisfies every barrier constraint (as the robot will
+execute it) is returned unchanged. Nothing here allocates, and nothing returns NaN: coincident robots
 and a robot on an obstacle's centre get a fixed direction.
 
 See ``docs/safety.md`` for the guarantee, its assumptions and the study that measures it.
@@ -63,7 +65,8 @@ from clusterspace.robots import Limits, limit_commands
 from clusterspace.scalars import clip, copy2, hypot, maximum, minimum
 
 __all__ = ["FILTERED", "INFEASIBLE", "NOMINAL", "SafetyModel", "SafetyParams", "Workspace", "barrier_bound",
-           "contact", "crowding", "filter_commands", "row_count", "safety_model", "solve", "workspace"]
+           "barrier_count", "contact", "crowding", "filter_commands", "row_count", "safety_model", "solve",
+           "workspace"]
 
 Array = NDArray[np.float64]
 Ints = NDArray[np.int64]
@@ -75,8 +78,9 @@ NOMINAL, FILTERED, INFEASIBLE = 0, 1, 2
 TOLERANCE = 1e-9
 #: The solver's directions and multipliers below this are zero.
 EPSILON = 1e-12
-#: Halvings of the relaxation when no command is safe (:func:`_relax`).
-RELAX_STEPS = 12
+#: m/s of barrier violation that weighs as much as 1 m/s of change to the commands when no command is safe
+#: (:func:`_soften`): violations are kept small first.
+SOFTNESS = 0.001
 #: How far beyond contact (m) a robot counts as held by another for the stall detector.
 CROWD = 0.15
 #: cos(π/8): an octagon inscribed in a circle (a holonomic robot's speed and acceleration limits).
@@ -144,18 +148,23 @@ def crowding(params: SafetyParams, radius: float, holonomic: bool) -> float:
     return contact(params, radius, holonomic) + CROWD if params.enabled and params.robots else 0.0
 
 
+def barrier_count(n: int, fields: int, robots: bool) -> int:
+    """The most barrier constraints of one episode: robot pairs and robots × fields."""
+    return (n * (n - 1) // 2 if robots else 0) + n * fields
+
+
 def row_count(n: int, fields: int, robots: bool, holonomic: bool) -> int:
-    """The most constraints of one episode: robot pairs, robots × fields, and each robot's limit rows."""
-    return (n * (n - 1) // 2 if robots else 0) + n * fields + n * (8 if holonomic else 4)
+    """The most constraints of one episode: the barrier rows (:func:`barrier_count`) and each robot's limit
+    rows."""
+    return barrier_count(n, fields, robots) + n * (8 if holonomic else 4)
 
 
 class Workspace(NamedTuple):
-    """The filter's scratch, per episode (leading axis B); m = :func:`row_count`, nv = 2n."""
+    """The filter's scratch, per episode (leading axis B); m = :func:`row_count`, nv = 2n + the most barrier
+    rows (the commands' 2n variables, then one slack variable per barrier row when no command is safe)."""
 
     rows: Array          # (B, m, nv) constraint normals: rows · z ≥ lower
     lower: Array         # (B, m)
-    barrier: Array       # (B, m) the barrier rows' own bounds, while they are relaxed
-    brake: Array         # (B, nv) the braking command as z
     nominal: Array       # (B, nv) the nominal command as z
     reached: Array       # (B, nv) the velocity it reaches within the robots' limits, as z
     z: Array             # (B, nv) the solution
@@ -164,7 +173,7 @@ class Workspace(NamedTuple):
     columns: Ints        # (B, m, nv) each row's non-zero columns, ascending ...
     width: Ints          # (B, m) ... how many ...
     norm: Array          # (B, m) ... its length ...
-    robots: Ints         # (B, m, 2) ... and the robots it involves, ascending, −1 for none (:func:`_support`)
+    robots: Ints         # (B, m, 3) ... and its column pairs, −1 for none (:func:`_support`)
     active: Ints         # (B, nv) the active constraints' rows
     is_active: Bools     # (B, m)
     multiplier: Array    # (B, nv)
@@ -173,16 +182,16 @@ class Workspace(NamedTuple):
     dual: Array          # (B, nv)
 
 
-def workspace(batch: int, n: int, rows: int) -> Workspace:
-    """Scratch for ``batch`` episodes of ``n`` robots and at most ``rows`` constraints."""
-    nv = 2 * n
+def workspace(batch: int, n: int, rows: int, barriers: int | None = None) -> Workspace:
+    """Scratch for ``batch`` episodes of ``n`` robots and at most ``rows`` constraints, of which at most
+    ``barriers`` (default ``rows``) barrier rows."""
+    nv = 2 * n + (rows if barriers is None else barriers)
     return Workspace(rows=np.zeros((batch, rows, nv)), lower=np.zeros((batch, rows)),
-                     barrier=np.zeros((batch, rows)), brake=np.zeros((batch, nv)),
                      nominal=np.zeros((batch, nv)), reached=np.zeros((batch, nv)), z=np.zeros((batch, nv)),
                      reach=np.zeros((batch, n, 3)), points=np.zeros((batch, n, 6)),
                      columns=np.zeros((batch, rows, nv), dtype=np.int64),
                      width=np.zeros((batch, rows), dtype=np.int64), norm=np.zeros((batch, rows)),
-                     robots=np.zeros((batch, rows, 2), dtype=np.int64),
+                     robots=np.zeros((batch, rows, 3), dtype=np.int64),
                      active=np.zeros((batch, nv), dtype=np.int64),
                      is_active=np.zeros((batch, rows), dtype=bool),
                      multiplier=np.zeros((batch, nv)), gram=np.zeros((batch, nv, nv)),
@@ -265,8 +274,10 @@ def _set_row(rows: Array, m: int, i: int, n0: float, n1: float, c: float, s: flo
 
 
 @kernel()
-def _clear_row(rows: Array, m: int) -> None:
-    for j in range(rows.shape[1]):
+def _clear_row(rows: Array, m: int, width: int) -> None:
+    """Zero the first ``width`` columns of row ``m`` (the commands' columns: the slack columns are zero but
+    while no command is safe)."""
+    for j in range(width):
         rows[m, j] = 0.0
 
 
@@ -326,7 +337,7 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
                 bound = barrier_bound(distance - contact, closing, braking, model, dt)
                 if bound >= minimum(2.0 * fastest, closing + 2.0 * reach * dt):  # cannot bind this tick
                     continue
-                _clear_row(rows, m)
+                _clear_row(rows, m, 2 * n)
                 _set_row(rows, m, i, n0, n1, ci, si, 1.0)
                 _set_row(rows, m, j, n0, n1, cj, sj, -1.0)
                 lower[m] = -bound
@@ -357,7 +368,7 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
             bound = barrier_bound(gap, closing, braking, model, dt)
             if bound >= minimum(fastest + hypot(wx, wy), closing + reach * dt):  # cannot bind this tick
                 continue
-            _clear_row(rows, m)
+            _clear_row(rows, m, 2 * n)
             _set_row(rows, m, i, n0, n1, c, s, 1.0)
             lower[m] = n0 * wx + n1 * wy - bound
             m += 1
@@ -365,12 +376,14 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
 
 
 @kernel()
-def _limit_row(rows: Array, lower: Array, m: int, i: int, d0: float, d1: float, lo: float, hi: float) -> int:
-    """``lo ≤ d·z_i ≤ hi`` as two rows from row ``m``; returns the next free row."""
-    _clear_row(rows, m)
+def _limit_row(rows: Array, lower: Array, m: int, i: int, d0: float, d1: float, lo: float, hi: float,
+               width: int) -> int:
+    """``lo ≤ d·z_i ≤ hi`` as two rows from row ``m`` (``width`` command columns); returns the next free
+    row."""
+    _clear_row(rows, m, width)
     rows[m, 2 * i], rows[m, 2 * i + 1] = d0, d1
     lower[m] = lo
-    _clear_row(rows, m + 1)
+    _clear_row(rows, m + 1, width)
     rows[m + 1, 2 * i], rows[m + 1, 2 * i + 1] = -d0, -d1
     lower[m + 1] = -hi
     return m + 2
@@ -385,6 +398,7 @@ def limit_rows(model: SafetyModel, limits: Limits, dt: float, velocity: Array, r
     ``allow_reverse``). Holonomic: inscribed octagons of the speed and acceleration circles (never tighter
     than the velocity now, so braking is always feasible)."""
     step, turn = limits.max_acceleration * dt, limits.max_angular_acceleration * dt
+    width = 2 * velocity.shape[0]
     first = m
     for i in range(velocity.shape[0]):
         involved = False
@@ -400,40 +414,40 @@ def limit_rows(model: SafetyModel, limits: Limits, dt: float, velocity: Array, r
                 top = maximum(OCTAGON * limits.max_speed, abs(along))
                 reach = OCTAGON * step
                 m = _limit_row(rows, lower, m, i, d0, d1, maximum(-top, along - reach),
-                               minimum(top, along + reach))
+                               minimum(top, along + reach), width)
         else:
             slowest = -limits.max_speed if limits.allow_reverse else minimum(0.0, v0)
             m = _limit_row(rows, lower, m, i, 1.0, 0.0, maximum(slowest, v0 - step),
-                           minimum(limits.max_speed, v0 + step))
+                           minimum(limits.max_speed, v0 + step), width)
             o = model.offset
             m = _limit_row(rows, lower, m, i, 0.0, 1.0, o * maximum(-limits.max_turn_rate, w - turn),
-                           o * minimum(limits.max_turn_rate, w + turn))
+                           o * minimum(limits.max_turn_rate, w + turn), width)
     return m
 
 
 # -- the solver -------------------------------------------------------------------------------------
 
 @kernel()
-def _support(rows: Array, start: int, stop: int, columns: Ints, width: Ints, norm: Array, robots: Ints
-             ) -> None:
-    """The non-zero columns of each row ``start ≤ k < stop``, ascending, as ``columns[k, :width[k]]``, its
-    length ``norm[k]`` (at least :data:`EPSILON`) and the robots of those columns, ``robots[k]`` (the lower
-    first; −1 where there is none). A row involves one or two robots of many: the solver's sums run over
-    these columns or robots only, in the order of the dense sums, which skipping exact zeros does not
-    change."""
+def _support(rows: Array, start: int, stop: int, nv: int, columns: Ints, width: Ints, norm: Array,
+             robots: Ints) -> None:
+    """The non-zero columns among the first ``nv`` of each row ``start ≤ k < stop``, ascending, as
+    ``columns[k, :width[k]]``, its length ``norm[k]`` (at least :data:`EPSILON`) and the column pairs
+    ``(2r, 2r + 1)`` of those columns, ``robots[k]`` (ascending; −1 where there is none): a row involves one
+    or two robots of many, and its slack variable when no command is safe. The solver's sums run over these
+    columns or pairs only, in the order of the dense sums, which skipping exact zeros does not change."""
     for k in range(start, stop):
         w = 0
         size = 0.0
-        robots[k, 0], robots[k, 1] = -1, -1
-        for c in range(rows.shape[1]):
+        robots[k, 0], robots[k, 1], robots[k, 2] = -1, -1, -1
+        g = 0
+        for c in range(nv):
             if rows[k, c] != 0.0:
                 columns[k, w] = c
                 w += 1
                 size += rows[k, c] * rows[k, c]
-                if robots[k, 0] < 0:
-                    robots[k, 0] = c // 2
-                elif robots[k, 0] != c // 2:
-                    robots[k, 1] = c // 2
+                if g == 0 or robots[k, g - 1] != c // 2:
+                    robots[k, g] = c // 2
+                    g += 1
         width[k] = w
         norm[k] = maximum(math.sqrt(size), EPSILON)
 
@@ -453,16 +467,16 @@ def _dot(rows: Array, i: int, j: int, robots: Ints) -> float:
     """``rows[i] · rows[j]`` over the robots both involve (:func:`_support`), ascending: the columns where
     either row is zero add exact zeros to the dense sum."""
     acc = 0.0
-    for a in range(2):
+    for a in range(3):
         r = robots[i, a]
-        if r >= 0 and (r == robots[j, 0] or r == robots[j, 1]):
+        if r >= 0 and (r == robots[j, 0] or r == robots[j, 1] or r == robots[j, 2]):
             acc += rows[i, 2 * r] * rows[j, 2 * r]
             acc += rows[i, 2 * r + 1] * rows[j, 2 * r + 1]
     return acc
 
 
 @kernel()
-def _directions(rows: Array, active: Ints, q: int, factored: int, p: int, columns: Ints, width: Ints,
+def _directions(rows: Array, active: Ints, q: int, factored: int, p: int, nv: int, columns: Ints, width: Ints,
                 robots: Ints, factor: Array, direction: Array, dual: Array) -> bool:
     """For the active rows ``N`` and the new row ``a = rows[p]``: ``dual = (NᵀN)⁻¹ Nᵀ a`` and the primal
     direction ``direction = a − N dual`` (``a`` projected onto the null space of the active rows). The
@@ -492,7 +506,7 @@ def _directions(rows: Array, active: Ints, q: int, factored: int, p: int, column
         for k in range(i + 1, q):
             acc -= factor[k, i] * dual[k]
         dual[i] = acc / factor[i, i]
-    for c in range(rows.shape[1]):
+    for c in range(nv):
         direction[c] = rows[p, c]
     for i in range(q):
         ai = active[i]
@@ -503,16 +517,17 @@ def _directions(rows: Array, active: Ints, q: int, factored: int, p: int, column
 
 
 @kernel()
-def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, b: int, supported: int = 0
-          ) -> bool:
-    """The point ``ws.z[b]`` nearest ``nominal`` with ``rows[:m] · z ≥ lower[:m]`` (Goldfarb-Idnani dual
-    active set, identity Hessian); returns False when the rows are infeasible (``z`` is then the last
-    iterate). The first ``supported`` rows already have their :func:`_support` in ``ws``."""
+def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, b: int, supported: int = 0,
+          slack: int = 0) -> bool:
+    """The point ``ws.z[b][:nv]`` nearest ``nominal[:nv]`` with ``rows[:m, :nv] · z ≥ lower[:m]``
+    (Goldfarb-Idnani dual active set, identity Hessian), ``nv`` = the 2n command variables and ``slack``
+    more; returns False when the rows are infeasible (``z`` is then the last iterate). The first
+    ``supported`` rows already have their :func:`_support` in ``ws``."""
     z, active, is_active, mu = ws.z[b], ws.active[b], ws.is_active[b], ws.multiplier[b]
     factor, direction, dual = ws.gram[b], ws.direction[b], ws.dual[b]
     columns, width, norm, robots = ws.columns[b], ws.width[b], ws.norm[b], ws.robots[b]
-    _support(rows, supported, m, columns, width, norm, robots)
-    nv = z.shape[0]
+    nv = 2 * ws.points.shape[1] + slack
+    _support(rows, supported, m, nv, columns, width, norm, robots)
     for c in range(nv):
         z[c] = nominal[c]
     for k in range(m):
@@ -535,7 +550,8 @@ def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, b: i
         added = 0.0  # the new row's multiplier
         joined = False
         for _inner in range(nv + 2):
-            if not _directions(rows, active, q, factored, p, columns, width, robots, factor, direction, dual):
+            if not _directions(rows, active, q, factored, p, nv, columns, width, robots, factor, direction,
+                               dual):
                 return False
             factored = q
             along = 0.0
@@ -589,33 +605,23 @@ def _brake(velocity: Array, body: Array, limits: Limits, dt: float) -> None:
 
 
 @kernel()
-def _relax(rows: Array, lower: Array, m: int, total: int, nominal: Array, velocity: Array, model: SafetyModel,
-           limits: Limits, dt: float, ws: Workspace, b: int) -> bool:
-    """No command meets every constraint: relax the barrier rows ``[:m]`` by the least common amount (m/s,
-    to :data:`RELAX_STEPS` halvings) that a command within the limits meets, and solve with it. Braking
-    meets the barrier rows relaxed by their largest violation there, so that amount is the bisection's
-    start. Returns whether ``ws.z[b]`` holds the relaxed solution."""
-    barrier, brake = ws.barrier[b], ws.brake[b]
+def _soften(rows: Array, lower: Array, m: int, total: int, nominal: Array, ws: Workspace, b: int) -> bool:
+    """No command meets every constraint: give each barrier row ``k < m`` a slack variable ``σ_k`` (column
+    2n + k, nominal 0) that relaxes it by ``SOFTNESS · σ_k`` m/s, and solve: the command nearest the nominal
+    one with the least sum of squared barrier violations, each m/s of violation weighing as much as
+    ``1 / SOFTNESS`` m/s of change to the commands (the robots' limits stay hard, and a command within them
+    exists, so this has a solution). Only the rows that cannot all hold are relaxed, each by no more than it
+    must. Returns whether ``ws.z[b]`` holds it; the slack columns are zero again after."""
+    nv = 2 * ws.points.shape[1]
     for k in range(m):
-        barrier[k] = lower[k]
-    _brake(velocity, ws.reach[b], limits, dt)
-    _to_z(ws.reach[b], brake, model.offset, limits.holonomic)
-    high = 0.0
-    for k in range(m):  # the columns of every row are those of the solve that found no safe command
-        high = maximum(high, _violation(rows, lower, k, brake, ws.columns[b], ws.width[b]))
-    high = high + TOLERANCE
-    low = 0.0
-    for _ in range(RELAX_STEPS):
-        middle = 0.5 * (low + high)
-        for k in range(m):
-            lower[k] = barrier[k] - middle
-        if solve(rows, lower, total, nominal, ws, b, total):
-            high = middle
-        else:
-            low = middle
+        rows[k, nv + k] = SOFTNESS
+        nominal[nv + k] = 0.0
+    ws_robots = ws.robots[b]
+    _support(rows, 0, m, nv + m, ws.columns[b], ws.width[b], ws.norm[b], ws_robots)
+    solved = solve(rows, lower, total, nominal, ws, b, total, m)
     for k in range(m):
-        lower[k] = barrier[k] - high
-    return solve(rows, lower, total, nominal, ws, b, total)
+        rows[k, nv + k] = 0.0
+    return solved
 
 
 # -- the stage --------------------------------------------------------------------------------------
@@ -640,21 +646,21 @@ def filter_commands(model: SafetyModel, limits: Limits, dt: float, poses: Array,
     limit_commands(body, reach, limits, dt)
     _to_z(reach, z, model.offset, limits.holonomic)
     columns, width = ws.columns[b], ws.width[b]
-    _support(rows, 0, m, columns, width, ws.norm[b], ws.robots[b])
+    _support(rows, 0, m, 2 * body.shape[0], columns, width, ws.norm[b], ws.robots[b])
     safe = True
     for k in range(m):
         safe = safe and _violation(rows, lower, k, z, columns, width) <= TOLERANCE * (1.0 + abs(lower[k]))
     if safe:
         return NOMINAL
     reached, nominal = ws.reached[b], ws.nominal[b]
-    for c in range(z.shape[0]):
+    for c in range(2 * body.shape[0]):
         reached[c] = z[c]
     _to_z(body, nominal, model.offset, limits.holonomic)
     total = limit_rows(model, limits, dt, velocity, rows, lower, m)
     outcome = FILTERED
     if not solve(rows, lower, total, nominal, ws, b, m):
         outcome = INFEASIBLE
-        if not _relax(rows, lower, m, total, nominal, velocity, model, limits, dt, ws, b):
+        if not _soften(rows, lower, m, total, nominal, ws, b):
             _brake(velocity, body, limits, dt)
             return INFEASIBLE
     for i in range(body.shape[0]):

@@ -181,10 +181,10 @@ def test_limit_rows_are_the_robots_limits_around_the_velocity_now() -> None:
 def solve_rows(rows: Array, lower: Array, nominal: Array) -> tuple[bool, Array]:
     n = rows.shape[1] // 2
     ws = workspace(1, n, rows.shape[0])
-    ws.rows[0, :rows.shape[0]] = rows
+    ws.rows[0, :rows.shape[0], :2 * n] = rows
     ws.lower[0, :rows.shape[0]] = lower
     ok = solve(ws.rows[0], ws.lower[0], rows.shape[0], np.ascontiguousarray(nominal, dtype=np.float64), ws, 0)
-    return ok, ws.z[0].copy()
+    return ok, ws.z[0, :2 * n].copy()
 
 
 def brute_force(rows: Array, lower: Array, nominal: Array) -> Array | None:
@@ -255,11 +255,11 @@ def test_row_dot_products_over_shared_robots_are_the_dense_ones_to_the_bit(
         rows[k, 2 * j:2 * j + 2] += values[2:] if j != i else 0.0
     m = rows.shape[0]
     columns, width = np.zeros((m, 10), dtype=np.int64), np.zeros(m, dtype=np.int64)
-    norm, robots = np.zeros(m), np.zeros((m, 2), dtype=np.int64)
-    _support(rows, 0, m, columns, width, norm, robots)
+    norm, robots = np.zeros(m), np.zeros((m, 3), dtype=np.int64)
+    _support(rows, 0, m, 10, columns, width, norm, robots)
     for a in range(m):
         involved = sorted({c // 2 for c in np.flatnonzero(rows[a])})
-        assert robots[a].tolist() == [*involved, -1, -1][:2]
+        assert robots[a].tolist() == [*involved, -1, -1, -1][:3]
         for b in range(m):
             dense = 0.0
             for c in range(10):           # the dense sum, column by column
@@ -371,6 +371,23 @@ def test_no_safe_command_is_reported_and_the_least_unsafe_one_returned() -> None
     assert np.all(np.isfinite(out))
     assert abs(out[0, 0]) <= HOLO.max_acceleration * DT + 1e-9   # within its limits: it cannot do more
     assert abs(out[0, 0]) < 0.5                              # and not the nominal that drives into one
+
+
+def test_where_no_command_is_safe_only_the_constraints_that_cannot_hold_are_broken() -> None:
+    # Robot 1 between two obstacles closing on it faster than it can move: no command is safe. Robot 2,
+    # far from it, drives at a third obstacle: its constraint can hold, and it gets the command it would
+    # get alone (a common relaxation of every constraint would let it close in too).
+    stage = Stage(HOLO, 2, [FIELD, FIELD, FIELD])
+    poses, velocity = np.array([[0.0, 0.0, 0.0], [8.7, 0.0, 0.0]]), np.array([[0.0, 0.0, 0.0], [0.35, 0, 0]])
+    centers = np.array([[-0.75, 0.0], [0.75, 0.0], [10.0, 0.0]])
+    result, out = stage(poses, velocity, np.array([[0.5, 0.0, 0.0], [0.5, 0.0, 0.0]]), centers,
+                        np.array([[0.4, 0.0], [-0.4, 0.0], [0.0, 0.0]]))
+    assert result == INFEASIBLE
+    alone = Stage(HOLO, 1, [FIELD])
+    result, by_itself = alone(poses[1:], velocity[1:], np.array([[0.5, 0.0, 0.0]]), centers[2:])
+    assert result == FILTERED
+    assert by_itself[0, 0] < 0.5 - 0.05                     # the filter slows it down ...
+    assert_close(out[1], by_itself[0], atol=1e-5)            # ... as much in the crowd as alone
 
 
 @settings(max_examples=150, deadline=None)

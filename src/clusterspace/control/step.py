@@ -56,6 +56,7 @@ from clusterspace.safety import (
     INFEASIBLE,
     SafetyModel,
     Workspace,
+    barrier_count,
     contact,
     crowding,
     filter_commands,
@@ -264,7 +265,8 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         centers=z(count, 2),
         center_velocity=z(count, 2), center_course=z(count, 2), fresh=flags(n), update=flags(n),
         work=z(abi.work_size(size)),
-        guard=np.zeros(batch, dtype=np.int8), safety=workspace(batch, n, rows))
+        guard=np.zeros(batch, dtype=np.int8),
+        safety=workspace(batch, n, rows, barrier_count(n, count, mission.safety.robots)))
     return model, state, tick
 
 
