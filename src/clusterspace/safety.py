@@ -42,8 +42,8 @@ is ``unsafe`` (:data:`clusterspace.status.UNSAFE`) and the filter returns the co
 barrier constraints least (:func:`_soften`: each barrier row gets a slack variable, and the same solver
 finds the command with the least sum of squared violations, a violation of :data:`SOFTNESS` m/s weighing
 as much as 1 m/s of change to the commands, within the robots' limits, which a command always meets), so
-only the constraints that cannot all hold are broken, each by no more than it must; never a halt that
-would leave the robots stuck. A command that already satisfies every barrier constraint (as the robot will
+the constraints that cannot all hold are broken and the others (nearly) not; never a halt that would leave
+the robots stuck. A command that already satisfies every barrier constraint (as the robot will
 execute it) is returned unchanged. Nothing here allocates, and nothing returns NaN: coincident robots
 and a robot on an obstacle's centre get a fixed direction.
 
@@ -610,14 +610,15 @@ def _soften(rows: Array, lower: Array, m: int, total: int, nominal: Array, ws: W
     2n + k, nominal 0) that relaxes it by ``SOFTNESS · σ_k`` m/s, and solve: the command nearest the nominal
     one with the least sum of squared barrier violations, each m/s of violation weighing as much as
     ``1 / SOFTNESS`` m/s of change to the commands (the robots' limits stay hard, and a command within them
-    exists, so this has a solution). Only the rows that cannot all hold are relaxed, each by no more than it
-    must. Returns whether ``ws.z[b]`` holds it; the slack columns are zero again after."""
+    exists, so this has a solution). The violation goes to the rows that cannot all hold; a row that could
+    hold gives way by about ``SOFTNESS²`` of the change keeping it would cost (10⁻⁶: a robot away from the
+    conflict gets the command it would get alone, to the micrometre per second). Returns whether ``ws.z[b]``
+    holds it; the slack columns are zero again after."""
     nv = 2 * ws.points.shape[1]
     for k in range(m):
         rows[k, nv + k] = SOFTNESS
         nominal[nv + k] = 0.0
-    ws_robots = ws.robots[b]
-    _support(rows, 0, m, nv + m, ws.columns[b], ws.width[b], ws.norm[b], ws_robots)
+    _support(rows, 0, m, nv + m, ws.columns[b], ws.width[b], ws.norm[b], ws.robots[b])
     solved = solve(rows, lower, total, nominal, ws, b, total, m)
     for k in range(m):
         rows[k, nv + k] = 0.0

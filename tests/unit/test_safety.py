@@ -387,7 +387,7 @@ def test_where_no_command_is_safe_only_the_constraints_that_cannot_hold_are_brok
     result, by_itself = alone(poses[1:], velocity[1:], np.array([[0.5, 0.0, 0.0]]), centers[2:])
     assert result == FILTERED
     assert by_itself[0, 0] < 0.5 - 0.05                     # the filter slows it down ...
-    assert_close(out[1], by_itself[0], atol=1e-5)            # ... as much in the crowd as alone
+    assert_close(out[1], by_itself[0], atol=1e-6)            # ... as much in the crowd as alone
 
 
 @settings(max_examples=150, deadline=None)
