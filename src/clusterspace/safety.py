@@ -160,20 +160,20 @@ def row_count(n: int, fields: int, robots: bool, holonomic: bool) -> int:
 
 
 class Workspace(NamedTuple):
-    """The filter's scratch, per episode (leading axis B); m = :func:`row_count`, nv = 2n + the most barrier
-    rows (the commands' 2n variables, then one slack variable per barrier row when no command is safe)."""
+    """The filter's scratch, per episode (leading axis B); m = :func:`row_count`, nc = 2n the commands'
+    variables, nv = nc + the most barrier rows (one slack variable each when no command is safe)."""
 
-    rows: Array          # (B, m, nv) constraint normals: rows · z ≥ lower
+    rows: Array          # (B, m, nc) constraint normals: rows · z ≥ lower
     lower: Array         # (B, m)
-    nominal: Array       # (B, nv) the nominal command as z
-    reached: Array       # (B, nv) the velocity it reaches within the robots' limits, as z
+    nominal: Array       # (B, nc) the nominal command as z
+    reached: Array       # (B, nc) the velocity it reaches within the robots' limits, as z
     z: Array             # (B, nv) the solution
     reach: Array         # (B, n, 3) the velocity each robot reaches under the nominal command
     points: Array        # (B, n, 6) each robot's steered point, heading and point velocity (:func:`_points`)
-    columns: Ints        # (B, m, nv) each row's non-zero columns, ascending ...
+    columns: Ints        # (B, m, nc) each row's non-zero columns, ascending ...
     width: Ints          # (B, m) ... how many ...
     norm: Array          # (B, m) ... its length ...
-    robots: Ints         # (B, m, 3) ... and its column pairs, −1 for none (:func:`_support`)
+    robots: Ints         # (B, m, 2) ... and the robots it involves, ascending, −1 for none (:func:`_support`)
     active: Ints         # (B, nv) the active constraints' rows
     is_active: Bools     # (B, m)
     multiplier: Array    # (B, nv)
@@ -185,13 +185,14 @@ class Workspace(NamedTuple):
 def workspace(batch: int, n: int, rows: int, barriers: int | None = None) -> Workspace:
     """Scratch for ``batch`` episodes of ``n`` robots and at most ``rows`` constraints, of which at most
     ``barriers`` (default ``rows``) barrier rows."""
-    nv = 2 * n + (rows if barriers is None else barriers)
-    return Workspace(rows=np.zeros((batch, rows, nv)), lower=np.zeros((batch, rows)),
-                     nominal=np.zeros((batch, nv)), reached=np.zeros((batch, nv)), z=np.zeros((batch, nv)),
+    nc = 2 * n
+    nv = nc + (rows if barriers is None else barriers)
+    return Workspace(rows=np.zeros((batch, rows, nc)), lower=np.zeros((batch, rows)),
+                     nominal=np.zeros((batch, nc)), reached=np.zeros((batch, nc)), z=np.zeros((batch, nv)),
                      reach=np.zeros((batch, n, 3)), points=np.zeros((batch, n, 6)),
-                     columns=np.zeros((batch, rows, nv), dtype=np.int64),
+                     columns=np.zeros((batch, rows, nc), dtype=np.int64),
                      width=np.zeros((batch, rows), dtype=np.int64), norm=np.zeros((batch, rows)),
-                     robots=np.zeros((batch, rows, 3), dtype=np.int64),
+                     robots=np.zeros((batch, rows, 2), dtype=np.int64),
                      active=np.zeros((batch, nv), dtype=np.int64),
                      is_active=np.zeros((batch, rows), dtype=bool),
                      multiplier=np.zeros((batch, nv)), gram=np.zeros((batch, nv, nv)),
@@ -274,10 +275,8 @@ def _set_row(rows: Array, m: int, i: int, n0: float, n1: float, c: float, s: flo
 
 
 @kernel()
-def _clear_row(rows: Array, m: int, width: int) -> None:
-    """Zero the first ``width`` columns of row ``m`` (the commands' columns: the slack columns are zero but
-    while no command is safe)."""
-    for j in range(width):
+def _clear_row(rows: Array, m: int) -> None:
+    for j in range(rows.shape[1]):
         rows[m, j] = 0.0
 
 
@@ -337,7 +336,7 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
                 bound = barrier_bound(distance - contact, closing, braking, model, dt)
                 if bound >= minimum(2.0 * fastest, closing + 2.0 * reach * dt):  # cannot bind this tick
                     continue
-                _clear_row(rows, m, 2 * n)
+                _clear_row(rows, m)
                 _set_row(rows, m, i, n0, n1, ci, si, 1.0)
                 _set_row(rows, m, j, n0, n1, cj, sj, -1.0)
                 lower[m] = -bound
@@ -368,7 +367,7 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
             bound = barrier_bound(gap, closing, braking, model, dt)
             if bound >= minimum(fastest + hypot(wx, wy), closing + reach * dt):  # cannot bind this tick
                 continue
-            _clear_row(rows, m, 2 * n)
+            _clear_row(rows, m)
             _set_row(rows, m, i, n0, n1, c, s, 1.0)
             lower[m] = n0 * wx + n1 * wy - bound
             m += 1
@@ -376,14 +375,12 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
 
 
 @kernel()
-def _limit_row(rows: Array, lower: Array, m: int, i: int, d0: float, d1: float, lo: float, hi: float,
-               width: int) -> int:
-    """``lo ≤ d·z_i ≤ hi`` as two rows from row ``m`` (``width`` command columns); returns the next free
-    row."""
-    _clear_row(rows, m, width)
+def _limit_row(rows: Array, lower: Array, m: int, i: int, d0: float, d1: float, lo: float, hi: float) -> int:
+    """``lo ≤ d·z_i ≤ hi`` as two rows from row ``m``; returns the next free row."""
+    _clear_row(rows, m)
     rows[m, 2 * i], rows[m, 2 * i + 1] = d0, d1
     lower[m] = lo
-    _clear_row(rows, m + 1, width)
+    _clear_row(rows, m + 1)
     rows[m + 1, 2 * i], rows[m + 1, 2 * i + 1] = -d0, -d1
     lower[m + 1] = -hi
     return m + 2
@@ -398,7 +395,6 @@ def limit_rows(model: SafetyModel, limits: Limits, dt: float, velocity: Array, r
     ``allow_reverse``). Holonomic: inscribed octagons of the speed and acceleration circles (never tighter
     than the velocity now, so braking is always feasible)."""
     step, turn = limits.max_acceleration * dt, limits.max_angular_acceleration * dt
-    width = 2 * velocity.shape[0]
     first = m
     for i in range(velocity.shape[0]):
         involved = False
@@ -414,70 +410,78 @@ def limit_rows(model: SafetyModel, limits: Limits, dt: float, velocity: Array, r
                 top = maximum(OCTAGON * limits.max_speed, abs(along))
                 reach = OCTAGON * step
                 m = _limit_row(rows, lower, m, i, d0, d1, maximum(-top, along - reach),
-                               minimum(top, along + reach), width)
+                               minimum(top, along + reach))
         else:
             slowest = -limits.max_speed if limits.allow_reverse else minimum(0.0, v0)
             m = _limit_row(rows, lower, m, i, 1.0, 0.0, maximum(slowest, v0 - step),
-                           minimum(limits.max_speed, v0 + step), width)
+                           minimum(limits.max_speed, v0 + step))
             o = model.offset
             m = _limit_row(rows, lower, m, i, 0.0, 1.0, o * maximum(-limits.max_turn_rate, w - turn),
-                           o * minimum(limits.max_turn_rate, w + turn), width)
+                           o * minimum(limits.max_turn_rate, w + turn))
     return m
 
 
 # -- the solver -------------------------------------------------------------------------------------
 
 @kernel()
-def _support(rows: Array, start: int, stop: int, nv: int, columns: Ints, width: Ints, norm: Array,
-             robots: Ints) -> None:
-    """The non-zero columns among the first ``nv`` of each row ``start ≤ k < stop``, ascending, as
-    ``columns[k, :width[k]]``, its length ``norm[k]`` (at least :data:`EPSILON`) and the column pairs
-    ``(2r, 2r + 1)`` of those columns, ``robots[k]`` (ascending; −1 where there is none): a row involves one
-    or two robots of many, and its slack variable when no command is safe. The solver's sums run over these
-    columns or pairs only, in the order of the dense sums, which skipping exact zeros does not change."""
+def _support(rows: Array, start: int, stop: int, columns: Ints, width: Ints, norm: Array, robots: Ints,
+             slack: int) -> None:
+    """The non-zero columns of each row ``start ≤ k < stop``, ascending, as ``columns[k, :width[k]]``, its
+    length ``norm[k]`` (at least :data:`EPSILON`; with its slack coefficient :data:`SOFTNESS` if
+    ``k < slack``) and the robots of those columns, ``robots[k]`` (the lower first; −1 where there is none).
+    A row involves one or two robots of many: the solver's sums run over these columns or robots only, in
+    the order of the dense sums, which skipping exact zeros does not change."""
     for k in range(start, stop):
         w = 0
         size = 0.0
-        robots[k, 0], robots[k, 1], robots[k, 2] = -1, -1, -1
-        g = 0
-        for c in range(nv):
+        robots[k, 0], robots[k, 1] = -1, -1
+        for c in range(rows.shape[1]):
             if rows[k, c] != 0.0:
                 columns[k, w] = c
                 w += 1
                 size += rows[k, c] * rows[k, c]
-                if g == 0 or robots[k, g - 1] != c // 2:
-                    robots[k, g] = c // 2
-                    g += 1
+                if robots[k, 0] < 0:
+                    robots[k, 0] = c // 2
+                elif robots[k, 0] != c // 2:
+                    robots[k, 1] = c // 2
+        if k < slack:
+            size += SOFTNESS * SOFTNESS
         width[k] = w
         norm[k] = maximum(math.sqrt(size), EPSILON)
 
 
 @kernel()
-def _violation(rows: Array, lower: Array, k: int, z: Array, columns: Ints, width: Ints) -> float:
-    """How much row ``k`` (its columns from :func:`_support`) is violated at ``z`` (≤ 0: satisfied)."""
+def _violation(rows: Array, lower: Array, k: int, z: Array, columns: Ints, width: Ints, slack: int = 0
+               ) -> float:
+    """How much row ``k`` (its columns from :func:`_support`) is violated at ``z`` (≤ 0: satisfied); a row
+    ``k < slack`` has its slack variable ``z[nc + k]`` (coefficient :data:`SOFTNESS`) too."""
     along = 0.0
     for w in range(width[k]):
         c = columns[k, w]
         along += rows[k, c] * z[c]
+    if k < slack:
+        along += SOFTNESS * z[rows.shape[1] + k]
     return float(lower[k]) - along
 
 
 @kernel()
-def _dot(rows: Array, i: int, j: int, robots: Ints) -> float:
+def _dot(rows: Array, i: int, j: int, robots: Ints, slack: int) -> float:
     """``rows[i] · rows[j]`` over the robots both involve (:func:`_support`), ascending: the columns where
-    either row is zero add exact zeros to the dense sum."""
+    either row is zero add exact zeros to the dense sum; then a row's own slack coefficient, the last."""
     acc = 0.0
-    for a in range(3):
+    for a in range(2):
         r = robots[i, a]
-        if r >= 0 and (r == robots[j, 0] or r == robots[j, 1] or r == robots[j, 2]):
+        if r >= 0 and (r == robots[j, 0] or r == robots[j, 1]):
             acc += rows[i, 2 * r] * rows[j, 2 * r]
             acc += rows[i, 2 * r + 1] * rows[j, 2 * r + 1]
+    if i == j and i < slack:
+        acc += SOFTNESS * SOFTNESS
     return acc
 
 
 @kernel()
-def _directions(rows: Array, active: Ints, q: int, factored: int, p: int, nv: int, columns: Ints, width: Ints,
-                robots: Ints, factor: Array, direction: Array, dual: Array) -> bool:
+def _directions(rows: Array, active: Ints, q: int, factored: int, p: int, slack: int, columns: Ints,
+                width: Ints, robots: Ints, factor: Array, direction: Array, dual: Array) -> bool:
     """For the active rows ``N`` and the new row ``a = rows[p]``: ``dual = (NᵀN)⁻¹ Nᵀ a`` and the primal
     direction ``direction = a − N dual`` (``a`` projected onto the null space of the active rows). The
     rows ``[:factored]`` of ``factor``, the Cholesky factor of ``NᵀN``, are those of the same leading active
@@ -486,18 +490,18 @@ def _directions(rows: Array, active: Ints, q: int, factored: int, p: int, nv: in
     for i in range(factored, q):
         ai = active[i]
         for j in range(i):
-            acc = _dot(rows, ai, active[j], robots)
+            acc = _dot(rows, ai, active[j], robots, slack)
             for k in range(j):
                 acc -= factor[i, k] * factor[j, k]
             factor[i, j] = acc / factor[j, j]
-        total = _dot(rows, ai, ai, robots)
+        total = _dot(rows, ai, ai, robots, slack)
         for k in range(i):
             total -= factor[i, k] * factor[i, k]
         if total <= EPSILON:
             return False
         factor[i, i] = math.sqrt(total)
     for i in range(q):  # forward: L y = Nᵀ a
-        acc = _dot(rows, active[i], p, robots)
+        acc = _dot(rows, active[i], p, robots, slack)
         for k in range(i):
             acc -= factor[i, k] * dual[k]
         dual[i] = acc / factor[i, i]
@@ -506,30 +510,39 @@ def _directions(rows: Array, active: Ints, q: int, factored: int, p: int, nv: in
         for k in range(i + 1, q):
             acc -= factor[k, i] * dual[k]
         dual[i] = acc / factor[i, i]
-    for c in range(nv):
+    nc = rows.shape[1]
+    for c in range(nc):
         direction[c] = rows[p, c]
+    for k in range(slack):   # the slack variables' part: a row's own slack only
+        direction[nc + k] = SOFTNESS if k == p else 0.0
     for i in range(q):
         ai = active[i]
         for w in range(width[ai]):
             c = columns[ai, w]
             direction[c] -= dual[i] * rows[ai, c]
+        if ai < slack:
+            direction[nc + ai] -= dual[i] * SOFTNESS
     return True
 
 
 @kernel()
 def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, b: int, supported: int = 0,
           slack: int = 0) -> bool:
-    """The point ``ws.z[b][:nv]`` nearest ``nominal[:nv]`` with ``rows[:m, :nv] · z ≥ lower[:m]``
-    (Goldfarb-Idnani dual active set, identity Hessian), ``nv`` = the 2n command variables and ``slack``
-    more; returns False when the rows are infeasible (``z`` is then the last iterate). The first
-    ``supported`` rows already have their :func:`_support` in ``ws``."""
+    """The point ``ws.z[b][:nc]`` nearest ``nominal`` with ``rows[:m] · z ≥ lower[:m]`` (Goldfarb-Idnani
+    dual active set, identity Hessian); returns False when the rows are infeasible (``z`` is then the last
+    iterate). With ``slack``, rows ``k < slack`` have a slack variable ``z[nc + k]`` too (coefficient
+    :data:`SOFTNESS`, nominal 0: :func:`_soften`). The first ``supported`` rows already have their
+    :func:`_support` in ``ws``."""
     z, active, is_active, mu = ws.z[b], ws.active[b], ws.is_active[b], ws.multiplier[b]
     factor, direction, dual = ws.gram[b], ws.direction[b], ws.dual[b]
     columns, width, norm, robots = ws.columns[b], ws.width[b], ws.norm[b], ws.robots[b]
-    nv = 2 * ws.points.shape[1] + slack
-    _support(rows, supported, m, nv, columns, width, norm, robots)
-    for c in range(nv):
+    nc = rows.shape[1]
+    nv = nc + slack
+    _support(rows, supported, m, columns, width, norm, robots, slack)
+    for c in range(nc):
         z[c] = nominal[c]
+    for c in range(nc, nv):
+        z[c] = 0.0
     for k in range(m):
         is_active[k] = False
     q = 0
@@ -539,7 +552,7 @@ def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, b: i
         for k in range(m):  # the most violated row, by distance
             if is_active[k]:
                 continue
-            gap = _violation(rows, lower, k, z, columns, width)
+            gap = _violation(rows, lower, k, z, columns, width, slack)
             if not gap > TOLERANCE * (1.0 + abs(lower[k])):
                 continue
             distance = gap / norm[k]
@@ -550,7 +563,7 @@ def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, b: i
         added = 0.0  # the new row's multiplier
         joined = False
         for _inner in range(nv + 2):
-            if not _directions(rows, active, q, factored, p, nv, columns, width, robots, factor, direction,
+            if not _directions(rows, active, q, factored, p, slack, columns, width, robots, factor, direction,
                                dual):
                 return False
             factored = q
@@ -558,7 +571,7 @@ def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, b: i
             for c in range(nv):
                 along += direction[c] * direction[c]
             # With nv rows active the null space is empty: what is left of the direction is round-off.
-            full = (_violation(rows, lower, p, z, columns, width) / along if along > EPSILON and q < nv
+            full = (_violation(rows, lower, p, z, columns, width, slack) / along if along > EPSILON and q < nv
                     else math.inf)
             partial, drop = math.inf, -1
             for i in range(q):
@@ -606,23 +619,16 @@ def _brake(velocity: Array, body: Array, limits: Limits, dt: float) -> None:
 
 @kernel()
 def _soften(rows: Array, lower: Array, m: int, total: int, nominal: Array, ws: Workspace, b: int) -> bool:
-    """No command meets every constraint: give each barrier row ``k < m`` a slack variable ``σ_k`` (column
-    2n + k, nominal 0) that relaxes it by ``SOFTNESS · σ_k`` m/s, and solve: the command nearest the nominal
-    one with the least sum of squared barrier violations, each m/s of violation weighing as much as
-    ``1 / SOFTNESS`` m/s of change to the commands (the robots' limits stay hard, and a command within them
-    exists, so this has a solution). The violation goes to the rows that cannot all hold; a row that could
-    hold gives way by about ``SOFTNESS²`` of the change keeping it would cost (10⁻⁶: a robot away from the
-    conflict gets the command it would get alone, to the micrometre per second). Returns whether ``ws.z[b]``
-    holds it; the slack columns are zero again after."""
-    nv = 2 * ws.points.shape[1]
-    for k in range(m):
-        rows[k, nv + k] = SOFTNESS
-        nominal[nv + k] = 0.0
-    _support(rows, 0, m, nv + m, ws.columns[b], ws.width[b], ws.norm[b], ws.robots[b])
-    solved = solve(rows, lower, total, nominal, ws, b, total, m)
-    for k in range(m):
-        rows[k, nv + k] = 0.0
-    return solved
+    """No command meets every constraint: give each barrier row ``k < m`` a slack variable ``σ_k``
+    (``ws.z[b][2n + k]``, nominal 0; implicit in the solver, not a column of ``rows``) that relaxes it by
+    ``SOFTNESS · σ_k`` m/s, and solve: the command nearest the nominal one with the least sum of squared
+    barrier violations, each m/s of violation weighing as much as ``1 / SOFTNESS`` m/s of change to the
+    commands (the robots' limits stay hard, and a command within them exists, so this has a solution). The
+    violation goes to the rows that cannot all hold; a row that could hold gives way by about ``SOFTNESS²``
+    of the change keeping it would cost (10⁻⁶: a robot away from the conflict gets the command it would get
+    alone, to the micrometre per second). Returns whether ``ws.z[b]`` holds it."""
+    _support(rows, 0, m, ws.columns[b], ws.width[b], ws.norm[b], ws.robots[b], m)  # the barrier rows' norms
+    return solve(rows, lower, total, nominal, ws, b, total, m)
 
 
 # -- the stage --------------------------------------------------------------------------------------
@@ -647,7 +653,7 @@ def filter_commands(model: SafetyModel, limits: Limits, dt: float, poses: Array,
     limit_commands(body, reach, limits, dt)
     _to_z(reach, z, model.offset, limits.holonomic)
     columns, width = ws.columns[b], ws.width[b]
-    _support(rows, 0, m, 2 * body.shape[0], columns, width, ws.norm[b], ws.robots[b])
+    _support(rows, 0, m, columns, width, ws.norm[b], ws.robots[b], 0)
     safe = True
     for k in range(m):
         safe = safe and _violation(rows, lower, k, z, columns, width) <= TOLERANCE * (1.0 + abs(lower[k]))

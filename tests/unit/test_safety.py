@@ -255,16 +255,16 @@ def test_row_dot_products_over_shared_robots_are_the_dense_ones_to_the_bit(
         rows[k, 2 * j:2 * j + 2] += values[2:] if j != i else 0.0
     m = rows.shape[0]
     columns, width = np.zeros((m, 10), dtype=np.int64), np.zeros(m, dtype=np.int64)
-    norm, robots = np.zeros(m), np.zeros((m, 3), dtype=np.int64)
-    _support(rows, 0, m, 10, columns, width, norm, robots)
+    norm, robots = np.zeros(m), np.zeros((m, 2), dtype=np.int64)
+    _support(rows, 0, m, columns, width, norm, robots, 0)
     for a in range(m):
         involved = sorted({c // 2 for c in np.flatnonzero(rows[a])})
-        assert robots[a].tolist() == [*involved, -1, -1, -1][:3]
+        assert robots[a].tolist() == [*involved, -1, -1][:2]
         for b in range(m):
             dense = 0.0
             for c in range(10):           # the dense sum, column by column
                 dense += rows[a, c] * rows[b, c]
-            assert _dot(rows, a, b, robots) == dense
+            assert _dot(rows, a, b, robots, 0) == dense
 
 
 def test_solve_returns_the_nominal_when_it_is_feasible_and_detects_contradictions() -> None:
