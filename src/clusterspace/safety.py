@@ -182,11 +182,11 @@ class Workspace(NamedTuple):
     dual: Array          # (B, nv)
 
 
-def workspace(batch: int, n: int, rows: int, barriers: int | None = None) -> Workspace:
+def workspace(batch: int, n: int, rows: int, barriers: int) -> Workspace:
     """Scratch for ``batch`` episodes of ``n`` robots and at most ``rows`` constraints, of which at most
-    ``barriers`` (default ``rows``) barrier rows."""
+    ``barriers`` barrier rows (:func:`row_count`, :func:`barrier_count`)."""
     nc = 2 * n
-    nv = nc + (rows if barriers is None else barriers)
+    nv = nc + barriers
     return Workspace(rows=np.zeros((batch, rows, nc)), lower=np.zeros((batch, rows)),
                      nominal=np.zeros((batch, nc)), reached=np.zeros((batch, nc)), z=np.zeros((batch, nv)),
                      reach=np.zeros((batch, n, 3)), points=np.zeros((batch, n, 6)),
@@ -483,10 +483,11 @@ def _dot(rows: Array, i: int, j: int, robots: Ints, slack: int) -> float:
 def _directions(rows: Array, active: Ints, q: int, factored: int, p: int, slack: int, columns: Ints,
                 width: Ints, robots: Ints, factor: Array, direction: Array, dual: Array) -> bool:
     """For the active rows ``N`` and the new row ``a = rows[p]``: ``dual = (NᵀN)⁻¹ Nᵀ a`` and the primal
-    direction ``direction = a − N dual`` (``a`` projected onto the null space of the active rows). The
-    rows ``[:factored]`` of ``factor``, the Cholesky factor of ``NᵀN``, are those of the same leading active
-    rows at an earlier call (a Cholesky row depends on the rows above it only); the rest are computed here.
-    False when the active rows are numerically dependent."""
+    direction ``direction = a − N dual`` (``a`` projected onto the null space of the active rows), rows
+    ``k < slack`` with their slack coefficient (:func:`solve`) in both. The rows ``[:factored]`` of
+    ``factor``, the Cholesky factor of ``NᵀN``, are those of the same leading active rows at an earlier call
+    (a Cholesky row depends on the rows above it only); the rest are computed here. False when the active
+    rows are numerically dependent."""
     for i in range(factored, q):
         ai = active[i]
         for j in range(i):

@@ -15,16 +15,19 @@ from clusterspace.avoidance import ObstacleField, field_rows
 from clusterspace.parameters import ParameterError
 from clusterspace.robots import RobotParams, limit_commands
 from clusterspace.safety import (
+    EPSILON,
     FILTERED,
     INFEASIBLE,
     NOMINAL,
     OCTAGON,
+    SOFTNESS,
     TOLERANCE,
     SafetyModel,
     SafetyParams,
     _dot,
     _support,
     barrier_bound,
+    barrier_count,
     barrier_rows,
     contact,
     filter_commands,
@@ -180,7 +183,7 @@ def test_limit_rows_are_the_robots_limits_around_the_velocity_now() -> None:
 
 def solve_rows(rows: Array, lower: Array, nominal: Array) -> tuple[bool, Array]:
     n = rows.shape[1] // 2
-    ws = workspace(1, n, rows.shape[0])
+    ws = workspace(1, n, rows.shape[0], 0)
     ws.rows[0, :rows.shape[0], :2 * n] = rows
     ws.lower[0, :rows.shape[0]] = lower
     ok = solve(ws.rows[0], ws.lower[0], rows.shape[0], np.ascontiguousarray(nominal, dtype=np.float64), ws, 0)
@@ -246,25 +249,32 @@ sparse_rows = st.lists(st.tuples(st.integers(0, 4), st.integers(0, 4),
 
 
 @settings(max_examples=300, deadline=None)
-@given(sparse_rows)
+@given(sparse_rows, st.integers(0, 6))
 def test_row_dot_products_over_shared_robots_are_the_dense_ones_to_the_bit(
-        spec: list[tuple[int, int, list[float]]]) -> None:
+        spec: list[tuple[int, int, list[float]]], slack: int) -> None:
     rows = np.zeros((len(spec), 10))
     for k, (i, j, values) in enumerate(spec):
         rows[k, 2 * i:2 * i + 2] = values[:2]
         rows[k, 2 * j:2 * j + 2] += values[2:] if j != i else 0.0
     m = rows.shape[0]
+    slack = min(slack, m)
+    # The rows as the solver sees them with ``slack`` implicit slack columns: SOFTNESS on a row's own one.
+    dense = np.hstack([rows, SOFTNESS * np.eye(m)[:, :slack]])
     columns, width = np.zeros((m, 10), dtype=np.int64), np.zeros(m, dtype=np.int64)
     norm, robots = np.zeros(m), np.zeros((m, 2), dtype=np.int64)
-    _support(rows, 0, m, columns, width, norm, robots, 0)
+    _support(rows, 0, m, columns, width, norm, robots, slack)
     for a in range(m):
         involved = sorted({c // 2 for c in np.flatnonzero(rows[a])})
         assert robots[a].tolist() == [*involved, -1, -1][:2]
+        size = 0.0
+        for c in range(dense.shape[1]):
+            size += dense[a, c] * dense[a, c]
+        assert norm[a] == max(math.sqrt(size), EPSILON)
         for b in range(m):
-            dense = 0.0
-            for c in range(10):           # the dense sum, column by column
-                dense += rows[a, c] * rows[b, c]
-            assert _dot(rows, a, b, robots, 0) == dense
+            total = 0.0
+            for c in range(dense.shape[1]):   # the dense sum, column by column
+                total += dense[a, c] * dense[b, c]
+            assert _dot(rows, a, b, robots, slack) == total
 
 
 def test_solve_returns_the_nominal_when_it_is_feasible_and_detects_contradictions() -> None:
@@ -285,7 +295,8 @@ class Stage:
         self.limits = kind.limits()
         self.model = model_of(kind, **params)
         self.fields = field_rows(fields)
-        self.ws = workspace(1, n, row_count(n, len(fields), self.model.robots, kind.model == "holonomic"))
+        self.ws = workspace(1, n, row_count(n, len(fields), self.model.robots, kind.model == "holonomic"),
+                            barrier_count(n, len(fields), self.model.robots))
 
     def __call__(self, poses: Array, velocity: Array, body: Array, centers: Array,
                  center_velocity: Array | None = None) -> tuple[int, Array]:
