@@ -3,7 +3,9 @@
 Run: ``.venv/bin/python benchmarks/bench_step.py``. For each n it builds an escort mission around a
 regular polygon, and prints the microseconds of one controller call (measured poses to robot commands,
 what a real-robot loop calls) and of one whole simulated control tick (tracker, controller and physics),
-for one episode and per episode in a batch of 100 (kernels warm).
+for one episode and per episode in a batch of 100 (kernels warm), and the memory of the arrays a batch
+of 1,000 episodes simulates with (metrics only), of which the scratch of the safety filter and the
+kinematics (one per thread, not per episode).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import clusterspace as cs
 from clusterspace.clusters import polygon
 from clusterspace.missions import MissionSpec
 from clusterspace.sim import run_episodes
+from clusterspace.sim.run import _batch, build_loop
 
 
 def mission_for(n: int) -> cs.Mission:
@@ -39,9 +42,16 @@ def per_call(fn, repeat: int) -> float:
     return best * 1e6
 
 
+def megabytes(value: object) -> float:
+    """The bytes of every array in a (nested) tuple of arrays, in MB."""
+    if isinstance(value, np.ndarray):
+        return value.nbytes / 1e6
+    return sum(megabytes(v) for v in value) if isinstance(value, tuple) else 0.0
+
+
 def main() -> None:
     print(f"{'n':>4}{'controller step (us)':>24}{'sim tick, 1 episode (us)':>28}"
-          f"{'sim tick / episode, B=100 (us)':>34}")
+          f"{'sim tick / episode, B=100 (us)':>34}{'B=1000 arrays (MB)':>22}{'of which scratch':>18}")
     for n in (3, 6, 12, 24):
         mission = mission_for(n)
         controller = cs.ClusterController(mission)
@@ -56,7 +66,9 @@ def main() -> None:
         start = time.perf_counter()
         run_episodes(mission, list(range(100)))
         batch = (time.perf_counter() - start) / ticks / 100 * 1e6
-        print(f"{n:>4}{step:>24.1f}{single:>28.1f}{batch:>34.2f}")
+        lp = build_loop(_batch(mission, list(range(1000))), mission.definition(), 0)
+        memory, scratch = megabytes(lp), megabytes((lp.tick.safety, lp.tick.work))
+        print(f"{n:>4}{step:>24.1f}{single:>28.1f}{batch:>34.2f}{memory:>22.1f}{scratch:>18.2f}")
 
 
 if __name__ == "__main__":

@@ -158,19 +158,23 @@ def threads() -> int:
 _pools: dict[tuple[int, int], ThreadPoolExecutor] = {}
 
 
-def split(function: Callable[..., Any], count: int, *args: Any, minimum: int = 2) -> None:
-    """Run ``function(start, stop, *args)`` over ``range(count)`` cut into :func:`threads` slices, each on
-    its own thread (a kernel releases the GIL; numpy releases it while it fills an array), and wait for all.
-    Fewer than ``minimum`` items per thread, or without JIT: on the calling thread."""
-    workers = min(threads(), count // max(minimum, 1))
+def split(function: Callable[..., Any], count: int, *args: Any, minimum: int = 2,
+          slots: int | None = None) -> None:
+    """Run ``function(slot, start, stop, *args)`` over ``range(count)`` cut into at most :func:`threads`
+    (and ``slots``) slices, each on its own thread (a kernel releases the GIL; numpy releases it while it
+    fills an array), and wait for all. ``slot`` numbers the slices from 0: the scratch a slice may use while
+    the others run (a caller with scratch for ``slots`` slices passes it). Fewer than ``minimum`` items per
+    thread, or without JIT: on the calling thread, slot 0."""
+    workers = min(threads(), count // max(minimum, 1), count if slots is None else slots)
     if workers <= 1 or not JIT:
-        function(0, count, *args)
+        function(0, 0, count, *args)
         return
     key = (os.getpid(), workers)
     if key not in _pools:
         _pools[key] = ThreadPoolExecutor(workers, thread_name_prefix="clusterspace")
     edges = [round(i * count / workers) for i in range(workers + 1)]
-    jobs = [_pools[key].submit(function, a, b, *args) for a, b in itertools.pairwise(edges)]
+    jobs = [_pools[key].submit(function, slot, a, b, *args)
+            for slot, (a, b) in enumerate(itertools.pairwise(edges))]
     for job in jobs:
         job.result()
 

@@ -160,43 +160,45 @@ def row_count(n: int, fields: int, robots: bool, holonomic: bool) -> int:
 
 
 class Workspace(NamedTuple):
-    """The filter's scratch, per episode (leading axis B); m = :func:`row_count`, nc = 2n the commands'
-    variables, nv = nc + the most barrier rows (one slack variable each when no command is safe)."""
+    """The filter's scratch, per slot (leading axis S: one slot per thread that filters an episode at a time,
+    each tick's filter starting afresh); m = :func:`row_count`, nc = 2n the commands' variables, nv = nc + the
+    most barrier rows (one slack variable each when no command is safe)."""
 
-    rows: Array          # (B, m, nc) constraint normals: rows · z ≥ lower
-    lower: Array         # (B, m)
-    nominal: Array       # (B, nc) the nominal command as z
-    reached: Array       # (B, nc) the velocity it reaches within the robots' limits, as z
-    z: Array             # (B, nv) the solution
-    reach: Array         # (B, n, 3) the velocity each robot reaches under the nominal command
-    points: Array        # (B, n, 6) each robot's steered point, heading and point velocity (:func:`_points`)
-    columns: Ints        # (B, m, nc) each row's non-zero columns, ascending ...
-    width: Ints          # (B, m) ... how many ...
-    norm: Array          # (B, m) ... its length ...
-    robots: Ints         # (B, m, 2) ... and the robots it involves, ascending, −1 for none (:func:`_support`)
-    active: Ints         # (B, nv) the active constraints' rows
-    is_active: Bools     # (B, m)
-    multiplier: Array    # (B, nv)
-    gram: Array          # (B, nv, nv) the Cholesky factor of the active rows' Gram matrix (lower triangle)
-    direction: Array     # (B, nv)
-    dual: Array          # (B, nv)
+    rows: Array          # (S, m, nc) constraint normals: rows · z ≥ lower
+    lower: Array         # (S, m)
+    nominal: Array       # (S, nc) the nominal command as z
+    reached: Array       # (S, nc) the velocity it reaches within the robots' limits, as z
+    z: Array             # (S, nv) the solution
+    reach: Array         # (S, n, 3) the velocity each robot reaches under the nominal command
+    points: Array        # (S, n, 6) each robot's steered point, heading and point velocity (:func:`_points`)
+    columns: Ints        # (S, m, nc) each row's non-zero columns, ascending ...
+    width: Ints          # (S, m) ... how many ...
+    norm: Array          # (S, m) ... its length ...
+    robots: Ints         # (S, m, 2) ... and the robots it involves, ascending, −1 for none (:func:`_support`)
+    active: Ints         # (S, nv) the active constraints' rows
+    is_active: Bools     # (S, m)
+    multiplier: Array    # (S, nv)
+    gram: Array          # (S, nv, nv) the Cholesky factor of the active rows' Gram matrix (lower triangle)
+    direction: Array     # (S, nv)
+    dual: Array          # (S, nv)
 
 
-def workspace(batch: int, n: int, rows: int, barriers: int) -> Workspace:
-    """Scratch for ``batch`` episodes of ``n`` robots and at most ``rows`` constraints, of which at most
-    ``barriers`` barrier rows (:func:`row_count`, :func:`barrier_count`)."""
+def workspace(slots: int, n: int, rows: int, barriers: int) -> Workspace:
+    """Scratch for ``slots`` filters at a time (:class:`Workspace`) of ``n`` robots and at most ``rows``
+    constraints, of which at most ``barriers`` barrier rows (:func:`row_count`, :func:`barrier_count`)."""
     nc = 2 * n
     nv = nc + barriers
-    return Workspace(rows=np.zeros((batch, rows, nc)), lower=np.zeros((batch, rows)),
-                     nominal=np.zeros((batch, nc)), reached=np.zeros((batch, nc)), z=np.zeros((batch, nv)),
-                     reach=np.zeros((batch, n, 3)), points=np.zeros((batch, n, 6)),
-                     columns=np.zeros((batch, rows, nc), dtype=np.int64),
-                     width=np.zeros((batch, rows), dtype=np.int64), norm=np.zeros((batch, rows)),
-                     robots=np.zeros((batch, rows, 2), dtype=np.int64),
-                     active=np.zeros((batch, nv), dtype=np.int64),
-                     is_active=np.zeros((batch, rows), dtype=bool),
-                     multiplier=np.zeros((batch, nv)), gram=np.zeros((batch, nv, nv)),
-                     direction=np.zeros((batch, nv)), dual=np.zeros((batch, nv)))
+
+    def z(*shape: int) -> Array:
+        return np.zeros((slots, *shape))
+
+    def ints(*shape: int) -> Ints:
+        return np.zeros((slots, *shape), dtype=np.int64)
+
+    return Workspace(rows=z(rows, nc), lower=z(rows), nominal=z(nc), reached=z(nc), z=z(nv), reach=z(n, 3),
+                     points=z(n, 6), columns=ints(rows, nc), width=ints(rows), norm=z(rows),
+                     robots=ints(rows, 2), active=ints(nv), is_active=np.zeros((slots, rows), dtype=np.bool_),
+                     multiplier=z(nv), gram=z(nv, nv), direction=z(nv), dual=z(nv))
 
 
 # -- the barrier ------------------------------------------------------------------------------------
@@ -527,16 +529,16 @@ def _directions(rows: Array, active: Ints, q: int, factored: int, p: int, slack:
 
 
 @kernel()
-def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, b: int, supported: int = 0,
+def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, slot: int, supported: int = 0,
           slack: int = 0) -> bool:
-    """The point ``ws.z[b][:nc]`` nearest ``nominal`` with ``rows[:m] · z ≥ lower[:m]`` (Goldfarb-Idnani
+    """The point ``ws.z[slot][:nc]`` nearest ``nominal`` with ``rows[:m] · z ≥ lower[:m]`` (Goldfarb-Idnani
     dual active set, identity Hessian); returns False when the rows are infeasible (``z`` is then the last
     iterate). With ``slack``, rows ``k < slack`` have a slack variable ``z[nc + k]`` too (coefficient
     :data:`SOFTNESS`, nominal 0: :func:`_soften`). The first ``supported`` rows already have their
     :func:`_support` in ``ws``."""
-    z, active, is_active, mu = ws.z[b], ws.active[b], ws.is_active[b], ws.multiplier[b]
-    factor, direction, dual = ws.gram[b], ws.direction[b], ws.dual[b]
-    columns, width, norm, robots = ws.columns[b], ws.width[b], ws.norm[b], ws.robots[b]
+    z, active, is_active, mu = ws.z[slot], ws.active[slot], ws.is_active[slot], ws.multiplier[slot]
+    factor, direction, dual = ws.gram[slot], ws.direction[slot], ws.dual[slot]
+    columns, width, norm, robots = ws.columns[slot], ws.width[slot], ws.norm[slot], ws.robots[slot]
     nc = rows.shape[1]
     nv = nc + slack
     _support(rows, supported, m, columns, width, norm, robots, slack)
@@ -619,17 +621,17 @@ def _brake(velocity: Array, body: Array, limits: Limits, dt: float) -> None:
 
 
 @kernel()
-def _soften(rows: Array, lower: Array, m: int, total: int, nominal: Array, ws: Workspace, b: int) -> bool:
+def _soften(rows: Array, lower: Array, m: int, total: int, nominal: Array, ws: Workspace, slot: int) -> bool:
     """No command meets every constraint: give each barrier row ``k < m`` a slack variable ``σ_k``
-    (``ws.z[b][2n + k]``, nominal 0; implicit in the solver, not a column of ``rows``) that relaxes it by
+    (``ws.z[slot][2n + k]``, nominal 0; implicit in the solver, not a column of ``rows``) that relaxes it by
     ``SOFTNESS · σ_k`` m/s, and solve: the command nearest the nominal one with the least sum of squared
     barrier violations, each m/s of violation weighing as much as ``1 / SOFTNESS`` m/s of change to the
     commands (the robots' limits stay hard, and a command within them exists, so this has a solution). The
     violation goes to the rows that cannot all hold; a row that could hold gives way by about ``SOFTNESS²``
     of the change keeping it would cost (10⁻⁶: a robot away from the conflict gets the command it would get
-    alone, to the micrometre per second). Returns whether ``ws.z[b]`` holds it."""
-    _support(rows, 0, m, ws.columns[b], ws.width[b], ws.norm[b], ws.robots[b], m)  # the barrier rows' norms
-    return solve(rows, lower, total, nominal, ws, b, total, m)
+    alone, to the micrometre per second). Returns whether ``ws.z[slot]`` holds it."""
+    _support(rows, 0, m, ws.columns[slot], ws.width[slot], ws.norm[slot], ws.robots[slot], m)  # the norms
+    return solve(rows, lower, total, nominal, ws, slot, total, m)
 
 
 # -- the stage --------------------------------------------------------------------------------------
@@ -637,38 +639,38 @@ def _soften(rows: Array, lower: Array, m: int, total: int, nominal: Array, ws: W
 @kernel(inline=True)
 def filter_commands(model: SafetyModel, limits: Limits, dt: float, poses: Array, velocity: Array,
                     body: Array, centers: Array, center_velocity: Array, fields: Array, ws: Workspace,
-                    b: int) -> int:
-    """The safety filter of episode ``b``: ``body (n, 3)``, the nominal body commands, is replaced in place
-    by safe ones (see the module doc); ``velocity (n, 3)`` is the velocity the robots are expected to have
-    now. A robot that only its own limits move (its solution is what its nominal command reaches anyway)
-    keeps its command. Returns :data:`NOMINAL`, :data:`FILTERED`
-    or :data:`INFEASIBLE` (the least unsafe command, or braking)."""
+                    slot: int) -> int:
+    """The safety filter of one episode, in the scratch ``slot`` of ``ws``: ``body (n, 3)``, the nominal body
+    commands, is replaced in place by safe ones (see the module doc); ``velocity (n, 3)`` is the velocity the
+    robots are expected to have now. A robot that only its own limits move (its solution is what its nominal
+    command reaches anyway) keeps its command. Returns :data:`NOMINAL`, :data:`FILTERED` or
+    :data:`INFEASIBLE` (the least unsafe command, or braking)."""
     if not model.enabled:
         return NOMINAL
-    rows, lower, z, reach = ws.rows[b], ws.lower[b], ws.z[b], ws.reach[b]
+    rows, lower, z, reach = ws.rows[slot], ws.lower[slot], ws.z[slot], ws.reach[slot]
     m = barrier_rows(model, limits, dt, poses, velocity, centers, center_velocity, fields, rows, lower,
-                     ws.points[b])
+                     ws.points[slot])
     if m == 0:
         return NOMINAL
     copy2(reach, velocity)  # what the robots reach this tick under the nominal command
     limit_commands(body, reach, limits, dt)
     _to_z(reach, z, model.offset, limits.holonomic)
-    columns, width = ws.columns[b], ws.width[b]
-    _support(rows, 0, m, columns, width, ws.norm[b], ws.robots[b], 0)
+    columns, width = ws.columns[slot], ws.width[slot]
+    _support(rows, 0, m, columns, width, ws.norm[slot], ws.robots[slot], 0)
     safe = True
     for k in range(m):
         safe = safe and _violation(rows, lower, k, z, columns, width) <= TOLERANCE * (1.0 + abs(lower[k]))
     if safe:
         return NOMINAL
-    reached, nominal = ws.reached[b], ws.nominal[b]
+    reached, nominal = ws.reached[slot], ws.nominal[slot]
     for c in range(2 * body.shape[0]):
         reached[c] = z[c]
     _to_z(body, nominal, model.offset, limits.holonomic)
     total = limit_rows(model, limits, dt, velocity, rows, lower, m)
     outcome = FILTERED
-    if not solve(rows, lower, total, nominal, ws, b, m):
+    if not solve(rows, lower, total, nominal, ws, slot, m):
         outcome = INFEASIBLE
-        if not _soften(rows, lower, m, total, nominal, ws, b):
+        if not _soften(rows, lower, m, total, nominal, ws, slot):
             _brake(velocity, body, limits, dt)
             return INFEASIBLE
     for i in range(body.shape[0]):

@@ -15,7 +15,7 @@ import clusterspace as cs
 from clusterspace.clusters import polygon, user
 from clusterspace.io.missions import load_mission
 from clusterspace.missions import MissionSpec
-from clusterspace.sim import simulate
+from clusterspace.sim import run_episodes, simulate
 from helpers import tutorial
 
 #: A regular, non-singular shape per definition, in its own shape variables.
@@ -119,3 +119,20 @@ def test_shipped_many_robot_missions_track_their_target(name: str) -> None:
     assert m["min_target_distance"] > 0.4
     assert all(v < 0.05 for v in m["shape_rmse"].values())
     assert m["min_robot_separation"] > 1.0
+
+
+@pytest.mark.parametrize("label", ["polygon:12", "triangle_sides"])
+def test_the_episodes_of_a_batch_share_scratch_without_a_trace(label: str) -> None:
+    """A batch's episodes share the kinematics' and the safety filter's scratch, one slot per thread that
+    steps them (each slot steps several, a block of ticks at a time): each still equals its run alone, with
+    the filter at work (and, for triangle_sides, Newton's inverse)."""
+    mission = mission_for(label, "escort").replace(duration=20.0)
+    seeds = [1, 2, 3, 4, 5]
+    batch = run_episodes(mission, seeds)
+    for seed, result in zip(seeds, batch, strict=True):
+        single = simulate(mission, seed=seed)
+        np.testing.assert_array_equal(result.commands, single.commands)
+        assert result.metrics == single.metrics
+    assert not np.array_equal(batch[0].commands, batch[1].commands)
+    unfiltered = simulate(mission.replace(safety=dataclasses.replace(mission.safety, enabled=False)), seed=1)
+    assert not np.array_equal(unfiltered.commands, batch[0].commands)   # the filter changed commands

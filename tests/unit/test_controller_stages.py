@@ -11,6 +11,7 @@ import pytest
 from numpy.typing import ArrayLike, NDArray
 
 import clusterspace as cs
+from clusterspace._jit import threads
 from clusterspace.avoidance import AvoidanceParams, ObstacleField
 from clusterspace.control import ControlParams, Gains
 from clusterspace.control import step as control
@@ -479,3 +480,16 @@ def test_cluster_controller_checks_its_inputs() -> None:
     with pytest.raises(ValueError, match=r"obstacles must be positions \(k, 2\) = \(1, 2\), got \(2, 2\)"):
         with_obstacle.step(0.0, IN_FIELD, obstacles=np.zeros((2, 2)))
     assert with_obstacle.step(0.0, IN_FIELD, obstacles=[[0.0, 0.0]]).shape == (3, 3)
+
+
+def test_the_scratch_of_a_batch_is_one_slot_per_thread_not_per_episode() -> None:
+    m = escort()
+    poses = np.tile(np.asarray(POSES), (50, 1, 1))
+    _, _, io = control.build(m, m.definition(), 50, poses)
+    slots = min(50, threads())
+    assert io.work.shape[0] == slots
+    assert all(len(a) == slots for a in io.safety)
+    assert io.body.shape[0] == 50                     # the episodes' inputs and outputs stay per episode
+    _, _, one = control.build(m, m.definition(), 1, poses[:1])
+    assert one.work.shape[0] == 1
+    assert all(len(a) == 1 for a in one.safety)

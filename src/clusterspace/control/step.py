@@ -43,7 +43,7 @@ from typing import NamedTuple, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from clusterspace._jit import kernel
+from clusterspace._jit import kernel, threads
 from clusterspace.angles import wrap
 from clusterspace.avoidance import FieldModel, ObstacleField, field_rows, fields, stall
 from clusterspace.clusters import ClusterDefinition, abi
@@ -144,7 +144,9 @@ class State(NamedTuple):
 
 
 class Tick(NamedTuple):
-    """A tick's inputs, outputs and scratch, per episode (leading axis B)."""
+    """A tick's inputs, outputs and scratch, per episode (leading axis B), but the scratch of the kinematics
+    and the safety filter: per slot (leading axis S, at most B: one for each thread that steps episodes at
+    the same time, :func:`clusterspace._jit.split`)."""
 
     robots: Array                  # (B, n, 3) measured poses (NaN: lost) — inputs
     target_measured: Array         # (B, 2)
@@ -180,9 +182,9 @@ class Tick(NamedTuple):
     center_course: Array           # (B, F, 2) ... the same where the filter knows the body moves, else 0
     fresh: Bools                   # (B, n)
     update: Bools                  # (B, n)
-    work: Array                    # (B, abi.work_size)
+    work: Array                    # (S, abi.work_size) the kinematics' scratch, per slot (S: see step)
     guard: NDArray[np.int8]        # (B,) what the safety filter did (safety.NOMINAL, FILTERED, INFEASIBLE)
-    safety: Workspace              # the safety filter's scratch
+    safety: Workspace              # the safety filter's scratch, per slot
 
 
 def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_poses: Array,
@@ -247,6 +249,7 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         reshape_clock=np.zeros((batch, 1)), reshape_rate=np.zeros((batch, 3)))
     count = len(field_list)
     rows = row_count(n, count, mission.safety.robots, holonomic)
+    slots = min(batch, threads())
 
     def z(*shape: int) -> Array:
         return np.zeros((batch, *shape))
@@ -264,9 +267,8 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         near=flags(n),
         centers=z(count, 2),
         center_velocity=z(count, 2), center_course=z(count, 2), fresh=flags(n), update=flags(n),
-        work=z(abi.work_size(size)),
-        guard=np.zeros(batch, dtype=np.int8),
-        safety=workspace(batch, n, rows, barrier_count(n, count, mission.safety.robots)))
+        work=np.zeros((slots, abi.work_size(size))), guard=np.zeros(batch, dtype=np.int8),
+        safety=workspace(slots, n, rows, barrier_count(n, count, mission.safety.robots)))
     return model, state, tick
 
 
@@ -391,11 +393,11 @@ def errors(b: int, model: Model, io: Tick) -> None:
 
 
 @kernel(inline=True)
-def robot_velocities(b: int, model: Model, io: Tick) -> tuple[float, bool]:
+def robot_velocities(b: int, slot: int, model: Model, io: Tick) -> tuple[float, bool]:
     """``rdot = J⁻¹ · command``, scaled by ``condition_threshold / κ_F`` when κ_F exceeds the threshold;
     returns κ_F and whether it did."""
     rdot = io.rdot[b]
-    condition = abi.robot_velocity(model.kin, io.R[b], io.cluster[b], io.command[b], rdot, io.work[b])
+    condition = abi.robot_velocity(model.kin, io.R[b], io.cluster[b], io.command[b], rdot, io.work[slot])
     threshold = model.condition_threshold
     if condition > threshold:
         factor = threshold / condition
@@ -489,9 +491,11 @@ def stopped(b: int, io: Tick) -> int:
 
 
 @kernel(inline=True)
-def step(b: int, t: float, model: Model, st: State, io: Tick) -> None:
+def step(b: int, slot: int, t: float, model: Model, st: State, io: Tick) -> None:
     """One control tick at time ``t`` (s) of episode ``b`` from ``io.robots``, ``io.target_measured`` and
-    ``io.obstacles``; writes the outputs of :class:`Tick` at ``[b]``."""
+    ``io.obstacles``; writes the outputs of :class:`Tick` at ``[b]``. The kinematics and the safety filter
+    work in their scratch ``[slot]`` (``io.work``, ``io.safety``): one slot per thread that steps episodes
+    at the same time, each tick's use starting afresh."""
     lost_any = estimate(b, model, st, io)
     stale = False
     for i in range(st.pose_age.shape[1]):
@@ -508,7 +512,7 @@ def step(b: int, t: float, model: Model, st: State, io: Tick) -> None:
     centers(b, model, st, io, px, py, vx, vy)
     search = due(model.reshape, st.reshape_clock[b])
     if search:  # the places of the desired state
-        abi.inverse(model.kin, io.desired[b], io.R[b], io.goal[b], io.work[b])
+        abi.inverse(model.kin, io.desired[b], io.R[b], io.goal[b], io.work[slot])
     io.reshaped[b] = reference(model.reshape, model.dt, search, io.desired[b], io.desired_velocity[b],
                                io.override[b], io.goal[b], io.places[b], io.centers[b], io.center_course[b],
                                model.fields.fields, st.reshape_applied[b], st.reshape_chosen[b],
@@ -525,7 +529,7 @@ def step(b: int, t: float, model: Model, st: State, io: Tick) -> None:
         for j in range(io.rdot.shape[1]):
             io.rdot[b, j] = 0.0
     else:
-        condition, near_singular = robot_velocities(b, model, io)
+        condition, near_singular = robot_velocities(b, slot, model, io)
     if near_singular and status == OK:
         status = NEAR_SINGULAR
 
@@ -538,7 +542,7 @@ def step(b: int, t: float, model: Model, st: State, io: Tick) -> None:
     for i in range(io.crowd.shape[1]):
         crowded = crowded or io.crowd[b, i, 0] != 0.0 or io.crowd[b, i, 1] != 0.0
     if st.avoiding[b] or crowded:  # where each robot belongs: the stall detector needs it near or crowded
-        abi.inverse(model.kin, io.reference[b], io.R[b], io.goal[b], io.work[b])
+        abi.inverse(model.kin, io.reference[b], io.R[b], io.goal[b], io.work[slot])
     index = st.trail_index[b]
     if stall(model.fields, limits.max_speed, model.dt, io.poses[b], io.goal[b], io.push[b], io.near[b],
              io.crowd[b], st.trail[b], index, io.world[b], io.stalled[b], st.escaping[b], st.escape_time[b],
@@ -549,7 +553,7 @@ def step(b: int, t: float, model: Model, st: State, io: Tick) -> None:
     commands(b, model, st, io)
     guard = filter_commands(model.safety, limits, model.dt, io.poses[b], st.velocity[b], io.body[b],
                             io.centers[b],
-                            io.center_velocity[b], model.fields.fields, io.safety, b)
+                            io.center_velocity[b], model.fields.fields, io.safety, slot)
     io.guard[b] = guard
     if guard == INFEASIBLE and status != STALE:
         status = UNSAFE
@@ -569,5 +573,5 @@ def step_one(t: float, model: Model, st: State, io: Tick, robots: Array, target_
     copy2(io.robots[0], robots)
     io.target_measured[0, 0], io.target_measured[0, 1] = target_measured[0], target_measured[1]
     copy2(io.obstacles[0], obstacles)
-    step(0, t, model, st, io)
+    step(0, 0, t, model, st, io)
 

@@ -105,7 +105,7 @@ def measure(poses: Array, normals: Array, uniforms: Array, position_noise: float
             poses[body, c] = math.nan if lost else poses[body, c] + normals[body, c] * sigma
 
 
-def _draw(start: int, stop: int, generators: Sequence[np.random.Generator], normals: Array,
+def _draw(slot: int, start: int, stop: int, generators: Sequence[np.random.Generator], normals: Array,
           uniforms: Array) -> None:
     for b in range(start, stop):
         generators[b].standard_normal(out=normals[b])

@@ -61,7 +61,7 @@ class LiveSession:
         self._lp = build_loop(_batch(mission, [mission.seed]), d, 0)
         self._generators = [np.random.default_rng(mission.seed)]
         self._tables: Tables = block_tables(mission, self._lp, 0, TABLE_BLOCK)
-        self._run: Callable[..., None] = specialised(loop.run, 0, 1, 0, 0, 0, 0, self._lp, self._tables,
+        self._run: Callable[..., None] = specialised(loop.run, 0, 0, 1, 0, 0, 0, 0, self._lp, self._tables,
                                                      False)
         self.ticks = 0
         self._kept: list[dict[str, Any]] | None = [] if keep else None
@@ -94,7 +94,7 @@ class LiveSession:
             self._tables = block_tables(self.mission, lp, i, TABLE_BLOCK)
         if i % NOISE_BLOCK == 0:
             draw_noise(self._generators, lp.normals, lp.uniforms)
-        self._run(0, 1, i, i % NOISE_BLOCK, i % TABLE_BLOCK, 1, lp, self._tables, False)
+        self._run(0, 0, 1, i, i % NOISE_BLOCK, i % TABLE_BLOCK, 1, lp, self._tables, False)
         self.ticks += 1
         tick = self._tick(i * self.dt)
         if self._kept is not None:

@@ -103,10 +103,10 @@ def _record(b: int, tick: int, n: int, has_target: bool, truth: Array, measured:
 
 
 @kernel()
-def _episode(b: int, first: int, noise_row: int, table_row: int, count: int, lp: Loop, tb: Tables,
+def _episode(b: int, slot: int, first: int, noise_row: int, table_row: int, count: int, lp: Loop, tb: Tables,
              recording: bool) -> None:
     """Episode ``b`` over the ``count`` ticks ``first ...``: rows ``noise_row ...`` of the noise block,
-    ``table_row ...`` of the tables."""
+    ``table_row ...`` of the tables; the controller's scratch ``slot``."""
     model, io, wm, ws = lp.model, lp.tick, lp.world, lp.truth
     n = lp.state.estimate.shape[1]
     k = io.obstacles.shape[1]
@@ -122,7 +122,7 @@ def _episode(b: int, first: int, noise_row: int, table_row: int, count: int, lp:
             io.obstacles[b, o, 0] = measured[first_obstacle + o, 0]
             io.obstacles[b, o, 1] = measured[first_obstacle + o, 1]
         t = tb.t[row]
-        step(b, t, model, lp.state, io)
+        step(b, slot, t, model, lp.state, io)
         bodies(b, wm, ws, tb, row, -1, truth)
         score(b, tick, t, lp.scoring, model.kin, lp.score, truth, measured, io.desired[b], int(io.status[b]),
               io.stalled[b], io.reshaped[b], io.condition[b])
@@ -132,10 +132,11 @@ def _episode(b: int, first: int, noise_row: int, table_row: int, count: int, lp:
 
 
 @kernel()
-def run(start: int, stop: int, first: int, noise_row: int, table_row: int, count: int, lp: Loop, tb: Tables,
-        recording: bool) -> None:
-    """Episodes ``start .. stop`` over the ``count`` ticks ``first ...`` (rows ``noise_row ...`` of the
-    noise block, ``table_row ...`` of the tables), scored and, with ``recording``, recorded;
-    :func:`clusterspace._jit.split` runs slices of a batch on parallel threads."""
+def run(slot: int, start: int, stop: int, first: int, noise_row: int, table_row: int, count: int, lp: Loop,
+        tb: Tables, recording: bool) -> None:
+    """Episodes ``start .. stop``, one after the other in the controller's scratch ``slot``, over the
+    ``count`` ticks ``first ...`` (rows ``noise_row ...`` of the noise block, ``table_row ...`` of the
+    tables), scored and, with ``recording``, recorded; :func:`clusterspace._jit.split` runs slices of a batch
+    on parallel threads, each slice in its own slot."""
     for b in range(start, stop):
-        _episode(b, first, noise_row, table_row, count, lp, tb, recording)
+        _episode(b, slot, first, noise_row, table_row, count, lp, tb, recording)

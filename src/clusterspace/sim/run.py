@@ -132,11 +132,12 @@ def _run(batch: _Batch, duration: float | None, progress: Progress | None, recor
     try:
         for chunk in range(0, ticks, TABLE_BLOCK):  # the tables of up to TABLE_BLOCK ticks at once
             tb = block_tables(base, lp, chunk, min(TABLE_BLOCK, ticks - chunk))
-            run = specialised(loop.run, 0, B, 0, 0, 0, 0, lp, tb, recording)
+            run = specialised(loop.run, 0, 0, B, 0, 0, 0, 0, lp, tb, recording)
             while done < min(ticks, chunk + TABLE_BLOCK):
                 draw_noise(generators, lp.normals, lp.uniforms)
                 count = min(NOISE_BLOCK, ticks - done)
-                split(run, B, done, 0, done - chunk, count, lp, tb, recording, minimum=1)
+                split(run, B, done, 0, done - chunk, count, lp, tb, recording, minimum=1,
+                      slots=len(lp.tick.safety.z))
                 done += count
                 if progress is not None:
                     progress(done, ticks)
