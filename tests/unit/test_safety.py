@@ -236,6 +236,10 @@ def test_solve_finds_the_nearest_feasible_point_or_says_there_is_none(problem: t
     assume(expected is None or np.linalg.norm(expected) < 50.0)   # nearly parallel rows: ill-posed
     assert np.all(np.isfinite(z))
     if expected is None:
+        # The enumeration misses optima whose active rows are nearly parallel (their Gram determinant under
+        # its cut-off): those lie far out, as the ones assumed away above (e.g. one at |z| = 2491 that
+        # meets every row to 5e-9).
+        assume(not ok or np.linalg.norm(z) < 50.0)
         assert not ok
     else:
         assert ok
