@@ -66,7 +66,7 @@ def compiling(name: str = "simulation") -> Iterator[None]:
     from clusterspace._jit import mark_compiled, needs_compile
 
     if needs_compile(name):
-        print(f"clusterspace: compiling the {name} kernels for this installation (once; up to a minute) ...",
+        print(f"clusterspace: compiling the {name} kernels for this installation (once; about a minute) ...",
               file=sys.stderr, flush=True)
     yield
     mark_compiled(name)

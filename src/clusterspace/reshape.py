@@ -234,7 +234,7 @@ def _cost(model: ReshapeModel, places: Array, radius: float, ahead: float, ox: f
     return hard, soft
 
 
-@kernel(inline=True)
+@kernel()  # not inlined: it runs once a `period`, and inlined into the loop it cost 11-25 s of compiling
 def _choose(model: ReshapeModel, places: Array, origin: Array, rate: Array, centers: Array, velocity: Array,
             fields: Array, applied: Array, chosen: Array) -> None:
     """Search the grid of turns and scales for the places ``places (n, 2)`` of the desired state

@@ -78,6 +78,8 @@ NOMINAL, FILTERED, INFEASIBLE = 0, 1, 2
 TOLERANCE = 1e-9
 #: The solver's directions and multipliers below this are zero.
 EPSILON = 1e-12
+#: A solution off a row by more than this (m/s, relative to its size) is no solution (round-off).
+ACCURACY = 1e-6
 #: m/s of barrier violation that weighs as much as 1 m/s of change to the commands when no command is safe
 #: (:func:`_soften`): violations are kept small first.
 SOFTNESS = 0.001
@@ -529,13 +531,22 @@ def _directions(rows: Array, active: Ints, q: int, factored: int, p: int, slack:
 
 
 @kernel()
+def _holds(rows: Array, lower: Array, m: int, z: Array, columns: Ints, width: Ints, slack: int) -> bool:
+    """Whether ``z`` meets every row to within :data:`ACCURACY` (relative to its size)."""
+    for k in range(m):
+        if _violation(rows, lower, k, z, columns, width, slack) > ACCURACY * (1.0 + abs(lower[k])):
+            return False
+    return True
+
+
+@kernel()
 def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, slot: int, supported: int = 0,
           slack: int = 0) -> bool:
     """The point ``ws.z[slot][:nc]`` nearest ``nominal`` with ``rows[:m] · z ≥ lower[:m]`` (Goldfarb-Idnani
-    dual active set, identity Hessian); returns False when the rows are infeasible (``z`` is then the last
-    iterate). With ``slack``, rows ``k < slack`` have a slack variable ``z[nc + k]`` too (coefficient
-    :data:`SOFTNESS`, nominal 0: :func:`_soften`). The first ``supported`` rows already have their
-    :func:`_support` in ``ws``."""
+    dual active set, identity Hessian); returns False when the rows are infeasible, or round-off left the
+    point off a row (:func:`_holds`; ``z`` is then the last iterate). With ``slack``, rows ``k < slack``
+    have a slack variable ``z[nc + k]`` too (coefficient :data:`SOFTNESS`, nominal 0: :func:`_soften`). The
+    first ``supported`` rows already have their :func:`_support` in ``ws``."""
     z, active, is_active, mu = ws.z[slot], ws.active[slot], ws.is_active[slot], ws.multiplier[slot]
     factor, direction, dual = ws.gram[slot], ws.direction[slot], ws.dual[slot]
     columns, width, norm, robots = ws.columns[slot], ws.width[slot], ws.norm[slot], ws.robots[slot]
@@ -561,8 +572,8 @@ def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, slot
             distance = gap / norm[k]
             if distance > worst:
                 p, worst = k, distance
-        if p < 0:
-            return True
+        if p < 0:  # the active rows too: an ill-conditioned active set can leave them far from equality
+            return _holds(rows, lower, m, z, columns, width, slack)
         added = 0.0  # the new row's multiplier
         joined = False
         for _inner in range(nv + 2):

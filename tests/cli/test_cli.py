@@ -79,7 +79,7 @@ def test_a_live_loop_says_when_it_compiles_the_controller_first(monkeypatch: pyt
     monkeypatch.setattr(jit, "mark_compiled", marked.append)
     controller_kernels(load_mission("escort"))
     assert capsys.readouterr().err == ("clusterspace: compiling the controller kernels for this installation "
-                                       "(once; up to a minute) ...\n")
+                                       "(once; about a minute) ...\n")
     assert marked == ["controller"]
     controller_kernels(load_mission("patrol"))                 # compiled: nothing said
     assert capsys.readouterr().err == ""

@@ -416,6 +416,10 @@ def test_where_no_command_is_safe_only_the_constraints_that_cannot_hold_are_brok
 # solver must not let its active set outgrow them (it wrote past its arrays, and the process aborted).
 @example([(-1.0, 0.0, 0.0), (-1.0, 0.0, 1.0), (-0.5, 5.960464477539063e-08, 0.0)], [(0.0, 0.0)] * 3,
          [(0.0, 0.0)] * 3, (0.0, 0.0), (0.0, 0.0), True)
+# Found by hypothesis: two coincident robots beside an obstacle; the active set grew ill-conditioned and the
+# solver said "solved" for a point 1e11 m/s off its active rows, and the filter commanded it.
+@example([(0.0, 0.0, 1e-06), (1.0, 0.0, 1.0), (0.0, 0.0, 1e-06)], [(0.0, 0.0), (0.0, 0.0), (0.0, 1.5)],
+         [(0.0, 0.0)] * 3, (0.0, 1.0), (0.0, 0.0), False)
 def test_the_filter_meets_every_constraint_when_it_can_and_never_returns_nan(
         poses: list[tuple[float, float, float]], now: list[tuple[float, float]],
         nominal: list[tuple[float, float]], center: tuple[float, float], center_velocity: tuple[float, float],
