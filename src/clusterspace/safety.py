@@ -531,9 +531,12 @@ def _directions(rows: Array, active: Ints, q: int, factored: int, p: int, slack:
 
 
 @kernel()
-def _holds(rows: Array, lower: Array, m: int, z: Array, columns: Ints, width: Ints, slack: int) -> bool:
-    """Whether ``z`` meets every row to within :data:`ACCURACY` (relative to its size)."""
-    for k in range(m):
+def _holds(rows: Array, lower: Array, active: Ints, q: int, z: Array, columns: Ints, width: Ints,
+           slack: int) -> bool:
+    """Whether ``z`` meets the ``q`` active rows to within :data:`ACCURACY` (relative to their size); the
+    others were just found within :data:`TOLERANCE`."""
+    for i in range(q):
+        k = active[i]
         if _violation(rows, lower, k, z, columns, width, slack) > ACCURACY * (1.0 + abs(lower[k])):
             return False
     return True
@@ -573,7 +576,7 @@ def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, slot
             if distance > worst:
                 p, worst = k, distance
         if p < 0:  # the active rows too: an ill-conditioned active set can leave them far from equality
-            return _holds(rows, lower, m, z, columns, width, slack)
+            return _holds(rows, lower, active, q, z, columns, width, slack)
         added = 0.0  # the new row's multiplier
         joined = False
         for _inner in range(nv + 2):
