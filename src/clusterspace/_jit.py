@@ -138,13 +138,50 @@ def mark_compiled(name: str) -> None:
 
 def kernel(*, inline: bool = False) -> Callable[[_F], _F]:
     """Compile a kernel (see the module docstring); ``inline`` inlines it into its callers at numba's
-    level. Kernels release the GIL, so Python threads run them in parallel (:func:`split`)."""
+    level (see :func:`_inline_here`). Kernels release the GIL, so Python threads run them in parallel
+    (:func:`split`)."""
     if not JIT:
         return lambda function: function
     options: dict[str, Any] = {"cache": True, "error_model": "numpy", "_nrt": False, "nogil": True}
-    if inline:
-        options["inline"] = "always"
-    return cast(Callable[[_F], _F], numba.njit(**options))
+    if not inline:
+        return lambda function: _typed_plainly(numba.njit(**options)(function))
+
+    def inlined(function: _F) -> _F:
+        _INLINED.add(function)
+        return cast(_F, numba.njit(inline=_inline_here, **options)(function))
+
+    return inlined
+
+
+def _typed_plainly(dispatcher: Any) -> Any:
+    """``dispatcher`` compiled for plain types when a kernel calls it with constants: an ``int`` argument,
+    not the literal ``0`` (numba's default specialises a kernel for every constant it is passed, and,
+    while it infers a caller's types, for the first value of a variable that changes later, such as a
+    counter that starts at 0: the safety solver's kernels compiled four and five times each)."""
+    resolve = dispatcher.get_call_template
+
+    def get_call_template(args: Any, kws: Any) -> Any:
+        plain = {key: types.unliteral(value) for key, value in kws.items()}
+        return resolve(tuple(types.unliteral(a) for a in args), plain)
+
+    dispatcher.get_call_template = get_call_template
+    return dispatcher
+
+
+#: The Python functions of the kernels compiled with ``inline=True``.
+_INLINED: set[Any] = set()
+
+
+def _inline_here(call: Any, caller: Any, callee: Any) -> bool:
+    """numba's inlining decision for a call to an ``inline=True`` kernel: inline it unless the caller is an
+    inlined kernel itself, being prepared for its own inlining — the call is then inlined a moment later,
+    into the kernel being compiled, once the caller's body is there.
+
+    Every kernel ends up with the same code as with numba's ``inline="always"``, which inlines the nested
+    calls first: but numba copies an inlined body block by block, each block with every variable of the
+    body, so a nested stage (the controller's :func:`~clusterspace.control.step.step`, its stages inlined)
+    cost the simulation loop's cold start 5 s of copying."""
+    return caller.func_id.func not in _INLINED
 
 
 def threads() -> int:

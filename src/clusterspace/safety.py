@@ -455,8 +455,7 @@ def _support(rows: Array, start: int, stop: int, columns: Ints, width: Ints, nor
 
 
 @kernel()
-def _violation(rows: Array, lower: Array, k: int, z: Array, columns: Ints, width: Ints, slack: int = 0
-               ) -> float:
+def _violation(rows: Array, lower: Array, k: int, z: Array, columns: Ints, width: Ints, slack: int) -> float:
     """How much row ``k`` (its columns from :func:`_support`) is violated at ``z`` (≤ 0: satisfied); a row
     ``k < slack`` has its slack variable ``z[nc + k]`` (coefficient :data:`SOFTNESS`) too."""
     along = 0.0
@@ -543,8 +542,8 @@ def _holds(rows: Array, lower: Array, active: Ints, q: int, z: Array, columns: I
 
 
 @kernel()
-def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, slot: int, supported: int = 0,
-          slack: int = 0) -> bool:
+def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, slot: int, supported: int,
+          slack: int) -> bool:
     """The point ``ws.z[slot][:nc]`` nearest ``nominal`` with ``rows[:m] · z ≥ lower[:m]`` (Goldfarb-Idnani
     dual active set, identity Hessian); returns False when the rows are infeasible, or round-off left the
     point off a row (:func:`_holds`; ``z`` is then the last iterate). With ``slack``, rows ``k < slack``
@@ -673,7 +672,7 @@ def filter_commands(model: SafetyModel, limits: Limits, dt: float, poses: Array,
     _support(rows, 0, m, columns, width, ws.norm[slot], ws.robots[slot], 0)
     safe = True
     for k in range(m):
-        safe = safe and _violation(rows, lower, k, z, columns, width) <= TOLERANCE * (1.0 + abs(lower[k]))
+        safe = safe and _violation(rows, lower, k, z, columns, width, 0) <= TOLERANCE * (1.0 + abs(lower[k]))
     if safe:
         return NOMINAL
     reached, nominal = ws.reached[slot], ws.nominal[slot]
@@ -682,7 +681,7 @@ def filter_commands(model: SafetyModel, limits: Limits, dt: float, poses: Array,
     _to_z(body, nominal, model.offset, limits.holonomic)
     total = limit_rows(model, limits, dt, velocity, rows, lower, m)
     outcome = FILTERED
-    if not solve(rows, lower, total, nominal, ws, slot, m):
+    if not solve(rows, lower, total, nominal, ws, slot, m, 0):
         outcome = INFEASIBLE
         if not _soften(rows, lower, m, total, nominal, ws, slot):
             _brake(velocity, body, limits, dt)

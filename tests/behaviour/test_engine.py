@@ -201,6 +201,73 @@ def test_kernels_are_cached_per_source_version() -> None:
 
 
 
+def test_nested_inlined_kernels_are_inlined_into_the_kernel_being_compiled() -> None:
+    """``kernel(inline=True)`` inlines a call unless its caller is an inlined kernel being prepared for its
+    own inlining: a nested call is then inlined into the kernel compiled, so no inlined kernel is ever
+    compiled on its own and every call gives the same result as the Python source. (The test's kernels are not
+    cached, or a warm cache would hide a kernel compiled on its own.)"""
+    import numba
+
+    from clusterspace import _jit
+
+    if not _jit.JIT:
+        pytest.skip("kernels run as Python")
+
+    def inlined(function: Any) -> Any:
+        _jit._INLINED.add(function)
+        return numba.njit(inline=_jit._inline_here)(function)
+
+    @inlined
+    def leaf(x: float) -> float:
+        return x + 1.0 if x > 0.0 else x - 1.0
+
+    @inlined
+    def middle(x: float) -> float:
+        return 2.0 * leaf(x) + leaf(-x)
+
+    @numba.njit
+    def outer(x: float) -> float:
+        return middle(x) - leaf(x) * middle(-x)
+
+    compiled = [outer(x) for x in (-2.5, 0.0, 3.0)]
+    assert (leaf.signatures, middle.signatures) == ([], [])   # inlined everywhere, never compiled alone
+    assert compiled == [outer.py_func(x) for x in (-2.5, 0.0, 3.0)] == [8.75, -6.0, 20.0]
+
+    def stage(x: float) -> float:
+        return x
+
+    assert _jit.kernel(inline=True)(stage).targetoptions["inline"] is _jit._inline_here
+    assert stage in _jit._INLINED
+
+
+@pytest.mark.parametrize("plain", [True, False])
+def test_a_kernel_called_with_constants_compiles_once_for_plain_ints(plain: bool) -> None:
+    """A kernel that kernels call with a constant, or with a counter that starts at a constant, compiles once
+    for plain ``int`` arguments (numba's own dispatch, ``plain=False``, compiles it for the constants too)."""
+    import numba
+
+    from clusterspace import _jit
+
+    if not _jit.JIT:
+        pytest.skip("kernels run as Python")
+
+    def add(x: int, k: int) -> int:
+        return x + k
+
+    callee = _jit._typed_plainly(numba.njit(add)) if plain else numba.njit(add)
+
+    @numba.njit
+    def caller(x: int) -> int:
+        total = 0
+        for i in range(3):
+            total = callee(total, i) + callee(x, 2)
+        return total
+
+    assert caller(1) == 12
+    signatures = [(numba.int64, numba.int64)]
+    assert (callee.signatures == signatures) is plain, callee.signatures
+
+
 def test_specialised_entry_points_are_told_apart_by_exactly_what_numba_types() -> None:
     """:func:`clusterspace._jit.specialised` keys its entry points by a quick structural key of the
     arguments: arguments of one shape share a key, and any difference numba's type sees (dtype, dimensions,

@@ -186,7 +186,8 @@ def solve_rows(rows: Array, lower: Array, nominal: Array) -> tuple[bool, Array]:
     ws = workspace(1, n, rows.shape[0], 0)
     ws.rows[0, :rows.shape[0], :2 * n] = rows
     ws.lower[0, :rows.shape[0]] = lower
-    ok = solve(ws.rows[0], ws.lower[0], rows.shape[0], np.ascontiguousarray(nominal, dtype=np.float64), ws, 0)
+    nominal = np.ascontiguousarray(nominal, dtype=np.float64)
+    ok = solve(ws.rows[0], ws.lower[0], rows.shape[0], nominal, ws, 0, 0, 0)
     return ok, ws.z[0, :2 * n].copy()
 
 

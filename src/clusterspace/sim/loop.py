@@ -103,40 +103,35 @@ def _record(b: int, tick: int, n: int, has_target: bool, truth: Array, measured:
 
 
 @kernel()
-def _episode(b: int, slot: int, first: int, noise_row: int, table_row: int, count: int, lp: Loop, tb: Tables,
-             recording: bool) -> None:
-    """Episode ``b`` over the ``count`` ticks ``first ...``: rows ``noise_row ...`` of the noise block,
-    ``table_row ...`` of the tables; the controller's scratch ``slot``."""
-    model, io, wm, ws = lp.model, lp.tick, lp.world, lp.truth
-    n = lp.state.estimate.shape[1]
-    k = io.obstacles.shape[1]
-    measured, truth = lp.measured[b], lp.bodies[b]
-    first_obstacle = n + (1 if wm.has_target else 0)
-    for j in range(count):
-        tick, row = first + j, table_row + j
-        sense(b, wm, ws, lp.normals[b, noise_row + j], lp.uniforms[b, noise_row + j], measured)
-        copy2(io.robots[b], measured[:n])
-        if wm.has_target:
-            io.target_measured[b, 0], io.target_measured[b, 1] = measured[n, 0], measured[n, 1]
-        for o in range(k):
-            io.obstacles[b, o, 0] = measured[first_obstacle + o, 0]
-            io.obstacles[b, o, 1] = measured[first_obstacle + o, 1]
-        t = tb.t[row]
-        step(b, slot, t, model, lp.state, io)
-        bodies(b, wm, ws, tb, row, -1, truth)
-        score(b, tick, t, lp.scoring, model.kin, lp.score, truth, measured, io.desired[b], int(io.status[b]),
-              io.stalled[b], io.reshaped[b], io.condition[b])
-        if recording:
-            _record(b, tick, n, wm.has_target, truth, measured, io, lp.record)
-        advance(b, wm, ws, tb, row, io.body[b])
-
-
-@kernel()
 def run(slot: int, start: int, stop: int, first: int, noise_row: int, table_row: int, count: int, lp: Loop,
         tb: Tables, recording: bool) -> None:
     """Episodes ``start .. stop``, one after the other in the controller's scratch ``slot``, over the
     ``count`` ticks ``first ...`` (rows ``noise_row ...`` of the noise block, ``table_row ...`` of the
     tables), scored and, with ``recording``, recorded; :func:`clusterspace._jit.split` runs slices of a batch
-    on parallel threads, each slice in its own slot."""
+    on parallel threads, each slice in its own slot.
+
+    The episode's ticks are written here, not in a kernel of their own: numba links a called kernel's
+    code into its caller's and optimises and emits all of it again, which cost a cold start 10 s."""
+    model, io, wm, ws = lp.model, lp.tick, lp.world, lp.truth
+    n = lp.state.estimate.shape[1]
+    k = io.obstacles.shape[1]
+    first_obstacle = n + (1 if wm.has_target else 0)
     for b in range(start, stop):
-        _episode(b, slot, first, noise_row, table_row, count, lp, tb, recording)
+        measured, truth = lp.measured[b], lp.bodies[b]
+        for j in range(count):
+            tick, row = first + j, table_row + j
+            sense(b, wm, ws, lp.normals[b, noise_row + j], lp.uniforms[b, noise_row + j], measured)
+            copy2(io.robots[b], measured[:n])
+            if wm.has_target:
+                io.target_measured[b, 0], io.target_measured[b, 1] = measured[n, 0], measured[n, 1]
+            for o in range(k):
+                io.obstacles[b, o, 0] = measured[first_obstacle + o, 0]
+                io.obstacles[b, o, 1] = measured[first_obstacle + o, 1]
+            t = tb.t[row]
+            step(b, slot, t, model, lp.state, io)
+            bodies(b, wm, ws, tb, row, -1, truth)
+            score(b, tick, t, lp.scoring, model.kin, lp.score, truth, measured, io.desired[b],
+                  int(io.status[b]), io.stalled[b], io.reshaped[b], io.condition[b])
+            if recording:
+                _record(b, tick, n, wm.has_target, truth, measured, io, lp.record)
+            advance(b, wm, ws, tb, row, io.body[b])
