@@ -157,7 +157,9 @@ def _typed_plainly(dispatcher: Any) -> Any:
     """``dispatcher`` compiled for plain types when a kernel calls it with constants: an ``int`` argument,
     not the literal ``0`` (numba's default specialises a kernel for every constant it is passed, and,
     while it infers a caller's types, for the first value of a variable that changes later, such as a
-    counter that starts at 0: the safety solver's kernels compiled four and five times each)."""
+    counter that starts at 0: the safety solver's kernels compiled four and five times each). The hook is
+    numba's ``Dispatcher.get_call_template``, which typing a call from a kernel goes through, overridden on
+    this one dispatcher; a call from Python is typed from its values, never as literals."""
     resolve = dispatcher.get_call_template
 
     def get_call_template(args: Any, kws: Any) -> Any:
