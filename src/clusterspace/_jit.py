@@ -58,7 +58,7 @@ JIT: bool = (os.environ.get("CLUSTERSPACE_JIT", "1").strip().lower() not in {"0"
 
 #: The modules and packages (relative to the package) whose source the compiled cache depends on.
 KERNEL_MODULES = ("_jit.py", "angles.py", "scalars.py", "status.py", "robots.py", "avoidance.py",
-                  "safety.py", "reshape.py", "metrics.py",
+                  "safety.py", "qp.py", "reshape.py", "metrics.py",
                   "clusters", "sensing", "control", "missions", "sim")
 
 _PACKAGE = Path(__file__).resolve().parent

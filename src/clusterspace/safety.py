@@ -29,23 +29,15 @@ constraint on the closing speed at the next tick, ``s' ≤ s*``. Contact distanc
 boundary of an avoidance region r, as in the paper (plus the offset and ``margin``). ``margin`` covers the
 error of the estimated positions; elliptical fields use their first-order distance to the boundary.
 
-**Solver** (:func:`solve`): the dual active-set method of Goldfarb and Idnani for a strictly convex QP whose
-Hessian is the identity: start from the nominal command (the unconstrained optimum), add the most violated
-constraint, step along its projection onto the null space of the active ones, drop constraints whose
-multipliers reach zero. It ends at the exact optimum in finitely many steps, or proves the constraints
-infeasible. A row involves one or two robots, so its sums run over its non-zero columns only, and the
-dot products of two rows over the robots both involve (:func:`_support`); the
-Cholesky factor of the active rows' Gram matrix is kept from one step to the next, recomputed from the first
-row that changed (:func:`_directions`). That is the dense arithmetic in the same order: skipped terms are
-exact zeros. When the constraints are infeasible, no command within the robots' limits is safe: the tick
-is ``unsafe`` (:data:`clusterspace.status.UNSAFE`) and the filter returns the command that violates the
-barrier constraints least (:func:`_soften`: each barrier row gets a slack variable, and the same solver
-finds the command with the least sum of squared violations, a violation of :data:`SOFTNESS` m/s weighing
-as much as 1 m/s of change to the commands, within the robots' limits, which a command always meets), so
-the constraints that cannot all hold are broken and the others (nearly) not; never a halt that would leave
-the robots stuck. A command that already satisfies every barrier constraint (as the robot will
-execute it) is returned unchanged. Nothing here allocates, and nothing returns NaN: coincident robots
-and a robot on an obstacle's centre get a fixed direction.
+**Solver**: :func:`clusterspace.qp.solve`, exact. When the constraints are infeasible, no command within the
+robots' limits is safe: the tick is ``unsafe`` (:data:`clusterspace.status.UNSAFE`) and the filter returns
+the command that violates the barrier constraints least (:func:`_soften`: each barrier row gets a slack
+variable, and the same solver finds the command with the least sum of squared violations, a violation of
+:data:`~clusterspace.qp.SOFTNESS` m/s weighing as much as 1 m/s of change to the commands, within the
+robots' limits, which a command always meets), so the constraints that cannot all hold are broken and the
+others (nearly) not; never a halt that would leave the robots stuck. A command that already satisfies
+every barrier constraint (as the robot will execute it) is returned unchanged. Nothing here allocates,
+and nothing returns NaN: coincident robots and a robot on an obstacle's centre get a fixed direction.
 
 See ``docs/safety.md`` for the guarantee, its assumptions and the study that measures it.
 """
@@ -61,11 +53,12 @@ from numpy.typing import NDArray
 
 from clusterspace._jit import kernel
 from clusterspace.parameters import MAX_GAIN, MAX_LENGTH, MIN_POSITIVE, flag, number, validate
+from clusterspace.qp import TOLERANCE, Scratch, scratch, solve, support, violation
 from clusterspace.robots import Limits, limit_commands
 from clusterspace.scalars import clip, copy2, hypot, maximum, minimum
 
 __all__ = ["FILTERED", "INFEASIBLE", "NOMINAL", "SafetyModel", "SafetyParams", "Workspace", "barrier_bound",
-           "barrier_count", "contact", "crowding", "filter_commands", "row_count", "safety_model", "solve",
+           "barrier_count", "contact", "crowding", "filter_commands", "row_count", "safety_model",
            "workspace"]
 
 Array = NDArray[np.float64]
@@ -74,15 +67,6 @@ Bools = NDArray[np.bool_]
 
 #: What :func:`filter_commands` did: the nominal command was safe / it was changed / no safe one existed.
 NOMINAL, FILTERED, INFEASIBLE = 0, 1, 2
-#: A constraint violated by less than this (m/s, relative to its size) counts as satisfied.
-TOLERANCE = 1e-9
-#: The solver's directions and multipliers below this are zero.
-EPSILON = 1e-12
-#: A solution off a row by more than this (m/s, relative to its size) is no solution (round-off).
-ACCURACY = 1e-6
-#: m/s of barrier violation that weighs as much as 1 m/s of change to the commands when no command is safe
-#: (:func:`_soften`): violations are kept small first.
-SOFTNESS = 0.001
 #: How far beyond contact (m) a robot counts as held by another for the stall detector.
 CROWD = 0.15
 #: cos(π/8): an octagon inscribed in a circle (a holonomic robot's speed and acceleration limits).
@@ -163,44 +147,25 @@ def row_count(n: int, fields: int, robots: bool, holonomic: bool) -> int:
 
 class Workspace(NamedTuple):
     """The filter's scratch, per slot (leading axis S: one slot per thread that filters an episode at a time,
-    each tick's filter starting afresh); m = :func:`row_count`, nc = 2n the commands' variables, nv = nc + the
-    most barrier rows (one slack variable each when no command is safe)."""
+    each tick's filter starting afresh); m = :func:`row_count`, nc = 2n the commands' variables."""
 
     rows: Array          # (S, m, nc) constraint normals: rows · z ≥ lower
     lower: Array         # (S, m)
     nominal: Array       # (S, nc) the nominal command as z
     reached: Array       # (S, nc) the velocity it reaches within the robots' limits, as z
-    z: Array             # (S, nv) the solution
     reach: Array         # (S, n, 3) the velocity each robot reaches under the nominal command
     points: Array        # (S, n, 6) each robot's steered point, heading and point velocity (:func:`_points`)
-    columns: Ints        # (S, m, nc) each row's non-zero columns, ascending ...
-    width: Ints          # (S, m) ... how many ...
-    norm: Array          # (S, m) ... its length ...
-    robots: Ints         # (S, m, 2) ... and the robots it involves, ascending, −1 for none (:func:`_support`)
-    active: Ints         # (S, nv) the active constraints' rows
-    is_active: Bools     # (S, m)
-    multiplier: Array    # (S, nv)
-    gram: Array          # (S, nv, nv) the Cholesky factor of the active rows' Gram matrix (lower triangle)
-    direction: Array     # (S, nv)
-    dual: Array          # (S, nv)
+    qp: Scratch          # the solver's; its solution qp.z (S, nv), nv = nc + a slack variable per barrier row
 
 
 def workspace(slots: int, n: int, rows: int, barriers: int) -> Workspace:
     """Scratch for ``slots`` filters at a time (:class:`Workspace`) of ``n`` robots and at most ``rows``
     constraints, of which at most ``barriers`` barrier rows (:func:`row_count`, :func:`barrier_count`)."""
     nc = 2 * n
-    nv = nc + barriers
-
-    def z(*shape: int) -> Array:
-        return np.zeros((slots, *shape))
-
-    def ints(*shape: int) -> Ints:
-        return np.zeros((slots, *shape), dtype=np.int64)
-
-    return Workspace(rows=z(rows, nc), lower=z(rows), nominal=z(nc), reached=z(nc), z=z(nv), reach=z(n, 3),
-                     points=z(n, 6), columns=ints(rows, nc), width=ints(rows), norm=z(rows),
-                     robots=ints(rows, 2), active=ints(nv), is_active=np.zeros((slots, rows), dtype=np.bool_),
-                     multiplier=z(nv), gram=z(nv, nv), direction=z(nv), dual=z(nv))
+    return Workspace(rows=np.zeros((slots, rows, nc)), lower=np.zeros((slots, rows)),
+                     nominal=np.zeros((slots, nc)), reached=np.zeros((slots, nc)),
+                     reach=np.zeros((slots, n, 3)), points=np.zeros((slots, n, 6)),
+                     qp=scratch(slots, rows, nc, nc + barriers))
 
 
 # -- the barrier ------------------------------------------------------------------------------------
@@ -425,199 +390,6 @@ def limit_rows(model: SafetyModel, limits: Limits, dt: float, velocity: Array, r
     return m
 
 
-# -- the solver -------------------------------------------------------------------------------------
-
-@kernel()
-def _support(rows: Array, start: int, stop: int, columns: Ints, width: Ints, norm: Array, robots: Ints,
-             slack: int) -> None:
-    """The non-zero columns of each row ``start ≤ k < stop``, ascending, as ``columns[k, :width[k]]``, its
-    length ``norm[k]`` (at least :data:`EPSILON`; with its slack coefficient :data:`SOFTNESS` if
-    ``k < slack``) and the robots of those columns, ``robots[k]`` (the lower first; −1 where there is none).
-    A row involves one or two robots of many: the solver's sums run over these columns or robots only, in
-    the order of the dense sums, which skipping exact zeros does not change."""
-    for k in range(start, stop):
-        w = 0
-        size = 0.0
-        robots[k, 0], robots[k, 1] = -1, -1
-        for c in range(rows.shape[1]):
-            if rows[k, c] != 0.0:
-                columns[k, w] = c
-                w += 1
-                size += rows[k, c] * rows[k, c]
-                if robots[k, 0] < 0:
-                    robots[k, 0] = c // 2
-                elif robots[k, 0] != c // 2:
-                    robots[k, 1] = c // 2
-        if k < slack:
-            size += SOFTNESS * SOFTNESS
-        width[k] = w
-        norm[k] = maximum(math.sqrt(size), EPSILON)
-
-
-@kernel()
-def _violation(rows: Array, lower: Array, k: int, z: Array, columns: Ints, width: Ints, slack: int) -> float:
-    """How much row ``k`` (its columns from :func:`_support`) is violated at ``z`` (≤ 0: satisfied); a row
-    ``k < slack`` has its slack variable ``z[nc + k]`` (coefficient :data:`SOFTNESS`) too."""
-    along = 0.0
-    for w in range(width[k]):
-        c = columns[k, w]
-        along += rows[k, c] * z[c]
-    if k < slack:
-        along += SOFTNESS * z[rows.shape[1] + k]
-    return float(lower[k]) - along
-
-
-@kernel()
-def _dot(rows: Array, i: int, j: int, robots: Ints, slack: int) -> float:
-    """``rows[i] · rows[j]`` over the robots both involve (:func:`_support`), ascending: the columns where
-    either row is zero add exact zeros to the dense sum; then a row's own slack coefficient, the last."""
-    acc = 0.0
-    for a in range(2):
-        r = robots[i, a]
-        if r >= 0 and (r == robots[j, 0] or r == robots[j, 1]):
-            acc += rows[i, 2 * r] * rows[j, 2 * r]
-            acc += rows[i, 2 * r + 1] * rows[j, 2 * r + 1]
-    if i == j and i < slack:
-        acc += SOFTNESS * SOFTNESS
-    return acc
-
-
-@kernel()
-def _directions(rows: Array, active: Ints, q: int, factored: int, p: int, slack: int, columns: Ints,
-                width: Ints, robots: Ints, factor: Array, direction: Array, dual: Array) -> bool:
-    """For the active rows ``N`` and the new row ``a = rows[p]``: ``dual = (NᵀN)⁻¹ Nᵀ a`` and the primal
-    direction ``direction = a − N dual`` (``a`` projected onto the null space of the active rows), rows
-    ``k < slack`` with their slack coefficient (:func:`solve`) in both. The rows ``[:factored]`` of
-    ``factor``, the Cholesky factor of ``NᵀN``, are those of the same leading active rows at an earlier call
-    (a Cholesky row depends on the rows above it only); the rest are computed here. False when the active
-    rows are numerically dependent."""
-    for i in range(factored, q):
-        ai = active[i]
-        for j in range(i):
-            acc = _dot(rows, ai, active[j], robots, slack)
-            for k in range(j):
-                acc -= factor[i, k] * factor[j, k]
-            factor[i, j] = acc / factor[j, j]
-        total = _dot(rows, ai, ai, robots, slack)
-        for k in range(i):
-            total -= factor[i, k] * factor[i, k]
-        if total <= EPSILON:
-            return False
-        factor[i, i] = math.sqrt(total)
-    for i in range(q):  # forward: L y = Nᵀ a
-        acc = _dot(rows, active[i], p, robots, slack)
-        for k in range(i):
-            acc -= factor[i, k] * dual[k]
-        dual[i] = acc / factor[i, i]
-    for i in range(q - 1, -1, -1):  # back: Lᵀ dual = y
-        acc = dual[i]
-        for k in range(i + 1, q):
-            acc -= factor[k, i] * dual[k]
-        dual[i] = acc / factor[i, i]
-    nc = rows.shape[1]
-    for c in range(nc):
-        direction[c] = rows[p, c]
-    for k in range(slack):   # the slack variables' part: a row's own slack only
-        direction[nc + k] = SOFTNESS if k == p else 0.0
-    for i in range(q):
-        ai = active[i]
-        for w in range(width[ai]):
-            c = columns[ai, w]
-            direction[c] -= dual[i] * rows[ai, c]
-        if ai < slack:
-            direction[nc + ai] -= dual[i] * SOFTNESS
-    return True
-
-
-@kernel()
-def _holds(rows: Array, lower: Array, active: Ints, q: int, z: Array, columns: Ints, width: Ints,
-           slack: int) -> bool:
-    """Whether ``z`` meets the ``q`` active rows to within :data:`ACCURACY` (relative to their size); the
-    others were just found within :data:`TOLERANCE`."""
-    for i in range(q):
-        k = active[i]
-        if _violation(rows, lower, k, z, columns, width, slack) > ACCURACY * (1.0 + abs(lower[k])):
-            return False
-    return True
-
-
-@kernel()
-def solve(rows: Array, lower: Array, m: int, nominal: Array, ws: Workspace, slot: int, supported: int,
-          slack: int) -> bool:
-    """The point ``ws.z[slot][:nc]`` nearest ``nominal`` with ``rows[:m] · z ≥ lower[:m]`` (Goldfarb-Idnani
-    dual active set, identity Hessian); returns False when the rows are infeasible, or round-off left the
-    point off a row (:func:`_holds`; ``z`` is then the last iterate). With ``slack``, rows ``k < slack``
-    have a slack variable ``z[nc + k]`` too (coefficient :data:`SOFTNESS`, nominal 0: :func:`_soften`). The
-    first ``supported`` rows already have their :func:`_support` in ``ws``."""
-    z, active, is_active, mu = ws.z[slot], ws.active[slot], ws.is_active[slot], ws.multiplier[slot]
-    factor, direction, dual = ws.gram[slot], ws.direction[slot], ws.dual[slot]
-    columns, width, norm, robots = ws.columns[slot], ws.width[slot], ws.norm[slot], ws.robots[slot]
-    nc = rows.shape[1]
-    nv = nc + slack
-    _support(rows, supported, m, columns, width, norm, robots, slack)
-    for c in range(nc):
-        z[c] = nominal[c]
-    for c in range(nc, nv):
-        z[c] = 0.0
-    for k in range(m):
-        is_active[k] = False
-    q = 0
-    factored = 0  # the leading rows of the active set's Cholesky factor that are up to date
-    for _ in range(4 * m + 8):
-        p, worst = -1, 0.0
-        for k in range(m):  # the most violated row, by distance
-            if is_active[k]:
-                continue
-            gap = _violation(rows, lower, k, z, columns, width, slack)
-            if not gap > TOLERANCE * (1.0 + abs(lower[k])):
-                continue
-            distance = gap / norm[k]
-            if distance > worst:
-                p, worst = k, distance
-        if p < 0:  # the active rows too: an ill-conditioned active set can leave them far from equality
-            return _holds(rows, lower, active, q, z, columns, width, slack)
-        added = 0.0  # the new row's multiplier
-        joined = False
-        for _inner in range(nv + 2):
-            if not _directions(rows, active, q, factored, p, slack, columns, width, robots, factor, direction,
-                               dual):
-                return False
-            factored = q
-            along = 0.0
-            for c in range(nv):
-                along += direction[c] * direction[c]
-            # With nv rows active the null space is empty: what is left of the direction is round-off.
-            full = (_violation(rows, lower, p, z, columns, width, slack) / along if along > EPSILON and q < nv
-                    else math.inf)
-            partial, drop = math.inf, -1
-            for i in range(q):
-                if dual[i] > EPSILON and mu[i] / dual[i] < partial:
-                    partial, drop = mu[i] / dual[i], i
-            step = minimum(full, partial)
-            if not math.isfinite(step):
-                return False  # no direction and nothing to drop: infeasible
-            if math.isfinite(full):
-                for c in range(nv):
-                    z[c] += step * direction[c]
-            for i in range(q):
-                mu[i] -= step * dual[i]
-            added += step
-            if step == full:  # the row is satisfied with equality: it joins the active set
-                active[q], mu[q] = p, added
-                is_active[p] = True
-                q += 1
-                joined = True
-                break
-            is_active[active[drop]] = False  # a multiplier reached zero: that row leaves
-            for i in range(drop, q - 1):
-                active[i], mu[i] = active[i + 1], mu[i + 1]
-            q -= 1
-            factored = min(factored, drop)
-        if not joined:
-            return False
-    return False
-
-
 @kernel()
 def _brake(velocity: Array, body: Array, limits: Limits, dt: float) -> None:
     """``body (n, 3)``: every robot's velocity ``velocity (n, 3)`` brought toward zero as fast as its limits
@@ -634,17 +406,18 @@ def _brake(velocity: Array, body: Array, limits: Limits, dt: float) -> None:
 
 
 @kernel()
-def _soften(rows: Array, lower: Array, m: int, total: int, nominal: Array, ws: Workspace, slot: int) -> bool:
+def _soften(rows: Array, lower: Array, m: int, total: int, nominal: Array, qp: Scratch, slot: int) -> bool:
     """No command meets every constraint: give each barrier row ``k < m`` a slack variable ``σ_k``
-    (``ws.z[slot][2n + k]``, nominal 0; implicit in the solver, not a column of ``rows``) that relaxes it by
-    ``SOFTNESS · σ_k`` m/s, and solve: the command nearest the nominal one with the least sum of squared
-    barrier violations, each m/s of violation weighing as much as ``1 / SOFTNESS`` m/s of change to the
-    commands (the robots' limits stay hard, and a command within them exists, so this has a solution). The
-    violation goes to the rows that cannot all hold; a row that could hold gives way by about ``SOFTNESS²``
-    of the change keeping it would cost (10⁻⁶: a robot away from the conflict gets the command it would get
-    alone, to the micrometre per second). Returns whether ``ws.z[slot]`` holds it."""
-    _support(rows, 0, m, ws.columns[slot], ws.width[slot], ws.norm[slot], ws.robots[slot], m)  # the norms
-    return solve(rows, lower, total, nominal, ws, slot, total, m)
+    (``qp.z[slot][2n + k]``, nominal 0; implicit in the solver, not a column of ``rows``) that relaxes it by
+    ``SOFTNESS · σ_k`` m/s (:data:`~clusterspace.qp.SOFTNESS`), and solve: the command nearest the nominal
+    one with the least sum of squared barrier violations, each m/s of violation weighing as much as
+    ``1 / SOFTNESS`` m/s of change to the commands (the robots' limits stay hard, and a command within them
+    exists, so this has a solution). The violation goes to the rows that cannot all hold; a row that could
+    hold gives way by about ``SOFTNESS²`` of the change keeping it would cost (10⁻⁶: a robot away from the
+    conflict gets the command it would get alone, to the micrometre per second). Returns whether
+    ``qp.z[slot]`` holds it."""
+    support(rows, 0, m, qp.columns[slot], qp.width[slot], qp.norm[slot], qp.robots[slot], m)  # the norms
+    return solve(rows, lower, total, nominal, qp, slot, total, m)
 
 
 # -- the stage --------------------------------------------------------------------------------------
@@ -660,7 +433,7 @@ def filter_commands(model: SafetyModel, limits: Limits, dt: float, poses: Array,
     :data:`INFEASIBLE` (the least unsafe command, or braking)."""
     if not model.enabled:
         return NOMINAL
-    rows, lower, z, reach = ws.rows[slot], ws.lower[slot], ws.z[slot], ws.reach[slot]
+    rows, lower, z, reach = ws.rows[slot], ws.lower[slot], ws.qp.z[slot], ws.reach[slot]
     m = barrier_rows(model, limits, dt, poses, velocity, centers, center_velocity, fields, rows, lower,
                      ws.points[slot])
     if m == 0:
@@ -668,11 +441,12 @@ def filter_commands(model: SafetyModel, limits: Limits, dt: float, poses: Array,
     copy2(reach, velocity)  # what the robots reach this tick under the nominal command
     limit_commands(body, reach, limits, dt)
     _to_z(reach, z, model.offset, limits.holonomic)
-    columns, width = ws.columns[slot], ws.width[slot]
-    _support(rows, 0, m, columns, width, ws.norm[slot], ws.robots[slot], 0)
+    qp = ws.qp
+    columns, width = qp.columns[slot], qp.width[slot]
+    support(rows, 0, m, columns, width, qp.norm[slot], qp.robots[slot], 0)
     safe = True
     for k in range(m):
-        safe = safe and _violation(rows, lower, k, z, columns, width, 0) <= TOLERANCE * (1.0 + abs(lower[k]))
+        safe = safe and violation(rows, lower, k, z, columns, width, 0) <= TOLERANCE * (1.0 + abs(lower[k]))
     if safe:
         return NOMINAL
     reached, nominal = ws.reached[slot], ws.nominal[slot]
@@ -681,9 +455,9 @@ def filter_commands(model: SafetyModel, limits: Limits, dt: float, poses: Array,
     _to_z(body, nominal, model.offset, limits.holonomic)
     total = limit_rows(model, limits, dt, velocity, rows, lower, m)
     outcome = FILTERED
-    if not solve(rows, lower, total, nominal, ws, slot, m, 0):
+    if not solve(rows, lower, total, nominal, qp, slot, m, 0):
         outcome = INFEASIBLE
-        if not _soften(rows, lower, m, total, nominal, ws, slot):
+        if not _soften(rows, lower, m, total, nominal, qp, slot):
             _brake(velocity, body, limits, dt)
             return INFEASIBLE
     for i in range(body.shape[0]):

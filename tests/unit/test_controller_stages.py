@@ -488,8 +488,8 @@ def test_the_scratch_of_a_batch_is_one_slot_per_thread_not_per_episode() -> None
     _, _, io = control.build(m, m.definition(), 50, poses)
     slots = min(50, threads())
     assert io.work.shape[0] == slots
-    assert all(len(a) == slots for a in io.safety)
+    assert all(len(a) == slots for a in (*io.safety[:-1], *io.safety.qp))
     assert io.body.shape[0] == 50                     # the episodes' inputs and outputs stay per episode
     _, _, one = control.build(m, m.definition(), 1, poses[:1])
     assert one.work.shape[0] == 1
-    assert all(len(a) == 1 for a in one.safety)
+    assert all(len(a) == 1 for a in (*one.safety[:-1], *one.safety.qp))

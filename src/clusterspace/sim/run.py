@@ -137,7 +137,7 @@ def _run(batch: _Batch, duration: float | None, progress: Progress | None, recor
                 draw_noise(generators, lp.normals, lp.uniforms)
                 count = min(NOISE_BLOCK, ticks - done)
                 split(run, B, done, 0, done - chunk, count, lp, tb, recording, minimum=1,
-                      slots=len(lp.tick.safety.z))
+                      slots=len(lp.tick.safety.rows))
                 done += count
                 if progress is not None:
                     progress(done, ticks)
