@@ -62,8 +62,6 @@ __all__ = ["FILTERED", "INFEASIBLE", "NOMINAL", "SafetyModel", "SafetyParams", "
            "workspace"]
 
 Array = NDArray[np.float64]
-Ints = NDArray[np.int64]
-Bools = NDArray[np.bool_]
 
 #: What :func:`filter_commands` did: the nominal command was safe / it was changed / no safe one existed.
 NOMINAL, FILTERED, INFEASIBLE = 0, 1, 2
