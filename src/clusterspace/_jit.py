@@ -182,7 +182,7 @@ def _inline_here(call: Any, caller: Any, callee: Any) -> bool:
     Every kernel ends up with the same code as with numba's ``inline="always"``, which inlines the nested
     calls first: but numba copies an inlined body block by block, each block with every variable of the
     body, so a nested stage (the controller's :func:`~clusterspace.control.step.step`, its stages inlined)
-    cost the simulation loop's cold start 5 s of copying."""
+    cost the simulation loop's cold start about 6 s of copying."""
     return caller.func_id.func not in _INLINED
 
 

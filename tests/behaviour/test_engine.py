@@ -201,7 +201,8 @@ def test_kernels_are_cached_per_source_version() -> None:
 
 
 
-def test_nested_inlined_kernels_are_inlined_into_the_kernel_being_compiled() -> None:
+def test_nested_inlined_kernels_are_inlined_into_the_kernel_being_compiled(
+        monkeypatch: pytest.MonkeyPatch) -> None:
     """``kernel(inline=True)`` inlines a call unless its caller is an inlined kernel being prepared for its
     own inlining: a nested call is then inlined into the kernel compiled, so no inlined kernel is ever
     compiled on its own and every call gives the same result as the Python source. (The test's kernels are not
@@ -212,6 +213,7 @@ def test_nested_inlined_kernels_are_inlined_into_the_kernel_being_compiled() -> 
 
     if not _jit.JIT:
         pytest.skip("kernels run as Python")
+    monkeypatch.setattr(_jit, "_INLINED", set(_jit._INLINED))  # the test's kernels leave the package's set
 
     def inlined(function: Any) -> Any:
         _jit._INLINED.add(function)

@@ -482,14 +482,22 @@ def test_cluster_controller_checks_its_inputs() -> None:
     assert with_obstacle.step(0.0, IN_FIELD, obstacles=[[0.0, 0.0]]).shape == (3, 3)
 
 
+def arrays_of(value: object) -> list[NDArray[np.generic]]:
+    """Every array of a (nested) tuple of arrays."""
+    if isinstance(value, tuple):
+        return [a for item in value for a in arrays_of(item)]
+    assert isinstance(value, np.ndarray)
+    return [value]
+
+
 def test_the_scratch_of_a_batch_is_one_slot_per_thread_not_per_episode() -> None:
     m = escort()
     poses = np.tile(np.asarray(POSES), (50, 1, 1))
     _, _, io = control.build(m, m.definition(), 50, poses)
     slots = min(50, threads())
     assert io.work.shape[0] == slots
-    assert all(len(a) == slots for a in (*io.safety[:-1], *io.safety.qp))
+    assert all(len(a) == slots for a in arrays_of(io.safety))
     assert io.body.shape[0] == 50                     # the episodes' inputs and outputs stay per episode
     _, _, one = control.build(m, m.definition(), 1, poses[:1])
     assert one.work.shape[0] == 1
-    assert all(len(a) == 1 for a in (*one.safety[:-1], *one.safety.qp))
+    assert all(len(a) == 1 for a in arrays_of(one.safety))
