@@ -53,7 +53,6 @@ TRUNCATED = "the log is truncated"
 Array = NDArray[np.float64]
 
 
-
 def _shapes(n: int, k: int) -> dict[str, tuple[int, ...]]:
     """The arrays of a ``/clusterspace/tick`` message (as named in :class:`SimResult`) and their shapes
     for ``n`` robots and ``k`` obstacles."""
@@ -78,7 +77,7 @@ _STATE_SCHEMA: dict[str, Any] = {
     "type": "object",
     "properties": {"variables": {"type": "array", "items": {"type": "string"}},
                    "units": {"type": "array", "items": {"type": "string"}},
-                   "values": _NUMBERS, **{"by_name": {"type": "object"}}},
+                   "values": _NUMBERS, "by_name": {"type": "object"}},
     "required": ["variables", "values"],
 }
 _COMMAND_SCHEMA: dict[str, Any] = {

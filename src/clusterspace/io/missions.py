@@ -94,29 +94,24 @@ Reader = Callable[[Section, str], object]
 
 
 def _fields(cls: Any, sec: Section, readers: Mapping[str, Reader] | None = None,
-            skip: tuple[str, ...] = (), defaults: object = None) -> Any:
+            defaults: object = None) -> Any:
     """An instance of the parameter dataclass ``cls`` from ``sec``: each key given is converted by its
     field's spec (or by ``readers[key](sec, key)``); absent keys take the attribute of ``defaults`` or
-    else the field's default (a required field without a default is an error). ``skip``: fields the
-    caller fills."""
+    else the field's default (a required field without a default is an error)."""
     readers = readers or {}
     values: dict[str, object] = {}
     for field in dataclasses.fields(cls):
         name = field.name
-        if name in skip:
-            continue
         if name in readers:
             values[name] = readers[name](sec, name)
             continue
         spec = spec_of(field)
         if spec is None:
             continue
-        if sec.has(name):
-            values[name] = convert(spec, sec.data[name], sec.at(name))
+        if sec.has(name) or (defaults is None and field.default is dataclasses.MISSING):
+            values[name] = sec.value(name, spec)   # an absent key here: required
         elif defaults is not None:
             values[name] = getattr(defaults, name)
-        elif field.default is dataclasses.MISSING:
-            raise sec.at(name).error(spec.expected, "nothing (this key is required)")
     with sec.checked():
         return cls(**values)
 
@@ -153,9 +148,8 @@ def _path(sec: Section) -> WaypointPath:
         with sec.checked():
             return WaypointPath((point(sec.get("position", "[x, y] (m)"), sec.at("position")),))
     waypoints = _points(sec, "waypoints")
-    if len(waypoints) > 1 and not sec.has("speed"):
-        raise sec.at("speed").error("a positive number (m/s) for a path with several waypoints",
-                                    "nothing (this key is required)")
+    if len(waypoints) > 1:
+        sec.get("speed", "a positive number (m/s) for a path with several waypoints")   # raises when absent
     return _fields(WaypointPath, sec, {"waypoints": lambda s, k: waypoints})  # type: ignore[no-any-return]
 
 
@@ -187,7 +181,7 @@ def _shape(value: object, place: Place, definition: ClusterDefinition) -> tuple[
     for name in names:
         angular = definition.units[definition.index(name)] == "rad"
         spec = _ANGLE if angular else _LENGTH
-        values.append(float(convert(spec, sec.get(name, spec.expected), sec.at(name))))
+        values.append(float(sec.value(name, spec)))
     C = np.zeros(definition.size)
     C[[definition.index(name) for name in names]] = values
     try:
@@ -200,8 +194,7 @@ def _shape(value: object, place: Place, definition: ClusterDefinition) -> tuple[
 
 
 def _mission_spec(sec: Section, definition: ClusterDefinition, robots: RobotParams) -> MissionSpec:
-    kind = convert(field_spec(MissionSpec, "type"), sec.get("type", field_spec(MissionSpec, "type").expected),
-                   sec.at("type"))
+    kind = sec.value("type", field_spec(MissionSpec, "type"))
     for key, types in MissionSpec.ONLY.items():
         if sec.has(key) and kind not in types:
             article = "an" if str(kind)[0] in "aeiou" else "a"
@@ -211,11 +204,9 @@ def _mission_spec(sec: Section, definition: ClusterDefinition, robots: RobotPara
     required = {"patrol": ("rate",), "entrapment": ("final_shape", "contract_time")}.get(str(kind), ())
     if kind == "move" and sec.has("waypoints"):
         required = ("speed",)
-    for key in required:
-        if not sec.has(key):
-            expected = shape_expected + " to contract to" if key == "final_shape" else field_spec(MissionSpec,
-                                                                                             key).expected
-            raise sec.at(key).error(expected, "nothing (this key is required)")
+    for key in required:   # each raises when absent
+        sec.get(key, shape_expected + " to contract to" if key == "final_shape"
+                else field_spec(MissionSpec, key).expected)
 
     def shape(s: Section, key: str) -> tuple[float, ...] | None:
         if key == "final_shape" and not s.has(key):
@@ -252,9 +243,9 @@ def _mission_spec(sec: Section, definition: ClusterDefinition, robots: RobotPara
 
 
 def _field_or_null(sec: Section, key: str) -> ObstacleField | None:
-    raw = sec.data[key] if sec.has(key) else dataclasses.MISSING
-    if raw is dataclasses.MISSING:
-        return next(f.default for f in dataclasses.fields(AvoidanceParams) if f.name == key)  # type: ignore[return-value]
+    if not sec.has(key):
+        return cast(ObstacleField | None, getattr(AvoidanceParams(), key))
+    raw = sec.data[key]
     if raw is None:
         return None
     return cast(ObstacleField, _fields(ObstacleField, Section(raw, sec.at(key), _keys(ObstacleField))))
@@ -266,18 +257,18 @@ def _cluster(sec: Section) -> tuple[str, int | None, ClusterDefinition]:
     size: int | None = None
     if isinstance(raw, Mapping):
         inner = Section(raw, sec.at("cluster"), ("name", "n"))
-        name = convert(Spec("text", ""), inner.get("name", "a string"), inner.at("name"))
+        name = inner.string("name")
         if inner.has("n"):
-            size = int(convert(ROBOTS, inner.data["n"], inner.at("n")))
+            size = int(inner.value("n", ROBOTS))
     else:
-        name = convert(Spec("text", ""), raw, sec.at("cluster"))
+        name = str(convert(Spec("text", ""), raw, sec.at("cluster")))
     try:
-        definition = cluster(str(name), n=size)
+        definition = cluster(name, n=size)
     except KeyError:
         raise sec.at("cluster").bad(f"one of the clusters {', '.join(available())}", name) from None
     except (TypeError, ValueError) as exc:
         raise sec.at("cluster").problem(str(exc)) from None
-    return str(name), size, definition
+    return name, size, definition
 
 
 def _mission(data: object, file: str) -> Mission:
@@ -377,9 +368,7 @@ def load_mission(name_or_path: str | os.PathLike[str]) -> Mission:
 
 def parse_mission(data: Mapping[str, object] | str, source: str = "<string>") -> Mission:
     """Validate a mission given as YAML text or an already-loaded mapping; ``source`` names it in errors."""
-    if isinstance(data, str):
-        return _mission(load_yaml(data, source), source)
-    return _mission(data, source)
+    return _mission(load_yaml(data, source) if isinstance(data, str) else data, source)
 
 
 def builtin_missions() -> dict[str, str]:
@@ -388,8 +377,7 @@ def builtin_missions() -> dict[str, str]:
     for name in _builtin_names():
         path = _builtin_dir() / f"{name}.yaml"
         data = load_yaml(read_text(path, str(path)), str(path))
-        description = data.get("description", "") if isinstance(data, Mapping) else ""
-        result[name] = str(description)
+        result[name] = str(data.get("description", "") if isinstance(data, Mapping) else "")
     return result
 
 

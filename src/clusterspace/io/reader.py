@@ -122,9 +122,9 @@ _Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
 _Loader.add_constructor("tag:yaml.org,2002:float", _Loader.construct_yaml_float)
 
 
-def _check_duplicates(node: yaml.Node, path: str, file: str, visited: set[int] | None = None) -> None:
-    """Raise on a key given twice in one mapping (``yaml.safe_load`` would keep the last silently)."""
-    visited = set() if visited is None else visited
+def _check_duplicates(node: yaml.Node, path: str, file: str, visited: set[int]) -> None:
+    """Raise on a key given twice in one mapping (``yaml.safe_load`` would keep the last silently);
+    ``visited``: the ids of the nodes already checked."""
     if id(node) in visited:  # an alias: already checked (and maybe recursive)
         return
     visited.add(id(node))
@@ -167,7 +167,7 @@ def load_yaml(text: str, file: str) -> object:
         node = loader.get_single_node()
         if node is None:
             return None
-        _check_duplicates(node, "", file)
+        _check_duplicates(node, "", file, set())
         return loader.construct_document(node)
     except UnicodeEncodeError as exc:   # a str holding lone surrogates (only from Python, not from a file)
         raise MissionError(f"{file}: expected text, got {exc.reason} at character {exc.start}") from None
@@ -303,11 +303,9 @@ class Section:
     def value(self, key: str, spec: Spec, default: object = None) -> Any:
         """The value of ``key`` converted and checked by ``spec``; ``default`` when absent (None:
         required)."""
-        if key not in self.data:
-            if default is None:
-                raise self.at(key).error(spec.expected, "nothing (this key is required)")
+        if key not in self.data and default is not None:
             return default
-        return convert(spec, self.data[key], self.at(key))
+        return convert(spec, self.get(key, spec.expected), self.at(key))
 
     def number(self, key: str, unit: str, *, sign: Sign = "any", default: float | None = None,
                low: float | None = None, high: float | None = None) -> float:
@@ -335,11 +333,9 @@ class Section:
         except ParameterError as exc:
             raw = self.data.get(exc.field, exc.value)
             raise self.at(exc.field).bad(exc.expected, raw) from None
-        except SingularConfigurationError:
+        except (MissionError, SingularConfigurationError):
             raise
         except ValueError as exc:
-            if isinstance(exc, MissionError):
-                raise
             raise self.place.problem(" ".join(str(exc).split())) from None
 
 

@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from clusterspace import __version__
-from clusterspace.errors import OutputError
+from clusterspace.errors import Interrupted, OutputError
 from clusterspace.io.reader import file_kind
 from clusterspace.result import SimResult
 from clusterspace.status import STATUS_NAMES
@@ -282,15 +282,15 @@ def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate
             mission_text, encoding="utf-8")))
     if mcap:
         writers.append(("run.mcap", lambda stage: write_mcap(result, stage / "run.mcap", mission_text)))
-    figures = (plots or animate) and len(result.t) > 1
     figure_labels = [f"paths.{format}, errors.{format}", "animation.gif"]
-    if figures:
+    if (plots or animate) and len(result.t) > 1:
         from clusterspace import viz
-    if figures and plots:
-        writers.append((figure_labels[0], lambda stage: viz.save_figures(result, stage, format=format)))
-    if figures and animate:
-        writers.append((figure_labels[1], lambda stage: viz.animate(result, stage / "animation.gif",
-                                                                    progress=animation_progress)))
+
+        if plots:
+            writers.append((figure_labels[0], lambda stage: viz.save_figures(result, stage, format=format)))
+        if animate:
+            writers.append((figure_labels[1], lambda stage: viz.animate(result, stage / "animation.gif",
+                                                                        progress=animation_progress)))
     names = [name for label, _ in writers for name in label.split(", ")]
     claim_folder(directory, [*names, "metrics.json", "run.log"], force=force)
     written: list[Path] = []
@@ -314,8 +314,6 @@ def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate
         except KeyboardInterrupt as exc:
             interrupted = exc
         with _signals_deferred():
-            from clusterspace.errors import Interrupted
-
             end = _end(result, [p.name for p in written],
                        None if interrupted is None else f"interrupted ({Interrupted.name_of(interrupted)})")
             write_metrics(result, stage / "metrics.json", end)
@@ -406,7 +404,6 @@ def summary_table(metrics: dict[str, dict[str, float | int]], names: Sequence[st
             lines.append(f"  {name:<34}{s['count']:>7}" + "".join(f"{s[k]:>11.4g}" for k in
                                                                     ("mean", "std", "p5", "p50", "p95")))
     return lines
-
 
 
 def _cell(value: Any) -> str:
