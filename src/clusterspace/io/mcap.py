@@ -364,10 +364,9 @@ def _records(path: Path) -> tuple[dict[str, str], dict[str, str], list[tuple[int
     ticks: list[tuple[int, bytes]] = []
     channel: int | None = None
     problem = None
-    size = path.stat().st_size
     with path.open("rb") as fh:
         try:
-            for record in StreamReader(fh, record_size_limit=max(size, 1)).records:
+            for record in StreamReader(fh, record_size_limit=max(path.stat().st_size, 1)).records:
                 if isinstance(record, Metadata):
                     if record.name == "clusterspace":
                         meta = dict(record.metadata)

@@ -90,10 +90,7 @@ def _points(sec: Section, key: str) -> tuple[tuple[float, float], ...]:
     return tuple(point(v, sec.at(key).child(i)) for i, v in enumerate(items))
 
 
-Reader = Callable[[Section, str], object]
-
-
-def _fields(cls: Any, sec: Section, readers: Mapping[str, Reader] | None = None,
+def _fields(cls: Any, sec: Section, readers: Mapping[str, Callable[[Section, str], object]] | None = None,
             defaults: object = None) -> Any:
     """An instance of the parameter dataclass ``cls`` from ``sec``: each key given is converted by its
     field's spec (or by ``readers[key](sec, key)``); absent keys take the attribute of ``defaults`` or
@@ -146,7 +143,7 @@ def _path(sec: Section) -> WaypointPath:
     if sec.has("position"):
         _only_with_waypoints(sec, "a target at a fixed position does not move")
         with sec.checked():
-            return WaypointPath((point(sec.get("position", "[x, y] (m)"), sec.at("position")),))
+            return WaypointPath((point(sec.data["position"], sec.at("position")),))
     waypoints = _points(sec, "waypoints")
     if len(waypoints) > 1:
         sec.get("speed", "a positive number (m/s) for a path with several waypoints")   # raises when absent
@@ -166,7 +163,7 @@ def _obstacle(sec: Section) -> Obstacle:
         with sec.checked():
             return Obstacle(field=field, path=path)
     _only_with_waypoints(sec, "use velocity: [vx, vy] for a straight line")
-    position = point(sec.get("position", "[x, y] (m)"), sec.at("position"))
+    position = point(sec.data["position"], sec.at("position"))
     velocity = (point(sec.data["velocity"], sec.at("velocity"), "a velocity [vx, vy] (m/s)", _VELOCITY)
                 if sec.has("velocity") else (0.0, 0.0))
     with sec.checked():

@@ -217,9 +217,8 @@ def write_trajectory(result: SimResult, path: Path) -> Path:
                result.condition[:, None]]
     names = trajectory_columns(result)
     table = np.hstack(columns) if T else np.zeros((0, len(names)))
-    header = ",".join(names)
     with path.open("w", encoding="utf-8") as fh:
-        fh.write(header + "\n")
+        fh.write(",".join(names) + "\n")
         for row in table:
             status = STATUS_NAMES[int(row[1])]
             fh.write(f"{row[0]:.4f},{status}," + ",".join(f"{v:.6g}" for v in row[2:]) + "\n")
