@@ -332,12 +332,11 @@ def write_batch(batch: BatchResult, directory: Path, *, force: bool = False, for
     claim_folder(directory, BATCH_FILES, force=force)
     table = batch.table()
     names = list(table)
-    rows = len(batch)
     written: list[Path] = []
     with _staging(directory) as stage:
         with (stage / "episodes.csv").open("w", encoding="utf-8") as fh:
             fh.write(",".join(names) + "\n")
-            for i in range(rows):
+            for i in range(len(batch)):
                 fh.write(",".join(_cell(table[name][i]) for name in names) + "\n")
         written.append(_publish(stage / "episodes.csv", directory))
         try:
