@@ -99,12 +99,18 @@ def _check_shape(text: str) -> None:
     nodes, reading the event stream (which needs no recursion and stops at the first excess)."""
     depth = nodes = 0
     for event in yaml.parse(text, Loader=_Base):
-        nodes += isinstance(event, yaml.NodeEvent)
-        depth += isinstance(event, yaml.CollectionStartEvent) - isinstance(event, yaml.CollectionEndEvent)
-        problem = (f"more than {MAX_NODES:,} values" if nodes > MAX_NODES
-                   else f"nesting deeper than {MAX_DEPTH} levels" if depth > MAX_DEPTH else None)
-        if problem is not None:
-            raise yaml.MarkedYAMLError(problem=problem, problem_mark=event.start_mark)  # type: ignore[arg-type]
+        if isinstance(event, yaml.NodeEvent):
+            nodes += 1
+            if nodes > MAX_NODES:
+                raise yaml.MarkedYAMLError(problem=f"more than {MAX_NODES:,} values",
+                                           problem_mark=event.start_mark)  # type: ignore[arg-type]
+        if isinstance(event, yaml.CollectionStartEvent):
+            depth += 1
+            if depth > MAX_DEPTH:
+                raise yaml.MarkedYAMLError(problem=f"nesting deeper than {MAX_DEPTH} levels",
+                                           problem_mark=event.start_mark)  # type: ignore[arg-type]
+        elif isinstance(event, yaml.CollectionEndEvent):
+            depth -= 1
 
 
 _Loader.add_implicit_resolver(
