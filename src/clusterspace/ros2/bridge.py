@@ -38,7 +38,7 @@ import math
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Protocol, TextIO
 
@@ -213,7 +213,7 @@ class _Bridge:
     """The per-run state: node entities, inbox, controller and the last commands sent."""
 
     def __init__(self, mission: Mission, config: BridgeConfig, node: RosNode) -> None:
-        self.mission, self.config, self.node = mission, config, node
+        self.node = node
         self.controller = ClusterController(mission)
         self.limits = mission.robots.limits()
         self.n = self.controller.n
@@ -261,9 +261,6 @@ class _Bridge:
             publisher.publish(codec.twist(v, vl, w))
         self.sent = body
 
-    def stop_all(self) -> None:
-        self.send(np.zeros((self.n, 3)))
-
     def monitor(self, t: float, stepped: bool, safety: int) -> None:
         c, unknown = self.controller, np.full(self.controller.definition.size, np.nan)
         head = [t, float(c.status) if stepped else math.nan, float(safety)]
@@ -297,12 +294,11 @@ class _SafetyLog:
     def __init__(self, node: RosNode, config: BridgeConfig) -> None:
         self.node, self.bodies = node, config.bodies
         self.state: tuple[int, int] = (OK, -1)
-        self.since, self.said, self.ticks = 0.0, 0.0, 0
+        self.since, self.said = 0.0, 0.0
 
     def tick(self, t: float, safety: int, body: int, reason: str) -> None:
         state = (safety, body)
         if state == self.state:
-            self.ticks += 1
             if safety != OK and t - self.said >= STILL_STOPPED_EVERY:
                 log.warning("t = %.1f s: still stopping every robot (%s for %.1f s): %s", t,
                             SAFETY_NAMES[safety], t - self.since, reason)
@@ -315,7 +311,21 @@ class _SafetyLog:
             link = (self.node.link_problem(self.bodies[body].pose_topic)
                     if safety in (WAITING, STALE) and body >= 0 else None)
             log.warning("t = %.1f s: stopping every robot: %s%s", t, reason, f"; {link}" if link else "")
-        self.state, self.since, self.said, self.ticks = state, t, t, 1
+        self.state, self.since, self.said = state, t, t
+
+
+def schedule(period: float, duration: float | None, stop: threading.Event) -> Iterator[tuple[float, float]]:
+    """The ticks of a live loop, every ``period`` s for ``duration`` s (None: until ``stop`` is set), each
+    yielded at its deadline as ``(t, deadline)``: the mission time and the monotonic time it is due. After
+    a long stall, the ticks that are already past are skipped rather than burst."""
+    start = time.monotonic()
+    k = 0
+    while (duration is None or k * period <= duration + 1e-9) and not stop.is_set():
+        deadline = start + k * period
+        if stop.wait(max(0.0, deadline - time.monotonic())):
+            return
+        yield k * period, deadline
+        k = max(k + 1, math.floor((time.monotonic() - start) / period))
 
 
 def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None = None,
@@ -346,24 +356,17 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
             variables = bridge.controller.definition.variables
             writer = csv.writer(log_file) if log_file else None
             if writer:
-                writer.writerow(["t", "lag", "status", "safety", *[f"{v}" for v in variables],
+                writer.writerow(["t", "lag", "status", "safety", *variables,
                                  *[f"{v}_desired" for v in variables],
                                  *[f"{c}{i + 1}" for i in range(bridge.n) for c in ("v", "vl", "w")]])
-            m = len(bridge.bodies)
-            start = time.monotonic()
             safety_log = _SafetyLog(node, config)
             try:
-                k = 0
-                while k * period <= duration + 1e-9 and not stop.is_set():
-                    deadline = start + k * period
-                    if stop.wait(max(0.0, deadline - time.monotonic())):
-                        break
-                    t = k * period
+                for t, deadline in schedule(period, duration, stop):
                     poses, ages = bridge.inbox.take(time.monotonic())
                     robots = poses[:bridge.n]
                     target = poses[bridge.n, :2] if config.target else None
                     first_obstacle = bridge.n + int(config.target is not None)
-                    obstacles = poses[first_obstacle:m, :2] if config.obstacles else None
+                    obstacles = poses[first_obstacle:, :2] if config.obstacles else None
                     controller = bridge.controller
                     if hook is not None:
                         hook.before(t, controller)
@@ -391,7 +394,7 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                     if hook is not None and stepped:
                         hook.after(t, controller, obstacles, body, safety)
                     if stepped and recorder is not None:
-                        flat = poses[:bridge.n].reshape(-1)
+                        flat = robots.reshape(-1)
                         seen = target if target is not None else np.full(2, np.nan)
                         around = obstacles if obstacles is not None else np.zeros((0, 2))
                         recorder.log_tick(
@@ -409,11 +412,9 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                                              *[f"{v:.6g}" for v in controller.cluster],
                                              *[f"{v:.6g}" for v in controller.desired],
                                              *[f"{v:.6g}" for v in body.ravel()]])
-                    # After a long stall, skip the ticks that are already past rather than bursting.
-                    k = max(k + 1, math.floor((time.monotonic() - start) / period))
             finally:
                 for _ in range(SHUTDOWN_REPEATS):
-                    bridge.stop_all()
+                    bridge.send(np.zeros((bridge.n, 3)))
                     time.sleep(0.02)
             error_text = node.error_summary()
     finally:

@@ -211,9 +211,10 @@ def _cmd_router(args: argparse.Namespace) -> int:
     machines without ROS 2. Runs until SIGINT or SIGTERM."""
     import zenoh
 
+    listen = args.listen or ["tcp/[::]:7447"]
     config = zenoh.Config()
     config.insert_json5("mode", '"router"')
-    config.insert_json5("listen/endpoints", json.dumps(args.listen or ["tcp/[::]:7447"]))
+    config.insert_json5("listen/endpoints", json.dumps(listen))
     config.insert_json5("scouting/multicast/enabled", "false")
     with stop_on_signals() as stop:
         try:
@@ -222,8 +223,7 @@ def _cmd_router(args: argparse.Namespace) -> int:
             print(f"clusterspace: error: cannot start the router: {exc}", file=sys.stderr)
             return EXIT_USAGE
         try:
-            print(f"router {session.zid()} listening on {', '.join(args.listen or ['tcp/[::]:7447'])}",
-                  flush=True)
+            print(f"router {session.zid()} listening on {', '.join(listen)}", flush=True)
             stop.wait()
         finally:
             session.close()  # type: ignore[no-untyped-call]

@@ -99,17 +99,13 @@ class BridgeConfig:
         return (*self.robots, *([self.target] if self.target else []), *self.obstacles)
 
 
-def _default_robot(i: int) -> BodyTopics:
-    return BodyTopics(f"/robot{i}/odom", POSE_TYPES["odometry"], f"/robot{i}/cmd_vel")
-
-
 def default_bridge_config(mission: Mission, transport: Transport | None = None) -> BridgeConfig:
     """The topics used without a bridge.yaml: ``/robot<i>/odom`` (Odometry) and ``/robot<i>/cmd_vel``
     for robot i = 1..n, ``/target/odom`` and ``/obstacle<j>/odom``."""
-    n = len(mission.initial_poses)
     return BridgeConfig(
         transport=transport or Transport(domain_id=default_domain_id()),
-        robots=tuple(_default_robot(i) for i in range(1, n + 1)),
+        robots=tuple(BodyTopics(f"/robot{i}/odom", cmd_vel_topic=f"/robot{i}/cmd_vel")
+                     for i in range(1, len(mission.initial_poses) + 1)),
         target=BodyTopics("/target/odom") if mission.target is not None else None,
         obstacles=tuple(BodyTopics(f"/obstacle{j}/odom") for j in range(1, len(mission.obstacles) + 1)))
 
@@ -255,8 +251,7 @@ def parse_bridge_config(text: str, mission: Mission, source: str = "<string>") -
 def load_bridge_config(path: str | os.PathLike[str], mission: Mission) -> BridgeConfig:
     """Read and validate a bridge.yaml file for ``mission``; raises ``MissionError`` (one line)."""
     file = os.fspath(path)
-    p = Path(file)
-    return _config(load_yaml(read_text(p, file, "bridge configuration file"), file), file, mission)
+    return _config(load_yaml(read_text(Path(file), file, "bridge configuration file"), file), file, mission)
 
 
 def check_run(config: BridgeConfig, mission: Mission, duration: float | None) -> None:

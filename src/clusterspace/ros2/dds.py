@@ -32,7 +32,7 @@ from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any
 
 from clusterspace.errors import ClusterspaceError
-from clusterspace.ros2.middleware import DEFAULT_QOS, Callback, NodeBase
+from clusterspace.ros2.middleware import DEFAULT_QOS, Callback, RosNode
 from clusterspace.ros2.wire import Attachment, Codec, QoS, fully_qualified, split_typename
 
 if TYPE_CHECKING:
@@ -72,9 +72,14 @@ def quiet_rosidl() -> Iterator[None]:
         yield
 
 
+def _first_line(exc: BaseException) -> str:
+    """The first line of ``exc``'s message (its type's name when it has none)."""
+    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+
+
 @functools.cache
-def _rclpy() -> types.SimpleNamespace:
-    """rclpy's modules, imported once; raises :class:`DdsUnavailableError` (one line)."""
+def _rclpy() -> types.ModuleType:
+    """rclpy with its submodules, imported once; raises :class:`DdsUnavailableError` (one line)."""
     try:
         with quiet_rosidl():
             import rclpy
@@ -85,14 +90,13 @@ def _rclpy() -> types.SimpleNamespace:
             with contextlib.suppress(ImportError):  # what every type support imports first, lark with it
                 importlib.import_module("rosidl_generator_py")
     except ImportError as exc:
-        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        first = _first_line(exc)
         if os.environ.get(BOOTSTRAP_GUARD) and "cannot open shared object" in first:
             raise DdsUnavailableError(
                 f"--transport dds: cannot load rclpy ({first}): {BOOTSTRAP_GUARD} is set in the environment "
                 "but the ROS libraries are not on LD_LIBRARY_PATH; unset it and run again") from None
         raise DdsUnavailableError(f"--transport dds needs rclpy ({first}): {INSTALL_HINT}") from None
-    return types.SimpleNamespace(rclpy=rclpy, executors=rclpy.executors, node=rclpy.node, qos=rclpy.qos,
-                                 signals=rclpy.signals)
+    return rclpy
 
 
 def message_class(typename: str) -> Any:
@@ -101,12 +105,11 @@ def message_class(typename: str) -> Any:
     package, kind, name = split_typename(typename)
     try:
         with quiet_rosidl():
-            cls = getattr(importlib.import_module(f"{package}.{kind}"), name)
+            return getattr(importlib.import_module(f"{package}.{kind}"), name)
     except (ImportError, AttributeError):
         raise DdsUnavailableError(f"--transport dds: the ROS 2 message type {typename} is not installed (pip "
                                   f"install ros-jazzy-{package.replace('_', '-')}, or source a ROS 2 "
                                   "installation that has it)") from None
-    return cls
 
 
 def qos_profile(qos: QoS) -> QoSProfile:
@@ -131,7 +134,7 @@ class DdsPublisher:
         self._publisher.publish(self._codec.serialize(message, self.typename))
 
 
-class DdsNode(NodeBase):
+class DdsNode(RosNode):
     """One ROS 2 node on its own rclpy context (DDS participant). Use as a context manager.
 
     ``errors`` counts rejected messages as :class:`~clusterspace.ros2.middleware.Receiver` does (over DDS
@@ -146,15 +149,13 @@ class DdsNode(NodeBase):
         # DDS carries no type hashes: the Jazzy definitions serve every distro.
         super().__init__(name, transport, namespace, Codec())
         self._stop = threading.Event()
-        self.context = r.rclpy.Context()
+        self.context = r.Context()
         try:
-            r.rclpy.init(args=["--ros-args", "--disable-external-lib-logs"], context=self.context,
-                         domain_id=transport.domain_id,
-                         signal_handler_options=r.signals.SignalHandlerOptions.NO)
+            r.init(args=["--ros-args", "--disable-external-lib-logs"], context=self.context,
+                   domain_id=transport.domain_id, signal_handler_options=r.signals.SignalHandlerOptions.NO)
         except Exception as exc:  # rclpy raises RCLError (no middleware, a bad RMW_IMPLEMENTATION, ...)
-            first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            raise DdsUnavailableError(f"--transport dds: rclpy cannot start ({first}); {INSTALL_HINT}") \
-                from None
+            raise DdsUnavailableError(f"--transport dds: rclpy cannot start ({_first_line(exc)}); "
+                                      f"{INSTALL_HINT}") from None
         try:
             with quiet_rosidl():
                 self.node = r.node.Node(name, namespace=namespace, context=self.context, enable_rosout=False,
@@ -176,12 +177,9 @@ class DdsNode(NodeBase):
                     log.error("%s: rclpy executor stopped: %s: %s", self.name, type(exc).__name__, exc)
                 return
 
-    def close(self) -> None:
+    def _close(self) -> None:
         """Stop the executor thread, destroy the node and shut the context down (the participant leaves
         the graph)."""
-        if self._closed:
-            return
-        self._closed = True
         self._stop.set()
         self._thread.join()
         try:
@@ -191,7 +189,6 @@ class DdsNode(NodeBase):
             self.context.try_shutdown()
 
     def publisher(self, topic: str, typename: str, qos: QoS = DEFAULT_QOS) -> DdsPublisher:
-        """A publisher of ``typename`` messages (``"geometry_msgs/msg/Twist"``) on ``topic``."""
         name = fully_qualified(topic, self.namespace)
         with quiet_rosidl():
             publisher = self.node.create_publisher(message_class(typename), name, qos_profile(qos))

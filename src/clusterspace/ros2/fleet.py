@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace.missions import Mission
+from clusterspace.ros2.bridge import schedule
 from clusterspace.ros2.config import BodyTopics, BridgeConfig, check_run
 from clusterspace.ros2.middleware import Callback, RosPublisher, open_node
 from clusterspace.ros2.wire import Attachment, Codec, QoS
@@ -147,12 +148,8 @@ def run_fleet(mission: Mission, config: BridgeConfig, selection: Selection, *,
             cmd_topic = config.robots[i].cmd_vel_topic
             assert cmd_topic is not None
             node.subscribe(cmd_topic, "geometry_msgs/msg/Twist", commands.callback(index))
-        start = time.monotonic()
         t = 0.0
-        k = 0
-        while not stop.is_set() and (duration is None or k * period <= duration + 1e-9):
-            if stop.wait(max(0.0, start + k * period - time.monotonic())):
-                break
+        for _ in schedule(period, duration, stop):
             row = ticks % NOISE_BLOCK
             if row == 0:
                 draw_noise(generators, normals, uniforms)
@@ -170,7 +167,6 @@ def run_fleet(mission: Mission, config: BridgeConfig, selection: Selection, *,
                     command)
             t += period
             ticks += 1
-            k = max(k + 1, math.floor((time.monotonic() - start) / period))
         received = ", ".join(f"robot {i + 1} {int(c)}"
                              for i, c in zip(robots_sel, commands.received, strict=True)) or "none"
         print(f"fleet {mission.name} ({selection.label}): {ticks} ticks; commands received: {received}; "

@@ -11,6 +11,7 @@ built, checked and counted the same way whichever middleware carries it (:class:
 
 from __future__ import annotations
 
+import abc
 import collections
 import logging
 import threading
@@ -24,8 +25,8 @@ from clusterspace.ros2.wire import Attachment, Codec, QoS, WireError
 if TYPE_CHECKING:
     from clusterspace.ros2.node import Transport
 
-__all__ = ["DEFAULT_QOS", "MIDDLEWARES", "SENSOR_QOS", "Callback", "Middleware", "NodeBase", "Receiver",
-           "Rejected", "RosNode", "RosPublisher", "Throttle", "open_node"]
+__all__ = ["DEFAULT_QOS", "MIDDLEWARES", "SENSOR_QOS", "Callback", "Middleware", "Receiver", "Rejected",
+           "RosNode", "RosPublisher", "Throttle", "open_node"]
 
 log = logging.getLogger("clusterspace.ros2")
 
@@ -89,37 +90,6 @@ class RosPublisher(Protocol):
         """Serialize ``message`` (built with the node's ``codec``) and send it."""
 
 
-class RosNode(Protocol):
-    """A ROS 2 node with publishers and subscriptions of CDR messages. Use as a context manager: leaving
-    the ``with`` block closes every entity and the middleware's session."""
-
-    name: str
-    codec: Codec
-    errors: collections.Counter[str]
-
-    def publisher(self, topic: str, typename: str, qos: QoS = DEFAULT_QOS) -> RosPublisher:
-        """A publisher of ``typename`` messages (``"geometry_msgs/msg/Twist"``) on ``topic``."""
-
-    def subscribe(self, topic: str, typename: str, callback: Callback, qos: QoS = DEFAULT_QOS) -> str:
-        """Call ``callback`` for every valid message on ``topic`` (on a middleware thread); returns the
-        fully qualified topic. Malformed messages, and those the callback raises on, are counted."""
-
-    def error_summary(self) -> str:
-        """``"none"`` or ``"<topic>: <reason> N, ..."``."""
-
-    def link_problem(self, topic: str) -> str | None:
-        """Why ``topic`` may be receiving nothing, when the middleware can tell (nothing is connected, no
-        publisher is discovered), else None."""
-
-    def close(self) -> None:
-        """Close every entity and the session (idempotent)."""
-
-    def __enter__(self) -> RosNode: ...
-
-    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
-                 traceback: TracebackType | None) -> None: ...
-
-
 class Receiver:
     """Decodes what a subscription receives and counts what it rejects, for either middleware.
 
@@ -167,10 +137,12 @@ class Receiver:
         return ", ".join(f"{k} {v}" for k, v in items) or "none"
 
 
-class NodeBase:
-    """What both middlewares' nodes share: their name, namespace, transport and codec, the
-    :class:`Receiver` that counts what they reject (``errors``), and :meth:`close` on leaving a ``with``
-    block."""
+class RosNode(abc.ABC):
+    """A ROS 2 node with publishers and subscriptions of CDR messages, on either middleware. Use as a
+    context manager: leaving the ``with`` block closes every entity and the middleware's session.
+
+    Both middlewares' nodes share their name, namespace, transport and codec, and the :class:`Receiver`
+    that counts what they reject (``errors``)."""
 
     def __init__(self, name: str, transport: Transport, namespace: str, codec: Codec) -> None:
         self.name, self.namespace, self.transport, self.codec = name, namespace, transport, codec
@@ -185,8 +157,29 @@ class NodeBase:
                  traceback: TracebackType | None) -> None:
         self.close()
 
+    @abc.abstractmethod
+    def publisher(self, topic: str, typename: str, qos: QoS = DEFAULT_QOS) -> RosPublisher:
+        """A publisher of ``typename`` messages (``"geometry_msgs/msg/Twist"``) on ``topic``."""
+
+    @abc.abstractmethod
+    def subscribe(self, topic: str, typename: str, callback: Callback, qos: QoS = DEFAULT_QOS) -> str:
+        """Call ``callback(message, attachment)`` for every valid message on ``topic`` (on a middleware
+        thread); returns the fully qualified topic. Malformed messages, and those the callback raises on,
+        are counted."""
+
+    @abc.abstractmethod
+    def link_problem(self, topic: str) -> str | None:
+        """Why ``topic`` may be receiving nothing, when the middleware can tell (nothing is connected, no
+        publisher is discovered), else None."""
+
     def close(self) -> None:
-        raise NotImplementedError
+        """Close every entity and the session, once (:meth:`_close`)."""
+        if not self._closed:
+            self._closed = True
+            self._close()
+
+    @abc.abstractmethod
+    def _close(self) -> None: ...
 
     def error_summary(self) -> str:
         """``"none"`` or ``"<topic>: <reason> N, ..."``."""

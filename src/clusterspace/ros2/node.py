@@ -25,7 +25,7 @@ from typing import Literal
 
 import zenoh
 
-from clusterspace.ros2.middleware import DEFAULT_QOS, MIDDLEWARES, Callback, Middleware, NodeBase
+from clusterspace.ros2.middleware import DEFAULT_QOS, MIDDLEWARES, Callback, Middleware, RosNode
 from clusterspace.ros2.wire import (
     Attachment,
     Codec,
@@ -134,9 +134,8 @@ class Sequences:
 class Publisher:
     """A ROS 2 publisher: ``publish(message)`` puts its CDR bytes with rmw_zenoh's attachment."""
 
-    def __init__(self, node: Node, publisher: zenoh.Publisher, token: zenoh.LivelinessToken,
-                 topic: str, typename: str, gid: bytes) -> None:
-        self._node, self._publisher, self._token = node, publisher, token
+    def __init__(self, node: Node, publisher: zenoh.Publisher, topic: str, typename: str, gid: bytes) -> None:
+        self._node, self._publisher = node, publisher
         self.topic, self.typename, self.gid = topic, typename, gid
         self.sequence_number = 0
         self._lock = threading.Lock()
@@ -148,13 +147,8 @@ class Publisher:
             attachment = encode_attachment(Attachment(self.sequence_number, time.time_ns(), self.gid))
             self._publisher.put(payload, attachment=attachment)
 
-    def close(self) -> None:
-        for entity in (self._token, self._publisher):
-            with contextlib.suppress(zenoh.ZError):  # already undeclared, or the session is closed
-                entity.undeclare()  # type: ignore[no-untyped-call]
 
-
-class Node(NodeBase):
+class Node(RosNode):
     """One ROS 2 node on its own Zenoh session. Use as a context manager.
 
     ``errors`` counts rejected messages by ``"<topic>: <reason>"`` (see
@@ -164,7 +158,7 @@ class Node(NodeBase):
 
     def __init__(self, name: str, transport: Transport, namespace: str = "/") -> None:
         super().__init__(name, transport, namespace, Codec(transport.humble))
-        self._entities: list[Publisher | zenoh.Subscriber[None] | zenoh.LivelinessToken] = []
+        self._entities: list[zenoh.Publisher | zenoh.Subscriber[None] | zenoh.LivelinessToken] = []
         self._next_id = 1
         self.session = zenoh.open(transport.zenoh_config())
         try:
@@ -176,20 +170,23 @@ class Node(NodeBase):
             self.session.close()  # type: ignore[no-untyped-call]
             raise
 
-    def close(self) -> None:
+    def _close(self) -> None:
         """Undeclare every entity (its liveliness token disappears from the graph) and close the session."""
-        if self._closed:
-            return
-        self._closed = True
         try:
             for entity in reversed(self._entities):
-                with contextlib.suppress(zenoh.ZError):
-                    if isinstance(entity, Publisher):
-                        entity.close()
-                    else:
-                        entity.undeclare()  # type: ignore[no-untyped-call]
+                with contextlib.suppress(zenoh.ZError):  # already undeclared, or the session is closed
+                    entity.undeclare()  # type: ignore[no-untyped-call]
         finally:
             self.session.close()  # type: ignore[no-untyped-call]
+
+    def _declare(self, entity: zenoh.Publisher | zenoh.Subscriber[None], token: str) -> None:
+        """Keep ``entity`` and its liveliness token ``token`` (undeclaring ``entity`` if the token fails)."""
+        try:
+            live = self.session.liveliness().declare_token(token)
+        except BaseException:
+            entity.undeclare()  # type: ignore[no-untyped-call]
+            raise
+        self._entities += [entity, live]
 
     def _entity(self, kind: EntityKind, topic: str, typename: str, qos: QoS) -> tuple[str, str, str]:
         """Fully qualified topic, its key expression and a new liveliness token for an entity."""
@@ -203,17 +200,10 @@ class Node(NodeBase):
         return name, key, token
 
     def publisher(self, topic: str, typename: str, qos: QoS = DEFAULT_QOS) -> Publisher:
-        """A publisher of ``typename`` messages (``"geometry_msgs/msg/Twist"``) on ``topic``."""
         name, key, token = self._entity("MP", topic, typename, qos)
         publisher = self.session.declare_publisher(key)
-        try:
-            live = self.session.liveliness().declare_token(token)
-        except BaseException:
-            publisher.undeclare()  # type: ignore[no-untyped-call]
-            raise
-        result = Publisher(self, publisher, live, name, typename, entity_gid(token))
-        self._entities.append(result)
-        return result
+        self._declare(publisher, token)
+        return Publisher(self, publisher, name, typename, entity_gid(token))
 
     def subscribe(self, topic: str, typename: str, callback: Callback, qos: QoS = DEFAULT_QOS) -> str:
         """Call ``callback(message, attachment)`` for every valid message on ``topic``; returns the fully
@@ -240,13 +230,7 @@ class Node(NodeBase):
                     and attachment is not None:
                 sequences.taken(attachment.gid, attachment.sequence_number)
 
-        subscriber = self.session.declare_subscriber(key, handler)
-        try:
-            live = self.session.liveliness().declare_token(token)
-        except BaseException:
-            subscriber.undeclare()  # type: ignore[no-untyped-call]
-            raise
-        self._entities += [subscriber, live]
+        self._declare(self.session.declare_subscriber(key, handler), token)
         return name
 
     def link_problem(self, topic: str) -> str | None:

@@ -266,12 +266,17 @@ def _typestore(humble: bool) -> Typestore:
     return get_typestore(Stores.ROS2_HUMBLE if humble else Stores.ROS2_JAZZY)
 
 
+def _finite(what: str, values: tuple[float, float, float]) -> tuple[float, float, float]:
+    if not all(math.isfinite(v) for v in values):
+        raise WireError(f"{what} is not finite: {values}")
+    return values
+
+
 class Codec:
     """CDR (de)serialization of the few message types the bridge uses, with ``rosbags``' type store of
     Humble or Jazzy. Poses are ``(x, y, yaw)`` (m, m, rad; yaw from the quaternion, REP 103)."""
 
     def __init__(self, humble: bool = False) -> None:
-        self.humble = humble
         self.store = _typestore(humble)
         t = self.store.types
         self._time, self._header = t["builtin_interfaces/msg/Time"], t["std_msgs/msg/Header"]
@@ -363,9 +368,7 @@ class Codec:
             yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
         except AttributeError:
             raise WireError(f"expected an Odometry or PoseStamped, got {type(message).__name__}") from None
-        if not all(math.isfinite(v) for v in (x, y, yaw)):
-            raise WireError(f"pose is not finite: ({x}, {y}, {yaw})")
-        return x, y, yaw
+        return _finite("pose", (x, y, yaw))
 
     @staticmethod
     def stamp_of(message: object) -> int:
@@ -385,6 +388,5 @@ class Codec:
                       float(message.angular.z))  # type: ignore[attr-defined]
         except AttributeError:
             raise WireError(f"expected a Twist, got {type(message).__name__}") from None
-        if not all(math.isfinite(v) for v in values):
-            raise WireError(f"twist is not finite: {values}")
-        return values
+        return _finite("twist", values)
+
