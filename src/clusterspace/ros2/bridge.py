@@ -31,6 +31,7 @@ Run it with ``clusterspace bridge MISSION --robots bridge.yaml`` or ``python -m 
 from __future__ import annotations
 
 import collections
+import contextlib
 import csv
 import dataclasses
 import logging
@@ -40,7 +41,7 @@ import threading
 import time
 from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Protocol, TextIO
+from typing import TYPE_CHECKING, Protocol, TextIO
 
 import numpy as np
 from numpy.typing import NDArray
@@ -48,7 +49,7 @@ from numpy.typing import NDArray
 from clusterspace.control.controller import ClusterController
 from clusterspace.missions import Mission
 from clusterspace.robots import limit_commands
-from clusterspace.ros2.config import BodyTopics, BridgeConfig, check_run
+from clusterspace.ros2.config import BridgeConfig, check_run
 from clusterspace.ros2.middleware import SENSOR_QOS, Callback, Rejected, RosNode, RosPublisher, open_node
 from clusterspace.ros2.wire import Attachment, Codec, QoS, WireError
 from clusterspace.sensing.filters import plausible
@@ -153,12 +154,10 @@ class PoseGates:
 def body_names(config: BridgeConfig) -> list[str]:
     """``"robot 1 (/robot1/odom)"``, ..., ``"the target (/target/odom)"``, ``"obstacle 1 (...)"``: every
     tracked body, as the log names it."""
-    def named(label: str, body: BodyTopics) -> str:
-        return f"{label} ({body.pose_topic})"
-
-    return ([named(f"robot {i + 1}", b) for i, b in enumerate(config.robots)]
-            + ([named("the target", config.target)] if config.target else [])
-            + [named(f"obstacle {j + 1}", b) for j, b in enumerate(config.obstacles)])
+    labels = [f"robot {i + 1}" for i in range(len(config.robots))]
+    labels += ["the target"] if config.target else []
+    labels += [f"obstacle {j + 1}" for j in range(len(config.obstacles))]
+    return [f"{label} ({body.pose_topic})" for label, body in zip(labels, config.bodies, strict=True)]
 
 
 class _Inbox:
@@ -349,77 +348,74 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
     counts: collections.Counter[int] = collections.Counter()
     errors: list[Array] = []
     ticks = 0
-    log_file: IO[str] | None = open(log_path, "w", newline="", encoding="utf-8") if log_path else None  # noqa: SIM115
-    try:
-        with open_node(config.node_name, config.transport, config.namespace) as node:
-            bridge = _Bridge(mission, config, node)
-            variables = bridge.controller.definition.variables
-            writer = csv.writer(log_file) if log_file else None
-            if writer:
-                writer.writerow(["t", "lag", "status", "safety", *variables,
-                                 *[f"{v}_desired" for v in variables],
-                                 *[f"{c}{i + 1}" for i in range(bridge.n) for c in ("v", "vl", "w")]])
-            safety_log = _SafetyLog(node, config)
-            try:
-                for t, deadline in schedule(period, duration, stop):
-                    poses, ages = bridge.inbox.take(time.monotonic())
-                    robots = poses[:bridge.n]
-                    target = poses[bridge.n, :2] if config.target else None
-                    first_obstacle = bridge.n + int(config.target is not None)
-                    obstacles = poses[first_obstacle:, :2] if config.obstacles else None
-                    controller = bridge.controller
-                    if hook is not None:
-                        hook.before(t, controller)
-                    try:
-                        command = controller.step(t, robots, target, obstacles)
-                        fault = ""
-                    except Exception as exc:  # a controller bug must stop the robots, not the loop
-                        command, fault = None, f"{type(exc).__name__}: {exc}"
-                    stepped = command is not None
-                    lag = time.monotonic() - deadline
-                    safety, body_index, reason = ((FAULT, -1, fault) if fault
-                                                  else _safety(ages, lag, bridge.estop, config, bridge.names))
-                    if safety == OK and controller.stopping:
-                        safety, reason = STOPPED, "the controller is stopped (the pilot's e-stop or page)"
-                    body = bridge.sent.copy()
-                    if safety == OK and command is not None:
-                        limit_commands(command, body, bridge.limits, period)
-                    else:
-                        body = np.zeros((bridge.n, 3))
-                    bridge.send(body)
-                    bridge.monitor(t, stepped, safety)
-                    safety_log.tick(t, safety, body_index, reason)
-                    counts[safety] += 1
-                    ticks += 1
-                    if hook is not None and stepped:
-                        hook.after(t, controller, obstacles, body, safety)
-                    if stepped and recorder is not None:
-                        flat = robots.reshape(-1)
-                        seen = target if target is not None else np.full(2, np.nan)
-                        around = obstacles if obstacles is not None else np.zeros((0, 2))
-                        recorder.log_tick(
-                            t=t, robots=flat, measured=flat, target=seen, measured_target=seen,
-                            target_estimate=controller.target_estimate, cluster=controller.cluster,
-                            desired=controller.desired, desired_velocity=controller.desired_velocity,
-                            commands=body, status=controller.status, condition=controller.condition,
-                            obstacles=around, measured_obstacles=around, stalled=controller.stalled,
-                            reshaped=controller.reshaped)
-                    if stepped:
-                        if safety == OK and t >= transient:
-                            errors.append(controller.desired[:2] - controller.cluster[:2])
-                        if writer:
-                            writer.writerow([f"{t:.3f}", f"{lag:.4f}", controller.status, safety,
-                                             *[f"{v:.6g}" for v in controller.cluster],
-                                             *[f"{v:.6g}" for v in controller.desired],
-                                             *[f"{v:.6g}" for v in body.ravel()]])
-            finally:
-                for _ in range(SHUTDOWN_REPEATS):
-                    bridge.send(np.zeros((bridge.n, 3)))
-                    time.sleep(0.02)
-            error_text = node.error_summary()
-    finally:
-        if log_file:
-            log_file.close()
+    with contextlib.ExitStack() as stack:
+        writer = (csv.writer(stack.enter_context(open(log_path, "w", newline="", encoding="utf-8")))
+                  if log_path else None)
+        node = stack.enter_context(open_node(config.node_name, config.transport, config.namespace))
+        bridge = _Bridge(mission, config, node)
+        variables = bridge.controller.definition.variables
+        if writer:
+            writer.writerow(["t", "lag", "status", "safety", *variables,
+                             *[f"{v}_desired" for v in variables],
+                             *[f"{c}{i + 1}" for i in range(bridge.n) for c in ("v", "vl", "w")]])
+        safety_log = _SafetyLog(node, config)
+        try:
+            for t, deadline in schedule(period, duration, stop):
+                poses, ages = bridge.inbox.take(time.monotonic())
+                robots = poses[:bridge.n]
+                target = poses[bridge.n, :2] if config.target else None
+                first_obstacle = bridge.n + int(config.target is not None)
+                obstacles = poses[first_obstacle:, :2] if config.obstacles else None
+                controller = bridge.controller
+                if hook is not None:
+                    hook.before(t, controller)
+                try:
+                    command = controller.step(t, robots, target, obstacles)
+                    fault = ""
+                except Exception as exc:  # a controller bug must stop the robots, not the loop
+                    command, fault = None, f"{type(exc).__name__}: {exc}"
+                stepped = command is not None
+                lag = time.monotonic() - deadline
+                safety, body_index, reason = ((FAULT, -1, fault) if fault
+                                              else _safety(ages, lag, bridge.estop, config, bridge.names))
+                if safety == OK and controller.stopping:
+                    safety, reason = STOPPED, "the controller is stopped (the pilot's e-stop or page)"
+                body = bridge.sent.copy()
+                if safety == OK and command is not None:
+                    limit_commands(command, body, bridge.limits, period)
+                else:
+                    body = np.zeros((bridge.n, 3))
+                bridge.send(body)
+                bridge.monitor(t, stepped, safety)
+                safety_log.tick(t, safety, body_index, reason)
+                counts[safety] += 1
+                ticks += 1
+                if hook is not None and stepped:
+                    hook.after(t, controller, obstacles, body, safety)
+                if stepped and recorder is not None:
+                    flat = robots.reshape(-1)
+                    seen = target if target is not None else np.full(2, np.nan)
+                    around = obstacles if obstacles is not None else np.zeros((0, 2))
+                    recorder.log_tick(
+                        t=t, robots=flat, measured=flat, target=seen, measured_target=seen,
+                        target_estimate=controller.target_estimate, cluster=controller.cluster,
+                        desired=controller.desired, desired_velocity=controller.desired_velocity,
+                        commands=body, status=controller.status, condition=controller.condition,
+                        obstacles=around, measured_obstacles=around, stalled=controller.stalled,
+                        reshaped=controller.reshaped)
+                if stepped:
+                    if safety == OK and t >= transient:
+                        errors.append(controller.desired[:2] - controller.cluster[:2])
+                    if writer:
+                        writer.writerow([f"{t:.3f}", f"{lag:.4f}", controller.status, safety,
+                                         *[f"{v:.6g}" for v in controller.cluster],
+                                         *[f"{v:.6g}" for v in controller.desired],
+                                         *[f"{v:.6g}" for v in body.ravel()]])
+        finally:
+            for _ in range(SHUTDOWN_REPEATS):
+                bridge.send(np.zeros((bridge.n, 3)))
+                time.sleep(0.02)
+        error_text = node.error_summary()
     finite = [e for e in errors if np.all(np.isfinite(e))]
     rms = np.sqrt(np.mean(np.square(finite), axis=0)) if finite else None
     summary = BridgeSummary(ticks=ticks, duration=max(ticks - 1, 0) * period,
