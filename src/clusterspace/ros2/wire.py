@@ -142,8 +142,7 @@ def type_hash(typename: str, humble: bool = False) -> str:
     """The type hash of a key expression: ``TypeHashNotSupported`` on Humble, else ``RIHS01_<sha256>``."""
     if humble:
         return HUMBLE_TYPE_HASH
-    known = KNOWN_TYPE_HASHES.get(typename)
-    return known if known is not None else _typestore(False).hash_rihs01(typename)
+    return KNOWN_TYPE_HASHES.get(typename) or _typestore(False).hash_rihs01(typename)
 
 
 def topic_keyexpr(domain_id: int, topic: str, typename: str, humble: bool = False) -> str:
