@@ -265,12 +265,6 @@ def _typestore(humble: bool) -> Typestore:
     return get_typestore(Stores.ROS2_HUMBLE if humble else Stores.ROS2_JAZZY)
 
 
-def _finite(what: str, values: tuple[float, float, float]) -> tuple[float, float, float]:
-    if not all(math.isfinite(v) for v in values):
-        raise WireError(f"{what} is not finite: {values}")
-    return values
-
-
 class Codec:
     """CDR (de)serialization of the few message types the bridge uses, with ``rosbags``' type store of
     Humble or Jazzy. Poses are ``(x, y, yaw)`` (m, m, rad; yaw from the quaternion, REP 103)."""
@@ -367,7 +361,9 @@ class Codec:
             yaw = math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
         except AttributeError:
             raise WireError(f"expected an Odometry or PoseStamped, got {type(message).__name__}") from None
-        return _finite("pose", (x, y, yaw))
+        if not all(math.isfinite(v) for v in (x, y, yaw)):
+            raise WireError(f"pose is not finite: ({x}, {y}, {yaw})")
+        return x, y, yaw
 
     @staticmethod
     def stamp_of(message: object) -> int:
@@ -387,5 +383,6 @@ class Codec:
                       float(message.angular.z))  # type: ignore[attr-defined]
         except AttributeError:
             raise WireError(f"expected a Twist, got {type(message).__name__}") from None
-        return _finite("twist", values)
-
+        if not all(math.isfinite(v) for v in values):
+            raise WireError(f"twist is not finite: {values}")
+        return values
