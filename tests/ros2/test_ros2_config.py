@@ -165,16 +165,21 @@ def test_zenoh_options_with_dds_are_user_errors(command: str, option: list[str],
     assert err == f"clusterspace: error: {option[0]} applies to --transport zenoh only (this run uses dds)\n"
 
 
+@pytest.mark.parametrize("command", [["bridge", "escort"], ["pilot", "escort", "--bridge"]])
 def test_missing_rclpy_is_a_one_line_error_that_says_how_to_install(
-        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+        command: list[str], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """... said before anything compiles (every kernel counted as not compiled yet: a compile's notice
+    would come first)."""
+    import clusterspace._jit as jit
     from clusterspace.ros2 import dds
 
     monkeypatch.setitem(sys.modules, "rclpy", None)  # what `import rclpy` meets without the dds extra
-    dds._rclpy.cache_clear()
+    monkeypatch.setattr(jit, "needs_compile", lambda name: True)
+    dds.rclpy_module.cache_clear()
     try:
-        assert main(["bridge", "escort", "--transport", "dds", "--duration", "1"]) == 2
+        assert main([*command, "--transport", "dds", "--duration", "1"]) == 2
     finally:
-        dds._rclpy.cache_clear()
+        dds.rclpy_module.cache_clear()
     err = capsys.readouterr().err
     assert err.startswith("clusterspace: error: --transport dds needs rclpy (")
     assert "pip install 'clusterspace[dds]'" in err

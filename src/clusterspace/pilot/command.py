@@ -127,14 +127,15 @@ def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
         mission = mission.replace(seed=args.seed)
     groups = parse_mode(args.mode) if args.mode is not None else None
     definition = mission.definition()
-    with compiling():
-        prepare(definition)
-    if args.bridge is not None:
+    if args.bridge is not None:   # its configuration (and, for DDS, rclpy) checked before any compile
         from clusterspace.ros2.commands import _config, _logging
         from clusterspace.ros2.config import check_run
 
         config = _config(args, mission, args.bridge or None)
         check_run(config, mission, args.duration)
+    with compiling():
+        prepare(definition)
+    if args.bridge is not None:
         _logging(args.verbose)
         controller_kernels(mission)
         pilot = Pilot(mission, definition, source="bridge", groups=groups, stop_on_silence=True)

@@ -58,7 +58,7 @@ def stop_on_signals() -> Iterator[threading.Event]:
 
 def _config(args: argparse.Namespace, mission: Any, path: str | None) -> Any:
     """The bridge configuration of ``path`` (defaults without one), with --transport, --connect, --domain
-    and --humble applied."""
+    and --humble applied; for DDS, rclpy is loaded (or its one-line error raised) before anything else."""
     import dataclasses
 
     from clusterspace.ros2.config import default_bridge_config, load_bridge_config
@@ -76,7 +76,12 @@ def _config(args: argparse.Namespace, mission: Any, path: str | None) -> Any:
         changes["domain_id"] = args.domain
     if args.humble:
         changes["humble"] = True
-    return dataclasses.replace(config, transport=dataclasses.replace(config.transport, **changes))
+    config = dataclasses.replace(config, transport=dataclasses.replace(config.transport, **changes))
+    if config.transport.middleware == "dds":
+        from clusterspace.ros2.dds import rclpy_module
+
+        rclpy_module()   # a missing or unloadable rclpy is said now, not after a first compile's minute
+    return config
 
 
 def _logging(verbose: bool) -> None:

@@ -41,7 +41,7 @@ if TYPE_CHECKING:
     from clusterspace.ros2.node import Transport
 
 __all__ = ["INSTALL_HINT", "LARK_WARNING", "DdsNode", "DdsPublisher", "DdsUnavailableError", "message_class",
-           "qos_profile", "quiet_rosidl"]
+           "qos_profile", "quiet_rosidl", "rclpy_module"]
 
 log = logging.getLogger("clusterspace.ros2")
 
@@ -78,7 +78,7 @@ def _first_line(exc: BaseException) -> str:
 
 
 @functools.cache
-def _rclpy() -> types.ModuleType:
+def rclpy_module() -> types.ModuleType:
     """rclpy with its submodules, imported once; raises :class:`DdsUnavailableError` (one line)."""
     try:
         with quiet_rosidl():
@@ -116,7 +116,7 @@ def qos_profile(qos: QoS) -> QoSProfile:
     """rclpy's QoS profile of a :class:`~clusterspace.ros2.wire.QoS`: the two share rmw's numbering
     (reliability 1 reliable / 2 best effort, durability 1 transient local / 2 volatile, history 1 keep
     last / 2 keep all); deadline, lifespan and liveliness stay rmw's defaults."""
-    q = _rclpy().qos
+    q = rclpy_module().qos
     profile: QoSProfile = q.QoSProfile(reliability=q.ReliabilityPolicy(qos.reliability),
                                        durability=q.DurabilityPolicy(qos.durability),
                                        history=q.HistoryPolicy(qos.history), depth=qos.depth)
@@ -145,7 +145,7 @@ class DdsNode(RosNode):
 
     def __init__(self, name: str, transport: Transport, namespace: str = "/") -> None:
         fully_qualified("x", namespace)  # the same names as the Zenoh node accepts
-        r = _rclpy()
+        r = rclpy_module()
         # DDS carries no type hashes: the Jazzy definitions serve every distro.
         super().__init__(name, transport, namespace, Codec())
         self._stop = threading.Event()
