@@ -19,6 +19,7 @@ and every shape (sampled along an ``entrapment``'s contraction).
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -62,15 +63,11 @@ def formation_places(mission: Mission) -> Array:
     exist)."""
     definition = mission.definition()
     n = definition.n_robots
-    states = []
-    for thetac in _orientations(mission):
-        for shape in _shapes(mission):
-            state = np.zeros(definition.size)
-            state[2] = thetac
-            state[3 + n:] = shape
-            states.append(state)
     places = []
-    for state in states:
+    for thetac, shape in itertools.product(_orientations(mission), _shapes(mission)):
+        state = np.zeros(definition.size)
+        state[2] = thetac
+        state[3 + n:] = shape
         try:
             poses = definition.inverse(state)
         except (ClusterspaceError, ValueError):   # a shape on the way that has no configuration
@@ -115,12 +112,10 @@ def check_mission(mission: Mission) -> list[str]:
                     f"detection region (R = {field.detection:g} m): the field pushes the robot out of "
                     f"formation all the time; make the formation larger (mission.shape) or R smaller")
     contact = 2 * mission.robots.radius
-    n = places.shape[1]
-    for i in range(n):
-        for j in range(i + 1, n):
-            gap = float(np.hypot(*(places[:, i] - places[:, j]).T).min())
-            if gap < contact:
-                problems.append(
-                    f"robots {i + 1} and {j + 1} are {gap:.3g} m apart in the formation, less than two "
-                    f"robot radii (2 × robots.radius = {contact:g} m): their bodies would overlap")
+    for i, j in itertools.combinations(range(places.shape[1]), 2):
+        gap = float(np.hypot(*(places[:, i] - places[:, j]).T).min())
+        if gap < contact:
+            problems.append(
+                f"robots {i + 1} and {j + 1} are {gap:.3g} m apart in the formation, less than two "
+                f"robot radii (2 × robots.radius = {contact:g} m): their bodies would overlap")
     return problems

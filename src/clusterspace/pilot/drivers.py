@@ -55,25 +55,20 @@ MAX_BEHIND = 0.5
 UNTIL_STOPPED = 1e9
 
 
-class InputLog:
-    """The pilot's inputs on :data:`INPUT_TOPIC` of a recorder's file (nothing without a recorder)."""
+def _input_log(recorder: RunRecorder | None) -> Publish:
+    """What logs the pilot's inputs on :data:`INPUT_TOPIC` of a recorder's file (nothing without one)."""
+    if recorder is None:
+        return lambda inputs: None
+    import foxglove
 
-    def __init__(self, recorder: RunRecorder | None) -> None:
-        self.channel = None
-        if recorder is not None:
-            import foxglove
-
-            self.channel = foxglove.Channel(INPUT_TOPIC, schema=INPUT_SCHEMA, context=recorder.context)
-
-    def log(self, inputs: dict[str, Any]) -> None:
-        if self.channel is not None:
-            self.channel.log(inputs, log_time=round(inputs["t"] * 1e9))
+    channel = foxglove.Channel(INPUT_TOPIC, schema=INPUT_SCHEMA, context=recorder.context)
+    return lambda inputs: channel.log(inputs, log_time=round(inputs["t"] * 1e9))
 
 
 def run_simulation(session: LiveSession, pilot: Pilot, publish: Publish, stop: threading.Event, *,
                    recorder: RunRecorder | None = None, duration: float | None = None) -> None:
     """Step ``session`` in real time until ``stop`` is set (or for ``duration`` s of mission time)."""
-    inputs = InputLog(recorder)
+    log_inputs = _input_log(recorder)
     start = time.monotonic()
     last: Array | None = None
     while not stop.is_set() and (duration is None or session.t <= duration + 1e-9):
@@ -87,15 +82,15 @@ def run_simulation(session: LiveSession, pilot: Pilot, publish: Publish, stop: t
         last = tick["desired"]
         if recorder is not None:
             recorder.log_tick(**tick)
-        inputs.log(pilot.inputs(tick["t"]))
+        log_inputs(pilot.inputs(tick["t"]))
         publish(pilot.observe(tick))
 
 
 class _BridgeHook:
     """The pilot as the bridge's :class:`~clusterspace.ros2.bridge.TickHook`."""
 
-    def __init__(self, pilot: Pilot, publish: Publish, inputs: InputLog) -> None:
-        self.pilot, self.publish, self.inputs = pilot, publish, inputs
+    def __init__(self, pilot: Pilot, publish: Publish, log_inputs: Publish) -> None:
+        self.pilot, self.publish, self.log_inputs = pilot, publish, log_inputs
         self.last: Array | None = None
 
     def before(self, t: float, controller: ClusterController) -> None:
@@ -111,7 +106,7 @@ class _BridgeHook:
                 "robots": controller.estimate, "target": target,
                 "obstacles": obstacles if obstacles is not None else np.zeros((0, 2)), "commands": body,
                 "status": controller.status, "condition": controller.condition}
-        self.inputs.log(self.pilot.inputs(t))
+        self.log_inputs(self.pilot.inputs(t))
         self.publish(self.pilot.observe(tick, SAFETY_NAMES[safety]))
 
 
@@ -122,4 +117,4 @@ def run_robots(pilot: Pilot, config: BridgeConfig, publish: Publish, stop: threa
     from clusterspace.ros2.bridge import run_bridge
 
     run_bridge(pilot.mission, config, duration=UNTIL_STOPPED if duration is None else duration, stop=stop,
-               recorder=recorder, hook=_BridgeHook(pilot, publish, InputLog(recorder)))
+               recorder=recorder, hook=_BridgeHook(pilot, publish, _input_log(recorder)))

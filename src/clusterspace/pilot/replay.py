@@ -49,7 +49,6 @@ class Replay(Pages):
         self.result, self.inputs = result, inputs
         self._input_t = np.array([i["t"] for i in inputs], dtype=float)
         self.index, self.playing, self.rate = 0, True, 1.0
-        self.clients: set[int] = set()
         self.world = world_info(result.mission, result.definition)
         self.dt = float(result.t[1] - result.t[0]) if len(result.t) > 1 else result.mission.tracker.period
 
@@ -60,16 +59,6 @@ class Replay(Pages):
                 "source": "replay", "mode": "replay", "speed": 0.0, "messages": ["heartbeat", "replay"],
                 "replay": {"start": float(r.t[0]), "end": float(r.t[-1]), "ticks": len(r.t),
                            "rates": list(RATES), "piloted": bool(self.inputs)}}
-
-    def connect(self) -> int:
-        with self.lock:
-            client = self._new_client()
-            self.clients.add(client)
-            return client
-
-    def disconnect(self, client: int) -> None:
-        with self.lock:
-            self.clients.discard(client)
 
     def set_estop(self, on: bool) -> None:
         raise MessageError("replay", "a replay has no robots to stop")
@@ -117,12 +106,10 @@ class Replay(Pages):
         if self.inputs:
             j = int(np.searchsorted(self._input_t, r.t[i] + 1e-9)) - 1
             inputs = self.inputs[j] if j >= 0 else None
-        safety = "ok"
+        safety, owned = "ok", []
         if inputs is not None:
             safety = ("estop" if inputs.get("estop")
                       else "ok" if inputs.get("heartbeat", True) else "heartbeat")
-        owned: list[str] = []
-        if inputs is not None:
             mask = group_mask(r.definition, parse_mode(inputs["mode"]))
             owned = [v for v, o in zip(r.definition.variables, mask, strict=True) if o]
         return {"type": "state", **tick_state(r.definition, tick), "source": "replay",

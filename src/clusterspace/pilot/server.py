@@ -24,7 +24,7 @@ import contextlib
 import json
 import secrets
 import threading
-from collections.abc import AsyncIterator, Callable, Mapping
+from collections.abc import AsyncIterator, Awaitable, Callable, Mapping
 from importlib import resources
 from typing import Any, Protocol
 from urllib.parse import urlsplit
@@ -117,15 +117,12 @@ def create_app(cockpit: Cockpit, *, token: str | None = None,
     async def index(request: Request) -> Response:
         return HTMLResponse(page, headers={"Cache-Control": "no-store"})
 
-    async def state(request: Request) -> Response:
-        if not _authorized(request, token):
-            return denied()
-        return JSONResponse(cockpit.snapshot())
+    def api(answer: Callable[[], dict[str, Any]]) -> Callable[[Request], Awaitable[Response]]:
+        """A ``GET`` of the API that answers with ``answer()``."""
+        async def endpoint(request: Request) -> Response:
+            return JSONResponse(answer()) if _authorized(request, token) else denied()
 
-    async def hello(request: Request) -> Response:
-        if not _authorized(request, token):
-            return denied()
-        return JSONResponse(cockpit.hello(0))
+        return endpoint
 
     async def estop(request: Request) -> Response:
         if not _authorized(request, token):
@@ -206,7 +203,8 @@ def create_app(cockpit: Cockpit, *, token: str | None = None,
             hub.loop = None
 
     return Starlette(routes=[
-        Route("/", index), Route("/api/state", state), Route("/api/hello", hello),
+        Route("/", index), Route("/api/state", api(cockpit.snapshot)),
+        Route("/api/hello", api(lambda: cockpit.hello(0))),
         Route("/api/estop", estop, methods=["POST"]), WebSocketRoute("/ws", socket),
         Mount("/static", StaticFiles(packages=[("clusterspace.pilot", "static")]), name="static"),
     ], lifespan=lifespan)

@@ -20,6 +20,7 @@ under one lock. Its rules, which ``docs/pilot.md`` documents:
 from __future__ import annotations
 
 import collections
+import dataclasses
 import math
 import threading
 import time
@@ -94,8 +95,7 @@ def world_info(mission: Mission, definition: ClusterDefinition) -> dict[str, Any
     from clusterspace.viz.style import robot_hex_colors
 
     def field(f: Any) -> dict[str, float] | None:
-        return None if f is None else {"detection": f.detection, "avoidance": f.avoidance, "nu": f.nu,
-                                       "xi": f.xi}
+        return None if f is None else dataclasses.asdict(f)   # detection, avoidance, nu, xi
 
     m = mission
     return {"mission": {"name": m.name, "type": m.mission.type, "description": m.description},
@@ -148,19 +148,31 @@ def check_keys(message: dict[str, Any], allowed: tuple[str, ...]) -> None:
 
 
 class Pages:
-    """What the web server talks to, live (:class:`Pilot`) or in a replay: the lock, the next client id,
+    """What the web server talks to, live (:class:`Pilot`) or in a replay: the lock, the connected pages,
     the refused messages counted by kind and the state of the last tick. Subclasses write
-    ``_handle(client, message)``."""
+    ``_handle(client, message)``. ``clock``: monotonic seconds."""
 
-    def __init__(self) -> None:
+    def __init__(self, clock: Callable[[], float] = time.monotonic) -> None:
         self.lock = threading.Lock()
+        self.clock = clock
+        self.clients: dict[int, float] = {}            # client id -> when it last sent anything
         self.rejected: collections.Counter[str] = collections.Counter()
         self._next_client = 1
         self._snapshot: dict[str, Any] = {}
 
-    def _new_client(self) -> int:
+    def connect(self) -> int:
+        """A new page; returns its client id."""
+        with self.lock:
+            return self._add_client()
+
+    def _add_client(self) -> int:
         client, self._next_client = self._next_client, self._next_client + 1
+        self.clients[client] = self.clock()
         return client
+
+    def disconnect(self, client: int) -> None:
+        with self.lock:
+            self.clients.pop(client, None)
 
     def reject(self, error: MessageError) -> dict[str, Any]:
         """Count a refused message; the reply to send."""
@@ -203,10 +215,9 @@ class Pilot(Pages):
     def __init__(self, mission: Mission, definition: ClusterDefinition, *, source: str,
                  groups: tuple[str, ...] | None = None, stop_on_silence: bool = False,
                  clock: Callable[[], float] = time.monotonic) -> None:
-        super().__init__()
+        super().__init__(clock)
         self.mission, self.definition, self.source = mission, definition, source
         self.stop_on_silence = stop_on_silence
-        self.clock = clock
         self.envelope = envelope(mission)
         self.dt = mission.tracker.period
         self.groups = default_groups(mission.mission.type) if groups is None else groups
@@ -216,7 +227,6 @@ class Pilot(Pages):
         self.speed = DEFAULT_SPEED
         self.estop = False
         self.axes, self.axes_time = Axes(), -math.inf
-        self.clients: dict[int, float] = {}            # client id -> when it last sent anything
         self.pilot: int | None = None
         self.limit = ""
         self.rate = np.zeros(definition.size)
@@ -236,8 +246,7 @@ class Pilot(Pages):
     def connect(self) -> int:
         """A new page; returns its client id (the first becomes the pilot)."""
         with self.lock:
-            client = self._new_client()
-            self.clients[client] = self.clock()
+            client = self._add_client()
             if self.pilot is None:
                 self.pilot = client
             return client

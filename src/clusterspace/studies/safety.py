@@ -81,7 +81,7 @@ def _place(rng: np.random.Generator, count: int, draw: Callable[[], tuple[float,
 
 def group_mission(group: str, base: Mission, rng: np.random.Generator) -> Mission:
     """One random scenario of ``group`` from its built-in ``base`` mission."""
-    name, _, count, moving, _ = next(g for g in GROUPS if g[0] == group)
+    _, _, count, moving, _ = next(g for g in GROUPS if g[0] == group)
     poses = np.array(base.initial_poses, dtype=np.float64)
     radius = JITTER * np.sqrt(rng.uniform(size=len(poses)))
     angle = rng.uniform(0.0, 2.0 * math.pi, len(poses))
@@ -116,7 +116,7 @@ def group_mission(group: str, base: Mission, rng: np.random.Generator) -> Missio
             speed, heading = rng.uniform(*SPEEDS), rng.uniform(0.0, 2.0 * math.pi)
             velocity = (float(speed * math.cos(heading)), float(speed * math.sin(heading)))
         obstacles.append(Obstacle(field=FIELD, position=centre, velocity=velocity))
-    return base.replace(name=f"{name}", obstacles=tuple(obstacles), reshape=ReshapeParams(),
+    return base.replace(name=group, obstacles=tuple(obstacles), reshape=ReshapeParams(),
                         initial_poses=tuple(tuple(float(v) for v in p) for p in poses))
 
 

@@ -58,12 +58,6 @@ def _draw(ax: Axes, table: dict[str, NDArray[Any]], metric: str, x: str, rows: N
     ax.fill_between(xs, low, high, color=line.get_color(), alpha=0.15, linewidth=0)
 
 
-def _check(table: dict[str, NDArray[Any]], names: Sequence[str]) -> None:
-    for name in names:
-        if name not in table:
-            raise KeyError(f"{name!r} is not a column of the batch; columns: {', '.join(table)}")
-
-
 def plot_sweep(batch: BatchResult, metric: str, x: str, series: str | None = None, *,
                xlabel: str | None = None, ylabel: str | None = None, series_label: str | None = None,
                width: float = COLUMN) -> Figure:
@@ -72,7 +66,9 @@ def plot_sweep(batch: BatchResult, metric: str, x: str, series: str | None = Non
     the episodes shaded. Names are columns of :meth:`BatchResult.table` (``"tracking_rmse"``,
     ``"tracker.latency"``, ...). The figure is ``width`` inches wide."""
     table = batch.table()
-    _check(table, [metric, x, *([series] if series else [])])
+    for name in [metric, x, *([series] if series else [])]:
+        if name not in table:
+            raise KeyError(f"{name!r} is not a column of the batch; columns: {', '.join(table)}")
     with paper_style():
         fig = Figure(figsize=(width, 0.75 * width + 0.35 * bool(series)), dpi=DPI, layout="constrained")
         ax = fig.add_subplot()
