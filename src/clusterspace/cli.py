@@ -149,11 +149,6 @@ def _summary(result: SimResult) -> str:
     return "\n".join(lines)
 
 
-def _interrupted_line(what: str, result: SimResult, out: Path, written: Sequence[Path]) -> str:
-    return (f"clusterspace: {what} {result.failure or 'interrupted'}; wrote "
-            f"{', '.join(p.name for p in written) or 'nothing'} to {out}/")
-
-
 def _cmd_run(args: argparse.Namespace) -> int:
     from clusterspace.io.missions import load_mission
     from clusterspace.io.reader import read_text
@@ -194,7 +189,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
               f"({mission.metrics.transient:g} s), so the tracking statistics are empty")
     print(f"wrote {len(written)} files to {out}/: " + ", ".join(p.name for p in written))
     if result.ended == "interrupted":
-        print(_interrupted_line("run", result, out, written), file=sys.stderr)
+        print(f"clusterspace: run {result.failure or 'interrupted'}; wrote "
+              f"{', '.join(p.name for p in written) or 'nothing'} to {out}/", file=sys.stderr)
         return SIGNALS.status()
     if result.failure:
         print(f"clusterspace: error: run failed: {result.failure} (partial results in {out}/)",

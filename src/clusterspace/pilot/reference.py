@@ -145,9 +145,8 @@ def rates(definition: ClusterDefinition, env: Envelope, axes: Axes, C: Array, sp
     rate[0], rate[1] = axes.x * speed * env.speed, axes.y * speed * env.speed
     rate[2] = sign * axes.turn * speed * TURN_RATE
     for j in (definition.index(v) for v in definition.shape_variables):
-        if definition.units[j] != "m":
-            continue
-        rate[j] += axes.scale * speed * SCALE_RATE * C[j]
+        if definition.units[j] == "m":
+            rate[j] += axes.scale * speed * SCALE_RATE * C[j]
     for name, value in axes.shape.items():
         j = definition.index(name)
         rate[j] += value * speed * (LENGTH_RATE if definition.units[j] == "m" else ANGLE_RATE)

@@ -29,15 +29,12 @@ _LABELS = {
 def table(rows: dict[str, dict[str, Any]]) -> str:
     """The study's summary (:func:`clusterspace.studies.safety.summarise`) as a text table, one column per
     group."""
-    groups = list(rows)
-    lines = [f"{'':<32}" + "".join(f"{g:>15}" for g in groups)]
+    def cell(value: object) -> str:
+        return "-" if value is None else f"{value:.3f}" if isinstance(value, float) else str(value)
+
+    lines = [f"{'':<32}" + "".join(f"{g:>15}" for g in rows)]
     for key, label in _LABELS.items():
-        cells = []
-        for g in groups:
-            value = rows[g][key]
-            text = "-" if value is None else (f"{value:.3f}" if isinstance(value, float) else str(value))
-            cells.append(f"{text:>15}")
-        lines.append(f"{label:<32}" + "".join(cells))
+        lines.append(f"{label:<32}" + "".join(f"{cell(rows[g][key]):>15}" for g in rows))
     return "\n".join(lines)
 
 

@@ -161,8 +161,7 @@ def body_handles(legend: Legend, kind: str, field: ObstacleField | None) -> None
                           linestyle=linestyle, linewidth=0.8))
 
 
-def draw_formation(ax: Axes, pose: Array, radius: float, *, zorder: float = 3.0
-                   ) -> tuple[Polygon, list[Circle], LineCollection]:
+def draw_formation(ax: Axes, pose: Array, radius: float) -> tuple[Polygon, list[Circle], LineCollection]:
     """Draw one instant of the formation: polygon, robots and heading ticks.
 
     ``pose`` ``(n, 3)`` rows ``(x, y, θ)`` (m, m, rad, yaw counter-clockwise from +x). The polygon joins
@@ -171,16 +170,16 @@ def draw_formation(ax: Axes, pose: Array, radius: float, *, zorder: float = 3.0
     ``"heading"``) so that an animation can move them.
     """
     polygon = Polygon(pose[:, :2], closed=True, fill=False, edgecolor=FORMATION_COLOR, linewidth=0.8,
-                      zorder=zorder, gid="formation")
+                      zorder=3.0, gid="formation")
     ax.add_patch(polygon)
     circles = []
     for i, (x, y, _) in enumerate(pose):
         circle = Circle((x, y), radius, facecolor=robot_color(i), edgecolor="black", linewidth=0.4,
-                        alpha=0.9, zorder=zorder + 1, gid="robot")
+                        alpha=0.9, zorder=4.0, gid="robot")
         ax.add_patch(circle)
         circles.append(circle)
     ticks = LineCollection(list(heading_segments(pose, radius)), colors="black", linewidths=0.8,
-                           zorder=zorder + 2, gid="heading")
+                           zorder=5.0, gid="heading")
     ax.add_collection(ticks, autolim=False)
     return polygon, circles, ticks
 

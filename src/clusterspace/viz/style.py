@@ -17,6 +17,7 @@ from typing import Any, cast
 
 from matplotlib import rc_context
 from matplotlib.axes import Axes
+from matplotlib.colors import to_hex
 from matplotlib.figure import Figure
 
 from clusterspace.avoidance import ObstacleField
@@ -111,8 +112,6 @@ _GREEK_PREFIX = re.compile(r"^(" + "|".join(sorted(_GREEK, key=len, reverse=True
 
 def robot_hex_colors(n: int) -> list[str]:
     """The colours of robots 1..n as ``#rrggbb`` (for pages and other non-matplotlib views)."""
-    from matplotlib.colors import to_hex
-
     return [to_hex(robot_color(i)) for i in range(n)]
 
 
