@@ -23,7 +23,6 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 from numpy.typing import NDArray
 
-from clusterspace.angles import wrap
 from clusterspace.result import SimResult
 from clusterspace.viz.style import (
     DPI,
@@ -51,10 +50,7 @@ class _Group:
 
 def cluster_errors(result: SimResult) -> Array:
     """Errors ``desired - cluster`` ``(T, 3n)`` in cluster units, angular variables wrapped to [-π, π)."""
-    error = result.desired - result.cluster
-    angular = result.definition.angular
-    error[:, angular] = wrap(error[:, angular])
-    return error
+    return result.definition.wrap_cluster(result.desired - result.cluster)
 
 
 def _groups(result: SimResult) -> list[_Group]:
