@@ -11,8 +11,7 @@ figure.
 from __future__ import annotations
 
 import re
-from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager
 from typing import Any, cast
 
 from matplotlib import rc_context
@@ -115,11 +114,9 @@ def robot_hex_colors(n: int) -> list[str]:
     return [to_hex(robot_color(i)) for i in range(n)]
 
 
-@contextmanager
-def paper_style() -> Iterator[None]:
+def paper_style() -> AbstractContextManager[None]:
     """matplotlib's rc parameters set to :data:`PAPER` while a figure is made."""
-    with rc_context(cast(Any, PAPER)):
-        yield
+    return rc_context(cast(Any, PAPER))
 
 
 def robot_color(index: int) -> str:
