@@ -34,14 +34,9 @@ def _series(table: dict[str, NDArray[Any]], names: Sequence[str]) -> Series:
     rows = len(next(iter(table.values())))
     if not names:
         return [(None, np.ones(rows, dtype=bool))]
-    combos = sorted({tuple(float(table[n][i]) for n in names) for i in range(rows)})
-    out: Series = []
-    for combo in combos:
-        mask = np.ones(rows, dtype=bool)
-        for name, value in zip(names, combo, strict=True):
-            mask &= table[name] == value
-        out.append((", ".join(f"{v:g}" for v in combo), mask))
-    return out
+    values = np.column_stack([np.asarray(table[n], dtype=np.float64) for n in names])
+    return [(", ".join(f"{v:g}" for v in combo), (values == combo).all(axis=1))
+            for combo in sorted(set(map(tuple, values.tolist())))]
 
 
 def _draw(ax: Axes, table: dict[str, NDArray[Any]], metric: str, x: str, rows: NDArray[np.bool_],
