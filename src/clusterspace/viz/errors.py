@@ -98,7 +98,7 @@ def steady_start(result: SimResult) -> tuple[float, str] | None:
 
 def _edges(t: Array) -> Array:
     """Boundaries ``(T + 1,)`` of the ticks: half-way between ticks, half a tick beyond the ends."""
-    half = np.diff(t) / 2 if len(t) > 1 else np.zeros(0)
+    half = np.diff(t) / 2
     first = half[0] if len(half) else 0.5
     last = half[-1] if len(half) else 0.5
     return np.concatenate([[t[0] - first], t[:-1] + half, [t[-1] + last]])
