@@ -20,7 +20,6 @@ under one lock. Its rules, which ``docs/pilot.md`` documents:
 from __future__ import annotations
 
 import collections
-import dataclasses
 import math
 import threading
 import time
@@ -95,7 +94,8 @@ def world_info(mission: Mission, definition: ClusterDefinition) -> dict[str, Any
     from clusterspace.viz.style import robot_hex_colors
 
     def field(f: Any) -> dict[str, float] | None:
-        return None if f is None else dataclasses.asdict(f)   # detection, avoidance, nu, xi
+        return None if f is None else {"detection": f.detection, "avoidance": f.avoidance, "nu": f.nu,
+                                       "xi": f.xi}
 
     m = mission
     return {"mission": {"name": m.name, "type": m.mission.type, "description": m.description},
