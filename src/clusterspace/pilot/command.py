@@ -128,15 +128,15 @@ def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
     groups = parse_mode(args.mode) if args.mode is not None else None
     definition = mission.definition()
     if args.bridge is not None:   # its configuration (and, for DDS, rclpy) checked before any compile
-        from clusterspace.ros2.commands import _config, _logging
+        from clusterspace.ros2.commands import bridge_config, log_to_stderr
         from clusterspace.ros2.config import check_run
 
-        config = _config(args, mission, args.bridge or None)
+        config = bridge_config(args, mission, args.bridge or None)
         check_run(config, mission, args.duration)
     with compiling():
         prepare(definition)
     if args.bridge is not None:
-        _logging(args.verbose)
+        log_to_stderr(args.verbose)
         controller_kernels(mission)
         pilot = Pilot(mission, definition, source="bridge", groups=groups, stop_on_silence=True)
 
@@ -162,7 +162,7 @@ def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
 
 def add_command(subparsers: Any) -> None:
     """Add ``pilot`` to an ``add_subparsers()`` object (made with ``parser_class=OneLineParser``)."""
-    from clusterspace.ros2.commands import _transport_options
+    from clusterspace.ros2.commands import transport_options
 
     pilot = subparsers.add_parser(
         "pilot", help="drive a cluster from a browser: simulated, real robots (--bridge) or a replay",
@@ -193,5 +193,5 @@ def add_command(subparsers: Any) -> None:
     pilot.add_argument("--bridge", nargs="?", const="", metavar="BRIDGE_YAML",
                        help="drive ROS 2 robots through the bridge, with this topic mapping and safety "
                             "settings (without a file: the default topics; see docs/ros2.md)")
-    _transport_options(pilot)
+    transport_options(pilot)
     pilot.set_defaults(func=_cmd_pilot)

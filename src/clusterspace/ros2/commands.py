@@ -25,7 +25,8 @@ from clusterspace.console import controller_kernels, duration_spec, handled, see
 from clusterspace.errors import EXIT_USAGE, flag_type
 from clusterspace.parameters import Spec
 
-__all__ = ["PORT", "SPEED", "add_commands", "stop_on_signals"]
+__all__ = ["PORT", "SPEED", "add_commands", "bridge_config", "log_to_stderr", "stop_on_signals",
+           "transport_options"]
 
 #: A TCP port (0: any free one).
 PORT = Spec("integer", "a TCP port", sign="non-negative", high=65535, why="TCP ports are 16-bit")
@@ -56,7 +57,7 @@ def stop_on_signals() -> Iterator[threading.Event]:
         yield stop
 
 
-def _config(args: argparse.Namespace, mission: Any, path: str | None) -> Any:
+def bridge_config(args: argparse.Namespace, mission: Any, path: str | None) -> Any:
     """The bridge configuration of ``path`` (defaults without one), with --transport, --connect, --domain
     and --humble applied; for DDS, rclpy is loaded (or its one-line error raised) before anything else."""
     import dataclasses
@@ -84,7 +85,8 @@ def _config(args: argparse.Namespace, mission: Any, path: str | None) -> Any:
     return config
 
 
-def _logging(verbose: bool) -> None:
+def log_to_stderr(verbose: bool) -> None:
+    """The bridge's log on stderr: warnings, and with ``verbose`` the informational lines too."""
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING, stream=sys.stderr,
                         format="%(name)s: %(levelname)s: %(message)s")
 
@@ -94,8 +96,8 @@ def _cmd_bridge(args: argparse.Namespace) -> int:
     from clusterspace.ros2.bridge import run_bridge
 
     mission = load_mission(args.mission)
-    config = _config(args, mission, args.robots)
-    _logging(args.verbose)
+    config = bridge_config(args, mission, args.robots)
+    log_to_stderr(args.verbose)
     from clusterspace.errors import OutputError
     from clusterspace.io.mcap import LiveView, RunRecorder
 
@@ -129,16 +131,18 @@ def _cmd_fleet(args: argparse.Namespace) -> int:
     from clusterspace.ros2.fleet import parse_selection, run_fleet
 
     mission = load_mission(args.mission)
-    config = _config(args, mission, args.config)
+    config = bridge_config(args, mission, args.config)
     selection = parse_selection(args.robots, mission)
-    _logging(args.verbose)
+    log_to_stderr(args.verbose)
     with stop_on_signals() as stop:
         run_fleet(mission, config, selection, duration=args.duration, seed=args.seed,
                   cmd_timeout=args.cmd_timeout, stop=stop)
     return 0
 
 
-def _transport_options(p: argparse.ArgumentParser) -> None:
+def transport_options(p: argparse.ArgumentParser) -> None:
+    """The flags every live command shares (``bridge``, ``fleet``, ``pilot --bridge``): the middleware and how
+    to reach it, the duration, the log level."""
     from clusterspace.ros2.middleware import MIDDLEWARES
 
     p.add_argument("--transport", choices=MIDDLEWARES,
@@ -182,7 +186,7 @@ def add_commands(subparsers: Any) -> None:
     bridge.add_argument("--force", action="store_true", help="replace the --log and --mcap files of an "
                                                              "earlier "
                         "run")
-    _transport_options(bridge)
+    transport_options(bridge)
     bridge.set_defaults(func=_cmd_bridge)
 
     fleet = subparsers.add_parser(
@@ -198,7 +202,7 @@ def add_commands(subparsers: Any) -> None:
     fleet.add_argument("--seed", type=flag_type(seed_spec), help="noise seed (default: the mission's)")
     fleet.add_argument("--cmd-timeout", type=flag_type(_TIMEOUT), default=0.5, metavar="S",
                        help="a robot stops when its last command is older (default 0.5 s)")
-    _transport_options(fleet)
+    transport_options(fleet)
     fleet.set_defaults(func=_cmd_fleet)
 
     router = subparsers.add_parser(
