@@ -15,6 +15,7 @@ from pathlib import Path
 import pytest
 
 from clusterspace.cli import main
+from helpers import invoke
 
 pytestmark = pytest.mark.slow
 
@@ -56,8 +57,10 @@ def test_a_busy_port_is_a_one_line_error(tmp_path: Path, capsys: pytest.CaptureF
         busy.bind(("127.0.0.1", 0))
         busy.listen(1)
         port = busy.getsockname()[1]
-        assert main(["pilot", "move", "--no-browser", "--port", str(port), "--out", str(tmp_path)]) == 2
-    err = capsys.readouterr().err.strip()
+        argv = ["pilot", "move", "--no-browser", "--port", str(port), "--out", str(tmp_path)]
+        status, _, err = invoke(argv, capsys)
+    assert status == 2
+    err = err.strip()
     assert f"cannot listen on 127.0.0.1:{port}" in err
     assert len(err.splitlines()) == 1
 

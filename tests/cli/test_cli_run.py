@@ -10,6 +10,7 @@ import pytest
 
 from clusterspace.cli import main
 from clusterspace.io.missions import mission_path
+from helpers import invoke
 
 
 def test_run_writes_metrics_trajectory_log_and_figures(tmp_path: Path,
@@ -156,8 +157,8 @@ def test_an_interrupted_run_writes_partial_results_and_exits_130(
     draw_noise = run.draw_noise
     monkeypatch.setattr(run, "draw_noise", interrupt_the_second_block)
     out = tmp_path / "partial"
-    assert main(["run", "escort", "--out", str(out)]) == 130
-    err = capsys.readouterr().err
+    status, _, err = invoke(["run", "escort", "--out", str(out)], capsys)   # a compile's notice left out
+    assert status == 130
     assert err.count("\n") == 1
     assert "interrupted (SIGINT) at t = 25.60 s" in err
     metrics = json.loads((out / "metrics.json").read_text())
@@ -179,8 +180,9 @@ def test_validate_and_run_warn_of_a_frame_on_a_robot_asked_to_escort(
     assert lines[0].endswith("triangle_leader, 3 robots, 260 s), 1 warning:")
     assert lines[1].startswith("  warning: robot 1 sits at the origin of the triangle_leader cluster's frame")
     assert lines[2].endswith("escort mission 'escort', triangle, 3 robots, 260 s)")   # no warning
-    assert main(["run", str(path), "--duration", "5", "--no-plots", "--out", str(tmp_path / "out")]) == 0
-    err = capsys.readouterr().err
+    argv = ["run", str(path), "--duration", "5", "--no-plots", "--out", str(tmp_path / "out")]
+    status, _, err = invoke(argv, capsys)
+    assert status == 0
     assert err.startswith(f"clusterspace: warning: {path}: robot 1 sits at the origin")
     assert err.count("\n") == 1
 
