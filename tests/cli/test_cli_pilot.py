@@ -15,7 +15,6 @@ from pathlib import Path
 import pytest
 
 from clusterspace.cli import main
-from helpers import invoke
 
 pytestmark = pytest.mark.slow
 
@@ -52,17 +51,23 @@ def test_user_errors_are_one_line_and_exit_2(args: list[str], message: str, tmp_
     assert message in err
 
 
-def test_a_busy_port_is_a_one_line_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_a_busy_port_is_a_one_line_error_said_first(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    """... before anything compiles or is written (every kernel counted as not compiled yet: a compile's
+    notice would come first)."""
+    import clusterspace._jit as jit
+
+    monkeypatch.setattr(jit, "needs_compile", lambda name: True)
     with socket.socket() as busy:
         busy.bind(("127.0.0.1", 0))
         busy.listen(1)
         port = busy.getsockname()[1]
-        argv = ["pilot", "move", "--no-browser", "--port", str(port), "--out", str(tmp_path)]
-        status, _, err = invoke(argv, capsys)
-    assert status == 2
-    err = err.strip()
-    assert f"cannot listen on 127.0.0.1:{port}" in err
-    assert len(err.splitlines()) == 1
+        out = tmp_path / "out"
+        assert main(["pilot", "move", "--no-browser", "--port", str(port), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"clusterspace: error: cannot listen on 127.0.0.1:{port}: ")
+    assert err.count("\n") == 1
+    assert not out.exists()
 
 
 def _poll(url: str, seen: list[dict[str, object]], stop: threading.Event) -> None:

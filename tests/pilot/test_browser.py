@@ -19,8 +19,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-
-from conftest import serving, simulated
+from pilot_helpers import serving, simulated
 
 pytestmark = pytest.mark.slow
 

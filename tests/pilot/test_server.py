@@ -13,13 +13,13 @@ from typing import Any
 
 import numpy as np
 import pytest
+from pilot_helpers import Session, simulated
 from starlette.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
 from clusterspace.io.missions import load_mission
 from clusterspace.pilot.server import MAX_MESSAGE
 from clusterspace.status import STATUS_NAMES
-from conftest import Session, simulated
 
 pytestmark = pytest.mark.slow
 

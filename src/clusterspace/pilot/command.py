@@ -63,25 +63,26 @@ def _cmd_pilot(args: argparse.Namespace) -> int:
     from clusterspace.pilot.server import create_app
     from clusterspace.ros2.commands import stop_on_signals
 
-    cockpit, driver, recorder, out = _session(args)
     token = session_token(args.host, args.token)
-    sock = listen(args.host, args.port)
-    url = page_url(args.host, int(sock.getsockname()[1]), token)
+    sock = listen(args.host, args.port)   # first: a busy port is said at once, not after a compile
     ended: list[BaseException | None] = []
     server: uvicorn.Server | None = None
+    recorder = None
 
     def on_exit(error: BaseException | None) -> None:
         ended.append(error)
         if server is not None:
             server.should_exit = True
 
-    app = create_app(cockpit, token=token, driver=driver, on_exit=on_exit)
-    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", ws="websockets-sansio", lifespan="on",
-                                           timeout_graceful_shutdown=2))
-    print(f"pilot: {url} (Ctrl-C ends the session)", flush=True)
-    if not args.no_browser:
-        threading.Timer(0.2, webbrowser.open, [url]).start()
     try:
+        cockpit, driver, recorder, out = _session(args)
+        url = page_url(args.host, int(sock.getsockname()[1]), token)
+        app = create_app(cockpit, token=token, driver=driver, on_exit=on_exit)
+        server = uvicorn.Server(uvicorn.Config(app, log_level="warning", ws="websockets-sansio",
+                                               lifespan="on", timeout_graceful_shutdown=2))
+        print(f"pilot: {url} (Ctrl-C ends the session)", flush=True)
+        if not args.no_browser:
+            threading.Timer(0.2, webbrowser.open, [url]).start()
         # uvicorn shuts down gracefully on SIGINT and SIGTERM and then raises the signal again to the
         # handler it found: this one, which lets the session end with status 0.
         with stop_on_signals():

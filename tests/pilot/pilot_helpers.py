@@ -1,4 +1,5 @@
-"""Shared set-up of the pilot's tests: a simulated session behind the web app, in process."""
+"""Shared set-up of the pilot's tests: a simulated session behind the web app, in process. (Not a
+conftest.py: tests/ros2 has one too, and `from conftest import` would find whichever was loaded first.)"""
 
 from __future__ import annotations
 
