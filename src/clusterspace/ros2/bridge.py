@@ -39,7 +39,7 @@ import math
 import sys
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Protocol, TextIO
 
@@ -50,7 +50,15 @@ from clusterspace.control.controller import ClusterController
 from clusterspace.missions import Mission
 from clusterspace.robots import limit_commands
 from clusterspace.ros2.config import BridgeConfig, check_run
-from clusterspace.ros2.middleware import SENSOR_QOS, Callback, Rejected, RosNode, RosPublisher, open_node
+from clusterspace.ros2.middleware import (
+    SENSOR_QOS,
+    Callback,
+    Rejected,
+    RosNode,
+    RosPublisher,
+    open_node,
+    schedule,
+)
 from clusterspace.ros2.wire import Attachment, Codec, QoS, WireError
 from clusterspace.sensing.filters import plausible
 
@@ -311,20 +319,6 @@ class _SafetyLog:
                     if safety in (WAITING, STALE) and body >= 0 else None)
             log.warning("t = %.1f s: stopping every robot: %s%s", t, reason, f"; {link}" if link else "")
         self.state, self.since, self.said = state, t, t
-
-
-def schedule(period: float, duration: float | None, stop: threading.Event) -> Iterator[tuple[float, float]]:
-    """The ticks of a live loop, every ``period`` s for ``duration`` s (None: until ``stop`` is set), each
-    yielded at its deadline as ``(t, deadline)``: the mission time and the monotonic time it is due. After
-    a long stall, the ticks that are already past are skipped rather than burst."""
-    start = time.monotonic()
-    k = 0
-    while (duration is None or k * period <= duration + 1e-9) and not stop.is_set():
-        deadline = start + k * period
-        if stop.wait(max(0.0, deadline - time.monotonic())):
-            return
-        yield k * period, deadline
-        k = max(k + 1, math.floor((time.monotonic() - start) / period))
 
 
 def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None = None,

@@ -26,9 +26,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace.missions import Mission
-from clusterspace.ros2.bridge import schedule
 from clusterspace.ros2.config import BodyTopics, BridgeConfig, check_run
-from clusterspace.ros2.middleware import Callback, RosPublisher, open_node
+from clusterspace.ros2.middleware import Callback, RosPublisher, open_node, schedule
 from clusterspace.ros2.wire import Attachment, Codec, QoS
 from clusterspace.sensing.tracker import NOISE_BLOCK, draw_noise
 from clusterspace.sim.world import advance, sense, tables, world

@@ -1,4 +1,5 @@
-"""The node interface that the bridge and the fleet use, and the choice of middleware behind it.
+"""The node interface that the bridge and the fleet use, the choice of middleware behind it, and the tick
+schedule both run on (:func:`schedule`).
 
 Two implementations speak ROS 2: :class:`clusterspace.ros2.node.Node` (rmw_zenoh's protocol over a Zenoh
 session, no ROS installation) and :class:`clusterspace.ros2.dds.DdsNode` (real rclpy on a DDS middleware,
@@ -14,9 +15,10 @@ from __future__ import annotations
 import abc
 import collections
 import logging
+import math
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from types import TracebackType
 from typing import TYPE_CHECKING, Literal, Protocol, Self
 
@@ -26,7 +28,7 @@ if TYPE_CHECKING:
     from clusterspace.ros2.node import Transport
 
 __all__ = ["DEFAULT_QOS", "MIDDLEWARES", "SENSOR_QOS", "Callback", "Middleware", "Receiver", "Rejected",
-           "RosNode", "RosPublisher", "Throttle", "open_node"]
+           "RosNode", "RosPublisher", "Throttle", "open_node", "schedule"]
 
 log = logging.getLogger("clusterspace.ros2")
 
@@ -88,6 +90,20 @@ class RosPublisher(Protocol):
 
     def publish(self, message: object) -> None:
         """Serialize ``message`` (built with the node's ``codec``) and send it."""
+
+
+def schedule(period: float, duration: float | None, stop: threading.Event) -> Iterator[tuple[float, float]]:
+    """The ticks of a live loop, every ``period`` s for ``duration`` s (None: until ``stop`` is set), each
+    yielded at its deadline as ``(t, deadline)``: the mission time and the monotonic time it is due. After
+    a long stall, the ticks that are already past are skipped rather than burst."""
+    start = time.monotonic()
+    k = 0
+    while (duration is None or k * period <= duration + 1e-9) and not stop.is_set():
+        deadline = start + k * period
+        if stop.wait(max(0.0, deadline - time.monotonic())):
+            return
+        yield k * period, deadline
+        k = max(k + 1, math.floor((time.monotonic() - start) / period))
 
 
 class Receiver:
