@@ -214,7 +214,7 @@ def observe(estimate: Array, velocity: Array, history: Array, initialised: NDArr
     n = estimate.shape[0]
     limit_commands(sent, velocity, limits, dt)
     integrate(estimate, velocity, dt)
-    size = history.shape[0]
+    size = len(history)   # the ring's length (an int: shape entries are untyped)
     newest = (newest + 1) % size
     copy2(history[newest], estimate)
     past = (newest - model.lag) % size
