@@ -275,7 +275,7 @@ def deadline(seconds: float) -> Iterator[None]:
 
 
 #: What a command may say on stderr with exit status 0: that it compiles the kernels (once).
-_COMPILING = re.compile(r"^clusterspace: compiling the \w+ kernels .*\n", re.M)
+_COMPILING = re.compile(r"^clusterspace: compiling the (\w+ )?kernels .*\n", re.M)
 
 
 def invoke(argv: list[str], capsys: pytest.CaptureFixture[str],
@@ -291,7 +291,12 @@ def invoke(argv: list[str], capsys: pytest.CaptureFixture[str],
         except SystemExit as exc:
             status = exc.code if isinstance(exc.code, int) else 2
     out, err = capsys.readouterr()
-    return status, out, _COMPILING.sub("", err)
+    return status, out, without_compile_notice(err)
+
+
+def without_compile_notice(err: str) -> str:
+    """``err`` without the line that says kernels compile (a cold cache's, said by any command)."""
+    return _COMPILING.sub("", err)
 
 
 #: A warning of `validate` or `run` about a valid mission (clusterspace.preflight), one line each.

@@ -24,19 +24,23 @@ return the Python functions unchanged, so the same source runs interpreted — f
 coverage, and for the tests that compare a compiled run with an interpreted one.
 
 The compiled code is cached under :func:`cache_dir`, in a folder named by a hash of the source of every
-module that holds kernels (:data:`KERNEL_MODULES`): numba checks only the file of each function, so
-a change to a kernel that another one calls would otherwise leave a stale cache behind.
+module that holds kernels (:data:`KERNEL_MODULES`), of where the package is and of the files' times: numba
+checks only the file of each function, so a change to a kernel that another one calls would otherwise
+leave a stale cache behind, and a second copy of the package (another clone sharing the cache) needs
+kernels of its own. :func:`needs_compile` says beforehand whether a command will compile; :func:`compiles`
+tells when numba really does, whatever the cache.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import itertools
 import os
 import shutil
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any, TypeVar, cast
@@ -47,8 +51,9 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["JIT", "KERNEL_MODULES", "STALE_CACHE_AGE", "address", "cache_dir", "elementwise", "function_at",
-           "kernel", "kinematic", "mark_compiled", "needs_compile", "specialised", "split", "threads"]
+__all__ = ["JIT", "KERNEL_MODULES", "STALE_CACHE_AGE", "address", "cache_dir", "compiles", "elementwise",
+           "function_at", "kernel", "kinematic", "mark_compiled", "needs_compile", "specialised", "split",
+           "threads"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 
@@ -64,14 +69,20 @@ KERNEL_MODULES = ("_jit.py", "angles.py", "scalars.py", "status.py", "robots.py"
 _PACKAGE = Path(__file__).resolve().parent
 
 
-def _source_hash() -> str:
-    """A short hash of the source of :data:`KERNEL_MODULES` and of numba's version."""
+def _source_hash(package: Path = _PACKAGE) -> str:
+    """A short hash of what numba's cache of the kernels of ``package`` is valid for: numba's version,
+    where the package is (numba keys its cache files by each source file's path), and the source of
+    :data:`KERNEL_MODULES` with each file's modification time and size (numba's cache of a file is stale
+    once they change, even with the same bytes)."""
     digest = hashlib.sha256(numba.__version__.encode())
+    digest.update(os.fsencode(package))
     for name in KERNEL_MODULES:
-        path = _PACKAGE / name
+        path = package / name
         files = sorted(path.rglob("*.py")) if path.is_dir() else [path] if path.exists() else []
         for file in files:
-            digest.update(file.relative_to(_PACKAGE).as_posix().encode())
+            stat = file.stat()
+            digest.update(file.relative_to(package).as_posix().encode())
+            digest.update(f"{stat.st_mtime_ns} {stat.st_size}".encode())
             digest.update(file.read_bytes())
     return digest.hexdigest()[:16]
 
@@ -134,6 +145,31 @@ def mark_compiled(name: str) -> None:
     """Record that the kernels of ``name`` are in the cache (see :func:`needs_compile`)."""
     if JIT:
         (_CACHE / f"{name}.compiled").touch()
+
+
+@contextlib.contextmanager
+def compiles(callback: Callable[[], None]) -> Iterator[None]:
+    """Call ``callback()`` once, when numba starts to compile a kernel inside the block (a cache miss;
+    loading from the cache is not compiling): what makes the compile notice true whatever the cache's
+    state. Uses numba's event API (``numba:compile``)."""
+    if not JIT:
+        yield
+        return
+    from numba.core import event
+
+    class First(event.Listener):   # type: ignore[misc]
+        called = False
+
+        def on_start(self, ev: event.Event) -> None:
+            if not self.called:
+                self.called = True
+                callback()
+
+        def on_end(self, ev: event.Event) -> None:
+            pass
+
+    with event.install_listener("numba:compile", First()):
+        yield
 
 
 def kernel(*, inline: bool = False) -> Callable[[_F], _F]:

@@ -25,6 +25,7 @@ import numpy as np
 
 from clusterspace import __version__
 from clusterspace.console import (
+    COMPILE_NOTICE,
     SIGNALS,
     check_duration,
     compiling,
@@ -160,7 +161,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     check_duration(mission, args.duration)
     seed = mission.seed if args.seed is None else args.seed
     if args.out:   # refuse an earlier run before simulating, not after
-        claim_folder(Path(args.out), RUN_FILES, force=args.force)
+        claim_folder(Path(args.out), RUN_FILES, force=args.force, inputs=[Path(mission.source)])
     bars = show_progress() and not args.live   # a live run shows itself
     for problem in check_mission(mission):
         print(f"clusterspace: warning: {mission.source}: {problem}", file=sys.stderr)
@@ -175,7 +176,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     written: list[Path] = []
     try:
         written = write_run(result, out, plots=not args.no_plots, animate=args.animate, mission_text=text,
-                            force=args.force, format=args.format,
+                            force=args.force, format=args.format, inputs=[Path(mission.source)],
                             progress=_writing(bars and (args.animate or not args.no_plots)),
                             animation_progress=progress_bar(bars and args.animate, "animation.gif"))
     except KeyboardInterrupt as exc:
@@ -358,9 +359,9 @@ def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    from clusterspace.io.mcap import TRUNCATED, read_mcap
+    from clusterspace.io.mcap import read_mcap
     from clusterspace.io.reader import file_kind
-    from clusterspace.io.runs import write_run
+    from clusterspace.io.runs import REPLAY_FOLDER, write_run
 
     path = Path(args.log)
     kind = file_kind(path)
@@ -368,15 +369,11 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         raise ValueError(f"{path}: no such run log" if kind is None
                          else f"{path}: expected a run log, got {kind}")
     result, text = read_mcap(path)
-    truncated = (result.failure or "").startswith(TRUNCATED)
-    # Into the log's own folder, replay re-creates that run's files from its own complete log; anything
-    # else replaces no run without --force.
-    if args.out is None and truncated and not args.force:
-        raise ValueError(f"{path}: {result.failure}; give --out DIR to replay what it has (--force to "
-                         "replace the files of the run beside it)")
-    out = Path(args.out) if args.out else path.parent
+    # Never into the run's own files: the log's folder keeps the run's record whole.
+    out = Path(args.out) if args.out else path.parent / REPLAY_FOLDER
     written = write_run(result, out, plots=not args.no_plots, mission_text=text, mcap=False,
-                        trajectory=args.trajectory, force=args.force or args.out is None, format=args.format)
+                        trajectory=args.trajectory, force=args.force, format=args.format,
+                        notes=[f"replayed from {path}"], inputs=[path])
     print(_summary(result))
     print(f"re-created {', '.join(p.name for p in written)} in {out}/ from {path}")
     if result.failure:
@@ -515,10 +512,11 @@ def _build_parser() -> argparse.ArgumentParser:
 
     rep = sub.add_parser(
         "replay", help="re-create metrics.json and the figures from a run.mcap",
-        description="Read a run.mcap written by `clusterspace run` and write metrics.json, run.log and the "
-                    "figures again (recomputed from the logged arrays).")
+        description="Read a run.mcap written by `clusterspace run`, `bridge --mcap` or `pilot` and write "
+                    "metrics.json, run.log and the figures again (recomputed from the logged arrays), into "
+                    "a folder of their own: the run the log belongs to is never changed.")
     rep.add_argument("log", metavar="RUN.mcap", help="the run log")
-    _output_options(rep, "run", "the log's directory, whose files replay re-creates from a complete log")
+    _output_options(rep, "replay", "replay/ beside the log")
     _figure_options(rep)
     rep.add_argument("--trajectory", action="store_true", help="also write trajectory.csv")
     rep.set_defaults(func=_cmd_replay)
@@ -580,7 +578,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status."""
     parser = _build_parser()
     try:
-        with SIGNALS.installed():
+        with SIGNALS.installed(), COMPILE_NOTICE.watching():
             args = parser.parse_args(argv)
             status: int = args.func(args)
     except BrokenPipeError:  # the reader went away (`clusterspace ... | head`): not an error

@@ -24,8 +24,9 @@ from clusterspace.parameters import Spec, field_spec
 if TYPE_CHECKING:
     from clusterspace.missions import Mission
 
-__all__ = ["SIGNALS", "Signals", "check_duration", "compiling", "controller_kernels", "duration_spec",
-           "handled", "output_folder", "progress_bar", "seed_spec", "show_progress"]
+__all__ = ["COMPILE_NOTICE", "SIGNALS", "CompileNotice", "Signals", "check_duration", "compiling",
+           "controller_kernels", "duration_spec", "handled", "output_folder", "progress_bar", "seed_spec",
+           "show_progress"]
 
 
 def progress_bar(enabled: bool, label: str = "simulating") -> Callable[[int, int], None] | None:
@@ -57,19 +58,61 @@ def show_progress() -> bool:
     return sys.stderr.isatty() and not os.environ.get("CI")
 
 
-@contextlib.contextmanager
-def compiling(name: str = "simulation") -> Iterator[None]:
-    """Say so on stderr when the kernels behind a command will compile (the first run after installing):
-    otherwise a minute without output looks like a hang. ``name``: ``simulation`` (the simulation loop:
-    ``run``, ``batch``, the studies, the pilot's simulator) or ``controller`` (the live
-    :class:`~clusterspace.control.controller.ClusterController`: ``bridge``, ``pilot --bridge``)."""
-    from clusterspace._jit import mark_compiled, needs_compile
+class CompileNotice:
+    """The notice on stderr that kernels compile (the first run after installing): otherwise a minute
+    without output looks like a hang. A command says it beforehand where it knows (:meth:`expect`), and
+    :meth:`watching` says it the moment numba really starts to compile anything it did not announce,
+    whatever the state of the cache (another clone's, a touched file, a kernel outside the big entry
+    points). Said once per command."""
 
-    if needs_compile(name):
-        print(f"clusterspace: compiling the {name} kernels for this installation (once; about a minute) ...",
+    def __init__(self) -> None:
+        self.said = False
+
+    def say(self, what: str = "kernels") -> None:
+        print(f"clusterspace: compiling the {what} for this installation (once; about a minute) ...",
               file=sys.stderr, flush=True)
-    yield
-    mark_compiled(name)
+        self.said = True
+
+    @contextlib.contextmanager
+    def watching(self) -> Iterator[None]:
+        """Inside the block (a whole command: :func:`clusterspace.cli.main`), the first real compile that
+        nothing announced is said."""
+        from clusterspace._jit import compiles
+
+        self.said = False
+
+        def first() -> None:
+            if not self.said:
+                self.say()
+
+        try:
+            with compiles(first):
+                yield
+        finally:
+            self.said = False
+
+    @contextlib.contextmanager
+    def expect(self, name: str) -> Iterator[None]:
+        """Say beforehand that the kernels of ``name`` (``simulation`` or ``controller``) will compile in the
+        block, when they have not been compiled into this installation's cache yet."""
+        from clusterspace._jit import mark_compiled, needs_compile
+
+        if needs_compile(name) and not self.said:
+            self.say(f"{name} kernels")
+        yield
+        mark_compiled(name)
+
+
+#: The compile notice of the running command.
+COMPILE_NOTICE = CompileNotice()
+
+
+def compiling(name: str = "simulation") -> contextlib.AbstractContextManager[None]:
+    """Say so on stderr when the kernels behind a command will compile (:class:`CompileNotice`). ``name``:
+    ``simulation`` (the simulation loop: ``run``, ``batch``, the studies, the pilot's simulator) or
+    ``controller`` (the live :class:`~clusterspace.control.controller.ClusterController`: ``bridge``,
+    ``pilot --bridge``)."""
+    return COMPILE_NOTICE.expect(name)
 
 
 def controller_kernels(mission: Mission) -> None:

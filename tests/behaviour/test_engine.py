@@ -200,6 +200,60 @@ def test_kernels_are_cached_per_source_version() -> None:
     assert Path(_jit.__file__).name == "_jit.py"
 
 
+def test_the_cache_folder_follows_what_numbas_cache_is_valid_for(tmp_path: Path) -> None:
+    """Another copy of the package (a second clone sharing ~/.cache/clusterspace) and a touched kernel file
+    get a folder of their own, so the 'already compiled' marker is never another copy's: numba keys its
+    cache files by each source file's path and stamp."""
+    import shutil
+
+    from clusterspace import _jit
+
+    copy = tmp_path / "clusterspace"
+    shutil.copytree(_jit._PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    assert _jit._source_hash(copy) != _jit._source_hash(_jit._PACKAGE)
+    first = _jit._source_hash(copy)
+    assert _jit._source_hash(copy) == first   # the same files, the same folder
+    os.utime(copy / "robots.py", ns=(0, 0))   # the same bytes, another time stamp
+    assert _jit._source_hash(copy) != first
+    first = _jit._source_hash(copy)
+    (copy / "cli.py").write_text("# not a kernel module\n")
+    assert _jit._source_hash(copy) == first
+
+
+def test_the_compile_notice_is_said_when_numba_really_compiles(capsys: pytest.CaptureFixture[str]) -> None:
+    """Whatever the cache says, a kernel that numba compiles inside a command is announced, once; a command
+    that compiles nothing says nothing."""
+    import numba
+
+    from clusterspace._jit import JIT
+    from clusterspace.console import CompileNotice
+
+    if not JIT:
+        pytest.skip("kernels run as Python")
+
+    @numba.njit(cache=False)
+    def fresh(x: float) -> float:
+        return 2.0 * x
+
+    @numba.njit(cache=False)
+    def second(x: float) -> float:
+        return x - 1.0
+
+    notice = CompileNotice()
+    with notice.watching():
+        pass
+    assert capsys.readouterr().err == ""
+    with notice.watching():
+        assert fresh(1.5) == 3.0
+        assert second(1.5) == 0.5
+        assert fresh(2.0) == 4.0
+    assert capsys.readouterr().err == ("clusterspace: compiling the kernels for this installation (once; "
+                                       "about a minute) ...\n")
+    with notice.watching():
+        assert fresh(3.0) == 6.0   # compiled already
+    assert capsys.readouterr().err == ""
+
+
 
 def test_nested_inlined_kernels_are_inlined_into_the_kernel_being_compiled(
         monkeypatch: pytest.MonkeyPatch) -> None:

@@ -18,7 +18,7 @@ import pytest
 import yaml
 
 from clusterspace.io.missions import mission_path
-from helpers import assert_finite_outputs, assert_promise, invoke
+from helpers import assert_finite_outputs, assert_promise, invoke, without_compile_notice
 
 
 def builtin(name: str) -> dict[str, Any]:
@@ -169,6 +169,40 @@ def test_an_output_folder_that_cannot_hold_the_run_is_named(tmp_path: Path,
     assert_promise(status, err, "/dev/zero: expected a folder for the output, got a character device")
 
 
+def test_force_never_removes_the_mission_being_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`run D/mission.yaml --out D --force`: D holds a run whose mission.yaml the user edited and runs."""
+    folder = tmp_path / "D"
+    assert invoke(["run", "move", "--duration", "1", "--no-plots", "--out", str(folder)], capsys)[0] == 0
+    mission = folder / "mission.yaml"
+    text = mission.read_text().replace("duration: 90", "duration: 70")   # the user's edit
+    assert text != mission.read_text()
+    mission.write_text(text)
+    status, _, err = invoke(["run", str(mission), "--duration", "1", "--out", str(folder), "--force"], capsys)
+    assert status == 2
+    assert_promise(status, err, f"{mission}: --force would remove it, and this command reads it")
+    assert mission.read_text() == text
+    assert (folder / "metrics.json").exists()   # nothing of the earlier run was touched either
+
+
+def test_a_folder_of_another_kind_of_output_is_refused_even_with_force(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    runs = tmp_path / "runs"
+    assert invoke(["run", "move", "--duration", "1", "--no-plots", "--out", str(runs / "one")], capsys)[0] == 0
+    batch = tmp_path / "batch"
+    assert invoke(["batch", "move", "--seeds", "1", "--duration", "1", "--out", str(batch)], capsys)[0] == 0
+    parent = tmp_path / "parent"
+    (parent / "20260101-000000-seed1").mkdir(parents=True)
+    (parent / "latest").symlink_to("20260101-000000-seed1")
+    for argv, folder, found in ((["run", "move"], batch, "episodes.csv"),
+                                (["batch", "move", "--seeds", "1"], runs / "one", "metrics.json"),
+                                (["run", "move"], parent, "latest")):
+        before = sorted(p.name for p in folder.iterdir())
+        status, _, err = invoke([*argv, "--duration", "1", "--out", str(folder), "--force"], capsys)
+        assert status == 2
+        assert_promise(status, err, f"{folder}: holds another kind of output ({found}")
+        assert sorted(p.name for p in folder.iterdir()) == before
+
+
 @pytest.mark.parametrize("how", ["interrupted", "failed"])
 def test_a_run_that_stops_at_the_first_tick_writes_what_it_has(
         how: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
@@ -224,9 +258,20 @@ def test_replay_says_when_a_log_is_truncated(tmp_path: Path, capsys: pytest.Capt
     run = tmp_path / "run"
     assert invoke(["run", "escort", "--duration", "30", "--no-plots", "--out", str(run)], capsys)[0] == 0
     log = run / "run.mcap"
-    status, _, err = invoke(["replay", str(log), "--no-plots"], capsys)          # a complete log, in place
+    record = {name: (run / name).read_bytes() for name in ("metrics.json", "run.log")}
+    status, _, err = invoke(["replay", str(log), "--no-plots"], capsys)          # a complete log: replay/
     assert_promise(status, err)
     assert status == 0
+    assert {name: (run / name).read_bytes() for name in record} == record      # the run's record is whole
+    replayed = json.loads((run / "replay" / "metrics.json").read_text())
+    assert replayed["end"]["files"] == ["mission.yaml", "metrics.json", "run.log"]
+    assert f"replayed from {log}" in (run / "replay" / "run.log").read_text()
+    assert invoke(["replay", str(log), "--no-plots"], capsys)[0] == 2           # replay/ holds a replay now
+    assert invoke(["replay", str(log), "--no-plots", "--force"], capsys)[0] == 0
+    status, _, err = invoke(["replay", str(log), "--no-plots", "--out", str(run), "--force"], capsys)
+    assert status == 2                                                           # would remove the log read
+    assert_promise(status, err, "--force would remove it, and this command reads it")
+    assert log.read_bytes()
     data = log.read_bytes()
     for cut, state, where in ((2 * len(data) // 3, "failed", "at t = "),             # in the messages
                               (len(data) - 100, "completed", "after its end record")):  # in the index
@@ -241,10 +286,11 @@ def test_replay_says_when_a_log_is_truncated(tmp_path: Path, capsys: pytest.Capt
         assert "truncated" in metrics["end"]["reason"]
         assert (metrics["duration"] < 30.0) == (state == "failed")
     shutil.copy(tmp_path / f"cut{2 * len(data) // 3}.mcap", run / "cut.mcap")
-    status, _, err = invoke(["replay", str(run / "cut.mcap")], capsys)     # not over the complete run
-    assert status == 2
-    assert_promise(status, err, "--out")
+    shutil.rmtree(run / "replay")
+    status, _, err = invoke(["replay", str(run / "cut.mcap")], capsys)     # beside, not over the run
+    assert status == 1
     assert json.loads((run / "metrics.json").read_text())["duration"] == pytest.approx(30.0)
+    assert json.loads((run / "replay" / "metrics.json").read_text())["duration"] < 30.0
 
 
 # -- signals (in a subprocess: the command's own handlers; warnings are errors there too) ---------
@@ -270,6 +316,7 @@ def test_sigterm_while_the_run_is_written_leaves_consistent_files_and_exits_143(
     _wait_for(lambda: any(out.glob(".writing-*/*")) or (out / "trajectory.csv").exists(), 60, p)
     p.send_signal(signal.SIGTERM)
     _, err = p.communicate(timeout=60)
+    err = without_compile_notice(err)
     assert p.returncode == 143, err
     assert err.count("\n") == 1, err
     assert "Traceback" not in err
@@ -294,6 +341,7 @@ def test_ctrl_c_during_the_simulation_exits_130_and_replay_says_the_run_was_inte
     time.sleep(2.0)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
+    err = without_compile_notice(err)
     assert p.returncode == 130, err
     assert err.count("\n") == 1, err
     assert "interrupted (SIGINT) at t = " in err
@@ -303,6 +351,7 @@ def test_ctrl_c_during_the_simulation_exits_130_and_replay_says_the_run_was_inte
     replay = _start(["replay", str(out / "run.mcap"), "--no-plots", "--out", str(tmp_path / "again")],
                     tmp_path)
     _, err = replay.communicate(timeout=60)
+    err = without_compile_notice(err)
     assert replay.returncode == 1, err
     assert err.count("\n") == 1
     assert "interrupted (SIGINT)" in err

@@ -41,9 +41,9 @@ from clusterspace.status import STATUS_NAMES
 if TYPE_CHECKING:
     from clusterspace.sim.batch import BatchResult
 
-__all__ = ["BATCH_FILES", "METRIC_UNITS", "RUN_FILES", "SWEEP_METRICS", "claim_folder", "new_run_folder",
-           "point_label", "status_events", "summary_table", "trajectory_columns", "write_batch",
-           "write_metrics", "write_run", "write_trajectory"]
+__all__ = ["BATCH_FILES", "METRIC_UNITS", "REPLAY_FOLDER", "RUN_FILES", "SWEEP_METRICS", "claim_folder",
+           "new_run_folder", "point_label", "status_events", "summary_table", "trajectory_columns",
+           "write_batch", "write_metrics", "write_run", "write_trajectory"]
 
 #: Every file a run folder can hold (``clusterspace run``, ``replay``).
 RUN_FILES = ("metrics.json", "trajectory.csv", "run.log", "mission.yaml", "run.mcap",
@@ -54,6 +54,8 @@ BATCH_FILES = ("episodes.csv", "episodes.parquet", "summary.json", "summary.txt"
                *(f"sweep.{kind}" for kind in ("png", "pdf", "svg")))
 #: The link in a parent folder of runs to its newest run.
 LATEST = "latest"
+#: Where ``clusterspace replay`` writes by default: this folder beside the log.
+REPLAY_FOLDER = "replay"
 
 
 # -- folders ---------------------------------------------------------------------------------------------
@@ -94,10 +96,20 @@ def _check_folder(directory: Path) -> None:
         raise OutputError(f"{directory}: expected a folder for the output, got {kind}")
 
 
-def claim_folder(directory: Path, names: Sequence[str], *, force: bool = False) -> None:
-    """Make ``directory`` ready for the files ``names``: create it; refuse it when it already holds any of
-    them (another run's), unless ``force``, which removes them first. Raises :class:`OutputError`."""
+def claim_folder(directory: Path, names: Sequence[str], *, force: bool = False,
+                 inputs: Sequence[Path] = ()) -> None:
+    """Make ``directory`` ready for an output whose files are among ``names`` (:data:`RUN_FILES` or
+    :data:`BATCH_FILES`): create it; refuse it when it already holds any of them (another run's), unless
+    ``force``, which removes them first, so that a folder never mixes two runs. Refused even with ``force``:
+    a folder that holds another kind of output (a batch's files in a run's folder, the reverse, or a
+    ``latest`` link beside runs of their own folders), and removing one of ``inputs`` (the mission file
+    being run, the log being replayed). Raises :class:`OutputError`."""
     _check_folder(directory)
+    foreign = [name for name in (*RUN_FILES, *BATCH_FILES, LATEST)
+               if name not in names and os.path.lexists(directory / name)]
+    if foreign:
+        raise OutputError(f"{directory}: holds another kind of output ({', '.join(foreign)}); give another "
+                          "--out")
     try:
         directory.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -108,6 +120,11 @@ def claim_folder(directory: Path, names: Sequence[str], *, force: bool = False) 
     if not force:
         raise OutputError(f"{directory}: already holds a run ({', '.join(present)}); pass --force to replace "
                           "it, or give another --out")
+    read = {os.path.realpath(path) for path in inputs}
+    for name in present:
+        if os.path.realpath(directory / name) in read:
+            raise OutputError(f"{directory / name}: --force would remove it, and this command reads it; give "
+                              "another --out")
     for name in present:
         path = directory / name
         if path.is_dir() and not path.is_symlink():
@@ -258,9 +275,10 @@ def _run_log(result: SimResult, end: dict[str, Any], notes: Sequence[str]) -> st
 def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate: bool = False,
               mission_text: str | None = None, mcap: bool = True, trajectory: bool = True,
               force: bool = False, progress: Callable[[str], None] | None = None, format: str = "png",
-              animation_progress: Callable[[int, int], None] | None = None) -> list[Path]:
-    """Write the run into ``directory`` (created; :func:`claim_folder` refuses it when it holds any of the
-    files to write, unless ``force``, which replaces them); return the files written.
+              animation_progress: Callable[[int, int], None] | None = None,
+              notes: Sequence[str] = (), inputs: Sequence[Path] = ()) -> list[Path]:
+    """Write the run into ``directory`` (created; :func:`claim_folder` refuses it when it holds a run's
+    files, unless ``force``, which removes them, but never one of ``inputs``); return the files written.
 
     ``trajectory.csv`` unless ``trajectory`` is false; ``mission.yaml`` when the mission's text is given;
     ``run.mcap`` (the Foxglove log, :mod:`clusterspace.io.mcap`) unless ``mcap`` is false;
@@ -268,7 +286,7 @@ def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate
     ``animation.gif`` when ``animate`` (``animation_progress(done, total)`` after each frame); then always
     ``metrics.json`` and ``run.log``. Each file appears whole or not at all. ``progress(name)`` is called
     before each file. An interruption while writing is raised again once ``metrics.json`` and ``run.log``
-    say what was written.
+    say what was written. ``notes`` are lines for ``run.log`` (where a replay's run came from).
     """
     from clusterspace.io.mcap import write_mcap
 
@@ -290,10 +308,9 @@ def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate
         if animate:
             writers.append((figure_labels[1], lambda stage: viz.animate(result, stage / "animation.gif",
                                                                         progress=animation_progress)))
-    names = [name for label, _ in writers for name in label.split(", ")]
-    claim_folder(directory, [*names, "metrics.json", "run.log"], force=force)
+    claim_folder(directory, RUN_FILES, force=force, inputs=inputs)
     written: list[Path] = []
-    notes: list[str] = []
+    notes = list(notes)
     interrupted: KeyboardInterrupt | None = None
     with _staging(directory) as stage:
         try:
