@@ -143,6 +143,12 @@ def _summary(result: SimResult) -> str:
             lines.append(f"  {key.replace('_', ' '):<30} {fmt(m[key], 'm')}")
     settling = m.get("settling_time")
     lines.append(f"  {'settling time':<30} {fmt(settling, 's') if settling is not None else 'not settled'}")
+    if result.mission.safety.enabled:
+        filtered = m.get("safety_filtered_ticks", 0)
+        changes = (f" (mean change {m['safety_mean_change']:.3f} m/s, largest "
+                   f"{m['safety_max_change']:.3f} m/s)" if filtered else "")
+        lines.append(f"  {'safety filter':<30} changed the commands at {filtered} of {m['ticks']} ticks"
+                     f"{changes}, {m['status_ticks'].get('unsafe', 0)} unsafe")
     abnormal = {k: v for k, v in m["status_ticks"].items() if k != "ok" and v}
     if abnormal:
         counts = ", ".join(f"{k} {v}" for k, v in abnormal.items())
@@ -328,8 +334,8 @@ def _sweep_table(varied: Sequence[str], points: Sequence[dict[str, Any]]) -> lis
 
 _BATCH_SUMMARY = ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "measured_tracking_rmse_x",
                   "measured_tracking_rmse_y", "orientation_rmse", "min_target_distance",
-                  "min_obstacle_distance",
-                  "min_robot_separation", "settling_time", "final_position_error")
+                  "min_obstacle_distance", "min_robot_separation", "settling_time", "final_position_error",
+                  "safety_filtered_ticks", "safety_mean_change", "safety_max_change", "status_ticks.unsafe")
 
 
 def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
@@ -421,6 +427,20 @@ def _cmd_compile(args: argparse.Namespace) -> int:
     controller_kernels(mission)
     print(f"clusterspace: compiled the {' and '.join(names)} kernels in {time.perf_counter() - start:.0f} s "
           f"(into {cache_dir()})")
+    return 0
+
+
+def _cmd_show(args: argparse.Namespace) -> int:
+    """Print a mission file (a built-in's as shipped, with its comments), or with ``--all`` the mission as
+    validated, every key with its value (the defaults filled in): a file to start from."""
+    from clusterspace.io.missions import dump_mission, load_mission, mission_path
+    from clusterspace.io.reader import read_text
+
+    if args.all:
+        sys.stdout.write(dump_mission(load_mission(args.mission)))
+    else:
+        path = mission_path(args.mission)
+        sys.stdout.write(read_text(path, str(path), "mission file"))
     return 0
 
 
@@ -560,6 +580,15 @@ def _build_parser() -> argparse.ArgumentParser:
     lst = sub.add_parser("list", help="list the built-in missions", description="List the built-in "
                          "missions with their descriptions.")
     lst.set_defaults(func=_cmd_list)
+
+    show = sub.add_parser("show", help="print a mission file (a built-in's: a file to start from)",
+                          description="Print a mission file to stdout: a built-in's as shipped, with its "
+                                      "comments (`clusterspace show escort > my_escort.yaml` gives a file to "
+                                      "edit), or with --all the mission as validated, every key with its "
+                                      "value, the defaults filled in.")
+    show.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
+    show.add_argument("--all", action="store_true", help="every key, with the defaults filled in")
+    show.set_defaults(func=_cmd_show)
 
     comp = sub.add_parser("compile", help="compile the kernels now (once per installation)",
                           description="Compile the kernels that run, batch and bridge use (the simulation "

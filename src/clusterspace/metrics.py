@@ -95,6 +95,9 @@ class Score(NamedTuple):
     stall_run: Ints                # (B,) length of the current run of such ticks
     longest_stall: Ints            # (B,) the longest one
     reshaped: Ints                 # (B,) ticks with the formation reshaped (clusterspace.reshape)
+    filtered: Ints                 # (B,) ticks the safety filter changed a command
+    change_sum: Array              # (B,) the sum of its changes (m/s) ...
+    change_max: Array              # (B,) ... and the largest
     run_start: Ints                # (B,) first tick of the current run inside tolerance (-1: outside)
     run_start_time: Array          # (B,) its time (s)
     settled: Ints                  # (B,) tick at which the formation counted as acquired (-1: not yet)
@@ -139,7 +142,8 @@ def new_score(batch: int, size: int, obstacles: int) -> Score:
                  variable=np.zeros((batch, size)), variable_count=counts(size), target_distance=minima(),
                  target_clearance=minima(), separation=minima(), obstacle_distance=minima(obstacles),
                  obstacle_clearance=minima(obstacles), status=counts(len(STATUS_NAMES)), stalled=counts(),
-                 stall_run=counts(), longest_stall=counts(), reshaped=counts(),
+                 stall_run=counts(), longest_stall=counts(), reshaped=counts(), filtered=counts(),
+                 change_sum=np.zeros(batch), change_max=np.zeros(batch),
                  run_start=np.full(batch, -1, dtype=np.int64), run_start_time=np.full(batch, np.nan),
                  settled=np.full(batch, -1, dtype=np.int64), settle_time=np.full(batch, np.nan),
                  deformed=counts(), out_run=counts(),
@@ -166,11 +170,11 @@ def _lower(values: Array, slot: int, value: float) -> None:
 @kernel(inline=True)
 def score(b: int, tick: int, t: float, model: ScoreModel, kin: abi.Kinematics, sc: Score, truth: Array,
           measured: Array, desired: Array, status: int, stalled: NDArray[np.bool_], reshaped: bool,
-          condition: float) -> None:
+          condition: float, safety_change: float) -> None:
     """Add tick ``tick`` (at ``t`` s) of episode ``b`` to its accumulators: the true bodies ``truth (m, 3)``
     (robots, then the target, then the obstacles), their measurements ``(m, 3)``, the desired cluster
     state ``(3n,)`` and the controller's status, stalled robots ``(n,)``, whether the formation was
-    reshaped and the condition number."""
+    reshaped, the condition number and how much the safety filter changed the commands (m/s)."""
     n = stalled.shape[0]
     size = 3 * n
     after = t >= model.transient
@@ -265,6 +269,10 @@ def score(b: int, tick: int, t: float, model: ScoreModel, kin: abi.Kinematics, s
         sc.stall_run[b] = 0
     if reshaped:
         sc.reshaped[b] += 1
+    if safety_change > 0.0:
+        sc.filtered[b] += 1
+        sc.change_sum[b] += safety_change
+        sc.change_max[b] = max(sc.change_max[b], safety_change)
     if math.isfinite(condition) and not condition <= sc.max_condition[b]:
         sc.max_condition[b] = condition
 
@@ -329,6 +337,10 @@ def episode_metrics(sc: Score, b: int, mission: Mission, definition: ClusterDefi
     metrics["stalled_time"] = float(sc.stalled[b]) * mission.tracker.period
     metrics["longest_stall"] = float(sc.longest_stall[b]) * mission.tracker.period
     metrics["reshaped_time"] = float(sc.reshaped[b]) * mission.tracker.period
+    filtered = int(sc.filtered[b])
+    metrics["safety_filtered_ticks"] = filtered
+    metrics["safety_mean_change"] = float(sc.change_sum[b]) / filtered if filtered else None
+    metrics["safety_max_change"] = float(sc.change_max[b]) if filtered else None
     condition = sc.max_condition[b]
     metrics["max_condition_number"] = float(condition) if np.isfinite(condition) else None
     metrics["failure"] = failure
@@ -338,11 +350,11 @@ def episode_metrics(sc: Score, b: int, mission: Mission, definition: ClusterDefi
 @kernel()
 def _score_run(t: Array, model: ScoreModel, kin: abi.Kinematics, sc: Score, truth: Array, measured: Array,
                desired: Array, status: NDArray[np.int8], stalled: NDArray[np.bool_],
-               reshaped: NDArray[np.bool_], condition: Array) -> None:
+               reshaped: NDArray[np.bool_], condition: Array, safety_change: Array) -> None:
     """:func:`score` over every tick of one recorded run (``truth (T, m, 3)`` ...)."""
     for tick in range(t.shape[0]):
         score(0, tick, t[tick], model, kin, sc, truth[tick], measured[tick], desired[tick], int(status[tick]),
-              stalled[tick], reshaped[tick], condition[tick])
+              stalled[tick], reshaped[tick], condition[tick], safety_change[tick])
 
 
 def compute_metrics(result: SimResult) -> dict[str, Any]:
@@ -364,6 +376,7 @@ def compute_metrics(result: SimResult) -> dict[str, Any]:
                bodies(result.measured_robots, result.measured_target, result.measured_obstacles),
                np.ascontiguousarray(result.desired, dtype=np.float64), np.ascontiguousarray(result.status),
                np.ascontiguousarray(result.stalled), np.ascontiguousarray(result.reshaped),
-               np.ascontiguousarray(result.condition, dtype=np.float64))
+               np.ascontiguousarray(result.condition, dtype=np.float64),
+               np.ascontiguousarray(result.safety_change, dtype=np.float64))
     dt = float(result.t[1] - result.t[0]) if T > 1 else 0.0
     return episode_metrics(sc, 0, mission, d, float(result.t[-1]) if T else 0.0, T, dt, result.failure)

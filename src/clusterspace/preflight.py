@@ -10,7 +10,11 @@ will make the run go wrong, and says why, in one line per problem (``clusterspac
   against its avoidance region, and stalls there, while the formation never forms;
 - a robot whose place lies inside the target's detection region: the field pushes it out of formation
   all the time;
-- two robots whose places are closer than two robot radii (``robots.radius``): their bodies overlap.
+- two robots whose places are closer than two robot radii (``robots.radius``): their bodies overlap;
+- a profile faster than the robots: the speed (and, for differential drive, the turn rate) each robot
+  needs to hold its place while the formation follows the target, turns (``patrol``, ``oriented_escort``)
+  and changes shape (``entrapment``) or moves, against ``robots.max_speed`` and ``robots.max_turn_rate``
+  (:func:`required_motion`).
 
 The places are the inverse kinematics of the desired cluster state with the frame at the origin, for
 every orientation the mission asks for (sampled round the circle for ``patrol`` and ``oriented_escort``)
@@ -28,7 +32,7 @@ from numpy.typing import NDArray
 from clusterspace.errors import ClusterspaceError
 from clusterspace.missions import Mission
 
-__all__ = ["check_mission", "formation_places"]
+__all__ = ["check_mission", "formation_places", "required_motion"]
 
 Array = NDArray[np.float64]
 
@@ -76,6 +80,87 @@ def formation_places(mission: Mission) -> Array:
     return np.array(places).reshape(-1, n, 2)
 
 
+#: At most this many instants of a profile are checked (:func:`required_motion`).
+_SAMPLES = 4000
+#: A change of a robot's direction of travel by more than this between two instants is a corner of a path
+#: (the robot stops and turns there), not a turn rate its limits must meet.
+_CORNER = math.radians(45.0)
+#: s: a differential-drive robot's turn rate is what its direction of travel turns over this long, so that
+#: a step of its velocity (the target starting or stopping) is not taken for a turn.
+_TURN_WINDOW = 2.0
+#: ... counted only where the robot moves at least this fraction of its top speed (slower, it turns on the
+#: spot at no cost to its place).
+_TURNING_SPEED = 0.2
+
+
+def required_motion(mission: Mission) -> tuple[Array, Array, Array]:
+    """What the mission's profile asks of each robot when the target is where its path says: at the times
+    ``t (T,)`` (s; every control tick, or at most :data:`_SAMPLES` instants) the speed ``(T, n)`` (m/s) of
+    each robot's place in the desired formation, and its turn rate ``(T, n)`` (rad/s): for differential
+    drive the rate its direction of travel turns, sustained over :data:`_TURN_WINDOW` while it moves at
+    :data:`_TURNING_SPEED` of its top speed or faster (0 elsewhere, and across a corner of a path, where it
+    stops and turns), for holonomic robots the rate of its heading. NaN where the formation has no
+    configuration."""
+    from clusterspace.missions.profiles import desired_series, profile_model
+
+    definition = mission.definition()
+    n, size = definition.n_robots, definition.size
+    step = max(mission.tracker.period, mission.duration / _SAMPLES)
+    t = np.arange(0.0, mission.duration + 0.5 * step, step)
+    target = np.zeros((len(t), 4))
+    if mission.target is not None:
+        position, velocity = mission.target.state(t)
+        target = np.ascontiguousarray(np.concatenate([position, velocity], axis=-1))
+    origin = np.zeros(3)
+    if mission.mission.type == "move":
+        origin = definition.raw_forward(np.asarray(mission.initial_poses, dtype=np.float64).ravel())[:3]
+    C, Cdot = np.zeros((len(t), size)), np.zeros((len(t), size))
+    desired_series(profile_model(mission.mission, definition, False), t, target, origin, np.zeros(3),
+                   np.array([mission.mission.orientation]), C, Cdot)
+    with np.errstate(all="ignore"):
+        R, _ = definition.raw_inverse(C)
+        rdot = np.einsum("tij,tj->ti", definition.raw_inverse_jacobian(C, guess=R), Cdot)
+    velocity = rdot.reshape(-1, n, 3)
+    speed = np.hypot(velocity[..., 0], velocity[..., 1])
+    if mission.robots.model == "holonomic":
+        return t, speed, np.abs(velocity[..., 2])
+    turn = np.zeros_like(speed)
+    w = max(1, round(_TURN_WINDOW / step))
+    if len(t) > w:
+        heading = np.exp(1j * np.arctan2(velocity[..., 1], velocity[..., 0]))
+        steps = np.abs(np.angle(heading[1:] * np.conj(heading[:-1])))
+        smooth = np.lib.stride_tricks.sliding_window_view(steps, w, axis=0).max(axis=-1) <= _CORNER
+        fast = speed >= _TURNING_SPEED * mission.robots.max_speed
+        moving = np.lib.stride_tricks.sliding_window_view(fast, w + 1, axis=0).all(axis=-1)
+        change = np.abs(np.angle(heading[w:] * np.conj(heading[:-w])))
+        turn[w:] = np.where(smooth & moving, change / (w * step), 0.0)
+    return t, speed, turn
+
+
+def _feasibility(mission: Mission) -> list[str]:
+    """The robots' limits against :func:`required_motion`, a warning each that the profile exceeds."""
+    t, speed, turn = required_motion(mission)
+    robots = mission.robots
+    holonomic = robots.model == "holonomic"
+    problems = []
+    asked = f"to keep its place in the {mission.mission.type}'s formation"
+    for need, limit, key, unit, what in ((speed, robots.max_speed, "max_speed", "m/s", "speed"),
+                                         (turn, robots.max_turn_rate, "max_turn_rate", "rad/s",
+                                          "heading rate" if holonomic else "turn rate")):
+        peak = np.nanmax(need, axis=0, initial=0.0)
+        over = np.flatnonzero(peak > limit * (1.0 + 1e-9))
+        if over.size == 0:
+            continue
+        worst = int(over[np.argmax(peak[over])])
+        when = float(t[int(np.nanargmax(need[:, worst]))])
+        others = f" (and {over.size - 1} other robot{'s' * (over.size > 2)})" if over.size > 1 else ""
+        problems.append(
+            f"robot {worst + 1}{others} needs a {what} of up to {peak[worst]:.3g} {unit} {asked} (at t = "
+            f"{when:.3g} s), more than robots.{key} = {limit:.3g} {unit}: the formation cannot keep up and "
+            f"tracks poorly; slow the mission down or make the formation smaller")
+    return problems
+
+
 def check_mission(mission: Mission) -> list[str]:
     """One line per problem of ``mission`` that the parser cannot reject (see the module doc); empty when
     there is none."""
@@ -118,4 +203,4 @@ def check_mission(mission: Mission) -> list[str]:
             problems.append(
                 f"robots {i + 1} and {j + 1} are {gap:.3g} m apart in the formation, less than two "
                 f"robot radii (2 × robots.radius = {contact:g} m): their bodies would overlap")
-    return problems
+    return problems + _feasibility(mission)

@@ -45,6 +45,7 @@ class SimResult:
     condition: Array             # (T,) κ_F of J at the measured configuration
     stalled: NDArray[np.bool_]   # (T, n) robots held in a local minimum of the avoidance field
     reshaped: NDArray[np.bool_]  # (T,) the formation turned or scaled to pass (clusterspace.reshape)
+    safety_change: Array         # (T,) m/s: how much the safety filter changed the commands (0: not at all)
     metrics: dict[str, Any]
     failure: str | None = None   # why the run stopped early, if it did
     #: "simulated", or "live" for a run on robots (a bridge's run.mcap replayed): there is no truth then,

@@ -58,8 +58,8 @@ from clusterspace.robots import Limits, limit_commands
 from clusterspace.scalars import clip, copy2, hypot, maximum, minimum
 
 __all__ = ["FILTERED", "INFEASIBLE", "NOMINAL", "SafetyModel", "SafetyParams", "Workspace", "barrier_bound",
-           "barrier_count", "contact", "crowding", "filter_commands", "row_count", "safety_model",
-           "workspace"]
+           "barrier_count", "command_change", "contact", "crowding", "filter_commands", "row_count",
+           "safety_model", "workspace"]
 
 Array = NDArray[np.float64]
 
@@ -232,6 +232,19 @@ def _to_z(body: Array, z: Array, offset: float, holonomic: bool) -> None:
     for i in range(body.shape[0]):
         z[2 * i] = body[i, 0]
         z[2 * i + 1] = body[i, 1] if holonomic else offset * body[i, 2]
+
+
+@kernel()
+def command_change(before: Array, after: Array, offset: float, holonomic: bool) -> float:
+    """How much the filter changed the body commands ``before (n, 3)`` into ``after (n, 3)``: the largest,
+    over the robots, change of the velocity of the point the filter steers (m/s; its decision variables,
+    :func:`_to_z`: ``(v, offset·ω)`` for differential drive, ``(v_forward, v_lateral)`` holonomic)."""
+    largest = 0.0
+    for i in range(before.shape[0]):
+        d0 = after[i, 0] - before[i, 0]
+        d1 = after[i, 1] - before[i, 1] if holonomic else offset * (after[i, 2] - before[i, 2])
+        largest = max(largest, math.sqrt(d0 * d0 + d1 * d1))
+    return largest
 
 
 @kernel()

@@ -4,6 +4,7 @@ in which no robot enters an avoidance region."""
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 import pytest
@@ -94,6 +95,33 @@ def test_the_formation_reshapes_to_pass_an_obstacle_where_a_place_will_be() -> N
     assert off["reshaped_time"] == 0.0
     assert on["tracking_rmse"] < 0.1 < off["tracking_rmse"]
     assert on["stalled_time"] < off["stalled_time"]
+
+
+def test_the_metrics_say_how_often_and_how_much_the_filter_changed_the_commands() -> None:
+    """The obstacle head-on at robot 1: the filter changes commands on some ticks, by at most what the
+    robots' limits allow in a tick; with the filter off it changes none; replayed from the log (the
+    per-tick change recorded), the same figures."""
+    from clusterspace.metrics import compute_metrics
+
+    m = obstacle_move(Obstacle(FIELD, position=(4.0, 1.35), velocity=(-0.15, 0.0)), duration=60.0)
+    on = simulate(m)
+    metrics = on.metrics
+    changed = on.safety_change > 0.0
+    assert metrics["safety_filtered_ticks"] == int(changed.sum()) > 0
+    assert metrics["safety_max_change"] == pytest.approx(float(on.safety_change.max()))
+    assert metrics["safety_mean_change"] == pytest.approx(float(on.safety_change[changed].mean()))
+    assert 0.0 < metrics["safety_mean_change"] <= metrics["safety_max_change"]
+    limits = m.robots.limits()
+    steered = math.hypot(limits.max_speed, m.safety.offset * limits.max_turn_rate)   # the fastest it moves
+    assert metrics["safety_max_change"] <= 2.0 * steered
+    replayed = compute_metrics(on)
+    assert {k: replayed[k] for k in metrics if k.startswith("safety_")} == \
+        {k: metrics[k] for k in metrics if k.startswith("safety_")}
+    off = simulate(m.replace(safety=dataclasses.replace(m.safety, enabled=False)))
+    assert off.metrics["safety_filtered_ticks"] == 0
+    assert off.metrics["safety_mean_change"] is None
+    assert off.metrics["safety_max_change"] is None
+    assert not off.safety_change.any()
 
 
 def test_far_from_everything_the_formation_is_not_reshaped() -> None:

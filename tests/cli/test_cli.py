@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import pytest
 
@@ -83,3 +84,24 @@ def test_a_live_loop_says_when_it_compiles_the_controller_first(monkeypatch: pyt
     assert marked == ["controller"]
     controller_kernels(load_mission("patrol"))                 # compiled: nothing said
     assert capsys.readouterr().err == ""
+
+
+def test_show_prints_a_mission_file_to_start_from(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from clusterspace.io.missions import load_mission, mission_path
+
+    assert main(["show", "patrol"]) == 0
+    text = capsys.readouterr().out
+    assert text == mission_path("patrol").read_text()   # as shipped, comments and all
+    (tmp_path / "mine.yaml").write_text(text)
+    assert main(["show", "patrol", "--all"]) == 0
+    full = capsys.readouterr().out
+    assert "physics_rate: 100.0" in full   # the defaults filled in
+    assert "safety:" in full
+    (tmp_path / "full.yaml").write_text(full)
+    base = load_mission("patrol")
+    for name in ("mine.yaml", "full.yaml"):
+        assert load_mission(tmp_path / name).replace(source=base.source) == base
+    assert main(["show", "no_such_mission"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("clusterspace: error: no_such_mission: no built-in mission of that name")
+    assert err.count("\n") == 1

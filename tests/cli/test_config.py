@@ -502,3 +502,39 @@ def test_dump_round_trips_a_mission_built_in_python() -> None:
         avoidance=dataclasses.replace(base.avoidance, robots=ObstacleField(0.8, 0.3), escape=False),
         seed=42)
     assert parse_mission(dump_mission(mission), source=mission.source) == mission
+
+
+# -- overrides (load_mission(..., overrides=...)) -----------------------------------------------------
+
+def test_overrides_set_keys_as_a_file_would_and_are_checked_as_one() -> None:
+    base = load_mission("obstacle")
+    m = load_mission("obstacle", overrides={"safety.enabled": False, "tracker.latency": 0.2,
+                                            "mission.shape.beta": "50deg", "obstacles.0.position": [3, 1],
+                                            "reshape.lookahead": 4})
+    assert not m.safety.enabled
+    assert m.tracker.latency == 0.2
+    assert m.mission.shape[-1] == pytest.approx(math.radians(50))
+    assert m.obstacles[0].position == (3.0, 1.0)
+    assert m.reshape.lookahead == 4.0
+    assert m.replace(safety=base.safety, tracker=base.tracker, mission=base.mission, obstacles=base.obstacles,
+                     reshape=base.reshape) == base
+    assert load_mission("obstacle") == base   # the file's data is not changed
+    source = str(mission_path("escort"))
+    for overrides, message in (
+            ({"safety.enabled": "sometimes"}, f"{source}: safety.enabled: expected true or false"),
+            ({"safety.enabld": True}, f"{source}: safety.enabld: unknown key; did you mean 'enabled'?"),
+            ({"tracker.latency": -1}, f"{source}: tracker.latency: expected a non-negative number"),
+            ({"metrics.transient": 500}, f"{source}: metrics.transient: expected less than the duration"),
+            ({"name.first": 1}, f"{source}: overrides: name.first: name is not a section"),
+            ({"robots.initial_poses.7": [0, 0, 0]}, f"{source}: overrides: robots.initial_poses.7: "
+                                                    "robots.initial_poses is a list of 3"),
+            ({"tracker..rate": 1}, f"{source}: overrides: expected dotted keys")):
+        with pytest.raises(MissionError) as info:
+            load_mission("escort", overrides=overrides)
+        assert str(info.value).startswith(message), str(info.value)
+        assert "\n" not in str(info.value)
+
+
+def test_an_override_adds_the_section_a_file_leaves_out() -> None:
+    assert "safety" not in yaml.safe_load(mission_path("escort").read_text())
+    assert load_mission("escort", overrides={"safety.margin": 0.2}).safety.margin == 0.2

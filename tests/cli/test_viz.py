@@ -84,6 +84,7 @@ def _result(*, with_target: bool = True) -> SimResult:
         commands=np.zeros((len(t), 3, 3)), status=status, condition=np.ones(len(t)), metrics={},
         obstacles=tracks, measured_obstacles=tracks.copy(),
         stalled=np.zeros((len(t), 3), dtype=bool), reshaped=np.zeros(len(t), dtype=bool),
+        safety_change=np.zeros(len(t)),
     )
 
 
@@ -261,7 +262,7 @@ def _circling(n: int) -> SimResult:
                      commands=np.zeros((len(t), n, 3)), status=np.zeros(len(t), dtype=np.int8),
                      condition=np.ones(len(t)), metrics={}, obstacles=np.zeros((len(t), 0, 2)),
                      measured_obstacles=np.zeros((len(t), 0, 2)), stalled=np.zeros((len(t), n), dtype=bool),
-                     reshaped=np.zeros(len(t), dtype=bool))
+                     reshaped=np.zeros(len(t), dtype=bool), safety_change=np.zeros(len(t)))
 
 
 @pytest.mark.parametrize("n", [2, 4, 12])

@@ -255,6 +255,20 @@ def _leader_file(tmp_path: Path) -> Path:
     return path
 
 
+def _ring_file(tmp_path: Path) -> Path:
+    """patrol_hexagon with 24 robots on a 7 m circle (docs/missions.md's feasibility warning)."""
+    data = yaml.safe_load((ROOT / "src/clusterspace/data/missions/patrol_hexagon.yaml").read_text())
+    n, radius = 24, 7.0
+    data["name"], data["cluster"] = "ring24", {"name": "polygon", "n": n}
+    data["mission"]["shape"] = {"r1": radius, **{f"{key}{i + 1}": value for i in range(1, n - 1)
+                                                 for key, value in (("r", radius), ("a", f"{15 * i}deg"))}}
+    angles = [math.radians(15 * i) for i in range(n)]
+    data["robots"]["initial_poses"] = [[8 * math.cos(a), 8 * math.sin(a), 0.0] for a in angles]
+    path = tmp_path / "ring24.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
 def _block_after(doc: str, marker: str) -> list[str]:
     """The lines of the first ```text block after ``marker`` in ``doc``."""
     source = (ROOT / doc).read_text()
@@ -268,6 +282,10 @@ def test_missions_shows_what_validate_and_run_print(tmp_path: Path, capsys: pyte
     monkeypatch.chdir(tmp_path)
     _leader_file(tmp_path)
     shown = _block_after("docs/missions.md", "**Warnings.**")
+    assert main(shown[0].removeprefix("$ clusterspace ").split()) == 0
+    assert capsys.readouterr().out.splitlines() == shown[1:]
+    _ring_file(tmp_path)
+    shown = _block_after("docs/missions.md", "24 robots on a 7 m circle")
     assert main(shown[0].removeprefix("$ clusterspace ").split()) == 0
     assert capsys.readouterr().out.splitlines() == shown[1:]
     summary = _block_after("docs/missions.md", "each tracking figure named for what it compares")

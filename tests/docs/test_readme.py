@@ -6,6 +6,7 @@ tests/behaviour/test_batch.py, on a smaller grid.)
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 from typing import Any
@@ -34,10 +35,14 @@ def test_readme_python_block_runs(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
 
 
 def test_missions_python_blocks_run(capsys: pytest.CaptureFixture[str]) -> None:
-    running, patrol = _blocks("docs/missions.md")
+    running, overrides, patrol = _blocks("docs/missions.md")
     namespace = _run(running, "docs/missions.md")
     result = namespace["result"]
     assert result.failure is None
     assert result.t[-1] == pytest.approx(60.0)
     assert capsys.readouterr().out.split() == [repr(result.metrics["tracking_rmse_x"]), "None"]
+    changed = _run(overrides, "docs/missions.md")["m"]
+    assert not changed.safety.enabled
+    assert changed.tracker.latency == 0.2
+    assert changed.mission.shape[-1] == pytest.approx(math.radians(50))
     _run(patrol, "docs/missions.md")   # its printed figures: tests/docs/test_docs_figures.py

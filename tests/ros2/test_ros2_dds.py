@@ -135,7 +135,7 @@ def test_escort_against_a_ros2_lab(env: dict[str, str], mission: Path, procs: Pr
     with open(tmp_path / "bridge.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) >= 255
-    settled = [r for r in rows if 12 <= float(r["t"]) < 18 and r["safety"] == "0"]
+    settled = [r for r in rows if 12 <= float(r["t"]) < 18 and r["safety"] == "ok"]
     assert len(settled) > 50
     ex = np.array([float(r["xc_desired"]) - float(r["xc"]) for r in settled])
     ey = np.array([float(r["yc_desired"]) - float(r["yc"]) for r in settled])

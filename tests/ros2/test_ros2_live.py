@@ -63,7 +63,7 @@ def test_mission_end_to_end(router: str, mission: Path, procs: Processes, tmp_pa
     with open(tmp_path / "bridge.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) >= 195
-    late = [r for r in rows if float(r["t"]) >= 12 and r["safety"] == "0"]
+    late = [r for r in rows if float(r["t"]) >= 12 and r["safety"] == "ok"]
     assert len(late) > 60
     ex = np.array([float(r["xc_desired"]) - float(r["xc"]) for r in late])
     ey = np.array([float(r["yc_desired"]) - float(r["yc"]) for r in late])

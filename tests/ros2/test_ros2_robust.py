@@ -102,10 +102,11 @@ def test_absurd_poses_and_poisoned_sequence_numbers_do_not_stop_the_team(
     # singular throughout, and the bridge stopped no robot once control had started.
     with open(tmp_path / "bridge.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    started = next(i for i, r in enumerate(rows) if r["safety"] == str(SAFETY_NAMES.index("ok")))
+    assert {r["safety"] for r in rows} <= set(SAFETY_NAMES)   # names, not numbers
+    assert {r["status"] for r in rows} <= set(STATUS_NAMES)
+    started = next(i for i, r in enumerate(rows) if r["safety"] == "ok")
     controlled = rows[started:]
-    stops = [(r["t"], SAFETY_NAMES[int(r["safety"])]) for r in controlled if r["safety"] != "0"]
+    stops = [(r["t"], r["safety"]) for r in controlled if r["safety"] != "ok"]
     assert len(stops) <= 2, stops                      # a late tick on a busy machine, at most
-    bad = {str(STATUS_NAMES.index(s)) for s in ("stale", "singular", "near_singular")}
-    assert not [r["t"] for r in controlled if r["status"] in bad]
+    assert not [r["t"] for r in controlled if r["status"] in ("stale", "singular", "near_singular")]
     assert np.isfinite([float(r["xc"]) for r in controlled]).all()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from collections.abc import Iterator
 
 import numpy as np
@@ -110,3 +111,59 @@ def test_robots_whose_bodies_overlap_in_the_formation() -> None:
                        "(2 × robots.radius = 0.52 m): their bodies would overlap")
     small = close.replace(robots=dataclasses.replace(close.robots, radius=0.15))
     assert check_mission(small) == []
+
+
+# -- the profile against the robots' limits -------------------------------------------------------
+
+def _polygon_patrol(n: int, radius: float, rate_deg: float) -> cs.Mission:
+    """The hexagon's patrol with ``n`` robots on a circle of ``radius`` (m) turning at ``rate_deg`` °/s."""
+    from clusterspace.io.missions import parse_mission
+
+    angles = [2 * math.pi * i / n for i in range(n)]
+    shape = {"r1": radius, **{f"{key}{i + 1}": value for i in range(1, n - 1)
+                              for key, value in (("r", radius), ("a", f"{math.degrees(angles[i])}deg"))}}
+    return parse_mission({
+        "name": "ring", "duration": 120, "cluster": {"name": "polygon", "n": n},
+        "robots": {"max_speed": 0.5, "max_turn_rate": 2.0,
+                   "initial_poses": [[(radius + 1) * math.cos(a), (radius + 1) * math.sin(a), 0.0]
+                                     for a in angles]},
+        "target": {"waypoints": [[0, 0], [17, 0]], "speed": 0.1, "start_time": 30},
+        "mission": {"type": "patrol", "shape": shape, "rate": f"{rate_deg}deg/s"},
+        "avoidance": {"target": {"detection": 1.0, "avoidance": 0.4}}})
+
+
+def test_a_patrol_faster_than_the_robots_is_said_with_the_numbers() -> None:
+    # 24 robots on a 7 m circle turning at 6°/s: ω·r = 0.733 m/s, plus the target's 0.1 m/s.
+    problems = check_mission(_polygon_patrol(24, 7.0, 6.0))
+    assert len(problems) == 1
+    speed = math.radians(6.0) * 7.0 + 0.1
+    assert re.match(rf"robot \d+ \(and 23 other robots\) needs a speed of up to {speed:.3g} m/s to keep its "
+                    r"place in the patrol's formation \(at t = ", problems[0]), problems[0]
+    assert "more than robots.max_speed = 0.5 m/s" in problems[0]
+    assert check_mission(_polygon_patrol(24, 7.0, 3.0)) == []   # 0.37 + 0.1 m/s: within the limit
+
+
+def test_the_required_speed_is_the_formations_and_the_targets() -> None:
+    from clusterspace.preflight import required_motion
+
+    t, speed, turn = required_motion(_polygon_patrol(6, 1.5, 6.0))
+    before, after = t < 29.5, t > 31.0
+    spin = math.radians(6.0) * 1.5
+    np.testing.assert_allclose(speed[before], spin, rtol=1e-9)           # the target waits
+    assert speed[after].max() == pytest.approx(spin + 0.1, rel=1e-3)     # ... and moves at 0.1 m/s
+    assert speed[after].min() == pytest.approx(spin - 0.1, rel=1e-3)
+    assert turn.max() < 0.5   # turning with the formation at 6°/s; the target's start is not a turn
+
+
+def test_a_corner_of_a_moves_path_is_no_turn_rate_and_a_fast_heading_is() -> None:
+    move = load_mission("move")
+    corner = move.replace(mission=dataclasses.replace(move.mission, waypoints=((0.0, 0.0), (4.0, 0.0)),
+                                                      goal=(4.0, 6.0, 0.0)))
+    assert check_mission(corner) == []
+    patrol = load_mission("patrol")
+    spinning = patrol.replace(
+        robots=dataclasses.replace(patrol.robots, model="holonomic", max_turn_rate=0.05),
+        mission=dataclasses.replace(patrol.mission, headings=(0.0, 0.0, 0.0)))
+    problems = check_mission(spinning)
+    assert any("needs a heading rate of up to 0.105 rad/s" in p and "robots.max_turn_rate = 0.05" in p
+               for p in problems), problems

@@ -156,3 +156,9 @@ class ClusterController:
     def reshaped(self) -> bool:
         """Whether the formation is turned or scaled to pass an obstacle (:mod:`clusterspace.reshape`)."""
         return bool(self._tick.reshaped[0])
+
+    @property
+    def safety_change(self) -> float:
+        """How much the safety filter changed the commands this tick (m/s, 0: not at all;
+        :func:`clusterspace.safety.command_change`)."""
+        return float(self._tick.safety_change[0])

@@ -20,7 +20,8 @@ Measurements in, robot commands out. :func:`step` runs, for one episode ``b`` of
 9. :func:`clusterspace.avoidance.stall` — local-minimum detection and escape;
 10. :func:`commands` — the inner heading loop and the robots' speed and turn limits;
 11. :func:`clusterspace.safety.filter_commands` — the joint safety filter (bodies apart, robots out of the
-    avoidance regions, within the robots' limits);
+    avoidance regions, within the robots' limits), and how much it changed the commands
+    (``Tick.safety_change``, :func:`clusterspace.safety.command_change`);
 12. :func:`halt` — zero commands when the measurements are stale or the configuration singular, and
     :func:`stopped` when a stop is requested; then the velocity each robot is expected to reach (its limits
     applied to the command) for the next tick.
@@ -54,9 +55,11 @@ from clusterspace.reshape import ReshapeModel, due, reference, reshape_model
 from clusterspace.robots import Limits, heading_loop, limit_commands, limit_speed
 from clusterspace.safety import (
     INFEASIBLE,
+    NOMINAL,
     SafetyModel,
     Workspace,
     barrier_count,
+    command_change,
     contact,
     crowding,
     filter_commands,
@@ -184,6 +187,8 @@ class Tick(NamedTuple):
     update: Bools                  # (B, n)
     work: Array                    # (S, abi.work_size) the kinematics' scratch, per slot (S: see step)
     guard: NDArray[np.int8]        # (B,) what the safety filter did (safety.NOMINAL, FILTERED, INFEASIBLE)
+    safety_change: Array           # (B,) m/s: how much it changed the commands (safety.command_change)
+    nominal: Array                 # (B, n, 3) scratch: the commands before the filter
     safety: Workspace              # the safety filter's scratch, per slot
 
 
@@ -268,6 +273,7 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         centers=z(count, 2),
         center_velocity=z(count, 2), center_course=z(count, 2), fresh=flags(n), update=flags(n),
         work=np.zeros((slots, abi.work_size(size))), guard=np.zeros(batch, dtype=np.int8),
+        safety_change=z(), nominal=z(n, 3),
         safety=workspace(slots, n, rows, barrier_count(n, count, mission.safety.robots)))
     return model, state, tick
 
@@ -551,10 +557,13 @@ def step(b: int, slot: int, t: float, model: Model, st: State, io: Tick) -> None
     st.trail_index[b] = (index + 1) % st.trail.shape[1]
 
     commands(b, model, st, io)
+    copy2(io.nominal[b], io.body[b])
     guard = filter_commands(model.safety, limits, model.dt, io.poses[b], st.velocity[b], io.body[b],
                             io.centers[b],
                             io.center_velocity[b], model.fields.fields, io.safety, slot)
     io.guard[b] = guard
+    io.safety_change[b] = (0.0 if guard == NOMINAL else
+                           command_change(io.nominal[b], io.body[b], model.safety.offset, limits.holonomic))
     if guard == INFEASIBLE and status != STALE:
         status = UNSAFE
     status = halt(b, io, stale, singular, status)

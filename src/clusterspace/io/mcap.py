@@ -69,6 +69,7 @@ TICK_SCHEMA: dict[str, Any] = {
         "t": {"type": "number"}, "status": {"type": "string", "enum": list(STATUS_NAMES)},
         "condition": {"type": ["number", "null"]}, **{name: _NUMBERS for name in _shapes(0, 0)},
         "stalled": {"type": "array", "items": {"type": "boolean"}}, "reshaped": {"type": "boolean"},
+        "safety_change": {"type": "number", "minimum": 0},
     },
     "required": ["t", "status", "robots", "cluster", "desired", "commands"],
     "additionalProperties": False,
@@ -251,12 +252,14 @@ class RunRecorder:
         arrays = {name: getattr(result, name)[i] for name in (*_shapes(0, 0), "stalled")}
         self.log_tick(t=float(result.t[i]), measured=arrays.pop("measured_robots"),
                       status=int(result.status[i]), condition=float(result.condition[i]),
-                      reshaped=bool(result.reshaped[i]), **arrays)
+                      reshaped=bool(result.reshaped[i]), safety_change=float(result.safety_change[i]),
+                      **arrays)
 
     def log_tick(self, *, t: float, robots: Array, measured: Array, target: Array, measured_target: Array,
                  target_estimate: Array, cluster: Array, desired: Array, desired_velocity: Array,
                  commands: Array, status: int, condition: float, obstacles: Array,
-                 measured_obstacles: Array, stalled: NDArray[np.bool_], reshaped: bool = False) -> None:
+                 measured_obstacles: Array, stalled: NDArray[np.bool_], reshaped: bool = False,
+                 safety_change: float = 0.0) -> None:
         """Log one tick (arrays of one episode, shapes as in :class:`SimResult`)."""
         from foxglove.messages import PoseInFrame, PosesInFrame
 
@@ -289,7 +292,7 @@ class RunRecorder:
             "cluster": _list(cluster), "desired": _list(desired), "desired_velocity": _list(desired_velocity),
             "commands": _list(commands), "obstacles": _list(obstacles),
             "measured_obstacles": _list(measured_obstacles), "stalled": [bool(s) for s in stalled],
-            "reshaped": bool(reshaped)},
+            "reshaped": bool(reshaped), "safety_change": float(safety_change)},
             log_time=ns)
 
 
@@ -350,6 +353,9 @@ def _tick_problem(tick: object, shapes: dict[str, tuple[int, ...]], n: int) -> s
         return f"stalled: expected {n} booleans"
     if not isinstance(tick.get("reshaped", False), bool):
         return "reshaped: expected a boolean"
+    change = tick.get("safety_change", 0.0)
+    if isinstance(change, bool) or not isinstance(change, int | float) or not 0.0 <= change <= _LOGGED_MAX:
+        return f"safety_change: expected a non-negative number of at most {_LOGGED_MAX:g}, got {change!r:.40}"
     return None
 
 
@@ -453,6 +459,7 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
         condition=_array([tick.get("condition") for tick in ticks]),
         stalled=np.array([tick.get("stalled", [False] * n) for tick in ticks], dtype=bool).reshape(-1, n),
         reshaped=np.array([bool(tick.get("reshaped", False)) for tick in ticks], dtype=bool),
+        safety_change=_array([float(tick.get("safety_change", 0.0)) for tick in ticks]),
         metrics={}, failure=failure, ended=ended, origin=origin)
     result.metrics.update(compute_metrics(result))
     return result, meta.get("mission_file") or meta["mission_yaml"]

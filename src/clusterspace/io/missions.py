@@ -42,7 +42,7 @@ from clusterspace.safety import SafetyParams
 from clusterspace.sensing import TrackerParams
 
 __all__ = ["MAX_ROBOTS", "ROBOTS", "SECTIONS", "builtin_missions", "dump_mission", "load_mission",
-           "mission_path", "mission_to_dict", "parse_mission"]
+           "mission_path", "mission_to_dict", "parse_mission", "with_overrides"]
 
 
 def _keys(cls: Any, *extra: str, skip: tuple[str, ...] = ()) -> tuple[str, ...]:
@@ -352,20 +352,68 @@ def mission_path(name_or_path: str | os.PathLike[str]) -> Path:
     return Path(text)
 
 
-def load_mission(name_or_path: str | os.PathLike[str]) -> Mission:
+def load_mission(name_or_path: str | os.PathLike[str], *,
+                 overrides: Mapping[str, object] | None = None) -> Mission:
     """Read and validate a mission: a built-in name (``"escort"``) or a path to a ``.yaml`` file.
 
-    ``Mission.source`` is the file's path. Raises ``MissionError`` (one line: file, key path, what was
-    expected) for a missing file, invalid YAML or any invalid value.
+    ``overrides`` sets keys of the file before it is validated, by dotted path, with the values a mission
+    file takes: ``{"safety.enabled": False, "tracker.latency": 0.2, "mission.shape.beta": "50deg",
+    "obstacles.0.position": [3, 1]}`` (a section the file leaves out is added). ``Mission.source`` is the
+    file's path. Raises ``MissionError`` (one line: file, key path, what was expected) for a missing file,
+    invalid YAML or any invalid value, an overridden one included.
+
+    >>> load_mission("escort", overrides={"tracker.latency": 0.2}).tracker.latency
+    0.2
     """
     path = mission_path(name_or_path)
     file = str(path)
-    return _mission(load_yaml(read_text(path, file, "mission file"), file), file)
+    data = load_yaml(read_text(path, file, "mission file"), file)
+    return _mission(with_overrides(data, overrides or {}, file), file)
 
 
-def parse_mission(data: Mapping[str, object] | str, source: str = "<string>") -> Mission:
-    """Validate a mission given as YAML text or an already-loaded mapping; ``source`` names it in errors."""
-    return _mission(load_yaml(data, source) if isinstance(data, str) else data, source)
+def parse_mission(data: Mapping[str, object] | str, source: str = "<string>", *,
+                  overrides: Mapping[str, object] | None = None) -> Mission:
+    """Validate a mission given as YAML text or an already-loaded mapping; ``source`` names it in errors;
+    ``overrides`` as in :func:`load_mission`."""
+    mapping = load_yaml(data, source) if isinstance(data, str) else data
+    return _mission(with_overrides(mapping, overrides or {}, source), source)
+
+
+def with_overrides(data: object, overrides: Mapping[str, object], source: str) -> object:
+    """A mission file's ``data`` with each dotted key of ``overrides`` set to its value (the data is not
+    changed; a missing section on the way is added; a number in the path indexes a list, such as
+    ``obstacles.0.position``). Raises ``MissionError`` for a path that does not lead into the file's
+    sections; the values are checked by the mission's validation, as if written in the file."""
+    import copy
+
+    if not overrides:
+        return data
+    root = copy.deepcopy(data) if data is not None else {}
+    for key, value in overrides.items():
+        parts = key.split(".") if isinstance(key, str) else []
+        if not parts or not all(parts):
+            raise MissionError(f"{source}: overrides: expected dotted keys such as 'tracker.latency', "
+                               f"got {key!r:.60}")
+        node: Any = root
+        for depth, part in enumerate(parts):
+            place = ".".join(parts[:depth]) or "the top level"
+            last = depth == len(parts) - 1
+            if isinstance(node, list):
+                if not part.isdigit() or int(part) >= len(node):
+                    raise MissionError(f"{source}: overrides: {key}: {place} is a list of {len(node)}; "
+                                       f"expected an index below {len(node)}, got {part!r:.40}")
+                index: Any = int(part)
+            elif isinstance(node, dict):
+                index = part
+                if not last and node.get(part) is None:
+                    node[part] = {}
+            else:
+                raise MissionError(f"{source}: overrides: {key}: {place} is not a section")
+            if last:
+                node[index] = value
+            else:
+                node = node[index]
+    return root
 
 
 def builtin_missions() -> dict[str, str]:
@@ -435,7 +483,20 @@ def mission_to_dict(mission: Mission) -> dict[str, object]:
     return data
 
 
+class _Dumper(yaml.SafeDumper):
+    """YAML as a mission file is written by hand: a list of numbers on one line (``[x, y, yaw]``)."""
+
+
+def _sequence(dumper: yaml.SafeDumper, data: list[object]) -> yaml.Node:
+    flow = all(isinstance(item, int | float | str | bool) or item is None for item in data)
+    return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=flow)
+
+
+_Dumper.add_representer(list, _sequence)
+
+
 def dump_mission(mission: Mission) -> str:
     """The mission as YAML text that :func:`parse_mission` reads back to an equal mission."""
-    return yaml.safe_dump(mission_to_dict(mission), sort_keys=False, allow_unicode=True)
+    return yaml.dump(mission_to_dict(mission), Dumper=_Dumper, sort_keys=False, allow_unicode=True,
+                     width=110)
 

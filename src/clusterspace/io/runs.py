@@ -221,7 +221,7 @@ def trajectory_columns(result: SimResult) -> list[str]:
         cols += [f"{name}{i}" for i in range(1, d.n_robots + 1) for name in names]
     cols += ["target_x", "target_y", "measured_target_x", "measured_target_y",
              "estimated_target_x", "estimated_target_y", "estimated_target_vx", "estimated_target_vy"]
-    cols += list(d.variables) + [f"desired_{v}" for v in d.variables] + ["condition"]
+    cols += list(d.variables) + [f"desired_{v}" for v in d.variables] + ["condition", "safety_change"]
     return cols
 
 
@@ -231,7 +231,7 @@ def write_trajectory(result: SimResult, path: Path) -> Path:
     columns = [result.t[:, None], result.status[:, None].astype(float), result.robots,
                result.measured_robots, result.commands.reshape(T, 3 * result.n_robots), result.target,
                result.measured_target, result.target_estimate, result.cluster, result.desired,
-               result.condition[:, None]]
+               result.condition[:, None], result.safety_change[:, None]]
     names = trajectory_columns(result)
     table = np.hstack(columns) if T else np.zeros((0, len(names)))
     with path.open("w", encoding="utf-8") as fh:
@@ -400,7 +400,8 @@ SWEEP_METRICS = ("tracking_rmse", "final_position_error", "min_target_distance",
 METRIC_UNITS = {"tracking_rmse": "m", "tracking_rmse_x": "m", "tracking_rmse_y": "m",
                 "measured_tracking_rmse_x": "m", "measured_tracking_rmse_y": "m", "orientation_rmse": "rad",
                 "final_position_error": "m", "min_target_distance": "m", "min_obstacle_distance": "m",
-                "min_robot_separation": "m", "settling_time": "s", "stalled_time": "s"}
+                "min_robot_separation": "m", "settling_time": "s", "stalled_time": "s",
+                "safety_mean_change": "m/s", "safety_max_change": "m/s"}
 
 
 def point_label(parameters: dict[str, float]) -> str:

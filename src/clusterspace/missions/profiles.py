@@ -40,7 +40,7 @@ from clusterspace.parameters import ParameterError
 from clusterspace.scalars import clip, hypot, maximum
 
 __all__ = ["ENTRAPMENT", "ESCORT", "MOVE", "ORIENTED_ESCORT", "PATROL", "ProfileModel", "desired",
-           "profile_model"]
+           "desired_series", "profile_model"]
 
 Array = NDArray[np.float64]
 
@@ -190,3 +190,19 @@ def desired(model: ProfileModel, t: float, dt: float, px: float, py: float, vx: 
     if model.has_headings:
         for i in range(model.headings.shape[0]):
             C[3 + i] = model.headings[i]
+
+
+@kernel()
+def desired_series(model: ProfileModel, t: Array, target: Array, origin: Array, goal: Array,
+                   orientation: Array, C: Array, Cdot: Array) -> None:
+    """:func:`desired` at the increasing times ``t (T,)`` in turn, from the target's state ``target (T, 4)``
+    ``(x, y, vx, vy)`` (moving while its speed is not zero), into ``C (T, 3n)`` and ``Cdot (T, 3n)``: the
+    profile a mission asks of a perfectly tracked target (what :mod:`clusterspace.preflight` checks the
+    robots' limits against)."""
+    previous = t[0]
+    for i in range(t.shape[0]):
+        moving = target[i, 2] != 0.0 or target[i, 3] != 0.0
+        desired(model, t[i], t[i] - previous, target[i, 0], target[i, 1], target[i, 2], target[i, 3], moving,
+                origin, goal, orientation, C[i], Cdot[i])
+        previous = t[i]
+

@@ -61,6 +61,7 @@ from clusterspace.ros2.middleware import (
 )
 from clusterspace.ros2.wire import Attachment, Codec, QoS, WireError
 from clusterspace.sensing.filters import plausible
+from clusterspace.status import STATUS_NAMES
 
 if TYPE_CHECKING:
     from clusterspace.io.mcap import RunRecorder
@@ -396,12 +397,13 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                         desired=controller.desired, desired_velocity=controller.desired_velocity,
                         commands=body, status=controller.status, condition=controller.condition,
                         obstacles=around, measured_obstacles=around, stalled=controller.stalled,
-                        reshaped=controller.reshaped)
+                        reshaped=controller.reshaped, safety_change=controller.safety_change)
                 if stepped:
                     if safety == OK and t >= transient:
                         errors.append(controller.desired[:2] - controller.cluster[:2])
                     if writer:
-                        writer.writerow([f"{t:.3f}", f"{lag:.4f}", controller.status, safety,
+                        writer.writerow([f"{t:.3f}", f"{lag:.4f}", STATUS_NAMES[controller.status],
+                                         SAFETY_NAMES[safety],
                                          *[f"{v:.6g}" for v in controller.cluster],
                                          *[f"{v:.6g}" for v in controller.desired],
                                          *[f"{v:.6g}" for v in body.ravel()]])

@@ -119,7 +119,8 @@ class LiveSession:
             "commands": io.body[0].copy(), "status": int(io.status[0]), "condition": float(io.condition[0]),
             "obstacles": truth[first:first + k, :2].copy(),
             "measured_obstacles": seen[first:first + k, :2].copy(),
-            "stalled": io.stalled[0].copy(), "reshaped": bool(io.reshaped[0])}
+            "stalled": io.stalled[0].copy(), "reshaped": bool(io.reshaped[0]),
+            "safety_change": float(io.safety_change[0])}
 
     def metrics(self, failure: str | None = None) -> dict[str, Any]:
         """The keys of ``metrics.json`` of the ticks run so far (``failure``: why the run ended early)."""

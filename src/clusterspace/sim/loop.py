@@ -43,6 +43,7 @@ class Record(NamedTuple):
     condition: Array               # (B, T)
     stalled: NDArray[np.bool_]     # (B, T, n)
     reshaped: NDArray[np.bool_]    # (B, T)
+    safety_change: Array           # (B, T)
 
 
 def record_arrays(batch: int, ticks: int, n: int, k: int) -> Record:
@@ -55,7 +56,8 @@ def record_arrays(batch: int, ticks: int, n: int, k: int) -> Record:
         measured_target=np.full((batch, ticks, 2), np.nan), measured_obstacles=np.zeros((batch, ticks, k, 2)),
         target_estimate=np.zeros((batch, ticks, 4)), commands=np.zeros((batch, ticks, n, 3)),
         status=np.zeros((batch, ticks), dtype=np.int8), condition=np.zeros((batch, ticks)),
-        stalled=np.zeros((batch, ticks, n), dtype=bool), reshaped=np.zeros((batch, ticks), dtype=bool))
+        stalled=np.zeros((batch, ticks, n), dtype=bool), reshaped=np.zeros((batch, ticks), dtype=bool),
+        safety_change=np.zeros((batch, ticks)))
 
 
 class Loop(NamedTuple):
@@ -100,6 +102,7 @@ def _record(b: int, tick: int, n: int, has_target: bool, truth: Array, measured:
     rec.condition[b, tick] = io.condition[b]
     copy1(rec.stalled[b, tick], io.stalled[b])
     rec.reshaped[b, tick] = io.reshaped[b]
+    rec.safety_change[b, tick] = io.safety_change[b]
 
 
 @kernel()
@@ -131,7 +134,7 @@ def run(slot: int, start: int, stop: int, first: int, noise_row: int, table_row:
             step(b, slot, t, model, lp.state, io)
             bodies(b, wm, ws, tb, row, -1, truth)
             score(b, tick, t, lp.scoring, model.kin, lp.score, truth, measured, io.desired[b],
-                  int(io.status[b]), io.stalled[b], io.reshaped[b], io.condition[b])
+                  int(io.status[b]), io.stalled[b], io.reshaped[b], io.condition[b], io.safety_change[b])
             if recording:
                 _record(b, tick, n, wm.has_target, truth, measured, io, lp.record)
             advance(b, wm, ws, tb, row, io.body[b])
