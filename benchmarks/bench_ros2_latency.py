@@ -40,8 +40,9 @@ from pathlib import Path
 import numpy as np
 
 from clusterspace.clusters import polygon
-from clusterspace.ros2.middleware import Callback, open_node
-from clusterspace.ros2.node import Transport
+from clusterspace.ros2.middleware import Callback
+from clusterspace.ros2.nodes import open_node
+from clusterspace.ros2.transport import Transport
 from clusterspace.ros2.wire import Attachment
 
 RATE = 30.0

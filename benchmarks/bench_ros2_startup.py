@@ -23,7 +23,7 @@ import sys
 import time
 
 GUARD = "_ROS_WHEELS_BOOTSTRAP_COMPLETE"
-NODE = ("from clusterspace.ros2.middleware import open_node; from clusterspace.ros2.node import Transport; "
+NODE = ("from clusterspace.ros2.nodes import open_node; from clusterspace.ros2.transport import Transport; "
         "open_node('startup', Transport(middleware='dds', domain_id=211)).close()")
 CASES = [
     ("python -c pass", [sys.executable, "-c", "pass"]),

@@ -193,7 +193,8 @@ class Watch:
 def zenoh_node(endpoint: str) -> Any:
     """The test's own ROS 2 node (:class:`clusterspace.ros2.node.Node`) on the Zenoh router at
     ``endpoint``."""
-    from clusterspace.ros2.node import Node, Transport
+    from clusterspace.ros2.node import Node
+    from clusterspace.ros2.transport import Transport
 
     return Node("clusterspace_test", Transport(connect=(endpoint,), listen=("tcp/127.0.0.1:0",)))
 

@@ -24,11 +24,11 @@ return the Python functions unchanged, so the same source runs interpreted — f
 coverage, and for the tests that compare a compiled run with an interpreted one.
 
 The compiled code is cached under :func:`cache_dir`, in a folder named by a hash of the source of every
-module that holds kernels (:data:`KERNEL_MODULES`), of where the package is and of the files' times: numba
-checks only the file of each function, so a change to a kernel that another one calls would otherwise
-leave a stale cache behind, and a second copy of the package (another clone sharing the cache) needs
-kernels of its own. :func:`needs_compile` says beforehand whether a command will compile; :func:`compiles`
-tells when numba really does, whatever the cache.
+module that holds kernels and of what they import (:func:`kernel_files`), of where the package is and of
+the files' times: numba checks only the file of each function, so a change to a kernel that another one
+calls would otherwise leave a stale cache behind, and a second copy of the package (another clone sharing
+the cache) needs kernels of its own. :func:`needs_compile` says beforehand whether a command will
+compile; :func:`compiles` tells when numba really does, whatever the cache.
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ import contextlib
 import hashlib
 import itertools
 import os
+import re
 import shutil
 import tempfile
 import time
@@ -52,8 +53,8 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 __all__ = ["JIT", "KERNEL_MODULES", "STALE_CACHE_AGE", "address", "cache_dir", "compiles", "elementwise",
-           "function_at", "kernel", "kinematic", "mark_compiled", "needs_compile", "specialised", "split",
-           "threads"]
+           "function_at", "kernel", "kernel_files", "kinematic", "mark_compiled", "needs_compile",
+           "specialised", "split", "threads"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 
@@ -61,29 +62,59 @@ _F = TypeVar("_F", bound=Callable[..., Any])
 JIT: bool = (os.environ.get("CLUSTERSPACE_JIT", "1").strip().lower() not in {"0", "false", "no", "off"}
              and not numba.config.DISABLE_JIT)
 
-#: The modules and packages (relative to the package) whose source the compiled cache depends on.
-KERNEL_MODULES = ("_jit.py", "angles.py", "scalars.py", "status.py", "robots.py", "avoidance.py",
-                  "safety.py", "qp.py", "reshape.py", "metrics.py",
-                  "clusters", "sensing", "control", "missions", "sim")
-
 _PACKAGE = Path(__file__).resolve().parent
+
+#: A kernel's decorator, and a module-level import of the package's modules (``from clusterspace.x import
+#: a, b`` or ``import clusterspace.x``; imports inside functions and ``TYPE_CHECKING`` blocks are indented,
+#: and what they load is not compiled into a kernel).
+_DECORATOR = re.compile(r"^\s*@(?:kernel|kinematic|elementwise)\(", re.M)
+_IMPORT = re.compile(r"^(?:from[ \t]+clusterspace((?:\.\w+)*)[ \t]+import[ \t]+(?:\(([^)]*)\)|([\w \t,]+))|"
+                     r"import[ \t]+clusterspace((?:\.\w+)+))", re.M)
+
+
+def kernel_files(package: Path = _PACKAGE) -> tuple[Path, ...]:
+    """The source files that compiled kernels depend on, sorted: every module of ``package`` that holds a
+    kernel (:func:`kernel`, :func:`kinematic`, :func:`elementwise`), and every module those import at
+    module level, and so on (their constants and functions are compiled into the kernels). Found from
+    the source, so that a new kernel module is never left out of :func:`_source_hash`; numba itself
+    checks only the file of each kernel."""
+    texts = {path: path.read_text(encoding="utf-8") for path in package.rglob("*.py")}
+
+    def modules(dotted: str) -> list[Path]:   # ".x.y" -> x/y.py or x/y/__init__.py (when they exist)
+        base = package.joinpath(*dotted.strip(".").split(".")) if dotted else package
+        return [path for path in (base.with_suffix(".py"), base / "__init__.py") if path in texts]
+
+    todo = [path for path, text in texts.items() if _DECORATOR.search(text)] + modules("._jit")
+    found: set[Path] = set()
+    while todo:
+        path = todo.pop()
+        if path in found:
+            continue
+        found.add(path)
+        for origin, listed, names, plain in _IMPORT.findall(texts[path]):
+            todo += modules(plain or origin)
+            for name in (listed or names).replace(",", " ").split():   # "from clusterspace.x import y": y
+                todo += modules(f"{origin}.{name}")                    # may be a module
+
+    return tuple(sorted(found))
+
+
+#: The files (relative to the package) whose source the compiled cache depends on (:func:`kernel_files`).
+KERNEL_MODULES = tuple(path.relative_to(_PACKAGE).as_posix() for path in kernel_files())
 
 
 def _source_hash(package: Path = _PACKAGE) -> str:
     """A short hash of what numba's cache of the kernels of ``package`` is valid for: numba's version,
-    where the package is (numba keys its cache files by each source file's path), and the source of
-    :data:`KERNEL_MODULES` with each file's modification time and size (numba's cache of a file is stale
+    where the package is (numba keys its cache files by each source file's path), and the source of its
+    :func:`kernel_files` with each file's modification time and size (numba's cache of a file is stale
     once they change, even with the same bytes)."""
     digest = hashlib.sha256(numba.__version__.encode())
     digest.update(os.fsencode(package))
-    for name in KERNEL_MODULES:
-        path = package / name
-        files = sorted(path.rglob("*.py")) if path.is_dir() else [path] if path.exists() else []
-        for file in files:
-            stat = file.stat()
-            digest.update(file.relative_to(package).as_posix().encode())
-            digest.update(f"{stat.st_mtime_ns} {stat.st_size}".encode())
-            digest.update(file.read_bytes())
+    for file in kernel_files(package):
+        stat = file.stat()
+        digest.update(file.relative_to(package).as_posix().encode())
+        digest.update(f"{stat.st_mtime_ns} {stat.st_size}".encode())
+        digest.update(file.read_bytes())
     return digest.hexdigest()[:16]
 
 

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from clusterspace._jit import kernel
 from clusterspace.angles import wrap
+from clusterspace.avoidance import ellipsoidal_distance
 from clusterspace.clusters import abi
 from clusterspace.parameters import MAX_LENGTH, MAX_TIME, angle, number, validate
 from clusterspace.status import STATUS_NAMES
@@ -75,7 +76,7 @@ class ScoreModel(NamedTuple):
 
 class Score(NamedTuple):
     """Each episode's accumulators (leading axis: episodes). Sums of squares with their counts skip NaN;
-    minima are of squared distances."""
+    minima are of squared distances, but the clearances' (eq. 27 distances)."""
 
     track: Array                   # (B, 2) centroid - target, x and y
     track_count: Ints
@@ -86,10 +87,10 @@ class Score(NamedTuple):
     variable: Array                # (B, 3n) each cluster variable's error²
     variable_count: Ints
     target_distance: Array         # (B,) min² robot-target
-    target_clearance: Array        # (B,) min² eq. 27 distance to the target
+    target_clearance: Array        # (B,) min eq. 27 distance to the target (avoidance.ellipsoidal_distance)
     separation: Array              # (B,) min² robot-robot
     obstacle_distance: Array       # (B, k)
-    obstacle_clearance: Array      # (B, k) min² eq. 27 distance
+    obstacle_clearance: Array      # (B, k) min eq. 27 distance
     status: Ints                   # (B, len(STATUS_NAMES)) ticks per status
     stalled: Ints                  # (B,) ticks with a stalled robot
     stall_run: Ints                # (B,) length of the current run of such ticks
@@ -240,17 +241,18 @@ def score(b: int, tick: int, t: float, model: ScoreModel, kin: abi.Kinematics, s
             r0, r1 = truth[i, 0] - tx, truth[i, 1] - ty
             _lower(sc.target_distance, b, r0 * r0 + r1 * r1)
             if model.has_target_field:
-                e0, e1 = r0 / model.target_field[2], r1 / model.target_field[3]
-                _lower(sc.target_clearance, b, e0 * e0 + e1 * e1)
+                _lower(sc.target_clearance, b, ellipsoidal_distance(truth[i, 0], truth[i, 1], tx, ty,
+                                                                    model.target_field[2],
+                                                                    model.target_field[3]))
     first = n + (1 if model.has_target else 0)
     for j in range(model.obstacle_fields.shape[0]):
         row = first + j
         nu, xi = model.obstacle_fields[j, 2], model.obstacle_fields[j, 3]
         for i in range(n):
             r0, r1 = truth[i, 0] - truth[row, 0], truth[i, 1] - truth[row, 1]
-            e0, e1 = r0 / nu, r1 / xi
             _lower(sc.obstacle_distance[b], j, r0 * r0 + r1 * r1)
-            _lower(sc.obstacle_clearance[b], j, e0 * e0 + e1 * e1)
+            _lower(sc.obstacle_clearance[b], j,
+                   ellipsoidal_distance(truth[i, 0], truth[i, 1], truth[row, 0], truth[row, 1], nu, xi))
     for i in range(n):
         for other in range(i + 1, n):
             r0, r1 = truth[i, 0] - truth[other, 0], truth[i, 1] - truth[other, 1]
@@ -289,6 +291,9 @@ def episode_metrics(sc: Score, b: int, mission: Mission, definition: ClusterDefi
     def least(value: float, minus: float = 0.0) -> float | None:   # a distance from its square
         return float(math.sqrt(value) - minus) if np.isfinite(value) else None
 
+    def clearance(value: float, avoidance: float) -> float | None:   # an eq. 27 distance beyond r
+        return float(value - avoidance) if np.isfinite(value) else None
+
     metrics: dict[str, Any] = {"duration": duration, "ticks": ticks}
     if mission.target is not None:
         metrics["tracking_rmse_x"] = rms(sc.track[b], sc.track_count[b], 0)
@@ -307,11 +312,11 @@ def episode_metrics(sc: Score, b: int, mission: Mission, definition: ClusterDefi
     metrics["shape_rmse"] = {v: rms(sc.variable[b], sc.variable_count[b], definition.index(v))
                              for v in definition.shape_variables}
     distances = [least(sc.obstacle_distance[b, j]) for j in range(k)]
-    clearances = [least(sc.obstacle_clearance[b, j], ob.field.avoidance)
+    clearances = [clearance(sc.obstacle_clearance[b, j], ob.field.avoidance)
                   for j, ob in enumerate(mission.obstacles)]
     target_clearance = None
     if mission.target is not None and mission.avoidance.target is not None:
-        target_clearance = least(sc.target_clearance[b], mission.avoidance.target.avoidance)
+        target_clearance = clearance(sc.target_clearance[b], mission.avoidance.target.avoidance)
     entered = any(c is not None and c <= 0 for c in [*clearances, target_clearance])
     known = [x for x in distances if x is not None]
     metrics.update({"min_obstacle_distance": min(known) if known else None,

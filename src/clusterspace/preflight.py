@@ -29,6 +29,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from clusterspace.avoidance import ellipsoidal_distance
 from clusterspace.errors import ClusterspaceError
 from clusterspace.missions import Mission
 
@@ -174,7 +175,7 @@ def check_mission(mission: Mission) -> list[str]:
     if spec.type != "move" and field is not None:
         # The mission puts the frame's origin on the target: a place's eq. 27 distance from the origin is
         # the robot's distance from the target when it stands there.
-        d = np.hypot(places[..., 0] / field.nu, places[..., 1] / field.xi).min(axis=0)
+        d = ellipsoidal_distance(places[..., 0], places[..., 1], 0.0, 0.0, field.nu, field.xi).min(axis=0)
         keep_out = field.avoidance + (mission.safety.margin if mission.safety.enabled else 0.0)
         for i, distance in enumerate(d, start=1):
             if distance < _ON_ORIGIN:

@@ -15,11 +15,13 @@ not, and the escorted target with the formation — and checks them against each
 1. the formation as it is: while its places stay clear for ``lookahead`` s, there is no reshape;
 2. otherwise a grid of turns (±90° in steps of 15°) and scales (``smallest`` ... ``largest``), each
    followed from the present turn and scale at ``turn_rate`` and ``scale_rate`` (checked every
-   :data:`TICK` s) and then until every body has passed the whole formation (checked every :data:`STEP`
-   m of its relative motion). Among the candidates whose places stay clear (within :data:`CLEAR`), the
-   cheapest: :data:`SOFT` per m² of mean depth inside detection regions R (where the field would push),
-   :data:`TURN` per rad² of turn, :data:`SCALE` per (ln scale)², :data:`SWITCH` for a change from the last
-   choice. The last choice is kept while it stays nearly clear (:data:`KEEP`): the estimates' noise,
+   :attr:`ReshapeSearch.tick` s) and then until every body has passed the whole formation (checked every
+   :attr:`~ReshapeSearch.step` m of its relative motion). Among the candidates whose places stay clear
+   (within :attr:`~ReshapeSearch.clear`), the cheapest: :attr:`~ReshapeSearch.soft` per m² of mean depth
+   inside detection regions R (where the field would push), :attr:`~ReshapeSearch.turn_weight` per rad² of
+   turn, :attr:`~ReshapeSearch.scale_weight` per (ln scale)², :attr:`~ReshapeSearch.switch` for a change
+   from the last choice. The last choice is kept while it stays nearly clear
+   (:attr:`~ReshapeSearch.keep`): the estimates' noise,
    extrapolated over a minute-long passage, moves the places by centimetres from one search to the next.
    When no candidate is clear, the formation stays as it is (or returns, if that is less in the way): a
    reshape is only made when it clears the way.
@@ -50,42 +52,40 @@ from numpy.typing import NDArray
 
 from clusterspace._jit import kernel
 from clusterspace.angles import wrap
+from clusterspace.avoidance import ellipsoidal_distance
 from clusterspace.parameters import MAX_GAIN, MAX_LENGTH, MIN_POSITIVE, flag, number, validate
 from clusterspace.scalars import hypot
 
 if TYPE_CHECKING:
     from clusterspace.clusters import ClusterDefinition
 
-__all__ = ["ReshapeModel", "ReshapeParams", "due", "reference", "reshape_model"]
+__all__ = ["ReshapeModel", "ReshapeParams", "ReshapeSearch", "due", "reference", "reshape_model"]
 
 Array = NDArray[np.float64]
 Bools = NDArray[np.bool_]
 
-#: Turns tried round the circle (24: steps of 15°).
-TURNS = 12
-#: Scales tried below 1 and above 1 (each side), evenly between ``smallest`` / ``largest`` and 1.
-SCALES = 3
-#: s: the places are checked this often while the formation turns and scales ...
-TICK = 0.5
-#: m: ... and then each time a body has moved this far relative to the formation, until it has passed
-#: the whole formation or moved :data:`PASS` ...
-STEP = 0.4
-PASS = 16.0
-#: ... at most this many times each ...
-HORIZONS = 40
-#: s: ... and for no longer than this, when a reshape is chosen (or ended).
-LONGEST = 120.0
-#: m²: a candidate whose places come inside contact distances by less than this in all (summed squares
-#: over robots, bodies and lookahead times: a few centimetres once) counts as clear.
-CLEAR = 1e-3
-#: s: the time constant of the rates the prediction extrapolates.
-SMOOTH = 5.0
-#: m²: the last choice is kept while it stays within this (the estimates' noise, extrapolated over the
-#: passage, moves the places by centimetres from one choice to the next: no flicker between choices).
-KEEP = 0.02
-#: Cost weights of the clear candidates (see the module docstring): per m² inside a detection region, per
-#: rad² of turn, per (ln scale)², per rad² and (ln)² of change from the last choice.
-SOFT, TURN, SCALE, SWITCH = 1.0, 0.1, 1.0, 0.2
+@dataclasses.dataclass(frozen=True)
+class ReshapeSearch:
+    """How the reshape stage searches and scores its candidates: its design, not a mission's setting (a
+    mission file sets :class:`ReshapeParams`); :func:`reshape_model` takes it, tests and studies may vary
+    it."""
+
+    turns: int = 12          # turns tried, evenly over half a circle either way (12: steps of 15°)
+    scales: int = 3          # scales tried below 1 and above 1 (each side), evenly to smallest / largest
+    tick: float = 0.5        # s: the places are checked this often while the formation turns and scales ...
+    step: float = 0.4        # m: ... then each time a body has moved this far relative to the formation,
+    passage: float = 16.0    # m: until it has passed the whole formation or moved this far ...
+    horizons: int = 40       # ... at most this many times each ...
+    longest: float = 120.0   # s: ... and for no longer than this, once a reshape is chosen (or ended)
+    clear: float = 1e-3      # m²: a candidate whose places come inside contact distances by less than this
+    #                          in all (summed squares over robots, bodies and times) counts as clear
+    smooth: float = 5.0      # s: the time constant of the rates the prediction extrapolates
+    keep: float = 0.02       # m²: the last choice is kept while it stays within this (the estimates' noise,
+    #                          extrapolated over the passage, moves the places by centimetres: no flicker)
+    soft: float = 1.0        # cost per m² inside a detection region (see the module docstring) ...
+    turn_weight: float = 0.1   # ... per rad² of turn ...
+    scale_weight: float = 1.0  # ... per (ln scale)² ...
+    switch: float = 0.2      # ... per rad² and (ln)² of change from the last choice
 
 
 @dataclasses.dataclass(frozen=True)
@@ -130,7 +130,7 @@ class ReshapeModel(NamedTuple):
     contact: Array        # (F,) m, how near a place may come to each field's centre
     detection: Array      # (F,) m, each field's R
     robot_contact: float  # m, how near two places may come
-    lookahead: float      # m
+    lookahead: float      # s
     turns: Array          # (K,) rad, candidate turns
     scales: Array         # (S,) candidate scales
     largest: float        # the largest of them
@@ -139,24 +139,37 @@ class ReshapeModel(NamedTuple):
     turn_step: float      # rad per tick
     scale_step: float     # per tick
     period: int           # ticks between searches
+    tick: float           # s ... (the fields of ReshapeSearch)
+    step: float           # m
+    passage: float        # m
+    horizons: int
+    longest: float        # s
+    clear: float          # m²
+    smooth: float         # s
+    keep: float           # m²
+    soft: float
+    turn_weight: float
+    scale_weight: float
+    switch: float
 
 
 def reshape_model(params: ReshapeParams, definition: ClusterDefinition, poses: Array, fields: Array,
                   target_field: bool, robot_contact: float, offset: float, margin: float,
-                  dt: float) -> ReshapeModel:
+                  dt: float, search: ReshapeSearch = ReshapeSearch()) -> ReshapeModel:
     """The model of ``params`` for a cluster ``definition`` (its turn direction taken at the robot
     ``poses (3n,)``) among ``fields (F, 4)`` (rows R, r, ν, ξ; the first the target's when
     ``target_field``), with the safety filter's robot contact, steered-point ``offset`` and ``margin``
-    (m), at control period ``dt`` (s)."""
+    (m), at control period ``dt`` (s), searching as ``search`` says."""
     variables, units, shape_variables = definition.variables, definition.units, definition.shape_variables
     direction = definition.turn_direction(definition.raw_forward(np.asarray(poses, dtype=np.float64)))
     turn = 2 if direction != 0.0 else -1
     lengths = np.array([v in shape_variables and u == "m" for v, u in zip(variables, units, strict=True)])
-    below = np.linspace(params.smallest, 1.0, SCALES + 1)[:-1] if params.smallest < 1.0 else np.zeros(0)
-    above = np.linspace(1.0, params.largest, SCALES + 1)[1:] if params.largest > 1.0 else np.zeros(0)
+    count = search.scales
+    below = np.linspace(params.smallest, 1.0, count + 1)[:-1] if params.smallest < 1.0 else np.zeros(0)
+    above = np.linspace(1.0, params.largest, count + 1)[1:] if params.largest > 1.0 else np.zeros(0)
     scales = np.concatenate([[1.0], below, above]) if lengths.any() else np.ones(1)
-    turns = ((np.arange(TURNS + 1, dtype=np.float64) - TURNS // 2) * (math.pi / TURNS) if turn >= 0
-             else np.zeros(1))
+    turns = ((np.arange(search.turns + 1, dtype=np.float64) - search.turns // 2) * (math.pi / search.turns)
+             if turn >= 0 else np.zeros(1))
     rows = np.asarray(fields, dtype=np.float64).reshape(-1, 4)
     return ReshapeModel(
         follows=0 if target_field else -1, direction=direction,
@@ -169,7 +182,10 @@ def reshape_model(params: ReshapeParams, definition: ClusterDefinition, poses: A
         lookahead=params.lookahead, turns=turns, scales=scales, largest=float(scales.max()),
         turn_rate=params.turn_rate, scale_rate=params.scale_rate, turn_step=params.turn_rate * dt,
         scale_step=params.scale_rate * dt,
-        period=max(1, round(params.period / dt)))
+        period=max(1, round(params.period / dt)), tick=search.tick, step=search.step, passage=search.passage,
+        horizons=search.horizons, longest=search.longest, clear=search.clear, smooth=search.smooth,
+        keep=search.keep, soft=search.soft, turn_weight=search.turn_weight, scale_weight=search.scale_weight,
+        switch=search.switch)
 
 
 @kernel(inline=True)
@@ -181,8 +197,9 @@ def _shortfall(model: ReshapeModel, places: Array, j: int, x0: float, y0: float,
     c, s = math.cos(angle), math.sin(angle)
     hard, soft = 0.0, 0.0
     for i in range(places.shape[0]):
-        d = hypot((x0 + size * (c * places[i, 0] - s * places[i, 1])) / fields[j, 2],
-                  (y0 + size * (s * places[i, 0] + c * places[i, 1])) / fields[j, 3])
+        d = ellipsoidal_distance(x0 + size * (c * places[i, 0] - s * places[i, 1]),
+                                 y0 + size * (s * places[i, 0] + c * places[i, 1]), 0.0, 0.0, fields[j, 2],
+                                 fields[j, 3])
         short = model.contact[j] - d
         if short > 0.0:
             hard += short * short
@@ -198,24 +215,24 @@ def _cost(model: ReshapeModel, places: Array, radius: float, ahead: float, ox: f
           scale: float) -> tuple[float, float]:
     """The costs of the places ``places (n, 2)`` (relative to the origin ``(ox, oy)``, which moves at
     ``(vx, vy)`` and turns at ``spin``) on their way from the turn and scale ``applied (2,)`` now to
-    ``turn`` and ``scale`` (at the stage's rates; checked every :data:`TICK` s) and then until each body at
+    ``turn`` and ``scale`` (at the stage's rates; checked every ``model.tick`` s) and then until each body at
     ``centers (F, 2)``, moving at ``velocity (F, 2)`` (NaN: not seen), has passed the formation
-    (``radius``: its largest extent, m; checked every :data:`STEP` m of the body's relative motion) — for
+    (``radius``: its largest extent, m; checked every ``model.step`` m of the body's relative motion) — for
     no longer than ``ahead`` s. Returns the hard cost (summed squares of the shortfalls inside the contact
     distances, m²) and the soft one (mean squared depth inside the detection regions, m²)."""
     hard, soft = 0.0, 0.0
     turning, scaling = wrap(turn - applied[0]), scale - applied[1]
     reach = min(ahead, max(abs(turning) / model.turn_rate, abs(scaling) / model.scale_rate))
-    moves = min(HORIZONS, math.ceil(reach / TICK))
+    moves = min(model.horizons, math.ceil(reach / model.tick))
     for j in range(centers.shape[0]):
         cx, cy = centers[j, 0], centers[j, 1]
         if not (math.isfinite(cx) and math.isfinite(cy)):
             continue
         wx, wy = (vx, vy) if j == model.follows else (velocity[j, 0], velocity[j, 1])
         relative = hypot(wx - vx, wy - vy)
-        span = min(PASS, hypot(cx - ox, cy - oy) + radius + model.contact[j])
+        span = min(model.passage, hypot(cx - ox, cy - oy) + radius + model.contact[j])
         longest = min(ahead, span / relative) if relative > 0.0 else ahead
-        steps = min(HORIZONS, max(1, math.ceil(relative * max(longest - reach, 0.0) / STEP)))
+        steps = min(model.horizons, max(1, math.ceil(relative * max(longest - reach, 0.0) / model.step)))
         body_soft = 0.0
         for h in range(1, moves + steps + 1):
             if h <= moves:   # during the change
@@ -254,16 +271,17 @@ def _choose(model: ReshapeModel, places: Array, origin: Array, rate: Array, cent
     # A reshape starts when the formation as it is meets a body within ``lookahead``; it ends when the
     # formation as it is would be clear of every body until each has passed.
     reshaped = applied[0] != 0.0 or applied[1] != 1.0
-    plain, _ = _cost(model, places, radius, LONGEST if reshaped else model.lookahead, ox, oy, vx, vy, spin,
+    plain, _ = _cost(model, places, radius, model.longest if reshaped else model.lookahead, ox, oy, vx, vy,
+                     spin,
                      centers, velocity, fields, applied, 0.0, 1.0)
-    if plain <= CLEAR:
+    if plain <= model.clear:
         chosen[0], chosen[1] = 0.0, 1.0
         return
     last_turn, last_scale = chosen[0], math.log(chosen[1])
     if last_turn != 0.0 or last_scale != 0.0:   # keep the last choice while it stays nearly clear
-        kept, _ = _cost(model, places, radius, LONGEST, ox, oy, vx, vy, spin, centers, velocity, fields,
+        kept, _ = _cost(model, places, radius, model.longest, ox, oy, vx, vy, spin, centers, velocity, fields,
                         applied, chosen[0], chosen[1])
-        if kept <= KEEP:
+        if kept <= model.keep:
             return
     closest = math.inf
     for i in range(n):
@@ -280,15 +298,15 @@ def _choose(model: ReshapeModel, places: Array, origin: Array, rate: Array, cent
             turn, scale = applied[0], applied[1]   # staying as it is
         if scale < 1.0 and scale * closest < model.robot_contact:
             continue
-        hard, soft = _cost(model, places, radius, LONGEST, ox, oy, vx, vy, spin, centers, velocity, fields,
-                           applied, turn, scale)
+        hard, soft = _cost(model, places, radius, model.longest, ox, oy, vx, vy, spin, centers, velocity,
+                           fields, applied, turn, scale)
         if g == grid:
             stay = hard
-        if hard > CLEAR:
+        if hard > model.clear:
             continue
         log, change = math.log(scale), wrap(turn - last_turn)
-        cost = (SOFT * soft + TURN * turn * turn + SCALE * log * log
-                + SWITCH * (change * change + (log - last_scale) ** 2))
+        cost = (model.soft * soft + model.turn_weight * turn * turn + model.scale_weight * log * log
+                + model.switch * (change * change + (log - last_scale) ** 2))
         if cost < best:
             best, best_turn, best_scale = cost, turn, scale
     if best == math.inf and stay < plain:
@@ -325,7 +343,7 @@ def reference(model: ReshapeModel, dt: float, search: bool, desired: Array, rate
     the robot poses of the desired state (its inverse kinematics), ``centers``/``velocity (F, 2)``: the
     bodies' estimates and ``fields (F, 4)``: their fields (``places (n, 2)`` is scratch). ``applied`` and
     ``chosen`` ``(2,)`` are the turn and scale now and the last choice, ``smooth (3,)`` the rates of
-    (xc, yc, θc) the prediction extrapolates (low-passed over :data:`SMOOTH` s: an estimated target's
+    (xc, yc, θc) the prediction extrapolates (low-passed over ``model.smooth`` s: an estimated target's
     velocity is noisy, and the passage is predicted for up to a minute; zero at the start); variables a pilot
     owns (``owned (3n,)``) are not reshaped. Returns whether the reference differs from the desired
     state."""
@@ -334,7 +352,7 @@ def reference(model: ReshapeModel, dt: float, search: bool, desired: Array, rate
         out[j], out_rate[j] = desired[j], rate[j]
     if not model.enabled:
         return False
-    gain = min(1.0, dt / SMOOTH)
+    gain = min(1.0, dt / model.smooth)
     for k in range(3):
         smooth[k] += gain * (rate[k] - smooth[k])
     if search:

@@ -52,6 +52,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace._jit import kernel
+from clusterspace.avoidance import ellipsoidal_distance
 from clusterspace.parameters import MAX_GAIN, MAX_LENGTH, MIN_POSITIVE, flag, number, validate
 from clusterspace.qp import TOLERANCE, Scratch, scratch, solve, support, violation
 from clusterspace.robots import Limits, limit_commands
@@ -333,7 +334,7 @@ def barrier_rows(model: SafetyModel, limits: Limits, dt: float, poses: Array, ve
             if not (math.isfinite(x) and math.isfinite(y)):
                 continue
             rel0, rel1 = x - cx, y - cy
-            d = math.sqrt((rel0 / nu) ** 2 + (rel1 / xi_) ** 2)
+            d = ellipsoidal_distance(x, y, cx, cy, nu, xi_)
             g0, g1 = rel0 / (nu * nu), rel1 / (xi_ * xi_)       # d·∇d
             size = hypot(g0, g1)
             if d > 1e-12 and size > 1e-300:

@@ -220,6 +220,33 @@ def test_the_cache_folder_follows_what_numbas_cache_is_valid_for(tmp_path: Path)
     assert _jit._source_hash(copy) == first
 
 
+def test_the_kernel_files_are_found_from_the_source(tmp_path: Path) -> None:
+    """Every module holding a kernel, and what it imports at module level, is hashed; the edge is not; a
+    kernel module added to a copy of the package is found without a list kept by hand."""
+    import shutil
+
+    from clusterspace import _jit
+
+    listed = set(_jit.KERNEL_MODULES)
+    for name in ("control/step.py", "sim/loop.py", "safety.py", "qp.py", "clusters/abi.py", "status.py",
+                 "missions/spec.py", "sensing/filters.py"):
+        assert name in listed, name
+    for name in ("cli.py", "io/mcap.py", "viz/scene.py", "ros2/bridge.py", "pilot/session.py",
+                 "preflight.py"):
+        assert name not in listed, name
+    copy = tmp_path / "clusterspace"
+    shutil.copytree(_jit._PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    (copy / "newlaw.py").write_text("from clusterspace._jit import kernel\n"
+                                    "from clusterspace import preflight\n\n\n"
+                                    "@kernel()\ndef law(x: float) -> float:\n    return x\n")
+    found = {p.relative_to(copy).as_posix() for p in _jit.kernel_files(copy)}
+    # the package's __init__ runs on the import; preflight's own imports are listed already
+    assert found == listed | {"newlaw.py", "__init__.py", "preflight.py"}
+    before = _jit._source_hash(copy)
+    (copy / "preflight.py").write_text("# changed\n")   # a module the new kernel module imports
+    assert _jit._source_hash(copy) != before
+
+
 def test_the_compile_notice_is_said_when_numba_really_compiles(capsys: pytest.CaptureFixture[str]) -> None:
     """Whatever the cache says, a kernel that numba compiles inside a command is announced, once; a command
     that compiles nothing says nothing."""

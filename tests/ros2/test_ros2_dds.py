@@ -25,7 +25,7 @@ from helpers import LIVE_MISSION, Processes, Watch, dds_environment, moving, req
 require_rclpy()
 
 from clusterspace.ros2.dds import DdsNode, message_class  # noqa: E402
-from clusterspace.ros2.node import Transport  # noqa: E402
+from clusterspace.ros2.transport import Transport  # noqa: E402
 
 pytestmark = pytest.mark.slow
 

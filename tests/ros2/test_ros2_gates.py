@@ -184,7 +184,7 @@ def test_a_bridge_without_a_router_says_that_nothing_is_connected_and_to_what(
     with socket.socket() as s:      # a port nobody listens on
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    from clusterspace.ros2.node import Transport
+    from clusterspace.ros2.transport import Transport
 
     config = default_bridge_config(MISSION, Transport(connect=(f"tcp/127.0.0.1:{port}",),
                                                       listen=("tcp/127.0.0.1:0",)))

@@ -23,7 +23,8 @@ pytest.importorskip("zenoh")
 websockets = pytest.importorskip("websockets")
 websockets_sync = pytest.importorskip("websockets.sync.client")
 
-from clusterspace.ros2.node import Node, Transport  # noqa: E402
+from clusterspace.ros2.node import Node  # noqa: E402
+from clusterspace.ros2.transport import Transport  # noqa: E402
 from helpers import Processes, Watch, moving, until  # noqa: E402
 
 pytestmark = pytest.mark.slow

@@ -89,8 +89,8 @@ def test_an_obstacle_where_robot_3_will_be_is_passed_by_a_clear_reshape() -> Non
     model, C = _escort_model()
     chosen = _choose(model, C, (2.4, -0.9))
     assert tuple(chosen) != (0.0, 1.0)
-    assert _hard(model, C, (2.4, -0.9), 0.0, 1.0) > rs.CLEAR
-    assert _hard(model, C, (2.4, -0.9), chosen[0], chosen[1]) <= rs.CLEAR
+    assert _hard(model, C, (2.4, -0.9), 0.0, 1.0) > model.clear
+    assert _hard(model, C, (2.4, -0.9), chosen[0], chosen[1]) <= model.clear
 
 
 def _hard(model: rs.ReshapeModel, C: np.ndarray, obstacle: tuple[float, float], turn: float,
@@ -101,7 +101,7 @@ def _hard(model: rs.ReshapeModel, C: np.ndarray, obstacle: tuple[float, float], 
     centers = np.array([[0.0, 0.0], list(obstacle)])
     velocity = np.array([[0.1, 0.0], [0.0, 0.0]])
     fields = np.array([[1.0, 0.4, 1.0, 1.0], [1.5, 0.5, 1.0, 1.0]])
-    return float(rs._cost(model, places, radius, rs.LONGEST, 0.0, 0.0, 0.1, 0.0, 0.0, centers, velocity,
+    return float(rs._cost(model, places, radius, model.longest, 0.0, 0.0, 0.1, 0.0, 0.0, centers, velocity,
                           fields, np.array([0.0, 1.0]), turn, scale)[0])
 
 
@@ -122,7 +122,7 @@ def test_an_obstacle_too_near_the_path_to_pass_beside_passes_through_a_wider_for
     model, C = _escort_model()
     chosen = _choose(model, C, (2.4, -1.1))
     assert chosen[1] >= 2.0
-    assert _hard(model, C, (2.4, -1.1), chosen[0], chosen[1]) <= rs.CLEAR
+    assert _hard(model, C, (2.4, -1.1), chosen[0], chosen[1]) <= model.clear
 
 
 def _reference(model: rs.ReshapeModel, C: np.ndarray, applied: np.ndarray, chosen: np.ndarray,

@@ -56,9 +56,9 @@ from clusterspace.ros2.middleware import (
     Rejected,
     RosNode,
     RosPublisher,
-    open_node,
     schedule,
 )
+from clusterspace.ros2.nodes import open_node
 from clusterspace.ros2.wire import Attachment, Codec, QoS, WireError
 from clusterspace.sensing.filters import plausible
 from clusterspace.status import STATUS_NAMES
@@ -421,8 +421,3 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
     print(summary.text(mission.name), file=out or sys.stdout, flush=True)
     return summary
 
-
-if __name__ == "__main__":  # pragma: no cover - `python -m clusterspace.ros2.bridge` is `clusterspace bridge`
-    from clusterspace.cli import main
-
-    sys.exit(main(["bridge", *sys.argv[1:]]))

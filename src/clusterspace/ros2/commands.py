@@ -40,7 +40,7 @@ _TIMEOUT = Spec("number", "a timeout", "s", "positive", low=1e-3, high=3600.0, w
 
 def _endpoint(text: str) -> str:
     """``--connect``: an endpoint Zenoh accepts (the check of bridge.yaml's ``zenoh.connect``)."""
-    from clusterspace.ros2.node import check_endpoints
+    from clusterspace.ros2.transport import check_endpoints
     from clusterspace.ros2.wire import WireError
 
     try:
@@ -143,7 +143,7 @@ def _cmd_fleet(args: argparse.Namespace) -> int:
 def transport_options(p: argparse.ArgumentParser) -> None:
     """The flags every live command shares (``bridge``, ``fleet``, ``pilot --bridge``): the middleware and how
     to reach it, the duration, the log level."""
-    from clusterspace.ros2.middleware import MIDDLEWARES
+    from clusterspace.ros2.transport import MIDDLEWARES
 
     p.add_argument("--transport", choices=MIDDLEWARES,
                    help="the ROS 2 middleware: zenoh (rmw_zenoh's protocol) or dds (real rclpy on Fast DDS; "

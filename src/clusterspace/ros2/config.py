@@ -28,8 +28,7 @@ from pathlib import Path
 
 from clusterspace.io.reader import Place, Section, as_list, load_yaml, point, read_text
 from clusterspace.missions import Mission
-from clusterspace.ros2.middleware import MIDDLEWARES
-from clusterspace.ros2.node import Transport, check_endpoints, default_domain_id
+from clusterspace.ros2.transport import MIDDLEWARES, Transport, check_endpoints, default_domain_id
 from clusterspace.ros2.wire import POSE_TYPES, WireError, fully_qualified
 
 __all__ = ["BodyTopics", "BridgeConfig", "Gates", "Watchdog", "check_run", "default_bridge_config",

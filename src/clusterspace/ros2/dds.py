@@ -38,7 +38,7 @@ from clusterspace.ros2.wire import Attachment, Codec, QoS, fully_qualified, spli
 if TYPE_CHECKING:
     from rclpy.qos import QoSProfile
 
-    from clusterspace.ros2.node import Transport
+    from clusterspace.ros2.transport import Transport
 
 __all__ = ["INSTALL_HINT", "LARK_WARNING", "DdsNode", "DdsPublisher", "DdsUnavailableError", "message_class",
            "qos_profile", "quiet_rosidl", "rclpy_module"]

@@ -27,7 +27,8 @@ from numpy.typing import NDArray
 
 from clusterspace.missions import Mission
 from clusterspace.ros2.config import BodyTopics, BridgeConfig, check_run
-from clusterspace.ros2.middleware import Callback, RosPublisher, open_node, schedule
+from clusterspace.ros2.middleware import Callback, RosPublisher, schedule
+from clusterspace.ros2.nodes import open_node
 from clusterspace.ros2.wire import Attachment, Codec, QoS
 from clusterspace.sensing.tracker import NOISE_BLOCK, draw_noise
 from clusterspace.sim.world import advance, sense, tables, world
@@ -172,8 +173,3 @@ def run_fleet(mission: Mission, config: BridgeConfig, selection: Selection, *,
               f"rejected messages: {node.error_summary()}", file=out or sys.stdout, flush=True)
     return ticks
 
-
-if __name__ == "__main__":  # pragma: no cover - `python -m clusterspace.ros2.fleet` is `clusterspace fleet`
-    from clusterspace.cli import main
-
-    sys.exit(main(["fleet", *sys.argv[1:]]))

@@ -3,8 +3,9 @@ schedule both run on (:func:`schedule`).
 
 Two implementations speak ROS 2: :class:`clusterspace.ros2.node.Node` (rmw_zenoh's protocol over a Zenoh
 session, no ROS installation) and :class:`clusterspace.ros2.dds.DdsNode` (real rclpy on a DDS middleware,
-Fast DDS by default; the ``dds`` extra). :func:`open_node` picks one from ``Transport.middleware``
-(``transport:`` in bridge.yaml, ``--transport`` on the command line) and imports rclpy only for ``dds``.
+Fast DDS by default; the ``dds`` extra). :func:`clusterspace.ros2.nodes.open_node` picks one from
+``Transport.middleware`` (:mod:`clusterspace.ros2.transport`; ``transport:`` in bridge.yaml, ``--transport``
+on the command line) and imports rclpy only for ``dds``.
 
 Both move CDR bytes and decode them with the same :class:`~clusterspace.ros2.wire.Codec`, so a message is
 built, checked and counted the same way whichever middleware carries it (:class:`Receiver`).
@@ -20,21 +21,16 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 from types import TracebackType
-from typing import TYPE_CHECKING, Literal, Protocol, Self
+from typing import Protocol, Self
 
+from clusterspace.ros2.transport import Transport
 from clusterspace.ros2.wire import Attachment, Codec, QoS, WireError
 
-if TYPE_CHECKING:
-    from clusterspace.ros2.node import Transport
-
-__all__ = ["DEFAULT_QOS", "MIDDLEWARES", "SENSOR_QOS", "Callback", "Middleware", "Receiver", "Rejected",
-           "RosNode", "RosPublisher", "Throttle", "open_node", "schedule"]
+__all__ = ["DEFAULT_QOS", "SENSOR_QOS", "Callback", "Receiver", "Rejected",
+           "RosNode", "RosPublisher", "Throttle", "schedule"]
 
 log = logging.getLogger("clusterspace.ros2")
 
-Middleware = Literal["zenoh", "dds"]
-#: The middlewares ``--transport`` and bridge.yaml's ``transport`` accept; the first is the default.
-MIDDLEWARES: tuple[Middleware, ...] = ("zenoh", "dds")
 
 #: ``callback(message, attachment)``: a decoded message and, where the middleware reports them, its
 #: sequence number and source timestamp (see :class:`~clusterspace.ros2.wire.Attachment`).
@@ -201,15 +197,3 @@ class RosNode(abc.ABC):
         """``"none"`` or ``"<topic>: <reason> N, ..."``."""
         return self._receiver.summary()
 
-
-def open_node(name: str, transport: Transport, namespace: str = "/") -> RosNode:
-    """A node on the middleware ``transport.middleware`` names: a Zenoh session (``zenoh``) or an rclpy
-    node on its own context (``dds``; raises :class:`~clusterspace.ros2.dds.DdsUnavailableError`, a
-    one-line user error, when rclpy cannot be imported)."""
-    if transport.middleware == "dds":
-        from clusterspace.ros2.dds import DdsNode
-
-        return DdsNode(name, transport, namespace)
-    from clusterspace.ros2.node import Node
-
-    return Node(name, transport, namespace)

@@ -16,16 +16,14 @@ keeps the interpreter from exiting).
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import json
-import os
 import threading
 import time
-from typing import Literal
 
 import zenoh
 
-from clusterspace.ros2.middleware import DEFAULT_QOS, MIDDLEWARES, Callback, Middleware, RosNode
+from clusterspace.ros2.middleware import DEFAULT_QOS, Callback, RosNode
+from clusterspace.ros2.transport import Transport
 from clusterspace.ros2.wire import (
     Attachment,
     Codec,
@@ -41,64 +39,10 @@ from clusterspace.ros2.wire import (
     topic_keyexpr,
 )
 
-__all__ = ["RESYNC", "Callback", "Node", "Publisher", "Sequences", "Transport", "check_endpoints",
-           "default_domain_id"]
+__all__ = ["RESYNC", "Callback", "Node", "Publisher", "Sequences", "session_config"]
 
-ZenohMode = Literal["peer", "client"]
 #: Out-of-order messages in a row from one publisher after which its sequence is followed again.
 RESYNC = 5
-
-
-def check_endpoints(endpoints: tuple[str, ...] | list[str], key: str = "connect") -> None:
-    """Raise :class:`WireError` unless every endpoint is one Zenoh accepts (``tcp/127.0.0.1:7447``,
-    ``udp/[::1]:7447``, ...), naming the first bad one."""
-    for endpoint in endpoints:
-        try:
-            zenoh.Config().insert_json5(f"{key}/endpoints", json.dumps([endpoint]))
-        except (zenoh.ZError, TypeError, ValueError):
-            raise WireError(f"expected a Zenoh endpoint <protocol>/<address>, e.g. tcp/127.0.0.1:7447, got "
-                            f"{endpoint!r:.80}") from None
-
-
-@dataclasses.dataclass(frozen=True)
-class Transport:
-    """How to reach the ROS 2 system: the middleware, the ROS domain and the Zenoh session settings.
-
-    ``middleware`` is ``zenoh`` (this module's :class:`Node`) or ``dds`` (rclpy, :mod:`.dds`: the Zenoh
-    settings and ``humble`` do not apply). The Zenoh defaults are rmw_zenoh's session defaults
-    (``DEFAULT_RMW_ZENOH_SESSION_CONFIG.json5``): a peer that connects to the router on
-    ``tcp/localhost:7447``, listens on a free loopback port, and does no multicast scouting.
-    ``config_file`` (a Zenoh JSON5 configuration, e.g. the one rmw_zenoh's
-    ``ZENOH_SESSION_CONFIG_URI`` points to) replaces mode, connect and listen.
-    """
-
-    domain_id: int = 0                              # ROS_DOMAIN_ID
-    middleware: Middleware = "zenoh"                # one of middleware.MIDDLEWARES
-    humble: bool = False                            # Humble format: no type hashes, Humble messages
-    mode: ZenohMode = "peer"
-    connect: tuple[str, ...] = ("tcp/localhost:7447",)
-    listen: tuple[str, ...] = ("tcp/localhost:0",)  # peers only
-    config_file: str | None = None
-
-    def __post_init__(self) -> None:
-        if self.middleware not in MIDDLEWARES:
-            raise ValueError(f"expected a middleware ({', '.join(MIDDLEWARES)}), got {self.middleware!r}")
-        if self.config_file is None:
-            check_endpoints(self.connect)
-            check_endpoints(self.listen, "listen")
-
-    def zenoh_config(self) -> zenoh.Config:
-        """The Zenoh configuration of a session with these settings."""
-        if self.config_file is not None:
-            config = zenoh.Config.from_file(self.config_file)
-        else:
-            config = zenoh.Config()
-            config.insert_json5("mode", json.dumps(self.mode))
-            config.insert_json5("connect/endpoints", json.dumps(list(self.connect)))
-            listen = list(self.listen) if self.mode == "peer" else []
-            config.insert_json5("listen/endpoints", json.dumps(listen))
-            config.insert_json5("scouting/multicast/enabled", "false")
-        return config
 
 
 class Sequences:
@@ -160,7 +104,7 @@ class Node(RosNode):
         super().__init__(name, transport, namespace, Codec(transport.humble))
         self._entities: list[zenoh.Publisher | zenoh.Subscriber[None] | zenoh.LivelinessToken] = []
         self._next_id = 1
-        self.session = zenoh.open(transport.zenoh_config())
+        self.session = zenoh.open(session_config(transport))
         try:
             self.zid = str(self.session.zid())
             self.node_id = 0
@@ -245,10 +189,14 @@ class Node(RosNode):
                 "a router running, e.g. `clusterspace router` or `ros2 run rmw_zenoh_cpp rmw_zenohd`?)")
 
 
-def default_domain_id() -> int:
-    """``ROS_DOMAIN_ID`` from the environment (0 when unset)."""
-    text = os.environ.get("ROS_DOMAIN_ID", "").strip()
-    try:
-        return int(text) if text else 0
-    except ValueError:
-        raise WireError(f"ROS_DOMAIN_ID: expected an integer 0..232, got {text!r}") from None
+def session_config(transport: Transport) -> zenoh.Config:
+    """The Zenoh configuration of a session with ``transport``'s settings."""
+    if transport.config_file is not None:
+        return zenoh.Config.from_file(transport.config_file)
+    config = zenoh.Config()
+    config.insert_json5("mode", json.dumps(transport.mode))
+    config.insert_json5("connect/endpoints", json.dumps(list(transport.connect)))
+    listen = list(transport.listen) if transport.mode == "peer" else []
+    config.insert_json5("listen/endpoints", json.dumps(listen))
+    config.insert_json5("scouting/multicast/enabled", "false")
+    return config
