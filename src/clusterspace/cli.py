@@ -59,23 +59,28 @@ __all__ = ["main"]
 #: Figure formats of --format (clusterspace.viz.FORMATS, without importing matplotlib for --help).
 FIGURE_FORMATS = ("png", "pdf", "svg")
 
-def _parse_numbers(text: str, size: int, what: str, angular: Sequence[bool]) -> list[float]:
-    """Parse ``"a,b,c;d,e,f"`` into ``size`` numbers; angle entries may be strings like ``60deg``."""
+def _parse_numbers(text: str, what: str, names: Sequence[str], units: Sequence[str]) -> list[float]:
+    """Parse ``"a,b,c;d,e,f"`` into one number per name of ``names``; the ``rad`` entries may be strings
+    like ``60deg``. Errors name the variables expected."""
     from clusterspace.angles import parse_angle
 
     fields = [f.strip() for f in text.replace(";", ",").split(",") if f.strip()]
-    if len(fields) != size:
-        raise ValueError(f"{what} needs {size} comma- or semicolon-separated numbers, got {len(fields)}")
+    if len(fields) != len(names):
+        raise ValueError(f"{what} needs {len(names)} comma- or semicolon-separated numbers "
+                         f"({', '.join(names)}), got {len(fields)}")
     values = []
-    for field, is_angle in zip(fields, angular, strict=True):
+    for field, name, unit in zip(fields, names, units, strict=True):
         try:
             number = float(field)
         except ValueError:
-            if not is_angle:
-                raise ValueError(f"{what}: {field!r} is not a number") from None
-            values.append(parse_angle(field))
+            if unit != "rad":
+                raise ValueError(f"{what}: {name} = {field!r} is not a number ({unit})") from None
+            try:
+                values.append(parse_angle(field))
+            except ValueError as exc:
+                raise ValueError(f"{what}: {name}: {exc}") from None
         else:
-            values.append(parse_angle(number) if is_angle else number)
+            values.append(parse_angle(number) if unit == "rad" else number)
     return values
 
 
@@ -92,14 +97,13 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
     from clusterspace.clusters import cluster
 
     definition = cluster(args.cluster_name, n=args.robots)
+    robot_units = ["m", "m", "rad"] * definition.n_robots
     if args.poses is not None:
-        angular = [k % 3 == 2 for k in range(definition.size)]
-        R = np.array(_parse_numbers(args.poses, definition.size, "--poses", angular))
+        R = np.array(_parse_numbers(args.poses, "--poses", definition.robot_labels, robot_units))
     else:
-        C_in = np.array(_parse_numbers(args.cluster, definition.size, "--cluster", list(definition.angular)))
+        C_in = np.array(_parse_numbers(args.cluster, "--cluster", definition.variables, definition.units))
         R = definition.inverse(C_in)
     C = definition.forward(R)
-    robot_units = ["m", "m", "rad"] * definition.n_robots
     print(f"cluster {definition.name} ({definition.n_robots} robots)")
     print("robot space:")
     print(_format_rows(definition.robot_labels, list(R), robot_units))

@@ -29,10 +29,18 @@ def test_kinematics_from_cluster_inverts(capsys: pytest.CaptureFixture[str]) -> 
 
 
 @pytest.mark.parametrize(("argv", "message"), [
-    (["kinematics", "--poses", "0,0,0;1,1"], "needs 9"),
+    (["kinematics", "--poses", "0,0,0;1,1"],
+     "--poses needs 9 comma- or semicolon-separated numbers (x1, y1, theta1, x2, y2, theta2, x3, y3, "
+     "theta3), got 5"),
+    (["kinematics", "--cluster-name", "square", "--cluster", "0,0,0,0,0,0,0,0,0"],
+     "--cluster needs 12 comma- or semicolon-separated numbers (xc, yc, thetac, phi1, phi2, phi3, phi4, r1, "
+     "r2, a2, r3, a3), got 9"),
+    (["kinematics", "--cluster-name", "polygon", "--robots", "5", "--cluster", "0"],
+     "--cluster needs 15 comma- or semicolon-separated numbers (xc, yc, thetac, phi1, phi2, phi3, phi4, "
+     "phi5, r1, r2, a2, r3, a3, r4, a4), got 1"),
     (["kinematics", "--poses", "0,0,0;0,0,0;1,1,0"], "singular triangle configuration: p = 0"),
-    (["kinematics", "--poses", "0,0,0;a,0,0;1,1,0"], "'a' is not a number"),
-    (["kinematics", "--cluster", "0,0,0,0,0,0,2,2,sixty"], "expected an angle"),
+    (["kinematics", "--poses", "0,0,0;a,0,0;1,1,0"], "--poses: x2 = 'a' is not a number (m)"),
+    (["kinematics", "--cluster", "0,0,0,0,0,0,2,2,sixty"], "--cluster: beta: expected an angle"),
     (["kinematics", "--cluster", "0,0,0,0,0,0,2,2,180deg"], "robot 1 at the centroid"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv: list[str], message: str,

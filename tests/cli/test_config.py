@@ -274,7 +274,8 @@ BAD: list[tuple[dict[str, Any], str]] = [
     (variant(mission__headings=[0, 0, 0]),
      "mission.headings: expected headings only for holonomic robots"),
     (variant(robots__model="holonomic", mission__headings=[0, 0]),
-     "mission.headings: expected a list of 3 angles φi"),
+     "mission.headings: expected a list of 3 angles (phi1, phi2, phi3; rad or e.g. \"60deg\"), one per "
+     "robot"),
 ]
 
 

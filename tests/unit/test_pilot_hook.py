@@ -52,7 +52,8 @@ def test_a_stop_zeroes_the_commands_and_pauses_the_pid(controller: cs.ClusterCon
 
 @pytest.mark.parametrize(("owned", "values", "match"), [
     (np.zeros(8, dtype=bool), np.zeros(9), "owned must have shape"),
-    (np.ones(9, dtype=bool), np.zeros(3), "desired must have shape"),
+    (np.ones(9, dtype=bool), np.zeros(3), r"^override: desired must have shape \(3n,\) = \(9,\) ordered "
+                                          r"\(xc, yc, thetac, phi1, phi2, phi3, p, q, beta\), got \(3,\)$"),
     (np.ones(9, dtype=bool), np.full(9, np.nan), "must be finite"),
 ])
 def test_a_bad_override_is_refused(controller: cs.ClusterController, owned: np.ndarray, values: np.ndarray,

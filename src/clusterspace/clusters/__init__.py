@@ -1,6 +1,6 @@
 """Cluster definitions and the registry that :func:`clusterspace.cluster` reads.
 
-Built-ins (each documented in its module and in ``docs/clusters.md``):
+Built-ins (each documented in its module, their variables in ``docs/clusters.md``):
 
 - ``pair`` (2 robots), ``triangle`` (the paper's), ``triangle_leader`` (frame at robot 1), ``square``
   (4 robots): fixed size, kinematics generated from sympy and committed under ``_generated/``;
@@ -15,19 +15,21 @@ import importlib
 
 from clusterspace.clusters.definition import SINGULAR_TOLERANCE, ClusterDefinition
 
-__all__ = ["SINGULAR_TOLERANCE", "ClusterDefinition", "available", "cluster"]
+__all__ = ["BUILTINS", "FIXED", "SINGULAR_TOLERANCE", "SIZED", "ClusterDefinition", "available", "cluster"]
 
 #: Built-ins of one size: name -> module with a cached ``definition()``.
-_FIXED = ("pair", "square", "triangle", "triangle_leader")
+FIXED = ("pair", "square", "triangle", "triangle_leader")
 #: Built-ins sized by ``n``: name -> module with a cached ``definition(n)``.
-_SIZED = ("polygon",)
+SIZED = ("polygon",)
+#: Every built-in cluster's name (no user cluster may take one).
+BUILTINS = (*FIXED, *SIZED)
 
 
 def available() -> tuple[str, ...]:
     """Names of the cluster definitions :func:`cluster` knows (built-in and registered)."""
     from clusterspace.clusters.user import registered
 
-    return tuple(sorted({*_FIXED, *_SIZED, *registered()}))
+    return tuple(sorted({*BUILTINS, *registered()}))
 
 
 def cluster(name: str, n: int | None = None) -> ClusterDefinition:
@@ -37,12 +39,12 @@ def cluster(name: str, n: int | None = None) -> ClusterDefinition:
     size when given. Raises ``KeyError`` listing the known names when ``name`` is unknown, ``ValueError``
     for a bad ``n``.
     """
-    if name in _SIZED:
+    if name in SIZED:
         if n is None:
             raise ValueError(f"cluster {name!r} needs the number of robots: cluster({name!r}, n=...)")
         definition: ClusterDefinition = importlib.import_module(f"clusterspace.clusters.{name}").definition(n)
         return definition
-    if name in _FIXED:
+    if name in FIXED:
         definition = importlib.import_module(f"clusterspace.clusters.{name}").definition()
     else:
         from clusterspace.clusters.user import registered

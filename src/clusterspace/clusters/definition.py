@@ -25,7 +25,7 @@ from clusterspace.angles import wrap
 from clusterspace.clusters import abi
 from clusterspace.errors import InverseKinematicsError, SingularConfigurationError
 
-__all__ = ["SINGULAR_TOLERANCE", "ClusterDefinition", "validate_vector"]
+__all__ = ["SINGULAR_TOLERANCE", "ClusterDefinition", "heading_meaning", "validate_vector"]
 
 #: Distances (m) at or below which a configuration is treated as singular.
 SINGULAR_TOLERANCE = 1e-9
@@ -43,6 +43,11 @@ _FUNCTIONS = {
     "robot_singular": ("robot_singular_one", abi.SINGULAR),
     "cluster_singular": ("cluster_singular_one", abi.SINGULAR),
 }
+
+
+def heading_meaning(i: int | str) -> str:
+    """What ``phi<i>`` is in every built-in cluster (the controller reads ``variables[3:3 + n]`` so)."""
+    return f"yaw of robot {i} counter-clockwise from the cluster's X_c axis: θ{i} + θc"
 
 
 def validate_vector(x: ArrayLike, size: int, name: str, labels: Sequence[str]) -> Array:
@@ -103,11 +108,13 @@ class ClusterDefinition:
     kinematics: abi.Kinematics = dataclasses.field(repr=False)
     #: Robot poses (3n,) Newton's method starts from by default (clusters without a closed-form inverse).
     newton_guess: Array | None = dataclasses.field(default=None, repr=False)
+    #: What each cluster variable is, one line each ("" where the definition does not say).
+    meanings: tuple[str, ...] = dataclasses.field(default=(), repr=False)
 
     def __post_init__(self) -> None:
         n = 3 * self.n_robots
-        if len(self.variables) != n or len(self.units) != n:
-            raise ValueError(f"cluster {self.name!r} needs {n} variables and units")
+        if len(self.variables) != n or len(self.units) != n or len(self.meanings) != n:
+            raise ValueError(f"cluster {self.name!r} needs {n} variables, units and meanings")
         if any(u not in ("m", "rad") for u in self.units):
             raise ValueError(f"cluster {self.name!r}: units must be 'm' or 'rad', got {self.units}")
         unknown = set(self.shape_variables) - set(self.variables)
@@ -117,11 +124,13 @@ class ClusterDefinition:
     @classmethod
     def compile(cls, functions: Mapping[str, object], *, name: str, n_robots: int,
                 variables: Sequence[str], units: Sequence[str], shape_variables: Sequence[str],
-                description: str, newton_guess: Array | None = None) -> Self:
+                description: str, meanings: Sequence[str] | None = None,
+                newton_guess: Array | None = None) -> Self:
         """A definition from the namespace of a generated module (:mod:`clusterspace.clusters.codegen`):
         its functions of one configuration (``forward_one``, ``inverse_one``, ...), each compiled with
         :func:`clusterspace._jit.kinematic`, and its ``ROBOT_CONDITIONS`` and ``CLUSTER_CONDITIONS``.
-        Without ``inverse_one`` the inverse is solved by Newton's method from ``newton_guess``."""
+        Without ``inverse_one`` the inverse is solved by Newton's method from ``newton_guess``.
+        ``meanings``: one line per variable saying what it is (default: none said)."""
         newton = "inverse_one" not in functions
         compiled: dict[str, Any]
         addresses: dict[str, Any]
@@ -142,7 +151,8 @@ class ClusterDefinition:
                    cluster_conditions=tuple(cast(Sequence[str], functions["CLUSTER_CONDITIONS"])),
                    functions=abi.Kinematics(**compiled, newton=newton, angular=angular),
                    kinematics=abi.Kinematics(**addresses, newton=newton, angular=angular),
-                   newton_guess=newton_guess)
+                   newton_guess=newton_guess,
+                   meanings=tuple(meanings) if meanings is not None else ("",) * len(variables))
 
     # -- derived descriptions -------------------------------------------------------------------
     @property

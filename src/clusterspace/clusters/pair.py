@@ -24,12 +24,15 @@ from __future__ import annotations
 import functools
 
 from clusterspace.clusters.codegen import SymbolicCluster
-from clusterspace.clusters.definition import ClusterDefinition
+from clusterspace.clusters.definition import ClusterDefinition, heading_meaning
 
-__all__ = ["VARIABLES", "definition", "symbolic"]
+__all__ = ["MEANINGS", "UNITS", "VARIABLES", "definition", "symbolic"]
 
 VARIABLES = ("xc", "yc", "thetac", "phi1", "phi2", "d")
 UNITS = ("m", "m", "rad", "rad", "rad", "m")
+MEANINGS = ("x of the midpoint of the two robots", "y of the midpoint of the two robots",
+            "direction from the midpoint to robot 1, clockwise from +y (Y_c points at robot 1)",
+            heading_meaning(1), heading_meaning(2), "distance between the robots")
 
 
 def symbolic() -> SymbolicCluster:
@@ -67,5 +70,6 @@ def definition() -> ClusterDefinition:
     from clusterspace.clusters._generated import pair as gen
 
     return ClusterDefinition.compile(
-        vars(gen), name="pair", n_robots=2, variables=VARIABLES, units=UNITS, shape_variables=("d",),
+        vars(gen), name="pair", n_robots=2, variables=VARIABLES, units=UNITS, meanings=MEANINGS,
+        shape_variables=("d",),
         description="2-robot cluster: frame at the midpoint, Y_c toward robot 1; shape d, the separation.")

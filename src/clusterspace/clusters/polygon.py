@@ -49,15 +49,17 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace._jit import kernel
 from clusterspace.angles import wrap
-from clusterspace.clusters.definition import SINGULAR_TOLERANCE, ClusterDefinition
+from clusterspace.clusters.definition import SINGULAR_TOLERANCE, ClusterDefinition, heading_meaning
 
-__all__ = ["MIN_ROBOTS", "definition", "regular_shape", "shape_variable_names", "variable_names"]
+__all__ = ["MIN_ROBOTS", "PATTERN", "Row", "definition", "regular_shape", "shape_variable_names",
+           "variable_names"]
 
 Array = NDArray[np.float64]
 
@@ -70,15 +72,50 @@ def _check_n(n: int) -> None:
         raise ValueError(f"a polygon cluster needs an integer number of robots n >= {MIN_ROBOTS}; got {n!r}")
 
 
-def shape_variable_names(n: int) -> tuple[str, ...]:
-    """The 2n - 3 shape variables: ``("r1", "r2", "a2", ..., "r{n-1}", "a{n-1}")``."""
+class Row(NamedTuple):
+    """Cluster variables of the polygon, ``(names, units, meanings)`` side by side: written once
+    (``robots`` None) or, in turn, for every robot ``i`` from ``robots[0]`` to ``n + robots[1]`` (``{i}``
+    in a name or a meaning stands for i)."""
+
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+    meanings: tuple[str, ...]
+    robots: tuple[int, int] | None = None
+
+
+#: The 3n cluster variables of n robots, in order, as the pattern that docs/clusters.md shows.
+PATTERN = (
+    Row(("xc",), ("m",), ("x of the centroid of the n robots",)),
+    Row(("yc",), ("m",), ("y of the centroid of the n robots",)),
+    Row(("thetac",), ("rad",), ("direction from the centroid to robot 1, clockwise from +y (Y_c points at "
+                                "robot 1)",)),
+    Row(("phi{i}",), ("rad",), (heading_meaning("{i}"),), robots=(1, 0)),
+    Row(("r1",), ("m",), ("robot 1's distance from the centroid",)),
+    Row(("r{i}", "a{i}"), ("m", "rad"), ("robot {i}'s distance from the centroid",
+                                         "angle at the centroid from robot 1 to robot {i}, counter-clockwise "
+                                         "positive"), robots=(2, -1)),
+)
+
+
+def _variables(n: int) -> list[tuple[str, str, str]]:
+    """``(name, unit, meaning)`` of each of the 3n cluster variables (:data:`PATTERN` for n robots)."""
     _check_n(n)
-    return ("r1", *(f"{v}{i}" for i in range(2, n) for v in ("r", "a")))
+    out = []
+    for row in PATTERN:
+        for i in [None] if row.robots is None else range(row.robots[0], n + row.robots[1] + 1):
+            out += [(name.format(i=i), unit, meaning.format(i=i))
+                    for name, unit, meaning in zip(row.names, row.units, row.meanings, strict=True)]
+    return out
 
 
 def variable_names(n: int) -> tuple[str, ...]:
     """The 3n cluster variables: ``("xc", "yc", "thetac", "phi1", ..., "phin", *shape)``."""
-    return ("xc", "yc", "thetac", *(f"phi{i}" for i in range(1, n + 1)), *shape_variable_names(n))
+    return tuple(name for name, _, _ in _variables(n))
+
+
+def shape_variable_names(n: int) -> tuple[str, ...]:
+    """The 2n - 3 shape variables: ``("r1", "r2", "a2", ..., "r{n-1}", "a{n-1}")``."""
+    return variable_names(n)[3 + n:]
 
 
 def regular_shape(n: int, radius: float) -> tuple[float, ...]:
@@ -305,10 +342,10 @@ def definition(n: int) -> ClusterDefinition:
                         *(f"r{i} = 0 (robot {i} at the centroid, a{i} undefined)" for i in range(2, n))]
     cluster_conditions = [f"r{i} <= 0 (r{i} is robot {i}'s distance from the centroid and must be positive)"
                           for i in range(1, n)]
+    names, units, meanings = zip(*_variables(n), strict=True)
     return ClusterDefinition.compile(
         {**_FUNCTIONS, "ROBOT_CONDITIONS": robot_conditions, "CLUSTER_CONDITIONS": cluster_conditions},
-        name="polygon", n_robots=n, variables=variable_names(n),
-        units=("m", "m", "rad", *("rad",) * n, "m", *("m", "rad") * (n - 2)),
+        name="polygon", n_robots=n, variables=names, units=units, meanings=meanings,
         shape_variables=shape_variable_names(n),
         description=f"{n}-robot polygon cluster: frame at the centroid, Y_c toward robot 1; shape r1 and "
                     f"the polar coordinates (ri, ai) of robots 2..{n - 1} about the centroid.")

@@ -37,12 +37,20 @@ from __future__ import annotations
 import functools
 
 from clusterspace.clusters.codegen import SymbolicCluster
-from clusterspace.clusters.definition import ClusterDefinition
+from clusterspace.clusters.definition import ClusterDefinition, heading_meaning
 
-__all__ = ["VARIABLES", "definition", "symbolic"]
+__all__ = ["MEANINGS", "UNITS", "VARIABLES", "definition", "symbolic"]
 
 VARIABLES = ("xc", "yc", "thetac", "phi1", "phi2", "phi3", "phi4", "r1", "r2", "a2", "r3", "a3")
 UNITS = ("m", "m", "rad", "rad", "rad", "rad", "rad", "m", "m", "rad", "m", "rad")
+MEANINGS = ("x of the centroid of the four robots", "y of the centroid of the four robots",
+            "direction from the centroid to robot 1, clockwise from +y (Y_c points at robot 1)",
+            *(heading_meaning(i) for i in (1, 2, 3, 4)),
+            "robot 1's distance from the centroid",
+            "robot 2's distance from the centroid",
+            "angle at the centroid from robot 1 to robot 2, counter-clockwise positive",
+            "robot 3's distance from the centroid",
+            "angle at the centroid from robot 1 to robot 3, counter-clockwise positive")
 
 
 def symbolic() -> SymbolicCluster:
@@ -95,7 +103,7 @@ def definition() -> ClusterDefinition:
     from clusterspace.clusters._generated import square as gen
 
     return ClusterDefinition.compile(
-        vars(gen), name="square", n_robots=4, variables=VARIABLES, units=UNITS,
+        vars(gen), name="square", n_robots=4, variables=VARIABLES, units=UNITS, meanings=MEANINGS,
         shape_variables=("r1", "r2", "a2", "r3", "a3"),
         description="4-robot cluster: frame at the centroid, Y_c toward robot 1; shape r1 and the polar "
                     "coordinates (r2, a2), (r3, a3) of robots 2 and 3 about the centroid.")

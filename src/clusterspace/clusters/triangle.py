@@ -29,12 +29,17 @@ from __future__ import annotations
 import functools
 
 from clusterspace.clusters.codegen import SymbolicCluster
-from clusterspace.clusters.definition import ClusterDefinition
+from clusterspace.clusters.definition import ClusterDefinition, heading_meaning
 
-__all__ = ["VARIABLES", "definition", "symbolic"]
+__all__ = ["MEANINGS", "UNITS", "VARIABLES", "definition", "symbolic"]
 
 VARIABLES = ("xc", "yc", "thetac", "phi1", "phi2", "phi3", "p", "q", "beta")
 UNITS = ("m", "m", "rad", "rad", "rad", "rad", "m", "m", "rad")
+MEANINGS = ("x of the centroid of the three robots (eq. 3)", "y of the centroid (eq. 4)",
+            "direction from the centroid to robot 1, clockwise from +y (eq. 5; Y_c points at robot 1)",
+            *(f"{heading_meaning(i)} (eq. {5 + i})" for i in (1, 2, 3)),
+            "distance from robot 1 to robot 2 (eq. 9)", "distance from robot 1 to robot 3 (eq. 10)",
+            "signed angle at robot 1 from robot 2 to robot 3, counter-clockwise positive (eq. 11, signed)")
 
 
 def symbolic() -> SymbolicCluster:
@@ -96,7 +101,7 @@ def definition() -> ClusterDefinition:
     from clusterspace.clusters._generated import triangle as gen
 
     return ClusterDefinition.compile(
-        vars(gen), name="triangle", n_robots=3, variables=VARIABLES, units=UNITS,
+        vars(gen), name="triangle", n_robots=3, variables=VARIABLES, units=UNITS, meanings=MEANINGS,
         shape_variables=("p", "q", "beta"),
         description="The paper's 3-robot cluster: frame at the centroid, Y_c toward robot 1; shape (p, q, β) "
                     "at robot 1.")

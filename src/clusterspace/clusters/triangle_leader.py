@@ -33,12 +33,17 @@ from __future__ import annotations
 import functools
 
 from clusterspace.clusters.codegen import SymbolicCluster
-from clusterspace.clusters.definition import ClusterDefinition
+from clusterspace.clusters.definition import ClusterDefinition, heading_meaning
 
-__all__ = ["VARIABLES", "definition", "symbolic"]
+__all__ = ["MEANINGS", "UNITS", "VARIABLES", "definition", "symbolic"]
 
 VARIABLES = ("xc", "yc", "thetac", "phi1", "phi2", "phi3", "p", "q", "beta")
 UNITS = ("m", "m", "rad", "rad", "rad", "rad", "m", "m", "rad")
+MEANINGS = ("x of robot 1, the leader", "y of robot 1, the leader",
+            "direction from robot 1 to the midpoint of robots 2 and 3, clockwise from +y (Y_c points there)",
+            *(heading_meaning(i) for i in (1, 2, 3)),
+            "distance from robot 1 to robot 2", "distance from robot 1 to robot 3",
+            "signed angle at robot 1 from robot 2 to robot 3, counter-clockwise positive")
 
 
 def symbolic() -> SymbolicCluster:
@@ -92,7 +97,7 @@ def definition() -> ClusterDefinition:
     from clusterspace.clusters._generated import triangle_leader as gen
 
     return ClusterDefinition.compile(
-        vars(gen), name="triangle_leader", n_robots=3, variables=VARIABLES, units=UNITS,
+        vars(gen), name="triangle_leader", n_robots=3, variables=VARIABLES, units=UNITS, meanings=MEANINGS,
         shape_variables=("p", "q", "beta"),
         description="Leader-follower 3-robot cluster: frame at robot 1, Y_c toward the midpoint of "
                     "robots 2 and 3; shape (p, q, β) at robot 1.")

@@ -88,7 +88,7 @@ class ClusterController:
         """From the next step, the cluster variables where ``owned (3n,)`` (bool) is True take their desired
         value and rate from ``desired (3n,)`` and ``velocity (3n,)`` instead of the mission's profile; an
         all-False ``owned`` gives them back (:func:`clusterspace.control.step.set_override`)."""
-        control.set_override(self._tick, owned, desired, velocity)
+        control.set_override(self._tick, owned, desired, velocity, variables=self.definition.variables)
 
     def stop(self, on: bool = True) -> None:
         """Request (``on``) or release a stop: while it is on, every step commands zero velocity to every

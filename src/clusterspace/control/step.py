@@ -38,6 +38,7 @@ makes all three for a mission.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import NamedTuple, cast
 
 import numpy as np
@@ -272,18 +273,20 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
     return model, state, tick
 
 
-def set_override(io: Tick, owned: ArrayLike, desired: ArrayLike, velocity: ArrayLike, b: int = 0) -> None:
+def set_override(io: Tick, owned: ArrayLike, desired: ArrayLike, velocity: ArrayLike, b: int = 0,
+                 variables: Sequence[str] = ()) -> None:
     """Set the pilot's hook of episode ``b`` for the next ticks: the cluster variables where ``owned (3n,)``
     is True take their desired value and rate from ``desired (3n,)`` and ``velocity (3n,)`` (finite where
-    owned); an all-False ``owned`` gives every variable back to the profile. ValueError on a bad shape or
-    a non-finite owned value."""
+    owned); an all-False ``owned`` gives every variable back to the profile. ValueError on a bad shape
+    (naming ``variables``, the cluster's, when given) or a non-finite owned value."""
     size = io.override.shape[1]
     mask = np.asarray(owned, dtype=bool)
     values = np.asarray(desired, dtype=np.float64)
     rates = np.asarray(velocity, dtype=np.float64)
+    order = f" ordered ({', '.join(variables)})" if variables else ""
     for name, array in (("owned", mask), ("desired", values), ("velocity", rates)):
         if array.shape != (size,):
-            raise ValueError(f"override: {name} must have shape (3n,) = ({size},), got {array.shape}")
+            raise ValueError(f"override: {name} must have shape (3n,) = ({size},){order}, got {array.shape}")
     if not (np.all(np.isfinite(values[mask])) and np.all(np.isfinite(rates[mask]))):
         raise ValueError("override: the desired values and rates of the owned variables must be finite")
     io.override_desired[b] = np.where(mask, values, 0.0)

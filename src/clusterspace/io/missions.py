@@ -230,7 +230,8 @@ def _mission_spec(sec: Section, definition: ClusterDefinition, robots: RobotPara
         if robots.model != "holonomic":
             raise s.at(key).error("headings only for holonomic robots (a differential-drive cluster does not "
                                   "regulate φi)", f"{robots.model} robots")
-        expected = f"a list of {definition.n_robots} angles φi (rad or e.g. \"60deg\"), one per robot"
+        expected = (f"a list of {definition.n_robots} angles ({', '.join(definition.heading_variables)}; "
+                    "rad or e.g. \"60deg\"), one per robot")
         items = as_list(s.data[key], s.at(key), expected, length=definition.n_robots)
         return tuple(angle(v, s.at(key).child(i)) for i, v in enumerate(items))
 

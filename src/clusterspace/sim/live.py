@@ -75,7 +75,7 @@ class LiveSession:
         """The controller's desired variables where ``owned (3n,)`` is True come from ``desired (3n,)`` and
         ``velocity (3n,)`` from the next step on (:meth:`ClusterController.override
         <clusterspace.control.controller.ClusterController.override>`)."""
-        set_override(self._lp.tick, owned, desired, velocity)
+        set_override(self._lp.tick, owned, desired, velocity, variables=self.definition.variables)
 
     def stop(self, on: bool = True) -> None:
         """Request (``on``) or release a stop: zero commands to every robot (status ``stopped``)."""
