@@ -373,3 +373,54 @@ def fuzz(body: Callable[..., None], strategies: Mapping[str, Any], examples: int
     while time.monotonic() < end:
         settings(max_examples=examples, deadline=None, derandomize=False,
                  suppress_health_check=list(HealthCheck))(given(**strategies)(body))(*args)
+
+
+# -- plugins (clusterspace.clusters.plugins) ----------------------------------------------------------
+
+@contextlib.contextmanager
+def fresh_plugins(*folders: Path) -> Iterator[None]:
+    """Forget, after the block, what its plugins did to this process: the clusters they registered and
+    their modules (files imported as ``clusterspace_plugin_*``, and the modules under ``folders``), so that
+    the next test imports them afresh and sees the registry as before."""
+    registered = set(user.registered())
+    modules = set(sys.modules)
+    try:
+        yield
+    finally:
+        for name in set(user.registered()) - registered:
+            user.unregister_cluster(name)
+        for name in set(sys.modules) - modules:
+            file = getattr(sys.modules[name], "__file__", None) or ""
+            if name.startswith("clusterspace_plugin_") or any(Path(file).is_relative_to(f) for f in folders):
+                del sys.modules[name]
+
+
+#: A plugin that registers a pair framed at its midpoint; ``{name}`` and ``{tag}`` (a word in a singularity's
+#: name, which makes the expressions, and so the compiled module, new) are filled in.
+PLUGIN = '''
+import sympy as sp
+
+from clusterspace.clusters import user
+
+x1, y1, t1, x2, y2, t2 = robot = sp.symbols("x1 y1 theta1 x2 y2 theta2", real=True)
+xc, yc, tc, f1, f2, d = variables = sp.symbols("xc yc thetac phi1 phi2 d", real=True)
+heading = sp.atan2(x1 - x2, y1 - y2)
+distance = sp.sqrt((x1 - x2)**2 + (y1 - y2)**2)
+user.register_cluster(user.define_cluster(
+    "{name}", robot, variables,
+    [(x1 + x2) / 2, (y1 + y2) / 2, heading, t1 + heading, t2 + heading, distance],
+    [xc + d / 2 * sp.sin(tc), yc + d / 2 * sp.cos(tc), f1 - tc,
+     xc - d / 2 * sp.sin(tc), yc - d / 2 * sp.cos(tc), f2 - tc],
+    units=["m", "m", "rad", "rad", "rad", "m"], shape_variables=["d"],
+    robot_singularities={{"d = 0 (the robots coincide{tag})": distance}},
+    cluster_singularities={{"d <= 0": d}}))
+'''
+
+
+def write_plugin(folder: Path, name: str = "plugin_pair", tag: str = "", file: str = "pair_plugin.py",
+                 extra: str = "") -> Path:
+    """:data:`PLUGIN` as ``folder/file`` (``extra``: code after it)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / file
+    path.write_text(PLUGIN.format(name=name, tag=tag) + extra, encoding="utf-8")
+    return path

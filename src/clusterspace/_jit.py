@@ -51,9 +51,9 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["JIT", "KERNEL_MODULES", "STALE_CACHE_AGE", "address", "cache_dir", "compiles", "elementwise",
-           "function_at", "kernel", "kinematic", "mark_compiled", "needs_compile", "specialised", "split",
-           "threads"]
+__all__ = ["COMPILE_EVENT", "JIT", "KERNEL_MODULES", "STALE_CACHE_AGE", "address", "announced", "cache_dir",
+           "compiles", "elementwise", "function_at", "kernel", "kinematic", "mark_compiled", "needs_compile",
+           "specialised", "split", "threads"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
 
@@ -147,11 +147,17 @@ def mark_compiled(name: str) -> None:
         (_CACHE / f"{name}.compiled").touch()
 
 
+#: The kind of numba event (:mod:`numba.core.event`) that :func:`announced` sends: a compile that numba
+#: does not announce itself (it compiles C callbacks without its ``numba:compile`` event).
+COMPILE_EVENT = "clusterspace:compile"
+
+
 @contextlib.contextmanager
-def compiles(callback: Callable[[], None]) -> Iterator[None]:
-    """Call ``callback()`` once, when numba starts to compile a kernel inside the block (a cache miss;
-    loading from the cache is not compiling): what makes the compile notice true whatever the cache's
-    state. Uses numba's event API (``numba:compile``)."""
+def compiles(callback: Callable[[str | None], None]) -> Iterator[None]:
+    """Inside the block, call ``callback(None)`` once, when numba starts to compile a kernel (a cache miss;
+    loading from the cache is not compiling), and ``callback(what)`` whenever :func:`announced` says that
+    ``what`` compiles: what makes the compile notice true whatever the cache's state. Uses numba's event
+    API (``numba:compile`` and :data:`COMPILE_EVENT`)."""
     if not JIT:
         yield
         return
@@ -163,13 +169,36 @@ def compiles(callback: Callable[[], None]) -> Iterator[None]:
         def on_start(self, ev: event.Event) -> None:
             if not self.called:
                 self.called = True
-                callback()
+                callback(None)
 
         def on_end(self, ev: event.Event) -> None:
             pass
 
-    with event.install_listener("numba:compile", First()):
+    class Announced(event.Listener):   # type: ignore[misc]
+        def on_start(self, ev: event.Event) -> None:
+            callback(str(ev.data))
+
+        def on_end(self, ev: event.Event) -> None:
+            pass
+
+    with event.install_listener("numba:compile", First()), event.install_listener(COMPILE_EVENT, Announced()):
         yield
+
+
+@contextlib.contextmanager
+def announced(name: str, what: str) -> Iterator[None]:
+    """Around code that compiles the C callbacks ``name`` (:func:`kinematic`: numba compiles them without
+    its compile event), e.g. ``"user_clusters/<module>"``: when :func:`needs_compile` says they are not in
+    the cache yet, tell the :func:`compiles` blocks that ``what`` compiles; once the block succeeds, mark
+    them compiled."""
+    if needs_compile(name):
+        from numba.core import event
+
+        with event.trigger_event(COMPILE_EVENT, data=what):
+            yield
+    else:
+        yield
+    mark_compiled(name)
 
 
 def kernel(*, inline: bool = False) -> Callable[[_F], _F]:

@@ -31,7 +31,10 @@ from clusterspace.console import (
     compiling,
     controller_kernels,
     duration_spec,
+    load_mission,
+    load_plugins,
     output_folder,
+    plugin_option,
     progress_bar,
     seed_spec,
     show_progress,
@@ -96,6 +99,7 @@ def _format_rows(names: Sequence[str], values: Sequence[float], units: Sequence[
 def _cmd_kinematics(args: argparse.Namespace) -> int:
     from clusterspace.clusters import cluster
 
+    load_plugins(args)
     definition = cluster(args.cluster_name, n=args.robots)
     robot_units = ["m", "m", "rad"] * definition.n_robots
     if args.poses is not None:
@@ -155,13 +159,12 @@ def _summary(result: SimResult) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
-    from clusterspace.io.missions import load_mission
     from clusterspace.io.reader import read_text
     from clusterspace.io.runs import RUN_FILES, claim_folder, write_run
     from clusterspace.preflight import check_mission
     from clusterspace.sim import simulate
 
-    mission = load_mission(args.mission)
+    mission = load_mission(args, args.mission)
     check_duration(mission, args.duration)
     seed = mission.seed if args.seed is None else args.seed
     if args.out:   # refuse an earlier run before simulating, not after
@@ -251,11 +254,10 @@ def _parse_vary(items: Sequence[str], mission: Mission) -> dict[str, list[float]
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
-    from clusterspace.io.missions import load_mission
     from clusterspace.io.runs import BATCH_FILES, claim_folder, summary_table, write_batch
     from clusterspace.sim.batch import MAX_EPISODES, simulate_batch
 
-    mission = load_mission(args.mission)
+    mission = load_mission(args, args.mission)
     check_duration(mission, args.duration)
     last = args.first_seed + args.seeds - 1
     if field_spec(type(mission), "seed").problem(last) is not None:
@@ -367,6 +369,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     from clusterspace.io.reader import file_kind
     from clusterspace.io.runs import REPLAY_FOLDER, write_run
 
+    load_plugins(args)
     path = Path(args.log)
     kind = file_kind(path)
     if kind != "a file":
@@ -387,11 +390,10 @@ def _cmd_replay(args: argparse.Namespace) -> int:
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
-    from clusterspace.io.missions import load_mission
     from clusterspace.preflight import check_mission
 
     for name in args.missions:
-        m = load_mission(name)
+        m = load_mission(args, name)
         problems = check_mission(m)
         print(f"{m.source}: ok ({m.mission.type} mission {m.name!r}, {m.cluster}, "
               f"{len(m.initial_poses)} robots, {m.duration:g} s)"
@@ -484,9 +486,12 @@ def _build_parser() -> argparse.ArgumentParser:
                             '"xc,yc,θc,φ1,φ2,φ3,p,q,β" for the triangle (m and rad)')
     kin.add_argument("--cluster-name", default="triangle", metavar="NAME",
                      help="cluster definition: pair, triangle (default), triangle_leader, square, polygon "
-                          "(with --robots) or a registered user cluster")
+                          "(with --robots), or a user cluster: one that a --plugin registers or an installed "
+                          "package provides (entry point group clusterspace.clusters). docs/clusters.md "
+                          "lists the built-ins' variables")
     kin.add_argument("--robots", type=flag_type(_robots_spec), metavar="N",
                      help="number of robots, for sized clusters (polygon)")
+    plugin_option(kin, "the cluster is looked up")
     kin.set_defaults(func=_cmd_kinematics)
 
     run = sub.add_parser(
@@ -498,6 +503,7 @@ def _build_parser() -> argparse.ArgumentParser:
                     "part-way still writes what it has, and exits 1. The first run after installing "
                     "compiles the simulation kernels (about a minute, once).")
     run.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
+    plugin_option(run)
     _output_options(run, "run", "a new folder runs/<mission name>/<date>-<time>-seed<N>/ for every run, with "
                     "runs/<mission name>/latest pointing at the newest")
     run.add_argument("--seed", type=flag_type(seed_spec), help="random seed (default: the mission file's)")
@@ -523,6 +529,8 @@ def _build_parser() -> argparse.ArgumentParser:
     _output_options(rep, "replay", "replay/ beside the log")
     _figure_options(rep)
     rep.add_argument("--trajectory", action="store_true", help="also write trajectory.csv")
+    plugin_option(rep, "the log's mission is read (the log's own plugins are not imported: a log is data, "
+                       "not code to run)")
     rep.set_defaults(func=_cmd_replay)
 
     bat = sub.add_parser(
@@ -533,6 +541,7 @@ def _build_parser() -> argparse.ArgumentParser:
                     "episodes together) and, with --vary, sweep.png: the metrics against the varied "
                     "values. Exits 1 if any episode failed.")
     bat.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
+    plugin_option(bat, "the mission is read; the workers of --scheduler load it too")
     bat.add_argument("--seeds", type=flag_type(_SEEDS), required=True, metavar="N",
                      help="episodes per parameter point")
     bat.add_argument("--first-seed", type=flag_type(seed_spec), default=0, metavar="S",
@@ -559,6 +568,7 @@ def _build_parser() -> argparse.ArgumentParser:
                                      "whose frame sits on a robot asked to escort; robots' bodies "
                                      "overlapping in the formation).")
     val.add_argument("missions", nargs="+", metavar="FILE", help="mission files or built-in names")
+    plugin_option(val, "the missions are read")
     val.set_defaults(func=_cmd_validate)
 
     lst = sub.add_parser("list", help="list the built-in missions", description="List the built-in "

@@ -25,8 +25,8 @@ if TYPE_CHECKING:
     from clusterspace.missions import Mission
 
 __all__ = ["COMPILE_NOTICE", "SIGNALS", "CompileNotice", "Signals", "check_duration", "compiling",
-           "controller_kernels", "duration_spec", "handled", "output_folder", "progress_bar", "seed_spec",
-           "show_progress"]
+           "controller_kernels", "duration_spec", "handled", "load_mission", "load_plugins", "output_folder",
+           "plugin_option", "progress_bar", "seed_spec", "show_progress"]
 
 
 def progress_bar(enabled: bool, label: str = "simulating") -> Callable[[int, int], None] | None:
@@ -76,13 +76,17 @@ class CompileNotice:
     @contextlib.contextmanager
     def watching(self) -> Iterator[None]:
         """Inside the block (a whole command: :func:`clusterspace.cli.main`), the first real compile that
-        nothing announced is said."""
+        nothing announced is said, and so is each user cluster's (:func:`clusterspace._jit.announced`:
+        seconds, not a minute)."""
         from clusterspace._jit import compiles
 
         self.said = False
 
-        def first() -> None:
-            if not self.said:
+        def first(what: str | None) -> None:
+            if what is not None:
+                print(f"clusterspace: compiling {what} (once; a few seconds) ...", file=sys.stderr,
+                      flush=True)
+            elif not self.said:
                 self.say()
 
         try:
@@ -165,6 +169,38 @@ class Signals:
 
 #: The signal handlers of the running command (:func:`clusterspace.cli.main` installs them).
 SIGNALS = Signals()
+
+
+def plugin_option(parser: argparse.ArgumentParser, what: str = "the mission is read") -> None:
+    """``--plugin MODULE_OR_FILE`` (repeatable): code that registers user clusters, imported before
+    ``what`` (:mod:`clusterspace.clusters.plugins`)."""
+    parser.add_argument("--plugin", action="append", default=[], metavar="MODULE_OR_FILE",
+                        help="a Python file (*.py, relative to the current folder) or an importable module "
+                             "that registers user clusters (clusterspace.clusters.user.register_cluster), "
+                             f"imported before {what}; repeatable. See docs/clusters.md")
+
+
+def load_plugins(args: argparse.Namespace) -> tuple[str, ...]:
+    """Import the command's ``--plugin`` modules and files, in order, and return them resolved (files as
+    absolute paths). A plugin that is not found or fails is a one-line error naming ``--plugin``."""
+    from clusterspace.clusters.plugins import load
+    from clusterspace.errors import PluginError
+
+    resolved = []
+    for plugin in args.plugin:
+        try:
+            resolved.append(load(plugin))
+        except PluginError as exc:
+            raise PluginError(f"--plugin: {exc}") from None
+    return tuple(resolved)
+
+
+def load_mission(args: argparse.Namespace, name: str) -> Mission:
+    """The mission ``name`` (a file or a built-in) of a command, with its ``--plugin`` modules and files:
+    imported before the file is read, and carried by the mission (a batch's workers load them too)."""
+    from clusterspace.io.missions import load_mission as read
+
+    return read(name, plugins=load_plugins(args))
 
 
 def output_folder(args: argparse.Namespace, parent: Path, label: str) -> Path:

@@ -16,7 +16,7 @@ if TYPE_CHECKING:
     from clusterspace.parameters import Spec
 
 __all__ = ["EXIT_FAILED", "EXIT_USAGE", "USER_ERRORS", "ClusterspaceError", "Interrupted",
-           "InverseKinematicsError", "MissionError", "OneLineParser", "OutputError",
+           "InverseKinematicsError", "MissionError", "OneLineParser", "OutputError", "PluginError",
            "SingularConfigurationError", "flag_type", "report_user_error"]
 
 #: The exit status of a usage error (argparse's own), for bad arguments and bad input alike.
@@ -70,6 +70,12 @@ class InverseKinematicsError(ClusterspaceError, ValueError):
     Raised by user-defined clusters without a closed-form inverse. The message gives the number of
     configurations that failed, the largest residual and the first failing batch index.
     """
+
+
+class PluginError(ClusterspaceError, ValueError):
+    """A plugin that defines clusters (a module, a file or an installed package's entry point) that cannot
+    be found or fails as it loads. The message says which and why, without where it was named (a mission
+    file's ``plugins`` key, ``--plugin``): the caller puts that in front."""
 
 
 class OutputError(ClusterspaceError, OSError):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
 
@@ -15,6 +16,7 @@ import clusterspace as cs
 from clusterspace.cli import main
 from clusterspace.io.missions import load_mission
 from clusterspace.sim.batch import apply_parameters, flatten_metrics, simulate_batch
+from helpers import fresh_plugins, write_plugin
 
 MISSION = load_mission("escort").replace(duration=60.0)
 
@@ -107,6 +109,45 @@ def test_on_a_local_dask_cluster() -> None:
         remote = simulate_batch(MISSION, seeds, duration=15.0, chunk_size=1, executor=client.get_executor())
     for a, b in zip(local.metrics, remote.metrics, strict=True):
         assert_same_metrics(a, b)
+
+
+PLUGIN_MISSION = """
+name: plugin_escort
+duration: 10
+plugins: [pair_plugin.py]
+cluster: plugin_pair
+robots:
+  initial_poses: [[-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
+target:
+  waypoints: [[0.0, 0.0], [3.0, 1.0]]
+  speed: 0.2
+mission:
+  type: escort
+  shape: {d: 2.0}
+"""
+
+
+def test_dask_workers_import_the_missions_plugins(tmp_path: Path) -> None:
+    """A worker is a process of its own: it registers the mission's user cluster by importing the
+    mission's plugin (each import writes its process id), and runs the same episodes."""
+    distributed = pytest.importorskip("distributed")
+    imported = tmp_path / "imported.txt"
+    write_plugin(tmp_path, extra=f"\nwith open({str(imported)!r}, 'a') as log:\n"
+                                 "    import os\n    log.write(f'{os.getpid()}\\n')\n")
+    (tmp_path / "mission.yaml").write_text(PLUGIN_MISSION)
+    with fresh_plugins(tmp_path):
+        mission = load_mission(tmp_path / "mission.yaml")
+        local = simulate_batch(mission, [1, 2], duration=5.0)
+        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                      dashboard_address=None, host="127.0.0.1") as cluster, \
+                distributed.Client(cluster) as client:
+            remote = simulate_batch(mission, [1, 2], duration=5.0, chunk_size=1,
+                                    executor=client.get_executor())
+    for a, b in zip(local.metrics, remote.metrics, strict=True):
+        assert_same_metrics(a, b)
+    pids = {int(line) for line in imported.read_text().split()}
+    assert os.getpid() in pids
+    assert len(pids - {os.getpid()}) >= 1   # a worker imported the plugin itself
 
 
 def test_initial_jitter_moves_the_start_per_episode() -> None:

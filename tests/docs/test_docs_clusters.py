@@ -1,4 +1,5 @@
-"""docs/clusters.md stays true to the code: its tables of the built-ins' variables are the generated ones.
+"""docs/clusters.md stays true to the code: its tables of the built-ins' variables are the generated ones,
+and its worked example of a plugin runs, as written, through every command it shows.
 
 (Its ```python blocks, the tutorial, run in tests/properties/test_user_clusters.py.)
 """
@@ -6,12 +7,15 @@
 from __future__ import annotations
 
 import re
+import shlex
+import tomllib
 from pathlib import Path
 
 import pytest
 
 import clusterspace as cs
-from clusterspace.clusters import BUILTINS, FIXED, polygon, reference
+from clusterspace.clusters import BUILTINS, FIXED, plugins, polygon, reference
+from helpers import fresh_plugins, invoke
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "clusters.md"
 TEXT = DOC.read_text(encoding="utf-8")
@@ -61,3 +65,39 @@ def test_the_polygon_pattern_is_what_each_size_has(n: int) -> None:
                     found.append((row_unit, row_meaning.format(i=i)))
         assert found == [(unit, meaning)], variable
     assert definition.shape_variables == polygon.shape_variable_names(n) == definition.variables[3 + n:]
+
+
+# -- the worked example: a plugin, a mission that names it, the commands -------------------------------
+
+def test_the_worked_plugin_example_runs_as_written(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    files = {info.split("file=", 1)[1].strip(): body for info, body in _fences("python file=")}
+    files.update({info.split("file=", 1)[1].strip(): body for info, body in _fences("yaml file=")})
+    assert set(files) == {"wingman.py", "wingman_move.yaml"}
+    for name, body in files.items():
+        (tmp_path / name).write_text(body, encoding="utf-8")
+    (console,) = [body for info, body in _fences("console") if "wingman" in body]
+    commands = [shlex.split(line) for line in console.splitlines() if line.strip()]
+    assert [c[1] for c in commands] == ["validate", "run", "batch", "kinematics"]
+    monkeypatch.chdir(tmp_path)
+    with fresh_plugins():
+        outputs = {}
+        for command in commands:
+            assert command[0] == "clusterspace"
+            status, out, err = invoke(command[1:], capsys, seconds=300)
+            assert (status, err) == (0, ""), (command, err)
+            outputs[command[1]] = out
+        assert "wingman_move.yaml: ok (move mission 'wingman_move', wingman, 2 robots" in outputs["validate"]
+        assert (tmp_path / "runs" / "wingman" / "metrics.json").is_file()
+        assert "batch wingman_move: 4 episodes" in outputs["batch"]
+        assert "cluster wingman (2 robots)" in outputs["kinematics"]
+        robots = {line.split()[0]: float(line.split()[1]) for line in outputs["kinematics"].splitlines()
+                  if line.startswith("  ")}
+        assert (robots["x2"], robots["y2"]) == pytest.approx((1.0, 0.5))   # 1.5 m along Y_c (θc = π): -y
+
+
+def test_the_entry_point_example_names_the_group_and_a_cluster() -> None:
+    (toml,) = [body for info, body in _fences("toml")]
+    groups = tomllib.loads(toml)["project"]["entry-points"]
+    assert list(groups) == [plugins.GROUP]
+    assert groups[plugins.GROUP] == {"wingman": "my_robots.clusters:wingman"}

@@ -6,7 +6,9 @@ Built-ins (each documented in its module, their variables in ``docs/clusters.md`
   (4 robots): fixed size, kinematics generated from sympy and committed under ``_generated/``;
 - ``polygon`` (n robots, ``n=`` required): hand-written vectorised kinematics for any n >= 3.
 
-User-defined clusters (:mod:`clusterspace.clusters.user`) are found by name once registered.
+User-defined clusters (:mod:`clusterspace.clusters.user`) are found by name once registered: by your own
+code, by a plugin that a mission file or a command names, or by an installed package's entry point,
+loaded the first time its name is asked for (:mod:`clusterspace.clusters.plugins`).
 """
 
 from __future__ import annotations
@@ -26,18 +28,22 @@ BUILTINS = (*FIXED, *SIZED)
 
 
 def available() -> tuple[str, ...]:
-    """Names of the cluster definitions :func:`cluster` knows (built-in and registered)."""
+    """Names of the cluster definitions :func:`cluster` knows: built-in, registered, and those of the
+    installed packages' entry points (not loaded until asked for)."""
+    from clusterspace.clusters.plugins import entry_point_names
     from clusterspace.clusters.user import registered
 
-    return tuple(sorted({*BUILTINS, *registered()}))
+    return tuple(sorted({*BUILTINS, *registered(), *entry_point_names()}))
 
 
 def cluster(name: str, n: int | None = None) -> ClusterDefinition:
     """The cluster definition called ``name``, e.g. ``cluster("triangle")``, ``cluster("polygon", n=6)``.
 
     ``n`` (the number of robots) is required for sized definitions and, for the others, must match their
-    size when given. Raises ``KeyError`` listing the known names when ``name`` is unknown, ``ValueError``
-    for a bad ``n``.
+    size when given. A name that is neither built-in nor registered is looked up among the installed
+    packages' entry points (:func:`clusterspace.clusters.plugins.from_entry_point`). Raises ``KeyError``
+    listing the known names when ``name`` is unknown, ``ValueError`` for a bad ``n`` (and
+    :class:`~clusterspace.errors.PluginError` for an entry point that fails).
     """
     if name in SIZED:
         if n is None:
@@ -47,12 +53,13 @@ def cluster(name: str, n: int | None = None) -> ClusterDefinition:
     if name in FIXED:
         definition = importlib.import_module(f"clusterspace.clusters.{name}").definition()
     else:
+        from clusterspace.clusters.plugins import from_entry_point
         from clusterspace.clusters.user import registered
 
-        try:
-            definition = registered()[name]
-        except KeyError:
-            raise KeyError(f"unknown cluster {name!r}; known clusters: {', '.join(available())}") from None
+        found = registered().get(name) or from_entry_point(name)
+        if found is None:
+            raise KeyError(f"unknown cluster {name!r}; known clusters: {', '.join(available())}")
+        definition = found
     if n is not None and n != definition.n_robots:
         raise ValueError(f"cluster {name!r} has {definition.n_robots} robots, not n = {n}")
     return definition

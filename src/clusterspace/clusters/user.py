@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from clusterspace._jit import cache_dir
+from clusterspace._jit import announced, cache_dir
 from clusterspace.clusters import codegen
 from clusterspace.clusters.definition import ClusterDefinition, validate_vector
 from clusterspace.clusters.newton import CONTINUATION_STAGES, NEWTON_MAX_ITERATIONS, NEWTON_TOLERANCE
@@ -76,9 +76,8 @@ class UserClusterDefinition(ClusterDefinition):
     module_path: Path | None = dataclasses.field(default=None, repr=False)
 
 
-def _module(sym: codegen.SymbolicCluster, name: str) -> tuple[types.ModuleType, str, Path]:
-    """The generated module of ``sym`` from the kernel cache, generated and written there first when it is
-    not yet (named by a hash of the expressions)."""
+def _module_name(sym: codegen.SymbolicCluster) -> str:
+    """The name of the generated module of ``sym``: a hash of its expressions (and of the generator)."""
     import sympy
 
     expressions = (tuple(sym.robot), tuple(sym.cluster), tuple(sym.forward),
@@ -86,8 +85,12 @@ def _module(sym: codegen.SymbolicCluster, name: str) -> tuple[types.ModuleType, 
                    sym.cluster_singularities)
     # The generator's source is part of the key: without JIT the cache folder is not versioned.
     digest = hashlib.sha256(Path(codegen.__file__).read_bytes() + sympy.srepr(expressions).encode())
-    key = digest.hexdigest()[:20]
-    module_name = f"clusterspace_user_cluster_{key}"
+    return f"clusterspace_user_cluster_{digest.hexdigest()[:20]}"
+
+
+def _module(sym: codegen.SymbolicCluster, module_name: str) -> tuple[types.ModuleType, str, Path]:
+    """The generated module ``module_name`` of ``sym`` from the kernel cache, generated and written there
+    first when it is not yet."""
     folder = cache_dir() / "user_clusters"
     path = folder / f"{module_name}.py"
     if module_name in sys.modules:
@@ -208,7 +211,7 @@ def define_cluster(
         robot_singularities=_singularities(robot_singularities, robot, "robot_singularities", "robot"),
         cluster_singularities=_singularities(cluster_singularities, cluster, "cluster_singularities",
                                              "cluster"))
-    module, source, path = _module(sym, name)
+    module_name = _module_name(sym)
     guess: Array | None = None
     if inv is None:
         if newton_guess is None:
@@ -219,9 +222,12 @@ def define_cluster(
                                                                       for v in ("x", "y", "theta")])
             if guess.shape != (m,):
                 raise ValueError(f"newton_guess must have shape ({m},); got {guess.shape}")
-    definition = UserClusterDefinition.compile(
-        vars(module), name=name, n_robots=n, variables=[str(s) for s in cluster], units=units,
-        shape_variables=shape_variables, description=description, newton_guess=guess)
+    # numba compiles C callbacks without its compile event: say so where they are not in the cache yet.
+    with announced(f"user_clusters/{module_name}", f"the kernels of the user cluster {name!r}"):
+        module, source, path = _module(sym, module_name)
+        definition = UserClusterDefinition.compile(
+            vars(module), name=name, n_robots=n, variables=[str(s) for s in cluster], units=units,
+            shape_variables=shape_variables, description=description, newton_guess=guess)
     result = dataclasses.replace(definition, source_code=source, module_path=path)
     if guess is not None:
         with np.errstate(all="ignore"):
@@ -243,14 +249,14 @@ def register_cluster(definition: ClusterDefinition, *, replace: bool = False) ->
     Raises ``ValueError`` if the name is a built-in cluster, or already registered and ``replace`` is
     false.
     """
-    from clusterspace.clusters import available
+    from clusterspace.clusters import BUILTINS
 
     name = definition.name
     if name in _REGISTRY:
         if not replace and _REGISTRY[name] is not definition:
             raise ValueError(f"a cluster named {name!r} is already registered; pass replace=True to "
                              "replace it")
-    elif name in {*available(), "polygon"}:
+    elif name in BUILTINS:
         raise ValueError(f"{name!r} is a built-in cluster; register yours under another name")
     _REGISTRY[name] = definition
 

@@ -393,16 +393,29 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
     A run that did not complete has its ``failure`` and ``ended`` from the log's end record; a truncated
     log (no end record, fewer ticks than it says, or bytes that break off) is replayed as far as it goes,
     with ``failure`` saying where it stops. Raises ``MissionError`` (one line naming the file) for a file
-    that is not a clusterspace run log or holds a malformed tick."""
+    that is not a clusterspace run log or holds a malformed tick. The plugins the run imported are not
+    imported: this process must have its cluster (``--plugin``, an entry point)."""
     from clusterspace.errors import MissionError
     from clusterspace.io.missions import parse_mission
+    from clusterspace.io.reader import load_yaml
     from clusterspace.metrics import compute_metrics
 
     meta, end, raw, broken = _records(path)
     if not meta.get("mission_yaml"):
         detail = f" ({broken})" if broken else ""
         raise MissionError(f"{path}: not a clusterspace run log (no mission in its metadata){detail}")
-    mission = parse_mission(meta["mission_yaml"], source=f"{path} (the mission in its metadata)")
+    source = f"{path} (the mission in its metadata)"
+    data = load_yaml(meta["mission_yaml"], source)
+    # A log names the plugins its run imported, and is replayed without them: a log is data, not code to
+    # run. The cluster comes from this process (--plugin, an installed package's entry point).
+    plugins = data.pop("plugins", None) if isinstance(data, dict) else None
+    try:
+        mission = parse_mission(data if isinstance(data, dict) else meta["mission_yaml"], source=source)
+    except MissionError as exc:
+        if not plugins:
+            raise
+        raise MissionError(f"{exc} (the run imported the plugins {plugins}; replaying its log imports no "
+                           "code: give them with --plugin)") from None
     seed = meta.get("seed", "")
     if not seed.isdigit():
         raise MissionError(f"{path}: metadata seed: expected a non-negative integer, got {seed!r:.40}")

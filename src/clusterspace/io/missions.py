@@ -19,7 +19,7 @@ from __future__ import annotations
 import dataclasses
 import importlib.resources
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, cast
 
@@ -28,8 +28,9 @@ import yaml
 
 from clusterspace.avoidance import AvoidanceParams, ObstacleField
 from clusterspace.clusters import ClusterDefinition, available, cluster
+from clusterspace.clusters.plugins import load, load_all
 from clusterspace.control import ControlParams, Gains
-from clusterspace.errors import MissionError, SingularConfigurationError
+from clusterspace.errors import MissionError, PluginError, SingularConfigurationError
 from clusterspace.io import reader
 from clusterspace.io.reader import Place, Section, as_list, check_file, convert, load_yaml, point, read_text
 from clusterspace.metrics import MetricsParams
@@ -41,8 +42,8 @@ from clusterspace.robots import RobotParams
 from clusterspace.safety import SafetyParams
 from clusterspace.sensing import TrackerParams
 
-__all__ = ["MAX_ROBOTS", "ROBOTS", "SECTIONS", "builtin_missions", "dump_mission", "load_mission",
-           "mission_path", "mission_to_dict", "parse_mission"]
+__all__ = ["MAX_PLUGINS", "MAX_ROBOTS", "ROBOTS", "SECTIONS", "builtin_missions", "dump_mission",
+           "load_mission", "mission_path", "mission_to_dict", "parse_mission"]
 
 
 def _keys(cls: Any, *extra: str, skip: tuple[str, ...] = ()) -> tuple[str, ...]:
@@ -76,6 +77,8 @@ _ANGLE = Spec("angle", "", "rad", low=-MAX_ANGLE.value, high=MAX_ANGLE.value, wh
 _LENGTH = Spec("number", "", "m", "positive", low=MIN_POSITIVE.value, high=MAX_LENGTH.value,
                why=MAX_LENGTH.why)
 _VELOCITY = Spec("number", "", "m/s", low=-MAX_SPEED.value, high=MAX_SPEED.value, why=MAX_SPEED.why)
+#: A plugin as written: a path or a module name.
+_PLUGIN = Spec("text", "")
 #: Robots of a sized cluster (``cluster: {name: polygon, n: N}``) at most: the controller inverts a
 #: 3n × 3n Jacobian every tick.
 MAX_ROBOTS = 100
@@ -249,6 +252,28 @@ def _field_or_null(sec: Section, key: str) -> ObstacleField | None:
     return cast(ObstacleField, _fields(ObstacleField, Section(raw, sec.at(key), _keys(ObstacleField))))
 
 
+#: Plugins of one mission at most.
+MAX_PLUGINS = 100
+
+
+def _plugins(sec: Section, file: str) -> tuple[str, ...]:
+    """``plugins: [file.py, package.module, ...]``, each imported now (files relative to the mission file),
+    so that ``cluster`` may name the clusters they register."""
+    if not sec.has("plugins"):
+        return ()
+    expected = "a list of Python files (relative to the mission file) and module names that register clusters"
+    place = sec.at("plugins")
+    items = as_list(sec.data["plugins"], place, expected, maximum=MAX_PLUGINS)
+    resolved = []
+    for i, item in enumerate(items):
+        text = str(convert(_PLUGIN, item, place.child(i)))
+        try:
+            resolved.append(load(text, Path(file).parent))
+        except PluginError as exc:
+            raise place.child(i).problem(str(exc)) from None
+    return tuple(resolved)
+
+
 def _cluster(sec: Section) -> tuple[str, int | None, ClusterDefinition]:
     """``cluster: NAME`` or ``cluster: {name: NAME, n: N}`` (for definitions that take a size)."""
     raw = sec.data.get("cluster", "triangle")
@@ -271,12 +296,13 @@ def _cluster(sec: Section) -> tuple[str, int | None, ClusterDefinition]:
 
 def _mission(data: object, file: str) -> Mission:
     """The mission of a mission file's mapping, read in the order a reader expects its errors: name,
-    cluster, duration, tracker, physics rate, robots, mission, target, obstacles, the rest."""
+    plugins, cluster, duration, tracker, physics rate, robots, mission, target, obstacles, the rest."""
     top = Place(file, "")
     if data is None:
         raise top.error("a mapping of mission keys", "an empty document")
     sec = Section(data, top, SECTIONS["Top level"][0])
     name = sec.value("name", field_spec(Mission, "name"))
+    plugin_list = _plugins(sec, file)
     _, cluster_size, definition = _cluster(sec)
     duration = sec.value("duration", field_spec(Mission, "duration"))
     tracker = _fields(TrackerParams, sec.section("tracker", SECTIONS["tracker"][0]))
@@ -321,7 +347,7 @@ def _mission(data: object, file: str) -> Mission:
                        safety=safety, control=control, metrics=metrics_params,
                        description=sec.value("description", field_spec(Mission, "description"), ""),
                        seed=sec.value("seed", field_spec(Mission, "seed"), 0), source=file,
-                       cluster_size=cluster_size)
+                       cluster_size=cluster_size, plugins=plugin_list)
 
 
 # -- public API --------------------------------------------------------------------------------------
@@ -353,15 +379,20 @@ def mission_path(name_or_path: str | os.PathLike[str]) -> Path:
     return Path(text)
 
 
-def load_mission(name_or_path: str | os.PathLike[str]) -> Mission:
+def load_mission(name_or_path: str | os.PathLike[str], plugins: Sequence[str] = ()) -> Mission:
     """Read and validate a mission: a built-in name (``"escort"``) or a path to a ``.yaml`` file.
 
+    ``plugins``: modules and ``.py`` files (relative to the current folder) that register clusters, imported
+    before the file is read; the mission carries them after the file's own ``plugins``.
     ``Mission.source`` is the file's path. Raises ``MissionError`` (one line: file, key path, what was
-    expected) for a missing file, invalid YAML or any invalid value.
+    expected) for a missing file, invalid YAML or any invalid value, ``PluginError`` for a plugin of
+    ``plugins`` that is not found or fails.
     """
+    extra = load_all(plugins)
     path = mission_path(name_or_path)
     file = str(path)
-    return _mission(load_yaml(read_text(path, file, "mission file"), file), file)
+    mission = _mission(load_yaml(read_text(path, file, "mission file"), file), file)
+    return mission.replace(plugins=tuple(dict.fromkeys((*mission.plugins, *extra)))) if extra else mission
 
 
 def parse_mission(data: Mapping[str, object] | str, source: str = "<string>") -> Mission:
@@ -408,7 +439,7 @@ def mission_to_dict(mission: Mission) -> dict[str, object]:
     robots["initial_poses"] = _plain(mission.initial_poses)
     data: dict[str, object] = {
         "name": mission.name, "description": mission.description, "duration": mission.duration,
-        "seed": mission.seed,
+        "seed": mission.seed, **({"plugins": list(mission.plugins)} if mission.plugins else {}),
         "cluster": mission.cluster if mission.cluster_size is None
         else {"name": mission.cluster, "n": mission.cluster_size},
         "physics_rate": mission.physics_rate, "robots": robots}

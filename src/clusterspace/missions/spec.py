@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from clusterspace._jit import kernel
 from clusterspace.avoidance import AvoidanceParams, ObstacleField
 from clusterspace.clusters import ClusterDefinition
+from clusterspace.clusters.plugins import load_all
 from clusterspace.control.params import ControlParams
 from clusterspace.metrics import MetricsParams
 from clusterspace.parameters import (
@@ -273,9 +274,12 @@ class Mission:
                              sign="positive", high=MAX_TIME)
     seed: int = integer(0, "seed of the tracker's noise and dropouts; the same seed gives the same run",
                         high=2**63 - 1, why="a 64-bit seed")
+    plugins: tuple[str, ...] = dataclasses.field(
+        default=(), metadata=_doc("Python files (absolute paths) and modules to import before the cluster is "
+                                  "looked up: they register user clusters (clusterspace.clusters.plugins)"))
     cluster: str = text("triangle", "the cluster definition: triangle (the paper's), triangle_leader, pair, "
-                        "square, a registered user cluster, or {name: polygon, n: 6} for a definition "
-                        "sized by its number of robots")
+                        "square, a user cluster (registered, of a plugin or of an installed package), or "
+                        "{name: polygon, n: 6} for a definition sized by its number of robots")
     physics_rate: float = number(100.0, "Hz", "rate of the world simulation, at least tracker.rate: each "
                                  "control tick is integrated in ceil(physics_rate / tracker.rate) sub-steps",
                                  sign="positive", high=MAX_RATE)
@@ -308,6 +312,10 @@ class Mission:
 
     def __post_init__(self) -> None:
         validate(self)
+        if isinstance(self.plugins, str) or not all(isinstance(p, str) for p in self.plugins):
+            raise ParameterError("plugins", "a list of Python files and module names", self.plugins)
+        # Files as absolute paths: a worker process (a batch's) loads them wherever it runs.
+        object.__setattr__(self, "plugins", load_all(self.plugins))
         if self.physics_rate < self.tracker.rate:
             raise ParameterError("physics_rate", f"at least the tracker rate ({self.tracker.rate:g} Hz)",
                                  self.physics_rate)
@@ -336,9 +344,11 @@ class Mission:
                                  f"{self.cluster} cluster", self.initial_poses)
 
     def definition(self) -> ClusterDefinition:
-        """The mission's cluster definition (``cs.cluster(cluster, n=cluster_size)``)."""
+        """The mission's cluster definition (``cs.cluster(cluster, n=cluster_size)``), its plugins loaded
+        first (in a process that has not yet, such as a batch's worker)."""
         from clusterspace.clusters import cluster
 
+        load_all(self.plugins)
         return cluster(self.cluster, n=self.cluster_size)
 
     def replace(self, **changes: object) -> Mission:

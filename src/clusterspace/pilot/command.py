@@ -101,12 +101,14 @@ def _cmd_pilot(args: argparse.Namespace) -> int:
 
 def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
     """The cockpit, the tick driver, the recorder and the output folder of the command line's session."""
+    from clusterspace.console import compiling, controller_kernels, load_mission, load_plugins, output_folder
     from clusterspace.io.mcap import RunRecorder
 
     if args.replay is not None:
         from clusterspace.io.mcap import read_mcap
         from clusterspace.pilot.replay import Replay, read_inputs
 
+        load_plugins(args)
         if args.bridge is not None or args.mission is not None:
             raise ValueError("--replay plays the mission recorded in the log: give no MISSION and no "
                              "--bridge")
@@ -117,13 +119,11 @@ def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
         replay = Replay(result, read_inputs(path))
         return replay, replay.run, None, None
 
-    from clusterspace.console import compiling, controller_kernels, output_folder
-    from clusterspace.io.missions import load_mission
     from clusterspace.pilot import drivers
     from clusterspace.pilot.reference import parse_mode, prepare
     from clusterspace.pilot.session import Pilot
 
-    mission = load_mission(args.mission or "move")
+    mission = load_mission(args, args.mission or "move")
     if args.seed is not None:
         mission = mission.replace(seed=args.seed)
     groups = parse_mode(args.mode) if args.mode is not None else None
@@ -163,6 +163,7 @@ def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
 
 def add_command(subparsers: Any) -> None:
     """Add ``pilot`` to an ``add_subparsers()`` object (made with ``parser_class=OneLineParser``)."""
+    from clusterspace.console import plugin_option
     from clusterspace.ros2.commands import transport_options
 
     pilot = subparsers.add_parser(
@@ -175,6 +176,7 @@ def add_command(subparsers: Any) -> None:
                     "with the pilot's inputs. See docs/pilot.md.")
     pilot.add_argument("mission", nargs="?", metavar="FILE_OR_NAME",
                        help="mission file or built-in mission name (default: move)")
+    plugin_option(pilot, "the mission (or the --replay log's, whose own plugins are not imported) is read")
     pilot.add_argument("--host", default="127.0.0.1",
                        help="address to serve on (default 127.0.0.1; any other needs the token printed in "
                             "the URL)")

@@ -21,7 +21,14 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from clusterspace.console import controller_kernels, duration_spec, handled, seed_spec
+from clusterspace.console import (
+    controller_kernels,
+    duration_spec,
+    handled,
+    load_mission,
+    plugin_option,
+    seed_spec,
+)
 from clusterspace.errors import EXIT_USAGE, flag_type
 from clusterspace.parameters import Spec
 
@@ -92,10 +99,9 @@ def log_to_stderr(verbose: bool) -> None:
 
 
 def _cmd_bridge(args: argparse.Namespace) -> int:
-    from clusterspace.io.missions import load_mission
     from clusterspace.ros2.bridge import run_bridge
 
-    mission = load_mission(args.mission)
+    mission = load_mission(args, args.mission)
     config = bridge_config(args, mission, args.robots)
     log_to_stderr(args.verbose)
     from clusterspace.errors import OutputError
@@ -127,10 +133,9 @@ def _cmd_bridge(args: argparse.Namespace) -> int:
 
 
 def _cmd_fleet(args: argparse.Namespace) -> int:
-    from clusterspace.io.missions import load_mission
     from clusterspace.ros2.fleet import parse_selection, run_fleet
 
-    mission = load_mission(args.mission)
+    mission = load_mission(args, args.mission)
     config = bridge_config(args, mission, args.config)
     selection = parse_selection(args.robots, mission)
     log_to_stderr(args.verbose)
@@ -174,6 +179,7 @@ def add_commands(subparsers: Any) -> None:
                     "stops every robot on a stale pose, a late tick or the e-stop topic; Ctrl-C and "
                     "SIGTERM send zero commands before exiting. See docs/ros2.md.")
     bridge.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
+    plugin_option(bridge)
     bridge.add_argument("--robots", metavar="BRIDGE_YAML",
                         help="topic mapping and safety settings (default: /robot<i>/odom, /robot<i>/cmd_vel, "
                              "/target/odom; over zenoh, a router at tcp/localhost:7447)")
@@ -195,6 +201,7 @@ def add_commands(subparsers: Any) -> None:
                     "obstacles, publishing their poses at the tracker rate with the mission's tracker "
                     "noise and latency, over the same protocol as the bridge. See docs/ros2.md.")
     fleet.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
+    plugin_option(fleet)
     fleet.add_argument("--robots", default="all", metavar="LIST",
                        help="bodies to simulate: all (default), or e.g. 1,2,target or 3 or obstacles")
     fleet.add_argument("--config", metavar="BRIDGE_YAML", help="the bridge's topic mapping (default topics "
