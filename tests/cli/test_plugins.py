@@ -12,6 +12,7 @@ import subprocess
 import sys
 import uuid
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -185,6 +186,8 @@ BAD_CODE = "import sympy\n\nvalue = undefined_name + 1\n"
      "plugins[0]: expected {what}, got 'two words' (neither a path to a .py file nor a module name)"),
     ("[bad.py]", {"bad.py": BAD_CODE},
      "plugins[0]: 'bad.py' failed (line 3): NameError: name 'undefined_name' is not defined"),
+    ("[exits.py]", {"exits.py": "import sys\nsys.exit(3)\n"},
+     "plugins[0]: 'exits.py' failed (line 2): SystemExit: 3"),
     ("[raises.py]", {"raises.py": "raise SystemError('first line\\nsecond line')\n"},
      "plugins[0]: 'raises.py' failed (line 1): SystemError: first line"),
     ("bad.py", {"bad.py": BAD_CODE},
@@ -205,6 +208,21 @@ def test_a_bad_plugin_is_one_line_naming_the_file_and_key(tmp_path: Path, line: 
     assert status == 2
     assert err == "clusterspace: error: " + f"{mission}: " + expected.format(
         what=plugins.EXPECTED, tmp=tmp_path, known=known) + "\n"
+
+
+def test_threads_that_ask_for_the_cluster_at_once_wait_for_its_plugin(tmp_path: Path) -> None:
+    """A batch's worker steps chunks on threads: while one imports the mission's plugin (slowly here), the
+    others wait for it rather than find it half imported and its cluster unknown."""
+    write_plugin(tmp_path, extra="")
+    text = (tmp_path / "pair_plugin.py").read_text()
+    (tmp_path / "pair_plugin.py").write_text("import time\ntime.sleep(0.5)\n" + text)
+    mission = load_mission(write_mission(tmp_path, "[pair_plugin.py]"))
+    user.unregister_cluster("plugin_pair")   # as in a new process, which has only the mission
+    for name in [m for m in sys.modules if m.startswith("clusterspace_plugin_pair_plugin")]:
+        del sys.modules[name]
+    with ThreadPoolExecutor(4) as pool:
+        found = list(pool.map(lambda _: mission.definition(), range(4)))
+    assert all(d is user.registered()["plugin_pair"] for d in found)
 
 
 def test_a_plugin_that_fails_is_not_left_half_imported(tmp_path: Path) -> None:

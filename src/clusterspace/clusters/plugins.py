@@ -29,6 +29,7 @@ import importlib.util
 import os
 import re
 import sys
+import threading
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
@@ -44,6 +45,9 @@ GROUP = "clusterspace.clusters"
 EXPECTED = "a Python file (*.py) or an importable module that registers clusters"
 
 _MODULE_NAME = re.compile(r"[A-Za-z_]\w*(\.[A-Za-z_]\w*)*")
+#: Held while a plugin or an entry point loads: the threads of a batch's worker ask for a mission's cluster
+#: at once, and none may find a plugin half imported or register a cluster twice.
+_LOADING = threading.RLock()
 
 
 def _is_file(plugin: str) -> bool:
@@ -86,7 +90,7 @@ def _import_file(plugin: str, path: Path) -> None:
     sys.modules[name] = module
     try:
         spec.loader.exec_module(module)
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:
         del sys.modules[name]
         raise PluginError(f"{plugin!r} {_failure(exc, str(path))}") from None
 
@@ -104,7 +108,7 @@ def _import_module(plugin: str) -> None:
         raise PluginError(f"expected {EXPECTED}, got {plugin!r} (no module of that name)")
     try:
         importlib.import_module(plugin)
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:
         sys.modules.pop(plugin, None)
         raise PluginError(f"{plugin!r} {_failure(exc, spec.origin)}") from None
 
@@ -113,10 +117,11 @@ def load(plugin: str, base: Path | None = None) -> str:
     """Import ``plugin`` (a module name or a ``.py`` file, relative to ``base``), once per process, and
     return it resolved (:func:`resolve`). :class:`PluginError` when it is not found or its code raises."""
     resolved = resolve(plugin, base)
-    if _is_file(resolved):
-        _import_file(plugin, Path(resolved))
-    else:
-        _import_module(resolved)
+    with _LOADING:
+        if _is_file(resolved):
+            _import_file(plugin, Path(resolved))
+        else:
+            _import_module(resolved)
     return resolved
 
 
@@ -145,8 +150,15 @@ def entry_point_names() -> tuple[str, ...]:
 def from_entry_point(name: str) -> ClusterDefinition | None:
     """The cluster ``name`` of an installed package's entry point, loaded and registered; None when no
     package provides it. :class:`PluginError` when two do, or when it fails or gives no such cluster."""
+    with _LOADING:
+        return _from_entry_point(name)
+
+
+def _from_entry_point(name: str) -> ClusterDefinition | None:
     from clusterspace.clusters.user import register_cluster, registered
 
+    if name in registered():   # another thread loaded it meanwhile
+        return registered()[name]
     found = _entry_points(name)
     if not found:
         return None
@@ -162,7 +174,7 @@ def from_entry_point(name: str) -> ClusterDefinition | None:
     try:
         value = ep.load()
         definition = value if isinstance(value, ClusterDefinition) or not callable(value) else value()
-    except Exception as exc:
+    except (Exception, SystemExit) as exc:
         file = getattr(sys.modules.get(ep.module), "__file__", None)
         raise PluginError(f"cluster {name!r} of {shown(ep)} {_failure(exc, file)}") from None
     if not isinstance(definition, ClusterDefinition) or definition.name != name:
