@@ -53,6 +53,7 @@ from clusterspace.studies.commands import add_commands as _add_study_commands
 if TYPE_CHECKING:
     from clusterspace.missions import Mission
     from clusterspace.result import SimResult
+    from clusterspace.sim.batch import Value
 
 __all__ = ["main"]
 
@@ -213,37 +214,52 @@ def _writing(enabled: bool) -> Callable[[str], None] | None:
     return say
 
 
-def _parse_vary(items: Sequence[str], mission: Mission) -> dict[str, list[float]]:
-    """``["tracker.latency=0,0.1,0.2", ...]`` -> ``{"tracker.latency": [0.0, 0.1, 0.2], ...}``, each value
-    checked against the mission (the field's spec and the mission's rules), errors naming ``--vary``."""
-    from clusterspace.sim.batch import INITIAL_JITTER, INITIAL_JITTER_SPEC, apply_parameters
+def _parse_vary(items: Sequence[str], mission: Mission) -> dict[str, list[Value]]:
+    """``["tracker.latency=0,0.1", "safety.enabled=true,false", ...]`` -> ``{"tracker.latency": [0.0, 0.1],
+    "safety.enabled": [True, False], ...}``: each value read and checked by the field's spec as a mission
+    file's would be (flags as true/false, on/off, yes/no or 1/0; choices by name), then against the
+    mission's rules; errors name ``--vary``."""
+    from clusterspace.parameters import parse_text
+    from clusterspace.sim.batch import apply_parameters, parameter_spec
 
-    vary: dict[str, list[float]] = {}
+    vary: dict[str, list[Value]] = {}
     for item in items:
         key, sep, values = item.partition("=")
         key = key.strip()
         if not sep or not key or not values.strip():
-            raise ValueError(f"--vary expects KEY=V1,V2,... (e.g. tracker.latency=0,0.1), got {item!r}")
-        numbers = []
+            raise ValueError(f"--vary expects KEY=V1,V2,... (e.g. tracker.latency=0,0.1 or "
+                             f"safety.enabled=true,false), got {item!r}")
+        try:
+            spec = parameter_spec(mission, key)
+        except KeyError as exc:
+            raise ValueError(f"--vary {key}: {exc.args[0]}") from None
+        parsed = []
         for text in (v.strip() for v in values.split(",")):
             if not text:
                 continue
             try:
-                value = float(text)
-            except ValueError:
-                raise ValueError(f"--vary {key}: expected numbers, got {text!r}") from None
-            try:
-                if key == INITIAL_JITTER:
-                    if INITIAL_JITTER_SPEC.problem(value) is not None:
-                        raise ValueError(f"expected {INITIAL_JITTER_SPEC.expected}, got {value:g}")
-                else:
-                    apply_parameters(mission, {key: value})
-            except (ValueError, KeyError) as exc:
-                message = exc.args[0] if isinstance(exc, KeyError) and exc.args else exc
-                raise ValueError(f"--vary {key}={text}: {message}") from None
-            numbers.append(value)
-        vary[key] = numbers
+                value = parse_text(spec, text)
+                apply_parameters(mission, {key: value})
+            except ValueError as exc:
+                raise ValueError(f"--vary {key}={text}: {exc}") from None
+            parsed.append(value)
+        vary[key] = parsed
     return vary
+
+
+def _parse_plot(text: str | None, vary: dict[str, list[Value]]) -> tuple[str, ...] | None:
+    """``"tracking_rmse,min_body_gap"`` -> the metrics of the sweep's figure (None: the default), each a
+    metric of ``clusterspace.metrics.METRIC_INFO``; errors name ``--plot``."""
+    if text is None:
+        return None
+    from clusterspace.metrics import check_metrics
+
+    if not vary:
+        raise ValueError("--plot: the sweep's figure shows metrics against a varied parameter; give --vary")
+    try:
+        return check_metrics([name.strip() for name in text.split(",") if name.strip()])
+    except ValueError as exc:
+        raise ValueError(f"--plot: {exc}") from None
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
@@ -257,6 +273,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     if field_spec(type(mission), "seed").problem(last) is not None:
         raise ValueError(f"--first-seed + --seeds - 1: expected a seed, at most {2**63 - 1}, got {last}")
     vary = _parse_vary(args.vary or [], mission)
+    plot = _parse_plot(args.plot, vary)
     episodes = args.seeds * math.prod(len(v) for v in vary.values())
     if episodes > MAX_EPISODES:
         raise ValueError(f"--seeds × --vary: expected at most {MAX_EPISODES:,} episodes, got {episodes:,}")
@@ -282,7 +299,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
             client.close()
     elapsed = time.perf_counter() - start
     out = output_folder(args, Path("runs") / f"{mission.name}-batch", f"seeds{args.first_seed}-{last}")
-    written = write_batch(batch, out, force=args.force, format=args.format)
+    written = write_batch(batch, out, force=args.force, format=args.format, metrics=plot)
     summary = batch.summary()
     print(f"batch {mission.name}: {summary['episodes']} episodes in {elapsed:.1f} s, "
           f"{summary['failures']} failed")
@@ -309,16 +326,18 @@ _SWEEP_COLUMNS = (("tracking_rmse", "mean"), ("tracking_rmse", "p95"), ("final_p
 def _sweep_table(varied: Sequence[str], points: Sequence[dict[str, Any]]) -> list[str]:
     """One row per grid point: its values, its episodes and failures, and the figures of
     :data:`_SWEEP_COLUMNS` that the batch has."""
-    from clusterspace.io.runs import METRIC_UNITS
+    from clusterspace.metrics import METRIC_INFO
+    from clusterspace.parameters import show_value
 
     columns = [(m, stat) for m, stat in _SWEEP_COLUMNS if any(m in p["metrics"] for p in points)]
-    widths = [max(len(name), 8) + 2 for name in varied] + [max(len(m), 11) + 2 for m, _ in columns]
+    values = [[show_value(p["parameters"][name]) for name in varied] for p in points]
+    widths = [max(len(name), 8, *(len(row[k]) for row in values)) + 2 for k, name in enumerate(varied)]
+    widths += [max(len(m), 11) + 2 for m, _ in columns]
     names = [*varied, *(m for m, _ in columns)]
-    stats = [""] * len(varied) + [f"{stat} ({METRIC_UNITS.get(m, '')})" for m, stat in columns]
+    stats = [""] * len(varied) + [f"{stat} ({METRIC_INFO[m].unit})" for m, stat in columns]
     lines = ["  " + "".join(f"{n:<{w}}" for n, w in zip(names, widths, strict=True)) + "episodes  failed",
              ("  " + "".join(f"{s:<{w}}" for s, w in zip(stats, widths, strict=True))).rstrip()]
-    for point in points:
-        cells = [f"{point['parameters'][name]:g}" for name in varied]
+    for point, cells in zip(points, values, strict=True):
         cells += [f"{point['metrics'][m][stat]:.4g}" if m in point["metrics"] else "n/a"
                   for m, stat in columns]
         lines.append("  " + "".join(f"{c:<{w}}" for c, w in zip(cells, widths, strict=True))
@@ -526,16 +545,23 @@ def _build_parser() -> argparse.ArgumentParser:
         description="Run --seeds episodes of a mission for every combination of --vary values and write "
                     "episodes.csv (one row per episode: seed, varied values, metrics), episodes.parquet "
                     "(with pyarrow installed), summary.json and summary.txt (per grid point, and all "
-                    "episodes together) and, with --vary, sweep.png: the metrics against the varied "
-                    "values. Exits 1 if any episode failed.")
+                    "episodes together) and, with --vary, sweep.png: the metrics (--plot) against the "
+                    "varied values. Exits 1 if any episode failed.")
     bat.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")
     bat.add_argument("--seeds", type=flag_type(_SEEDS), required=True, metavar="N",
                      help="episodes per parameter point")
     bat.add_argument("--first-seed", type=flag_type(seed_spec), default=0, metavar="S",
                      help="seeds are S .. S+N-1 (default 0)")
     bat.add_argument("--vary", action="append", metavar="KEY=V1,V2,...",
-                     help="vary a numeric mission field (dotted, e.g. tracker.latency=0,0.2 or "
-                          "control.position.kp=0.5,1) or initial_jitter (m); repeat for a grid")
+                     help="vary a mission field (dotted): a number (tracker.latency=0,0.2, "
+                          "control.position.kp=0.5,1), a flag (safety.enabled=true,false; also on/off, "
+                          "yes/no, 1/0), a choice by name (robots.model=differential_drive,holonomic), or "
+                          "initial_jitter (m); repeat for a grid")
+    bat.add_argument("--plot", metavar="METRIC[,METRIC...]",
+                     help="the metrics of sweep.png, a panel each (e.g. tracking_rmse,min_body_gap; any "
+                          "number or flag of metrics.json). Default: those of tracking_rmse, "
+                          "final_position_error, min_target_distance, min_obstacle_distance, "
+                          "min_robot_separation, stalled_time that vary")
     bat.add_argument("--duration", type=flag_type(duration_spec), metavar="S",
                      help="simulated time per episode (s)")
     bat.add_argument("--format", choices=FIGURE_FORMATS, default="png",

@@ -11,7 +11,9 @@ Figures are from the truth unless named ``measured_``; tracking statistics leave
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
@@ -28,8 +30,9 @@ if TYPE_CHECKING:
     from clusterspace.missions import Mission
     from clusterspace.result import SimResult
 
-__all__ = ["TARGET_KEYS", "MetricsParams", "Score", "ScoreModel", "compute_metrics", "episode_metrics",
-           "new_score", "score", "score_model"]
+__all__ = ["METRIC_INFO", "SWEEP_METRICS", "TARGET_KEYS", "MetricInfo", "MetricsParams", "Score",
+           "ScoreModel", "check_metrics", "compute_metrics", "episode_metrics", "new_score", "score",
+           "score_model"]
 
 Array = NDArray[np.float64]
 Ints = NDArray[np.int64]
@@ -37,6 +40,59 @@ Ints = NDArray[np.int64]
 #: The metrics that need a target (None without one).
 TARGET_KEYS = ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "measured_tracking_rmse_x",
                "measured_tracking_rmse_y", "min_target_distance")
+
+
+class MetricInfo(NamedTuple):
+    """What a metric is called in a figure, and its unit."""
+
+    label: str     # "tracking RMSE": an axis label, without the unit
+    unit: str      # SI ("m", "s", "rad"); "" for a count, a ratio or a flag (plotted as a fraction)
+
+
+#: Every scalar metric of ``metrics.json`` that is a number or a flag, in the order of ``metrics.json``:
+#: its label and unit, for the batch's figures, tables and summaries (``docs/missions.md`` states the same
+#: units, checked by a test). Nested metrics (``shape_rmse``, ``status_ticks``, per obstacle) are not here.
+METRIC_INFO: dict[str, MetricInfo] = {
+    "duration": MetricInfo("simulated time", "s"),
+    "ticks": MetricInfo("control ticks", ""),
+    "tracking_rmse_x": MetricInfo("tracking RMSE x", "m"),
+    "tracking_rmse_y": MetricInfo("tracking RMSE y", "m"),
+    "tracking_rmse": MetricInfo("tracking RMSE", "m"),
+    "measured_tracking_rmse_x": MetricInfo("measured tracking RMSE x", "m"),
+    "measured_tracking_rmse_y": MetricInfo("measured tracking RMSE y", "m"),
+    "min_target_distance": MetricInfo("min. target distance", "m"),
+    "final_position_error": MetricInfo("final position error", "m"),
+    "position_rmse": MetricInfo("position RMSE", "m"),
+    "orientation_rmse": MetricInfo("θc RMSE", "rad"),
+    "min_obstacle_distance": MetricInfo("min. obstacle distance", "m"),
+    "target_clearance": MetricInfo("target clearance", "m"),
+    "entered_avoidance_region": MetricInfo("avoidance region entered", ""),
+    "min_robot_separation": MetricInfo("min. robot separation", "m"),
+    "min_body_gap": MetricInfo("min. body gap", "m"),
+    "settling_time": MetricInfo("settling time", "s"),
+    "deformed_time": MetricInfo("time deformed", "s"),
+    "recovery_time": MetricInfo("recovery time", "s"),
+    "stalled_time": MetricInfo("time stalled", "s"),
+    "longest_stall": MetricInfo("longest stall", "s"),
+    "reshaped_time": MetricInfo("time reshaped", "s"),
+    "max_condition_number": MetricInfo("max. condition number κ_F", ""),
+}
+#: The metrics of a sweep's figure when none are chosen (those of them a batch has, that vary).
+SWEEP_METRICS = ("tracking_rmse", "final_position_error", "min_target_distance", "min_obstacle_distance",
+                 "min_robot_separation", "stalled_time")
+
+
+def check_metrics(names: Sequence[str]) -> tuple[str, ...]:
+    """``names`` (each once, in order) if each is a metric of :data:`METRIC_INFO`; else ``ValueError``
+    naming the first unknown one and the metrics there are."""
+    for name in names:
+        if name not in METRIC_INFO:
+            close = difflib.get_close_matches(name, METRIC_INFO, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(f"unknown metric {name!r}{hint}; expected one of {', '.join(METRIC_INFO)}")
+    if not names:
+        raise ValueError(f"expected at least one metric, one of {', '.join(METRIC_INFO)}")
+    return tuple(dict.fromkeys(names))
 
 
 @dataclasses.dataclass(frozen=True)

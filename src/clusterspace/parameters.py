@@ -20,14 +20,17 @@ Only rules that tie several fields together are written by hand, each in its cla
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import difflib
 import math
 import re
 from typing import Any, Literal, NamedTuple
 
-__all__ = ["MAX_ANGLE", "MAX_ANGULAR_RATE", "MAX_GAIN", "MAX_LENGTH", "MAX_POSITION", "MAX_RATE", "MAX_SPEED",
-           "MAX_TIME", "MIN_POSITIVE", "Kind", "Limit", "ParameterError", "Sign", "Spec", "angle", "choice",
-           "field_spec", "flag", "integer", "number", "parse_text", "rate", "spec_of", "text", "validate"]
+__all__ = ["FLAG_WORDS", "MAX_ANGLE", "MAX_ANGULAR_RATE", "MAX_GAIN", "MAX_LENGTH", "MAX_POSITION",
+           "MAX_RATE", "MAX_SPEED", "MAX_TIME", "MIN_POSITIVE", "Kind", "Limit", "ParameterError", "Sign",
+           "Spec", "angle", "choice", "field_spec", "flag", "integer", "number", "parse_text", "rate",
+           "show_value", "spec_of", "suggestion", "text", "validate"]
 
 Kind = Literal["number", "angle", "rate", "integer", "flag", "choice", "text"]
 Sign = Literal["any", "positive", "non-negative"]
@@ -163,17 +166,51 @@ class Spec:
         return None
 
 
+#: The words of a flag on a command line (any case): those a mission file reads as true or false (YAML's
+#: true/false, on/off, yes/no), and 1/0.
+FLAG_WORDS: dict[str, bool] = {"true": True, "on": True, "yes": True, "1": True,
+                               "false": False, "off": False, "no": False, "0": False}
+
+
 def parse_text(spec: Spec, text: str) -> Any:
-    """The value of ``text`` (a command-line argument) for a number or integer ``spec``, checked against
-    it; raises ``ValueError`` with ``"expected <what>, got <text>"``."""
+    """The value of ``text`` (a command-line argument) for ``spec``, checked against it: a number, an
+    integer, an angle or rate (a number in rad, or ``"60deg"``, ``"6deg/s"`` as in a mission file), a flag
+    (:data:`FLAG_WORDS`), a choice or a text. Raises ``ValueError`` with ``"expected <what>, got <text>"``
+    (and, for a choice, the name it may have meant)."""
     shown = repr(text) if len(text) <= 40 else repr(text[:30] + "...")
-    try:
-        value: float | int = int(text) if spec.kind == "integer" else float(text)
-    except (ValueError, OverflowError):
-        value = math.nan if spec.kind != "integer" else 0.5   # not a number: rejected below
+    value: object = text
+    if spec.kind == "flag":
+        value = FLAG_WORDS.get(text.strip().lower(), text)
+    elif spec.kind in ("number", "integer", "angle", "rate"):
+        try:
+            value = int(text) if spec.kind == "integer" else float(text)
+        except (ValueError, OverflowError):
+            value = math.nan if spec.kind != "integer" else 0.5   # not a number: rejected below
+            if spec.kind in ("angle", "rate"):
+                from clusterspace.angles import parse_angle  # imports numba: not for every --help
+
+                with contextlib.suppress(ValueError):
+                    value = parse_angle(text.strip(), rate=spec.kind == "rate")
     if spec.problem(value) is not None:
-        raise ValueError(f"expected {spec.expected}, got {shown}")
+        raise ValueError(f"expected {spec.expected}, got {shown}{suggestion(spec, text)}")
     return value
+
+
+def suggestion(spec: Spec, raw: object) -> str:
+    """``" (did you mean 'holonomic'?)"``: for a choice written ``raw``, the choice closest to it; "" for
+    none and for other kinds."""
+    if spec.kind != "choice" or not isinstance(raw, str):
+        return ""
+    close = difflib.get_close_matches(raw, spec.choices, n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def show_value(value: object) -> str:
+    """A parameter's value as a mission file writes it: ``true``/``false``, a name or an integer as it is, a
+    real number in ``%g`` (``0.05``, ``1e-06``)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 def _show(bound: float) -> str:

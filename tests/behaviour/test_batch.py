@@ -14,7 +14,7 @@ import pytest
 import clusterspace as cs
 from clusterspace.cli import main
 from clusterspace.io.missions import load_mission
-from clusterspace.sim.batch import apply_parameters, flatten_metrics, simulate_batch
+from clusterspace.sim.batch import Value, apply_parameters, flatten_metrics, simulate_batch
 
 MISSION = load_mission("escort").replace(duration=60.0)
 
@@ -122,8 +122,15 @@ def test_initial_jitter_moves_the_start_per_episode() -> None:
 
 @pytest.mark.parametrize(("vary", "message"), [
     ({"tracker.latenzy": [0.1]}, "TrackerParams has no field 'latenzy'"),
-    ({"name": [1.0]}, "only numeric fields"),
+    ({"name": ["x"]}, "only numbers, flags and choices can be varied \\(it is a text\\)"),
+    ({"mission.shape": [1.0]}, "it is a section"),
+    ({"avoidance.gain": [1.0]}, "it is a list of values"),
     ({"tracker.latency": []}, "at least one value"),
+    ({"safety.enabled": [1]}, "vary 'safety.enabled': expected true or false, got 1"),
+    ({"robots.model": ["tank"]},
+     "vary 'robots.model': expected one of differential_drive, holonomic, got 'tank'"),
+    ({"tracker.latency": ["0.1"]}, "vary 'tracker.latency': expected a non-negative number"),
+    ({"seed": [1.5]}, "vary 'seed': expected a non-negative integer"),
 ])
 def test_bad_variations_are_explained(vary: dict[str, list[float]], message: str) -> None:
     with pytest.raises((KeyError, ValueError), match=message):
@@ -180,14 +187,29 @@ def test_batch_command_writes_the_table_and_summary(tmp_path: Path,
 @pytest.mark.parametrize(("argv", "message"), [
     (["batch", "escort", "--seeds", "2", "--first-seed", "9223372036854775807"], "--first-seed + --seeds"),
     (["batch", "escort", "--seeds", "2", "--vary", "tracker.latency"], "KEY=V1,V2"),
-    (["batch", "escort", "--seeds", "2", "--vary", "tracker.latency=a,b"], "expected numbers"),
+    (["batch", "escort", "--seeds", "2", "--vary", "tracker.latency=a,b"],
+     "--vary tracker.latency=a: expected a non-negative number (s), at most 5, got 'a'"),
     (["batch", "escort", "--seeds", "1", "--vary", "tracker.rate=1e308"],
-     "--vary tracker.rate=1e308: rate: expected a positive number (Hz), at least 0.1 and at most 1000"),
+     "--vary tracker.rate=1e308: expected a positive number (Hz), at least 0.1 and at most 1000, "
+     "got '1e308'"),
     (["batch", "escort", "--seeds", "1", "--vary", "physics_rate=1"],
      "--vary physics_rate=1: physics_rate: expected at least the tracker rate"),
     (["batch", "escort", "--seeds", "1", "--vary", "initial_jitter=nan"],
      "--vary initial_jitter=nan: expected a non-negative number (m)"),
     (["batch", "escort", "--seeds", "2", "--vary", "tracker.rat=1"], "no field 'rat'"),
+    (["batch", "escort", "--seeds", "2", "--vary", "safety.enabled=true,maybe"],
+     "--vary safety.enabled=maybe: expected true or false, got 'maybe'"),
+    (["batch", "escort", "--seeds", "2", "--vary", "robots.model=holonomc"],
+     "--vary robots.model=holonomc: expected one of differential_drive, holonomic, got 'holonomc' "
+     "(did you mean 'holonomic'?)"),
+    (["batch", "escort", "--seeds", "2", "--vary", "mission.type=patrol"],   # the mission's rules too
+     "--vary mission.type=patrol: "),
+    (["batch", "escort", "--seeds", "2", "--vary", "name=a,b"],
+     "--vary name: cannot vary 'name': only numbers, flags and choices can be varied (it is a text)"),
+    (["batch", "escort", "--seeds", "2", "--vary", "tracker.latency=0,0.1", "--plot", "tracking"],
+     "--plot: unknown metric 'tracking' (did you mean 'tracking_rmse'?); expected one of duration, ticks,"),
+    (["batch", "escort", "--seeds", "2", "--plot", "tracking_rmse"],
+     "--plot: the sweep's figure shows metrics against a varied parameter; give --vary"),
 ])
 def test_batch_command_errors_are_one_line(argv: list[str], message: str,
                                            capsys: pytest.CaptureFixture[str]) -> None:
@@ -195,6 +217,94 @@ def test_batch_command_errors_are_one_line(argv: list[str], message: str,
     err = capsys.readouterr().err
     assert message in err
     assert err.count("\n") == 1
+
+
+def test_a_flag_and_a_choice_vary_from_python() -> None:
+    """`vary` takes a flag and a choice: each episode is the single run of the mission with those values,
+    and the table, the grid points and the summary keep them as they are (not as numbers)."""
+    vary: dict[str, list[Value]] = {"safety.enabled": [True, False],
+                                  "robots.model": ["holonomic", "differential_drive"]}
+    batch = simulate_batch(MISSION, [1, 2], vary=vary, duration=20.0)
+    assert len(batch) == 8
+    assert batch.parameters[2] == {"safety.enabled": True, "robots.model": "differential_drive"}
+    for i in (2, 5):
+        mission = apply_parameters(MISSION, batch.parameters[i])
+        assert mission.safety.enabled is batch.parameters[i]["safety.enabled"]
+        assert mission.robots.model == batch.parameters[i]["robots.model"]
+        single = cs.simulate(mission, seed=batch.seeds[i], duration=20.0)
+        assert_same_metrics(single.metrics, batch.metrics[i])
+    table = batch.table()
+    assert table["safety.enabled"].dtype == bool
+    assert table["safety.enabled"].tolist() == [True] * 4 + [False] * 4
+    assert table["robots.model"].tolist() == ["holonomic"] * 2 + ["differential_drive"] * 2 + [
+        "holonomic"] * 2 + ["differential_drive"] * 2
+    points = batch.summary()["points"]
+    assert [p["parameters"] for p in points] == [{"safety.enabled": e, "robots.model": m}
+                                                 for e in (True, False)
+                                                 for m in ("holonomic", "differential_drive")]
+    assert all(p["episodes"] == 2 for p in points)
+    # The filter changes a differential-drive escort's commands: the on and off points differ.
+    on, off = (p["metrics"]["min_robot_separation"]["mean"] for p in (points[1], points[3]))
+    assert on != off
+
+
+def test_a_flag_and_a_choice_vary_from_the_command_line(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """`--vary safety.enabled=1,off --vary robots.model=...` (the words of a flag, a choice by name) and
+    `--plot`: episodes.csv and summary.json write the values by name, the terminal table and summary.txt
+    too, and sweep.png has the chosen metrics' panels."""
+    from clusterspace import viz
+
+    drawn: list[tuple[str, ...] | None] = []
+    plot = viz.plot_sweep_metrics
+
+    def recording(batch: cs.BatchResult, metrics: tuple[str, ...] | None = None) -> object:
+        drawn.append(metrics)
+        figure = plot(batch, metrics)
+        drawn.append(tuple(ax.get_ylabel() for ax in figure.axes if ax.get_visible()))
+        return figure
+
+    monkeypatch.setattr(viz, "plot_sweep_metrics", recording)
+    out = tmp_path / "flag"
+    assert main(["batch", "escort", "--seeds", "2", "--duration", "20", "--vary", "safety.enabled=1,off",
+                 "--vary", "robots.model=differential_drive,holonomic",
+                 "--plot", "min_body_gap,tracking_rmse", "--out", str(out)]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[1].split()[:2] == ["safety.enabled", "robots.model"]
+    assert [line.split()[:2] for line in printed[3:7]] == [
+        ["true", "differential_drive"], ["true", "holonomic"], ["false", "differential_drive"],
+        ["false", "holonomic"]]
+    with (out / "episodes.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert [(r["safety.enabled"], r["robots.model"]) for r in rows[::2]] == [
+        ("true", "differential_drive"), ("true", "holonomic"), ("false", "differential_drive"),
+        ("false", "holonomic")]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["points"][2]["parameters"] == {"safety.enabled": False,
+                                                  "robots.model": "differential_drive"}
+    assert "safety.enabled = false, robots.model = holonomic: 2 episodes, 0 failed" in (
+        out / "summary.txt").read_text()
+    import pyarrow.parquet as pq
+
+    parquet = pq.read_table(out / "episodes.parquet")
+    assert parquet.column("safety.enabled").to_pylist() == [True] * 4 + [False] * 4
+    assert parquet.column("robots.model").to_pylist()[:4] == ["differential_drive"] * 2 + ["holonomic"] * 2
+    assert drawn == [("min_body_gap", "tracking_rmse"), ("min. body gap (m)", "tracking RMSE (m)")]
+    assert (out / "sweep.png").stat().st_size > 0
+
+
+def test_a_bad_flag_reads_as_in_a_mission_file(capsys: pytest.CaptureFixture[str]) -> None:
+    """The words of a bad value are those of a mission file with the same value."""
+    from clusterspace.errors import MissionError
+    from clusterspace.io.missions import mission_path, parse_mission
+
+    text = mission_path("escort").read_text().replace("seed: 1\n", "seed: 1\nsafety: {enabled: maybe}\n")
+    with pytest.raises(MissionError) as raised:
+        parse_mission(text, source="bad.yaml")
+    expected = str(raised.value).split("safety.enabled: ")[1]
+    assert expected == "expected true or false, got 'maybe'"
+    assert main(["batch", "escort", "--seeds", "1", "--vary", "safety.enabled=maybe"]) == 2
+    assert capsys.readouterr().err.strip().endswith(f"--vary safety.enabled=maybe: {expected}")
 
 
 def test_the_python_example_in_docs_batch_runs(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -153,10 +153,15 @@ NUMBERS = st.one_of(st.sampled_from(["0", "-1", "1", "2", "0.5", "1e-320", "1e30
                     st.floats(allow_nan=True, allow_infinity=True).map(repr),
                     st.integers(-(10**25), 10**25).map(str))
 SMALL = st.sampled_from(["0.5", "1", "2"])                        # valid durations that keep a case short
+#: Values of flags, choices and angles as a command line writes them, and some that are none of them.
+WORDS = st.sampled_from(["true", "OFF", "1", "0", "yes", "maybe", "holonomic", "patrol", "90deg", "6deg/s",
+                         ""])
 VARY = st.tuples(st.sampled_from(["tracker.latency", "tracker.rate", "physics_rate", "control.position.kp",
                                   "robots.max_speed", "initial_jitter", "seed", "nope", "tracker", "name",
-                                  "mission.shape", ""]),
-                 st.lists(NUMBERS, min_size=0, max_size=3)).map(lambda kv: f"{kv[0]}={','.join(kv[1])}")
+                                  "mission.shape", "", "safety.enabled", "robots.model", "mission.type",
+                                  "mission.orientation"]),
+                 st.lists(st.one_of(NUMBERS, WORDS), min_size=0, max_size=3)
+                 ).map(lambda kv: f"{kv[0]}={','.join(kv[1])}")
 MISSION_ARG = st.sampled_from(["escort", "move", "obstacle", "patrol_hexagon", "escort", "move", "nope",
                                "/dev/null", "/dev/zero", "", "-", "escort.yaml", "../x"])
 

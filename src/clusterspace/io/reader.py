@@ -23,7 +23,7 @@ import yaml
 
 from clusterspace.angles import parse_angle
 from clusterspace.errors import MissionError, SingularConfigurationError
-from clusterspace.parameters import MAX_POSITION, ParameterError, Sign, Spec
+from clusterspace.parameters import MAX_POSITION, ParameterError, Sign, Spec, suggestion
 
 __all__ = [
     "COORDINATE",
@@ -425,8 +425,5 @@ def convert(spec: Spec, raw: object, place: Place) -> Any:
         value = float(raw) if abs(raw) < 2**1023 else raw
     problem = spec.problem(value)
     if problem is not None:
-        close = (difflib.get_close_matches(raw, spec.choices, n=1)
-                 if spec.kind == "choice" and isinstance(raw, str) else [])
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise place.error(problem, show(raw) + hint)
+        raise place.error(problem, show(raw) + suggestion(spec, raw))
     return value

@@ -35,15 +35,16 @@ import numpy as np
 from clusterspace import __version__
 from clusterspace.errors import Interrupted, OutputError
 from clusterspace.io.reader import file_kind
+from clusterspace.parameters import show_value
 from clusterspace.result import SimResult
 from clusterspace.status import STATUS_NAMES
 
 if TYPE_CHECKING:
     from clusterspace.sim.batch import BatchResult
 
-__all__ = ["BATCH_FILES", "METRIC_UNITS", "REPLAY_FOLDER", "RUN_FILES", "SWEEP_METRICS", "claim_folder",
-           "new_run_folder", "point_label", "status_events", "summary_table", "trajectory_columns",
-           "write_batch", "write_metrics", "write_run", "write_trajectory"]
+__all__ = ["BATCH_FILES", "REPLAY_FOLDER", "RUN_FILES", "claim_folder", "new_run_folder", "point_label",
+           "status_events", "summary_table", "trajectory_columns", "write_batch", "write_metrics",
+           "write_run", "write_trajectory"]
 
 #: Every file a run folder can hold (``clusterspace run``, ``replay``).
 RUN_FILES = ("metrics.json", "trajectory.csv", "run.log", "mission.yaml", "run.mcap",
@@ -340,12 +341,13 @@ def write_run(result: SimResult, directory: Path, *, plots: bool = True, animate
     return written
 
 
-def write_batch(batch: BatchResult, directory: Path, *, force: bool = False, format: str = "png"
-                ) -> list[Path]:
+def write_batch(batch: BatchResult, directory: Path, *, force: bool = False, format: str = "png",
+                metrics: Sequence[str] | None = None) -> list[Path]:
     """Write a batch: ``episodes.csv``, ``episodes.parquet`` (when pyarrow is installed),
     ``summary.json`` and ``summary.txt`` (all episodes, and each grid point of a sweep) and, for a sweep,
-    ``sweep.<format>`` (:func:`clusterspace.viz.plot_sweep_metrics` of :data:`SWEEP_METRICS`), each whole
-    or not at all (see :func:`claim_folder` for ``force``); return the files written."""
+    ``sweep.<format>`` (:func:`clusterspace.viz.plot_sweep_metrics` of ``metrics``, by default those of
+    :data:`~clusterspace.metrics.SWEEP_METRICS` that vary), each whole or not at all (see
+    :func:`claim_folder` for ``force``); return the files written."""
     claim_folder(directory, BATCH_FILES, force=force)
     table = batch.table()
     names = list(table)
@@ -386,26 +388,17 @@ def write_batch(batch: BatchResult, directory: Path, *, force: bool = False, for
             from clusterspace import viz
 
             try:
-                fig = viz.plot_sweep_metrics(batch, SWEEP_METRICS, units=METRIC_UNITS)
-            except ValueError:   # nothing varies (e.g. every episode failed at once): no figure to draw
+                fig = viz.plot_sweep_metrics(batch, metrics)
+            except ValueError:   # no default metric varies (e.g. every episode failed at once): no figure
                 pass
             else:
                 written.append(_publish(viz.save_figure(fig, stage / f"sweep.{format}"), directory))
     return written
 
 
-#: The metrics of a sweep's figure (those a batch has), and the units of the batch's headline metrics.
-SWEEP_METRICS = ("tracking_rmse", "final_position_error", "min_target_distance", "min_obstacle_distance",
-                 "min_robot_separation", "stalled_time")
-METRIC_UNITS = {"tracking_rmse": "m", "tracking_rmse_x": "m", "tracking_rmse_y": "m",
-                "measured_tracking_rmse_x": "m", "measured_tracking_rmse_y": "m", "orientation_rmse": "rad",
-                "final_position_error": "m", "min_target_distance": "m", "min_obstacle_distance": "m",
-                "min_robot_separation": "m", "settling_time": "s", "stalled_time": "s"}
-
-
-def point_label(parameters: dict[str, float]) -> str:
-    """``"tracker.latency = 0.2, tracker.position_noise = 0.05"``: a grid point's values."""
-    return ", ".join(f"{name} = {value:g}" for name, value in parameters.items())
+def point_label(parameters: dict[str, Any]) -> str:
+    """``"tracker.latency = 0.2, safety.enabled = false"``: a grid point's values."""
+    return ", ".join(f"{name} = {show_value(value)}" for name, value in parameters.items())
 
 
 def summary_table(metrics: dict[str, dict[str, float | int]], names: Sequence[str] | None = None
@@ -422,6 +415,8 @@ def summary_table(metrics: dict[str, dict[str, float | int]], names: Sequence[st
 
 
 def _cell(value: Any) -> str:
+    if isinstance(value, bool | np.bool_):
+        return show_value(bool(value))
     if isinstance(value, float | np.floating):
         return "" if not math.isfinite(value) else f"{value:.10g}"
     text = str(value)

@@ -25,12 +25,12 @@ from numpy.typing import NDArray
 
 from clusterspace.errors import Interrupted
 from clusterspace.missions import Mission
-from clusterspace.parameters import MAX_LENGTH, Spec, field_spec
+from clusterspace.parameters import MAX_LENGTH, Spec, field_spec, spec_of
 from clusterspace.result import SimResult
 from clusterspace.sim.run import episode_metrics, run_episodes
 
-__all__ = ["INITIAL_JITTER", "INITIAL_JITTER_SPEC", "MAX_EPISODES", "BatchResult", "apply_parameters",
-           "flatten_metrics", "simulate_batch"]
+__all__ = ["INITIAL_JITTER", "INITIAL_JITTER_SPEC", "MAX_EPISODES", "VARIABLE_KINDS", "BatchResult", "Value",
+           "apply_parameters", "flatten_metrics", "parameter_spec", "simulate_batch"]
 
 #: A parameter that is not a mission field: the 1σ (m) of a Gaussian offset added to every robot's initial
 #: position, drawn per episode from its own stream (``numpy.random.default_rng([seed, 1])``).
@@ -41,36 +41,67 @@ INITIAL_JITTER_SPEC = Spec("number", "1σ of the offset of every robot's initial
 MAX_EPISODES = 1_000_000
 
 
-def _replace_path(obj: Any, path: Sequence[str], value: object, full: str) -> Any:
-    """``obj`` (a frozen dataclass) with the field at ``path`` set to ``value``."""
+#: The kinds of field a batch varies: numbers (also angles, rates and integers), flags and choices.
+VARIABLE_KINDS = ("number", "angle", "rate", "integer", "flag", "choice")
+#: A value of a varied field: a number, a flag or the name of a choice.
+Value = float | int | bool | str
+
+
+def _field(obj: Any, path: Sequence[str], key: str) -> dataclasses.Field[Any]:
+    """The field at ``path`` of the frozen dataclass ``obj``; ``KeyError`` naming ``key`` when there is
+    none."""
+    head, rest = path[0], path[1:]
     if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
-        raise KeyError(f"cannot vary {full!r}: {'.'.join(path)} is not inside a parameter section")
-    names = [f.name for f in dataclasses.fields(obj)]
+        raise KeyError(f"cannot vary {key!r}: {'.'.join(path)} is not inside a parameter section")
+    fields = {f.name: f for f in dataclasses.fields(obj)}
+    if head not in fields:
+        raise KeyError(f"cannot vary {key!r}: {type(obj).__name__} has no field {head!r}; "
+                       f"its fields are {', '.join(fields)}")
+    return _field(getattr(obj, head), rest, key) if rest else fields[head]
+
+
+def parameter_spec(mission: Mission, key: str) -> Spec:
+    """The spec of the dotted field ``key`` of ``mission`` (``"tracker.latency"``, ``"safety.enabled"``,
+    ``"robots.model"``), or :data:`INITIAL_JITTER_SPEC`: its kind, unit and range, what a varied value is
+    checked by and what the figures label it with. Raises ``KeyError`` naming the field for an unknown path
+    and for a field that cannot be varied (a text, a list of values, a section)."""
+    if key == INITIAL_JITTER:
+        return INITIAL_JITTER_SPEC
+    spec = spec_of(_field(mission, key.split("."), key))
+    if spec is None or spec.kind not in VARIABLE_KINDS or spec.size is not None:
+        what = ("a section" if spec is None else "a list of values" if spec.size is not None
+                else f"a {spec.kind}")
+        raise KeyError(f"cannot vary {key!r}: only numbers, flags and choices can be varied (it is {what})")
+    return spec
+
+
+def _replace_path(obj: Any, path: Sequence[str], value: object) -> Any:
+    """``obj`` (a frozen dataclass) with the field at ``path`` set to ``value`` (its own checks run)."""
     head = path[0]
-    if head not in names:
-        raise KeyError(f"cannot vary {full!r}: {type(obj).__name__} has no field {head!r}; "
-                       f"its fields are {', '.join(names)}")
-    if len(path) == 1:
-        current = getattr(obj, head)
-        if isinstance(current, bool) or not isinstance(current, int | float) or current is None:
-            raise KeyError(f"cannot vary {full!r}: only numeric fields can be varied "
-                           f"(it is {type(current).__name__})")
-        number = float(value)  # type: ignore[arg-type]
-        new = int(number) if isinstance(current, int) and number.is_integer() else number
-        return dataclasses.replace(obj, **{head: new})
-    return dataclasses.replace(obj, **{head: _replace_path(getattr(obj, head), path[1:], value, full)})
+    new = value if len(path) == 1 else _replace_path(getattr(obj, head), path[1:], value)
+    return dataclasses.replace(obj, **{head: new})
 
 
-def apply_parameters(mission: Mission, values: Mapping[str, float]) -> Mission:
-    """``mission`` with dotted fields changed, e.g. ``{"tracker.latency": 0.3, "control.position.kp": 1}``.
+def apply_parameters(mission: Mission, values: Mapping[str, Value]) -> Mission:
+    """``mission`` with dotted fields changed, e.g. ``{"tracker.latency": 0.3, "safety.enabled": False,
+    "robots.model": "holonomic"}``.
 
-    Raises ``KeyError`` naming the field for an unknown path and ``ValueError`` for a value the
-    parameter's own validation rejects. :data:`INITIAL_JITTER` is handled by :func:`simulate_batch`.
+    Raises ``KeyError`` naming the field for an unknown path or one that cannot be varied
+    (:func:`parameter_spec`), and ``ValueError`` for a value the field's spec rejects (``"vary
+    'safety.enabled': expected true or false, got 1"``) or the mission's rules do (``physics_rate`` at
+    least ``tracker.rate``). :data:`INITIAL_JITTER` is checked here and applied by :func:`simulate_batch`.
     """
     for key, value in values.items():
+        spec = parameter_spec(mission, key)
+        if isinstance(value, np.generic):
+            value = value.item()
+        if spec.problem(value) is not None:
+            raise ValueError(f"vary {key!r}: expected {spec.expected}, got {value!r}")
         if key == INITIAL_JITTER:
             continue
-        mission = _replace_path(mission, key.split("."), value, key)
+        if spec.kind in ("number", "angle", "rate"):
+            value = float(value)
+        mission = _replace_path(mission, key.split("."), value)
     return mission
 
 
@@ -121,7 +152,7 @@ class BatchResult:
 
     mission: Mission
     seeds: tuple[int, ...]
-    parameters: tuple[dict[str, float], ...]
+    parameters: tuple[dict[str, Value], ...]
     metrics: tuple[dict[str, Any], ...]
     results: tuple[SimResult, ...] | None = None   # trajectories, when kept
     interrupted: str | None = None                  # "interrupted (SIGINT) after N of M episodes", or None
@@ -130,8 +161,9 @@ class BatchResult:
         return len(self.seeds)
 
     def table(self) -> dict[str, NDArray[Any]]:
-        """Columns of the per-episode table: ``episode``, ``seed``, the varied parameters, the metrics
-        flattened (numbers as float arrays with NaN for missing, text as object arrays)."""
+        """Columns of the per-episode table: ``episode``, ``seed``, the varied parameters (numbers as float
+        arrays, flags as bool arrays, choices as object arrays of their names), the metrics flattened
+        (numbers and flags as float arrays with NaN for missing, text as object arrays)."""
         return {name: column.copy() for name, column in self._columns.items()}
 
     @functools.cached_property
@@ -142,6 +174,11 @@ class BatchResult:
         names = list(dict.fromkeys(k for row in rows for k in row))
         columns: dict[str, NDArray[Any]] = {}
         for name in names:
+            if name in self.varied:   # the values as varied: the same in every row
+                kind = parameter_spec(self.mission, name).kind
+                dtype = bool if kind == "flag" else object if kind == "choice" else np.float64
+                columns[name] = np.array([row[name] for row in rows], dtype=dtype)
+                continue
             values = [row.get(name) for row in rows]
             if all(v is None or (isinstance(v, int | float) and not isinstance(v, bool)) for v in values):
                 columns[name] = np.array([np.nan if v is None else v for v in values], dtype=np.float64)
@@ -163,9 +200,9 @@ class BatchResult:
         """The names of the varied parameters (the keys of ``vary``), in order; empty without a grid."""
         return tuple(self.parameters[0]) if self.parameters else ()
 
-    def points(self) -> list[dict[str, float]]:
+    def points(self) -> list[dict[str, Value]]:
         """The grid points, in the order of the episodes, each once."""
-        seen: dict[tuple[float, ...], dict[str, float]] = {}
+        seen: dict[tuple[Value, ...], dict[str, Value]] = {}
         for p in self.parameters:
             seen.setdefault(tuple(p.values()), p)
         return list(seen.values())
@@ -209,18 +246,15 @@ class BatchResult:
                 "metrics": stats}
 
 
-def _grid(vary: Mapping[str, Sequence[float]] | None) -> list[dict[str, float]]:
+def _grid(vary: Mapping[str, Sequence[Value]] | None) -> list[dict[str, Value]]:
     if not vary:
         return [{}]
     keys = list(vary)
     for key, values in vary.items():
         if len(values) == 0:
             raise ValueError(f"vary {key!r}: give at least one value")
-        if key == INITIAL_JITTER:
-            for value in values:
-                if INITIAL_JITTER_SPEC.problem(value) is not None:
-                    raise ValueError(f"vary {key!r}: expected {INITIAL_JITTER_SPEC.expected}, got {value!r}")
-    return [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*(vary[k] for k in keys))]
+    plain = [[v.item() if isinstance(v, np.generic) else v for v in vary[k]] for k in keys]
+    return [dict(zip(keys, combo, strict=True)) for combo in itertools.product(*plain)]
 
 
 def _chunks(items: Sequence[tuple[Mission, int]], size: int) -> Iterator[Sequence[tuple[Mission, int]]]:
@@ -229,15 +263,17 @@ def _chunks(items: Sequence[tuple[Mission, int]], size: int) -> Iterator[Sequenc
 
 
 def simulate_batch(mission: Mission, seeds: Sequence[int] | int, *,
-                   vary: Mapping[str, Sequence[float]] | None = None, duration: float | None = None,
+                   vary: Mapping[str, Sequence[Value]] | None = None, duration: float | None = None,
                    executor: Executor | None = None, chunk_size: int = 100,
                    keep_trajectories: bool = False,
                    progress: Callable[[int, int], None] | None = None) -> BatchResult:
     """Run ``seeds`` (a sequence, or a count meaning ``0 .. N-1``) for every point of the grid ``vary``.
 
-    ``vary`` maps dotted mission fields (``"tracker.position_noise"``, ``"tracker.latency"``,
-    ``"control.position.kp"``, ``"robots.max_speed"``, ...) or ``"initial_jitter"`` (m) to lists of values;
-    the episodes are the Cartesian product of the values times the seeds. ``executor`` spreads chunks of
+    ``vary`` maps dotted mission fields — numbers (``"tracker.position_noise"``, ``"tracker.latency"``,
+    ``"control.position.kp"``, ...), flags (``"safety.enabled": [True, False]``) and choices
+    (``"robots.model": ["differential_drive", "holonomic"]``) — or ``"initial_jitter"`` (m) to lists of
+    values, each checked by the field's spec and the mission's rules (:func:`apply_parameters`); the
+    episodes are the Cartesian product of the values times the seeds. ``executor`` spreads chunks of
     ``chunk_size`` episodes over workers. Episode order: grid point by grid point, seed by seed.
     """
     count = seeds if isinstance(seeds, int) else len(seeds)
@@ -254,7 +290,7 @@ def simulate_batch(mission: Mission, seeds: Sequence[int] | int, *,
         raise ValueError(f"chunk_size must be at least 1, got {chunk_size}")
     points = _grid(vary)
     episodes: list[tuple[Mission, int]] = []
-    parameters: list[dict[str, float]] = []
+    parameters: list[dict[str, Value]] = []
     for point in points:
         varied = apply_parameters(mission, point)
         sigma = float(point.get(INITIAL_JITTER, 0.0))
