@@ -200,7 +200,8 @@ def test_plot_paths_into_given_axes(result: SimResult) -> None:
 
 def test_plot_paths_of_a_move_mission_with_obstacles(move_result: SimResult) -> None:
     """No target; the goal formation and the desired centroid path, as in the paper's Figs. 3-4; every
-    obstacle's regions labelled with their radii, a moving one at every instant with its path and times."""
+    obstacle's regions labelled with their radii; a moving one as its track, with its body and time at its
+    closest approach to a robot (with its regions there) and at its start and end."""
     fig = viz.plot_paths(move_result)
     ax = fig.axes[0]
     instants = len(viz.paths.instant_indices(move_result))
@@ -215,9 +216,20 @@ def test_plot_paths_of_a_move_mission_with_obstacles(move_result: SimResult) -> 
                                move_result.definition.inverse(move_result.desired[-1]).reshape(3, 3)[:, :2])
     assert all(c.get_radius() == RADIUS for c in _patches(ax, "goal-robot"))
     crosses = _patches(ax, "obstacle-marker")
-    assert len(crosses) == 1 + instants        # the static obstacle once, the moving one at every instant
-    assert len(_lines(ax, "obstacle-trail")) == 1
-    assert _texts(ax, "obstacle-time-label") == _texts(ax, "time-label")
+    track = move_result.obstacles[:, 1]
+    gaps = np.hypot(*(move_result.poses[:, :, :2] - track[:, None, :]).transpose(2, 0, 1)).min(axis=1)
+    stations = viz.scene.obstacle_stations(move_result, 1)
+    # Closest at the end of its 4 m (the robots head for it): the end is that station; the start is clear.
+    assert stations == [int(np.argmin(gaps)), 0]
+    assert stations[0] >= len(track) - 2
+    assert len(crosses) == 1 + len(stations)   # the static obstacle once, the moving one at its stations
+    centres = [np.unique(p.get_xy(), axis=0).mean(axis=0) for p in crosses]   # type: ignore[attr-defined]
+    np.testing.assert_allclose(centres, [STATIC.position, *track[stations]], atol=1e-9)
+    regions = [e.get_center() for e in _patches(ax, "detection")]   # type: ignore[attr-defined]
+    np.testing.assert_allclose(regions, [STATIC.position, track[stations[0]]])   # the moving one's: closest
+    (line,) = _lines(ax, "obstacle-track")
+    np.testing.assert_array_equal(line.get_xydata(), track)
+    assert _texts(ax, "obstacle-time-label") == [viz.style.time_label(move_result.t[k]) for k in stations]
     assert _star_radius(crosses[0]) == pytest.approx(RADIUS)   # a body of the robots' size ...
     assert _star_radius(crosses[1]) == pytest.approx(RADIUS)   # ... inside r = 0.25·min(ν, ξ)
     labels = [text.get_text() for text in fig.legends[0].get_texts()]
@@ -228,7 +240,7 @@ def test_plot_paths_of_a_move_mission_with_obstacles(move_result: SimResult) -> 
         f"goal: xc = {xc:.3g} m, yc = {yc:.3g} m, θc = −{-math.degrees(thetac):.3g}°", "obstacle",
         "obstacle detection region, R = 0.8 m", "obstacle avoidance region, r = 0.3 m",
         "obstacle detection region, R = 0.6 m (ν = 1, ξ = 1.5)", "obstacle avoidance region, r = 0.25 m",
-        "obstacle path"]
+        "obstacle track"]
 
 
 def test_animation_has_the_legend_of_the_paths(result: SimResult, move_result: SimResult) -> None:
@@ -477,14 +489,119 @@ def test_field_and_sweep_figures_are_inside(tmp_path: Path) -> None:
                               vary={"tracker.latency": [0.0, 0.4], "tracker.position_noise": [0.02, 0.1]})
     sweep = viz.plot_sweep(batch, "tracking_rmse", "tracker.latency", "tracker.position_noise")
     assert not _escaping(sweep)
-    metrics = viz.plot_sweep_metrics(batch, ["tracking_rmse", "min_target_distance", "stalled_time"],
-                                     units={"tracking_rmse": "m"})
-    assert not _escaping(metrics)
-    shown = [ax for ax in metrics.axes if ax.get_visible()]
-    assert [ax.get_ylabel() for ax in shown] == ["tracking_rmse (m)", "min_target_distance"]   # 0 s stalled
-    assert [t.get_text() for t in metrics.legends[0].get_texts()] == ["0.02", "0.1"]
-    assert metrics.legends[0].get_title().get_text() == "tracker.position_noise"
-    assert sweep.legends[0].get_title().get_text() == "tracker.position_noise"
+    # Names and units from the schema: the field's spec, the metric's entry of METRIC_INFO.
+    assert (sweep.axes[0].get_xlabel(), sweep.axes[0].get_ylabel()) == ("tracker latency (s)",
+                                                                         "tracking RMSE (m)")
+    assert sweep.legends[0].get_title().get_text() == "tracker position noise (m)"
+    default = viz.plot_sweep_metrics(batch)
+    assert not _escaping(default)
+    shown = [ax for ax in default.axes if ax.get_visible()]
+    assert batch.table()["stalled_time"].max() == 0.0                 # so its panel is left out by default
+    assert [ax.get_ylabel() for ax in shown] == ["tracking RMSE (m)", "min. target distance (m)",
+                                                 "min. robot separation (m)"]
+    assert {ax.get_xlabel() for ax in shown} == {"tracker latency (s)"}
+    assert [t.get_text() for t in default.legends[0].get_texts()] == ["0.02", "0.1"]
+    assert default.legends[0].get_title().get_text() == "tracker position noise (m)"
+    chosen = viz.plot_sweep_metrics(batch, ["min_body_gap", "stalled_time", "entered_avoidance_region"])
+    assert not _escaping(chosen)   # every chosen metric gets its panel, one that does not vary too
+    assert [ax.get_ylabel() for ax in chosen.axes if ax.get_visible()] == [
+        "min. body gap (m)", "time stalled (s)", "avoidance region entered"]
+    with pytest.raises(ValueError, match=r"unknown metric 'tracking_rms' \(did you mean 'tracking_rmse'\?\); "
+                                         r"expected one of duration, ticks, tracking_rmse_x"):
+        viz.plot_sweep_metrics(batch, ["tracking_rms"])
     with pytest.raises(ValueError, match="varies no parameter"):
         viz.plot_sweep_metrics(cs.simulate_batch(cs.load_mission("escort"), 2, duration=5.0),
                                ["tracking_rmse"])
+
+
+def test_sweep_figures_of_a_flag_and_a_choice_are_categorical() -> None:
+    """A flag or a choice along x is an axis of categories by name (true/false, the choices), with the
+    points side by side and 5-95 % bars; along the legend, series named by value."""
+    import clusterspace as cs
+
+    batch = cs.simulate_batch(cs.load_mission("escort"), 2, duration=20.0,
+                              vary={"safety.enabled": [True, False],
+                                    "robots.model": ["differential_drive", "holonomic"]})
+    fig = viz.plot_sweep_metrics(batch, ["min_robot_separation", "tracking_rmse"])
+    assert not _escaping(fig)
+    for ax in fig.axes:
+        assert ax.get_xlabel() == "safety enabled"
+        assert [t.get_text() for t in ax.get_xticklabels()] == ["true", "false"]
+    assert fig.legends[0].get_title().get_text() == "robots model"
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["differential_drive", "holonomic"]
+    assert "5-95 % bars" in fig.get_suptitle()
+    one = viz.plot_sweep(batch, "tracking_rmse", "robots.model", "safety.enabled")
+    assert not _escaping(one)
+    assert [t.get_text() for t in one.axes[0].get_xticklabels()] == ["differential_drive", "holonomic"]
+    assert one.legends[0].get_title().get_text() == "safety enabled"
+    assert [t.get_text() for t in one.legends[0].get_texts()] == ["true", "false"]
+
+
+# -- time labels never overlap ------------------------------------------------------------------------
+
+def _label_boxes(fig: Figure) -> list[tuple[str, tuple[float, float, float, float]]]:
+    """The time labels of a saved figure and their boxes (px), as rendered at the figure's resolution."""
+    import io
+
+    from matplotlib.text import Text
+
+    fig.savefig(io.BytesIO(), format="png", dpi=viz.DPI)
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    return [(text.get_text(), tuple(Text.get_window_extent(text, renderer).extents))
+            for text in fig.axes[0].texts if text.get_gid() in ("time-label", "obstacle-time-label")]
+
+
+@pytest.mark.parametrize("name", ["obstacle", "obstacle_split", "escort_moving 2", "move_moving 0"])
+def test_time_labels_never_overlap(name: str) -> None:
+    """Every formation's and moving obstacle's time label is drawn, inside the axes, and no two overlap,
+    as the saved figure renders them: on the built-in obstacle missions and two scenarios of the safety
+    study with moving obstacles (of `scenarios(40, 1)`; with each label at its preferred side, above a
+    formation and below an obstacle, two labels of each would overlap)."""
+    import clusterspace as cs
+    from clusterspace.studies.safety import scenarios
+
+    if " " in name:
+        group, index = name.split()
+        episode = next(e for e in scenarios(40, 1) if e.group == group and e.index == int(index))
+        mission, seed = episode.mission, episode.seed
+    else:
+        mission = cs.load_mission(name)
+        seed = mission.seed
+    run = cs.simulate(mission, seed=seed)
+    fig = viz.plot_paths(run)
+    boxes = _label_boxes(fig)
+    moving = [i for i, o in enumerate(mission.obstacles) if o.moving]
+    stations = sum(len(viz.scene.obstacle_stations(run, i)) for i in moving)
+    assert len(boxes) == len(viz.paths.instant_indices(run)) + stations   # none left out
+    assert (stations > 0) == (" " in name)
+    frame = fig.axes[0].get_window_extent()
+    for text, (x0, y0, x1, y1) in boxes:
+        assert frame.x0 <= x0, text
+        assert x1 <= frame.x1, text
+        assert frame.y0 <= y0, text
+        assert y1 <= frame.y1, text
+    for k, (a, (ax0, ay0, ax1, ay1)) in enumerate(boxes):
+        for b, (bx0, by0, bx1, by1) in boxes[k + 1:]:
+            assert ax1 <= bx0 or bx1 <= ax0 or ay1 <= by0 or by1 <= ay0, f"{a!r} overlaps {b!r}"
+
+
+def test_place_labels_leaves_out_what_has_no_room() -> None:
+    """Twenty labels of one small box: those drawn do not overlap, the rest are left out."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.text import Text
+
+    from clusterspace.viz.labels import Label, place_labels
+
+    fig = Figure(figsize=(2.0, 1.5), dpi=viz.DPI)
+    ax = fig.add_subplot()
+    ax.set_xlim(0, 10)
+    ax.set_ylim(0, 10)
+    drawn = place_labels(ax, [Label(f"t = {k} s", (4.9, 4.9, 5.1, 5.1), "black", "time-label")
+                              for k in range(20)])
+    assert 4 <= len(drawn) < 20
+    FigureCanvasAgg(fig).draw()
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    boxes = [Text.get_window_extent(text, renderer) for text in drawn]
+    assert not any(a.overlaps(b) for k, a in enumerate(boxes) for b in boxes[k + 1:])
+    far = [text for text in drawn if text.arrow_patch is not None]
+    assert far   # a label pushed away from its box is tied to it by a leader line

@@ -1,6 +1,7 @@
 """An animated GIF of a run: the scene of :func:`~clusterspace.viz.plot_paths`, moving, with the same
 legend — robots to scale with their recent trails, the formation, the target and the obstacles with their
-regions, and for a ``move`` mission the desired centroid path and the goal formation."""
+regions (a moving one along its whole track), and for a ``move`` mission the desired centroid path and the
+goal formation."""
 
 from __future__ import annotations
 
@@ -29,6 +30,7 @@ from clusterspace.viz.scene import (
     draw_formation,
     draw_goal,
     draw_path,
+    draw_track,
     extent,
     figure_size,
     frame,
@@ -104,8 +106,7 @@ class Frames:
                 start = np.nan_to_num(result.obstacles[0, i])
                 size = body_radius(result, obstacle.field)
                 if obstacle.moving:
-                    draw_path(ax, legend, "obstacle path", result.obstacles[:, i], OBSTACLE_COLOR, ":",
-                              "obstacle-trail")
+                    draw_track(ax, legend, result.obstacles[:, i], xlim, ylim)
                 self.obstacles.append((draw_body(ax, "obstacle", start, size),
                                        draw_field(ax, start, obstacle.field, edgecolor=OBSTACLE_COLOR), size))
 

@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 from numpy.typing import ArrayLike, NDArray
 
 from clusterspace.result import SimResult
+from clusterspace.viz.labels import Box, Label, place_labels
 from clusterspace.viz.scene import (
     Legend,
     body_handles,
@@ -25,10 +26,12 @@ from clusterspace.viz.scene import (
     draw_formation,
     draw_goal,
     draw_path,
+    draw_track,
     extent,
     figure_size,
     frame,
     has_target,
+    obstacle_stations,
     place_legend,
     robot_handles,
     robot_radius,
@@ -93,12 +96,18 @@ def instant_indices(result: SimResult, instants: Sequence[float] | ArrayLike | N
 
 
 def draw_plane(ax: Axes, result: SimResult, indices: Sequence[int] | NDArray[np.intp],
-               legend: Legend) -> None:
-    """Draw the static part of a plane figure: trails, target path, obstacle paths, the goal, and at the
-    ticks ``indices`` the formation, the target and the obstacles with their regions and time labels."""
+               legend: Legend) -> tuple[list[Label], list[Box]]:
+    """Draw the static part of a plane figure: trails, the target's path, the goal; at the ticks
+    ``indices`` the formation and the target with its regions; every static obstacle with its regions, and
+    every moving one as its track with its body at a few stations (:func:`obstacle_stations`) and its
+    regions where it came closest to a robot. Returns the time labels to place (a formation's, a moving
+    obstacle's at each station) and the boxes (m) of the bodies drawn, for
+    :func:`~clusterspace.viz.labels.place_labels`."""
     poses = result.poses
     target = result.target
     radius = robot_radius(result)
+    labels: list[Label] = []
+    bodies: list[Box] = []
     robot_handles(legend, result.n_robots)
     for i in range(result.n_robots):
         ax.plot(poses[:, i, 0], poses[:, i, 1], color=robot_color(i), linewidth=1.0, zorder=2.0,
@@ -112,9 +121,9 @@ def draw_plane(ax: Axes, result: SimResult, indices: Sequence[int] | NDArray[np.
         if not np.isfinite(pose).all():
             continue
         draw_formation(ax, pose, radius)
-        top = float(pose[:, 1].max()) + 1.6 * radius
-        ax.text(float(pose[:, 0].mean()), top, time_label(float(result.t[index])), ha="center",
-                va="bottom", fontsize=6.5, color="0.2", zorder=7.0, gid="time-label", clip_on=True)
+        bodies += [_box(xy, radius) for xy in pose[:, :2]]
+        low, high = pose[:, :2].min(axis=0) - radius, pose[:, :2].max(axis=0) + radius
+        labels.append(Label(time_label(float(result.t[index])), (*low, *high), "0.2", "time-label"))
 
     field = target_field(result)
     shown = [int(i) for i in indices if np.isfinite(target[i]).all()]
@@ -123,26 +132,36 @@ def draw_plane(ax: Axes, result: SimResult, indices: Sequence[int] | NDArray[np.
         if field is not None:
             for index in shown:
                 draw_field(ax, target[index], field)
+        size = body_radius(result, field)
         for index in shown:
-            draw_body(ax, "target", target[index], body_radius(result, field))
+            draw_body(ax, "target", target[index], size)
+            bodies.append(_box(target[index], size))
 
     for i, obstacle in enumerate(result.mission.obstacles):
         track = result.obstacles[:, i]
-        at = [int(index) for index in indices] if obstacle.moving else [0]
-        at = [index for index in at if np.isfinite(track[index]).all()]
-        if not at:
+        stations = obstacle_stations(result, i) if obstacle.moving else [0]
+        stations = [index for index in stations if np.isfinite(track[index]).all()]
+        if not stations:
             continue
         body_handles(legend, "obstacle", obstacle.field)
         size = body_radius(result, obstacle.field)
         if obstacle.moving:
-            draw_path(ax, legend, "obstacle path", track, OBSTACLE_COLOR, ":", "obstacle-trail")
-        for index in at:
-            draw_field(ax, track[index], obstacle.field, edgecolor=OBSTACLE_COLOR)
+            draw_track(ax, legend, track, *extent(result))
+        draw_field(ax, track[stations[0]], obstacle.field, edgecolor=OBSTACLE_COLOR)   # closest, or static
+        for index in stations:
             draw_body(ax, "obstacle", track[index], size)
+            bodies.append(_box(track[index], size))
             if obstacle.moving:
-                ax.text(float(track[index, 0]), float(track[index, 1]) - 1.6 * size,
-                        time_label(float(result.t[index])), ha="center", va="top", fontsize=6.5,
-                        color=OBSTACLE_COLOR, zorder=7.0, gid="obstacle-time-label", clip_on=True)
+                labels.append(Label(time_label(float(result.t[index])), _box(track[index], size),
+                                    OBSTACLE_COLOR, "obstacle-time-label",
+                                    sides=("below", "above", "right", "left"), italic=True))
+    return labels, bodies
+
+
+def _box(xy: ArrayLike, reach: float) -> Box:
+    """The box (m) of a body of radius ``reach`` at ``xy``."""
+    x, y = (float(v) for v in np.asarray(xy, dtype=np.float64)[:2])
+    return (x - reach, y - reach, x + reach, y + reach)
 
 
 def plot_paths(result: SimResult, *, instants: Sequence[float] | ArrayLike | None = None,
@@ -153,9 +172,12 @@ def plot_paths(result: SimResult, *, instants: Sequence[float] | ArrayLike | Non
     a qualitative palette) and the target's; at each of ``instants`` (times in s, nearest tick; default
     about six evenly spaced, first and last included) the formation polygon labelled with its time, the
     robots as circles of ``robots.radius`` with a heading tick, the target as a star and its detection
-    (dotted) and avoidance (dashed) regions; every obstacle with its regions (a moving one at each
-    instant, with its path and times); and for a ``move`` mission the desired centroid path and the goal
-    formation (dashed). The legend names each region with its radius.
+    (dotted) and avoidance (dashed) regions; every static obstacle with its regions; every moving one as
+    its track (a wide light line, an arrowhead where it ends) with its body, labelled with the time, where
+    it came closest to a robot (with its regions) and at its start and end when those are clear of that;
+    and for a ``move`` mission the desired centroid path and the goal formation (dashed). The legend names
+    each region with its radius. The time labels are placed where no two overlap
+    (:func:`~clusterspace.viz.labels.place_labels`).
 
     ``ax``: draw into these axes (e.g. from ``matplotlib.pyplot.subplots``), with the legend inside them;
     by default a new figure ``width`` inches wide (:data:`~clusterspace.viz.style.COLUMN`, one column of
@@ -172,10 +194,11 @@ def plot_paths(result: SimResult, *, instants: Sequence[float] | ArrayLike | Non
             ax = fig.add_subplot()
         else:
             fig = root_figure(ax)
-        draw_plane(ax, result, indices, legend)
+        labels, bodies = draw_plane(ax, result, indices, legend)
         frame(ax, xlim, ylim, title_of(result.mission) if title is None else title)
         if own:
             place_legend(fig, legend, xlim, ylim, width)
         else:
             ax.legend(legend.handles, legend.labels, loc="best")
+        place_labels(ax, labels, bodies)   # in the figure's final layout
     return fig

@@ -35,6 +35,7 @@ from clusterspace.viz.style import (
     REGION_COLOR,
     TARGET_COLOR,
     TARGET_FACE,
+    TRACK_COLOR,
     region_label,
     robot_color,
 )
@@ -49,11 +50,13 @@ __all__ = [
     "draw_formation",
     "draw_goal",
     "draw_path",
+    "draw_track",
     "extent",
     "figure_size",
     "fit_height",
     "frame",
     "heading_segments",
+    "obstacle_stations",
     "place_legend",
     "robot_radius",
     "star_vertices",
@@ -262,11 +265,16 @@ def draw_goal(ax: Axes, result: SimResult, legend: Legend) -> None:
                       markerfacecolor="none"))
 
 
-def extent(result: SimResult) -> tuple[tuple[float, float], tuple[float, float]]:
-    """Limits ``((x0, x1), (y0, y1))`` (m) that hold every finite robot, target and obstacle position of
-    the run with the robots' bodies, the detection regions of the target and the obstacles, and a move
-    mission's desired path and goal formation; with a margin of 3 robot radii and room for the time
-    labels above the formations."""
+def _reach(field: ObstacleField) -> Array:
+    """The half-widths (m) of a field's detection region along x and y."""
+    return np.array([field.detection * field.nu, field.detection * field.xi])
+
+
+def _bounds(result: SimResult, moving: bool) -> list[Array]:
+    """Boxes ``(2, 2)`` (rows low, high; m) of what the plane shows: every finite robot position with its
+    body, the target with its detection region, each static obstacle with its region, a move mission's
+    desired path and goal formation; with ``moving``, each moving obstacle at its stations with its
+    region."""
     radius = robot_radius(result)
     boxes: list[Array] = []
 
@@ -279,15 +287,53 @@ def extent(result: SimResult) -> tuple[tuple[float, float], tuple[float, float]]
 
     add(result.poses[..., :2], radius)
     field = target_field(result)
-    add(result.target, 0.0 if field is None else field.detection * np.array([field.nu, field.xi]))
+    add(result.target, 0.0 if field is None else _reach(field))
     for i, obstacle in enumerate(result.mission.obstacles):
-        f = obstacle.field
-        add(result.obstacles[:, i], f.detection * np.array([f.nu, f.xi]))
+        if not obstacle.moving:
+            add(result.obstacles[:1, i], _reach(obstacle.field))
+        elif moving:
+            add(result.obstacles[obstacle_stations(result, i), i], _reach(obstacle.field))
     if result.mission.mission.type == "move":
         add(result.desired[:, :2])
         goal = goal_pose(result)
         if goal is not None:
             add(goal[:, :2], radius)
+    return boxes
+
+
+def obstacle_stations(result: SimResult, index: int) -> list[int]:
+    """The ticks at which the plane shows moving obstacle ``index`` (its body and time; a paths figure its
+    regions at the first): its closest approach to any robot, then the first and the last tick at which its
+    detection region touches what the plane shows of the run without moving obstacles (the robots, the
+    target, ...: an obstacle that drives far away leaves the figure), each only when it lies at least the
+    detection region's diameter from those kept (their bodies and times stay apart); empty for an obstacle
+    never seen."""
+    track = result.obstacles[:, index]
+    seen = np.flatnonzero(np.isfinite(track).all(axis=1))
+    if len(seen) == 0:
+        return []
+    gaps = np.hypot(*(result.poses[seen, :, :2] - track[seen, None, :]).transpose(2, 0, 1))
+    gaps = np.where(np.isfinite(gaps), gaps, np.inf).min(axis=1)
+    field = result.mission.obstacles[index].field
+    boxes = _bounds(result, moving=False)
+    low = np.min([b[0] for b in boxes], axis=0) - _reach(field)
+    high = np.max([b[1] for b in boxes], axis=0) + _reach(field)
+    inside = seen[((track[seen] >= low) & (track[seen] <= high)).all(axis=1)]
+    apart = 2.0 * field.detection * max(field.nu, field.xi)
+    kept: list[int] = []
+    for tick in (int(seen[np.argmin(gaps)]), *(int(inside[k]) for k in (0, -1) if len(inside))):
+        if all(math.dist(track[tick], track[k]) >= apart for k in kept):
+            kept.append(tick)
+    return kept
+
+
+def extent(result: SimResult) -> tuple[tuple[float, float], tuple[float, float]]:
+    """Limits ``((x0, x1), (y0, y1))`` (m) that hold every finite robot and target position of the run with
+    the robots' bodies, the detection regions of the target and the obstacles (a moving one at its
+    :func:`obstacle_stations`: its track may leave the figure), and a move mission's desired path and goal
+    formation; with a margin of 3 robot radii and room for the time labels above the formations."""
+    radius = robot_radius(result)
+    boxes = _bounds(result, moving=True)
     if not boxes:
         return (-1.0, 1.0), (-1.0, 1.0)
     low = np.min([b[0] for b in boxes], axis=0) - 3 * radius
@@ -327,6 +373,30 @@ def draw_path(ax: Axes, legend: Legend, label: str, xy: Array, color: str, lines
     legend.add(label, Line2D([], [], color=color, linewidth=0.8, linestyle=linestyle))
     line: Line2D = ax.plot(xy[:, 0], xy[:, 1], color=color, linewidth=0.8, linestyle=linestyle, zorder=2.0,
                            gid=gid)[0]
+    return line
+
+
+def draw_track(ax: Axes, legend: Legend, xy: Array, xlim: tuple[float, float], ylim: tuple[float, float]
+               ) -> Line2D:
+    """The track ``xy (T, 2)`` (m) of a moving obstacle: a wide light line with an arrowhead, pointing the
+    way it moves, where it ends or last leaves the plane ``xlim`` x ``ylim`` (none where it has not moved),
+    and its legend entry "obstacle track"."""
+    legend.add("obstacle track", Line2D([], [], color=TRACK_COLOR, linewidth=2.0, solid_capstyle="round"))
+    shown = (np.isfinite(xy).all(axis=1) & (xy[:, 0] >= xlim[0]) & (xy[:, 0] <= xlim[1])
+             & (xy[:, 1] >= ylim[0]) & (xy[:, 1] <= ylim[1]))
+    finite = xy[:int(np.flatnonzero(shown)[-1]) + 1] if shown.any() else xy[:0]
+    finite = finite[np.isfinite(finite).all(axis=1)]
+    line: Line2D = ax.plot(xy[:, 0], xy[:, 1], color=TRACK_COLOR, linewidth=2.0, solid_capstyle="round",
+                           zorder=1.2, gid="obstacle-track")[0]
+    if len(finite) > 1:
+        end = finite[-1]
+        back = np.flatnonzero(np.hypot(*(finite - end).T) > 0.05)   # from a point 5 cm or more before it
+        if len(back):
+            before = finite[back[-1]]
+            ax.annotate("", xy=(float(end[0]), float(end[1])), xytext=(float(before[0]), float(before[1])),
+                        arrowprops={"arrowstyle": "-|>,head_length=0.6,head_width=0.3", "color": TRACK_COLOR,
+                                    "linewidth": 0.0, "shrinkA": 0.0, "shrinkB": 0.0, "mutation_scale": 10.0},
+                        zorder=1.2, gid="obstacle-track-end", annotation_clip=False).set_in_layout(False)
     return line
 
 

@@ -36,6 +36,7 @@ __all__ = [
     "STATUS_COLORS",
     "TARGET_COLOR",
     "TARGET_FACE",
+    "TRACK_COLOR",
     "TRANSIENT_COLOR",
     "VARIABLE_STYLES",
     "paper_style",
@@ -91,7 +92,8 @@ VARIABLE_STYLES: tuple[tuple[str, str], ...] = (
 )
 TARGET_COLOR = "black"        # the target's trail and the star's edge
 TARGET_FACE = "gold"          # the star's face
-OBSTACLE_COLOR = "0.25"       # obstacles, their regions and paths
+OBSTACLE_COLOR = "0.25"       # obstacles, their regions and time labels
+TRACK_COLOR = "0.68"          # a moving obstacle's track (light and wide: not a formation's edge)
 GOAL_COLOR = "0.35"           # a move mission's desired centroid path and goal formation
 FORMATION_COLOR = "0.3"       # the formation polygon
 REGION_COLOR = "0.55"         # the target's detection and avoidance regions
