@@ -39,7 +39,7 @@ def table(rows: dict[str, dict[str, Any]]) -> str:
 
 
 def _cmd_safety(args: argparse.Namespace) -> int:
-    from clusterspace.studies.safety import run_study, summarise, without_filter, worst
+    from clusterspace.studies.safety import hardest, hardest_title, run_study, summarise, without_filter
 
     if args.episodes < 1:
         raise ValueError(f"--episodes must be at least 1, got {args.episodes}")
@@ -65,15 +65,13 @@ def _cmd_safety(args: argparse.Namespace) -> int:
                              m["status_ticks"]["unsafe"]])
     written = ["summary.txt", "summary.json", "episodes.csv"]
     if not args.no_figure:
+        from clusterspace import viz
         from clusterspace.sim import simulate
-        from clusterspace.viz.paths import plot_paths
 
-        def clearance(_: Any, m: dict[str, Any]) -> float:
-            values = [c for c in [*m["obstacle_clearance"], m["target_clearance"]] if c is not None]
-            return min(values, default=float("inf"))
-        episode, _ = worst(study, clearance, 1)[0]
-        figure = plot_paths(simulate(episode.mission, seed=episode.seed))
-        figure.savefig(out / "hardest.png", dpi=150)
+        episode, metrics = hardest(study)
+        figure = viz.plot_paths(simulate(episode.mission, seed=episode.seed), width=viz.style.PAGE,
+                                title=hardest_title(episode, metrics))
+        viz.save_figure(figure, out / "hardest.png")
         written.append("hardest.png")
     print(text, end="")
     print(f"wrote {', '.join(written)} to {out}/")

@@ -33,8 +33,8 @@ from clusterspace.avoidance import ObstacleField
 from clusterspace.missions import Mission, Obstacle
 from clusterspace.reshape import ReshapeParams
 
-__all__ = ["GROUPS", "Episode", "Study", "group_mission", "run_study", "scenarios", "summarise",
-           "without_filter", "worst"]
+__all__ = ["GROUPS", "Episode", "Study", "clearance", "group_mission", "hardest", "hardest_title",
+           "run_study", "scenarios", "summarise", "without_filter", "worst"]
 
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]
@@ -188,8 +188,7 @@ def summarise(study: Study) -> dict[str, Any]:
                  if group in ("all", e.group)]
         if not pairs:
             continue
-        clearances = [c for _, m in pairs for c in [*m["obstacle_clearance"], m["target_clearance"]]
-                      if c is not None]
+        clearances = [c for c in (clearance(e, m) for e, m in pairs) if math.isfinite(c)]
         gaps = [m["min_robot_separation"] - 2.0 * e.mission.robots.radius for e, m in pairs
                 if m["min_robot_separation"] is not None]
         tracking = [m["tracking_rmse"] for e, m in pairs if e.group.startswith("escort")
@@ -214,3 +213,26 @@ def worst(study: Study, key: Callable[[Episode, dict[str, Any]], float], count: 
     """The ``count`` episodes with the smallest ``key``."""
     pairs = list(zip(study.episodes, study.metrics, strict=True))
     return sorted(pairs, key=lambda p: key(*p))[:count]
+
+
+def clearance(episode: Episode, metrics: dict[str, Any]) -> float:
+    """The smallest clearance (m) of an episode's robots to any obstacle's or the target's avoidance region
+    (``obstacle_clearance``, ``target_clearance``); infinite without regions."""
+    values = [c for c in [*metrics["obstacle_clearance"], metrics["target_clearance"]] if c is not None]
+    return min(values, default=math.inf)
+
+
+def hardest(study: Study) -> tuple[Episode, dict[str, Any]]:
+    """The episode that came closest to an avoidance region (:func:`clearance`), with its metrics: the
+    study's ``hardest.png``."""
+    return worst(study, clearance, 1)[0]
+
+
+def hardest_title(episode: Episode, metrics: dict[str, Any]) -> str:
+    """The title of the hardest episode's figure: which episode it is and its figures of merit,
+    ``"escort_moving episode 412, seed 1234"`` and ``"min. clearance 0.059 m, min. body gap 0.213 m"`` on two
+    lines (the episode is its group's, as in ``episodes.csv``)."""
+    gap = metrics.get("min_body_gap")
+    merit = f"min. clearance {clearance(episode, metrics):.3f} m" + (
+        f", min. body gap {gap:.3f} m" if gap is not None else "")
+    return f"{episode.group} episode {episode.index}, seed {episode.seed}\n{merit}"
