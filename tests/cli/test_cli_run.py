@@ -208,3 +208,16 @@ def test_help_lists_commands(capsys: pytest.CaptureFixture[str]) -> None:
     out = capsys.readouterr().out
     for command in ("kinematics", "run", "validate", "list"):
         assert command in out
+
+
+def test_batch_help_says_what_vary_and_plot_take(capsys: pytest.CaptureFixture[str]) -> None:
+    """`batch --help` names the kinds --vary takes and --plot's default, the metrics of SWEEP_METRICS."""
+    from clusterspace.metrics import SWEEP_METRICS
+
+    with pytest.raises(SystemExit) as info:
+        main(["batch", "--help"])
+    assert info.value.code == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "a flag (safety.enabled=true,false; also on/off, yes/no, 1/0)" in out
+    assert "a choice by name (robots.model=differential_drive,holonomic)" in out
+    assert f"Default: those of {', '.join(SWEEP_METRICS)} that vary" in out

@@ -399,6 +399,33 @@ def test_batch_shows_what_a_sweep_prints(tmp_path: Path, capsys: pytest.CaptureF
     assert printed[1:] == shown[2:]
 
 
+def test_batch_shows_what_a_sweep_of_a_flag_prints(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    """The safety filter on and off: the table docs/batch.md shows, and the figure it shows is that
+    command's sweep.png (its size; regenerate it with the command and the copy the caption gives)."""
+    from PIL import Image
+
+    monkeypatch.chdir(tmp_path)
+    shown = _block_after("docs/batch.md", "One command compares")
+    assert main(shown[0].removeprefix("$ clusterspace ").split()) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert re.sub(r"in \d+\.\d s", "", printed[0]) == re.sub(r"in \d+\.\d s", "", shown[1])
+    assert printed[1:] == shown[2:]
+    caption = ("`runs/filter/sweep.png` of the command above (copied to "
+               "`docs/figures/sweep_safety_filter.png`)")
+    assert caption in text("docs/batch.md")
+    with Image.open(tmp_path / "runs/filter/sweep.png") as made, \
+            Image.open(ROOT / "docs/figures/sweep_safety_filter.png") as committed:
+        assert made.size == committed.size
+
+
+def test_batch_shows_what_a_bad_vary_says(capsys: pytest.CaptureFixture[str]) -> None:
+    shown = _block_after("docs/batch.md", "a mission file's words; a bad")
+    for item, line in zip(["safety.enabled=maybe", "robots.model=holonomc", "name=a"], shown, strict=True):
+        assert main(["batch", "escort", "--seeds", "1", "--vary", item]) == 2
+        assert capsys.readouterr().err == line + "\n"
+
+
 def test_every_builtin_mission_file_parses_as_yaml_with_its_description() -> None:
     """The descriptions `clusterspace list` prints say what the missions do (obstacle_split: the offset)."""
     split = yaml.safe_load((ROOT / "src/clusterspace/data/missions/obstacle_split.yaml").read_text())

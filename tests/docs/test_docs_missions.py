@@ -345,3 +345,42 @@ def test_every_reason_for_a_range_is_in_the_limits_table() -> None:
                 name = key if section == "Top level" else f"{section}.{key}"
                 assert line is not None, f"{name}: the reason {reason!r} is not in docs/missions.md's limits"
                 assert f"`{name}`" in line, f"{name}: not listed with its reason {reason!r}"
+
+
+# -- metrics.json: the table of section 5 and METRIC_INFO ------------------------------------------------
+
+def _metric_rows() -> dict[str, str]:
+    """Key -> unit cell of the table of `metrics.json` (a row may name several keys)."""
+    text = DOC.read_text(encoding="utf-8")
+    table = text[text.index("### `metrics.json`"):text.index("### Controller status codes")]
+    units: dict[str, str] = {}
+    for line in table.splitlines():
+        if line.startswith("| `"):
+            cells = [c.strip() for c in line.strip().strip("|").split("|")]
+            for key in re.findall(r"`([a-z_]+)`", cells[0]):
+                units[key] = cells[1]
+    return units
+
+
+def test_every_scalar_metric_has_a_label_and_the_unit_the_doc_states() -> None:
+    """METRIC_INFO, the one table of a metric's label and unit (the batch's figures, tables and --plot),
+    holds exactly the numbers and flags at the top of metrics.json, in its order, each with the unit
+    docs/missions.md states for it."""
+    from clusterspace.io.missions import load_mission
+    from clusterspace.metrics import METRIC_INFO, SWEEP_METRICS
+
+    runs = [simulate(load_mission(name)).metrics for name in ("escort", "obstacle")]
+    # With a target and with obstacles (and no target): every metric has a value in one of them.
+    keys = dict.fromkeys([*runs[1], *runs[0]])   # a run with a target has no final_position_error
+    scalar = [k for k in keys if any(isinstance(m.get(k), int | float) for m in runs)]
+    assert list(METRIC_INFO) == scalar
+    documented = _metric_rows()
+    for key, info in METRIC_INFO.items():
+        assert key in documented, f"{key}: not in the table of metrics.json"
+        cell = documented[key]
+        if info.unit:
+            assert cell.startswith(info.unit), f"{key}: the doc says {cell!r}, METRIC_INFO {info.unit!r}"
+        else:
+            assert cell in ("", "true or false"), f"{key}: the doc says {cell!r}, METRIC_INFO has no unit"
+        assert info.label and info.label == info.label.strip()
+    assert set(SWEEP_METRICS) <= set(METRIC_INFO)
