@@ -382,5 +382,6 @@ def test_every_scalar_metric_has_a_label_and_the_unit_the_doc_states() -> None:
             assert cell.startswith(info.unit), f"{key}: the doc says {cell!r}, METRIC_INFO {info.unit!r}"
         else:
             assert cell in ("", "true or false"), f"{key}: the doc says {cell!r}, METRIC_INFO has no unit"
-        assert info.label and info.label == info.label.strip()
+        assert info.label
+        assert info.label == info.label.strip()
     assert set(SWEEP_METRICS) <= set(METRIC_INFO)

@@ -22,7 +22,15 @@ from clusterspace.avoidance import AvoidanceParams, ObstacleField
 from clusterspace.control import ControlParams, Gains
 from clusterspace.metrics import MetricsParams
 from clusterspace.missions import Mission, MissionSpec, WaypointPath
-from clusterspace.parameters import ParameterError, Spec, spec_of, validate
+from clusterspace.parameters import (
+    ParameterError,
+    Spec,
+    parse_text,
+    show_value,
+    spec_of,
+    suggestion,
+    validate,
+)
 from clusterspace.robots import RobotParams
 from clusterspace.safety import SafetyParams
 from clusterspace.sensing import TrackerParams
@@ -212,3 +220,50 @@ def test_the_cases_cover_every_kind() -> None:
              if (spec := spec_of(f)) is not None}
     assert kinds == {"number", "angle", "rate", "integer", "flag", "choice", "text"}
     assert len(CASES) > 150
+
+
+# -- command-line text ----------------------------------------------------------------------------------
+
+FLAG = Spec("flag", "a flag")
+MODEL = Spec("choice", "a model", choices=("differential_drive", "holonomic"))
+
+
+@pytest.mark.parametrize(("text", "value"), [
+    *((word, True) for word in ("true", "True", "ON", "on", "yes", "1", " true ")),
+    *((word, False) for word in ("false", "FALSE", "off", "no", "0")),
+])
+def test_a_flag_reads_the_words_a_mission_file_reads_and_1_0(text: str, value: bool) -> None:
+    assert parse_text(FLAG, text) is value
+
+
+@pytest.mark.parametrize("text", ["maybe", "2", "", "truee", "1.0"])
+def test_a_flag_that_is_none_of_them_is_said_as_a_mission_file_says_it(text: str) -> None:
+    with pytest.raises(ValueError, match=f"^expected true or false, got {text!r}$"):
+        parse_text(FLAG, text)
+
+
+def test_a_choice_reads_its_names_and_suggests_the_nearest() -> None:
+    assert parse_text(MODEL, "holonomic") == "holonomic"
+    with pytest.raises(ValueError, match=r"^expected one of differential_drive, holonomic") as raised:
+        parse_text(MODEL, "holonomc")
+    assert str(raised.value) == ("expected one of differential_drive, holonomic, got 'holonomc' "
+                                 "(did you mean 'holonomic'?)")
+    assert suggestion(MODEL, "tank") == ""
+    assert suggestion(FLAG, "holonomc") == ""
+
+
+def test_angles_and_rates_read_degrees_as_a_mission_file_does() -> None:
+    angle = Spec("angle", "an angle", "rad", low=-10.0, high=10.0)
+    assert parse_text(angle, "90deg") == pytest.approx(math.pi / 2)
+    assert parse_text(angle, "0.5") == 0.5
+    rate = Spec("rate", "a rate", "rad/s", low=-10.0, high=10.0)
+    assert parse_text(rate, "6deg/s") == pytest.approx(math.radians(6.0))
+    with pytest.raises(ValueError, match="expected an angle"):
+        parse_text(angle, "6deg/s")   # a plain angle takes no /s
+
+
+@pytest.mark.parametrize(("value", "shown"), [(True, "true"), (False, "false"), (0.05, "0.05"),
+                                              (1e-6, "1e-06"), (2**63 - 1, str(2**63 - 1)),
+                                              ("holonomic", "holonomic")])
+def test_show_value_writes_a_value_as_a_mission_file_would(value: object, shown: str) -> None:
+    assert show_value(value) == shown
