@@ -114,7 +114,7 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
     print(_format_rows(definition.robot_labels, list(R), robot_units))
     print("cluster space:")
     print(_format_rows(definition.variables, list(C), definition.units))
-    print(f"condition number of J: {float(definition.condition_number(R)):.3f}")
+    print(f"condition number κ_F of J: {float(definition.condition_number(R)):.3f}")
     return 0
 
 

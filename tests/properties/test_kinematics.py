@@ -210,7 +210,10 @@ def test_condition_number_grows_toward_singularity() -> None:
     near = EQUILATERAL.copy()
     near[3:5] = near[0:2] + np.array([1e-4, -1e-4])  # robot 2 almost on robot 1
     assert tri.condition_number(near) > 1e3 * tri.condition_number(EQUILATERAL)
-    assert tri.condition_number(EQUILATERAL) == pytest.approx(np.linalg.cond(tri.jacobian(EQUILATERAL)))
+    J = tri.jacobian(EQUILATERAL)
+    kappa = np.linalg.norm(J, "fro") * np.linalg.norm(np.linalg.inv(J), "fro")   # what the controller watches
+    assert tri.condition_number(EQUILATERAL) == pytest.approx(kappa)
+    assert np.linalg.cond(J) <= tri.condition_number(EQUILATERAL) <= 9 * np.linalg.cond(J)
 
 
 # -- rigid motions ---------------------------------------------------------------------------------------

@@ -348,11 +348,12 @@ class ClusterDefinition:
         return result
 
     def condition_number(self, R: ArrayLike) -> Array:
-        """2-norm condition number of ``J(R)`` (..., ): the nearness-to-singularity measure.
-
-        Grows without bound as the configuration approaches a singularity (Mas et al. 2008, paper
-        ref. [20]). Note that J mixes metres and radians, so the number depends on the scale of the
-        formation; compare it across configurations of similar size.
+        """The Frobenius condition number ``κ_F = ‖J‖_F ‖J⁻¹‖_F`` of ``J(R)`` (..., ): the
+        nearness-to-singularity measure the controller watches (``control.condition_threshold``, the
+        ``condition`` of a run, ``max_condition_number``). It bounds the 2-norm one, ``κ₂ ≤ κ_F ≤ 3n κ₂``
+        (``numpy.linalg.cond(J)``), and grows without bound as the configuration approaches a singularity
+        (Mas et al. 2008, paper ref. [20]). J mixes metres and radians, so the number depends on the scale
+        of the formation; compare it across configurations of similar size.
         """
-        result: Array = np.linalg.cond(self.jacobian(R))
+        result: Array = np.linalg.cond(self.jacobian(R), "fro")
         return result
