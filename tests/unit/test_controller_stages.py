@@ -501,3 +501,35 @@ def test_the_scratch_of_a_batch_is_one_slot_per_thread_not_per_episode() -> None
     _, _, one = control.build(m, m.definition(), 1, poses[:1])
     assert one.work.shape[0] == 1
     assert all(len(a) == 1 for a in arrays_of(one.safety))
+
+
+def test_a_live_move_starts_its_path_where_and_when_the_robots_are_first_measured() -> None:
+    """ClusterController's move path starts from the measured cluster (4 m from the mission's initial
+    poses here), at the first tick every robot is measured (the third, at 0.2 s), not from the file's
+    start; restart_path starts it again from where the cluster is measured next. With initial_poses given, it
+    starts there at time 0, as in a simulation."""
+    m = mission(MissionSpec("move", SHAPE, goal=(10.0, 0.0, 0.0), speed=0.5))
+    away = np.array(POSES) + (4.0, 0.0, 0.0)
+    measured_centroid = away[:, :2].mean(axis=0)
+    live = cs.ClusterController(m)
+    partial = away.copy()
+    partial[2] = np.nan                                        # robot 3 not yet seen
+    for k in range(2):
+        live.step(k * DT, partial)
+        assert math.isnan(live.origin_time)
+    live.step(2 * DT, away)
+    assert live.origin_time == pytest.approx(2 * DT)
+    assert_close(live.origin[:2], measured_centroid, atol=1e-9)
+    assert_close(live.desired[:2], measured_centroid, atol=1e-9)   # no jump: the path starts there
+    for k in range(3, 13):
+        live.step(k * DT, away)
+    assert_close(live.desired[:2], measured_centroid + (0.5 * 1.0, 0.0), atol=1e-9)   # 1 s along +x
+    live.restart_path()                                  # the robots stayed: the path starts there again
+    live.step(1.3, away)
+    assert live.origin_time == pytest.approx(1.3)
+    assert_close(live.desired[:2], measured_centroid, atol=1e-9)
+
+    simulated = cs.ClusterController(m, initial_poses=POSES)   # the file's start, at time 0
+    simulated.step(2 * DT, away)
+    assert simulated.origin_time == 0.0
+    assert_close(simulated.desired[:2], [0.5 * 2 * DT, 0.0], atol=1e-9)

@@ -34,9 +34,9 @@ class Profile:
     """The profile manager of one episode: its model and its held θc (oriented escort)."""
 
     def __init__(self, spec: MissionSpec, *, origin: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                 goal: tuple[float, float, float] | None = None) -> None:
+                 start: float = 0.0, goal: tuple[float, float, float] | None = None) -> None:
         self.model = profile_model(spec, tri, goal is not None)
-        self.origin = np.array(origin, dtype=np.float64)
+        self.origin, self.start = np.array(origin, dtype=np.float64), start
         self.goal = np.array(goal or (0.0, 0.0, 0.0), dtype=np.float64)
         self.orientation = np.array([spec.orientation])
 
@@ -44,7 +44,7 @@ class Profile:
                  velocity: tuple[float, float] = (0.0, 0.0), moving: bool = True) -> tuple[Array, Array]:
         C, Cdot = np.full(tri.size, np.nan), np.full(tri.size, np.nan)
         desired(self.model, float(t), dt, float(position[0]), float(position[1]), float(velocity[0]),
-                float(velocity[1]), moving, self.origin, self.goal, self.orientation, C, Cdot)
+                float(velocity[1]), moving, self.origin, self.start, self.goal, self.orientation, C, Cdot)
         return C, Cdot
 
 
@@ -226,6 +226,18 @@ def test_move_with_speed_runs_from_the_origin_to_the_goal(t: float, origin: tupl
         assert_close(C[:2], goal, atol=1e-12)
         assert_close(Cdot[:2], [0.0, 0.0], atol=0.0)
     assert C[2] == 0.5
+
+
+def test_a_move_path_runs_from_when_it_left_its_origin() -> None:
+    """A live controller takes the origin when the robots are first measured (at 4 s here): at 4 s the
+    path is at the origin, and 2 s later 1 m along it; the other missions' clocks are not shifted."""
+    spec = MissionSpec("move", SHAPE, goal=(3.0, 4.0, 0.5), speed=0.5)
+    late = Profile(spec, origin=(0.0, 0.0, 0.0), start=4.0)
+    assert_close(late(4.0)[0][:2], [0.0, 0.0], atol=1e-12)
+    assert_close(late(6.0)[0][:2], [0.6, 0.8], atol=1e-12)
+    assert_close(late(6.0)[0], Profile(spec)(2.0)[0], atol=0.0)
+    patrol = MissionSpec("patrol", SHAPE, orientation=0.2, rate=0.1)
+    assert_close(Profile(patrol, start=4.0)(6.0)[0], Profile(patrol)(6.0)[0], atol=0.0)
 
 
 def test_move_through_waypoints_then_to_the_goal() -> None:

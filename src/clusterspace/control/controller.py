@@ -7,6 +7,8 @@ script of your own. A call takes a few microseconds.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -28,10 +30,13 @@ class ClusterController:
     lost this tick — and returns the body commands ``(n, 3)`` ``(v_forward, v_lateral, ω)``. After a step,
     :attr:`status`, :attr:`condition`, :attr:`cluster`, :attr:`desired`, :attr:`desired_velocity`,
     :attr:`target_estimate`, :attr:`velocity` and :attr:`stalled` describe it (views, overwritten by the
-    next step). ``initial_poses`` ``(n, 3)`` (default the mission's) is where a move mission starts.
+    next step). A move mission's path starts where and when every robot is first measured (the robots
+    stand where they stand, not necessarily at the mission file's initial poses); ``initial_poses``
+    ``(n, 3)`` makes it start there instead, at time 0, as in a simulation.
 
     :meth:`override` and :meth:`stop` are the pilot's hook (``clusterspace pilot``): desired cluster
-    variables set from outside instead of by the mission's profile, and a stop request.
+    variables set from outside instead of by the mission's profile, and a stop request;
+    :meth:`restart_path` starts a move's path again from where the cluster is next measured.
     """
 
     def __init__(self, mission: Mission, *, initial_poses: ArrayLike | None = None,
@@ -43,7 +48,8 @@ class ClusterController:
         self.has_target = mission.target is not None
         poses = np.asarray(mission.initial_poses if initial_poses is None else initial_poses,
                            dtype=np.float64).reshape(1, self.n, 3)
-        self._model, self._state, self._tick = control.build(mission, d, 1, poses)
+        self._model, self._state, self._tick = control.build(mission, d, 1, poses,
+                                                             measured_origin=initial_poses is None)
         self._no_target = np.full(2, np.nan)
         self._no_obstacles = np.zeros((0, 2))
         self._step = specialised(control.step_one, 0.0, self._model, self._state, self._tick,
@@ -99,6 +105,23 @@ class ClusterController:
     def stopping(self) -> bool:
         """Whether a stop is requested (:meth:`stop`)."""
         return bool(self._tick.stop[0])
+
+    def restart_path(self) -> None:
+        """A move's path starts again from where the cluster is next measured (every robot), its time
+        from then (:func:`clusterspace.control.step.restart_path`); no effect on other missions."""
+        control.restart_path(self._state)
+
+    @property
+    def origin(self) -> Array:
+        """Where a move's path starts, ``(xc, yc, θc)`` ``(3,)``, and :attr:`origin_time`, when."""
+        value: Array = self._state.origin[0]
+        return value
+
+    @property
+    def origin_time(self) -> float:
+        """The time (s) a move's path started from :attr:`origin` (NaN while it is still to be
+        measured)."""
+        return math.nan if self._state.origin_pending[0] else float(self._state.origin_time[0])
 
     @property
     def status(self) -> int:

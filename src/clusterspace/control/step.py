@@ -7,7 +7,8 @@ Measurements in, robot commands out. :func:`step` runs, for one episode ``b`` of
    *stop* the robots);
 2. :func:`configuration` — the cluster state C of the estimated robot poses, and whether they are
    singular;
-3. :func:`target` — the filtered target, latency compensated;
+3. :func:`take_origin` — where and when a move's path starts, when it starts from the measurement (a live
+   controller's); :func:`target` — the filtered target, latency compensated;
 4. the profile manager (:func:`clusterspace.missions.profiles.desired`, Table I), :func:`override` (the
    desired variables a pilot owns), :func:`centers` (the bodies' estimates), the reshape stage
    (:func:`clusterspace.reshape.reference`: the formation turned and scaled to pass what it cannot pass
@@ -80,7 +81,7 @@ from clusterspace.sensing.filters import (
 )
 from clusterspace.status import HELD, NEAR_SINGULAR, OK, SINGULAR, STALE, STALLED, STOPPED, UNSAFE
 
-__all__ = ["Model", "State", "Tick", "build", "set_override", "step"]
+__all__ = ["Model", "State", "Tick", "build", "restart_path", "set_override", "step"]
 
 Array = NDArray[np.float64]
 Bools = NDArray[np.bool_]
@@ -130,7 +131,9 @@ class State(NamedTuple):
     saturated: Bools               # (B,) the last command was scaled down
     avoiding: Bools                # (B,) a robot was inside a detection region
     orientation: Array             # (B, 1) held θc of the oriented escort
-    origin: Array                  # (B, 3) where a move starts
+    origin: Array                  # (B, 3) where a move's path starts (xc, yc, θc) ...
+    origin_time: Array             # (B,) ... and when (s): its path's time runs from then
+    origin_pending: Bools          # (B,) the origin is still to be measured (:func:`take_origin`)
     goal: Array                    # (B, 3) per-episode move goals
     trail: Array                   # (B, W, n, 2) positions over the stall window
     escaping: Array                # (B, n) the side a robot goes round an obstacle (+1/-1; 0: it does not)
@@ -188,9 +191,11 @@ class Tick(NamedTuple):
 
 
 def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_poses: Array,
-          goals: Array | None = None) -> tuple[Model, State, Tick]:
+          goals: Array | None = None, *, measured_origin: bool = False) -> tuple[Model, State, Tick]:
     """The controller of ``mission`` for ``batch`` episodes starting at ``initial_poses (B, n, 3)`` (the
-    origin of a move), with per-episode move ``goals (B, 3)`` or the mission's."""
+    origin of a move at time 0), with per-episode move ``goals (B, 3)`` or the mission's. With
+    ``measured_origin`` a move's path starts instead where and when the robots are first measured
+    (:func:`take_origin`): what a live controller does, whose robots stand where they stand."""
     n, size, k = definition.n_robots, definition.size, len(mission.obstacles)
     tracker, control, avoidance = mission.tracker, mission.control, mission.avoidance
     dt = tracker.period
@@ -241,7 +246,8 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         derivative=np.zeros((batch, size)),
         started=np.zeros(batch, dtype=bool), saturated=np.zeros(batch, dtype=bool),
         avoiding=np.zeros(batch, dtype=bool), orientation=np.full((batch, 1), mission.mission.orientation),
-        origin=np.ascontiguousarray(origin),
+        origin=np.ascontiguousarray(origin), origin_time=np.zeros(batch),
+        origin_pending=np.full(batch, measured_origin),
         goal=np.zeros((batch, 3)) if goals is None else np.array(goals, dtype=np.float64).reshape(batch, 3),
         trail=np.full((batch, window, n, 2), np.nan), trail_index=np.zeros(batch, dtype=np.int64),
         escaping=np.zeros((batch, n)), escape_time=np.zeros((batch, n)), turning=np.zeros((batch, n)),
@@ -289,6 +295,13 @@ def set_override(io: Tick, owned: ArrayLike, desired: ArrayLike, velocity: Array
     io.override_desired[b] = np.where(mask, values, 0.0)
     io.override_velocity[b] = np.where(mask, rates, 0.0)
     io.override[b] = mask
+
+
+def restart_path(st: State, b: int = 0) -> None:
+    """Start episode ``b``'s move path again from where its robots are next measured: the next tick at
+    which every robot is measured takes the origin and the time the path runs from (:func:`take_origin`).
+    No effect on other mission types, whose profiles have no origin."""
+    st.origin_pending[b] = True
 
 
 # -- the stages ------------------------------------------------------------------------------------
@@ -351,6 +364,23 @@ def configuration(b: int, model: Model, st: State, io: Tick) -> bool:
         if model.pid.angular[j]:
             C[j] = wrap(C[j])
     return singular
+
+
+@kernel(inline=True)
+def take_origin(b: int, t: float, model: Model, st: State, io: Tick, singular: bool) -> None:
+    """A move's origin from the measurement: while ``st.origin_pending``, the first tick at which every
+    robot's estimate is current (measured within ``stale_timeout``) and not singular sets ``st.origin`` to
+    the estimated (xc, yc, θc) and ``st.origin_time`` to ``t``: the path starts where the cluster stands,
+    then."""
+    if not st.origin_pending[b] or singular:
+        return
+    for i in range(st.pose_age.shape[1]):
+        if not (st.estimated[b, i] and st.pose_age[b, i] <= model.stale_timeout):
+            return
+    C, origin = io.cluster[b], st.origin[b]
+    origin[0], origin[1], origin[2] = C[0], C[1], C[2]
+    st.origin_time[b] = t
+    st.origin_pending[b] = False
 
 
 @kernel(inline=True)
@@ -505,9 +535,10 @@ def step(b: int, slot: int, t: float, model: Model, st: State, io: Tick) -> None
     status = STALE if stale else (HELD if lost_any else OK)
 
     singular = configuration(b, model, st, io)
+    take_origin(b, t, model, st, io, singular)
     px, py, vx, vy, moving = target(b, model, st, io)
-    desired(model.profile, t, model.dt, px, py, vx, vy, moving, st.origin[b], st.goal[b], st.orientation[b],
-            io.desired[b], io.desired_velocity[b])
+    desired(model.profile, t, model.dt, px, py, vx, vy, moving, st.origin[b], st.origin_time[b], st.goal[b],
+            st.orientation[b], io.desired[b], io.desired_velocity[b])
     override(b, io)
     centers(b, model, st, io, px, py, vx, vy)
     search = due(model.reshape, st.reshape_clock[b])

@@ -19,9 +19,11 @@ along the target velocity ``(Vx, Vy)`` when ``θc = atan2(Vx, Vy)`` — the pape
 most at ``turn_rate`` (with that rate as feed-forward), and holds while the target is not known to move:
 its estimated speed is below ``min_speed`` or within ``control.motion_sigmas`` standard deviations of zero.
 
-A move path runs from where the cluster starts (its ``origin``, per episode) to the first waypoint,
-then along the waypoints (and the goal) shared by all episodes, at ``speed``; without a speed it is a
-step to the end. Episodes of a batch may each have their own goal (``goal`` per episode, no waypoints).
+A move path runs from where the cluster starts (its ``origin``, per episode: the initial poses in a
+simulation, where the robots are first measured by a live controller) to the first waypoint, then along
+the waypoints (and the goal) shared by all episodes, at ``speed``, its time counted from when it left the
+origin; without a speed it is a step to the end. Episodes of a batch may each have their own goal
+(``goal`` per episode, no waypoints).
 """
 
 from __future__ import annotations
@@ -107,7 +109,7 @@ def profile_model(spec: MissionSpec, definition: ClusterDefinition, episode_goal
 
 @kernel(inline=True)
 def _move(model: ProfileModel, t: float, origin: Array, goal: Array, C: Array, Cdot: Array) -> None:
-    """The desired centroid and its velocity of a move, and θc."""
+    """The desired centroid and its velocity of a move ``t`` (s) after it left ``origin``, and θc."""
     speed = model.speed
     if model.episode_goals and not model.has_waypoints:  # a straight path (or step) to this episode's goal
         if not model.has_speed:
@@ -146,17 +148,18 @@ def _move(model: ProfileModel, t: float, origin: Array, goal: Array, C: Array, C
 
 @kernel(inline=True)
 def desired(model: ProfileModel, t: float, dt: float, px: float, py: float, vx: float, vy: float,
-            moving: bool, origin: Array, goal: Array, orientation: Array, C: Array, Cdot: Array) -> None:
+            moving: bool, origin: Array, start: float, goal: Array, orientation: Array, C: Array,
+            Cdot: Array) -> None:
     """The desired state ``C (3n,)`` and velocity ``Cdot (3n,)`` at time ``t`` (s), ``dt`` (s) after the
     previous call, from the target estimate ``(px, py, vx, vy)`` (``moving``: known to move; ignored by
-    ``move``). ``origin (3,)`` and ``goal (3,)``: where this episode's move starts and its own goal;
-    ``orientation (1,)``: the held θc of the oriented escort, updated."""
+    ``move``). ``origin (3,)``, ``start`` (s) and ``goal (3,)``: where and when this episode's move path
+    starts, and its own goal; ``orientation (1,)``: the held θc of the oriented escort, updated."""
     for j in range(C.shape[0]):
         C[j] = 0.0
         Cdot[j] = 0.0
     kind = model.kind
     if kind == MOVE:
-        _move(model, t, origin, goal, C, Cdot)
+        _move(model, t - start, origin, goal, C, Cdot)
     else:
         C[0], C[1] = px, py
         Cdot[0], Cdot[1] = vx, vy

@@ -3,11 +3,12 @@
 :class:`LiveSession` runs one episode of a mission for as long as its caller steps it — there is no
 duration — and :meth:`~LiveSession.step` runs :func:`clusterspace.sim.loop.run`, the kernel
 :func:`~clusterspace.sim.simulate` runs, for one tick. Between steps the caller may set the pilot's hook
-of the controller (:meth:`~LiveSession.override`, :meth:`~LiveSession.stop`, as on
-:class:`~clusterspace.control.controller.ClusterController`). The noise is drawn per block of
-:data:`~clusterspace.sensing.tracker.NOISE_BLOCK` ticks and the moving bodies' tables are made per
-:data:`~clusterspace.sim.run.TABLE_BLOCK` ticks from the same generator as ``simulate``, so without
-inputs the first N steps are the first N ticks of ``simulate(mission)``, to the bit (a test checks it).
+of the controller (:meth:`~LiveSession.override`, :meth:`~LiveSession.stop`,
+:meth:`~LiveSession.restart_path`, as on :class:`~clusterspace.control.controller.ClusterController`).
+The noise is drawn per block of :data:`~clusterspace.sensing.tracker.NOISE_BLOCK` ticks and the moving
+bodies' tables are made per :data:`~clusterspace.sim.run.TABLE_BLOCK` ticks from the same generator as
+``simulate``, so without inputs the first N steps are the first N ticks of ``simulate(mission)``, to the
+bit (a test checks it).
 
 Each step returns the tick's arrays as the keyword arguments of
 :meth:`clusterspace.io.mcap.RunRecorder.log_tick`; with ``keep=True`` the session keeps them and
@@ -26,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from clusterspace._jit import specialised
 from clusterspace.clusters import ClusterDefinition
-from clusterspace.control.step import set_override
+from clusterspace.control.step import restart_path, set_override
 from clusterspace.metrics import episode_metrics
 from clusterspace.missions import Mission
 from clusterspace.result import SimResult
@@ -85,6 +86,25 @@ class LiveSession:
     def stopping(self) -> bool:
         """Whether a stop is requested."""
         return bool(self._lp.tick.stop[0])
+
+    def restart_path(self) -> None:
+        """A move's path starts again from where the cluster is next measured
+        (:meth:`~clusterspace.control.controller.ClusterController.restart_path`)."""
+        restart_path(self._lp.state)
+
+    @property
+    def estimate(self) -> Array:
+        """The controller's estimated robot poses ``(n, 3)`` of the last step (as on
+        :class:`~clusterspace.control.controller.ClusterController`; a step's ``robots`` are the truth)."""
+        value: Array = self._lp.tick.poses[0]
+        return value
+
+    @property
+    def cluster(self) -> Array:
+        """The controller's estimated cluster state ``(3n,)`` of the last step (NaN where singular; a
+        step's ``cluster`` is the truth's)."""
+        value: Array = self._lp.tick.cluster[0]
+        return value
 
     def step(self) -> dict[str, Any]:
         """Run the next control tick; returns its arrays (new arrays, the keyword arguments of
