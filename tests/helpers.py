@@ -190,6 +190,81 @@ class Watch:
             return [c for (s, c) in self.twists[i] if s >= t]
 
 
+class Poses:
+    """The poses ``nav_msgs/Odometry`` on ``/robot<i>/odom`` report per robot: (arrival monotonic s, (x, y,
+    yaw)), on any :class:`~clusterspace.ros2.middleware.RosNode`."""
+
+    def __init__(self, node: RosNode, robots: int) -> None:
+        self.lock = threading.Lock()
+        self.poses: dict[int, list[tuple[float, tuple[float, float, float]]]] = {i: [] for i in range(robots)}
+        for i in range(robots):
+            node.subscribe(f"/robot{i + 1}/odom", "nav_msgs/msg/Odometry", self._on(i))
+
+    def _on(self, i: int) -> Callback:
+        def on_odometry(message: object, attachment: Attachment | None) -> None:
+            with self.lock:
+                self.poses[i].append((time.monotonic(), Codec.pose_of(message)))
+        return on_odometry
+
+    def since(self, i: int, t: float) -> NDArray[np.float64]:
+        """Robot ``i``'s poses ``(k, 3)`` since ``t`` (monotonic s)."""
+        with self.lock:
+            return np.array([p for (s, p) in self.poses[i] if s >= t], dtype=float).reshape(-1, 3)
+
+
+class PilotPage:
+    """A page of ``clusterspace pilot`` at ``url``, on its websocket (closed with ``stack``): it sends a
+    heartbeat every 0.1 s while ``beating`` is set — or, while ``sending`` holds a message, that message
+    (any message counts as a heartbeat)."""
+
+    def __init__(self, url: str, stack: contextlib.ExitStack) -> None:
+        import json
+
+        from websockets.sync.client import connect
+
+        self.ws = stack.enter_context(connect(url.replace("http://", "ws://") + "ws", open_timeout=10,
+                                              close_timeout=1))
+        self.hello = json.loads(self.ws.recv(timeout=10))
+        self.beating = threading.Event()
+        self.sending: dict[str, Any] | None = None
+        self.closed = threading.Event()
+        self.thread = threading.Thread(target=self._beat, daemon=True)
+        self.thread.start()
+        stack.callback(self.close)
+
+    def _beat(self) -> None:
+        import json
+
+        from websockets.exceptions import ConnectionClosed
+
+        while not self.closed.is_set():
+            if self.beating.is_set():
+                try:
+                    self.ws.send(json.dumps(self.sending or {"type": "heartbeat"}))
+                except ConnectionClosed:
+                    return   # the session ended
+            time.sleep(0.1)
+
+    def send(self, message: dict[str, Any]) -> None:
+        import json
+
+        self.ws.send(json.dumps(message))
+
+    def close(self) -> None:
+        self.closed.set()
+        self.thread.join(timeout=2)
+
+
+def pilot_state(url: str) -> dict[str, Any]:
+    """``GET /api/state`` of the pilot at ``url``."""
+    import json
+    import urllib.request
+
+    with urllib.request.urlopen(url + "api/state", timeout=5) as response:
+        value: dict[str, Any] = json.load(response)
+        return value
+
+
 def zenoh_node(endpoint: str) -> Any:
     """The test's own ROS 2 node (:class:`clusterspace.ros2.node.Node`) on the Zenoh router at
     ``endpoint``."""

@@ -1,8 +1,10 @@
-"""`clusterspace pilot` on the command line: its help, its one-line errors, a whole session that ends by
-its --duration and writes run.mcap (which `clusterspace replay` reads), and the token."""
+"""`clusterspace pilot` on the command line: its help, its one-line errors, a whole session (a page on its
+websocket starts the clock) that ends by its --duration and writes run.mcap (which `clusterspace replay`
+reads), and the token."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import re
 import socket
@@ -10,6 +12,7 @@ import threading
 import time
 import urllib.error
 import urllib.request
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -70,6 +73,34 @@ def test_a_busy_port_is_a_one_line_error_said_first(tmp_path: Path, monkeypatch:
     assert not out.exists()
 
 
+@contextlib.contextmanager
+def a_page(port: int, token: str | None = None) -> Iterator[None]:
+    """A page on the session's websocket (once the server is up), sending heartbeats: the mission clock
+    starts when the first page connects, so a session's --duration runs from then."""
+    from websockets.exceptions import ConnectionClosed, InvalidStatus
+    from websockets.sync.client import connect
+
+    stop = threading.Event()
+
+    def beat() -> None:
+        url = f"ws://127.0.0.1:{port}/ws" + (f"?token={token}" if token else "")
+        while not stop.is_set():
+            try:
+                with connect(url, open_timeout=2, close_timeout=1) as ws:
+                    while not stop.wait(0.1):
+                        ws.send(json.dumps({"type": "heartbeat"}))
+            except (OSError, ConnectionClosed, InvalidStatus, TimeoutError):   # not up yet, or it ended
+                stop.wait(0.1)
+
+    thread = threading.Thread(target=beat, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join(timeout=5)
+
+
 def _poll(url: str, seen: list[dict[str, object]], stop: threading.Event) -> None:
     while not stop.is_set():
         try:
@@ -88,8 +119,9 @@ def test_a_session_runs_for_its_duration_and_its_log_replays(tmp_path: Path,
     poller = threading.Thread(target=_poll, args=(f"http://127.0.0.1:{port}/api/state?token=t0k", seen, stop))
     poller.start()
     try:
-        status = main(["pilot", "move", "--no-browser", "--port", str(port), "--duration", "2",
-                       "--token", "t0k", "--out", str(tmp_path / "session")])
+        with a_page(port, "t0k"):
+            status = main(["pilot", "move", "--no-browser", "--port", str(port), "--duration", "2",
+                           "--token", "t0k", "--out", str(tmp_path / "session")])
     finally:
         stop.set()
         poller.join()
@@ -109,7 +141,9 @@ def test_without_out_a_session_gets_a_new_run_folder_linked_as_latest(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
     monkeypatch.chdir(tmp_path)
     for _ in range(2):
-        assert main(["pilot", "move", "--no-browser", "--port", str(_free_port()), "--duration", "0.5"]) == 0
+        port = _free_port()
+        with a_page(port):
+            assert main(["pilot", "move", "--no-browser", "--port", str(port), "--duration", "0.5"]) == 0
     folders = sorted(p for p in (tmp_path / "runs" / "move").iterdir() if p.name != "latest")
     assert len(folders) == 2
     assert all(p.name.endswith(("-pilot", "-pilot-2")) and (p / "run.mcap").is_file() for p in folders)
@@ -135,8 +169,9 @@ def test_with_a_token_a_request_without_it_is_refused(tmp_path: Path) -> None:
 
     asker = threading.Thread(target=ask)
     asker.start()
-    assert main(["pilot", "move", "--no-browser", "--port", str(port), "--duration", "1.5", "--token", "x",
-                 "--out", str(tmp_path)]) == 0
+    with a_page(port, "x"):
+        assert main(["pilot", "move", "--no-browser", "--port", str(port), "--duration", "1.5", "--token",
+                     "x", "--out", str(tmp_path)]) == 0
     asker.join()
     assert codes == [401]
 

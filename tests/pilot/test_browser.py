@@ -10,6 +10,7 @@ installs it. ``CLUSTERSPACE_UPDATE_DOCS=1`` also writes the screenshots to ``doc
 from __future__ import annotations
 
 import io
+import math
 import os
 import shutil
 import time
@@ -91,6 +92,20 @@ class Cockpit:
         return out
 
 
+def started(cockpit: Cockpit) -> dict[str, Any]:
+    """Take control with Enter (the session held the measured cluster) and wait for the formation to
+    reach what the mission keeps (a move turns to the goal's θc) and come to rest (its robots may still
+    turn on the spot)."""
+    cockpit.wait(lambda s: s["t"] > 0.5)
+    cockpit.page.keyboard.press("Enter")
+    def settled(s: dict[str, Any]) -> bool:
+        turned = abs(s["cluster"]["thetac"] - s["desired"]["thetac"]) < 0.05
+        resting = max(math.hypot(v, lateral) for v, lateral, _ in s["commands"]) < 0.05
+        return turned and resting and not s["hold"]
+
+    return cockpit.wait(settled, 30)
+
+
 @pytest.fixture
 def cockpit(browser: Any, request: pytest.FixtureRequest) -> Iterator[Cockpit]:
     mission = getattr(request, "param", "move")
@@ -107,13 +122,12 @@ def cockpit(browser: Any, request: pytest.FixtureRequest) -> Iterator[Cockpit]:
 
 
 def test_holding_an_arrow_key_moves_the_centroid_and_release_holds_it(cockpit: Cockpit) -> None:
-    start = cockpit.wait(lambda s: s["t"] > 1.0)
+    start = started(cockpit)
     cockpit.page.keyboard.down("ArrowRight")
     time.sleep(2.0)
     driving = cockpit.state()
     cockpit.page.keyboard.up("ArrowRight")
     assert driving["desired"]["xc"] > start["desired"]["xc"] + 0.3
-    assert driving["cluster"]["xc"] > start["cluster"]["xc"] + 0.1
     assert driving["desired"]["yc"] == pytest.approx(start["desired"]["yc"], abs=1e-9)
     time.sleep(0.6)                                  # the release reaches the server
     held = cockpit.sample(1.0)
@@ -124,6 +138,7 @@ def test_holding_an_arrow_key_moves_the_centroid_and_release_holds_it(cockpit: C
     measured = [s["cluster"]["xc"] for s in settled]
     assert max(measured) - min(measured) < 0.05
     assert measured[-1] == pytest.approx(xs[-1], abs=0.2)
+    assert measured[-1] > start["cluster"]["xc"] + 0.2               # the robots followed
     assert cockpit.api()["desired"]["xc"] == pytest.approx(xs[-1])
 
 
@@ -189,6 +204,90 @@ def test_dragging_the_ghost_pulls_the_desired_centroid(cockpit: Cockpit) -> None
     assert max(ys) - min(ys) < 1e-9                          # released: it holds
 
 
+def test_the_help_line_shows_only_the_keys_that_act_in_the_mode(cockpit: Cockpit) -> None:
+    """A move, the pilot on the centroid: the arrows and no turn or shape keys, and what the mission keeps;
+    taking the orientation adds Q/E. The session holds until the pilot starts: the banner, and Enter."""
+    cockpit.wait(lambda s: s["t"] > 0.5)
+    keys, keeps = cockpit.page.inner_text("#keys"), cockpit.page.inner_text("#keeps")
+    assert "←↑→↓ centroid" in keys
+    for other in ("Q/E", "W/S", "+/−"):
+        assert other not in keys
+    assert "Enter start" in keys
+    assert keeps == "the mission owns θc (the goal's), the shape (constant)"
+    assert cockpit.page.is_visible("#hold")
+    cockpit.page.click("button.group[data-group='orientation']")
+    cockpit.page.wait_for_function("document.querySelector('#keys').innerText.includes('Q/E turn')",
+                                   timeout=3000)
+    assert cockpit.page.inner_text("#keeps") == "the mission owns the shape (constant)"
+    cockpit.page.keyboard.press("Enter")                          # start: the hold ends
+    cockpit.wait(lambda s: not s["hold"], 3)
+    cockpit.page.wait_for_function("document.querySelector('#hold').hidden", timeout=3000)
+    assert "Enter start" not in cockpit.page.inner_text("#keys")
+
+
+@pytest.mark.parametrize("cockpit", [str(ESCORT)], indirect=True)
+def test_an_escorts_help_line_says_the_mission_owns_the_centroid(cockpit: Cockpit) -> None:
+    """In an escort the arrows do nothing (the mission keeps the centroid on the target): the help line
+    does not list them and says why, and pressing one says so instead of silently doing nothing."""
+    cockpit.wait(lambda s: s["t"] > 0.5)
+    keys = cockpit.page.inner_text("#keys")
+    assert "←" not in keys
+    assert "drag the ghost" not in keys
+    for acting in ("Q/E turn", "+/− scale", "W/S"):
+        assert acting in keys
+    assert cockpit.page.inner_text("#keeps") == "the mission owns the centroid (on the target)"
+    cockpit.page.keyboard.down("ArrowRight")
+    time.sleep(0.5)
+    cockpit.page.keyboard.up("ArrowRight")
+    assert "the mission owns the centroid (on the target)" in cockpit.page.inner_text("#toast")
+    assert cockpit.state()["hold"] is True                        # an arrow does not take control
+
+
+def _robot_span(cockpit: Cockpit) -> tuple[float, list[list[float]]]:
+    """The view's scale (px/m) and the robots' screen positions."""
+    scale, points = cockpit.page.evaluate("[window.pilot.view.scale, window.pilot.state.robots.map("
+                                          "p => window.pilot.view.toScreen(p[0], p[1]))]")
+    return float(scale), points
+
+
+def test_the_view_fits_the_formation_and_zooms_by_keys_buttons_and_wheel(browser: Any) -> None:
+    """Issue 30: in a 1400x900 view a 3-robot formation was 1 m = 60 px. By default the view fits it (the
+    formation spans over a third of the height); ] and [ and the buttons zoom by 1.25 and stop fitting, the
+    wheel zooms, 0 fits again."""
+    context = browser.new_context(viewport={"width": 1400, "height": 900})
+    try:
+        with serving(simulated("move").app) as base:
+            cockpit = Cockpit(context.new_page(), base)
+            cockpit.wait(lambda s: s["t"] > 1.5)
+            fitted, points = _robot_span(cockpit)
+            assert fitted > 150
+            ys = [p[1] for p in points]
+            assert max(ys) - min(ys) > 900 / 3
+            assert all(0 < x < 1400 and 0 < y < 900 for x, y in points)
+            page = cockpit.page
+            page.keyboard.press("BracketRight")
+            assert _robot_span(cockpit)[0] == pytest.approx(1.25 * fitted, rel=0.02)
+            assert "on" not in (page.get_attribute("#fit", "class") or "")
+            time.sleep(0.5)                                        # no longer fitting: it stays
+            assert _robot_span(cockpit)[0] == pytest.approx(1.25 * fitted, rel=0.02)
+            page.keyboard.press("BracketLeft")
+            page.keyboard.press("BracketLeft")
+            assert _robot_span(cockpit)[0] == pytest.approx(fitted / 1.25, rel=0.02)
+            page.click("#zoom-in")
+            assert _robot_span(cockpit)[0] == pytest.approx(fitted, rel=0.02)
+            page.click("#zoom-out")
+            before = _robot_span(cockpit)[0]
+            page.mouse.move(700, 450)
+            page.mouse.wheel(0, -300)                               # wheel up: in
+            page.wait_for_function(f"window.pilot.view.scale > {before * 1.2}", timeout=3000)
+            page.keyboard.press("Digit0")                          # fit again
+            page.wait_for_function(f"Math.abs(window.pilot.view.scale / {fitted} - 1) < 0.05", timeout=5000)
+            assert "on" in (page.get_attribute("#fit", "class") or "")
+            assert cockpit.errors == []
+    finally:
+        context.close()
+
+
 def test_a_replay_plays_and_scrubs_on_the_page(browser: Any, tmp_path: Path) -> None:
     from test_server import _piloted_log
 
@@ -234,7 +333,8 @@ def _robot_pixels(image: Any, center: tuple[float, float], color: str, radius: f
 @pytest.mark.parametrize("cockpit", [str(ESCORT), "move"], indirect=True)
 def test_a_screenshot_shows_the_formation(cockpit: Cockpit, tmp_path: Path) -> None:
     if cockpit.page.evaluate("window.pilot.hello.mission.type") == "move":
-        cockpit.page.keyboard.down("ArrowRight")      # the pilot drives the centroid
+        started(cockpit)                              # the formation turns to the goal's θc ...
+        cockpit.page.keyboard.down("ArrowRight")      # ... and the pilot drives the centroid
         time.sleep(1.5)
         cockpit.page.keyboard.up("ArrowRight")
         time.sleep(0.5)

@@ -5,7 +5,6 @@ simulated session in real time for a few seconds."""
 from __future__ import annotations
 
 import json
-import math
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -96,7 +95,68 @@ def test_api_state_names_the_cluster_variables_in_si_units(move: Session) -> Non
     # the robots are where the mission starts them (SI units, radians)
     np.testing.assert_allclose(np.array(state["robots"])[:, :2],
                                np.array(load_mission("move").initial_poses)[:, :2], atol=0.3)
-    assert state["desired"]["thetac"] == pytest.approx(math.pi / 2)
+    assert state["hold"] is True             # nothing pressed yet: the measured cluster (θc = 0) holds
+    assert state["desired"]["thetac"] == pytest.approx(0.0, abs=0.1)
+
+
+def test_the_mission_clock_starts_when_the_first_page_connects(move: Session) -> None:
+    """A page opened a while after the server started finds the mission at its start (issue 30: a page
+    opened at t = 19.5 s found the target about to leave at 30 s): nothing is stepped before."""
+    with TestClient(move.app) as client:
+        time.sleep(1.5)
+        assert client.get("/api/state").json() == {}         # not a tick yet
+        assert move.live.ticks == 0
+        with client.websocket_connect("/ws") as ws:
+            page = Page(ws)
+            first = page.until(lambda s: True)
+            assert first["t"] <= 0.2
+            page.until(lambda s: s["t"] >= 0.5)
+        with client.websocket_connect("/ws") as ws:          # a later page does not start it again
+            assert Page(ws).until(lambda s: True)["t"] >= 0.5
+
+
+def test_a_session_holds_the_measured_cluster_until_the_pilot_takes_control() -> None:
+    """The escort's robots start 1.7 m from the target's formation. With no key pressed the desired state
+    is the measured cluster and stays there, and the robots stand; an arrow key (the mission owns the
+    centroid: it does nothing) does not end the hold; Q does: θc turns from where it was held and the
+    mission takes the centroid to the target."""
+    session = simulated("escort")
+    with TestClient(session.app) as client, client.websocket_connect("/ws") as ws:
+        page = Page(ws)
+        held = page.states(2.0)[5:]
+        arrows = page.states(1.0, also={"type": "input", "axes": {"x": 1.0}})
+        held += arrows
+    assert all(s["hold"] for s in held)
+    desired = np.array([[s["desired"][v] for v in ("xc", "yc", "thetac", "p", "q", "beta")] for s in held])
+    assert np.ptp(desired, axis=0).max() < 1e-9                       # it holds ...
+    assert desired[0, :2] == pytest.approx([-5 / 3, -1 / 3], abs=0.15)  # ... where the robots are
+    robots = np.array([s["robots"] for s in held])[:, :, :2]
+    assert np.ptp(robots, axis=0).max() < 0.05                        # no motion beyond noise
+    assert held[-1]["status"] == "ok"
+
+    session = simulated("escort")
+    with TestClient(session.app) as client, client.websocket_connect("/ws") as ws:
+        page = Page(ws)
+        page.send({"type": "speed", "value": 1.0})
+        start = page.until(lambda s: s["t"] > 0.5)
+        turned = page.states(1.5, also={"type": "input", "axes": {"turn": 1.0}})
+        assert not turned[-1]["hold"]
+        assert turned[-1]["desired"]["thetac"] < start["desired"]["thetac"] - 0.1   # from the hold
+        assert turned[-1]["desired"]["xc"] == pytest.approx(0.0, abs=0.2)           # the target's
+        assert turned[-1]["desired"]["yc"] == pytest.approx(0.0, abs=0.2)
+
+
+def test_start_ends_the_hold_and_hands_the_cluster_to_the_mission() -> None:
+    session = simulated("escort", groups=())
+    with TestClient(session.app) as client, client.websocket_connect("/ws") as ws:
+        page = Page(ws)
+        held = page.until(lambda s: s["t"] > 0.5)
+        assert held["hold"] is True
+        assert held["mode"] == "mission"
+        page.send({"type": "start"})
+        started = page.until(lambda s: not s["hold"])
+        assert started["desired"]["xc"] == pytest.approx(0.0, abs=0.2)    # the mission's: on the target
+        assert started["desired"]["thetac"] == pytest.approx(0.0, abs=1e-9)
 
 
 def test_a_held_input_moves_the_desired_centroid_and_release_holds_it(move: Session) -> None:

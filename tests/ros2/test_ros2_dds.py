@@ -9,6 +9,7 @@ domain of its own and discovery limited to this host; every wait has a timeout.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import signal
@@ -20,7 +21,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from helpers import LIVE_MISSION, Processes, Watch, dds_environment, moving, require_rclpy, until
+from helpers import (
+    LIVE_MISSION,
+    PilotPage,
+    Poses,
+    Processes,
+    Watch,
+    dds_environment,
+    moving,
+    pilot_state,
+    require_rclpy,
+    until,
+)
 
 require_rclpy()
 
@@ -213,3 +225,87 @@ def test_fleet_estop_and_sigterm_over_dds(env: dict[str, str], mission: Path, pr
     assert received[0] >= max(received[1:]) + 10, out
     assert min(received[1:]) >= 5, out  # the bridge's (10 Hz for a second or two)
     assert "rejected messages: none" in out
+
+
+#: Issue 30: an independent fleet whose robots stand 4.3 m (along +x) from the move mission's initial
+#: poses, (-6, 1.2), (-7, -0.6), (-5, -0.6): their centroid is at (-1.7, 0), the file's start at (-6, 0).
+AWAY = ("--robot", "robot1:-1.7,1.2,0", "--robot", "robot2:-2.7,-0.6,0", "--robot", "robot3:-0.7,-0.6,0")
+AWAY_CENTROID = (-1.7, 0.0)
+
+
+def test_the_pilot_holds_robots_that_stand_away_from_the_missions_start(
+        env: dict[str, str], procs: Processes, tmp_path: Path) -> None:
+    """``pilot move --bridge --transport dds`` against plain-rclpy robots standing away from the mission's
+    initial poses: with the page open and no key pressed it holds the cluster where it is measured (every
+    command zero, no robot moves); an arrow key drives the centroid from there, not from the file's
+    start."""
+    lab = procs.start(LAB, "robots", *AWAY, cwd=tmp_path)
+    with _test_node(env) as node, contextlib.ExitStack() as pages:
+        watch, poses = Watch(node, 3), Poses(node, 3)
+        pilot = procs.start("-m", "clusterspace", "pilot", "move", "--bridge", "--transport", "dds",
+                            "--no-browser", "--port", "0", "--out", "session", cwd=tmp_path)
+        assert pilot.stdout is not None
+        line = pilot.stdout.readline()
+        assert line.startswith("pilot: http://127.0.0.1:"), line + (pilot.stderr.read() if pilot.poll()
+                                                                    else "")
+        url = line.split()[1]
+        until(lambda: pilot_state(url).get("cluster", {}).get("xc") is not None, 30, "the measured cluster")
+        page = PilotPage(url, pages)
+        page.beating.set()
+        until(lambda: pilot_state(url)["safety"] == "ok", 15, "the page's heartbeat")
+        opened = time.monotonic()
+        time.sleep(6.0)                                   # issue 30: 1.4 m in 6 s with no key pressed
+        state = pilot_state(url)
+        for i in range(3):
+            commands = np.array(watch.since(i, opened))
+            assert len(commands) > 40, f"robot {i + 1} got no commands"
+            assert np.abs(commands).max() < 0.01, f"robot {i + 1} was driven with no key pressed"
+            odometry = poses.since(i, opened)
+            assert len(odometry) > 40
+            assert np.ptp(odometry[:, :2], axis=0).max() < 0.005, f"robot {i + 1} moved"
+        assert state["hold"] is True
+        assert state["status"] == "ok"
+        assert state["desired"]["xc"] == pytest.approx(AWAY_CENTROID[0], abs=0.02)
+        assert state["desired"]["yc"] == pytest.approx(AWAY_CENTROID[1], abs=0.02)
+
+        page.sending = {"type": "input", "axes": {"x": 1.0}}    # → held: the centroid along +x
+        pressed = time.monotonic()
+        time.sleep(3.0)
+        page.sending = None
+        driven = pilot_state(url)
+        assert driven["hold"] is False
+        assert driven["desired"]["xc"] > AWAY_CENTROID[0] + 0.3          # from where the robots stood
+        assert driven["desired"]["yc"] == pytest.approx(AWAY_CENTROID[1], abs=0.02)
+        x = np.mean([poses.since(i, pressed)[-1, 0] for i in range(3)])
+        assert x > AWAY_CENTROID[0] + 0.1                                 # ... and the robots followed
+
+        pilot.send_signal(signal.SIGTERM)
+        _, err = pilot.communicate(timeout=20)
+        assert pilot.returncode == 0, err
+    lab.send_signal(signal.SIGTERM)
+    assert all(robot["last"] == list(ZERO) for robot in _report(lab).values())
+
+
+def test_a_bridge_move_starts_its_path_from_where_the_robots_stand(
+        env: dict[str, str], procs: Processes, tmp_path: Path) -> None:
+    """``bridge move --transport dds`` against the same robots: the path starts at the measured cluster
+    (the first tick every robot is measured) and runs at the mission's 0.2 m/s toward the goal from
+    there; the robots never head back toward the file's start."""
+    lab = procs.start(LAB, "robots", *AWAY, cwd=tmp_path)
+    bridge = procs.start("-m", "clusterspace", "bridge", "move", "--transport", "dds", "--duration", "8",
+                         "--log", "bridge.csv", cwd=tmp_path)
+    out, err = bridge.communicate(timeout=120)
+    assert bridge.returncode == 0, err
+    lab.send_signal(signal.SIGTERM)
+    _report(lab)
+    with open(tmp_path / "bridge.csv", newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["safety"] == "0"]
+    assert len(rows) > 40, out
+    t = np.array([float(r["t"]) for r in rows])
+    xc, yc = (np.array([float(r[v]) for r in rows]) for v in ("xc", "yc"))
+    desired = np.array([float(r["xc_desired"]) for r in rows])
+    assert xc[0] == pytest.approx(AWAY_CENTROID[0], abs=0.02)
+    np.testing.assert_allclose(desired, xc[0] + 0.2 * (t - t[0]), atol=1e-3)   # the path, from there
+    assert xc.min() > AWAY_CENTROID[0] - 0.1                                   # never back toward -6 m
+    assert xc[-1] > AWAY_CENTROID[0] + 0.5
+    assert np.abs(yc).max() < 0.1

@@ -1,6 +1,7 @@
-"""`clusterspace pilot --bridge` against the simulated fleet over Zenoh, each its own process: the page's
-heartbeat keeps the robots driven, its loss sends zero commands, the e-stop stops every robot, SIGTERM
-ends the session with zero commands, and the session's run.mcap replays with the pilot's inputs.
+"""`clusterspace pilot --bridge` against the simulated fleet over Zenoh, each its own process: once the
+pilot starts, the page's heartbeat keeps the robots driven, its loss sends zero commands, the e-stop stops
+every robot, SIGTERM ends the session with zero commands, and the session's run.mcap replays with the
+pilot's inputs.
 
 The test is the page (a websocket client) and one more ROS 2 node that watches the commands.
 """
@@ -10,57 +11,21 @@ from __future__ import annotations
 import contextlib
 import json
 import signal
-import threading
 import time
 import urllib.request
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
 
 import pytest
 
 pytest.importorskip("zenoh")
-websockets = pytest.importorskip("websockets")
-websockets_sync = pytest.importorskip("websockets.sync.client")
 
-from clusterspace.ros2.node import Node, Transport  # noqa: E402
-from helpers import Processes, Watch, moving, until  # noqa: E402
+from clusterspace.ros2.node import Node, Transport
+from helpers import PilotPage, Processes, Watch, moving, pilot_state, until
 
 pytestmark = pytest.mark.slow
 
 WATCHDOG = 0.5 + 0.5   # s: the heartbeat timeout, and an allowance for scheduling and transport
-
-
-class Page:
-    """The pilot's page, on its websocket: it sends heartbeats while ``beating`` is set."""
-
-    def __init__(self, url: str, stack: contextlib.ExitStack) -> None:
-        self.ws = stack.enter_context(websockets_sync.connect(url.replace("http://", "ws://") + "ws",
-                                                              open_timeout=10, close_timeout=1))
-        self.hello = json.loads(self.ws.recv(timeout=10))
-        self.beating = threading.Event()
-        self.closed = threading.Event()
-        self.thread = threading.Thread(target=self._beat, daemon=True)
-        self.thread.start()
-
-    def _beat(self) -> None:
-        while not self.closed.is_set():
-            if self.beating.is_set():
-                try:
-                    self.ws.send(json.dumps({"type": "heartbeat"}))
-                except websockets.exceptions.ConnectionClosed:
-                    return   # the session ended
-            time.sleep(0.1)
-
-    def close(self) -> None:
-        self.closed.set()
-        self.thread.join(timeout=2)
-
-
-def _state(url: str) -> dict[str, Any]:
-    with urllib.request.urlopen(url + "api/state", timeout=5) as response:
-        value: dict[str, Any] = json.load(response)
-        return value
 
 
 def _estop(url: str, on: bool) -> None:
@@ -97,22 +62,23 @@ def test_the_page_drives_the_bridge_and_its_heartbeat_is_a_deadman(
         start = time.monotonic()
         until(lambda: all(len(watch.since(i, start)) > 10 for i in range(3)), 20, "the bridge's commands")
         assert _zero_since(watch, start)     # no page yet: the bridge keeps every robot at zero
-        assert _state(url)["safety"] == "heartbeat"
+        assert pilot_state(url)["safety"] == "heartbeat"
 
-        page = Page(url, stack)
-        stack.callback(page.close)
+        page = PilotPage(url, stack)
         assert page.hello["source"] == "bridge"
         assert page.hello["pilot"] is True
         page.beating.set()
+        until(lambda: pilot_state(url)["hold"], 15, "the pilot to hold the measured cluster")
+        page.send({"type": "start"})          # take control: the mission's escort drives the robots
         beating = time.monotonic()
         until(lambda: moving(watch, range(3), beating), 15, "commands once the page's heartbeat runs")
-        until(lambda: _state(url)["safety"] == "ok", 5, "safety ok")
+        until(lambda: pilot_state(url)["safety"] == "ok", 5, "safety ok")
 
         page.beating.clear()                 # the page hangs: no heartbeat
         silent = time.monotonic()
         time.sleep(WATCHDOG + 1.0)
         assert _zero_since(watch, silent + WATCHDOG), "robots still driven after the heartbeat stopped"
-        state = _state(url)
+        state = pilot_state(url)
         assert state["safety"] == "heartbeat"
         assert state["status"] == "stopped"
 
@@ -124,7 +90,7 @@ def test_the_page_drives_the_bridge_and_its_heartbeat_is_a_deadman(
         pressed = time.monotonic()
         time.sleep(1.0)
         assert _zero_since(watch, pressed + 0.3)
-        assert _state(url)["safety"] == "estop"
+        assert pilot_state(url)["safety"] == "estop"
         _estop(url, False)
         released = time.monotonic()
         until(lambda: moving(watch, range(3), released), 10, "commands once the e-stop is released")

@@ -509,7 +509,7 @@ def test_a_live_move_starts_its_path_where_and_when_the_robots_are_first_measure
     start; restart_path starts it again from where the cluster is measured next. With initial_poses given, it
     starts there at time 0, as in a simulation."""
     m = mission(MissionSpec("move", SHAPE, goal=(10.0, 0.0, 0.0), speed=0.5))
-    away = np.array(POSES) + (4.0, 0.0, 0.0)
+    away = np.array(POSES) + np.array([4.0, 0.0, 0.0])
     measured_centroid = away[:, :2].mean(axis=0)
     live = cs.ClusterController(m)
     partial = away.copy()
@@ -523,7 +523,7 @@ def test_a_live_move_starts_its_path_where_and_when_the_robots_are_first_measure
     assert_close(live.desired[:2], measured_centroid, atol=1e-9)   # no jump: the path starts there
     for k in range(3, 13):
         live.step(k * DT, away)
-    assert_close(live.desired[:2], measured_centroid + (0.5 * 1.0, 0.0), atol=1e-9)   # 1 s along +x
+    assert_close(live.desired[:2], measured_centroid + np.array([0.5 * 1.0, 0.0]), atol=1e-9)   # 1 s along +x
     live.restart_path()                                  # the robots stayed: the path starts there again
     live.step(1.3, away)
     assert live.origin_time == pytest.approx(1.3)

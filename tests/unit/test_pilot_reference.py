@@ -11,8 +11,10 @@ import pytest
 
 import clusterspace as cs
 from clusterspace.io.missions import load_mission
+from clusterspace.missions import MISSION_TYPES
 from clusterspace.pilot.reference import (
     GROUPS,
+    MISSION_KEEPS,
     Axes,
     Envelope,
     envelope,
@@ -56,6 +58,13 @@ def test_mode_names_round_trip_and_bad_ones_are_refused() -> None:
     for bad in ("", "centroid+centroid", "centroid+warp", "Centroid"):
         with pytest.raises(ValueError, match="mode"):
             parse_mode(bad)
+
+
+def test_the_help_line_can_say_what_every_mission_type_keeps_of_every_group() -> None:
+    assert set(MISSION_KEEPS) == set(MISSION_TYPES)
+    for words in MISSION_KEEPS.values():
+        assert list(words) == list(GROUPS)
+        assert all(words.values())
 
 
 def test_groups_are_the_centroid_the_orientation_and_the_shape_variables(tri: cs.ClusterDefinition) -> None:

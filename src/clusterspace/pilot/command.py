@@ -170,9 +170,12 @@ def add_command(subparsers: Any) -> None:
         description="Serve a page that drives the cluster as one object — its centroid, orientation and "
                     "shape — while the mission's controller moves the robots: in simulation (default), on "
                     "ROS 2 robots through the bridge (--bridge), or a recorded run with a timeline "
-                    "(--replay). Arrow keys move the centroid, Q/E turn it, +/- scale the shape; a gamepad "
-                    "and the pointer work too. Space is the e-stop. Every piloted session writes run.mcap "
-                    "with the pilot's inputs. See docs/pilot.md.")
+                    "(--replay). The mission clock starts when the first page connects, and the session "
+                    "holds the cluster where it is measured until you take control (Enter, or a key of "
+                    "what you own). Arrow keys move the centroid, Q/E turn it, +/- scale the shape, as "
+                    "the mode allows; a gamepad and the pointer work too; ] [ zoom and 0 fits the view. "
+                    "Space is the e-stop. Every piloted session writes run.mcap with the pilot's inputs. "
+                    "See docs/pilot.md.")
     pilot.add_argument("mission", nargs="?", metavar="FILE_OR_NAME",
                        help="mission file or built-in mission name (default: move)")
     pilot.add_argument("--host", default="127.0.0.1",

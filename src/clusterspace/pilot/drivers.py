@@ -6,7 +6,9 @@ the pilot as its :class:`~clusterspace.ros2.bridge.TickHook`).
 Both call :meth:`Pilot.command <clusterspace.pilot.session.Pilot.command>` before every tick and
 :meth:`Pilot.observe <clusterspace.pilot.session.Pilot.observe>` after it, hand the state to ``publish``
 (the web server's broadcast), and record every tick to ``run.mcap`` with the pilot's inputs on
-:data:`INPUT_TOPIC`.
+:data:`INPUT_TOPIC`. The mission clock starts when the first page connects
+(:attr:`Pilot.started <clusterspace.pilot.session.Pilot.started>`): the simulation waits for it; the
+bridge runs before it at t = 0, its robots at zero commands (nobody pilots), and records from it.
 """
 
 from __future__ import annotations
@@ -43,7 +45,8 @@ INPUT_SCHEMA: dict[str, Any] = {
         "axes": {"type": "object", "properties": {
             "x": _AXIS, "y": _AXIS, "turn": _AXIS, "scale": _AXIS,
             "shape": {"type": "object", "additionalProperties": _AXIS}}},
-        "held": {"type": "boolean"}, "speed": {"type": "number"}, "estop": {"type": "boolean"},
+        "hold": {"type": "boolean"}, "held": {"type": "boolean"}, "speed": {"type": "number"},
+        "estop": {"type": "boolean"},
         "heartbeat": {"type": "boolean"}, "limit": {"type": "string"},
         "rate": {"type": "array", "items": {"type": ["number", "null"]}},
     },
@@ -67,8 +70,12 @@ def _input_log(recorder: RunRecorder | None) -> Publish:
 
 def run_simulation(session: LiveSession, pilot: Pilot, publish: Publish, stop: threading.Event, *,
                    recorder: RunRecorder | None = None, duration: float | None = None) -> None:
-    """Step ``session`` in real time until ``stop`` is set (or for ``duration`` s of mission time)."""
+    """Step ``session`` in real time until ``stop`` is set (or for ``duration`` s of mission time), from
+    when the first page connects."""
     log_inputs = _input_log(recorder)
+    while not pilot.started.wait(0.05):
+        if stop.is_set():
+            return
     start = time.monotonic()
     last: Array | None = None
     while not stop.is_set() and (duration is None or session.t <= duration + 1e-9):
@@ -97,7 +104,7 @@ class _BridgeHook:
         self.pilot.command(controller, self.last)
 
     def after(self, t: float, controller: ClusterController, obstacles: Array | None, body: Array,
-              safety: int) -> None:
+              safety: int, running: bool) -> None:
         from clusterspace.ros2.bridge import SAFETY_NAMES
 
         self.last = controller.desired.copy()
@@ -106,15 +113,17 @@ class _BridgeHook:
                 "robots": controller.estimate, "target": target,
                 "obstacles": obstacles if obstacles is not None else np.zeros((0, 2)), "commands": body,
                 "status": controller.status, "condition": controller.condition}
-        self.log_inputs(self.pilot.inputs(t))
+        if running:
+            self.log_inputs(self.pilot.inputs(t))
         self.publish(self.pilot.observe(tick, SAFETY_NAMES[safety]))
 
 
 def run_robots(pilot: Pilot, config: BridgeConfig, publish: Publish, stop: threading.Event, *,
                recorder: RunRecorder | None = None, duration: float | None = None) -> None:
-    """Run the ROS 2 bridge of ``config`` with the pilot until ``stop`` is set (or for ``duration`` s);
-    the bridge's watchdogs stay on, and it sends zero commands when it ends."""
+    """Run the ROS 2 bridge of ``config`` with the pilot until ``stop`` is set (or for ``duration`` s of
+    mission time, from when the first page connects); the bridge's watchdogs stay on, and it sends zero
+    commands when it ends."""
     from clusterspace.ros2.bridge import run_bridge
 
     run_bridge(pilot.mission, config, duration=UNTIL_STOPPED if duration is None else duration, stop=stop,
-               recorder=recorder, hook=_BridgeHook(pilot, publish, _input_log(recorder)))
+               recorder=recorder, hook=_BridgeHook(pilot, publish, _input_log(recorder)), start=pilot.started)

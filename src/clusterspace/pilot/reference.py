@@ -34,8 +34,8 @@ from clusterspace.clusters import ClusterDefinition, abi
 from clusterspace.control.pid import formation_scale
 from clusterspace.missions import Mission
 
-__all__ = ["GROUPS", "MISSION_MODE", "Axes", "Envelope", "Governed", "default_groups", "describe", "envelope",
-           "govern", "group_mask", "mode_name", "parse_mode", "prepare", "rates"]
+__all__ = ["GROUPS", "MISSION_KEEPS", "MISSION_MODE", "Axes", "Envelope", "Governed", "default_groups",
+           "describe", "envelope", "govern", "group_mask", "mode_name", "parse_mode", "prepare", "rates"]
 
 Array = NDArray[np.float64]
 
@@ -95,6 +95,19 @@ def default_groups(mission_type: str) -> tuple[str, ...]:
     """The groups the pilot starts with: the centroid on a move, else (the mission keeps the centroid on
     the target) the orientation and the shape."""
     return ("centroid",) if mission_type == "move" else ("orientation", "shape")
+
+
+#: What each mission type's profile (Table I, :mod:`clusterspace.missions.profiles`) does with each group
+#: the pilot does not own, in the words of the page's help line.
+MISSION_KEEPS: dict[str, dict[str, str]] = {
+    "move": {"centroid": "on its path to the goal", "orientation": "the goal's", "shape": "constant"},
+    "escort": {"centroid": "on the target", "orientation": "constant", "shape": "constant"},
+    "patrol": {"centroid": "on the target", "orientation": "turning at the patrol rate", "shape": "constant"},
+    "oriented_escort": {"centroid": "on the target", "orientation": "along the target's velocity",
+                        "shape": "constant"},
+    "entrapment": {"centroid": "on the target", "orientation": "constant",
+                   "shape": "contracting to the final shape"},
+}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -6,7 +6,8 @@ thread that runs the control ticks (:meth:`Pilot.command` before a tick, :meth:`
 under one lock. Its rules, which ``docs/pilot.md`` documents:
 
 - **One pilot.** The first page to connect pilots; any other watches until it sends ``claim``. Only the
-  pilot's ``input``, ``mode`` and ``speed`` messages are taken; any page can engage or release the e-stop.
+  pilot's ``input``, ``mode``, ``speed`` and ``start`` messages are taken; any page can engage or release
+  the e-stop.
 - **Deadman.** The desired state moves only while the pilot holds an input: axes that have not been
   re-sent for :data:`INPUT_TIMEOUT` count as released, and on release the desired state holds.
 - **Heartbeat.** When the pilot's page has sent nothing for :data:`HEARTBEAT_TIMEOUT` (it closed, hung or
@@ -14,6 +15,14 @@ under one lock. Its rules, which ``docs/pilot.md`` documents:
   ``stop_on_silence`` (real robots) the controller is stopped: zero commands.
 - **E-stop.** Latches until a page releases it: the controller is stopped (status ``stopped``) and the
   desired state holds.
+- **Clock.** The mission clock starts when the first page connects (:attr:`Pilot.started`): a simulation
+  is not stepped before, a bridge steps its controller at t = 0 with nobody piloting (zero commands).
+- **Hold.** A session starts by holding the cluster where it is measured: every desired variable is the
+  controller's estimate of the cluster (taken at the first measurement, and again when the controller
+  runs after a stop), and the controller is stopped until there is one. The hold ends when the pilot
+  takes control: an input that moves a variable the pilot owns, or a ``start`` message. Then the pilot's
+  variables start from the hold, the mission's go back to its profile, and a move's path starts from the
+  cluster measured then (:meth:`Hook.restart_path`).
 - **Bad messages** are answered with a reason and counted by kind, never raised.
 """
 
@@ -33,6 +42,7 @@ from clusterspace.clusters import ClusterDefinition
 from clusterspace.missions import Mission
 from clusterspace.pilot.reference import (
     GROUPS,
+    MISSION_KEEPS,
     Axes,
     default_groups,
     describe,
@@ -46,7 +56,7 @@ from clusterspace.pilot.reference import (
 from clusterspace.status import STATUS_NAMES
 
 __all__ = ["HEARTBEAT_TIMEOUT", "INPUT_TIMEOUT", "Hook", "MessageError", "Pages", "Pilot", "check_keys",
-           "listed", "page_message", "tick_state"]
+           "listed", "measured", "page_message", "tick_state"]
 
 Array = NDArray[np.float64]
 
@@ -61,7 +71,7 @@ DEFAULT_SPEED = 0.4
 #: Message types a live session takes, and the keys each may have besides "type".
 MESSAGES: dict[str, tuple[str, ...]] = {
     "heartbeat": (), "claim": (), "input": ("axes",), "estop": ("on",), "mode": ("mode",),
-    "speed": ("value",),
+    "speed": ("value",), "start": (),
 }
 
 
@@ -75,11 +85,29 @@ class MessageError(ValueError):
 
 class Hook(Protocol):
     """What the pilot drives: :class:`~clusterspace.control.controller.ClusterController` (real robots) or
-    :class:`~clusterspace.sim.live.LiveSession` (simulation)."""
+    :class:`~clusterspace.sim.live.LiveSession` (simulation); ``estimate (n, 3)`` and ``cluster (3n,)`` are
+    the controller's estimates of the last step."""
 
     def override(self, owned: ArrayLike, desired: ArrayLike, velocity: ArrayLike) -> None: ...
 
     def stop(self, on: bool = True) -> None: ...
+
+    def restart_path(self) -> None: ...
+
+    @property
+    def estimate(self) -> Array: ...
+
+    @property
+    def cluster(self) -> Array: ...
+
+
+def measured(hook: Hook) -> Array | None:
+    """The cluster state ``(3n,)`` the controller estimated at its last step, or None when it has not
+    measured every robot or the configuration is singular."""
+    cluster = np.asarray(hook.cluster, dtype=np.float64)
+    if np.all(np.isfinite(hook.estimate)) and np.all(np.isfinite(cluster)):
+        return cluster.copy()
+    return None
 
 
 def listed(values: ArrayLike) -> list[Any]:
@@ -99,7 +127,8 @@ def world_info(mission: Mission, definition: ClusterDefinition) -> dict[str, Any
 
     m = mission
     return {"mission": {"name": m.name, "type": m.mission.type, "description": m.description},
-            "cluster": describe(definition), "groups": list(GROUPS), "rate": m.tracker.rate,
+            "cluster": describe(definition), "groups": list(GROUPS),
+            "mission_keeps": MISSION_KEEPS[m.mission.type], "rate": m.tracker.rate,
             "radius": m.robots.radius, "max_speed": m.robots.max_speed,
             "holonomic": m.robots.model == "holonomic",
             "colors": robot_hex_colors(definition.n_robots),
@@ -223,7 +252,12 @@ class Pilot(Pages):
         self.groups = default_groups(mission.mission.type) if groups is None else groups
         self.owned = group_mask(definition, self.groups)
         self.values = np.zeros(definition.size)       # the pilot's desired values of what it owns
-        self.holding = np.zeros(definition.size, dtype=bool)  # values taken over from the last desired
+        self.taken = np.zeros(definition.size, dtype=bool)  # values taken over from the last desired
+        self.started = threading.Event()              # set when the first page connects: the clock runs
+        self.waiting = True                           # holding the measured cluster until the pilot starts
+        self.hold: Array | None = None                # ... that cluster state (3n,)
+        self.start_asked = False                      # a start message came
+        self.stopped = True                           # the controller was stopped at the last tick
         self.speed = DEFAULT_SPEED
         self.estop = False
         self.axes, self.axes_time = Axes(), -math.inf
@@ -249,6 +283,7 @@ class Pilot(Pages):
             client = self._add_client()
             if self.pilot is None:
                 self.pilot = client
+            self.started.set()
             return client
 
     def disconnect(self, client: int) -> None:
@@ -283,6 +318,8 @@ class Pilot(Pages):
                 raise MessageError("pilot", f"{kind}: this page is not the pilot (send claim to take over)")
             if kind == "input":
                 self.axes, self.axes_time = self._axes(message.get("axes")), self.clock()
+            elif kind == "start":
+                self.start_asked = True
             elif kind == "mode":
                 name = message.get("mode")
                 if not isinstance(name, str):
@@ -292,7 +329,7 @@ class Pilot(Pages):
                 except ValueError as exc:
                     raise MessageError("range", str(exc)) from None
                 self.owned = group_mask(self.definition, self.groups)
-                self.holding &= self.owned
+                self.taken &= self.owned
             else:
                 self.speed = _number(message.get("value"), "speed: value", *SPEED_RANGE)
         return None
@@ -334,12 +371,22 @@ class Pilot(Pages):
             if self.silent or self.estop or now - self.axes_time > INPUT_TIMEOUT:
                 axes = Axes()
             owned = self.owned
+            stop = self.estop or (self.stop_on_silence and self.silent)
+            if self.waiting and not self._start(hook, last_desired, axes, stop):
+                if self.hold is None:   # nothing measured yet: nothing to hold, so nothing moves
+                    hook.override(np.zeros_like(owned), self.values, self.rate)
+                    stop = True
+                else:
+                    hook.override(np.ones_like(owned), self.hold, np.zeros(self.definition.size))
+                self.stopped = stop
+                hook.stop(stop)
+                return
             if last_desired is None or not np.all(np.isfinite(last_desired[owned])):
                 hook.override(np.zeros_like(owned), self.values, self.rate)
             else:
-                take = owned & ~self.holding
+                take = owned & ~self.taken
                 self.values[take] = last_desired[take]
-                self.holding |= owned
+                self.taken |= owned
                 base = np.where(owned, self.values, last_desired)
                 if self.sign is None:
                     self.sign = self.definition.turn_direction(base) or 1.0
@@ -348,14 +395,34 @@ class Pilot(Pages):
                 self.values[owned] = governed.desired[owned]
                 self.rate, self.limit = governed.rate, governed.limit
                 hook.override(owned, self.values, self.rate)
-            hook.stop(self.estop or (self.stop_on_silence and self.silent))
+            self.stopped = stop
+            hook.stop(stop)
+
+    def _start(self, hook: Hook, last_desired: Array | None, axes: Axes, stop: bool) -> bool:
+        """While the session holds: take the hold from the last step's measurement (the first, and again
+        when the controller runs after a stop: the robots may have been moved meanwhile), and end it
+        (returns True) when the pilot starts: a ``start`` message, or ``axes`` that move a variable the
+        pilot owns. ``stop``: whether this tick stops the controller."""
+        cluster = measured(hook) if last_desired is not None else None
+        if cluster is not None and (self.hold is None or (self.stopped and not stop)):
+            self.hold = cluster
+        acts = False
+        if self.hold is not None and axes.held:
+            sign = self.definition.turn_direction(self.hold) or 1.0
+            asked = rates(self.definition, self.envelope, axes, self.hold, self.speed, sign)
+            acts = bool(np.any(asked[self.owned] != 0.0))
+        if not (acts or self.start_asked):
+            return False
+        self.waiting = self.start_asked = False
+        hook.restart_path()
+        return True
 
     def inputs(self, t: float) -> dict[str, Any]:
         """The pilot's inputs at tick ``t`` (the ``/pilot/input`` channel of run.mcap)."""
         with self.lock:
             a = self.axes
             axes = {"x": a.x, "y": a.y, "turn": a.turn, "scale": a.scale, "shape": dict(a.shape)}
-            return {"t": t, "mode": mode_name(self.groups), "axes": axes,
+            return {"t": t, "mode": mode_name(self.groups), "axes": axes, "hold": self.waiting,
                     "held": a.held and not self.silent and not self.estop, "speed": self.speed,
                     "estop": self.estop, "heartbeat": not self.silent, "limit": self.limit,
                     "rate": listed(self.rate)}
@@ -372,7 +439,7 @@ class Pilot(Pages):
             snapshot = {
                 "type": "state", **tick_state(d, tick), "source": self.source, "mode": mode_name(self.groups),
                 "owned": [v for v, o in zip(d.variables, self.owned, strict=True) if o],
-                "safety": state, "estop": self.estop,
+                "safety": state, "estop": self.estop, "hold": self.waiting,
                 "condition_limit": self.envelope.condition_limit,
                 "condition_threshold": self.mission.control.condition_threshold,
                 "limit": self.limit, "speed": self.speed, "pilot": self.pilot, "heartbeat": not self.silent,

@@ -105,9 +105,10 @@ class TickHook(Protocol):
         """Before the tick at mission time ``t``: e.g. set the controller's override and stop."""
 
     def after(self, t: float, controller: ClusterController, obstacles: Array | None, body: Array,
-              safety: int) -> None:
+              safety: int, running: bool) -> None:
         """After it: the controller's outputs, the obstacles measured this tick (NaN: not arrived), the
-        commands sent and the safety code (:data:`SAFETY_NAMES`)."""
+        commands sent, the safety code (:data:`SAFETY_NAMES`) and whether the mission clock runs (the tick
+        is recorded)."""
 
 
 class PoseGates:
@@ -296,7 +297,8 @@ def _safety(ages: Array, lag: float, estop: bool, config: BridgeConfig,
 
 class _SafetyLog:
     """Says why the robots are stopped once, then every :data:`STILL_STOPPED_EVERY` s while they stay so,
-    and when control resumes: not a line per tick."""
+    and when control resumes: not a line per tick. Its times are the bridge's, from its first tick (the
+    mission time, unless the mission clock started later)."""
 
     def __init__(self, node: RosNode, config: BridgeConfig) -> None:
         self.node, self.bodies = node, config.bodies
@@ -324,9 +326,14 @@ class _SafetyLog:
 def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None = None,
                log_path: str | Path | None = None, stop: threading.Event | None = None,
                out: TextIO | None = None, recorder: RunRecorder | None = None,
-               hook: TickHook | None = None) -> BridgeSummary:
+               hook: TickHook | None = None, start: threading.Event | None = None) -> BridgeSummary:
     """Run ``mission`` live against the robots of ``config`` for ``duration`` s (the mission's by
     default) or until ``stop`` is set; returns a :class:`BridgeSummary` (also printed to ``out``).
+
+    The mission clock starts at the first tick, or with ``start`` at the first tick after it is set
+    (``clusterspace pilot --bridge``: when the first page connects). Before that the bridge ticks as
+    usual at t = 0 — its watchdogs on, the controller stepped on the poses — but records, logs and counts
+    nothing; ``duration`` is mission time.
 
     ``log_path`` receives one CSV row per tick: mission time, lag, controller status, safety code, the
     measured and desired cluster states, and every robot's command. ``recorder`` (a
@@ -353,8 +360,15 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                              *[f"{v}_desired" for v in variables],
                              *[f"{c}{i + 1}" for i in range(bridge.n) for c in ("v", "vl", "w")]])
         safety_log = _SafetyLog(node, config)
+        began: float | None = None   # the schedule's time when the mission clock started
         try:
-            for t, deadline in schedule(period, duration, stop):
+            for k_t, deadline in schedule(period, None if start else duration, stop):
+                if began is None and (start is None or start.is_set()):
+                    began = k_t
+                running = began is not None
+                t = k_t - began if began is not None else 0.0
+                if t > duration + 1e-9:
+                    break
                 poses, ages = bridge.inbox.take(time.monotonic())
                 robots = poses[:bridge.n]
                 target = poses[bridge.n, :2] if config.target else None
@@ -381,11 +395,13 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                     body = np.zeros((bridge.n, 3))
                 bridge.send(body)
                 bridge.monitor(t, stepped, safety)
-                safety_log.tick(t, safety, body_index, reason)
+                safety_log.tick(k_t, safety, body_index, reason)
+                if hook is not None and stepped:
+                    hook.after(t, controller, obstacles, body, safety, running)
+                if not running:
+                    continue
                 counts[safety] += 1
                 ticks += 1
-                if hook is not None and stepped:
-                    hook.after(t, controller, obstacles, body, safety)
                 if stepped and recorder is not None:
                     flat = robots.reshape(-1)
                     seen = target if target is not None else np.full(2, np.nan)

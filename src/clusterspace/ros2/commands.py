@@ -170,7 +170,9 @@ def add_commands(subparsers: Any) -> None:
         description="Run the mission's cluster-space controller at its control rate against robots on "
                     "ROS 2, over Zenoh (rmw_zenoh's wire format, the default) or DDS (--transport dds, "
                     "real rclpy): subscribe to their poses and the "
-                    "target's, publish geometry_msgs/Twist commands and the cluster state. A watchdog "
+                    "target's, publish geometry_msgs/Twist commands and the cluster state. The robots "
+                    "start where they stand: a move's path starts from the cluster first measured, a "
+                    "target mission goes to the target. A watchdog "
                     "stops every robot on a stale pose, a late tick or the e-stop topic; Ctrl-C and "
                     "SIGTERM send zero commands before exiting. See docs/ros2.md.")
     bridge.add_argument("mission", metavar="FILE_OR_NAME", help="mission file or built-in mission name")

@@ -8,6 +8,22 @@
   const HEARTBEAT_PERIOD = 100; // ms between heartbeats (the server holds after 500 ms of silence)
   const DEADZONE = 0.15;        // gamepad sticks
   const TRAIL_SECONDS = 60;
+  const MIN_SCALE = 4, MAX_SCALE = 400;  // px per metre
+  const ZOOM_STEP = 1.25;       // a zoom button or key
+  const FIT_FILL = 0.5;         // the fitted box fills this fraction of the view's width or height ...
+  const FIT_MIN = 2;            // ... and is at least this wide and high (m)
+  const FIT_NEARBY = 3;         // m: the target and obstacles whose detection region comes this close count
+  // The keys of each group the pilot can own (docs/pilot.md's key table), and what the help line calls it.
+  const KEY_GROUP = {
+    ArrowLeft: "centroid", ArrowRight: "centroid", ArrowUp: "centroid", ArrowDown: "centroid",
+    KeyQ: "orientation", KeyE: "orientation",
+    Equal: "shape", Minus: "shape", NumpadAdd: "shape", NumpadSubtract: "shape", KeyW: "shape", KeyS: "shape",
+  };
+  const GROUP_KEYS = {
+    centroid: "←↑→↓ centroid · drag the ghost", orientation: "Q/E turn",
+    shape: "+/− scale · 1–9 pick, W/S change a shape variable",
+  };
+  const GROUP_NAMES = { centroid: "the centroid", orientation: "θc", shape: "the shape" };
 
   const params = new URLSearchParams(location.search);
   const token = params.get("token");
@@ -16,7 +32,8 @@
   const ctx = canvas.getContext("2d");
 
   const view = {
-    cx: 0, cy: 0, scale: 60, follow: true,       // world point at the centre, px per metre
+    cx: 0, cy: 0, scale: 60, follow: true, fit: true,  // world point at the centre, px per metre
+    placed: false, fitting: false,                      // the fit has placed the view; it is zooming
     toScreen(x, y) {
       return [canvas.clientWidth / 2 + (x - this.cx) * this.scale, canvas.clientHeight / 2 - (y - this.cy) * this.scale];
     },
@@ -192,15 +209,32 @@
       if (!scrubbing) $("scrub").value = state.t;
       $("replay-time").textContent = `${state.t.toFixed(1)} / ${r.end.toFixed(1)} s`;
       const inputs = state.inputs;
-      $("role").textContent = inputs ? `replay · pilot: ${inputs.mode}${inputs.held ? ", driving" : ""}` : "replay: nothing to drive";
+      $("role").textContent = inputs ? `replay · pilot: ${inputs.mode}${inputs.hold ? ", holding" : (inputs.held ? ", driving" : "")}` : "replay: nothing to drive";
     } else {
-      const groups = new Set(state.mode === "mission" ? [] : state.mode.split("+"));
+      const groups = ownedGroups(state);
       for (const button of document.querySelectorAll("button.group")) button.classList.toggle("on", groups.has(button.dataset.group));
       $("limit").textContent = state.limit ? `held back: ${limitText[state.limit] || state.limit}` : "";
+      $("hold").hidden = !state.hold;
+      showHelp(state, groups);
       $("speed-value").textContent = `${Math.round(state.speed * 100)} %`;
       if (document.activeElement !== $("speed")) $("speed").value = state.speed;
     }
   }
+  // The help line: only the keys that act in this mode, and what the mission owns.
+  function showHelp(state, groups) {
+    const hello = pilot.hello;
+    const keys = pilot.isPilot ? hello.groups.filter((g) => groups.has(g)).map((g) => GROUP_KEYS[g])
+      : ["watching: Take control to drive"];
+    if (state.hold && pilot.isPilot) keys.push("Enter start");
+    $("keys").textContent = keys.join(" · ");
+    $("keeps").textContent = missionOwns(groups);
+  }
+  function missionOwns(groups) {
+    const kept = pilot.hello.groups.filter((g) => !groups.has(g));
+    if (!kept.length) return "the mission owns no group: you drive them all";
+    return "the mission owns " + kept.map((g) => `${GROUP_NAMES[g]} (${pilot.hello.mission_keeps[g]})`).join(", ");
+  }
+  function ownedGroups(state) { return new Set(state.mode === "mission" ? [] : state.mode.split("+")); }
   const limitText = {
     speed: "a robot would exceed its speed", condition: "the shape nears a singular configuration",
     separation: "two robots would come too close", singular: "singular shape",
@@ -282,6 +316,29 @@
     ctx.fillText(`${step} m`, w / 2, 32);
   }
 
+  // The box (x0, y0, x1, y1, m) the fit shows: the robots and the ghost, the target, and the obstacles
+  // whose detection region comes within FIT_NEARBY of them; null before anything is measured.
+  function fitBox(state, hello, robots) {
+    const r = hello.radius;
+    const points = robots.concat(state.ghost || []).filter((p) => p[0] !== null);
+    if (!points.length) return null;
+    const box = [Infinity, Infinity, -Infinity, -Infinity];
+    const add = (x, y, rx, ry) => {
+      box[0] = Math.min(box[0], x - rx); box[1] = Math.min(box[1], y - ry);
+      box[2] = Math.max(box[2], x + rx); box[3] = Math.max(box[3], y + ry);
+    };
+    points.forEach((p) => add(p[0], p[1], r, r));
+    const [x0, y0, x1, y1] = box;
+    const reach = (x, y, field) => {
+      const rx = field ? field.detection * field.nu : r, ry = field ? field.detection * field.xi : r;
+      if (x + rx >= x0 - FIT_NEARBY && x - rx <= x1 + FIT_NEARBY && y + ry >= y0 - FIT_NEARBY && y - ry <= y1 + FIT_NEARBY) add(x, y, rx, ry);
+    };
+    if (state.target) reach(state.target[0], state.target[1], hello.target_field);
+    state.obstacles.forEach((o, j) => { if (o[0] !== null) reach(o[0], o[1], hello.obstacle_fields[j]); });
+    return box;
+  }
+  function clampScale(scale) { return Math.min(MAX_SCALE, Math.max(MIN_SCALE, scale)); }
+
   let lastFrame = performance.now(), frameCount = 0, fpsSince = performance.now();
   function frame(now) {
     requestAnimationFrame(frame);
@@ -301,11 +358,21 @@
     const state = pilot.state, hello = pilot.hello;
     const f = Math.min(1, (now - received) / Math.max(period, 1));
     const robots = state ? lerpPoses(pilot.previous && pilot.previous.robots, state.robots, f) : [];
-    if (state && view.follow) {
+    if (state && hello && view.follow) {
+      const k = Math.min(1, 3 * dt);
+      const box = view.fit ? fitBox(state, hello, robots) : null;
       const seen = robots.filter((p) => p[0] !== null);
-      if (seen.length) {
+      if (box) {
+        const bx = (box[0] + box[2]) / 2, by = (box[1] + box[3]) / 2;
+        const want = clampScale(Math.min(w * FIT_FILL / Math.max(box[2] - box[0], FIT_MIN),
+          h * FIT_FILL / Math.max(box[3] - box[1], FIT_MIN)));
+        const off = Math.log(want / view.scale);
+        if (!view.placed) { view.cx = bx; view.cy = by; view.scale = want; view.placed = true; }
+        view.cx += (bx - view.cx) * k; view.cy += (by - view.cy) * k;
+        if (Math.abs(off) > 0.1) view.fitting = true;  // a dead band: the view does not breathe with the shape
+        if (view.fitting) { view.scale *= Math.exp(off * k); view.fitting = Math.abs(off) > 0.01; }
+      } else if (seen.length) {
         const mx = seen.reduce((s, p) => s + p[0], 0) / seen.length, my = seen.reduce((s, p) => s + p[1], 0) / seen.length;
-        const k = Math.min(1, 3 * dt);
         view.cx += (mx - view.cx) * k; view.cy += (my - view.cy) * k;
       }
     }
@@ -374,19 +441,28 @@
 
   // -- input ---------------------------------------------------------------------------------------------
   const keys = new Set();
-  const DRIVE = new Set(["ArrowLeft", "ArrowRight", "ArrowUp", "ArrowDown", "KeyQ", "KeyE", "Equal", "Minus",
-    "NumpadAdd", "NumpadSubtract", "KeyW", "KeyS"]);
+  const DRIVE = new Set(Object.keys(KEY_GROUP));
   window.addEventListener("keydown", (e) => {
     if (e.target instanceof HTMLInputElement || e.target instanceof HTMLSelectElement) return;
-    if (DRIVE.has(e.code) || e.code === "Space") e.preventDefault();
+    if (DRIVE.has(e.code) || e.code === "Space" || e.code === "Enter") e.preventDefault();
     if (e.code === "Space") { if (!e.repeat) estop(true); return; }
     if (e.code === "KeyF") { setFollow(!view.follow); return; }
+    if (e.code === "BracketRight") { zoom(ZOOM_STEP); return; }
+    if (e.code === "BracketLeft") { zoom(1 / ZOOM_STEP); return; }
+    if (e.code === "Digit0") { setFit(true); return; }
+    if (e.code === "Enter") { if (!e.repeat) start(); return; }
     if (/^Digit[1-9]$/.test(e.code) && pilot.hello) {
       const k = Number(e.code.slice(5)) - 1;
       if (k < pilot.hello.cluster.shape_variables.length) { selected = k; if (pilot.state) showState(pilot.state); }
       return;
     }
-    if (DRIVE.has(e.code)) keys.add(e.code);
+    if (DRIVE.has(e.code)) {
+      keys.add(e.code);
+      const group = KEY_GROUP[e.code], state = pilot.state;
+      if (!e.repeat && state && pilot.hello && pilot.hello.source !== "replay" && !ownedGroups(state).has(group)) {
+        toast(`the mission owns ${GROUP_NAMES[group]} (${pilot.hello.mission_keeps[group]}): press '${group}' to drive it`);
+      }
+    }
   });
   window.addEventListener("keyup", (e) => keys.delete(e.code));
   window.addEventListener("blur", () => { keys.clear(); dragging = false; });  // a deadman: focus lost, inputs released
@@ -426,7 +502,7 @@
       const reach = Math.max(...state.ghost.map((p) => Math.hypot(p[0] - state.desired.xc, p[1] - state.desired.yc))) + pilot.hello.radius;
       if (Math.hypot(x - state.desired.xc, y - state.desired.yc) <= reach) {
         if ((state.owned || []).includes("xc")) { dragging = true; pointer = [x, y]; return; }
-        toast("the mission owns the centroid: press 'centroid' to drive it");
+        toast(`the mission owns the centroid (${pilot.hello.mission_keeps.centroid}): press 'centroid' to drive it`);
       }
     }
     panning = [e.offsetX, e.offsetY];
@@ -446,7 +522,8 @@
   canvas.addEventListener("wheel", (e) => {
     e.preventDefault();
     const [x, y] = view.toWorld(e.offsetX, e.offsetY);
-    view.scale = Math.min(400, Math.max(4, view.scale * Math.exp(-e.deltaY * 0.0015)));
+    setFit(false);
+    view.scale = clampScale(view.scale * Math.exp(-e.deltaY * 0.0015));
     const [x2, y2] = view.toWorld(e.offsetX, e.offsetY);
     view.cx += x - x2; view.cy += y - y2;
   }, { passive: false });
@@ -481,6 +558,8 @@
 
   // -- buttons ---------------------------------------------------------------------------------------------
   function estop(on) { send({ type: "estop", on }); }
+  function start() { if (pilot.state && pilot.state.hold) send({ type: "start" }); }
+  $("start").addEventListener("click", () => { start(); $("start").blur(); });
   $("estop").addEventListener("click", () => estop(true));
   $("release").addEventListener("click", () => estop(false));
   $("claim").addEventListener("click", () => send({ type: "claim" }));
@@ -500,8 +579,27 @@
     send({ type: "speed", value: Number($("speed").value) });
   });
   $("speed").addEventListener("change", () => $("speed").blur());
-  function setFollow(on) { view.follow = on; $("follow").classList.toggle("on", on); }
+  // Follow centres the view on the cluster; fit also zooms it to the formation and what is near (and
+  // follows). Panning stops both, zooming by hand stops fitting.
+  function setFollow(on) {
+    view.follow = on;
+    $("follow").classList.toggle("on", on);
+    if (!on && view.fit) setFit(false);
+  }
+  function setFit(on) {
+    view.fit = on;
+    view.fitting = on;
+    $("fit").classList.toggle("on", on);
+    if (on && !view.follow) setFollow(true);
+  }
+  function zoom(factor) {
+    setFit(false);
+    view.scale = clampScale(view.scale * factor);
+  }
   $("follow").addEventListener("click", () => { setFollow(!view.follow); $("follow").blur(); });
+  $("fit").addEventListener("click", () => { setFit(!view.fit); $("fit").blur(); });
+  $("zoom-in").addEventListener("click", () => { zoom(ZOOM_STEP); $("zoom-in").blur(); });
+  $("zoom-out").addEventListener("click", () => { zoom(1 / ZOOM_STEP); $("zoom-out").blur(); });
   // replay
   let scrubbing = false;
   $("play").addEventListener("click", () => {
