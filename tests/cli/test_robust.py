@@ -169,7 +169,8 @@ def test_an_output_folder_that_cannot_hold_the_run_is_named(tmp_path: Path,
     assert_promise(status, err, "/dev/zero: expected a folder for the output, got a character device")
 
 
-def test_force_never_removes_the_mission_being_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_force_never_removes_the_mission_being_run(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
     """`run D/mission.yaml --out D --force`: D holds a run whose mission.yaml the user edited and runs."""
     folder = tmp_path / "D"
     assert invoke(["run", "move", "--duration", "1", "--no-plots", "--out", str(folder)], capsys)[0] == 0
@@ -187,7 +188,8 @@ def test_force_never_removes_the_mission_being_run(tmp_path: Path, capsys: pytes
 def test_a_folder_of_another_kind_of_output_is_refused_even_with_force(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     runs = tmp_path / "runs"
-    assert invoke(["run", "move", "--duration", "1", "--no-plots", "--out", str(runs / "one")], capsys)[0] == 0
+    one = runs / "one"
+    assert invoke(["run", "move", "--duration", "1", "--no-plots", "--out", str(one)], capsys)[0] == 0
     batch = tmp_path / "batch"
     assert invoke(["batch", "move", "--seeds", "1", "--duration", "1", "--out", str(batch)], capsys)[0] == 0
     parent = tmp_path / "parent"
