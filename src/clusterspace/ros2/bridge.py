@@ -362,7 +362,7 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
         safety_log = _SafetyLog(node, config)
         began: float | None = None   # the schedule's time when the mission clock started
         try:
-            for k_t, deadline in schedule(period, None if start else duration, stop):
+            for k_t, deadline in schedule(period, duration if start is None else None, stop):
                 if began is None and (start is None or start.is_set()):
                     began = k_t
                 running = began is not None
