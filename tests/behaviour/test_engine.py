@@ -154,11 +154,12 @@ def test_metrics_without_trajectories_equal_those_of_the_recorded_run(case: str)
 @pytest.mark.parametrize("name", ["escort", "obstacle", "patrol_hexagon"])
 def test_the_live_controller_reproduces_the_simulators_commands(name: str) -> None:
     """ClusterController (what the bridge and the pilot call) fed the measurements of a simulated run
-    sends exactly the commands the simulator sent."""
+    sends exactly the commands the simulator sent — a move (``obstacle``) starting, as the simulator's,
+    at the initial poses (live, it starts where the robots are first measured)."""
     mission = cs.load_mission(name).replace(tracker=TrackerParams(dropout=0.1))
     run = simulate(mission, duration=40.0)
     n = mission.definition().n_robots
-    controller = cs.ClusterController(mission)
+    controller = cs.ClusterController(mission, initial_poses=mission.initial_poses)
     for k, t in enumerate(run.t):
         robots = run.measured_robots[k].reshape(n, 3)
         target = run.measured_target[k] if mission.target is not None else None
