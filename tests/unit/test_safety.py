@@ -345,7 +345,8 @@ def test_the_filter_is_continuous_in_its_inputs(x: float, v: float, dx: float) -
     velocity = np.array([[v, 0.0, 0.2]])
     _, a = stage(np.array([[x, 0.05, 0.0]]), velocity, body, np.zeros((1, 2)))
     _, b = stage(np.array([[x + dx, 0.05, 0.0]]), velocity, body, np.zeros((1, 2)))
-    assert np.max(np.abs(a - b)) <= 200 * abs(dx) + 1e-9
+    # The solver's tolerance is on the steered point's velocity (v, offset·ω): ω carries it over the offset.
+    assert np.max(np.abs(a - b)) <= 200 * abs(dx) + 2 * TOLERANCE / SafetyParams().offset
 
 
 # -- parameters ------------------------------------------------------------------------------------
