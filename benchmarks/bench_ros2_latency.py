@@ -44,12 +44,14 @@ from clusterspace.ros2.middleware import Callback
 from clusterspace.ros2.nodes import open_node
 from clusterspace.ros2.transport import Transport
 from clusterspace.ros2.wire import Attachment
+from clusterspace.status import Status
 
 RATE = 30.0
 PERIOD = 1.0 / RATE
 #: Controller status codes of the monitoring topics (docs/ros2.md): ``held`` means a measurement was lost
-#: this tick; ``stale`` and ``singular`` say nothing about it; every other code means all were fresh.
-HELD, UNKNOWN = 1, (2, 4)
+#: this tick; ``stale``, ``singular`` and ``stopped`` say nothing about it; every other code means all were
+#: fresh.
+HELD, UNKNOWN = Status.held, (Status.stale, Status.singular, Status.stopped)
 WARM_UP = 3.0  # s of mission time not scored (discovery, the first poses, the controller's first calls)
 
 

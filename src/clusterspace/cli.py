@@ -13,6 +13,7 @@ accept the same values with the same message.
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import os
 import sys
@@ -364,8 +365,10 @@ _BATCH_SUMMARY = ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "measur
 
 
 def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
-    """Simulate at ``args.speed`` times real time, publishing every tick on a Foxglove WebSocket as it is
-    computed. Ctrl-C ends the run early; what ran is kept."""
+    """Simulate at ``args.speed`` times real time (a step per tick of :func:`clusterspace.clock.ticks`),
+    publishing every tick on a Foxglove WebSocket as it is computed. Ctrl-C ends the run early; what ran is
+    kept."""
+    from clusterspace.clock import ticks
     from clusterspace.io.mcap import LiveView, RunRecorder
     from clusterspace.sim.live import LiveSession
 
@@ -374,12 +377,8 @@ def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
         print(f"live view: connect Foxglove to ws://127.0.0.1:{view.port} (Ctrl-C ends the run)", flush=True)
         recorder = RunRecorder(mission, mission.definition(), live=view)
         session = LiveSession(mission, args.seed, keep=True)
-        start = time.perf_counter()
         try:
-            for _ in range(mission.ticks(args.duration)):
-                delay = session.t / args.speed - (time.perf_counter() - start)
-                if delay > 0:
-                    time.sleep(delay)
+            for _ in itertools.islice(ticks(session.dt, speed=args.speed), mission.ticks(args.duration)):
                 recorder.log_tick(**session.step())
         except KeyboardInterrupt as exc:
             return session.result(f"interrupted ({Interrupted.name_of(exc)}) at t = "

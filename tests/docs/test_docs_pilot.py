@@ -7,9 +7,9 @@ import re
 from pathlib import Path
 
 from clusterspace.cli import _build_parser
-from clusterspace.pilot import reference
+from clusterspace.pilot.reference import PilotParams
 from clusterspace.pilot.server import MAX_MESSAGE
-from clusterspace.pilot.session import DEFAULT_SPEED, HEARTBEAT_TIMEOUT, INPUT_TIMEOUT, MESSAGES
+from clusterspace.pilot.session import MESSAGES
 
 DOC = (Path(__file__).resolve().parents[2] / "docs" / "pilot.md").read_text(encoding="utf-8")
 
@@ -30,14 +30,20 @@ def test_every_websocket_message_is_documented() -> None:
 
 
 def test_the_limits_and_timeouts_quoted_are_the_codes() -> None:
-    assert f"{reference.SPEED_FRACTION:.0%}".replace("%", " %") in DOC
-    assert reference.CONDITION_FRACTION == 0.5
+    p = PilotParams()
+
+    def percent(fraction: float) -> str:
+        return f"{fraction:.0%}".replace("%", " %")
+
+    assert percent(p.speed_fraction) in DOC
+    assert p.condition_fraction == 0.5
     assert "half of\n   `control.condition_threshold`" in DOC
-    assert f"2 · `robots.radius` + {reference.CLEARANCE:g} m" in DOC
-    assert f"θc turns at {reference.TURN_RATE:g} rad/s" in DOC
-    assert f"changes at {reference.LENGTH_RATE:g} m/s and an angle at {reference.ANGLE_RATE:g} rad/s" in DOC
-    assert f"{reference.SCALE_RATE:.0%}".replace("%", " %") + " of itself per second" in DOC
-    assert f"nothing for\n  {HEARTBEAT_TIMEOUT:g} s" in DOC
-    assert f"re-sent within {INPUT_TIMEOUT:g} s" in DOC
+    assert f"2 · `robots.radius` + {p.clearance:g} m" in DOC
+    assert f"θc turns at {p.turn_rate:g} rad/s" in DOC
+    assert f"changes at {p.length_rate:g} m/s and an angle at {p.angle_rate:g} rad/s" in DOC
+    assert percent(p.scale_rate) + " of itself per second" in DOC
+    assert f"nothing for\n  {p.heartbeat_timeout:g} s" in DOC
+    assert f"re-sent within {p.input_timeout:g} s" in DOC
     assert f"at most {MAX_MESSAGE} characters" in DOC
-    assert re.search(r"default\s+" + f"{DEFAULT_SPEED:.0%}".replace("%", " %"), DOC)
+    assert re.search(r"default\s+" + percent(p.default_speed), DOC)
+    assert f"({percent(p.speed_range[0])} to {percent(p.speed_range[1])}," in DOC

@@ -269,9 +269,9 @@ def test_mode_and_speed_messages_change_what_the_pilot_owns_and_how_fast(move: S
         page = Page(ws)
         page.send({"type": "mode", "mode": "orientation+shape"})
         page.send({"type": "speed", "value": 1.0})
-        state = page.until(lambda s: s["mode"] == "orientation+shape")
+        # Two messages: a tick may come between them (a busy machine), so wait for both.
+        state = page.until(lambda s: s["mode"] == "orientation+shape" and s["speed"] == 1.0)
         assert state["owned"] == ["thetac", "p", "q", "beta"]
-        assert state["speed"] == 1.0
         theta = state["desired"]["thetac"]
         turned = page.states(1.0, also={"type": "input", "axes": {"turn": 1.0}})
         # Q turns the formation counter-clockwise: θc, measured clockwise from +y, decreases

@@ -299,7 +299,7 @@ def test_a_bridge_move_starts_its_path_from_where_the_robots_stand(
     lab.send_signal(signal.SIGTERM)
     _report(lab)
     with open(tmp_path / "bridge.csv", newline="") as f:
-        rows = [r for r in csv.DictReader(f) if r["safety"] == "0"]
+        rows = [r for r in csv.DictReader(f) if r["safety"] == "ok"]
     assert len(rows) > 40, out
     t = np.array([float(r["t"]) for r in rows])
     xc, yc = (np.array([float(r[v]) for r in rows]) for v in ("xc", "yc"))

@@ -11,11 +11,12 @@ import pytest
 
 from clusterspace.io.missions import load_mission
 from clusterspace.ros2 import bridge as bridge_module
-from clusterspace.ros2.bridge import STALE, WAITING, PoseGates, _SafetyLog, body_names
+from clusterspace.ros2.bridge import PoseGates, _SafetyLog, body_names
 from clusterspace.ros2.config import default_bridge_config, parse_bridge_config
-from clusterspace.ros2.middleware import Receiver, Rejected, Throttle
+from clusterspace.ros2.middleware import Receiver, Rejected
 from clusterspace.ros2.node import RESYNC, Sequences
 from clusterspace.ros2.wire import Codec
+from clusterspace.status import Safety
 
 GID, OTHER = bytes(range(16)), bytes(16)
 MISSION = load_mission("escort")
@@ -131,22 +132,6 @@ def test_receiver_counts_rejections_by_reason_and_says_whether_it_took_the_messa
     assert receiver.summary() == "/t: implausible 1, /t: payload 1"
 
 
-def test_throttle_says_a_thing_once_then_how_often_it_happened(monkeypatch: pytest.MonkeyPatch,
-                                                                caplog: pytest.LogCaptureFixture) -> None:
-    clock = [0.0]
-    monkeypatch.setattr("clusterspace.ros2.middleware.time.monotonic", lambda: clock[0])
-    throttle = Throttle(logging.getLogger("clusterspace.test"), interval=10.0)
-    with caplog.at_level(logging.WARNING, "clusterspace.test"):
-        for k in range(50):                    # 50 a second for 5 s
-            clock[0] = k * 0.1
-            throttle.warn("a", f"bad message {k}")
-        clock[0] = 12.0
-        throttle.warn("a", "bad message again")
-        throttle.warn("b", "another kind")
-    assert [r.getMessage() for r in caplog.records] == [
-        "bad message 0", "bad message again (49 more like it in the last 12 s)", "another kind"]
-
-
 class FakeNode:
     def __init__(self, problem: str | None) -> None:
         self.problem = problem
@@ -161,10 +146,10 @@ def test_the_bridge_says_why_it_stops_once_then_every_ten_seconds_and_when_it_re
     log = _SafetyLog(FakeNode("nothing is connected: ..."), config)  # type: ignore[arg-type]
     names = body_names(config)
     with caplog.at_level(logging.WARNING, "clusterspace.ros2"):
-        log.tick(0.0, WAITING, 0, f"no pose yet from {names[0]}")
+        log.tick(0.0, Safety.waiting, 0, f"no pose yet from {names[0]}")
         for k in range(1, 300):                # 30 s stale, the age in the reason growing every tick
-            log.tick(k * 0.1, STALE, 2, f"the pose of {names[2]} is {k * 0.1:.2f} s old")
-        log.tick(30.0, 0, -1, "")
+            log.tick(k * 0.1, Safety.stale, 2, f"the pose of {names[2]} is {k * 0.1:.2f} s old")
+        log.tick(30.0, Safety.ok, -1, "")
     lines = [r.getMessage() for r in caplog.records]
     assert lines[0] == ("t = 0.0 s: stopping every robot: no pose yet from robot 1 (/robot1/odom); nothing "
                         "is "

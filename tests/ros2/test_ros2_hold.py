@@ -25,7 +25,7 @@ pytest.importorskip("rosbags")
 
 from clusterspace import load_mission
 from clusterspace.robots import limit_commands
-from clusterspace.ros2.bridge import SAFETY_NAMES, run_bridge
+from clusterspace.ros2.bridge import run_bridge
 from clusterspace.ros2.config import default_bridge_config
 from clusterspace.ros2.transport import Transport
 from helpers import Processes, until, zenoh_node
@@ -47,7 +47,7 @@ class Beliefs:
     def after(self, t: float, controller: Any, obstacles: Any, body: Any, safety: Any, running: bool) -> None:
         believed = controller._state.estimate_velocity[0].copy()   # white box: the prediction itself
         with self.lock:
-            self.rows.append((t, np.array(body, dtype=float), believed, SAFETY_NAMES[safety]))
+            self.rows.append((t, np.array(body, dtype=float), believed, safety.name))
 
     def moving(self) -> int:
         with self.lock:
@@ -55,7 +55,6 @@ class Beliefs:
                        if safety == "ok" and abs(body[:, 0]).max() > 0.1)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 26: the bridge holds the robots without telling the controller")
 def test_the_controller_predicts_the_robots_from_what_the_bridge_sent(
         router: str, procs: Processes, tmp_path: Path) -> None:
     mission = load_mission("move")

@@ -22,9 +22,8 @@ import pytest
 pytest.importorskip("zenoh")
 pytest.importorskip("rosbags")
 
-from clusterspace.ros2.bridge import SAFETY_NAMES
 from clusterspace.ros2.wire import Attachment, encode_attachment, topic_keyexpr
-from clusterspace.status import STATUS_NAMES
+from clusterspace.status import Safety, Status
 from helpers import Processes, Watch, moving, until, zenoh_node
 
 pytestmark = pytest.mark.slow
@@ -102,8 +101,8 @@ def test_absurd_poses_and_poisoned_sequence_numbers_do_not_stop_the_team(
     # singular throughout, and the bridge stopped no robot once control had started.
     with open(tmp_path / "bridge.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    assert {r["safety"] for r in rows} <= set(SAFETY_NAMES)   # names, not numbers
-    assert {r["status"] for r in rows} <= set(STATUS_NAMES)
+    assert {r["safety"] for r in rows} <= set(Safety.__members__)   # names, not numbers
+    assert {r["status"] for r in rows} <= set(Status.__members__)
     started = next(i for i, r in enumerate(rows) if r["safety"] == "ok")
     controlled = rows[started:]
     stops = [(r["t"], r["safety"]) for r in controlled if r["safety"] != "ok"]

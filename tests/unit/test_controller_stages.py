@@ -392,9 +392,12 @@ def test_the_robots_expected_velocity_follows_their_limits() -> None:
     tick()
     step = tick.model.limits.max_acceleration * DT
     sent = tick.body
-    # From rest, each robot reaches its command's speed within one tick's acceleration.
+    assert_close(tick.state.sent[0], sent, atol=0.0)                # what it sent is what it commanded
+    tick()
+    # From rest, each robot reached the speed of what it was sent within one tick's acceleration: the
+    # velocity the next tick's observer and safety filter start from.
     expected = np.sign(sent[:, 0]) * np.minimum(np.abs(sent[:, 0]), step)
-    assert_close(tick.state.velocity[0, :, 0], expected, atol=1e-15)
+    assert_close(tick.state.estimate_velocity[0, :, 0], expected, atol=1e-15)
 
 
 def test_no_safe_command_is_unsafe_below_stale_and_singular() -> None:
@@ -464,6 +467,19 @@ def test_cluster_controller_is_the_same_tick() -> None:
     body = controller.step(2.0, POSES, (0.0, 0.0))
     body[:] = 99.0                                                  # a new array, not a view
     assert not np.any(controller.step(2.1, POSES, (0.0, 0.0)) == 99.0)
+
+
+def test_a_controller_told_of_zeros_sent_predicts_the_robots_at_rest() -> None:
+    """What a bridge does when it sends zero instead of a step's commands (the step came too late or
+    raised): the next step's observer predicts the robots from zero, not from the commands it returned."""
+    told, untold = cs.ClusterController(mission()), cs.ClusterController(mission())
+    for c in (told, untold):
+        assert np.abs(c.step(0.0, POSES)).max() > 0.1                  # it commanded motion
+    told.sent_zero()
+    for c in (told, untold):
+        c.step(DT, POSES)
+    np.testing.assert_array_equal(told._state.estimate_velocity[0], 0.0)   # white box: the prediction
+    assert np.abs(untold._state.estimate_velocity[0]).max() > 0.01
 
 
 def test_cluster_controller_checks_its_inputs() -> None:

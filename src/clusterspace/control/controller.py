@@ -16,6 +16,7 @@ from clusterspace._jit import specialised
 from clusterspace.clusters import ClusterDefinition
 from clusterspace.control import step as control
 from clusterspace.missions import Mission
+from clusterspace.status import Status
 
 __all__ = ["ClusterController"]
 
@@ -37,6 +38,12 @@ class ClusterController:
     :meth:`override` and :meth:`stop` are the pilot's hook (``clusterspace pilot``): desired cluster
     variables set from outside instead of by the mission's profile, and a stop request;
     :meth:`restart_path` starts a move's path again from where the cluster is next measured.
+
+    The controller predicts its robots from the commands it returned (its pose observer, and the safety
+    filter's acceleration limits, start from them), so send the robots exactly those. A caller that must
+    hold the robots instead (a watchdog, an e-stop) stops the controller for the step (:meth:`stop`), and
+    one that sends zero instead of a step's commands (the step raised, or came too late) says so
+    (:meth:`sent_zero`).
     """
 
     def __init__(self, mission: Mission, *, initial_poses: ArrayLike | None = None,
@@ -101,6 +108,11 @@ class ClusterController:
         robot (status ``stopped``) and the PID is paused."""
         self._tick.stop[0] = bool(on)
 
+    def sent_zero(self) -> None:
+        """Every robot was sent zero instead of the last step's commands: the next step predicts the robots
+        from that."""
+        self._state.sent[0] = 0.0
+
     @property
     def stopping(self) -> bool:
         """Whether a stop is requested (:meth:`stop`)."""
@@ -124,9 +136,9 @@ class ClusterController:
         return math.nan if self._state.origin_pending[0] else float(self._state.origin_time[0])
 
     @property
-    def status(self) -> int:
-        """Status code of the last step (:data:`clusterspace.status.STATUS_NAMES`)."""
-        return int(self._tick.status[0])
+    def status(self) -> Status:
+        """The status of the last step."""
+        return Status(int(self._tick.status[0]))
 
     @property
     def condition(self) -> float:

@@ -24,8 +24,9 @@ Measurements in, robot commands out. :func:`step` runs, for one episode ``b`` of
     avoidance regions, within the robots' limits), and how much it changed the commands
     (``Tick.safety_change``, :func:`clusterspace.safety.command_change`);
 12. :func:`halt` — zero commands when the measurements are stale or the configuration singular, and
-    :func:`stopped` when a stop is requested; then the velocity each robot is expected to reach (its limits
-    applied to the command) for the next tick.
+    :func:`stopped` when a stop is requested. The commands are what is sent (``State.sent``): the next
+    tick's observer applies the robots' limits to them once, for the velocity it predicts the robots with
+    and the safety filter starts from.
 
 The pilot's hook (``clusterspace pilot``, :meth:`~clusterspace.control.controller.ClusterController.override`
 and ``stop``) is two inputs of :class:`Tick`: ``override`` (B, 3n) marks the cluster variables whose desired
@@ -54,7 +55,7 @@ from clusterspace.control.pid import PIDModel, formation_scale, pid, pid_model, 
 from clusterspace.missions import Mission
 from clusterspace.missions.profiles import ProfileModel, desired, profile_model
 from clusterspace.reshape import ReshapeModel, due, reference, reshape_model
-from clusterspace.robots import Limits, heading_loop, limit_commands, limit_speed
+from clusterspace.robots import Limits, heading_loop, limit_speed
 from clusterspace.safety import (
     INFEASIBLE,
     NOMINAL,
@@ -115,12 +116,11 @@ class State(NamedTuple):
     """What the controller remembers, per episode (leading axis B)."""
 
     estimate: Array                # (B, n, 3) pose observer
-    estimate_velocity: Array       # (B, n, 3) the velocities it predicts
+    estimate_velocity: Array       # (B, n, 3) the body velocities it predicts the robots have now
     estimate_history: Array        # (B, lag + 1, n, 3) its past estimates (a ring)
     estimate_newest: NDArray[np.int64]  # (B,) the ring's newest entry
     estimated: Bools               # (B, n) robots measured at least once
-    sent: Array                    # (B, n, 3) the last body commands
-    velocity: Array                # (B, n, 3) the body velocities the robots are expected to have
+    sent: Array                    # (B, n, 3) the last body commands, as sent
     pose_age: Array                # (B, n) s since each robot was last measured
     target_age: Array              # (B,) s since the target was
     obstacle_age: Array            # (B, k) s since each obstacle was
@@ -244,7 +244,7 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         estimate=np.zeros((batch, n, 3)), estimate_velocity=np.zeros((batch, n, 3)),
         estimate_history=np.zeros((batch, observer.lag + 1, n, 3)),
         estimate_newest=np.zeros(batch, dtype=np.int64), estimated=np.zeros((batch, n), dtype=bool),
-        sent=np.zeros((batch, n, 3)), velocity=np.zeros((batch, n, 3)), pose_age=np.full((batch, n), np.inf),
+        sent=np.zeros((batch, n, 3)), pose_age=np.full((batch, n), np.inf),
         target_age=np.full(batch, np.inf), obstacle_age=np.full((batch, k), np.inf),
         filter_x=np.zeros((batch, 1 + k, 4)), filter_P=np.zeros((batch, 1 + k, 4, 4)),
         filter_bias=np.zeros((batch, 1 + k, 2)), filtered=np.zeros((batch, 1 + k), dtype=bool),
@@ -592,9 +592,9 @@ def step(b: int, slot: int, t: float, model: Model, st: State, io: Tick) -> None
 
     commands(b, model, st, io)
     copy2(io.nominal[b], io.body[b])
-    guard = filter_commands(model.safety, limits, model.dt, io.poses[b], st.velocity[b], io.body[b],
-                            io.centers[b],
-                            io.center_velocity[b], model.fields.fields, io.safety, slot)
+    guard = filter_commands(model.safety, limits, model.dt, io.poses[b], st.estimate_velocity[b],
+                            io.body[b], io.centers[b], io.center_velocity[b], model.fields.fields, io.safety,
+                            slot)
     io.guard[b] = guard
     io.safety_change[b] = (0.0 if guard == NOMINAL else
                            command_change(io.nominal[b], io.body[b], model.safety.offset, limits.holonomic))
@@ -603,7 +603,6 @@ def step(b: int, slot: int, t: float, model: Model, st: State, io: Tick) -> None
     status = halt(b, io, stale, singular, status)
     if io.stop[b]:
         status = stopped(b, io)
-    limit_commands(io.body[b], st.velocity[b], limits, model.dt)
     copy2(st.sent[b], io.body[b])
     io.status[b] = status
     io.condition[b] = condition

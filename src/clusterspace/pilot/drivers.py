@@ -8,20 +8,22 @@ Both call :meth:`Pilot.command <clusterspace.pilot.session.Pilot.command>` befor
 (the web server's broadcast), and record every tick to ``run.mcap`` with the pilot's inputs on
 :data:`INPUT_TOPIC`. The mission clock starts when the first page connects
 (:attr:`Pilot.started <clusterspace.pilot.session.Pilot.started>`): the simulation waits for it; the
-bridge runs before it at t = 0, its robots at zero commands (nobody pilots), and records from it.
+bridge runs before it at t = 0, its robots at zero commands (nobody pilots), and records from it. Both
+tick on :func:`clusterspace.clock.ticks`.
 """
 
 from __future__ import annotations
 
 import threading
-import time
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from clusterspace.clock import ticks
 from clusterspace.pilot.session import Pilot
+from clusterspace.status import Safety
 
 if TYPE_CHECKING:
     from clusterspace.control.controller import ClusterController
@@ -52,8 +54,6 @@ INPUT_SCHEMA: dict[str, Any] = {
     },
     "required": ["t", "mode", "axes", "held", "estop", "heartbeat"],
 }
-#: Ticks further behind their schedule than this (s) are not caught up: the schedule moves on.
-MAX_BEHIND = 0.5
 #: The duration of a bridge run with no --duration (s): until stopped.
 UNTIL_STOPPED = 1e9
 
@@ -71,19 +71,15 @@ def _input_log(recorder: RunRecorder | None) -> Publish:
 def run_simulation(session: LiveSession, pilot: Pilot, publish: Publish, stop: threading.Event, *,
                    recorder: RunRecorder | None = None, duration: float | None = None) -> None:
     """Step ``session`` in real time until ``stop`` is set (or for ``duration`` s of mission time), from
-    when the first page connects."""
+    when the first page connects: one step per tick of the clock (its mission time is the steps run)."""
     log_inputs = _input_log(recorder)
     while not pilot.started.wait(0.05):
         if stop.is_set():
             return
-    start = time.monotonic()
     last: Array | None = None
-    while not stop.is_set() and (duration is None or session.t <= duration + 1e-9):
-        delay = start + session.t - time.monotonic()
-        if delay > 0 and stop.wait(delay):
+    for _ in ticks(session.dt, stop):
+        if duration is not None and session.t > duration + 1e-9:
             break
-        if delay < -MAX_BEHIND:   # a long stall (the machine was busy): move the schedule, do not burst
-            start -= delay
         pilot.command(session, last)
         tick = session.step()
         last = tick["desired"]
@@ -104,9 +100,7 @@ class _BridgeHook:
         self.pilot.command(controller, self.last)
 
     def after(self, t: float, controller: ClusterController, obstacles: Array | None, body: Array,
-              safety: int, running: bool) -> None:
-        from clusterspace.ros2.bridge import SAFETY_NAMES
-
+              safety: Safety, running: bool) -> None:
         self.last = controller.desired.copy()
         target = controller.target_estimate[:2] if controller.has_target else np.full(2, np.nan)
         tick = {"t": t, "cluster": controller.cluster, "desired": controller.desired,
@@ -115,7 +109,7 @@ class _BridgeHook:
                 "status": controller.status, "condition": controller.condition}
         if running:
             self.log_inputs(self.pilot.inputs(t))
-        self.publish(self.pilot.observe(tick, SAFETY_NAMES[safety]))
+        self.publish(self.pilot.observe(tick, safety))
 
 
 def run_robots(pilot: Pilot, config: BridgeConfig, publish: Publish, stop: threading.Event, *,

@@ -34,8 +34,9 @@ from clusterspace.clusters import ClusterDefinition, abi
 from clusterspace.control.pid import formation_scale
 from clusterspace.missions import Mission
 
-__all__ = ["GROUPS", "MISSION_KEEPS", "MISSION_MODE", "Axes", "Envelope", "Governed", "default_groups",
-           "describe", "envelope", "govern", "group_mask", "mode_name", "parse_mode", "prepare", "rates"]
+__all__ = ["GROUPS", "MISSION_KEEPS", "MISSION_MODE", "Axes", "Envelope", "Governed", "PilotParams",
+           "default_groups", "describe", "envelope", "govern", "group_mask", "mode_name", "parse_mode",
+           "prepare", "rates"]
 
 Array = NDArray[np.float64]
 
@@ -43,19 +44,34 @@ Array = NDArray[np.float64]
 GROUPS = ("centroid", "orientation", "shape")
 #: The mode in which the pilot owns nothing.
 MISSION_MODE = "mission"
-#: Fraction of the robots' max_speed the pilot's own motion may ask of any robot (the rest is the
-#: controller's, to correct errors).
-SPEED_FRACTION = 0.8
-#: κ_F above which a change of the desired shape that raises it is refused, as a fraction of
-#: control.condition_threshold (where the controller starts scaling its commands down).
-CONDITION_FRACTION = 0.5
-#: Clearance (m) kept between two robots' bodies by a change of the desired shape.
-CLEARANCE = 0.2
-#: Length rate (m/s) and angle rate (rad/s) of a shape variable at full input and full speed; the
-#: ``scale`` axis changes every length by this fraction of itself per second.
-LENGTH_RATE, ANGLE_RATE, SCALE_RATE = 0.5, 0.5, 0.25
-#: θc rate (rad/s) at full input and full speed.
-TURN_RATE = 0.6
+
+
+@dataclasses.dataclass(frozen=True)
+class PilotParams:
+    """The pilot's tuning (``docs/pilot.md``): how fast its inputs move the desired state, how far it keeps
+    the desired state from the robots' limits and from singular shapes, and when a silent page or an input
+    that is not re-sent holds it. :class:`~clusterspace.pilot.session.Pilot` reads it, and its page is told
+    the timeouts and the speed range."""
+
+    #: of the robots' max_speed (and max_turn_rate): the most the pilot's motion asks of any robot; the
+    #: rest is the controller's, to correct errors
+    speed_fraction: float = 0.8
+    #: of control.condition_threshold: κ_F above which a shape change that raises it is refused, well
+    #: before the controller scales its commands down (at the threshold)
+    condition_fraction: float = 0.5
+    clearance: float = 0.2               # m kept between two robots' bodies by a shape change
+    turn_rate: float = 0.6               # rad/s of θc at full input and full speed
+    length_rate: float = 0.5             # m/s of a length shape variable at full input and full speed
+    angle_rate: float = 0.5              # rad/s of an angle shape variable, likewise
+    scale_rate: float = 0.25             # 1/s: the scale axis changes every length by this of itself
+    #: s without a message from the pilot's page after which the pilot counts as gone (5 of its
+    #: heartbeats, sent every 100 ms)
+    heartbeat_timeout: float = 0.5
+    #: s after which axes that were not sent again count as released (a page re-sends held inputs every
+    #: 50 ms): a lost key-up cannot keep the cluster moving
+    input_timeout: float = 0.3
+    speed_range: tuple[float, float] = (0.05, 1.0)   # the speed setting's range: a fraction of full speed
+    default_speed: float = 0.4           # the speed setting a session starts with
 
 
 def group_mask(definition: ClusterDefinition, groups: Iterable[str]) -> NDArray[np.bool_]:
@@ -120,16 +136,17 @@ class Envelope:
     condition_limit: float    # κ_F above which shape changes that raise it are refused
     min_separation: float     # m: robot centres closer than this refuse changes that bring them closer
     speed: float              # m/s: the centroid's speed at full input and full speed setting
+    params: PilotParams       # the rates of the other variables
 
 
-def envelope(mission: Mission) -> Envelope:
-    """The envelope of ``mission``'s robots and controller."""
-    robots = mission.robots
-    return Envelope(max_speed=SPEED_FRACTION * robots.max_speed,
-                    max_turn_rate=SPEED_FRACTION * robots.max_turn_rate,
+def envelope(mission: Mission, params: PilotParams | None = None) -> Envelope:
+    """The envelope of ``mission``'s robots and controller, with the pilot's ``params`` (the defaults)."""
+    robots, p = mission.robots, params or PilotParams()
+    return Envelope(max_speed=p.speed_fraction * robots.max_speed,
+                    max_turn_rate=p.speed_fraction * robots.max_turn_rate,
                     holonomic=robots.model == "holonomic",
-                    condition_limit=CONDITION_FRACTION * mission.control.condition_threshold,
-                    min_separation=2 * robots.radius + CLEARANCE, speed=robots.max_speed)
+                    condition_limit=p.condition_fraction * mission.control.condition_threshold,
+                    min_separation=2 * robots.radius + p.clearance, speed=robots.max_speed, params=p)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -154,15 +171,15 @@ def rates(definition: ClusterDefinition, env: Envelope, axes: Axes, C: Array, sp
     setting ``speed`` in (0, 1]; ``sign``: how θc turns the formation
     (:meth:`~clusterspace.clusters.ClusterDefinition.turn_direction`; +1 where it does not turn it
     rigidly)."""
-    rate = np.zeros(definition.size)
+    p, rate = env.params, np.zeros(definition.size)
     rate[0], rate[1] = axes.x * speed * env.speed, axes.y * speed * env.speed
-    rate[2] = sign * axes.turn * speed * TURN_RATE
+    rate[2] = sign * axes.turn * speed * p.turn_rate
     for j in (definition.index(v) for v in definition.shape_variables):
         if definition.units[j] == "m":
-            rate[j] += axes.scale * speed * SCALE_RATE * C[j]
+            rate[j] += axes.scale * speed * p.scale_rate * C[j]
     for name, value in axes.shape.items():
         j = definition.index(name)
-        rate[j] += value * speed * (LENGTH_RATE if definition.units[j] == "m" else ANGLE_RATE)
+        rate[j] += value * speed * (p.length_rate if definition.units[j] == "m" else p.angle_rate)
     return rate
 
 

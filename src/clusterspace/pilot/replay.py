@@ -23,6 +23,7 @@ from clusterspace.pilot.drivers import INPUT_TOPIC, Publish
 from clusterspace.pilot.reference import group_mask, parse_mode
 from clusterspace.pilot.session import MessageError, Pages, check_keys, page_message, tick_state, world_info
 from clusterspace.result import SimResult
+from clusterspace.status import Safety
 
 __all__ = ["RATES", "Replay", "read_inputs"]
 
@@ -106,14 +107,14 @@ class Replay(Pages):
         if self.inputs:
             j = int(np.searchsorted(self._input_t, r.t[i] + 1e-9)) - 1
             inputs = self.inputs[j] if j >= 0 else None
-        safety, owned = "ok", []
+        safety, owned = Safety.ok, []
         if inputs is not None:
-            safety = ("estop" if inputs.get("estop")
-                      else "ok" if inputs.get("heartbeat", True) else "heartbeat")
+            safety = (Safety.estop if inputs.get("estop")
+                      else Safety.ok if inputs.get("heartbeat", True) else Safety.heartbeat)
             mask = group_mask(r.definition, parse_mode(inputs["mode"]))
             owned = [v for v, o in zip(r.definition.variables, mask, strict=True) if o]
         return {"type": "state", **tick_state(r.definition, tick), "source": "replay",
-                "mode": inputs["mode"] if inputs else "replay", "owned": owned, "safety": safety,
+                "mode": inputs["mode"] if inputs else "replay", "owned": owned, "safety": safety.name,
                 "estop": bool(inputs and inputs.get("estop")), "inputs": inputs,
                 "condition_threshold": r.mission.control.condition_threshold,
                 "condition_limit": None, "limit": inputs.get("limit", "") if inputs else "",

@@ -9,8 +9,8 @@ under one lock. Its rules, which ``docs/pilot.md`` documents:
   pilot's ``input``, ``mode``, ``speed`` and ``start`` messages are taken; any page can engage or release
   the e-stop.
 - **Deadman.** The desired state moves only while the pilot holds an input: axes that have not been
-  re-sent for :data:`INPUT_TIMEOUT` count as released, and on release the desired state holds.
-- **Heartbeat.** When the pilot's page has sent nothing for :data:`HEARTBEAT_TIMEOUT` (it closed, hung or
+  re-sent for ``input_timeout`` count as released, and on release the desired state holds.
+- **Heartbeat.** When the pilot's page has sent nothing for ``heartbeat_timeout`` (it closed, hung or
   lost the network) or no page pilots, the desired state holds (safety ``heartbeat``), and with
   ``stop_on_silence`` (real robots) the controller is stopped: zero commands.
 - **E-stop.** Latches until a page releases it: the controller is stopped (status ``stopped``) and the
@@ -24,6 +24,8 @@ under one lock. Its rules, which ``docs/pilot.md`` documents:
   variables start from the hold, the mission's go back to its profile, and a move's path starts from the
   cluster measured then (:meth:`Hook.restart_path`).
 - **Bad messages** are answered with a reason and counted by kind, never raised.
+
+Its timeouts and speed setting are those of its :class:`~clusterspace.pilot.reference.PilotParams`.
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ from clusterspace.pilot.reference import (
     GROUPS,
     MISSION_KEEPS,
     Axes,
+    PilotParams,
     default_groups,
     describe,
     envelope,
@@ -53,21 +56,13 @@ from clusterspace.pilot.reference import (
     parse_mode,
     rates,
 )
-from clusterspace.status import STATUS_NAMES
+from clusterspace.status import Safety, Status
 
-__all__ = ["HEARTBEAT_TIMEOUT", "INPUT_TIMEOUT", "Hook", "MessageError", "Pages", "Pilot", "check_keys",
-           "listed", "measured", "page_message", "tick_state"]
+__all__ = ["Hook", "MessageError", "Pages", "Pilot", "check_keys", "listed", "measured", "page_message",
+           "tick_state"]
 
 Array = NDArray[np.float64]
 
-#: s without a message from the pilot's page after which the pilot counts as gone.
-HEARTBEAT_TIMEOUT = 0.5
-#: s after which axes that were not sent again count as released.
-INPUT_TIMEOUT = 0.3
-#: The speed setting's range (a fraction of the robots' max_speed at full input).
-SPEED_RANGE = (0.05, 1.0)
-#: The speed setting a session starts with.
-DEFAULT_SPEED = 0.4
 #: Message types a live session takes, and the keys each may have besides "type".
 MESSAGES: dict[str, tuple[str, ...]] = {
     "heartbeat": (), "claim": (), "input": ("axes",), "estop": ("on",), "mode": ("mode",),
@@ -158,7 +153,7 @@ def tick_state(definition: ClusterDefinition, tick: Mapping[str, Any]) -> dict[s
         "target": listed(target) if np.all(np.isfinite(target)) else None,
         "obstacles": listed(np.asarray(tick["obstacles"], dtype=float).reshape(-1, 2)),
         "commands": listed(np.asarray(tick["commands"], dtype=float).reshape(-1, 3)),
-        "status": STATUS_NAMES[int(tick["status"])], "condition": listed([tick["condition"]])[0],
+        "status": Status(int(tick["status"])).name, "condition": listed([tick["condition"]])[0],
     }
 
 
@@ -239,15 +234,17 @@ class Pilot(Pages):
     """The pilot of ``mission`` (cluster ``definition``) for a session whose ticks come from ``source``
     (``"sim"`` or ``"bridge"``). ``groups``: what the pilot owns at the start (default
     :func:`~clusterspace.pilot.reference.default_groups`); ``stop_on_silence``: stop the controller when
-    the heartbeat is lost (real robots); ``clock``: monotonic seconds."""
+    the heartbeat is lost (real robots); ``clock``: monotonic seconds; ``params``: its tuning (the
+    defaults)."""
 
     def __init__(self, mission: Mission, definition: ClusterDefinition, *, source: str,
                  groups: tuple[str, ...] | None = None, stop_on_silence: bool = False,
-                 clock: Callable[[], float] = time.monotonic) -> None:
+                 clock: Callable[[], float] = time.monotonic, params: PilotParams | None = None) -> None:
         super().__init__(clock)
         self.mission, self.definition, self.source = mission, definition, source
         self.stop_on_silence = stop_on_silence
-        self.envelope = envelope(mission)
+        self.params = params or PilotParams()
+        self.envelope = envelope(mission, self.params)
         self.dt = mission.tracker.period
         self.groups = default_groups(mission.mission.type) if groups is None else groups
         self.owned = group_mask(definition, self.groups)
@@ -258,7 +255,7 @@ class Pilot(Pages):
         self.hold: Array | None = None                # ... that cluster state (3n,)
         self.start_asked = False                      # a start message came
         self.stopped = True                           # the controller was stopped at the last tick
-        self.speed = DEFAULT_SPEED
+        self.speed = self.params.default_speed
         self.estop = False
         self.axes, self.axes_time = Axes(), -math.inf
         self.pilot: int | None = None
@@ -274,8 +271,9 @@ class Pilot(Pages):
         with self.lock:
             return {**self.world, "type": "hello", "client": client,
                     "pilot": self.pilot == client, "source": self.source, "mode": mode_name(self.groups),
-                    "heartbeat_timeout": HEARTBEAT_TIMEOUT, "input_timeout": INPUT_TIMEOUT,
-                    "speed": self.speed, "speed_range": list(SPEED_RANGE), "messages": sorted(MESSAGES)}
+                    "heartbeat_timeout": self.params.heartbeat_timeout,
+                    "input_timeout": self.params.input_timeout, "speed": self.speed,
+                    "speed_range": list(self.params.speed_range), "messages": sorted(MESSAGES)}
 
     def connect(self) -> int:
         """A new page; returns its client id (the first becomes the pilot)."""
@@ -331,7 +329,7 @@ class Pilot(Pages):
                 self.owned = group_mask(self.definition, self.groups)
                 self.taken &= self.owned
             else:
-                self.speed = _number(message.get("value"), "speed: value", *SPEED_RANGE)
+                self.speed = _number(message.get("value"), "speed: value", *self.params.speed_range)
         return None
 
     def _axes(self, axes: object) -> Axes:
@@ -366,9 +364,9 @@ class Pilot(Pages):
         with self.lock:
             now = self.clock()
             seen = self.clients.get(self.pilot, -math.inf) if self.pilot is not None else -math.inf
-            self.silent = now - seen > HEARTBEAT_TIMEOUT
+            self.silent = now - seen > self.params.heartbeat_timeout
             axes = self.axes
-            if self.silent or self.estop or now - self.axes_time > INPUT_TIMEOUT:
+            if self.silent or self.estop or now - self.axes_time > self.params.input_timeout:
                 axes = Axes()
             owned = self.owned
             stop = self.estop or (self.stop_on_silence and self.silent)
@@ -427,19 +425,18 @@ class Pilot(Pages):
                     "estop": self.estop, "heartbeat": not self.silent, "limit": self.limit,
                     "rate": listed(self.rate)}
 
-    def observe(self, tick: Mapping[str, Any], safety: str = "ok") -> dict[str, Any]:
+    def observe(self, tick: Mapping[str, Any], safety: Safety = Safety.ok) -> dict[str, Any]:
         """After a tick: the state the pages see (``GET /api/state``), from the tick's arrays (the keyword
         arguments of ``RunRecorder.log_tick``) and the safety state of the robots' link (``ok`` in
-        simulation; a bridge's safety name). ``safety`` in the state is ``estop``, else ``heartbeat``,
-        else that."""
+        simulation; a bridge's). ``safety`` in the state is ``estop``, else ``heartbeat``, else that."""
         d = self.definition
         with self.lock:
             # The pilot's own reasons first: a bridge reports the stop they cause as "stopped".
-            state = "estop" if self.estop else "heartbeat" if self.silent else safety
+            state = Safety.estop if self.estop else Safety.heartbeat if self.silent else safety
             snapshot = {
                 "type": "state", **tick_state(d, tick), "source": self.source, "mode": mode_name(self.groups),
                 "owned": [v for v, o in zip(d.variables, self.owned, strict=True) if o],
-                "safety": state, "estop": self.estop, "hold": self.waiting,
+                "safety": state.name, "estop": self.estop, "hold": self.waiting,
                 "condition_limit": self.envelope.condition_limit,
                 "condition_threshold": self.mission.control.condition_threshold,
                 "limit": self.limit, "speed": self.speed, "pilot": self.pilot, "heartbeat": not self.silent,

@@ -3,9 +3,12 @@
 At the mission's control rate (``tracker.rate``) the bridge takes the newest pose of every robot, of the
 target and of the obstacles that arrived since the previous tick (bodies with no new pose are NaN: the
 controller holds and ages them, exactly as in the simulator), calls ``ClusterController(mission).step``
-and publishes each robot's ``geometry_msgs/Twist``, clipped to the robot limits and slew-limited with
-:func:`~clusterspace.robots.limit_commands`, once per tick. It also publishes the measured and desired
-cluster states for monitoring (``std_msgs/Float64MultiArray``, see :func:`monitoring_labels`).
+and publishes each robot's ``geometry_msgs/Twist``, once per tick: the controller's commands as they are
+(within the robots' speed and turn limits; their acceleration limits are the robots' own, which the
+controller predicts them with). It also publishes the measured and desired cluster states for monitoring
+(``std_msgs/Float64MultiArray``, see :func:`monitoring_labels`). It ticks on
+:func:`clusterspace.clock.ticks`: a stalled tick skips the ticks it missed, and the mission time is the
+clock's.
 
 Plausibility gates (:class:`PoseGates`, ``gates`` in bridge.yaml): a pose reaches the controller only
 when it is finite, inside the workspace, stamped sanely (not ahead of this computer's clock, nor older than
@@ -17,13 +20,17 @@ sees that body's pose age grow, and once it has been stale the body is taken aga
 inside the workspace (it may really have moved). A publisher's sequence number is tracked only from the
 messages that pass (:mod:`.node`).
 
-Safety (the ``safety`` code of every tick, :data:`SAFETY_NAMES`): every robot gets a zero Twist while
-any pose has not arrived yet or is older than ``watchdog.pose_timeout`` (wall clock), when a tick
-publishes later than ``watchdog.max_lag`` after its schedule (the controller fell behind), while the
-e-stop topic (``std_msgs/Bool``) last said ``true``, and if the controller raises. The log says why once
-when it stops the robots, then every 10 s while they stay stopped, and when control resumes. On leaving —
-the duration is over, Ctrl-C or SIGTERM (set ``stop``) — it sends zero commands before closing the
-session.
+Safety (the :class:`~clusterspace.status.Safety` state of every tick): every robot gets a zero Twist
+while any pose has not arrived yet or is older than ``watchdog.pose_timeout`` (wall clock), while the
+e-stop topic (``std_msgs/Bool``) last said ``true``, when the controller is stopped (the pilot), when a
+tick's commands are ready later than ``watchdog.max_lag`` after its deadline (the loop fell behind), and if
+the controller raises. The bridge sends nothing the controller does not know of: it decides the first
+four before the step and stops the controller for it (:meth:`~clusterspace.ClusterController.stop`:
+zero commands, status ``stopped``, the PID paused), and after a late or failed step it tells the
+controller that zero was sent (:meth:`~clusterspace.ClusterController.sent_zero`). So the controller's
+observer and safety filter predict the robots from what they were sent. The log says why once when it
+stops the robots, then every 10 s while they stay stopped, and when control resumes. On leaving — the
+duration is over, Ctrl-C or SIGTERM (set ``stop``) — it sends zero commands before closing the session.
 
 Run it with ``clusterspace bridge MISSION --robots bridge.yaml`` or ``python -m clusterspace bridge``.
 """
@@ -46,43 +53,24 @@ from typing import TYPE_CHECKING, Protocol, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
+from clusterspace.clock import ticks
 from clusterspace.control.controller import ClusterController
 from clusterspace.missions import Mission
-from clusterspace.robots import limit_commands
 from clusterspace.ros2.config import BridgeConfig, check_run
-from clusterspace.ros2.middleware import (
-    SENSOR_QOS,
-    Callback,
-    Rejected,
-    RosNode,
-    RosPublisher,
-    schedule,
-)
+from clusterspace.ros2.middleware import SENSOR_QOS, Callback, Rejected, RosNode, RosPublisher
 from clusterspace.ros2.nodes import open_node
 from clusterspace.ros2.wire import Attachment, Codec, QoS, WireError
 from clusterspace.sensing.filters import plausible
-from clusterspace.status import STATUS_NAMES
+from clusterspace.status import Safety
 
 if TYPE_CHECKING:
     from clusterspace.io.mcap import RunRecorder
 
-__all__ = ["SAFETY_NAMES", "BridgeSummary", "PoseGates", "TickHook", "monitoring_labels", "run_bridge"]
+__all__ = ["BridgeSummary", "PoseGates", "TickHook", "monitoring_labels", "run_bridge"]
 
 Array = NDArray[np.float64]
 log = logging.getLogger("clusterspace.ros2")
 
-#: Why the bridge sent what it sent, per tick (``safety`` in the log and the monitoring topics).
-SAFETY_NAMES: tuple[str, ...] = (
-    "ok",        # 0: controller commands (clipped and slew-limited)
-    "waiting",   # 1: some pose has not arrived yet: all robots stopped
-    "stale",     # 2: some pose is older than watchdog.pose_timeout: all robots stopped
-    "behind",    # 3: the tick published later than watchdog.max_lag: all robots stopped
-    "estop",     # 4: the e-stop topic says true: all robots stopped
-    "fault",     # 5: the controller raised: all robots stopped
-    "stopped",   # 6: the controller is stopped (ClusterController.stop: the pilot's e-stop or lost
-                 #    heartbeat): all robots stopped
-)
-OK, WAITING, STALE, BEHIND, ESTOP, FAULT, STOPPED = range(7)
 #: Zero commands sent on shutdown (a few, in case one is lost).
 SHUTDOWN_REPEATS = 3
 #: s between the log lines that say the robots are still stopped.
@@ -92,9 +80,9 @@ STILL_STOPPED_EVERY = 10.0
 def monitoring_labels(variables: Sequence[str]) -> str:
     """The label of the monitoring arrays' one dimension: ``"t,status,safety,<variables>"``.
 
-    ``data`` holds the mission time (s), the controller status (index into
-    ``clusterspace.status.STATUS_NAMES``), the bridge safety code (index into :data:`SAFETY_NAMES`), then
-    the 3n cluster variables in the cluster definition's order (SI units, radians).
+    ``data`` holds the mission time (s), the controller's status and the bridge's safety state as their
+    codes (:class:`~clusterspace.status.Status`, :class:`~clusterspace.status.Safety`), then the 3n cluster
+    variables in the cluster definition's order (SI units, radians).
     """
     return ",".join(("t", "status", "safety", *variables))
 
@@ -106,10 +94,9 @@ class TickHook(Protocol):
         """Before the tick at mission time ``t``: e.g. set the controller's override and stop."""
 
     def after(self, t: float, controller: ClusterController, obstacles: Array | None, body: Array,
-              safety: int, running: bool) -> None:
+              safety: Safety, running: bool) -> None:
         """After it: the controller's outputs, the obstacles measured this tick (NaN: not arrived), the
-        commands sent, the safety code (:data:`SAFETY_NAMES`) and whether the mission clock runs (the tick
-        is recorded)."""
+        commands sent, the safety state and whether the mission clock runs (the tick is recorded)."""
 
 
 class PoseGates:
@@ -201,7 +188,7 @@ class BridgeSummary:
 
     ticks: int
     duration: float                      # s of mission time run
-    safety_ticks: dict[str, int]         # ticks per SAFETY_NAMES entry
+    safety_ticks: dict[str, int]         # ticks per Safety state, by name
     #: (x, y) m, after the transient: RMS of the desired centroid (for a target mission, the filtered
     #: target estimate) minus the measured centroid, over the ticks the controller ran. Not the paper's
     #: tracking error, which compares the measured centroid with the measured target.
@@ -224,7 +211,6 @@ class _Bridge:
     def __init__(self, mission: Mission, config: BridgeConfig, node: RosNode) -> None:
         self.node = node
         self.controller = ClusterController(mission)
-        self.limits = mission.robots.limits()
         self.n = self.controller.n
         self.bodies = config.bodies
         self.names = body_names(config)
@@ -244,7 +230,6 @@ class _Bridge:
         self.cluster_pub = node.publisher(config.cluster_topic, "std_msgs/msg/Float64MultiArray")
         self.desired_pub = node.publisher(config.desired_topic, "std_msgs/msg/Float64MultiArray")
         self.labels = monitoring_labels(self.controller.definition.variables)
-        self.sent = np.zeros((self.n, 3))
 
     def _pose_callback(self, index: int) -> Callback:
         def on_pose(message: object, attachment: Attachment | None) -> None:
@@ -268,9 +253,8 @@ class _Bridge:
         codec = self.node.codec
         for publisher, (v, vl, w) in zip(self.commands, body, strict=True):
             publisher.publish(codec.twist(v, vl, w))
-        self.sent = body
 
-    def monitor(self, t: float, stepped: bool, safety: int) -> None:
+    def monitor(self, t: float, stepped: bool, safety: Safety) -> None:
         c, unknown = self.controller, np.full(self.controller.definition.size, np.nan)
         head = [t, float(c.status) if stepped else math.nan, float(safety)]
         for publisher, values in ((self.cluster_pub, c.cluster), (self.desired_pub, c.desired)):
@@ -278,22 +262,20 @@ class _Bridge:
                                                             [*head, *(values if stepped else unknown)]))
 
 
-def _safety(ages: Array, lag: float, estop: bool, config: BridgeConfig,
-            names: Sequence[str]) -> tuple[int, int, str]:
-    """The safety code of a tick, the body it is about (-1: none) and a reason for the log."""
+def _safety(ages: Array, estop: bool, config: BridgeConfig, names: Sequence[str]) -> tuple[Safety, int, str]:
+    """The safety state of a tick before its step (the e-stop, the poses' ages), the body it is about (-1:
+    none) and a reason for the log."""
     if estop:
-        return ESTOP, -1, "e-stop"
+        return Safety.estop, -1, "e-stop"
     never = ~np.isfinite(ages)
     if never.any():
         i = int(np.argmax(never))
-        return WAITING, i, f"no pose yet from {names[i]}"
+        return Safety.waiting, i, f"no pose yet from {names[i]}"
     old = ages > config.watchdog.pose_timeout
     if old.any():
         i = int(np.argmax(ages))
-        return STALE, i, f"the pose of {names[i]} is {ages[i]:.2f} s old"
-    if lag > config.watchdog.max_lag:
-        return BEHIND, -1, f"tick {lag:.3f} s late"
-    return OK, -1, ""
+        return Safety.stale, i, f"the pose of {names[i]} is {ages[i]:.2f} s old"
+    return Safety.ok, -1, ""
 
 
 class _SafetyLog:
@@ -303,23 +285,23 @@ class _SafetyLog:
 
     def __init__(self, node: RosNode, config: BridgeConfig) -> None:
         self.node, self.bodies = node, config.bodies
-        self.state: tuple[int, int] = (OK, -1)
+        self.state: tuple[Safety, int] = (Safety.ok, -1)
         self.since, self.said = 0.0, 0.0
 
-    def tick(self, t: float, safety: int, body: int, reason: str) -> None:
+    def tick(self, t: float, safety: Safety, body: int, reason: str) -> None:
         state = (safety, body)
         if state == self.state:
-            if safety != OK and t - self.said >= STILL_STOPPED_EVERY:
+            if safety != Safety.ok and t - self.said >= STILL_STOPPED_EVERY:
                 log.warning("t = %.1f s: still stopping every robot (%s for %.1f s): %s", t,
-                            SAFETY_NAMES[safety], t - self.since, reason)
+                            safety.name, t - self.since, reason)
                 self.said = t
             return
-        if safety == OK:
+        if safety == Safety.ok:
             log.warning("t = %.1f s: resuming control (after %.1f s %s)", t, t - self.since,
-                        SAFETY_NAMES[self.state[0]])
+                        self.state[0].name)
         else:
             link = (self.node.link_problem(self.bodies[body].pose_topic)
-                    if safety in (WAITING, STALE) and body >= 0 else None)
+                    if safety in (Safety.waiting, Safety.stale) and body >= 0 else None)
             log.warning("t = %.1f s: stopping every robot: %s%s", t, reason, f"; {link}" if link else "")
         self.state, self.since, self.said = state, t, t
 
@@ -336,7 +318,7 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
     usual at t = 0 — its watchdogs on, the controller stepped on the poses — but records, logs and counts
     nothing; ``duration`` is mission time.
 
-    ``log_path`` receives one CSV row per tick: mission time, lag, controller status, safety code, the
+    ``log_path`` receives one CSV row per tick: mission time, lag, controller status, safety state, the
     measured and desired cluster states, and every robot's command. ``recorder`` (a
     :class:`~clusterspace.io.mcap.RunRecorder`) logs every tick to ``run.mcap`` and/or the live Foxglove
     view; live, the robots' "truth" channel carries the measured poses (there is no other truth).
@@ -347,9 +329,9 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
     stop = stop or threading.Event()
     period = mission.tracker.period
     transient = mission.metrics.transient
-    counts: collections.Counter[int] = collections.Counter()
+    counts: collections.Counter[Safety] = collections.Counter()
     errors: list[Array] = []
-    ticks = 0
+    ran = 0
     with contextlib.ExitStack() as stack:
         writer = (csv.writer(stack.enter_context(open(log_path, "w", newline="", encoding="utf-8")))
                   if log_path else None)
@@ -361,13 +343,13 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                              *[f"{v}_desired" for v in variables],
                              *[f"{c}{i + 1}" for i in range(bridge.n) for c in ("v", "vl", "w")]])
         safety_log = _SafetyLog(node, config)
-        began: float | None = None   # the schedule's time when the mission clock started
+        began: float | None = None   # the clock's time when the mission clock started
         try:
-            for k_t, deadline in schedule(period, duration if start is None else None, stop):
+            for tick in ticks(period, stop, duration=duration if start is None else None):
                 if began is None and (start is None or start.is_set()):
-                    began = k_t
+                    began = tick.t
                 running = began is not None
-                t = k_t - began if began is not None else 0.0
+                t = tick.t - began if began is not None else 0.0
                 if t > duration + 1e-9:
                     break
                 poses, ages = bridge.inbox.take(time.monotonic())
@@ -378,31 +360,34 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                 controller = bridge.controller
                 if hook is not None:
                     hook.before(t, controller)
+                requested = controller.stopping
+                safety, body_index, reason = _safety(ages, bridge.estop, config, bridge.names)
+                if safety == Safety.ok and requested:
+                    safety, reason = Safety.stopped, "the controller is stopped (the pilot's e-stop or page)"
+                controller.stop(safety != Safety.ok)   # a hold is the controller's: it knows what is sent
                 try:
-                    command = controller.step(t, robots, target, obstacles)
-                    fault = ""
+                    body = controller.step(t, robots, target, obstacles)
+                    stepped = True
                 except Exception as exc:  # a controller bug must stop the robots, not the loop
-                    command, fault = None, f"{type(exc).__name__}: {exc}"
-                stepped = command is not None
-                lag = time.monotonic() - deadline
-                safety, body_index, reason = ((FAULT, -1, fault) if fault
-                                              else _safety(ages, lag, bridge.estop, config, bridge.names))
-                if safety == OK and controller.stopping:
-                    safety, reason = STOPPED, "the controller is stopped (the pilot's e-stop or page)"
-                body = bridge.sent.copy()
-                if safety == OK and command is not None:
-                    limit_commands(command, body, bridge.limits, period)
-                else:
+                    body, stepped = np.zeros((bridge.n, 3)), False
+                    safety, body_index, reason = Safety.fault, -1, f"{type(exc).__name__}: {exc}"
+                finally:
+                    controller.stop(requested)
+                lag = time.monotonic() - tick.deadline
+                if lag > config.watchdog.max_lag and safety == Safety.ok:
                     body = np.zeros((bridge.n, 3))
+                    safety, body_index, reason = Safety.behind, -1, f"tick {lag:.3f} s late"
+                if safety in (Safety.fault, Safety.behind):   # zeros the controller did not command
+                    controller.sent_zero()
                 bridge.send(body)
                 bridge.monitor(t, stepped, safety)
-                safety_log.tick(k_t, safety, body_index, reason)
+                safety_log.tick(tick.t, safety, body_index, reason)
                 if hook is not None and stepped:
                     hook.after(t, controller, obstacles, body, safety, running)
                 if not running:
                     continue
                 counts[safety] += 1
-                ticks += 1
+                ran += 1
                 if stepped and recorder is not None:
                     flat = robots.reshape(-1)
                     seen = target if target is not None else np.full(2, np.nan)
@@ -415,11 +400,11 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                         obstacles=around, measured_obstacles=around, stalled=controller.stalled,
                         reshaped=controller.reshaped, safety_change=controller.safety_change)
                 if stepped:
-                    if safety == OK and t >= transient:
+                    if safety == Safety.ok and t >= transient:
                         errors.append(controller.desired[:2] - controller.cluster[:2])
                     if writer:
-                        writer.writerow([f"{t:.3f}", f"{lag:.4f}", STATUS_NAMES[controller.status],
-                                         SAFETY_NAMES[safety],
+                        writer.writerow([f"{t:.3f}", f"{lag:.4f}", controller.status.name,
+                                         safety.name,
                                          *[f"{v:.6g}" for v in controller.cluster],
                                          *[f"{v:.6g}" for v in controller.desired],
                                          *[f"{v:.6g}" for v in body.ravel()]])
@@ -430,8 +415,8 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
         error_text = node.error_summary()
     finite = [e for e in errors if np.all(np.isfinite(e))]
     rms = np.sqrt(np.mean(np.square(finite), axis=0)) if finite else None
-    summary = BridgeSummary(ticks=ticks, duration=max(ticks - 1, 0) * period,
-                            safety_ticks={name: counts[i] for i, name in enumerate(SAFETY_NAMES)},
+    summary = BridgeSummary(ticks=ran, duration=max(ran - 1, 0) * period,
+                            safety_ticks={s.name: counts[s] for s in Safety},
                             tracking_rmse=None if rms is None else (float(rms[0]), float(rms[1])),
                             errors=error_text)
     print(summary.text(mission.name), file=out or sys.stdout, flush=True)

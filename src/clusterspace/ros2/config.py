@@ -59,7 +59,7 @@ class Watchdog:
     """When the bridge stops every robot (zero Twist)."""
 
     pose_timeout: float = 0.5  # s: any robot, target or obstacle pose older than this (wall clock)
-    max_lag: float = 0.2       # s: a control tick that publishes this late (the controller fell behind)
+    max_lag: float = 0.2       # s: a control tick whose commands are ready this late (the loop fell behind)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -5,7 +5,9 @@ simulator's world (:mod:`clusterspace.sim.world`: the robots' limits and exact i
 mission's physics rate); the target and the obstacles follow their mission paths. Every body publishes
 its pose (``nav_msgs/Odometry`` or ``geometry_msgs/PoseStamped``, per the bridge configuration) at the
 tracker rate with the mission's tracker model: the pose of ``tracker.latency`` ago, Gaussian noise and
-dropouts, drawn from a generator seeded by the mission seed and the selection.
+dropouts, drawn from a generator seeded by the mission seed and the selection. It ticks on
+:func:`clusterspace.clock.ticks`: after a stall the target and obstacles are where the mission time says,
+and the robots have lost the motion of the ticks skipped.
 
 A robot whose last command is older than ``cmd_timeout`` stops, as real robot bases do. Run the bodies
 in one process or several (``--robots 1,2,target`` and ``--robots 3``), e.g. to kill one robot's
@@ -25,9 +27,10 @@ from typing import TextIO
 import numpy as np
 from numpy.typing import NDArray
 
+from clusterspace.clock import ticks
 from clusterspace.missions import Mission
 from clusterspace.ros2.config import BodyTopics, BridgeConfig, check_run
-from clusterspace.ros2.middleware import Callback, RosPublisher, schedule
+from clusterspace.ros2.middleware import Callback, RosPublisher
 from clusterspace.ros2.nodes import open_node
 from clusterspace.ros2.wire import Attachment, Codec, QoS
 from clusterspace.sensing.tracker import NOISE_BLOCK, draw_noise
@@ -140,7 +143,7 @@ def run_fleet(mission: Mission, config: BridgeConfig, selection: Selection, *,
     normals, uniforms = np.empty((1, NOISE_BLOCK, m, 3)), np.empty((1, NOISE_BLOCK, m))
     measured = np.empty((m, 3))
     commands = _Commands(len(robots_sel))
-    ticks = 0
+    count = 0
     with open_node(f"clusterspace_fleet_{selection.label}", config.transport, config.namespace) as node:
         publishers: list[RosPublisher] = [node.publisher(b.pose_topic, b.pose_type, QoS(depth=5))
                                        for b in topics]
@@ -148,9 +151,8 @@ def run_fleet(mission: Mission, config: BridgeConfig, selection: Selection, *,
             cmd_topic = config.robots[i].cmd_vel_topic
             assert cmd_topic is not None
             node.subscribe(cmd_topic, "geometry_msgs/msg/Twist", commands.callback(index))
-        t = 0.0
-        for _ in schedule(period, duration, stop):
-            row = ticks % NOISE_BLOCK
+        for tick in ticks(period, stop, duration=duration):
+            row = count % NOISE_BLOCK
             if row == 0:
                 draw_noise(generators, normals, uniforms)
             sense(0, model, state, normals[0, row], uniforms[0, row], measured)
@@ -163,13 +165,12 @@ def run_fleet(mission: Mission, config: BridgeConfig, selection: Selection, *,
                 publisher.publish(node.codec.pose_message(body.pose_type, stamp, "map", child, measured[b],
                                                           twist))
             command = np.ascontiguousarray(commands.current(time.monotonic(), cmd_timeout))
-            advance(0, model, state, tables(target, obstacles, np.array([t]), model.substeps, model.dt), 0,
-                    command)
-            t += period
-            ticks += 1
+            advance(0, model, state, tables(target, obstacles, np.array([tick.t]), model.substeps, model.dt),
+                    0, command)
+            count += 1
         received = ", ".join(f"robot {i + 1} {int(c)}"
                              for i, c in zip(robots_sel, commands.received, strict=True)) or "none"
-        print(f"fleet {mission.name} ({selection.label}): {ticks} ticks; commands received: {received}; "
+        print(f"fleet {mission.name} ({selection.label}): {count} ticks; commands received: {received}; "
               f"rejected messages: {node.error_summary()}", file=out or sys.stdout, flush=True)
-    return ticks
+    return count
 

@@ -1,5 +1,4 @@
-"""The node interface that the bridge and the fleet use, the choice of middleware behind it, and the tick
-schedule both run on (:func:`schedule`).
+"""The node interface that the bridge and the fleet use, and the choice of middleware behind it.
 
 Two implementations speak ROS 2: :class:`clusterspace.ros2.node.Node` (rmw_zenoh's protocol over a Zenoh
 session, no ROS installation) and :class:`clusterspace.ros2.dds.DdsNode` (real rclpy on a DDS middleware,
@@ -16,18 +15,16 @@ from __future__ import annotations
 import abc
 import collections
 import logging
-import math
 import threading
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from types import TracebackType
 from typing import Protocol, Self
 
+from clusterspace.clock import Throttle
 from clusterspace.ros2.transport import Transport
 from clusterspace.ros2.wire import Attachment, Codec, QoS, WireError
 
-__all__ = ["DEFAULT_QOS", "SENSOR_QOS", "Callback", "Receiver", "Rejected",
-           "RosNode", "RosPublisher", "Throttle", "schedule"]
+__all__ = ["DEFAULT_QOS", "SENSOR_QOS", "Callback", "Receiver", "Rejected", "RosNode", "RosPublisher"]
 
 log = logging.getLogger("clusterspace.ros2")
 
@@ -46,30 +43,6 @@ class Rejected(WireError):
         self.reason = reason
 
 
-class Throttle:
-    """Warnings that say a thing once, then at most every ``interval`` s how often it happened since: a
-    bad publisher at 50 Hz gives one line, then one line every 10 s, not 50 lines a second."""
-
-    def __init__(self, logger: logging.Logger, interval: float = 10.0) -> None:
-        self.logger, self.interval = logger, interval
-        self._lock = threading.Lock()
-        self._last: dict[str, float] = {}
-        self._since: collections.Counter[str] = collections.Counter()
-
-    def warn(self, key: str, message: str) -> None:
-        """Log ``message`` if ``key`` is new or was last logged ``interval`` s ago (with the count since)."""
-        now = time.monotonic()
-        with self._lock:
-            last = self._last.get(key)
-            if last is not None and now - last < self.interval:
-                self._since[key] += 1
-                return
-            skipped = self._since.pop(key, 0)
-            self._last[key] = now
-        if skipped and last is not None:
-            message += f" ({skipped} more like it in the last {now - last:.0f} s)"
-        self.logger.warning("%s", message)
-
 #: Reliable, volatile, keep last 10: rclcpp's and rclpy's default.
 DEFAULT_QOS = QoS()
 #: Best effort, volatile, keep last 5: rclpy's ``qos_profile_sensor_data``. A best-effort subscription
@@ -86,20 +59,6 @@ class RosPublisher(Protocol):
 
     def publish(self, message: object) -> None:
         """Serialize ``message`` (built with the node's ``codec``) and send it."""
-
-
-def schedule(period: float, duration: float | None, stop: threading.Event) -> Iterator[tuple[float, float]]:
-    """The ticks of a live loop, every ``period`` s for ``duration`` s (None: until ``stop`` is set), each
-    yielded at its deadline as ``(t, deadline)``: the mission time and the monotonic time it is due. After
-    a long stall, the ticks that are already past are skipped rather than burst."""
-    start = time.monotonic()
-    k = 0
-    while (duration is None or k * period <= duration + 1e-9) and not stop.is_set():
-        deadline = start + k * period
-        if stop.wait(max(0.0, deadline - time.monotonic())):
-            return
-        yield k * period, deadline
-        k = max(k + 1, math.floor((time.monotonic() - start) / period))
 
 
 class Receiver:
