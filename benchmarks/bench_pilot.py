@@ -49,7 +49,7 @@ def tick_costs(mission_name: str) -> dict[str, float]:
                 t1 = time.perf_counter()
                 tick = session.step()
                 t2 = time.perf_counter()
-                recorder.log_tick(**tick)
+                recorder.log_tick(tick)
                 t3 = time.perf_counter()
                 json.dumps(pilot.observe(tick), allow_nan=False)
                 t4 = time.perf_counter()

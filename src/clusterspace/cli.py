@@ -380,7 +380,7 @@ def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
                 delay = session.t / args.speed - (time.perf_counter() - start)
                 if delay > 0:
                     time.sleep(delay)
-                recorder.log_tick(**session.step())
+                recorder.log_tick(session.step())
         except KeyboardInterrupt as exc:
             return session.result(f"interrupted ({Interrupted.name_of(exc)}) at t = "
                                   f"{session.ticks * session.dt:.2f} s", ended="interrupted")

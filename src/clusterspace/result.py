@@ -6,12 +6,12 @@ the controller received (NaN where a measurement was lost).
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
+from clusterspace.channels import CHANNELS, dtype, empty_row, shape
 from clusterspace.clusters import ClusterDefinition
 from clusterspace.missions import Mission
 
@@ -23,35 +23,46 @@ ENDINGS = ("completed", "failed", "interrupted")
 Array = NDArray[np.float64]
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
 class SimResult:
-    """One run. Use :attr:`metrics` for figures and :mod:`clusterspace.viz` for plots."""
+    """One run: its mission, the times ``t (T,)`` of its control ticks (s), an array ``(T, *shape)`` per
+    recorded channel (:data:`clusterspace.channels.CHANNELS`: ``result.robots``, ``result.desired``,
+    ``result.commands``, ...), its ``metrics`` (the keys of ``metrics.json``), ``failure`` (why it stopped
+    early, if it did), ``origin`` (``"simulated"``, or ``"live"`` for a run on robots — a bridge's
+    run.mcap replayed: there is no truth then, and ``robots``/``target`` hold the measured poses, so
+    "tracking" figures are measured ones) and how it ``ended`` (one of :data:`ENDINGS`). Use
+    :attr:`metrics` for figures and :mod:`clusterspace.viz` for plots.
 
-    mission: Mission
-    definition: ClusterDefinition
-    t: Array                     # (T,) s
-    robots: Array                # (T, 3n) true poses
-    target: Array                # (T, 2) true target position (NaN without a target)
-    cluster: Array               # (T, 3n) true cluster state (forward kinematics of the truth)
-    desired: Array               # (T, 3n) desired cluster state
-    desired_velocity: Array      # (T, 3n) desired cluster velocity (feed-forward)
-    measured_robots: Array       # (T, 3n) measured poses (NaN where lost)
-    measured_target: Array       # (T, 2) measured target position (NaN where lost / no target)
-    obstacles: Array             # (T, k, 2) true obstacle positions
-    measured_obstacles: Array    # (T, k, 2) measured obstacle positions (NaN where lost)
-    target_estimate: Array       # (T, 4) filtered target (x, y, vx, vy) for now (latency compensated)
-    commands: Array              # (T, n, 3) body commands (v_forward, v_lateral, ω) sent to the robots
-    status: NDArray[np.int8]     # (T,) index into clusterspace.status.STATUS_NAMES
-    condition: Array             # (T,) κ_F of J at the measured configuration
-    stalled: NDArray[np.bool_]   # (T, n) robots held in a local minimum of the avoidance field
-    reshaped: NDArray[np.bool_]  # (T,) the formation turned or scaled to pass (clusterspace.reshape)
-    safety_change: Array         # (T,) m/s: how much the safety filter changed the commands (0: not at all)
-    metrics: dict[str, Any]
-    failure: str | None = None   # why the run stopped early, if it did
-    #: "simulated", or "live" for a run on robots (a bridge's run.mcap replayed): there is no truth then,
-    #: and ``robots``/``target`` hold the measured poses, so "tracking" figures are measured ones.
-    origin: str = "simulated"
-    ended: str = "completed"     # how it ended: one of ENDINGS
+    Built from every channel by name (``SimResult(mission=..., definition=..., t=..., metrics=...,
+    robots=..., ...)``): a channel left out is unknown throughout (NaN, False, ``ok``); another name is a
+    ``TypeError``."""
+
+    def __init__(self, mission: Mission, definition: ClusterDefinition, t: ArrayLike, metrics: dict[str, Any],
+                 failure: str | None = None, origin: str = "simulated", ended: str = "completed",
+                 **channels: ArrayLike) -> None:
+        unknown = sorted(set(channels) - {c.name for c in CHANNELS})
+        if unknown:
+            raise TypeError(f"SimResult: no channel {', '.join(map(repr, unknown))}; the channels are "
+                            f"{', '.join(c.name for c in CHANNELS)}")
+        self.mission, self.definition, self.metrics = mission, definition, metrics
+        self.failure, self.origin, self.ended = failure, origin, ended
+        self.t: Array = np.asarray(t, dtype=np.float64)
+        n, k, T = definition.n_robots, len(mission.obstacles), len(self.t)
+        self.channels: dict[str, NDArray[Any]] = {}
+        for channel in CHANNELS:
+            size = shape(channel, n, k)
+            if channel.name in channels:
+                values = np.asarray(channels[channel.name], dtype=dtype(channel)).reshape(T, *size)
+            else:
+                values = np.broadcast_to(empty_row(n, k)[channel.name], (T, *size))
+            self.channels[channel.name] = values
+
+    def __getattr__(self, name: str) -> NDArray[Any]:
+        """The channel ``name``, ``(T, *shape)``."""
+        channels = self.__dict__.get("channels", {})
+        if name in channels:
+            value: NDArray[Any] = channels[name]
+            return value
+        raise AttributeError(f"SimResult has no attribute or channel {name!r}")
 
     @property
     def n_robots(self) -> int:

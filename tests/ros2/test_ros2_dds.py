@@ -149,8 +149,8 @@ def test_escort_against_a_ros2_lab(env: dict[str, str], mission: Path, procs: Pr
     assert len(rows) >= 255
     settled = [r for r in rows if 12 <= float(r["t"]) < 18 and r["safety"] == "ok"]
     assert len(settled) > 50
-    ex = np.array([float(r["xc_desired"]) - float(r["xc"]) for r in settled])
-    ey = np.array([float(r["yc_desired"]) - float(r["yc"]) for r in settled])
+    ex = np.array([float(r["desired_xc"]) - float(r["xc"]) for r in settled])
+    ey = np.array([float(r["desired_yc"]) - float(r["yc"]) for r in settled])
     assert np.sqrt(np.mean(ex**2)) < 0.05
     assert np.sqrt(np.mean(ey**2)) < 0.05
     shape = np.array([[float(r["p"]), float(r["q"])] for r in settled])
@@ -299,11 +299,11 @@ def test_a_bridge_move_starts_its_path_from_where_the_robots_stand(
     lab.send_signal(signal.SIGTERM)
     _report(lab)
     with open(tmp_path / "bridge.csv", newline="") as f:
-        rows = [r for r in csv.DictReader(f) if r["safety"] == "0"]
+        rows = [r for r in csv.DictReader(f) if r["safety"] == "ok"]
     assert len(rows) > 40, out
     t = np.array([float(r["t"]) for r in rows])
     xc, yc = (np.array([float(r[v]) for r in rows]) for v in ("xc", "yc"))
-    desired = np.array([float(r["xc_desired"]) for r in rows])
+    desired = np.array([float(r["desired_xc"]) for r in rows])
     assert xc[0] == pytest.approx(AWAY_CENTROID[0], abs=0.02)
     np.testing.assert_allclose(desired, xc[0] + 0.2 * (t - t[0]), atol=1e-3)   # the path, from there
     assert xc.min() > AWAY_CENTROID[0] - 0.1                                   # never back toward -6 m

@@ -65,8 +65,8 @@ def test_mission_end_to_end(router: str, mission: Path, procs: Processes, tmp_pa
     assert len(rows) >= 195
     late = [r for r in rows if float(r["t"]) >= 12 and r["safety"] == "ok"]
     assert len(late) > 60
-    ex = np.array([float(r["xc_desired"]) - float(r["xc"]) for r in late])
-    ey = np.array([float(r["yc_desired"]) - float(r["yc"]) for r in late])
+    ex = np.array([float(r["desired_xc"]) - float(r["xc"]) for r in late])
+    ey = np.array([float(r["desired_yc"]) - float(r["yc"]) for r in late])
     assert np.sqrt(np.mean(ex**2)) < 0.05
     assert np.sqrt(np.mean(ey**2)) < 0.05
     shape = np.array([[float(r["p"]), float(r["q"])] for r in late])

@@ -8,11 +8,13 @@ script of your own. A call takes a few microseconds.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from clusterspace._jit import specialised
+from clusterspace.channels import CHANNELS, dtype, empty_row, shape
 from clusterspace.clusters import ClusterDefinition
 from clusterspace.control import step as control
 from clusterspace.missions import Mission
@@ -89,6 +91,29 @@ class ClusterController:
         self._step(float(t), self._model, self._state, self._tick, measured, target_xy, obstacle_xy)
         body: Array = self._tick.body[0].copy()
         return body
+
+    def row(self, t: float, robots: ArrayLike, target: ArrayLike | None = None,
+            obstacles: ArrayLike | None = None) -> dict[str, Any]:
+        """The last step as a *row* (``t`` and every recorded channel, :mod:`clusterspace.channels`, as
+        :class:`~clusterspace.sim.live.LiveSession` steps give them), from the measurements it took: on
+        real robots there is no other truth, so the truth channels hold the measurements and ``cluster``
+        the controller's estimate (new arrays)."""
+        n, k = self.n, self.k
+        row: dict[str, Any] = {"t": float(t), **empty_row(n, k)}
+        for channel in CHANNELS:
+            if channel.source == "tick":
+                row[channel.name] = np.array(getattr(self._tick, channel.field or channel.name)[0],
+                                             dtype=dtype(channel)).reshape(shape(channel, n, k))
+        poses = np.array(robots, dtype=np.float64).reshape(-1)
+        row["robots"], row["measured_robots"] = poses, poses.copy()
+        if target is not None:
+            row["target"] = np.array(target, dtype=np.float64).reshape(2)
+            row["measured_target"] = row["target"].copy()
+        if obstacles is not None:
+            row["obstacles"] = np.array(obstacles, dtype=np.float64).reshape(k, 2)
+            row["measured_obstacles"] = row["obstacles"].copy()
+        row["cluster"] = self.cluster.copy()
+        return row
 
     def override(self, owned: ArrayLike, desired: ArrayLike, velocity: ArrayLike) -> None:
         """From the next step, the cluster variables where ``owned (3n,)`` (bool) is True take their desired

@@ -29,7 +29,7 @@ import itertools
 import json
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +38,7 @@ from numpy.typing import NDArray
 
 from clusterspace import __version__
 from clusterspace.avoidance import ObstacleField
+from clusterspace.channels import CHANNELS, Channel, empty_row, shape
 from clusterspace.clusters import ClusterDefinition
 from clusterspace.missions import Mission
 from clusterspace.result import SimResult
@@ -53,25 +54,28 @@ TRUNCATED = "the log is truncated"
 Array = NDArray[np.float64]
 
 
-def _shapes(n: int, k: int) -> dict[str, tuple[int, ...]]:
-    """The arrays of a ``/clusterspace/tick`` message (as named in :class:`SimResult`) and their shapes
-    for ``n`` robots and ``k`` obstacles."""
-    return {"robots": (3 * n,), "measured_robots": (3 * n,), "target": (2,), "measured_target": (2,),
-            "target_estimate": (4,), "cluster": (3 * n,), "desired": (3 * n,), "desired_velocity": (3 * n,),
-            "commands": (n, 3), "obstacles": (k, 2), "measured_obstacles": (k, 2)}
-
-
 _NUMBERS = {"type": "array", "items": {"type": ["number", "null"]}}
-#: JSON Schema of the ``/clusterspace/tick`` messages (NaN is written as null).
+
+
+def _json_schema(channel: Channel) -> dict[str, Any]:
+    """How a channel is written in a ``/clusterspace/tick`` message: a status by name, a flag (or a list
+    of them), a number or a list of numbers (flattened; NaN as null)."""
+    if channel.kind == "status":
+        return {"type": "string", "enum": list(STATUS_NAMES)}
+    if channel.kind == "bool":
+        return {"type": "boolean"} if not channel.shape else {"type": "array", "items": {"type": "boolean"}}
+    return {"type": ["number", "null"]} if not channel.shape else _NUMBERS
+
+
+#: The channels every ``/clusterspace/tick`` message has; a log from before a channel existed lacks it,
+#: and it is replayed as unknown (:func:`clusterspace.channels.empty_row`).
+_REQUIRED = ("status", "robots", "cluster", "desired", "commands")
+#: JSON Schema of the ``/clusterspace/tick`` messages: ``t`` and every channel of
+#: :data:`clusterspace.channels.CHANNELS` (NaN is written as null).
 TICK_SCHEMA: dict[str, Any] = {
     "type": "object",
-    "properties": {
-        "t": {"type": "number"}, "status": {"type": "string", "enum": list(STATUS_NAMES)},
-        "condition": {"type": ["number", "null"]}, **{name: _NUMBERS for name in _shapes(0, 0)},
-        "stalled": {"type": "array", "items": {"type": "boolean"}}, "reshaped": {"type": "boolean"},
-        "safety_change": {"type": "number", "minimum": 0},
-    },
-    "required": ["t", "status", "robots", "cluster", "desired", "commands"],
+    "properties": {"t": {"type": "number"}, **{c.name: _json_schema(c) for c in CHANNELS}},
+    "required": ["t", *_REQUIRED],
     "additionalProperties": False,
 }
 _STATE_SCHEMA: dict[str, Any] = {
@@ -249,51 +253,52 @@ class RunRecorder:
 
     def log(self, i: int, result: SimResult) -> None:
         """Log tick ``i`` of ``result``."""
-        arrays = {name: getattr(result, name)[i] for name in (*_shapes(0, 0), "stalled")}
-        self.log_tick(t=float(result.t[i]), measured=arrays.pop("measured_robots"),
-                      status=int(result.status[i]), condition=float(result.condition[i]),
-                      reshaped=bool(result.reshaped[i]), safety_change=float(result.safety_change[i]),
-                      **arrays)
+        self.log_tick({"t": float(result.t[i]), **{name: a[i] for name, a in result.channels.items()}})
 
-    def log_tick(self, *, t: float, robots: Array, measured: Array, target: Array, measured_target: Array,
-                 target_estimate: Array, cluster: Array, desired: Array, desired_velocity: Array,
-                 commands: Array, status: int, condition: float, obstacles: Array,
-                 measured_obstacles: Array, stalled: NDArray[np.bool_], reshaped: bool = False,
-                 safety_change: float = 0.0) -> None:
-        """Log one tick (arrays of one episode, shapes as in :class:`SimResult`)."""
+    def log_tick(self, row: Mapping[str, Any]) -> None:
+        """Log one tick: its *row*, ``t`` (s) and every channel of :data:`clusterspace.channels.CHANNELS`
+        by name, shaped as in :class:`SimResult` at one tick (:class:`~clusterspace.sim.live.LiveSession`'s
+        steps, the bridge's ticks); a channel left out is logged as unknown."""
         from foxglove.messages import PoseInFrame, PosesInFrame
 
-        self.ticks, self.t = self.ticks + 1, float(t)
+        d = self.definition
+        row = {**empty_row(d.n_robots, len(self.mission.obstacles)), **row}
+        t = float(row["t"])
+        self.ticks, self.t = self.ticks + 1, t
         ns = round(t * 1e9)
         stamp = self._stamp(t)
-        poses = np.asarray(robots, dtype=float).reshape(-1, 3)
+        poses = np.asarray(row["robots"], dtype=float).reshape(-1, 3)
         self.truth.log(PosesInFrame(timestamp=stamp, frame_id="world",
                                     poses=[self._pose(*p) for p in poses]), log_time=ns)
-        seen = np.asarray(measured, dtype=float).reshape(-1, 3)
+        seen = np.asarray(row["measured_robots"], dtype=float).reshape(-1, 3)
         self.measured.log(PosesInFrame(timestamp=stamp, frame_id="world",
                                        poses=[self._pose(*p) for p in seen if np.all(np.isfinite(p))]),
                           log_time=ns)
+        target = np.asarray(row["target"], dtype=float)
         if np.all(np.isfinite(target)):
             self.target.log(PoseInFrame(timestamp=stamp, frame_id="world",
                                         pose=self._pose(target[0], target[1], 0.0)), log_time=ns)
-        self.scene.log(self._scene(t, poses, np.asarray(target), np.asarray(obstacles), status), log_time=ns)
-        d = self.definition
-        for channel, values in ((self.state, cluster), (self.desired, desired)):
+        status = int(row["status"])
+        self.scene.log(self._scene(t, poses, target, np.asarray(row["obstacles"], dtype=float).reshape(-1, 2),
+                                   status), log_time=ns)
+        for channel, values in ((self.state, row["cluster"]), (self.desired, row["desired"])):
             listed = _list(values)
             channel.log({"variables": list(d.variables), "units": list(d.units), "values": listed,
                          "by_name": dict(zip(d.variables, listed, strict=True))}, log_time=ns)
-        body = np.asarray(commands, dtype=float).reshape(-1, 3)
+        body = np.asarray(row["commands"], dtype=float).reshape(-1, 3)
         self.commands.log({"v_forward": _list(body[:, 0]), "v_lateral": _list(body[:, 1]),
                            "omega": _list(body[:, 2]), "status": STATUS_NAMES[status]}, log_time=ns)
-        self.tick.log({
-            "t": t, "status": STATUS_NAMES[status], "condition": _list(np.array([condition]))[0],
-            "robots": _list(robots), "measured_robots": _list(measured), "target": _list(target),
-            "measured_target": _list(measured_target), "target_estimate": _list(target_estimate),
-            "cluster": _list(cluster), "desired": _list(desired), "desired_velocity": _list(desired_velocity),
-            "commands": _list(commands), "obstacles": _list(obstacles),
-            "measured_obstacles": _list(measured_obstacles), "stalled": [bool(s) for s in stalled],
-            "reshaped": bool(reshaped), "safety_change": float(safety_change)},
-            log_time=ns)
+        self.tick.log({"t": t, **{c.name: _encode(c, row[c.name]) for c in CHANNELS}}, log_time=ns)
+
+
+def _encode(channel: Channel, value: Any) -> Any:
+    """A channel's value at one tick as JSON (:func:`_json_schema`)."""
+    if channel.kind == "status":
+        return STATUS_NAMES[int(value)]
+    if channel.kind == "bool":
+        return bool(value) if not channel.shape else [bool(v) for v in np.ravel(value)]
+    listed = _list(np.asarray(value, dtype=float))
+    return listed[0] if not channel.shape else listed
 
 
 class LiveView:
@@ -328,35 +333,44 @@ def _logged_number(v: object) -> bool:
     return v is None or (isinstance(v, int | float) and not isinstance(v, bool) and abs(v) <= _LOGGED_MAX)
 
 
-def _tick_problem(tick: object, shapes: dict[str, tuple[int, ...]], n: int) -> str | None:
-    """What is wrong with a decoded ``/clusterspace/tick`` message (``shapes``: of its arrays; ``n``
-    robots), or None."""
+def _decode(channel: Channel, raw: object, dims: tuple[int, ...]) -> tuple[Any, str | None]:
+    """A channel's value at one tick, of shape ``dims``, from its JSON (a flat list, or one value for a
+    channel of one, as :func:`_encode` writes it), or why it is not one."""
+    size = math.prod(dims)
+    if channel.kind == "status":
+        return (STATUS_NAMES.index(raw), None) if raw in STATUS_NAMES else (
+            None, f"expected a status ({', '.join(STATUS_NAMES)}), got {raw!r:.40}")
+    if channel.kind == "bool":
+        flags = [raw] if not channel.shape else raw
+        if not isinstance(flags, list) or len(flags) != size or not all(isinstance(v, bool) for v in flags):
+            expected = "a boolean" if not channel.shape else f"{size} booleans"
+            return None, f"{channel.name}: expected {expected}"
+        return np.array(flags, dtype=bool).reshape(dims), None
+    values = [raw] if not channel.shape else raw
+    if not isinstance(values, list) or len(values) != size or not all(map(_logged_number, values)):
+        return None, f"{channel.name}: expected {size} numbers (or null) of magnitude at most {_LOGGED_MAX:g}"
+    return _array(values).reshape(dims), None
+
+
+def _tick_values(tick: object, n: int, k: int) -> tuple[dict[str, Any], str | None]:
+    """The channels of a decoded ``/clusterspace/tick`` message (``n`` robots, ``k`` obstacles; one the
+    message lacks as unknown), or what is wrong with it."""
     if not isinstance(tick, dict):
-        return "expected a JSON object"
+        return {}, "expected a JSON object"
     t = tick.get("t")
     if isinstance(t, bool) or not isinstance(t, int | float) or not (0 <= t <= 1e7):
-        return f"expected a time t (s), got {t!r:.40}"
-    if tick.get("status") not in STATUS_NAMES:
-        return f"expected a status ({', '.join(STATUS_NAMES)}), got {tick.get('status')!r:.40}"
-    for name, shape in shapes.items():
-        size = math.prod(shape)
-        values = tick.get(name)
-        if values is None and name not in TICK_SCHEMA["required"]:
+        return {}, f"expected a time t (s), got {t!r:.40}"
+    row: dict[str, Any] = {"t": float(t)}
+    unknown = empty_row(n, k)
+    for channel in CHANNELS:
+        if tick.get(channel.name) is None and channel.name not in _REQUIRED:
+            row[channel.name] = unknown[channel.name]
             continue
-        if not isinstance(values, list) or len(values) != size or not all(map(_logged_number, values)):
-            return f"{name}: expected {size} numbers (or null) of magnitude at most {_LOGGED_MAX:g}"
-    condition = tick.get("condition")
-    if condition is not None and (isinstance(condition, bool) or not isinstance(condition, int | float)):
-        return f"condition: expected a number or null, got {condition!r:.40}"
-    stalled = tick.get("stalled", [False] * n)
-    if not isinstance(stalled, list) or len(stalled) != n or not all(isinstance(v, bool) for v in stalled):
-        return f"stalled: expected {n} booleans"
-    if not isinstance(tick.get("reshaped", False), bool):
-        return "reshaped: expected a boolean"
-    change = tick.get("safety_change", 0.0)
-    if isinstance(change, bool) or not isinstance(change, int | float) or not 0.0 <= change <= _LOGGED_MAX:
-        return f"safety_change: expected a non-negative number of at most {_LOGGED_MAX:g}, got {change!r:.40}"
-    return None
+        value, problem = _decode(channel, tick.get(channel.name), shape(channel, n, k))
+        if problem is not None:
+            return {}, problem
+        row[channel.name] = value
+    return row, None
 
 
 def _records(path: Path) -> tuple[dict[str, str], dict[str, str], list[tuple[int, bytes]], str | None]:
@@ -429,17 +443,16 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
     definition = mission.definition()
     origin = "live" if meta.get("origin") == "live" else "simulated"
     n, k = definition.n_robots, len(mission.obstacles)
-    shapes = _shapes(n, k)
     ticks: list[dict[str, Any]] = []
     for i, (_, data) in enumerate(raw):
         try:
-            tick = json.loads(data)
+            decoded = json.loads(data)
         except (ValueError, RecursionError):
             raise MissionError(f"{path}: /clusterspace/tick message {i + 1}: expected JSON") from None
-        problem = _tick_problem(tick, shapes, n)
+        row, problem = _tick_values(decoded, n, k)
         if problem is not None:
             raise MissionError(f"{path}: /clusterspace/tick message {i + 1}: {problem}")
-        ticks.append(tick)
+        ticks.append(row)
     if not ticks:
         raise MissionError(f"{path}: the log has no /clusterspace/tick messages"
                            + (f" (it breaks off: {broken})" if broken else ""))
@@ -461,18 +474,8 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
     elif state != "completed":
         failure, ended = end.get("reason") or f"the run {state}", state
 
-    def stack(name: str, shape: tuple[int, ...]) -> Array:
-        return np.stack([_array(tick[name]).reshape(shape) if tick.get(name) else np.full(shape, np.nan)
-                         for tick in ticks])
-
-    status = np.array([STATUS_NAMES.index(tick["status"]) for tick in ticks], dtype=np.int8)
-    result = SimResult(
-        mission=mission, definition=definition, t=_array(times),
-        **{name: stack(name, shape) for name, shape in shapes.items()}, status=status,
-        condition=_array([tick.get("condition") for tick in ticks]),
-        stalled=np.array([tick.get("stalled", [False] * n) for tick in ticks], dtype=bool).reshape(-1, n),
-        reshaped=np.array([bool(tick.get("reshaped", False)) for tick in ticks], dtype=bool),
-        safety_change=_array([float(tick.get("safety_change", 0.0)) for tick in ticks]),
-        metrics={}, failure=failure, ended=ended, origin=origin)
+    result = SimResult(mission=mission, definition=definition, t=_array(times), metrics={}, failure=failure,
+                       ended=ended, origin=origin,
+                       **{c.name: np.array([row[c.name] for row in ticks]) for c in CHANNELS})
     result.metrics.update(compute_metrics(result))
     return result, meta.get("mission_file") or meta["mission_yaml"]

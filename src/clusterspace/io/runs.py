@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from clusterspace import __version__
+from clusterspace.channels import columns, csv_cells
 from clusterspace.errors import Interrupted, OutputError
 from clusterspace.io.reader import file_kind
 from clusterspace.parameters import show_value
@@ -43,7 +44,7 @@ if TYPE_CHECKING:
     from clusterspace.sim.batch import BatchResult
 
 __all__ = ["BATCH_FILES", "REPLAY_FOLDER", "RUN_FILES", "claim_folder", "new_run_folder", "point_label",
-           "status_events", "summary_table", "trajectory_columns", "write_batch", "write_metrics",
+           "status_events", "summary_table", "write_batch", "write_metrics",
            "write_run", "write_trajectory"]
 
 #: Every file a run folder can hold (``clusterspace run``, ``replay``).
@@ -213,33 +214,14 @@ def write_metrics(result: SimResult, path: Path, end: dict[str, Any] | None = No
     return path
 
 
-def trajectory_columns(result: SimResult) -> list[str]:
-    """Column names of ``trajectory.csv``."""
-    d = result.definition
-    cols = ["t", "status"]
-    for names in (("x", "y", "theta"), ("measured_x", "measured_y", "measured_theta"),
-                  ("cmd_v", "cmd_vlateral", "cmd_omega")):
-        cols += [f"{name}{i}" for i in range(1, d.n_robots + 1) for name in names]
-    cols += ["target_x", "target_y", "measured_target_x", "measured_target_y",
-             "estimated_target_x", "estimated_target_y", "estimated_target_vx", "estimated_target_vy"]
-    cols += list(d.variables) + [f"desired_{v}" for v in d.variables] + ["condition", "safety_change"]
-    return cols
-
-
 def write_trajectory(result: SimResult, path: Path) -> Path:
-    """``trajectory.csv``: one row per control tick (truth, measurements, commands, cluster states)."""
-    T = len(result.t)
-    columns = [result.t[:, None], result.status[:, None].astype(float), result.robots,
-               result.measured_robots, result.commands.reshape(T, 3 * result.n_robots), result.target,
-               result.measured_target, result.target_estimate, result.cluster, result.desired,
-               result.condition[:, None], result.safety_change[:, None]]
-    names = trajectory_columns(result)
-    table = np.hstack(columns) if T else np.zeros((0, len(names)))
+    """``trajectory.csv``: one row per control tick, the columns of :func:`clusterspace.channels.columns`
+    (truth, measurements, commands, cluster states, ...: every channel the table puts in it)."""
     with path.open("w", encoding="utf-8") as fh:
-        fh.write(",".join(names) + "\n")
-        for row in table:
-            status = STATUS_NAMES[int(row[1])]
-            fh.write(f"{row[0]:.4f},{status}," + ",".join(f"{v:.6g}" for v in row[2:]) + "\n")
+        fh.write(",".join(columns(result.definition)) + "\n")
+        for i, t in enumerate(result.t):
+            row = {"t": t, **{name: a[i] for name, a in result.channels.items()}}
+            fh.write(",".join(csv_cells(row)) + "\n")
     return path
 
 

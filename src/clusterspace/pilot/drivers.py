@@ -88,7 +88,7 @@ def run_simulation(session: LiveSession, pilot: Pilot, publish: Publish, stop: t
         tick = session.step()
         last = tick["desired"]
         if recorder is not None:
-            recorder.log_tick(**tick)
+            recorder.log_tick(tick)
         log_inputs(pilot.inputs(tick["t"]))
         publish(pilot.observe(tick))
 

@@ -140,9 +140,9 @@ def world_info(mission: Mission, definition: ClusterDefinition) -> dict[str, Any
 def tick_state(definition: ClusterDefinition, tick: Mapping[str, Any]) -> dict[str, Any]:
     """The part of the pages' state that is the tick's: its time, the cluster's measured and desired
     variables by name, the robots' poses and the desired ones (the ghost), the target, the obstacles, the
-    commands, the controller's status and κ_F (JSON-ready: NaN as None). ``tick``: the keyword arguments
-    of ``RunRecorder.log_tick`` (``cluster``, ``desired``, ``robots``, ``target``, ``obstacles``,
-    ``commands``, ``status``, ``condition``)."""
+    commands, the controller's status and κ_F (JSON-ready: NaN as None). ``tick``: a row of the recorded
+    channels (:mod:`clusterspace.channels`; ``cluster``, ``desired``, ``robots``, ``target``, ``obstacles``,
+    ``commands``, ``status``, ``condition`` are read)."""
     robots = np.asarray(tick["robots"], dtype=float).reshape(-1)
     desired = np.asarray(tick["desired"], dtype=float)
     guess = robots if np.all(np.isfinite(robots)) else None

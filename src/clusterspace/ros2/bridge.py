@@ -46,6 +46,7 @@ from typing import TYPE_CHECKING, Protocol, TextIO
 import numpy as np
 from numpy.typing import NDArray
 
+from clusterspace.channels import columns, csv_cells
 from clusterspace.control.controller import ClusterController
 from clusterspace.missions import Mission
 from clusterspace.robots import limit_commands
@@ -61,7 +62,6 @@ from clusterspace.ros2.middleware import (
 from clusterspace.ros2.nodes import open_node
 from clusterspace.ros2.wire import Attachment, Codec, QoS, WireError
 from clusterspace.sensing.filters import plausible
-from clusterspace.status import STATUS_NAMES
 
 if TYPE_CHECKING:
     from clusterspace.io.mcap import RunRecorder
@@ -355,11 +355,8 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                   if log_path else None)
         node = stack.enter_context(open_node(config.node_name, config.transport, config.namespace))
         bridge = _Bridge(mission, config, node)
-        variables = bridge.controller.definition.variables
-        if writer:
-            writer.writerow(["t", "lag", "status", "safety", *variables,
-                             *[f"{v}_desired" for v in variables],
-                             *[f"{c}{i + 1}" for i in range(bridge.n) for c in ("v", "vl", "w")]])
+        if writer:   # the columns of a simulated run's trajectory.csv, then the bridge's own
+            writer.writerow([*columns(bridge.controller.definition), "lag", "safety"])
         safety_log = _SafetyLog(node, config)
         began: float | None = None   # the schedule's time when the mission clock started
         try:
@@ -403,26 +400,15 @@ def run_bridge(mission: Mission, config: BridgeConfig, *, duration: float | None
                     continue
                 counts[safety] += 1
                 ticks += 1
-                if stepped and recorder is not None:
-                    flat = robots.reshape(-1)
-                    seen = target if target is not None else np.full(2, np.nan)
-                    around = obstacles if obstacles is not None else np.zeros((0, 2))
-                    recorder.log_tick(
-                        t=t, robots=flat, measured=flat, target=seen, measured_target=seen,
-                        target_estimate=controller.target_estimate, cluster=controller.cluster,
-                        desired=controller.desired, desired_velocity=controller.desired_velocity,
-                        commands=body, status=controller.status, condition=controller.condition,
-                        obstacles=around, measured_obstacles=around, stalled=controller.stalled,
-                        reshaped=controller.reshaped, safety_change=controller.safety_change)
                 if stepped:
+                    row = controller.row(t, robots, target, obstacles)
+                    row["commands"] = body   # what was sent
+                    if recorder is not None:
+                        recorder.log_tick(row)
                     if safety == OK and t >= transient:
                         errors.append(controller.desired[:2] - controller.cluster[:2])
                     if writer:
-                        writer.writerow([f"{t:.3f}", f"{lag:.4f}", STATUS_NAMES[controller.status],
-                                         SAFETY_NAMES[safety],
-                                         *[f"{v:.6g}" for v in controller.cluster],
-                                         *[f"{v:.6g}" for v in controller.desired],
-                                         *[f"{v:.6g}" for v in body.ravel()]])
+                        writer.writerow([*csv_cells(row), f"{lag:.4f}", SAFETY_NAMES[safety]])
         finally:
             for _ in range(SHUTDOWN_REPEATS):
                 bridge.send(np.zeros((bridge.n, 3)))

@@ -10,8 +10,9 @@ bodies' tables are made per :data:`~clusterspace.sim.run.TABLE_BLOCK` ticks from
 ``simulate``, so without inputs the first N steps are the first N ticks of ``simulate(mission)``, to the
 bit (a test checks it).
 
-Each step returns the tick's arrays as the keyword arguments of
-:meth:`clusterspace.io.mcap.RunRecorder.log_tick`; with ``keep=True`` the session keeps them and
+Each step records the tick through the loop's own record (a record of one tick) and returns it as a *row*
+(``t`` and every channel of :data:`clusterspace.channels.CHANNELS` by name), what
+:meth:`clusterspace.io.mcap.RunRecorder.log_tick` takes; with ``keep=True`` the session keeps them and
 :meth:`~LiveSession.result` returns the :class:`~clusterspace.result.SimResult` of what ran, with its
 metrics accumulated tick by tick as in ``simulate``. ``clusterspace run --live`` and ``clusterspace pilot``
 run missions this way.
@@ -40,10 +41,6 @@ __all__ = ["LiveSession"]
 
 Array = NDArray[np.float64]
 
-#: Record fields that log_tick names differently.
-_LOG_NAMES = {"measured_robots": "measured"}
-
-
 class LiveSession:
     """One episode of ``mission`` (with ``seed``, default the mission's), stepped a tick at a time.
 
@@ -59,11 +56,12 @@ class LiveSession:
         self.dt = mission.tracker.period
         d = self.definition
         self.n, self.k = d.n_robots, len(mission.obstacles)
-        self._lp = build_loop(_batch(mission, [mission.seed]), d, 0)
+        self._lp = build_loop(_batch(mission, [mission.seed]), d, 1)   # a record of one tick
+        self._record = loop.named(self._lp.record, self.n, self.k)
         self._generators = [np.random.default_rng(mission.seed)]
         self._tables: Tables = block_tables(mission, self._lp, 0, TABLE_BLOCK)
         self._run: Callable[..., None] = specialised(loop.run, 0, 0, 1, 0, 0, 0, 0, self._lp, self._tables,
-                                                     False)
+                                                     True, 0)
         self.ticks = 0
         self._kept: list[dict[str, Any]] | None = [] if keep else None
 
@@ -107,40 +105,21 @@ class LiveSession:
         return value
 
     def step(self) -> dict[str, Any]:
-        """Run the next control tick; returns its arrays (new arrays, the keyword arguments of
-        :meth:`~clusterspace.io.mcap.RunRecorder.log_tick`)."""
+        """Run the next control tick; returns its row (new arrays: ``t`` and every channel by name, what
+        :meth:`~clusterspace.io.mcap.RunRecorder.log_tick` takes)."""
         i, lp = self.ticks, self._lp
         if i % TABLE_BLOCK == 0 and i:
             self._tables = block_tables(self.mission, lp, i, TABLE_BLOCK)
         if i % NOISE_BLOCK == 0:
             draw_noise(self._generators, lp.normals, lp.uniforms)
-        self._run(0, 0, 1, i, i % NOISE_BLOCK, i % TABLE_BLOCK, 1, lp, self._tables, False)
+        self._run(0, 0, 1, i, i % NOISE_BLOCK, i % TABLE_BLOCK, 1, lp, self._tables, True, 0)
         self.ticks += 1
-        tick = self._tick(i * self.dt)
+        row: dict[str, Any] = {"t": i * self.dt, **{name: array[0, 0].copy()
+                                                    for name, array in self._record.items()}}
+        row["cluster"] = self.definition.wrap_cluster(self.definition.raw_forward(row["robots"]))
         if self._kept is not None:
-            self._kept.append(tick)
-        return tick
-
-    def _tick(self, t: float) -> dict[str, Any]:
-        """The arrays of the tick just run, from the loop's scratch: the truth and the tracker's report of
-        every body, and the controller's outputs."""
-        n, k, io = self.n, self.k, self._lp.tick
-        truth, seen = self._lp.bodies[0], self._lp.measured[0]
-        has_target = self.mission.target is not None
-        first = n + int(has_target)
-        robots = truth[:n].ravel().copy()
-        return {
-            "t": t, "robots": robots, "measured": seen[:n].ravel().copy(),
-            "target": truth[n, :2].copy() if has_target else np.full(2, np.nan),
-            "measured_target": seen[n, :2].copy() if has_target else np.full(2, np.nan),
-            "target_estimate": io.target_estimate[0].copy(),
-            "cluster": self.definition.wrap_cluster(self.definition.raw_forward(robots)),
-            "desired": io.desired[0].copy(), "desired_velocity": io.desired_velocity[0].copy(),
-            "commands": io.body[0].copy(), "status": int(io.status[0]), "condition": float(io.condition[0]),
-            "obstacles": truth[first:first + k, :2].copy(),
-            "measured_obstacles": seen[first:first + k, :2].copy(),
-            "stalled": io.stalled[0].copy(), "reshaped": bool(io.reshaped[0]),
-            "safety_change": float(io.safety_change[0])}
+            self._kept.append(row)
+        return row
 
     def metrics(self, failure: str | None = None) -> dict[str, Any]:
         """The keys of ``metrics.json`` of the ticks run so far (``failure``: why the run ended early)."""
@@ -154,12 +133,7 @@ class LiveSession:
         ``failed`` with a ``failure``)."""
         if self._kept is None:
             raise ValueError("this session keeps no ticks: make it with keep=True to get its result")
-        kept, empty = self._kept, loop.record_arrays(1, 0, self.n, self.k)
-        fields: dict[str, Any] = {}
-        for name in loop.Record._fields:
-            like = getattr(empty, name)[0]   # (0, ...): the shape and type of one tick
-            fields[name] = np.array([tick[_LOG_NAMES.get(name, name)] for tick in kept],
-                                    dtype=like.dtype).reshape(len(kept), *like.shape[1:])
-        return result(self.mission, self.definition, tick_times(self.ticks, self.dt), fields,
-                      self.metrics(failure), failure,
-                      ended or ("completed" if failure is None else "failed"))
+        kept = self._kept
+        arrays = {name: np.array([row[name] for row in kept]) for name in self._record}
+        return result(self.mission, self.definition, tick_times(self.ticks, self.dt), arrays,
+                      self.metrics(failure), failure, ended or ("completed" if failure is None else "failed"))

@@ -9,55 +9,86 @@ over a block of ticks; :func:`clusterspace._jit.split` runs slices of the batch 
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace._jit import kernel
+from clusterspace.channels import CHANNELS, Channel, dtype, shape, width
 from clusterspace.control.step import Model, State, Tick, step
 from clusterspace.metrics import Score, ScoreModel, score
-from clusterspace.scalars import copy1, copy2
+from clusterspace.scalars import copy2
 from clusterspace.sim.world import Tables, WorldModel, WorldState, advance, bodies, sense
 
-__all__ = ["Loop", "Record", "record_arrays", "run"]
+__all__ = ["Loop", "Record", "Sources", "named", "record_arrays", "run", "sources"]
 
 Array = NDArray[np.float64]
 
 
 class Record(NamedTuple):
-    """Every tick of every episode, episode-major ``(B, T, ...)``: the array fields of
-    :class:`~clusterspace.result.SimResult` but the cluster state (formed from the truth afterwards)."""
+    """Every tick of every episode, episode-major: one array ``(B, T, width)`` per recorded channel
+    (:data:`clusterspace.channels.CHANNELS` but the derived cluster state), grouped by where the loop
+    takes it from and its kind, each group in the table's order (:func:`named` gives them by name)."""
 
-    robots: Array                  # (B, T, 3n) true poses
-    target: Array                  # (B, T, 2)
-    obstacles: Array               # (B, T, k, 2)
-    desired: Array                 # (B, T, 3n)
-    desired_velocity: Array        # (B, T, 3n)
-    measured_robots: Array         # (B, T, 3n)
-    measured_target: Array         # (B, T, 2)
-    measured_obstacles: Array      # (B, T, k, 2)
-    target_estimate: Array         # (B, T, 4)
-    commands: Array                # (B, T, n, 3)
-    status: NDArray[np.int8]       # (B, T)
-    condition: Array               # (B, T)
-    stalled: NDArray[np.bool_]     # (B, T, n)
-    reshaped: NDArray[np.bool_]    # (B, T)
-    safety_change: Array           # (B, T)
+    world: tuple[Array, ...]       # the bodies' channels (truth, measured), float
+    floats: tuple[Array, ...]      # the Tick fields' channels, by kind
+    bools: tuple[NDArray[np.bool_], ...]
+    statuses: tuple[NDArray[np.int8], ...]
+    first_body: NDArray[np.int64]  # (W,) each world channel's first body row ...
+    bodies: NDArray[np.int64]      # (W,) ... its number of bodies ...
+    coordinates: NDArray[np.int64]  # (W,) ... and of coordinates per body
+    measured: NDArray[np.bool_]    # (W,) whether it is what the tracker reported (else the truth)
 
 
-def record_arrays(batch: int, ticks: int, n: int, k: int) -> Record:
-    """An empty record of ``ticks`` ticks (0: record nothing)."""
-    size = 3 * n
-    return Record(
-        robots=np.zeros((batch, ticks, size)), target=np.full((batch, ticks, 2), np.nan),
-        obstacles=np.zeros((batch, ticks, k, 2)), desired=np.zeros((batch, ticks, size)),
-        desired_velocity=np.zeros((batch, ticks, size)), measured_robots=np.zeros((batch, ticks, size)),
-        measured_target=np.full((batch, ticks, 2), np.nan), measured_obstacles=np.zeros((batch, ticks, k, 2)),
-        target_estimate=np.zeros((batch, ticks, 4)), commands=np.zeros((batch, ticks, n, 3)),
-        status=np.zeros((batch, ticks), dtype=np.int8), condition=np.zeros((batch, ticks)),
-        stalled=np.zeros((batch, ticks, n), dtype=bool), reshaped=np.zeros((batch, ticks), dtype=bool),
-        safety_change=np.zeros((batch, ticks)))
+class Sources(NamedTuple):
+    """The Tick fields of the recorded channels, as ``(B, width)`` views, grouped as in :class:`Record`."""
+
+    floats: tuple[Array, ...]
+    bools: tuple[NDArray[np.bool_], ...]
+    statuses: tuple[NDArray[np.int8], ...]
+
+
+#: The recorded channels by group: the bodies' (world) and the Tick fields' by kind.
+_WORLD = tuple(c for c in CHANNELS if c.source in ("truth", "measured"))
+_TICK = {kind: tuple(c for c in CHANNELS if c.source == "tick" and c.kind == kind)
+         for kind in ("float", "bool", "status")}
+
+
+def record_arrays(batch: int, ticks: int, n: int, k: int, has_target: bool = True) -> Record:
+    """An empty record of ``ticks`` ticks (0: record nothing) of ``batch`` episodes of ``n`` robots and ``k``
+    obstacles (bodies never measured, and the target of a mission without one, stay NaN)."""
+    def arrays(group: tuple[Channel, ...]) -> tuple[Any, ...]:
+        return tuple(np.full((batch, ticks, width(c, n, k)), np.nan if c.kind == "float" else 0,
+                             dtype=dtype(c)) for c in group)
+
+    rows = {"robots": (0, n), "target": (n, int(has_target)), "obstacles": (n + int(has_target), k)}
+    return Record(arrays(_WORLD), arrays(_TICK["float"]), arrays(_TICK["bool"]), arrays(_TICK["status"]),
+                  np.array([rows[c.bodies][0] for c in _WORLD], dtype=np.int64),
+                  np.array([rows[c.bodies][1] for c in _WORLD], dtype=np.int64),
+                  np.array([width(c, 1, 1) for c in _WORLD], dtype=np.int64),
+                  np.array([c.source == "measured" for c in _WORLD]))
+
+
+def sources(io: Tick) -> Sources:
+    """The recorded Tick fields of ``io``, as :class:`Sources`."""
+    def views(group: tuple[Channel, ...]) -> tuple[Any, ...]:
+        return tuple(np.ascontiguousarray(getattr(io, c.field or c.name)).reshape(len(io.status), -1)
+                     for c in group)
+
+    return Sources(views(_TICK["float"]), views(_TICK["bool"]), views(_TICK["status"]))
+
+
+def named(record: Record, n: int, k: int) -> dict[str, NDArray[Any]]:
+    """The record's arrays by channel name, each ``(B, T, *shape)`` (views)."""
+    out: dict[str, NDArray[Any]] = {}
+    groups: tuple[tuple[tuple[Channel, ...], tuple[NDArray[Any], ...]], ...] = (
+        (_WORLD, record.world), (_TICK["float"], record.floats), (_TICK["bool"], record.bools),
+        (_TICK["status"], record.statuses))
+    for group, arrays in groups:
+        for channel, array in zip(group, arrays, strict=True):
+            out[channel.name] = array.reshape(*array.shape[:2], *shape(channel, n, k))
+    return out
 
 
 class Loop(NamedTuple):
@@ -73,45 +104,40 @@ class Loop(NamedTuple):
     measured: Array                # (B, m, 3) scratch: what the tracker reports
     bodies: Array                  # (B, m, 3) scratch: the true bodies at the tick
     record: Record                 # (B, T, ...) or T = 0: nothing recorded
+    sources: Sources               # the Tick fields recorded
     scoring: ScoreModel
     score: Score
 
 
 @kernel(inline=True)
-def _record(b: int, tick: int, n: int, has_target: bool, truth: Array, measured: Array, io: Tick,
-            rec: Record) -> None:
-    """Tick ``tick`` of episode ``b`` into the record."""
-    for i in range(n):
-        for c in range(3):
-            rec.robots[b, tick, 3 * i + c] = truth[i, c]
-            rec.measured_robots[b, tick, 3 * i + c] = measured[i, c]
-    first = n
-    if has_target:
-        rec.target[b, tick, 0], rec.target[b, tick, 1] = truth[n, 0], truth[n, 1]
-        rec.measured_target[b, tick, 0], rec.measured_target[b, tick, 1] = measured[n, 0], measured[n, 1]
-        first += 1
-    for o in range(rec.obstacles.shape[2]):
-        rec.obstacles[b, tick, o, 0], rec.obstacles[b, tick, o, 1] = truth[first + o, 0], truth[first + o, 1]
-        rec.measured_obstacles[b, tick, o, 0] = measured[first + o, 0]
-        rec.measured_obstacles[b, tick, o, 1] = measured[first + o, 1]
-    copy1(rec.desired[b, tick], io.desired[b])
-    copy1(rec.desired_velocity[b, tick], io.desired_velocity[b])
-    copy1(rec.target_estimate[b, tick], io.target_estimate[b])
-    copy2(rec.commands[b, tick], io.body[b])
-    rec.status[b, tick] = io.status[b]
-    rec.condition[b, tick] = io.condition[b]
-    copy1(rec.stalled[b, tick], io.stalled[b])
-    rec.reshaped[b, tick] = io.reshaped[b]
-    rec.safety_change[b, tick] = io.safety_change[b]
+def _record(b: int, row: int, truth: Array, measured: Array, rec: Record, src: Sources) -> None:
+    """The tick of episode ``b`` into row ``row`` of the record: every channel of the table."""
+    for c in range(len(rec.world)):
+        seen, out = measured if rec.measured[c] else truth, rec.world[c]
+        j = 0
+        for body in range(rec.first_body[c], rec.first_body[c] + rec.bodies[c]):
+            for column in range(rec.coordinates[c]):
+                out[b, row, j] = seen[body, column]
+                j += 1
+    for c in range(len(rec.floats)):
+        for j in range(src.floats[c].shape[1]):
+            rec.floats[c][b, row, j] = src.floats[c][b, j]
+    for c in range(len(rec.bools)):
+        for j in range(src.bools[c].shape[1]):
+            rec.bools[c][b, row, j] = src.bools[c][b, j]
+    for c in range(len(rec.statuses)):
+        for j in range(src.statuses[c].shape[1]):
+            rec.statuses[c][b, row, j] = src.statuses[c][b, j]
 
 
 @kernel()
 def run(slot: int, start: int, stop: int, first: int, noise_row: int, table_row: int, count: int, lp: Loop,
-        tb: Tables, recording: bool) -> None:
+        tb: Tables, recording: bool, record_row: int = 0) -> None:
     """Episodes ``start .. stop``, one after the other in the controller's scratch ``slot``, over the
     ``count`` ticks ``first ...`` (rows ``noise_row ...`` of the noise block, ``table_row ...`` of the
-    tables), scored and, with ``recording``, recorded; :func:`clusterspace._jit.split` runs slices of a batch
-    on parallel threads, each slice in its own slot.
+    tables), scored and, with ``recording``, recorded from row ``record_row`` of the record on;
+    :func:`clusterspace._jit.split` runs slices of a batch on parallel threads, each slice in its own
+    slot.
 
     The episode's ticks are written here, not in a kernel of their own: numba links a called kernel's
     code into its caller's and optimises and emits all of it again, which cost a cold start 10 s."""
@@ -136,5 +162,5 @@ def run(slot: int, start: int, stop: int, first: int, noise_row: int, table_row:
             score(b, tick, t, lp.scoring, model.kin, lp.score, truth, measured, io.desired[b],
                   int(io.status[b]), io.stalled[b], io.reshaped[b], io.condition[b], io.safety_change[b])
             if recording:
-                _record(b, tick, n, wm.has_target, truth, measured, io, lp.record)
+                _record(b, record_row + j, truth, measured, lp.record, lp.sources)
             advance(b, wm, ws, tb, row, io.body[b])

@@ -108,7 +108,7 @@ def build_loop(batch: _Batch, definition: ClusterDefinition, ticks: int) -> loop
     m = ws.history.shape[2]
     return loop.Loop(model, state, io, wm, ws, np.empty((B, NOISE_BLOCK, m, 3)),
                      np.empty((B, NOISE_BLOCK, m)), np.zeros((B, m, 3)), np.zeros((B, m, 3)),
-                     loop.record_arrays(B, ticks, n, k),
+                     loop.record_arrays(B, ticks, n, k, base.target is not None), loop.sources(io),
                      score_model(base, definition), new_score(B, definition.size, k))
 
 
@@ -132,11 +132,11 @@ def _run(batch: _Batch, duration: float | None, progress: Progress | None, recor
     try:
         for chunk in range(0, ticks, TABLE_BLOCK):  # the tables of up to TABLE_BLOCK ticks at once
             tb = block_tables(base, lp, chunk, min(TABLE_BLOCK, ticks - chunk))
-            run = specialised(loop.run, 0, 0, B, 0, 0, 0, 0, lp, tb, recording)
+            run = specialised(loop.run, 0, 0, B, 0, 0, 0, 0, lp, tb, recording, 0)
             while done < min(ticks, chunk + TABLE_BLOCK):
                 draw_noise(generators, lp.normals, lp.uniforms)
                 count = min(NOISE_BLOCK, ticks - done)
-                split(run, B, done, 0, done - chunk, count, lp, tb, recording, minimum=1,
+                split(run, B, done, 0, done - chunk, count, lp, tb, recording, done, minimum=1,
                       slots=len(lp.tick.safety.rows))
                 done += count
                 if progress is not None:
@@ -162,11 +162,12 @@ def tick_times(ticks: int, dt: float) -> Array:
 
 def result(mission: Mission, definition: ClusterDefinition, t: Array, arrays: dict[str, Any],
            metrics: dict[str, Any], failure: str | None, ended: str = "completed") -> SimResult:
-    """The result of one episode from its arrays (the fields of :class:`~clusterspace.sim.loop.Record`)."""
+    """The result of one episode from its recorded channels ``arrays`` (by name,
+    :func:`clusterspace.sim.loop.named`), the derived cluster state formed from the true poses."""
     with np.errstate(all="ignore"):
         cluster = definition.wrap_cluster(definition.raw_forward(arrays["robots"]))
-    return SimResult(mission=mission, definition=definition, t=t, cluster=cluster, metrics=metrics,
-                     failure=failure, ended=ended, **arrays)
+    return SimResult(mission=mission, definition=definition, t=t, metrics=metrics, failure=failure,
+                     ended=ended, **{**arrays, "cluster": cluster})
 
 
 def episode_metrics(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
@@ -190,8 +191,9 @@ def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
     batch = _batch(mission, seeds)
     definition = batch.missions[0].definition()
     run = _run(batch, duration, progress, True, definition)
+    arrays = loop.named(run.record, definition.n_robots, len(batch.missions[0].obstacles))
     return [result(episode if seed == episode.seed else episode.replace(seed=seed), definition, run.t,
-                   {name: getattr(run.record, name)[b, :run.t.size] for name in run.record._fields},
+                   {name: array[b, :run.t.size] for name, array in arrays.items()},
                    run.metrics[b], run.failure, run.ended)
             for b, (episode, seed) in enumerate(zip(batch.missions, batch.seeds, strict=True))]
 
