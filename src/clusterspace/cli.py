@@ -379,7 +379,7 @@ def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
         session = LiveSession(mission, args.seed, keep=True)
         try:
             for _ in itertools.islice(ticks(session.dt, speed=args.speed), mission.ticks(args.duration)):
-                recorder.log_tick(**session.step())
+                recorder.log_tick(session.step())
         except KeyboardInterrupt as exc:
             return session.result(f"interrupted ({Interrupted.name_of(exc)}) at t = "
                                   f"{session.ticks * session.dt:.2f} s", ended="interrupted")
