@@ -10,6 +10,7 @@ kinematics (one per thread, not per episode).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 
@@ -29,6 +30,7 @@ def mission_for(n: int) -> cs.Mission:
     angles = 2 * math.pi * np.arange(n) / n
     poses = tuple((float(1.2 * radius * math.sin(a)), float(1.2 * radius * math.cos(a)), 0.0) for a in angles)
     return base.replace(cluster="polygon", cluster_size=n, initial_poses=poses, duration=20.0,
+                        metrics=dataclasses.replace(base.metrics, transient=0.0),
                         mission=MissionSpec(type="escort", shape=shape))
 
 

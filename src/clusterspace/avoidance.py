@@ -80,7 +80,7 @@ class AvoidanceParams:
     target: ObstacleField | None = dataclasses.field(
         default=ObstacleField(detection=1.0, avoidance=0.4),
         metadata={"doc": "the field around the target; `target: null` switches it (and the safety "
-                         "filter's target constraint) off"})
+                         "filter's target constraint) off", "null": "no field around the target"})
     gain: tuple[float, float] = number((0.5, 0.5), "m²/s", "(k_ax, k_ay), the gains of eqs. 29-30, shared by "
                                        "all fields", sign="non-negative", size=2, high=1000.0,
                                        words="two non-negative gains [k_ax, k_ay] (m²/s), each at most 1000",
@@ -88,7 +88,7 @@ class AvoidanceParams:
     robots: ObstacleField | None = dataclasses.field(
         default=None, metadata={"doc": "a field around every robot that pushes the other robots "
                                        "away (nominal robot-robot avoidance; the safety filter keeps bodies "
-                                       "apart either way); null: off"})
+                                       "apart either way); null: off", "null": "no robot-robot field"})
     stall_time: float = number(3.0, "s", "how long a robot must make little ground inside a field before it "
                                "counts as stalled", sign="positive", low=MIN_POSITIVE, high=60.0,
                                why="a minute of little progress is a stall (and the controller keeps "

@@ -4,18 +4,20 @@ Every setting of a mission is a field of a frozen dataclass declared with :func:
 :func:`angle`, :func:`rate`, :func:`integer`, :func:`flag` or :func:`choice` (or a nested parameter
 object). The field's :class:`Spec` is the one description of the setting:
 
-- :func:`validate` (called by each class's ``__post_init__``) checks every field against its spec, so a
-  parameter object built in Python is as valid as one read from a file;
-- :mod:`clusterspace.io.missions` reads and writes mission files from the specs (the same
-  :meth:`Spec.problem` check, with the value as written in the file);
-- the reference tables of ``docs/missions.md`` are checked against the specs.
+- :func:`validate` (called by each class's ``__post_init__``) checks every field against its spec (a
+  tuple field against its :class:`Items`), so a parameter object built in Python is as valid as one read
+  from a file;
+- :mod:`clusterspace.io.reader` reads a file's sections into the objects and turns their
+  :class:`ParameterError` into the file's place (``file: key.path: expected ..., got ...``): it checks no
+  value itself;
+- the reference tables of ``docs/missions.md`` and ``docs/ros2.md`` are checked against the specs.
 
 Every number has a physical range (``low``/``high``/``below``) with the reason for it (``why``): what
 passes validation is a mission that runs, in finite time and memory, with finite outputs. The limits
 shared by many fields are the constants below (``MAX_SPEED``, ...), each with its reason.
 
 Only rules that tie several fields together are written by hand, each in its class's
-``__post_init__``.
+``__post_init__``, raising a :class:`ParameterError` that names the field by its dotted path.
 """
 
 from __future__ import annotations
@@ -25,12 +27,15 @@ import dataclasses
 import difflib
 import math
 import re
+import reprlib
+from collections.abc import Mapping
 from typing import Any, Literal, NamedTuple
 
-__all__ = ["FLAG_WORDS", "MAX_ANGLE", "MAX_ANGULAR_RATE", "MAX_GAIN", "MAX_LENGTH", "MAX_POSITION",
-           "MAX_RATE", "MAX_SPEED", "MAX_TIME", "MIN_POSITIVE", "Kind", "Limit", "ParameterError", "Sign",
-           "Spec", "angle", "choice", "field_spec", "flag", "integer", "number", "parse_text", "rate",
-           "show_value", "spec_of", "suggestion", "text", "validate"]
+__all__ = ["ANGLE", "COORDINATE", "FLAG_WORDS", "MAX_ANGLE", "MAX_ANGULAR_RATE", "MAX_GAIN", "MAX_LENGTH",
+           "MAX_POSITION", "MAX_RATE", "MAX_SPEED", "MAX_TIME", "MIN_POSITIVE", "POINT", "Items", "Kind",
+           "Limit", "ParameterError", "Rule", "Sign", "Spec", "angle", "check", "choice", "field_spec",
+           "flag", "integer", "items", "number", "parse_text", "rate", "rule_of", "show", "show_value",
+           "spec_of", "suggestion", "text", "validate"]
 
 Kind = Literal["number", "angle", "rate", "integer", "flag", "choice", "text"]
 Sign = Literal["any", "positive", "non-negative"]
@@ -67,13 +72,22 @@ MIN_POSITIVE = Limit(1e-3, "0.001 in the field's unit is below any physical valu
                            "reciprocal finite")
 
 
-class ParameterError(ValueError):
-    """A parameter value out of its range: ``field`` (the field name), what was ``expected`` and the
-    value. Its text is ``"<field>: expected <expected>, got <value>"``."""
+#: The value of an error, shown in bounded time and length (it may be a file's deeply aliased list).
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict = 3, 10, 10, 10
+_REPR.maxstring = _REPR.maxother = _REPR.maxlong = 80
 
-    def __init__(self, field: str, expected: str, value: object) -> None:
-        super().__init__(f"{field}: expected {expected}, got {value!r}")
-        self.field, self.expected, self.value = field, expected, value
+
+class ParameterError(ValueError):
+    """A parameter value that breaks a rule: ``field`` (its dotted path from the object that raises:
+    ``max_speed``, ``mission.shape.p``, ``initial_poses[2][1]``), what was ``expected`` and the value;
+    ``found`` says what was found when that is not the value itself (``"2 items"``,
+    ``"differential_drive robots"``).
+    Its text is ``"<field>: expected <expected>, got <found or value>"``."""
+
+    def __init__(self, field: str, expected: str, value: object, found: str | None = None) -> None:
+        super().__init__(f"{field}: expected {expected}, got {_REPR.repr(value) if found is None else found}")
+        self.field, self.expected, self.value, self.found = field, expected, value, found
 
 
 @dataclasses.dataclass(frozen=True)
@@ -218,8 +232,9 @@ def _show(bound: float) -> str:
     return str(bound) if isinstance(bound, int) else f"{bound:g}"
 
 
-def _field(default: Any, spec: Spec) -> Any:
-    return dataclasses.field(default=default, metadata={"spec": spec})
+def _field(default: Any, spec: Spec, null: str = "") -> Any:
+    """A field of ``spec``; ``null``: what a file's ``null`` means for it (without it, null is no value)."""
+    return dataclasses.field(default=default, metadata={"spec": spec, **({"null": null} if null else {})})
 
 
 def _bound(limit: Limit | float | None) -> float | None:
@@ -234,13 +249,13 @@ def _why(why: str, *limits: Limit | float | None) -> str:
 
 def number(default: Any, unit: str, doc: str, *, sign: Sign = "any", low: Limit | float | None = None,
            high: Limit | float | None = None, below: float | None = None, size: int | None = None,
-           words: str | None = None, why: str = "") -> Any:
+           words: str | None = None, why: str = "", null: str = "") -> Any:
     """A real number in ``unit`` ("" dimensionless), or a tuple of ``size`` of them, in ``[low, high]``
     (and below ``below``); a :class:`Limit` bound brings its reason into ``why``. ``default`` may be
     ``dataclasses.MISSING`` (a required field); ``words`` replace the generic description of a valid
     value in messages."""
     return _field(default, Spec("number", doc, unit, sign, _bound(low), _bound(high), size=size, below=below,
-                                words=words, why=_why(why, low, high)))
+                                words=words, why=_why(why, low, high)), null)
 
 
 def angle(default: Any, doc: str, *, sign: Sign = "any", low: Limit | float | None = None,
@@ -266,9 +281,9 @@ def _angular(kind: Kind, default: Any, doc: str, unit: str, sign: Sign, low: Lim
 
 
 def integer(default: Any, doc: str, *, sign: Sign = "non-negative", low: float | None = None,
-            high: float | None = None, why: str = "") -> Any:
+            high: float | None = None, words: str | None = None, why: str = "") -> Any:
     """An integer in ``[low, high]``."""
-    return _field(default, Spec("integer", doc, "", sign, low, high, why=why))
+    return _field(default, Spec("integer", doc, "", sign, low, high, words=words, why=why))
 
 
 def flag(default: bool, doc: str) -> Any:
@@ -282,9 +297,15 @@ def choice(default: Any, choices: tuple[str, ...], doc: str) -> Any:
 
 
 def text(default: Any, doc: str, *, high: int | None = None, pattern: str | None = None,
-         words: str | None = None, why: str = "") -> Any:
+         words: str | None = None, why: str = "", null: str = "") -> Any:
     """A string of printable characters (at most ``high`` of them, matching ``pattern``)."""
-    return _field(default, Spec("text", doc, high=high, pattern=pattern, words=words, why=why))
+    return _field(default, Spec("text", doc, high=high, pattern=pattern, words=words, why=why), null)
+
+
+def items(default: Any, rule: Items, doc: str, null: str = "") -> Any:
+    """A tuple field whose value ``rule`` checks (``dataclasses.MISSING``: required)."""
+    return dataclasses.field(default=default, metadata={"doc": doc, "items": rule,
+                                                        **({"null": null} if null else {})})
 
 
 def spec_of(field: dataclasses.Field[Any]) -> Spec | None:
@@ -304,16 +325,124 @@ def field_spec(cls: Any, name: str) -> Spec:
     raise TypeError(f"{cls.__name__} has no field {name!r}")
 
 
-def validate(obj: object) -> None:
-    """Raise :class:`ParameterError` for the first field of the dataclass ``obj`` whose value breaks its
-    spec (None is accepted where the default is None)."""
+def rule_of(field: dataclasses.Field[Any]) -> Spec | Items | None:
+    """What checks a field: its :class:`Spec`, its :class:`Items`, or None (a nested object, a plain
+    field)."""
+    rule = field.metadata.get("spec", field.metadata.get("items"))
+    return rule if isinstance(rule, Spec | Items) else None
+
+
+def validate(obj: object, *names: str) -> None:
+    """Raise :class:`ParameterError` for the first field of the dataclass ``obj`` (of ``names``, if given)
+    whose value breaks its rule (None is accepted where the default is None or the field says what null
+    means)."""
     for field in dataclasses.fields(obj):  # type: ignore[arg-type]
-        spec = spec_of(field)
-        if spec is None:
+        rule = rule_of(field)
+        if rule is None or (names and field.name not in names):
             continue
         value = getattr(obj, field.name)
-        if value is None and field.default is None:
+        if value is None and (field.default is None or "null" in field.metadata):
             continue
-        expected = spec.problem(value)
-        if expected is not None:
-            raise ParameterError(field.name, expected, value)
+        check(rule, field.name, value)
+
+
+@dataclasses.dataclass(frozen=True)
+class Items:
+    """What a tuple field holds: a list (in a file; a mapping when the items have ``names``) of at least
+    ``minimum`` and at most ``maximum`` items, each checked by ``each`` — one rule for every item, or a
+    tuple of one rule per item, which fixes the length."""
+
+    words: str                                    # what it is: "a point [x, y] (m)"
+    each: Spec | Items | tuple[Spec | Items, ...]
+    minimum: int = 0
+    maximum: int | None = None
+    names: tuple[str, ...] = ()                   # the items' names (``goal.xc``, not ``goal[0]``)
+    one: bool = False                             # a file may write a single item without the list
+
+    def rule(self, index: int) -> Spec | Items | None:
+        """The rule of item ``index`` (None: there is no such item)."""
+        if not isinstance(self.each, tuple):
+            return self.each
+        return self.each[index] if index < len(self.each) else None
+
+    def item(self, name: str, index: int) -> str:
+        """The name of item ``index`` of the field ``name``."""
+        return f"{name}.{self.names[index]}" if self.names else f"{name}[{index}]"
+
+
+Rule = Spec | Items
+
+#: A coordinate (m) of a position: a pose, a waypoint, a goal, a corner of the bridge's workspace.
+COORDINATE = Spec("number", "", "m", low=-MAX_POSITION.value, high=MAX_POSITION.value, why=MAX_POSITION.why)
+#: An angle as written in poses, goals, shapes and headings.
+ANGLE = Spec("angle", "", "rad", low=-MAX_ANGLE.value, high=MAX_ANGLE.value, why=MAX_ANGLE.why)
+#: A position [x, y] (m).
+POINT = Items("a point [x, y] (m)", (COORDINATE, COORDINATE))
+
+
+def check(rule: Rule, name: str, value: object) -> None:
+    """Raise :class:`ParameterError` naming ``name`` — or the item that breaks it, ``name[2]``, ``name.xc`` —
+    unless ``value`` passes ``rule``."""
+    if isinstance(rule, Spec):
+        if rule.size is None:
+            expected = rule.problem(value)
+            if expected is not None:
+                raise ParameterError(name, expected, value)
+            return
+        rule = Items(rule.expected, (dataclasses.replace(rule, size=None, words=None),) * rule.size)
+    if not isinstance(value, tuple | list):
+        raise ParameterError(name, rule.words, value)
+    count = f"{len(value)} item{'s' * (len(value) != 1)}"
+    if isinstance(rule.each, tuple) and len(value) != len(rule.each):
+        raise ParameterError(name, rule.words, value, f"{count}: {show(value)}")
+    if len(value) < rule.minimum:
+        raise ParameterError(name, rule.words, value, count)
+    if rule.maximum is not None and len(value) > rule.maximum:
+        raise ParameterError(name, f"{rule.words}, at most {rule.maximum}", value, count)
+    for i, item in enumerate(value):
+        check(rule.rule(i), rule.item(name, i), item)  # type: ignore[arg-type]
+
+
+def show(value: object, limit: int = 60) -> str:
+    """A short one-line rendering of a value as written in YAML (``null``, ``true``, ``[1, 2]``), cut at
+    ``limit`` characters. It reads no more of a value than it shows, however large or deeply aliased."""
+    parts: list[str] = []
+    budget = [limit + 1]
+
+    def put(text: str) -> bool:
+        parts.append(text[:budget[0]])
+        budget[0] -= len(text)
+        return budget[0] > 0
+
+    def walk(v: object, depth: int) -> bool:
+        if depth > 3:
+            return put("...")
+        if v is None:
+            return put("null")
+        if isinstance(v, bool):
+            return put("true" if v else "false")
+        if isinstance(v, str):
+            return put(repr(v[:limit + 1]))
+        if isinstance(v, int) and v.bit_length() > 200:
+            return put(f"{'-' if v < 0 else ''}an integer of {round(v.bit_length() * 0.30103)} digits")
+        if isinstance(v, Mapping):
+            if not put("{"):
+                return False
+            for i, (k, item) in enumerate(v.items()):
+                if i and not put(", "):
+                    return False
+                if not walk(k, depth + 1) or not put(": ") or not walk(item, depth + 1):
+                    return False
+            return put("}")
+        if isinstance(v, list | tuple):
+            if not put("["):
+                return False
+            for i, item in enumerate(v):
+                if (i and not put(", ")) or not walk(item, depth + 1):
+                    return False
+            return put("]")
+        return put(" ".join(repr(v).split()))
+
+    walk(value, 0)
+    text = "".join(parts)
+    return text if len(text) <= limit else text[:limit - 3] + "..."

@@ -41,17 +41,11 @@ Array = NDArray[np.float64]
 _ON_ORIGIN = 1e-6
 
 
-def _article(word: str) -> str:
-    return "an" if word[0] in "aeiou" else "a"
-
-
 def _orientations(mission: Mission) -> list[float]:
     spec = mission.mission
-    if spec.type in ("patrol", "oriented_escort"):   # θc turns: every orientation occurs
+    if spec.kind.turns:   # every orientation occurs
         return list(np.linspace(-math.pi, math.pi, 36, endpoint=False))
-    if spec.type == "move" and spec.goal is not None:
-        return [spec.orientation, spec.goal[2]]
-    return [spec.orientation]
+    return [spec.orientation] + ([spec.goal[2]] if spec.goal is not None else [])
 
 
 def _shapes(mission: Mission) -> list[tuple[float, ...]]:
@@ -113,7 +107,7 @@ def required_motion(mission: Mission) -> tuple[Array, Array, Array]:
         position, velocity = mission.target.state(t)
         target = np.ascontiguousarray(np.concatenate([position, velocity], axis=-1))
     origin = np.zeros(3)
-    if mission.mission.type == "move":
+    if not mission.mission.kind.follows_target:   # the profile starts where the cluster does
         origin = definition.raw_forward(np.asarray(mission.initial_poses, dtype=np.float64).ravel())[:3]
     C, Cdot = np.zeros((len(t), size)), np.zeros((len(t), size))
     desired_series(profile_model(mission.mission, definition, False), t, target, origin, np.zeros(3),
@@ -172,7 +166,7 @@ def check_mission(mission: Mission) -> list[str]:
     spec = mission.mission
     field = mission.avoidance.target
     name = mission.cluster if mission.cluster_size is None else f"{mission.cluster}({mission.cluster_size})"
-    if spec.type != "move" and field is not None:
+    if spec.kind.follows_target and field is not None:
         # The mission puts the frame's origin on the target: a place's eq. 27 distance from the origin is
         # the robot's distance from the target when it stands there.
         d = ellipsoidal_distance(places[..., 0], places[..., 1], 0.0, 0.0, field.nu, field.xi).min(axis=0)
@@ -181,7 +175,7 @@ def check_mission(mission: Mission) -> list[str]:
             if distance < _ON_ORIGIN:
                 problems.append(
                     f"robot {i} sits at the origin of the {name} cluster's frame (xc, yc), which "
-                    f"{_article(spec.type)} {spec.type} mission puts on the target: the robot is driven at "
+                    f"{spec.kind.article()} mission puts on the target: the robot is driven at "
                     f"the target, against its avoidance region (r = {field.avoidance:g} m), and stalls "
                     f"there; "
                     f"the formation never forms. Use a cluster whose frame is not on a robot (such as "

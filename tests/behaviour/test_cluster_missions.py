@@ -14,6 +14,7 @@ import pytest
 import clusterspace as cs
 from clusterspace.clusters import polygon, user
 from clusterspace.io.missions import load_mission
+from clusterspace.metrics import MetricsParams
 from clusterspace.missions import MissionSpec
 from clusterspace.sim import run_episodes, simulate
 from helpers import tutorial
@@ -28,7 +29,7 @@ SHAPES: dict[str, tuple[str, int | None, tuple[float, ...]]] = {
     "polygon:5": ("polygon", 5, polygon.regular_shape(5, 1.5)),
     "polygon:6": ("polygon", 6, polygon.regular_shape(6, 1.6)),
     "polygon:12": ("polygon", 12, polygon.regular_shape(12, 2.2)),
-    "leader_offset": ("leader_offset", None, (2.0, 1.0, -1.0)),        # tutorial: closed-form inverse
+    "leader_offset": ("leader_offset", None, (2.0, 1.0, 1.0)),         # tutorial: closed-form inverse
     "triangle_sides": ("triangle_sides", None, (2.0, 2.0, 2.0)),       # tutorial: Newton's inverse
 }
 #: Clusters whose frame sits on a robot: "centroid at the target" puts that robot on it.
@@ -126,7 +127,7 @@ def test_the_episodes_of_a_batch_share_scratch_without_a_trace(label: str) -> No
     """A batch's episodes share the kinematics' and the safety filter's scratch, one slot per thread that
     steps them (each slot steps several, a block of ticks at a time): each still equals its run alone, with
     the filter at work (and, for triangle_sides, Newton's inverse)."""
-    mission = mission_for(label, "escort").replace(duration=20.0)
+    mission = mission_for(label, "escort").replace(duration=20.0, metrics=MetricsParams(transient=10.0))
     seeds = [1, 2, 3, 4, 5]
     batch = run_episodes(mission, seeds)
     for seed, result in zip(seeds, batch, strict=True):

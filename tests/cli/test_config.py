@@ -270,7 +270,8 @@ BAD: list[tuple[dict[str, Any], str]] = [
     (variant(mission__type="move", mission__waypoints=[[1.0, 1.0]]),
      "mission.speed: expected a positive number (m/s), at least 0.001 and at most 100, got nothing"),
     (variant(mission__type="move", mission__goal={"xc": 1.0}),
-     "mission.goal.yc: expected a number (m), got nothing"),
+     "mission.goal.yc: expected a number (m), at most 1e+07 in magnitude, got nothing (this key is "
+     "required)"),
     (variant(mission__headings=[0, 0, 0]),
      "mission.headings: expected headings only for holonomic robots"),
     (variant(robots__model="holonomic", mission__headings=[0, 0]),

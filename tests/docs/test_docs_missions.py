@@ -57,7 +57,9 @@ DEFAULTS: dict[str, Any] = {
     "target": _defaults(WaypointPath),
     "obstacles": {**_defaults(WaypointPath), **_defaults(ObstacleField), **_defaults(Obstacle)},
     "tracker": TrackerParams(),
-    "mission": _defaults(MissionSpec),
+    "mission": {**_defaults(MissionSpec),   # and what a type that takes a key gets without it
+                **{f.name: f.metadata["default"] for f in dataclasses.fields(MissionSpec)
+                   if "default" in f.metadata}},
     "avoidance": AvoidanceParams(),
     "reshape": ReshapeParams(),
     "safety": SafetyParams(),
@@ -262,16 +264,22 @@ def test_keys_said_to_be_required_are_required(row: Row) -> None:
 
 
 def test_type_only_keys_name_their_mission_types() -> None:
+    """Each mission key that only some types take says which (MissionType.keys), and the types that need it
+    (MissionType.required) say so in the default cell."""
     rows = _rows("mission")
     for key, row in rows.items():
         parent = key.split(".")[0]
-        types = MissionSpec.ONLY.get(parent)
-        if types is None:
+        types = {kind.name for kind in MISSION_TYPES.values() if parent in kind.keys}
+        needs = {kind.name for kind in MISSION_TYPES.values() if parent in kind.required}
+        if not types:
             assert "Only in" not in row.meaning, f"mission.{key} is accepted by every mission type"
             continue
         assert row.meaning.startswith("Only in"), f"mission.{key}: say which mission types take it"
         named = set(re.findall(r"`([a-z_]+)`", row.meaning.split(":")[0]))
-        assert named == set(types), f"mission.{key}: the doc says {named}, the parser {set(types)}"
+        assert named == types, f"mission.{key}: the doc says {named}, the records {types}"
+        if key == parent:
+            said = set(re.findall(r"required in `([a-z_]+)`", row.default))
+            assert said == needs, f"mission.{key}: the doc says it is required in {said}, the records {needs}"
 
 
 def _spec(section: str, key: str) -> Spec | None:

@@ -80,7 +80,13 @@ watchdog: {pose_timeout: 0.3, max_lag: 0.05}
     ("zenoh: {mode: router}", "b.yaml: zenoh.mode: expected one of peer, client, got 'router'"),
     ("zenoh: {connect: [7447]}", "b.yaml: zenoh.connect[0]: expected an endpoint like tcp/localhost:7447"),
     ("target: {pose_topic: /t}\nrobots: {}", "b.yaml: robots: expected a list of 3 robots"),
-    ("estop_topic: 3", "b.yaml: estop_topic: expected a string, got 3"),
+    ("estop_topic: 3", "b.yaml: estop_topic: expected a ROS topic name (letters, digits, _ and / separators, "
+                       "e.g. /robot1/odom), got 3"),
+    ("watchdog: null", "b.yaml: watchdog: expected a mapping with keys pose_timeout, max_lag, got null"),
+    ("gates: {max_clock_offset: null}\nzenoh: {config_file: missing.json5}",
+     "b.yaml: zenoh.config_file: expected an existing Zenoh JSON5 configuration file, got 'missing.json5'"),
+    ("ros: {node_name: 3x}", "b.yaml: ros.node_name: expected a node name (letters, digits and _), got '3x'"),
+    ("ros: {namespace: lab}", "b.yaml: ros.namespace: expected a namespace like / or /fleet, got 'lab'"),
 ])
 def test_errors_are_one_line(text: str, message: str) -> None:
     with pytest.raises(MissionError) as info:

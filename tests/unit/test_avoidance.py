@@ -4,6 +4,7 @@ correction, the capped push, the controller's field stage and the local-minimum 
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -417,15 +418,15 @@ def test_obstacle_field_detection_must_exceed_avoidance_and_says_so() -> None:
 
 @pytest.mark.parametrize(("kwargs", "field"), [
     ({"gain": (0.5,)}, "gain"),
-    ({"gain": (0.5, -0.1)}, "gain"),
-    ({"gain": (math.nan, 0.5)}, "gain"),
+    ({"gain": (0.5, -0.1)}, "gain[1]"),
+    ({"gain": (math.nan, 0.5)}, "gain[0]"),
     ({"gain": (0.5, 0.5, 0.5)}, "gain"),
     ({"stall_fraction": 1.5}, "stall_fraction"),
     ({"escape_speed": 0.0}, "escape_speed"),
     ({"escape": "yes"}, "escape"),
 ])
 def test_avoidance_params_validation(kwargs: dict[str, object], field: str) -> None:
-    with pytest.raises(ParameterError, match=f"^{field}: expected") as info:
+    with pytest.raises(ParameterError, match=f"^{re.escape(field)}: expected") as info:
         AvoidanceParams(**kwargs)  # type: ignore[arg-type]
     assert info.value.field == field
 

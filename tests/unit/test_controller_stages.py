@@ -314,11 +314,14 @@ def test_no_derivative_kick_after_a_pause(pause: str) -> None:
 
 
 def test_differential_drive_does_not_regulate_the_relative_headings() -> None:
-    headings = MissionSpec("move", SHAPE, goal=(0.0, 0.0, 0.0), headings=(0.5, -0.5, 1.0))
-    diff = Tick(mission(headings))
+    # Its robots face every way (φi = θi + θc differ from the desired 0) and take no headings (a rule of
+    # Mission, as of mission files): the φi errors are zero.
+    turned = tuple((x, y, yaw) for (x, y, _), yaw in zip(POSES, (0.5, -0.5, 1.0), strict=True))
+    diff = Tick(mission(initial_poses=turned))
     diff()
     assert diff.io.error[0, 3:6].tolist() == [0.0, 0.0, 0.0]
     assert diff.io.desired_velocity[0, 3:6].tolist() == [0.0, 0.0, 0.0]
+    headings = MissionSpec("move", SHAPE, goal=(0.0, 0.0, 0.0), headings=(0.5, -0.5, 1.0))
     holo = Tick(mission(headings, robots=RobotParams(model="holonomic", max_speed=0.5, max_turn_rate=2.0)))
     holo()
     assert_close(holo.io.error[0, 3:6], [0.5, -0.5, 1.0], atol=1e-12)   # all yaws 0 and θc = 0: φi = 0

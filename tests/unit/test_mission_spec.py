@@ -9,8 +9,11 @@ from contextlib import AbstractContextManager
 import pytest
 
 from clusterspace.avoidance import ObstacleField
-from clusterspace.missions import Mission, MissionSpec, Obstacle, WaypointPath
+from clusterspace.metrics import MetricsParams
+from clusterspace.missions import MISSION_TYPES, Mission, MissionSpec, Obstacle, WaypointPath, profiles
 from clusterspace.parameters import ParameterError
+from clusterspace.pilot.reference import GROUPS
+from clusterspace.robots import RobotParams
 from clusterspace.sensing import TrackerParams
 
 SHAPE = (2.0, 2.0, math.pi / 3)
@@ -28,19 +31,23 @@ def raises(field: str, match: str) -> AbstractContextManager[pytest.ExceptionInf
 @pytest.mark.parametrize(("kwargs", "field", "match"), [
     ({"type": "hover"}, "type", "one of escort, patrol, oriented_escort, entrapment, move"),
     ({"type": "move"}, "goal", "a goal {xc, yc, thetac} or waypoints"),
-    ({"type": "move", "waypoints": ()}, "goal", "or waypoints"),
-    ({"type": "move", "waypoints": ((1.0, 0.0),)}, "speed", "with move waypoints"),
+    ({"type": "move", "waypoints": ()}, "waypoints",
+     r"a list of points \[\[x, y\], ...\] \(m\), got 0 items"),
+    ({"type": "move", "waypoints": ((1.0, 0.0),)}, "speed", "a positive number"),
+    ({"type": "move", "waypoints": ((1.0, 0.0, 2.0),), "speed": 1.0}, r"waypoints\[0\]", r"a point \[x, y\]"),
+    ({"type": "move", "goal": (1.0, "north", 0.0)}, r"goal\.yc", r"a number \(m\), at most 1e\+07"),
+    ({"type": "escort", "goal": (1.0, 0.0, 0.0)}, "goal",
+     "this key only in move missions, got it in an escort"),
+    ({"type": "patrol", "rate": 0.1, "min_speed": 0.02}, "min_speed", "only in oriented_escort missions"),
     ({"type": "move", "goal": (1.0, 0.0, 0.0), "speed": 0.0}, "speed", "positive number"),
     ({"type": "move", "goal": (1.0, 0.0, 0.0), "speed": math.nan}, "speed", "positive number"),
-    ({"type": "patrol"}, "rate", "non-zero angular rate"),
+    ({"type": "patrol"}, "rate", "an angular rate .*, got None"),
     ({"type": "patrol", "rate": 0.0}, "rate", "non-zero angular rate"),
     ({"type": "patrol", "rate": math.inf}, "rate", "angular rate"),
-    ({"type": "entrapment", "final_shape": (1.0, 1.0, 1.0)}, "contract_time", "both final_shape and"),
-    ({"type": "entrapment", "contract_time": 5.0}, "contract_time", "both final_shape and contract_time"),
+    ({"type": "entrapment", "final_shape": (1.0, 1.0, 1.0)}, "contract_time", "a positive number"),
+    ({"type": "entrapment", "contract_time": 5.0}, "final_shape", "the shape to contract"),
     ({"type": "entrapment", "final_shape": (1.0, 1.0, 1.0), "contract_time": 0.0}, "contract_time",
      "positive"),
-    ({"type": "entrapment", "final_shape": (1.0, 1.0), "contract_time": 5.0}, "final_shape",
-     "3 shape values"),
     ({"type": "entrapment", "final_shape": (1.0, 1.0, 1.0), "contract_time": 5.0, "contract_start": -1.0},
      "contract_start", "non-negative"),
     ({"type": "oriented_escort", "min_speed": 0.0}, "min_speed", "positive"),
@@ -50,7 +57,7 @@ def raises(field: str, match: str) -> AbstractContextManager[pytest.ExceptionInf
 def test_mission_spec_rules(kwargs: dict[str, object], field: str, match: str) -> None:
     with raises(field, match) as info:
         MissionSpec(shape=SHAPE, **kwargs)  # type: ignore[arg-type]
-    assert info.value.field == field
+    assert info.value.field == field.replace("\\", "")
 
 
 def test_mission_spec_accepts_each_mission_type() -> None:
@@ -62,11 +69,20 @@ def test_mission_spec_accepts_each_mission_type() -> None:
     assert [s.type for s in specs] == ["escort", "patrol", "oriented_escort", "entrapment", "move", "move"]
 
 
-def test_mission_spec_only_lists_fields_that_exist() -> None:
+def test_a_types_keys_are_fields_and_its_kind_is_the_profile_kernels() -> None:
     names = {f for f in MissionSpec.__dataclass_fields__}
-    assert set(MissionSpec.ONLY) <= names
-    assert all(set(kinds) <= {"escort", "patrol", "oriented_escort", "entrapment", "move"}
-               for kinds in MissionSpec.ONLY.values())
+    for kind in MISSION_TYPES.values():
+        assert set(kind.required) <= set(kind.keys) <= names - {"type", "shape", "orientation", "headings"}
+        assert getattr(profiles, kind.name.upper()) == kind.profile
+        assert set(kind.pilot) <= set(GROUPS)
+    assert [kind.profile for kind in MISSION_TYPES.values()] == list(range(len(MISSION_TYPES)))
+
+
+def test_a_key_of_the_type_left_out_takes_its_default_and_one_of_another_type_is_none() -> None:
+    oriented, escort = MissionSpec("oriented_escort", SHAPE), MissionSpec("escort", SHAPE)
+    assert (oriented.min_speed, oriented.turn_rate) == (0.02, pytest.approx(math.radians(10)))
+    assert (escort.min_speed, escort.turn_rate, escort.rate, escort.contract_start) == (None,) * 4
+    assert MissionSpec("entrapment", SHAPE, final_shape=SHAPE, contract_time=1.0).contract_start == 0.0
 
 
 # -- Mission ---------------------------------------------------------------------------------------
@@ -80,8 +96,8 @@ def mission(**kwargs: object) -> Mission:
 
 @pytest.mark.parametrize("kind", ["escort", "patrol", "oriented_escort", "entrapment"])
 def test_non_move_missions_need_a_target(kind: str) -> None:
-    spec = MissionSpec(kind, SHAPE, rate=0.1, final_shape=SHAPE if kind == "entrapment" else None,  # type: ignore[arg-type]
-                       contract_time=1.0 if kind == "entrapment" else None)
+    options = {"patrol": {"rate": 0.1}, "entrapment": {"final_shape": SHAPE, "contract_time": 1.0}}
+    spec = MissionSpec(kind, SHAPE, **options.get(kind, {}))  # type: ignore[arg-type]
     with raises("target", f"every {kind} mission follows a target") as info:
         mission(mission=spec)
     assert info.value.field == "target"
@@ -104,11 +120,29 @@ def test_non_move_missions_need_a_target(kind: str) -> None:
                                                                               "ticks"),
     ({"seed": -1}, "seed", "non-negative integer"),
     ({"seed": 1.5}, "seed", "integer"),
+    # the rules that tie the sections together (a mission file's are the same, at the file's keys)
+    ({"initial_poses": POSES[:2]}, "initial_poses", r"a list of 3 poses .*, got 2 items"),
+    ({"initial_poses": (*POSES[:2], (1.0, -0.5, 2000.0))}, r"initial_poses\[2\]\[2\]", "an angle"),
+    ({"mission": MissionSpec("move", (2.0, 0.0, 1.0), goal=(1.0, 1.0, 0.0))}, r"mission\.shape\.q",
+     "a positive number"),
+    ({"mission": MissionSpec("move", (2.0, 2.0, math.pi), goal=(1.0, 1.0, 0.0))}, r"mission\.shape",
+     "a shape that is not singular for the triangle cluster"),
+    ({"mission": MissionSpec("entrapment", SHAPE, final_shape=(1.0, 1.0), contract_time=5.0),
+      "target": TARGET}, r"mission\.final_shape", "a mapping of the shape variables p, q, beta, got 2 items"),
+    ({"mission": MissionSpec("move", SHAPE, goal=(1.0, 1.0, 0.0), headings=(0.0, 0.0, 0.0))},
+     r"mission\.headings", "only for holonomic robots .*, got differential_drive robots"),
+    ({"mission": MissionSpec("move", SHAPE, goal=(1.0, 1.0, 0.0), headings=(0.0, 0.0)),
+      "robots": RobotParams(model="holonomic")}, r"mission\.headings", "a list of 3 angles"),
+    ({"metrics": MetricsParams(transient=60.0)}, r"metrics\.transient", r"less than the duration \(60 s\)"),
+    ({"target": WaypointPath(((0.0, 0.0), (9.0, 0.0)), speed=12.0)}, r"target\.speed",
+     r"no faster than control\.gate_speed"),
+    ({"obstacles": (Obstacle(ObstacleField(1.0, 0.5), velocity=(12.0, 0.0)),)}, r"obstacles\[0\]\.velocity",
+     "no faster than control.gate_speed"),
 ])
 def test_mission_rules(kwargs: dict[str, object], field: str, match: str) -> None:
     with raises(field, match) as info:
         mission(**kwargs)
-    assert info.value.field == field
+    assert info.value.field == field.replace("\\", "")
 
 
 def test_mission_ticks_substeps_and_replace() -> None:
@@ -125,7 +159,9 @@ def test_mission_ticks_substeps_and_replace() -> None:
 # -- paths, obstacles, fields, tracker -------------------------------------------------------------
 
 @pytest.mark.parametrize(("kwargs", "field", "match"), [
-    ({"waypoints": ()}, "waypoints", "at least one waypoint"),
+    ({"waypoints": ()}, "waypoints", r"a list of points \[\[x, y\], ...\] \(m\), got 0 items"),
+    ({"waypoints": ((0.0, 0.0), (1.0, 0.0))}, "speed",
+     "a positive number .* for a path with several waypoints"),
     ({"waypoints": ((0.0, 0.0), (1.0, 0.0)), "speed": 0.0}, "speed", "positive number"),
     ({"waypoints": ((0.0, 0.0), (1.0, 0.0)), "speed": -1.0}, "speed", "positive number"),
     ({"waypoints": ((0.0, 0.0), (1.0, 0.0)), "speed": math.nan}, "speed", "positive number"),

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 from typing import Any
 
 import pytest
@@ -189,12 +190,15 @@ CASES = [(cls, f.name, value) for cls in CLASSES for f in dataclasses.fields(cls
 @pytest.mark.parametrize(("cls", "name", "value"), CASES,
                          ids=[f"{c.__name__}.{n}={v!r}" for c, n, v in CASES])
 def test_validate_rejects_a_bad_value_naming_the_field(cls: type, name: str, value: object) -> None:
-    with pytest.raises(ParameterError, match=f"^{name}: expected ") as info:
+    with pytest.raises(ParameterError, match=rf"^{name}(\[\d+\])?: expected ") as info:
         cls(**{**CLASSES[cls], name: value})
-    assert info.value.field == name
-    assert info.value.value is value
     spec = spec_of(next(f for f in dataclasses.fields(cls) if f.name == name))
     assert spec is not None
+    if info.value.field != name:   # a list of values: the item that breaks it is named
+        assert spec.size is not None
+        assert re.fullmatch(rf"{name}\[\d+\]", info.value.field), info.value.field
+        return
+    assert info.value.value is value
     assert info.value.expected == spec.expected
 
 

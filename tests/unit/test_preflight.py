@@ -35,7 +35,7 @@ def leader_offset() -> Iterator[None]:
 
 
 @pytest.mark.parametrize(("cluster", "shape"), [("triangle_leader", (2.0, 2.0, math.pi / 3)),
-                                                ("leader_offset", (2.0, 1.0, -1.0))])
+                                                ("leader_offset", (2.0, 1.0, 1.0))])
 @pytest.mark.parametrize("kind", ["escort", "patrol"])
 def test_a_frame_on_a_robot_asked_to_escort_is_named(cluster: str, shape: tuple[float, ...], kind: str,
                                                      leader_offset: None) -> None:

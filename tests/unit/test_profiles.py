@@ -56,24 +56,27 @@ def test_profile_model_reads_the_spec() -> None:
     assert m.shape_index.tolist() == [6, 7, 8]
     assert_close(m.final_shape, [1.0, 1.5, 1.2], atol=0.0)
     assert (m.has_final, m.contract_time, m.contract_start, m.orientation) == (True, 10.0, 5.0, -0.3)
-    kinds = [profile_model(MissionSpec(kind, SHAPE, rate=0.1, goal=(0.0, 0.0, 0.0)), tri, False).kind
-             for kind in ("escort", "patrol", "oriented_escort", "move")]
+    kinds = [profile_model(MissionSpec(kind, SHAPE, **options), tri, False).kind  # type: ignore[arg-type]
+             for kind, options in (("escort", {}), ("patrol", {"rate": 0.1}), ("oriented_escort", {}),
+                                   ("move", {"goal": (0.0, 0.0, 0.0)}))]
     assert kinds == [ESCORT, PATROL, ORIENTED_ESCORT, MOVE]
 
 
 def test_profile_model_rejects_a_shape_or_headings_that_do_not_fit_the_cluster() -> None:
     # The kernels index the cluster vector with these: a short shape would be read past its end, long
     # headings written over the shape variables.
-    expected = r"^shape: expected 3 values, one per shape variable \(p, q, beta\) of the triangle cluster"
+    expected = r"^shape: expected a mapping of the shape variables p, q, beta, got 2 items"
     with pytest.raises(ParameterError, match=expected) as info:
         profile_model(MissionSpec("escort", (2.0, 2.0)), tri, False)
     assert info.value.field == "shape"
     assert info.value.value == (2.0, 2.0)
     for headings in ((0.1,), (0.1, 0.2, 0.3, 0.4)):
-        with pytest.raises(ParameterError, match=r"^headings: expected 3 angles, one per robot"):
+        with pytest.raises(ParameterError, match=r"^headings: expected a list of 3 angles \(phi1, phi2, "
+                                                 r"phi3"):
             profile_model(MissionSpec("escort", SHAPE, headings=headings), tri, False)
     square = cs.cluster("square")
-    with pytest.raises(ParameterError, match=r"^shape: expected 5 values"):
+    with pytest.raises(ParameterError, match=r"^shape: expected a mapping of the shape variables r1, r2, a2, "
+                                             r"r3, a3, got 3 items"):
         profile_model(MissionSpec("escort", SHAPE), square, False)
 
 

@@ -175,7 +175,8 @@ def test_nothing_changes_for_measurements_that_pass_the_gates() -> None:
 
     from clusterspace.sim import simulate
 
-    mission = ESCORT.replace(duration=30.0, tracker=dataclasses.replace(ESCORT.tracker, dropout=0.2))
+    mission = ESCORT.replace(duration=30.0, tracker=dataclasses.replace(ESCORT.tracker, dropout=0.2),
+                             metrics=dataclasses.replace(ESCORT.metrics, transient=0.0))
     result = simulate(mission)
     gated, open_ = ClusterController(mission), ClusterController(mission)
     m = open_._model

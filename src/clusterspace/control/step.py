@@ -232,7 +232,7 @@ def build(mission: Mission, definition: ClusterDefinition, batch: int, initial_p
         target_field=target_field)
     window = max(1, round(avoidance.stall_time / dt))
     origin = np.zeros((batch, 3))
-    if mission.mission.type == "move":
+    if not mission.mission.kind.follows_target:   # a move's path starts where the cluster does
         poses = np.asarray(initial_poses, dtype=np.float64).reshape(batch, size)
         origin = definition.raw_forward(poses)[:, :3]
     state = State(

@@ -7,11 +7,13 @@ singular shape, a missing file — raises :class:`~clusterspace.errors.MissionEr
 
     <file>: <dotted.key.path>: expected <what>, got <what was found>
 
-The keys, their kinds, units, ranges and defaults are those of the parameter dataclasses
-(:mod:`clusterspace.parameters`): each section is read from its class's fields, so the file format, the
-validation of a parameter object built in Python and the reference of ``docs/missions.md`` are one
-description. Only the structured keys (poses, points, shapes, the target and obstacle paths, the
-cluster) and the rules that tie sections together are written here.
+The keys, their kinds, units, ranges, defaults and rules are those of the parameter dataclasses
+(:mod:`clusterspace.parameters`): each section is read into its class (:func:`clusterspace.io.reader.read`)
+and the class checks it, so a :class:`~clusterspace.missions.Mission` built in Python rejects exactly what a
+file rejects, with the same words, and the reference of ``docs/missions.md`` is the same description.
+What is written here is the file's structure only: which keys each mapping holds, how a target or an
+obstacle is written (a position or waypoints), the shape and the goal as mappings, the cluster by name,
+and where a field of the objects sits in the file (:func:`_file_path`).
 """
 
 from __future__ import annotations
@@ -19,31 +21,41 @@ from __future__ import annotations
 import dataclasses
 import importlib.resources
 import os
-from collections.abc import Callable, Mapping, Sequence
+import re
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, cast
 
-import numpy as np
 import yaml
 
 from clusterspace.avoidance import AvoidanceParams, ObstacleField
 from clusterspace.clusters import ClusterDefinition, available, cluster
 from clusterspace.clusters.plugins import load, load_all
 from clusterspace.control import ControlParams, Gains
-from clusterspace.errors import MissionError, PluginError, SingularConfigurationError
-from clusterspace.io import reader
-from clusterspace.io.reader import Place, Section, as_list, check_file, convert, load_yaml, point, read_text
+from clusterspace.errors import MissionError, PluginError
+from clusterspace.io.reader import (
+    Place,
+    Section,
+    as_list,
+    check_file,
+    convert,
+    expected,
+    load_yaml,
+    read,
+    read_text,
+    represent,
+)
 from clusterspace.metrics import MetricsParams
 from clusterspace.missions import Mission, MissionSpec, Obstacle, WaypointPath
-from clusterspace.missions.spec import MAX_OBSTACLES, MAX_WAYPOINTS
-from clusterspace.parameters import MAX_ANGLE, MAX_LENGTH, MAX_SPEED, MIN_POSITIVE, Spec, field_spec, spec_of
+from clusterspace.missions.spec import check_spec, headings_rule, poses_rule, shape_rule
+from clusterspace.parameters import Spec, field_spec, rule_of
 from clusterspace.reshape import ReshapeParams
 from clusterspace.robots import RobotParams
 from clusterspace.safety import SafetyParams
 from clusterspace.sensing import TrackerParams
 
-__all__ = ["MAX_PLUGINS", "MAX_ROBOTS", "ROBOTS", "SECTIONS", "builtin_missions", "dump_mission",
-           "load_mission", "mission_path", "mission_to_dict", "parse_mission", "with_overrides"]
+__all__ = ["MAX_ROBOTS", "ROBOTS", "SECTIONS", "builtin_missions", "dump_mission", "load_mission",
+           "mission_path", "mission_to_dict", "parse_mission", "with_overrides"]
 
 
 def _keys(cls: Any, *extra: str, skip: tuple[str, ...] = ()) -> tuple[str, ...]:
@@ -69,16 +81,6 @@ SECTIONS: dict[str, tuple[tuple[str, ...], dict[str, tuple[str, ...]]]] = {
     "metrics": (_keys(MetricsParams), {}),
 }
 
-
-# -- values ------------------------------------------------------------------------------------------
-
-#: An angle as written in poses and goals, a length of a shape, a velocity component.
-_ANGLE = Spec("angle", "", "rad", low=-MAX_ANGLE.value, high=MAX_ANGLE.value, why=MAX_ANGLE.why)
-_LENGTH = Spec("number", "", "m", "positive", low=MIN_POSITIVE.value, high=MAX_LENGTH.value,
-               why=MAX_LENGTH.why)
-_VELOCITY = Spec("number", "", "m/s", low=-MAX_SPEED.value, high=MAX_SPEED.value, why=MAX_SPEED.why)
-#: A plugin as written: a path or a module name.
-_PLUGIN = Spec("text", "")
 #: Robots of a sized cluster (``cluster: {name: polygon, n: N}``) at most: the controller inverts a
 #: 3n × 3n Jacobian every tick.
 MAX_ROBOTS = 100
@@ -86,50 +88,29 @@ ROBOTS = Spec("integer", "robots of a sized cluster", sign="positive", high=MAX_
               why="the controller inverts a 3n × 3n Jacobian every tick")
 
 
-def _points(sec: Section, key: str) -> tuple[tuple[float, float], ...]:
-    """A list of at least one ``[x, y]`` point (m), at most :data:`MAX_WAYPOINTS`."""
-    expected = "a list of points [[x, y], ...] (m)"
-    items = as_list(sec.get(key, expected), sec.at(key), expected, minimum=1, maximum=MAX_WAYPOINTS)
-    return tuple(point(v, sec.at(key).child(i)) for i, v in enumerate(items))
+def _file_path(field: str) -> str:
+    """The key path in a mission file of a dotted field of :class:`Mission`: the poses are in ``robots``,
+    an obstacle's field and path keys in its own mapping."""
+    field = re.sub(r"^(obstacles\[\d+\])\.(?:path|field)\.", r"\1.", field)
+    return f"robots.{field}" if field.startswith("initial_poses") else field
 
 
-def _fields(cls: Any, sec: Section, readers: Mapping[str, Callable[[Section, str], object]] | None = None,
-            defaults: object = None) -> Any:
-    """An instance of the parameter dataclass ``cls`` from ``sec``: each key given is converted by its
-    field's spec (or by ``readers[key](sec, key)``); absent keys take the attribute of ``defaults`` or
-    else the field's default (a required field without a default is an error)."""
-    readers = readers or {}
-    values: dict[str, object] = {}
-    for field in dataclasses.fields(cls):
-        name = field.name
-        if name in readers:
-            values[name] = readers[name](sec, name)
-            continue
-        spec = spec_of(field)
-        if spec is None:
-            continue
-        if sec.has(name) or (defaults is None and field.default is dataclasses.MISSING):
-            values[name] = sec.value(name, spec)   # an absent key here: required
-        elif defaults is not None:
-            values[name] = getattr(defaults, name)
-    with sec.checked():
-        return cls(**values)
+def _top(sec: Section, name: str) -> Any:
+    """A top-level key (its default when absent), represented and checked where the file's order puts its
+    errors (the :class:`Mission` it belongs to is built last)."""
+    field = _field(Mission, name)
+    if not sec.has(name) and field.default is not dataclasses.MISSING:
+        return field.default
+    rule = rule_of(field)
+    assert rule is not None
+    return convert(rule, sec.get(name, expected(field)), sec.at(name))
+
+
+def _field(cls: Any, name: str) -> dataclasses.Field[Any]:
+    return next(f for f in dataclasses.fields(cls) if f.name == name)
 
 
 # -- the structured sections ---------------------------------------------------------------------------
-
-def _poses(sec: Section, n_robots: int, cluster_name: str) -> tuple[tuple[float, float, float], ...]:
-    expected = (f"a list of {n_robots} poses [x, y, yaw] (m, m, rad), "
-                f"one per robot of the {cluster_name} cluster")
-    place = sec.at("initial_poses")
-    items = as_list(sec.get("initial_poses", expected), place, expected, length=n_robots)
-    poses = []
-    for i, item in enumerate(items):
-        pose = as_list(item, place.child(i), f"a pose [x, y, yaw] (m, m, rad) for robot {i + 1}", length=3)
-        x, y = point(pose[:2], place.child(i))
-        poses.append((x, y, float(convert(_ANGLE, pose[2], place.child(i).child(2)))))
-    return tuple(poses)
-
 
 def _only_with_waypoints(sec: Section, why: str) -> None:
     """Refuse ``speed`` and ``start_time`` in a section that gives a position (``why``: what instead)."""
@@ -145,17 +126,14 @@ def _path(sec: Section) -> WaypointPath:
                               "both" if sec.has("position") else "neither")
     if sec.has("position"):
         _only_with_waypoints(sec, "a target at a fixed position does not move")
-        with sec.checked():
-            return WaypointPath((point(sec.data["position"], sec.at("position")),))
-    waypoints = _points(sec, "waypoints")
-    if len(waypoints) > 1:
-        sec.get("speed", "a positive number (m/s) for a path with several waypoints")   # raises when absent
-    return _fields(WaypointPath, sec, {"waypoints": lambda s, k: waypoints})  # type: ignore[no-any-return]
+        with sec.checked(WaypointPath, lambda field: re.sub(r"^waypoints\[0\]", "position", field)):
+            return WaypointPath((represent(rule_of(_field(Obstacle, "position")), sec.data["position"]),))  # type: ignore[arg-type]
+    return cast(WaypointPath, read(WaypointPath, sec))
 
 
 def _obstacle(sec: Section) -> Obstacle:
-    field = _fields(ObstacleField, Section({k: v for k, v in sec.data.items() if k in _keys(ObstacleField)},
-                                           sec.place, _keys(ObstacleField)))
+    field = read(ObstacleField, Section({k: v for k, v in sec.data.items() if k in _keys(ObstacleField)},
+                                        sec.place, _keys(ObstacleField)))
     if sec.has("position") == sec.has("waypoints"):
         raise sec.place.error("either position: [x, y] (with an optional velocity) or waypoints: "
                               "[[x, y], ...] with a speed", "both" if sec.has("position") else "neither")
@@ -163,84 +141,43 @@ def _obstacle(sec: Section) -> Obstacle:
         if sec.has("velocity"):
             raise sec.at("velocity").bad("no velocity with waypoints (give speed)", sec.data["velocity"])
         path = _path(Section({k: v for k, v in sec.data.items() if k in _PATH_KEYS}, sec.place, _PATH_KEYS))
-        with sec.checked():
+        with sec.checked(Obstacle):
             return Obstacle(field=field, path=path)
     _only_with_waypoints(sec, "use velocity: [vx, vy] for a straight line")
-    position = point(sec.data["position"], sec.at("position"))
-    velocity = (point(sec.data["velocity"], sec.at("velocity"), "a velocity [vx, vy] (m/s)", _VELOCITY)
-                if sec.has("velocity") else (0.0, 0.0))
-    with sec.checked():
-        return Obstacle(field=field, position=position, velocity=velocity)
-
-
-def _shape(value: object, place: Place, definition: ClusterDefinition) -> tuple[float, ...]:
-    """The shape variables of ``definition`` from a mapping; angles parsed, lengths positive, not singular."""
-    names = definition.shape_variables
-    sec = Section(value, place, names)
-    values = []
-    for name in names:
-        angular = definition.units[definition.index(name)] == "rad"
-        spec = _ANGLE if angular else _LENGTH
-        values.append(float(sec.value(name, spec)))
-    C = np.zeros(definition.size)
-    C[[definition.index(name) for name in names]] = values
-    try:
-        definition.check_cluster(C)
-    except SingularConfigurationError as exc:
-        given = ", ".join(f"{name} = {v:g}" for name, v in zip(names, values, strict=True))
-        raise place.error(f"a shape that is not singular for the {definition.name} cluster",
-                          f"{given} ({exc})") from None
-    return tuple(values)
+    keys = ("position", "velocity")
+    placed = Section({k: v for k, v in sec.data.items() if k in keys}, sec.place, keys)
+    return cast(Obstacle, read(Obstacle, placed, {"field": lambda s, k: field}))
 
 
 def _mission_spec(sec: Section, definition: ClusterDefinition, robots: RobotParams) -> MissionSpec:
-    kind = sec.value("type", field_spec(MissionSpec, "type"))
-    for key, types in MissionSpec.ONLY.items():
-        if sec.has(key) and kind not in types:
-            article = "an" if str(kind)[0] in "aeiou" else "a"
-            raise sec.at(key).error(f"this key only in {' or '.join(types)} missions",
-                                    f"it in {article} {kind} mission")
-    shape_expected = f"a mapping of the shape variables {', '.join(definition.shape_variables)}"
-    required = {"patrol": ("rate",), "entrapment": ("final_shape", "contract_time")}.get(str(kind), ())
-    if kind == "move" and sec.has("waypoints"):
-        required = ("speed",)
-    for key in required:   # each raises when absent
-        sec.get(key, shape_expected + " to contract to" if key == "final_shape"
-                else field_spec(MissionSpec, key).expected)
+    """The ``mission`` section; its shapes and headings are the cluster's and the robots' (checked here,
+    where the file's order puts their errors, by the rule that :class:`Mission` checks them with)."""
+    shape = shape_rule(definition)
 
-    def shape(s: Section, key: str) -> tuple[float, ...] | None:
+    def shapes(s: Section, key: str) -> object:
         if key == "final_shape" and not s.has(key):
             return None
-        return _shape(s.get(key, shape_expected), s.at(key), definition)
+        return represent(shape, Section(s.get(key, shape.words), s.at(key), shape.names).data)
 
-    def angle(value: object, place: Place) -> float:
-        return float(convert(_ANGLE, value, place))
-
-    def goal(s: Section, key: str) -> tuple[float, float, float] | None:
-        if kind == "move" and not (s.has("goal") or s.has("waypoints")):
-            raise s.at("goal").error("a goal {xc, yc, thetac} or waypoints for a move mission", "neither")
+    def goal(s: Section, key: str) -> object:
         if not s.has(key):
             return None
         g = s.section(key, _GOAL_KEYS)
-        xc, yc = (float(convert(reader.COORDINATE, g.get(k, "a number (m)"), g.at(k))) for k in ("xc", "yc"))
-        theta = angle(g.data["thetac"], g.at("thetac")) if g.has("thetac") else angle(
-            s.data.get("orientation", 0.0), s.at("orientation"))
-        return xc, yc, theta
+        given = represent(rule_of(_field(MissionSpec, "goal")), g.data)
+        theta = given[2] if g.has("thetac") else represent(rule_of(_field(MissionSpec, "orientation")),  # type: ignore[index]
+                                                          s.data.get("orientation", 0.0))
+        return (*given[:2], theta)  # type: ignore[index]
 
-    def headings(s: Section, key: str) -> tuple[float, ...] | None:
-        if not s.has(key):
-            return None
-        if robots.model != "holonomic":
-            raise s.at(key).error("headings only for holonomic robots (a differential-drive cluster does not "
-                                  "regulate φi)", f"{robots.model} robots")
-        expected = (f"a list of {definition.n_robots} angles ({', '.join(definition.heading_variables)}; "
-                    "rad or e.g. \"60deg\"), one per robot")
-        items = as_list(s.data[key], s.at(key), expected, length=definition.n_robots)
-        return tuple(angle(v, s.at(key).child(i)) for i, v in enumerate(items))
+    def headings(s: Section, key: str) -> object:
+        if s.has(key) and s.data[key] is None:
+            raise s.at(key).bad(headings_rule(definition).words, None)
+        return represent(headings_rule(definition), s.data[key]) if s.has(key) else None
 
-    return _fields(MissionSpec, sec, {  # type: ignore[no-any-return]
-        "type": lambda s, k: kind, "shape": shape, "final_shape": shape, "goal": goal, "headings": headings,
-        "waypoints": lambda s, k: _points(s, k) if s.has(k) else None})
+    spec = cast(MissionSpec, read(MissionSpec, sec, {"shape": shapes, "final_shape": shapes, "goal": goal,
+                                                     "headings": headings}))
+    with sec.checked(MissionSpec):
+        check_spec(spec, definition, robots)
+    return spec
 
 
 def _field_or_null(sec: Section, key: str) -> ObstacleField | None:
@@ -249,28 +186,21 @@ def _field_or_null(sec: Section, key: str) -> ObstacleField | None:
     raw = sec.data[key]
     if raw is None:
         return None
-    return cast(ObstacleField, _fields(ObstacleField, Section(raw, sec.at(key), _keys(ObstacleField))))
-
-
-#: Plugins of one mission at most.
-MAX_PLUGINS = 100
+    return cast(ObstacleField, read(ObstacleField, Section(raw, sec.at(key), _keys(ObstacleField))))
 
 
 def _plugins(sec: Section, file: str) -> tuple[str, ...]:
     """``plugins: [file.py, package.module, ...]``, each imported now (files relative to the mission file),
     so that ``cluster`` may name the clusters they register."""
-    if not sec.has("plugins"):
-        return ()
-    expected = "a list of Python files (relative to the mission file) and module names that register clusters"
-    place = sec.at("plugins")
-    items = as_list(sec.data["plugins"], place, expected, maximum=MAX_PLUGINS)
+    as_list(sec.data.get("plugins", []), sec.at("plugins"), "a list of Python files (relative to the mission "
+            "file) and module names that register clusters")
+    names = cast(tuple[str, ...], _top(sec, "plugins"))
     resolved = []
-    for i, item in enumerate(items):
-        text = str(convert(_PLUGIN, item, place.child(i)))
+    for i, name in enumerate(names):
         try:
-            resolved.append(load(text, Path(file).parent))
+            resolved.append(load(name, Path(file).parent))
         except PluginError as exc:
-            raise place.child(i).problem(str(exc)) from None
+            raise sec.at("plugins").child(i).problem(str(exc)) from None
     return tuple(resolved)
 
 
@@ -278,13 +208,14 @@ def _cluster(sec: Section) -> tuple[str, int | None, ClusterDefinition]:
     """``cluster: NAME`` or ``cluster: {name: NAME, n: N}`` (for definitions that take a size)."""
     raw = sec.data.get("cluster", "triangle")
     size: int | None = None
+    name_spec = field_spec(Mission, "cluster")
     if isinstance(raw, Mapping):
         inner = Section(raw, sec.at("cluster"), ("name", "n"))
-        name = inner.string("name")
+        name = str(convert(name_spec, inner.get("name", name_spec.expected), inner.at("name")))
         if inner.has("n"):
-            size = int(inner.value("n", ROBOTS))
+            size = int(convert(ROBOTS, inner.data["n"], inner.at("n")))
     else:
-        name = str(convert(Spec("text", ""), raw, sec.at("cluster")))
+        name = str(convert(name_spec, raw, sec.at("cluster")))
     try:
         definition = cluster(name, n=size)
     except KeyError:
@@ -296,57 +227,41 @@ def _cluster(sec: Section) -> tuple[str, int | None, ClusterDefinition]:
 
 def _mission(data: object, file: str) -> Mission:
     """The mission of a mission file's mapping, read in the order a reader expects its errors: name,
-    plugins, cluster, duration, tracker, physics rate, robots, mission, target, obstacles, the rest."""
+    plugins, cluster, duration, tracker, physics rate, robots, mission, target, obstacles, the rest; then the
+    rules that tie them together (:class:`Mission`)."""
     top = Place(file, "")
     if data is None:
         raise top.error("a mapping of mission keys", "an empty document")
     sec = Section(data, top, SECTIONS["Top level"][0])
-    name = sec.value("name", field_spec(Mission, "name"))
+    name = _top(sec, "name")
     plugin_list = _plugins(sec, file)
     _, cluster_size, definition = _cluster(sec)
-    duration = sec.value("duration", field_spec(Mission, "duration"))
-    tracker = _fields(TrackerParams, sec.section("tracker", SECTIONS["tracker"][0]))
-    physics_rate = sec.value("physics_rate", field_spec(Mission, "physics_rate"), 100.0)
-    if physics_rate < tracker.rate:
-        expected = f"at least the tracker rate ({tracker.rate:g} Hz)"
-        if not sec.has("physics_rate"):
-            raise sec.at("physics_rate").error(expected,
-                                               f"nothing (its default, {physics_rate:g} Hz, is less)")
-        raise sec.at("physics_rate").bad(expected, sec.data["physics_rate"])
+    duration = _top(sec, "duration")
+    tracker = read(TrackerParams, sec.section("tracker", SECTIONS["tracker"][0]))
+    physics_rate = _top(sec, "physics_rate")
     robots_section = sec.section("robots", SECTIONS["robots"][0])
-    robots = _fields(RobotParams, robots_section)
-    poses = _poses(robots_section, definition.n_robots, definition.name)
+    robots = read(RobotParams, robots_section)
+    poses = convert(poses_rule(definition), robots_section.get("initial_poses", poses_rule(definition).words),
+                    robots_section.at("initial_poses"))   # checked here: the Mission is built last
     spec = _mission_spec(sec.section("mission", SECTIONS["mission"][0]), definition, robots)
-    if not sec.has("target") and spec.type != "move":
-        raise sec.at("target").error(f"a target section (every {spec.type} mission follows a target)",
-                                     "nothing")
     target = _path(sec.section("target", _PATH_KEYS)) if sec.has("target") else None
     obstacles = tuple(_obstacle(Section(item, sec.at("obstacles").child(i), SECTIONS["obstacles"][0]))
                       for i, item in enumerate(as_list(sec.data.get("obstacles", []), sec.at("obstacles"),
                                                        "a list of obstacles (each a mapping with position, "
-                                                       "detection, avoidance, ...)", maximum=MAX_OBSTACLES)))
-    avoidance = _fields(AvoidanceParams, sec.section("avoidance", SECTIONS["avoidance"][0]),
-                        {"target": _field_or_null, "robots": _field_or_null})
-    reshape = _fields(ReshapeParams, sec.section("reshape", SECTIONS["reshape"][0]))
-    safety = _fields(SafetyParams, sec.section("safety", SECTIONS["safety"][0]))
-    control = _fields(ControlParams, sec.section("control", SECTIONS["control"][0]), {
-        # absent gains keep their group's defaults
-        group: lambda s, k: _fields(Gains, s.section(k, _keys(Gains)), defaults=getattr(ControlParams(), k))
-        for group in ("position", "orientation", "shape")})
-    metrics = sec.section("metrics", SECTIONS["metrics"][0])
-    if metrics.has("transient"):
-        transient = metrics.value("transient", field_spec(MetricsParams, "transient"))
-        if not transient < duration:
-            raise metrics.at("transient").bad(f"less than the duration ({duration:g} s)",
-                                              metrics.data["transient"])
-    metrics_params = _fields(MetricsParams, metrics)
-    with sec.checked():
+                                                       "detection, avoidance, ...)")))
+    avoidance = read(AvoidanceParams, sec.section("avoidance", SECTIONS["avoidance"][0]),
+                     {"target": _field_or_null, "robots": _field_or_null})
+    reshape = read(ReshapeParams, sec.section("reshape", SECTIONS["reshape"][0]))
+    safety = read(SafetyParams, sec.section("safety", SECTIONS["safety"][0]))
+    control = read(ControlParams, sec.section("control", SECTIONS["control"][0]))   # absent gains keep
+    # their group's defaults
+    metrics = read(MetricsParams, sec.section("metrics", SECTIONS["metrics"][0]))
+    with sec.checked(Mission, _file_path):
         return Mission(name=name, cluster=definition.name, initial_poses=poses, mission=spec,
                        duration=duration, physics_rate=physics_rate, robots=robots, target=target,
                        obstacles=obstacles, tracker=tracker, avoidance=avoidance, reshape=reshape,
-                       safety=safety, control=control, metrics=metrics_params,
-                       description=sec.value("description", field_spec(Mission, "description"), ""),
-                       seed=sec.value("seed", field_spec(Mission, "seed"), 0), source=file,
+                       safety=safety, control=control, metrics=metrics,
+                       description=_top(sec, "description"), seed=_top(sec, "seed"), source=file,
                        cluster_size=cluster_size, plugins=plugin_list)
 
 
@@ -500,8 +415,8 @@ def mission_to_dict(mission: Mission) -> dict[str, object]:
     data["tracker"] = _plain(mission.tracker)
     section: dict[str, object] = {"type": spec.type, "shape": dict(zip(shape_names, spec.shape, strict=True)),
                                   "orientation": spec.orientation}
-    for key, types in MissionSpec.ONLY.items():
-        if spec.type in types and getattr(spec, key) is not None:
+    for key in spec.kind.keys:
+        if getattr(spec, key) is not None:
             section[key] = _plain(getattr(spec, key))
     if spec.final_shape is not None:
         section["final_shape"] = dict(zip(shape_names, spec.final_shape, strict=True))

@@ -1,10 +1,14 @@
-"""Reading YAML files strictly: one document, no key given twice, and every problem a
+"""Reading YAML files strictly into parameter objects: one document, no key given twice, and every problem a
 :class:`~clusterspace.errors.MissionError` of one line naming the file and the dotted key path.
 
 :class:`Place` is where a value sits (file and key path); :class:`Section` a mapping of a document with
-its allowed keys (an unknown key is an error with a "did you mean"). Mission files
-(:mod:`clusterspace.io.missions`) and the bridge's topic files (:mod:`clusterspace.ros2.config`) are read
-with them.
+its allowed keys (an unknown key is an error with a "did you mean"). :func:`read` builds a parameter
+object from a section: the reader says what the file's structure alone says (a mapping, a list, a key
+unknown, twice or left out, invalid YAML), represents each value as its field takes it (:func:`represent`:
+``"60deg"`` in radians, a list as a tuple) and leaves every rule to the object, whose
+:class:`~clusterspace.parameters.ParameterError` it puts at its place in the file (:meth:`Section.checked`).
+Mission files (:mod:`clusterspace.io.missions`) and ``bridge.yaml`` (:mod:`clusterspace.ros2.config`) are
+read with them.
 """
 
 from __future__ import annotations
@@ -14,37 +18,31 @@ import difflib
 import math
 import re
 import stat
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import yaml
 
 from clusterspace.angles import parse_angle
 from clusterspace.errors import MissionError, SingularConfigurationError
-from clusterspace.parameters import MAX_POSITION, ParameterError, Sign, Spec, suggestion
+from clusterspace.parameters import (
+    Items,
+    ParameterError,
+    Rule,
+    Spec,
+    check,
+    rule_of,
+    show,
+    show_value,
+    spec_of,
+    suggestion,
+)
 
-__all__ = [
-    "COORDINATE",
-    "MAX_DEPTH",
-    "MAX_FILE_SIZE",
-    "MAX_NODES",
-    "LongNumber",
-    "Place",
-    "Section",
-    "as_list",
-    "check_file",
-    "convert",
-    "file_kind",
-    "load_yaml",
-    "point",
-    "read_text",
-    "show",
-]
-
-_S = TypeVar("_S", bound=str)
-
+__all__ = ["MAX_DEPTH", "MAX_FILE_SIZE", "MAX_NODES", "LongNumber", "Place", "Section", "as_list",
+           "check_file", "convert", "expected", "file_kind", "load_yaml", "located", "read", "read_text",
+           "represent", "show"]
 
 # -- reading YAML ------------------------------------------------------------------------------------
 
@@ -194,51 +192,6 @@ def load_yaml(text: str, file: str) -> object:
 
 # -- places and messages -----------------------------------------------------------------------------
 
-def show(value: object, limit: int = 60) -> str:
-    """A short one-line rendering of a value as written in YAML (``null``, ``true``, ``[1, 2]``), cut at
-    ``limit`` characters. It reads no more of a value than it shows, however large or deeply aliased."""
-    parts: list[str] = []
-    budget = [limit + 1]
-
-    def put(text: str) -> bool:
-        parts.append(text[:budget[0]])
-        budget[0] -= len(text)
-        return budget[0] > 0
-
-    def walk(v: object, depth: int) -> bool:
-        if depth > 3:
-            return put("...")
-        if v is None:
-            return put("null")
-        if isinstance(v, bool):
-            return put("true" if v else "false")
-        if isinstance(v, str):
-            return put(repr(v[:limit + 1]))
-        if isinstance(v, int) and v.bit_length() > 200:
-            return put(f"{'-' if v < 0 else ''}an integer of {round(v.bit_length() * 0.30103)} digits")
-        if isinstance(v, Mapping):
-            if not put("{"):
-                return False
-            for i, (k, item) in enumerate(v.items()):
-                if i and not put(", "):
-                    return False
-                if not walk(k, depth + 1) or not put(": ") or not walk(item, depth + 1):
-                    return False
-            return put("}")
-        if isinstance(v, list | tuple):
-            if not put("["):
-                return False
-            for i, item in enumerate(v):
-                if (i and not put(", ")) or not walk(item, depth + 1):
-                    return False
-            return put("]")
-        return put(" ".join(repr(v).split()))
-
-    walk(value, 0)
-    text = "".join(parts)
-    return text if len(text) <= limit else text[:limit - 3] + "..."
-
-
 def _key(key: str) -> str:
     """A key as a message shows it: as written, or quoted when it holds unprintable characters."""
     return key if key.isprintable() and len(key) <= 80 else repr(key[:80])
@@ -269,7 +222,7 @@ class Place:
 
 
 class Section:
-    """A mapping of a mission file: its place, its allowed keys, and the raw values given."""
+    """A mapping of a file: its place, its allowed keys, and the raw values given."""
 
     def __init__(self, data: object, place: Place, keys: Sequence[str]) -> None:
         if not isinstance(data, Mapping):
@@ -300,69 +253,134 @@ class Section:
         """A nested section (empty when absent)."""
         return Section(self.data.get(key, {}), self.at(key), keys)
 
-    def value(self, key: str, spec: Spec, default: object = None) -> Any:
-        """The value of ``key`` converted and checked by ``spec``; ``default`` when absent (None:
-        required)."""
-        if key not in self.data and default is not None:
-            return default
-        return convert(spec, self.get(key, spec.expected), self.at(key))
-
-    def number(self, key: str, unit: str, *, sign: Sign = "any", default: float | None = None,
-               low: float | None = None, high: float | None = None) -> float:
-        return float(self.value(key, Spec("number", "", unit, sign, low, high), default))
-
-    def integer(self, key: str, *, default: int | None = None) -> int:
-        return int(self.value(key, Spec("integer", ""), default))
-
-    def boolean(self, key: str, *, default: bool | None = None) -> bool:
-        return bool(self.value(key, Spec("flag", ""), default))
-
-    def string(self, key: str, *, default: str | None = None) -> str:
-        return str(self.value(key, Spec("text", ""), default))
-
-    def choice(self, key: str, choices: tuple[_S, ...], *, default: _S | None = None) -> _S:
-        value: _S = self.value(key, Spec("choice", "", choices=choices), default)
-        return value
-
     @contextmanager
-    def checked(self) -> Iterator[None]:
-        """Turn a parameter object's own :class:`ParameterError` into a ``MissionError`` at the key it
-        names, with the value as written in the file."""
+    def checked(self, cls: Any = None, paths: Callable[[str], str] = str) -> Iterator[None]:
+        """Turn the :class:`ParameterError` of a parameter object (of class ``cls``) built from this section
+        into a ``MissionError`` at the place it names (``paths``: the file's key path of an object's dotted
+        field, where the two differ), with the value as written in the file."""
         try:
             yield
         except ParameterError as exc:
-            raw = self.data.get(exc.field, exc.value)
-            raise self.at(exc.field).bad(exc.expected, raw) from None
+            raise self.error(exc, cls, paths(exc.field)) from None
         except (MissionError, SingularConfigurationError):
             raise
         except ValueError as exc:
             raise self.place.problem(" ".join(str(exc).split())) from None
 
+    def error(self, exc: ParameterError, cls: Any, path: str) -> MissionError:
+        """``exc`` at the key ``path`` (``mission.shape.p``, ``obstacles[1].velocity``) of this section."""
+        return located(exc, self.place, self.data, path, _spec(cls, exc.field))
 
-def as_list(value: object, place: Place, expected: str, length: int | None = None,
-            minimum: int = 0, maximum: int | None = None) -> list[object]:
-    """``value`` as a list (of exactly ``length`` / at least ``minimum`` / at most ``maximum`` items)."""
+
+def located(exc: ParameterError, place: Place, data: object, path: str, spec: Spec | None) -> MissionError:
+    """``exc`` as the ``MissionError`` of the key ``path`` below ``place`` (whose value is ``data``): what
+    was found is said as written in the file, "nothing" for a key left out."""
+    node, given = data, True
+    for part in re.findall(r"\[\d+\]|[^.[\]]+", path):
+        index: str | int = int(part[1:-1]) if part.startswith("[") else part
+        place = place.child(index)
+        items: Mapping[Any, object] = node if isinstance(node, Mapping) else (
+            dict(enumerate(node)) if isinstance(node, list) else {})
+        if index in items:
+            node = items[index]
+        else:
+            given = False
+    if exc.found is not None:
+        found = exc.found
+    elif given:
+        found = show(node) + (suggestion(spec, node) if spec is not None else "")
+    elif exc.value is not None:
+        unit = f" {spec.unit}" if spec is not None and spec.unit else ""
+        found = f"nothing (its default is {show_value(exc.value)}{unit})"
+    else:
+        found = "nothing (this key is required)"
+    return place.error(exc.expected, found)
+
+
+def _spec(cls: Any, name: str) -> Spec | None:
+    """The spec of the field ``name`` of the dataclass ``cls`` (None for no such field, or no spec)."""
+    fields = {f.name: f for f in dataclasses.fields(cls)} if dataclasses.is_dataclass(cls) else {}
+    return spec_of(fields[name]) if name in fields else None
+
+
+def as_list(value: object, place: Place, expected: str) -> list[object]:
+    """``value`` as a list."""
     if not isinstance(value, list | tuple):
         raise place.bad(expected, value)
-    if length is not None and len(value) != length:
-        raise place.error(expected, f"{len(value)} item{'s' * (len(value) != 1)}: {show(value)}")
-    if len(value) < minimum:
-        raise place.error(expected, f"{len(value)} item{'s' * (len(value) != 1)}")
-    if maximum is not None and len(value) > maximum:
-        raise place.error(f"{expected}, at most {maximum}", f"{len(value)} items")
     return list(value)
 
 
-#: A coordinate (m) of a position: a pose, a waypoint, a goal, a corner of the bridge's workspace.
-COORDINATE = Spec("number", "", "m", low=-MAX_POSITION.value, high=MAX_POSITION.value, why=MAX_POSITION.why)
+def expected(field: dataclasses.Field[Any]) -> str:
+    """What a valid value of ``field`` is, in words (its rule's, else its doc)."""
+    rule = rule_of(field)
+    if isinstance(rule, Spec):
+        return rule.expected
+    return rule.words if rule is not None else str(field.metadata.get("doc", "a value"))
 
 
-def point(value: object, place: Place, expected: str = "a point [x, y] (m)",
-          spec: Spec = COORDINATE) -> tuple[float, float]:
-    """Two numbers ``[x, y]`` of ``spec`` (by default coordinates, m)."""
-    items = as_list(value, place, expected, length=2)
-    x, y = (float(convert(spec, v, place.child(i))) for i, v in enumerate(items))
-    return x, y
+def represent(rule: Rule | None, raw: object) -> object:
+    """A raw YAML value as the value of a field of ``rule``: angles and rates in radians, integers of a
+    real number as floats, lists (and mappings of named items, in their order, None for a missing one) as
+    tuples. A value that is not of its kind stays as written: the object's check refuses it."""
+    if isinstance(rule, Spec) and rule.size is not None:
+        rule = Items("", dataclasses.replace(rule, size=None))
+    if isinstance(rule, Items):
+        if rule.names and isinstance(raw, Mapping):
+            raw = [raw.get(name) for name in rule.names]
+        elif rule.one and isinstance(raw, str):
+            raw = [raw]
+        return tuple(represent(rule.rule(i), v) for i, v in enumerate(raw)) if isinstance(raw, list | tuple) \
+            else raw
+    if rule is None or isinstance(raw, bool):
+        return raw
+    if rule.kind in ("angle", "rate"):
+        try:
+            return parse_angle(raw, rate=rule.kind == "rate")
+        except ValueError:
+            return raw
+    if rule.kind == "number" and isinstance(raw, int) and abs(raw) < 2**1023:
+        return float(raw)
+    return raw
+
+
+def convert(rule: Rule, raw: object, place: Place) -> Any:
+    """A raw YAML value read outside a parameter object, represented and checked by ``rule`` at ``place``."""
+    value = represent(rule, raw)
+    try:
+        check(rule, "", value)
+    except ParameterError as exc:
+        raise located(exc, place, raw, exc.field, rule if isinstance(rule, Spec) else None) from None
+    return value
+
+
+def read(cls: Any, sec: Section, readers: Mapping[str, Callable[[Section, str], object]] | None = None,
+         defaults: object = None) -> Any:
+    """An instance of the parameter dataclass ``cls`` from ``sec``, its errors at their places: each key
+    given is represented by its field's rule (or read by ``readers[key](sec, key)``; a field whose default is
+    a parameter object is read as a nested section); absent keys take the attribute of ``defaults`` or else
+    the field's default. What the file's structure says alone is said
+    here: a required key left out, and ``null`` for a field that gives null no meaning."""
+    readers = readers or {}
+    values: dict[str, object] = {}
+    for field in dataclasses.fields(cls):
+        name = field.name
+        if name in readers:
+            values[name] = readers[name](sec, name)
+        elif dataclasses.is_dataclass(field.default):   # a nested section: absent keys keep the default's
+            default = field.default
+            keys = [f.name for f in dataclasses.fields(default)]
+            values[name] = read(type(default), sec.section(name, keys), defaults=default)
+        elif sec.has(name):
+            raw = sec.data[name]
+            if raw is None and "null" not in field.metadata:
+                raise sec.at(name).bad(expected(field), None)
+            values[name] = represent(rule_of(field), raw)
+        elif defaults is not None and rule_of(field) is not None:
+            values[name] = getattr(defaults, name)
+        elif field.default is dataclasses.MISSING and field.default_factory is dataclasses.MISSING:
+            raise sec.at(name).error(expected(field), "nothing (this key is required)")
+    with sec.checked(cls):
+        return cls(**values)
 
 
 def file_kind(path: Path) -> str | None:
@@ -407,23 +425,3 @@ def read_text(path: Path, file: str, what: str = "file") -> str:
     except UnicodeDecodeError as exc:
         raise MissionError(f"{file}: expected a UTF-8 text file, got {exc.reason} at byte {exc.start}"
                            ) from None
-
-
-def convert(spec: Spec, raw: object, place: Place) -> Any:
-    """A raw YAML value as the value of a field of ``spec`` (checked against it)."""
-    if spec.size is not None:
-        each = dataclasses.replace(spec, size=None, words=None)
-        items = as_list(raw, place, spec.expected, length=spec.size)
-        return tuple(convert(each, v, place.child(i)) for i, v in enumerate(items))
-    value: object = raw
-    if spec.kind in ("angle", "rate"):
-        try:
-            value = parse_angle(raw, rate=spec.kind == "rate")
-        except ValueError:
-            raise place.bad(spec.expected, raw) from None
-    elif spec.kind == "number" and isinstance(raw, int) and not isinstance(raw, bool):
-        value = float(raw) if abs(raw) < 2**1023 else raw
-    problem = spec.problem(value)
-    if problem is not None:
-        raise place.error(problem, show(raw) + suggestion(spec, raw))
-    return value

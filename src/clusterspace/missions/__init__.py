@@ -3,6 +3,13 @@ desired cluster state (:mod:`.profiles`, the paper's Table I)."""
 
 from __future__ import annotations
 
-from clusterspace.missions.spec import MISSION_TYPES, Mission, MissionSpec, Obstacle, WaypointPath
+from clusterspace.missions.spec import (
+    MISSION_TYPES,
+    Mission,
+    MissionSpec,
+    MissionType,
+    Obstacle,
+    WaypointPath,
+)
 
-__all__ = ["MISSION_TYPES", "Mission", "MissionSpec", "Obstacle", "WaypointPath"]
+__all__ = ["MISSION_TYPES", "Mission", "MissionSpec", "MissionType", "Obstacle", "WaypointPath"]

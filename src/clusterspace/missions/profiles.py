@@ -35,8 +35,8 @@ from numpy.typing import NDArray
 from clusterspace._jit import kernel
 from clusterspace.angles import wrap
 from clusterspace.clusters import ClusterDefinition
-from clusterspace.missions.spec import MISSION_TYPES, MissionSpec, WaypointPath, path_state
-from clusterspace.parameters import ParameterError
+from clusterspace.missions.spec import MissionSpec, WaypointPath, check_spec, path_state
+from clusterspace.missions.types import MISSION_TYPES
 from clusterspace.scalars import clip, hypot, maximum
 
 __all__ = ["ENTRAPMENT", "ESCORT", "MOVE", "ORIENTED_ESCORT", "PATROL", "ProfileModel", "desired",
@@ -44,7 +44,8 @@ __all__ = ["ENTRAPMENT", "ESCORT", "MOVE", "ORIENTED_ESCORT", "PATROL", "Profile
 
 Array = NDArray[np.float64]
 
-ESCORT, PATROL, ORIENTED_ESCORT, ENTRAPMENT, MOVE = range(len(MISSION_TYPES))
+#: The kinds of the kernel, one per mission type (MissionType.profile).
+ESCORT, PATROL, ORIENTED_ESCORT, ENTRAPMENT, MOVE = (kind.profile for kind in MISSION_TYPES.values())
 
 
 class ProfileModel(NamedTuple):
@@ -75,31 +76,25 @@ class ProfileModel(NamedTuple):
 def profile_model(spec: MissionSpec, definition: ClusterDefinition, episode_goals: bool) -> ProfileModel:
     """The model of ``spec`` for a cluster of ``definition``; ParameterError when the shape (or the
     headings) do not fit the definition (the kernels would read or write past the cluster vector)."""
+    check_spec(spec, definition)
     n = definition.n_robots
-    names = definition.shape_variables
-    if len(spec.shape) != len(names):
-        raise ParameterError("shape", f"{len(names)} values, one per shape variable ({', '.join(names)}) "
-                             f"of the {definition.name} cluster", spec.shape)
-    if spec.headings is not None and len(spec.headings) != n:
-        raise ParameterError("headings", f"{n} angles, one per robot of the {definition.name} cluster",
-                             spec.headings)
     points: list[tuple[float, float]] = [tuple(p) for p in (spec.waypoints or ())]  # type: ignore[misc]
     if spec.goal is not None:
         points.append((spec.goal[0], spec.goal[1]))
     path_points, path_s = np.zeros((1, 2)), np.zeros(1)
-    if spec.type == "move" and points:
+    if points:   # a move's path
         path_points, path_s = WaypointPath(tuple((float(x), float(y)) for x, y in points),
                                            spec.speed or 1.0).arrays
     return ProfileModel(
-        kind=MISSION_TYPES.index(spec.type), orientation=spec.orientation, rate=spec.rate,
+        kind=spec.kind.profile, orientation=spec.orientation, rate=spec.rate or 0.0,
         shape=np.asarray(spec.shape, dtype=np.float64),
         shape_index=np.array([definition.index(v) for v in definition.shape_variables], dtype=np.int64),
         final_shape=np.asarray(spec.final_shape or spec.shape, dtype=np.float64),
-        has_final=spec.final_shape is not None, contract_start=spec.contract_start,
+        has_final=spec.final_shape is not None, contract_start=spec.contract_start or 0.0,
         contract_time=spec.contract_time or 1.0,
         headings=np.asarray(spec.headings or (0.0,) * n, dtype=np.float64),
         has_headings=spec.headings is not None,
-        min_speed=spec.min_speed, turn_rate=spec.turn_rate, speed=spec.speed or 0.0,
+        min_speed=spec.min_speed or 0.0, turn_rate=spec.turn_rate or 0.0, speed=spec.speed or 0.0,
         has_speed=spec.speed is not None, has_waypoints=bool(spec.waypoints), episode_goals=episode_goals,
         goal_theta=spec.goal[2] if spec.goal is not None else spec.orientation,
         points=np.ascontiguousarray(path_points), s=np.ascontiguousarray(path_s))

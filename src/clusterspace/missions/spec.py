@@ -7,9 +7,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-import types
-from collections.abc import Mapping
-from typing import Any, ClassVar, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,18 +17,29 @@ from clusterspace.avoidance import AvoidanceParams, ObstacleField
 from clusterspace.clusters import ClusterDefinition
 from clusterspace.clusters.plugins import load_all
 from clusterspace.control.params import ControlParams
+from clusterspace.errors import SingularConfigurationError
 from clusterspace.metrics import MetricsParams
+from clusterspace.missions.types import MISSION_TYPES, MissionType
 from clusterspace.parameters import (
-    MAX_POSITION,
+    ANGLE,
+    COORDINATE,
+    MAX_LENGTH,
     MAX_RATE,
     MAX_SPEED,
     MAX_TIME,
     MIN_POSITIVE,
+    POINT,
+    Items,
     ParameterError,
+    Spec,
     angle,
+    check,
     choice,
+    field_spec,
     integer,
+    items,
     number,
+    spec_of,
     text,
     validate,
 )
@@ -41,12 +50,11 @@ from clusterspace.safety import SafetyParams
 from clusterspace.scalars import clip, maximum
 from clusterspace.sensing.tracker import TrackerParams
 
-__all__ = ["MAX_OBSTACLES", "MAX_TICKS", "MAX_WAYPOINTS", "MISSION_TYPES", "Mission", "MissionSpec",
-           "Obstacle", "WaypointPath", "path_state", "path_states"]
+__all__ = ["MAX_OBSTACLES", "MAX_PLUGINS", "MAX_TICKS", "MAX_WAYPOINTS", "MISSION_TYPES", "Mission",
+           "MissionSpec", "MissionType", "Obstacle", "WaypointPath", "check_spec", "headings_rule",
+           "path_state", "path_states", "poses_rule", "shape_rule"]
 
 Array = NDArray[np.float64]
-MissionType = Literal["escort", "patrol", "oriented_escort", "entrapment", "move"]
-MISSION_TYPES: tuple[MissionType, ...] = ("escort", "patrol", "oriented_escort", "entrapment", "move")
 
 #: Control ticks of a run at most (duration × tracker.rate): a recorded run keeps every tick in memory
 #: (about 0.5 kB a tick for three robots) and writes it to trajectory.csv and run.mcap.
@@ -55,30 +63,68 @@ MAX_TICKS = 1_000_000
 MAX_WAYPOINTS = 10_000
 #: Obstacles of a mission at most (each has a field and a filter that every tick evaluates).
 MAX_OBSTACLES = 100
+#: Plugins of one mission at most.
+MAX_PLUGINS = 100
+
+#: A length of a shape (m); a velocity component (m/s).
+LENGTH = Spec("number", "", "m", "positive", low=MIN_POSITIVE.value, high=MAX_LENGTH.value,
+              why=MAX_LENGTH.why)
+VELOCITY = Spec("number", "", "m/s", low=-MAX_SPEED.value, high=MAX_SPEED.value, why=MAX_SPEED.why)
+#: A path's waypoints.
+POINTS = Items("a list of points [[x, y], ...] (m)", POINT, minimum=1, maximum=MAX_WAYPOINTS)
 
 
 def _doc(doc: str, **extra: Any) -> dict[str, Any]:
     return {"doc": doc, **extra}
 
 
-def _finite(obj: object, *names: str) -> None:
-    """Raise :class:`ParameterError` for the first of the fields ``names`` of ``obj`` (numbers or nested
-    tuples of numbers, or None) with a value that is not a finite number of magnitude at most
-    ``MAX_POSITION`` (coordinates; the mission parser checks angles and lengths more tightly)."""
-    for name in names:
-        value = getattr(obj, name)
-        if value is None:
+def shape_rule(definition: ClusterDefinition) -> Items:
+    """A shape of ``definition``'s cluster: its shape variables by name, lengths positive, angles."""
+    names = definition.shape_variables
+    return Items(f"a mapping of the shape variables {', '.join(names)}",
+                 tuple(ANGLE if definition.units[definition.index(v)] == "rad" else LENGTH for v in names),
+                 names=names)
+
+
+def poses_rule(definition: ClusterDefinition) -> Items:
+    """The initial poses of ``definition``'s robots: one [x, y, yaw] per robot."""
+    n = definition.n_robots
+    pose = (COORDINATE, COORDINATE, ANGLE)
+    return Items(f"a list of {n} poses [x, y, yaw] (m, m, rad), one per robot of the {definition.name} "
+                 "cluster", tuple(Items(f"a pose [x, y, yaw] (m, m, rad) for robot {i + 1}", pose)
+                                  for i in range(n)))
+
+
+def headings_rule(definition: ClusterDefinition) -> Items:
+    """The headings φi of ``definition``'s robots."""
+    return Items(f"a list of {definition.n_robots} angles ({', '.join(definition.heading_variables)}; rad or "
+                 "e.g. \"60deg\"), one per robot", (ANGLE,) * definition.n_robots)
+
+
+def check_spec(spec: MissionSpec, definition: ClusterDefinition, robots: RobotParams | None = None,
+               prefix: str = "") -> None:
+    """Raise :class:`ParameterError` (naming ``<prefix>shape.p``, ...) unless the shapes and headings of
+    ``spec`` fit ``definition`` and ``robots``: its shape variables, not singular; headings only for
+    holonomic robots, one per robot."""
+    if spec.headings is not None and robots is not None and robots.model != "holonomic":
+        raise ParameterError(prefix + "headings", "headings only for holonomic robots (a differential-drive "
+                             "cluster does not regulate φi)", spec.headings, f"{robots.model} robots")
+    for name in ("shape", "final_shape"):
+        shape = getattr(spec, name)
+        if shape is None:
             continue
-        array = np.asarray(value, dtype=object).ravel()
-        if not all(isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
-                   and abs(v) <= MAX_POSITION.value for v in array):
-            raise ParameterError(name, f"finite numbers of magnitude at most {MAX_POSITION.value:g}", value)
-
-
-def _waypoints(obj: object, name: str) -> None:
-    value = getattr(obj, name)
-    if value is not None and len(value) > MAX_WAYPOINTS:
-        raise ParameterError(name, f"at most {MAX_WAYPOINTS} waypoints", f"{len(value)} waypoints")
+        rule = shape_rule(definition)
+        check(rule, prefix + name, shape)
+        C = np.zeros(definition.size)
+        C[[definition.index(v) for v in rule.names]] = shape
+        try:
+            definition.check_cluster(C)
+        except SingularConfigurationError as exc:
+            given = ", ".join(f"{v} = {x:g}" for v, x in zip(rule.names, shape, strict=True))
+            raise ParameterError(prefix + name, f"a shape that is not singular for the {definition.name} "
+                                 "cluster", shape, f"{given} ({exc})") from None
+    if spec.headings is not None:
+        check(headings_rule(definition), prefix + "headings", spec.headings)
 
 
 @kernel()
@@ -118,20 +164,18 @@ class WaypointPath:
     """A body that waits at its first waypoint until ``start_time``, then moves through the waypoints at
     constant ``speed`` and stops at the last one. One waypoint: a static body."""
 
-    waypoints: tuple[tuple[float, float], ...] = dataclasses.field(
-        metadata=_doc("list of [x, y] (m), at least one: the body waits at the first until `start_time`, "
-                      "moves through them at `speed` and stops at the last; one waypoint is a static body"))
-    speed: float = number(1.0, "m/s", "speed along the waypoints; required with two or more (a single "
+    waypoints: tuple[tuple[float, float], ...] = items(
+        dataclasses.MISSING, POINTS, "list of [x, y] (m), at least one: the body waits at the first until "
+        "`start_time`, moves through them at `speed` and stops at the last; one waypoint is a static body")
+    speed: float = number(None, "m/s", "speed along the waypoints; required with two or more (a single "
                           "waypoint is a static body)", sign="positive", low=MIN_POSITIVE, high=MAX_SPEED)
     start_time: float = number(0.0, "s", "when the body leaves its first waypoint", sign="non-negative",
                                high=MAX_TIME)
 
     def __post_init__(self) -> None:
         validate(self)
-        _finite(self, "waypoints")
-        _waypoints(self, "waypoints")
-        if len(self.waypoints) == 0:
-            raise ParameterError("waypoints", "at least one waypoint [x, y]", self.waypoints)
+        if self.speed is None and len(self.waypoints) > 1:
+            raise ParameterError("speed", "a positive number (m/s) for a path with several waypoints", None)
 
     @functools.cached_property
     def arrays(self) -> tuple[Array, Array]:
@@ -151,8 +195,8 @@ class WaypointPath:
         times = np.asarray(t, dtype=np.float64)
         out = np.empty((times.size, 4))
         points, s = self.arrays
-        path_states(points, s, float(self.speed), float(self.start_time), np.ascontiguousarray(times.ravel()),
-                    out)
+        path_states(points, s, float(self.speed or 0.0), float(self.start_time),
+                    np.ascontiguousarray(times.ravel()), out)
         out = out.reshape(*times.shape, 4)
         return out[..., :2], out[..., 2:]
 
@@ -171,14 +215,14 @@ class Obstacle:
     ``velocity`` from there, or along ``path``."""
 
     field: ObstacleField
-    position: tuple[float, float] = dataclasses.field(
-        default=(0.0, 0.0), metadata=_doc("[x, y] (m): position at t = 0"))
-    velocity: tuple[float, float] = dataclasses.field(
-        default=(0.0, 0.0), metadata=_doc("[vx, vy] (m/s): constant velocity from t = 0"))
+    position: tuple[float, float] = items((0.0, 0.0), POINT, "[x, y] (m): position at t = 0")
+    velocity: tuple[float, float] = items(
+        (0.0, 0.0), Items("a velocity [vx, vy] (m/s)", (VELOCITY, VELOCITY)),
+        "[vx, vy] (m/s): constant velocity from t = 0")
     path: WaypointPath | None = None
 
     def __post_init__(self) -> None:
-        _finite(self, "position", "velocity")
+        validate(self)
         if self.path is not None:  # the path decides where it is: keep position consistent with it
             if any(v != 0.0 for v in self.velocity):
                 raise ParameterError("velocity", "no velocity with waypoints (give speed)", self.velocity)
@@ -197,11 +241,24 @@ class Obstacle:
         return np.asarray(self.position) + times[..., None] * v, np.broadcast_to(v, (*times.shape, 2)).copy()
 
 
+def _typed(default: object, field: Any) -> Any:
+    """A field that only some mission types take (:attr:`MissionType.keys`): None unless given; a type that
+    takes it and is given none gets ``default``."""
+    return dataclasses.field(default=None, metadata={**field.metadata, "default": default})
+
+
+#: What a mission names a type by; the keys only some types take.
+_GOAL = Items("a goal {xc, yc, thetac} (m, m, angle)", (COORDINATE, COORDINATE, ANGLE),
+              names=("xc", "yc", "thetac"))
+_TYPED = frozenset(key for kind in MISSION_TYPES.values() for key in kind.keys)
+
+
 @dataclasses.dataclass(frozen=True)
 class MissionSpec:
-    """What the cluster is asked to do: a Table I mission (or ``move``) and its parameters."""
+    """What the cluster is asked to do: a Table I mission (or ``move``) and its parameters. A key of
+    another type (:attr:`MissionType.keys`) is an error; one of this type left out takes its default."""
 
-    type: MissionType = choice(dataclasses.MISSING, MISSION_TYPES, "the mission type")
+    type: str = choice(dataclasses.MISSING, tuple(MISSION_TYPES), "the mission type")
     # mypy's dataclass plugin knows only dataclasses.field(): it reads choice(MISSING, ...) as a default
     shape: tuple[float, ...] = dataclasses.field(  # type: ignore[misc]
         metadata=_doc("the formation: a mapping of the cluster's shape variables (lengths in m, angles), in "
@@ -209,52 +266,59 @@ class MissionSpec:
     orientation: float = angle(0.0, "θc, clockwise from +y: the constant θc (escort, entrapment), θ0 of "
                                "θc = θ0 + ω t (patrol), θc until the target is first known to move "
                                "(oriented_escort), the default of goal.thetac (move)")
-    rate: float = angular_rate(0.0, "ω in θc = θ0 + ω t, non-zero, either sign; positive ω turns the "
+    rate: float = angular_rate(None, "ω in θc = θ0 + ω t, non-zero, either sign; positive ω turns the "
                                "formation clockwise seen from above")
     final_shape: tuple[float, ...] | None = dataclasses.field(
         default=None, metadata=_doc("the shape to contract (or expand) to, a mapping like `shape`"))
     contract_time: float | None = number(None, "s", "how long the change from `shape` to `final_shape` takes",
                                          sign="positive", low=MIN_POSITIVE, high=MAX_TIME)
-    contract_start: float = number(0.0, "s", "when the change starts (time since the start of the run)",
-                                   sign="non-negative", high=MAX_TIME)
-    goal: tuple[float, float, float] | None = dataclasses.field(
-        default=None, metadata=_doc("(xc, yc, θc) of the goal (m, m, angle); θc is commanded from t = 0"))
-    waypoints: tuple[tuple[float, float], ...] | None = dataclasses.field(
-        default=None, metadata=_doc("centroid waypoints [[x, y], ...] (m) followed at `speed`, before the "
-                                    "goal if one is given"))
+    contract_start: float = _typed(0.0, number(None, "s", "when the change starts (time since the start of "
+                                               "the run)", sign="non-negative", high=MAX_TIME))
+    goal: tuple[float, float, float] | None = items(
+        None, _GOAL, "(xc, yc, θc) of the goal (m, m, angle); θc is commanded from t = 0")
+    waypoints: tuple[tuple[float, float], ...] | None = items(
+        None, POINTS, "centroid waypoints [[x, y], ...] (m) followed at `speed`, before the goal if one is "
+        "given")
     speed: float | None = number(None, "m/s", "speed of the desired centroid along the path; without it the "
                                  "desired centroid jumps to the goal at t = 0", sign="positive",
                                  low=MIN_POSITIVE, high=MAX_SPEED)
     headings: tuple[float, ...] | None = dataclasses.field(
         default=None, metadata=_doc("holonomic robots only: the desired φi = θi + θc of every robot "
                                     "(angles)"))
-    min_speed: float = number(0.02, "m/s", "below this estimated target speed θc is held", sign="positive",
-                              low=MIN_POSITIVE, high=MAX_SPEED)
-    turn_rate: float = angular_rate(math.radians(10.0), "the desired θc turns toward the target's heading at "
-                                    "most this fast", sign="positive", low=MIN_POSITIVE)
-
-    #: The fields that only some mission types take.
-    ONLY: ClassVar[Mapping[str, tuple[str, ...]]] = types.MappingProxyType({
-        "rate": ("patrol",), "final_shape": ("entrapment",), "contract_time": ("entrapment",),
-        "contract_start": ("entrapment",), "goal": ("move",), "waypoints": ("move",), "speed": ("move",),
-        "min_speed": ("oriented_escort",), "turn_rate": ("oriented_escort",)})
+    min_speed: float = _typed(0.02, number(None, "m/s", "below this estimated target speed θc is held",
+                                           sign="positive", low=MIN_POSITIVE, high=MAX_SPEED))
+    turn_rate: float = _typed(math.radians(10.0), angular_rate(
+        None, "the desired θc turns toward the target's heading at most this fast", sign="positive",
+        low=MIN_POSITIVE))
 
     def __post_init__(self) -> None:
         validate(self)
-        _finite(self, "shape", "final_shape", "goal", "waypoints", "headings")
-        _waypoints(self, "waypoints")
-        if self.type == "move" and self.goal is None and not self.waypoints:
-            raise ParameterError("goal", "a goal {xc, yc, thetac} or waypoints for a move mission", None)
+        kind = self.kind
+        for field in dataclasses.fields(self):
+            value = getattr(self, field.name)
+            if field.name in kind.keys and value is None and "default" in field.metadata:
+                object.__setattr__(self, field.name, field.metadata["default"])
+            elif field.name in _TYPED and field.name not in kind.keys and value is not None:
+                takers = " or ".join(t.name for t in MISSION_TYPES.values() if field.name in t.keys)
+                raise ParameterError(field.name, f"this key only in {takers} missions", value,
+                                     f"it in {kind.article()} mission")
+        for name in kind.required:
+            if getattr(self, name) is None:
+                field = next(f for f in dataclasses.fields(self) if f.name == name)
+                spec = spec_of(field)
+                raise ParameterError(name, spec.expected if spec else field.metadata["doc"], None)
+        if not kind.follows_target and self.goal is None and not self.waypoints:
+            raise ParameterError("goal", f"a goal {{xc, yc, thetac}} or waypoints for {kind.article()} "
+                                 "mission", None, "neither")
         if self.waypoints and self.speed is None:
-            raise ParameterError("speed", "a speed (m/s) with move waypoints", None)
-        if self.type == "patrol" and self.rate == 0:
+            raise ParameterError("speed", field_spec(MissionSpec, "speed").expected, None)
+        if self.rate == 0:
             raise ParameterError("rate", 'a non-zero angular rate ω (rad/s or e.g. "6deg/s")', self.rate)
-        if (self.final_shape is None) != (self.contract_time is None):
-            raise ParameterError("contract_time", "both final_shape and contract_time for a contraction",
-                                 self.contract_time)
-        if self.final_shape is not None and len(self.final_shape) != len(self.shape):
-            raise ParameterError("final_shape", f"{len(self.shape)} shape values like `shape`",
-                                 self.final_shape)
+
+    @property
+    def kind(self) -> MissionType:
+        """The record of its type."""
+        return MISSION_TYPES[self.type]
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -274,9 +338,11 @@ class Mission:
                              sign="positive", high=MAX_TIME)
     seed: int = integer(0, "seed of the tracker's noise and dropouts; the same seed gives the same run",
                         high=2**63 - 1, why="a 64-bit seed")
-    plugins: tuple[str, ...] = dataclasses.field(
-        default=(), metadata=_doc("Python files (absolute paths) and modules to import before the cluster is "
-                                  "looked up: they register user clusters (clusterspace.clusters.plugins)"))
+    plugins: tuple[str, ...] = items(
+        (), Items("a list of Python files and module names that register clusters", Spec("text", ""),
+                  maximum=MAX_PLUGINS),
+        "Python files (absolute paths) and modules to import before the cluster is looked up: they register "
+        "user clusters (clusterspace.clusters.plugins)")
     cluster: str = text("triangle", "the cluster definition: triangle (the paper's), triangle_leader, pair, "
                         "square, a user cluster (registered, of a plugin or of an installed package), or "
                         "{name: polygon, n: 6} for a definition sized by its number of robots")
@@ -311,37 +377,44 @@ class Mission:
     cluster_size: int | None = None                          # n, for definitions that take one (polygon)
 
     def __post_init__(self) -> None:
+        """The rules that tie sections together, in the order a mission file states them: the tracker and
+        the physics, the robots, the mission, the target, the obstacles, the scoring."""
         validate(self)
-        if isinstance(self.plugins, str) or not all(isinstance(p, str) for p in self.plugins):
-            raise ParameterError("plugins", "a list of Python files and module names", self.plugins)
         # Files as absolute paths: a worker process (a batch's) loads them wherever it runs.
         object.__setattr__(self, "plugins", load_all(self.plugins))
         if self.physics_rate < self.tracker.rate:
             raise ParameterError("physics_rate", f"at least the tracker rate ({self.tracker.rate:g} Hz)",
                                  self.physics_rate)
-        if self.mission.type != "move" and self.target is None:
-            raise ParameterError("target", f"a target section (every {self.mission.type} mission follows a "
-                                 "target)", None)
-        _finite(self, "initial_poses")
+        definition = self.definition()
+        check(poses_rule(definition), "initial_poses", self.initial_poses)
+        spec = self.mission
+        check_spec(spec, definition, self.robots, "mission.")
+        if spec.kind.follows_target and self.target is None:
+            raise ParameterError("target", f"a target section (every {spec.type} mission follows a target)",
+                                 None, "nothing")
+        if len(self.obstacles) > MAX_OBSTACLES:
+            raise ParameterError("obstacles", "a list of obstacles (each a mapping with position, detection, "
+                                 f"avoidance, ...), at most {MAX_OBSTACLES}", self.obstacles,
+                                 f"{len(self.obstacles)} items")
+        gate = self.control.gate_speed
+        paths = [("target", self.target), *((f"obstacles[{i}].path", ob.path)
+                                            for i, ob in enumerate(self.obstacles))]
+        moving: list[tuple[str, object, float]] = [
+            (f"{name}.speed", path.speed, path.speed or 0.0) for name, path in paths
+            if path is not None and len(path.waypoints) > 1]   # one waypoint: a static body
+        moving += [(f"obstacles[{i}].velocity", ob.velocity, math.hypot(*ob.velocity))
+                   for i, ob in enumerate(self.obstacles) if ob.path is None]
+        for name, value, speed in moving:
+            if speed > gate:
+                raise ParameterError(name, f"a body no faster than control.gate_speed ({gate:g} m/s), which "
+                                     "the controller's outlier gate assumes", value)
         if self.ticks() > MAX_TICKS:
             raise ParameterError("duration", f"at most {MAX_TICKS:,} control ticks (duration × tracker.rate: "
                                  f"at most {MAX_TICKS / self.tracker.rate:g} s at {self.tracker.rate:g} Hz)",
                                  self.duration)
-        if len(self.obstacles) > MAX_OBSTACLES:
-            raise ParameterError("obstacles", f"at most {MAX_OBSTACLES} obstacles", f"{len(self.obstacles)}")
-        gate = self.control.gate_speed
-        moving = [("target", self.target.speed if self.target is not None and len(self.target.waypoints) > 1
-                   else 0.0)]
-        moving += [("obstacles", ob.path.speed if ob.path is not None and len(ob.path.waypoints) > 1
-                    else math.hypot(*ob.velocity)) for ob in self.obstacles]
-        for name, speed in moving:
-            if speed > gate:
-                raise ParameterError(name, f"a body no faster than control.gate_speed ({gate:g} m/s), which "
-                                     "the controller's outlier gate assumes", f"one at {speed:g} m/s")
-        n = self.definition().n_robots
-        if len(self.initial_poses) != n or any(len(p) != 3 for p in self.initial_poses):
-            raise ParameterError("initial_poses", f"{n} poses (x, y, yaw), one per robot of the "
-                                 f"{self.cluster} cluster", self.initial_poses)
+        if not self.metrics.transient < self.duration:
+            raise ParameterError("metrics.transient", f"less than the duration ({self.duration:g} s)",
+                                 self.metrics.transient)
 
     def definition(self) -> ClusterDefinition:
         """The mission's cluster definition (``cs.cluster(cluster, n=cluster_size)``), its plugins loaded

@@ -34,7 +34,7 @@ from clusterspace.clusters import ClusterDefinition, abi
 from clusterspace.control.pid import formation_scale
 from clusterspace.missions import Mission
 
-__all__ = ["GROUPS", "MISSION_MODE", "Axes", "Envelope", "Governed", "default_groups", "describe", "envelope",
+__all__ = ["GROUPS", "MISSION_MODE", "Axes", "Envelope", "Governed", "describe", "envelope",
            "govern", "group_mask", "mode_name", "parse_mode", "prepare", "rates"]
 
 Array = NDArray[np.float64]
@@ -89,12 +89,6 @@ def parse_mode(name: str) -> tuple[str, ...]:
         raise ValueError(f"mode {name!r}: expected {MISSION_MODE!r} or groups from {', '.join(GROUPS)} "
                          "joined by '+', each once")
     return tuple(g for g in GROUPS if g in parts)
-
-
-def default_groups(mission_type: str) -> tuple[str, ...]:
-    """The groups the pilot starts with: the centroid on a move, else (the mission keeps the centroid on
-    the target) the orientation and the shape."""
-    return ("centroid",) if mission_type == "move" else ("orientation", "shape")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -34,7 +34,6 @@ from clusterspace.missions import Mission
 from clusterspace.pilot.reference import (
     GROUPS,
     Axes,
-    default_groups,
     describe,
     envelope,
     govern,
@@ -209,7 +208,7 @@ def _number(value: object, name: str, low: float, high: float) -> float:
 class Pilot(Pages):
     """The pilot of ``mission`` (cluster ``definition``) for a session whose ticks come from ``source``
     (``"sim"`` or ``"bridge"``). ``groups``: what the pilot owns at the start (default
-    :func:`~clusterspace.pilot.reference.default_groups`); ``stop_on_silence``: stop the controller when
+    :attr:`~clusterspace.missions.MissionType.pilot`); ``stop_on_silence``: stop the controller when
     the heartbeat is lost (real robots); ``clock``: monotonic seconds."""
 
     def __init__(self, mission: Mission, definition: ClusterDefinition, *, source: str,
@@ -220,7 +219,7 @@ class Pilot(Pages):
         self.stop_on_silence = stop_on_silence
         self.envelope = envelope(mission)
         self.dt = mission.tracker.period
-        self.groups = default_groups(mission.mission.type) if groups is None else groups
+        self.groups = mission.mission.kind.pilot if groups is None else groups
         self.owned = group_mask(definition, self.groups)
         self.values = np.zeros(definition.size)       # the pilot's desired values of what it owns
         self.holding = np.zeros(definition.size, dtype=bool)  # values taken over from the last desired

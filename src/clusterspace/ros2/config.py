@@ -1,9 +1,13 @@
 """``bridge.yaml``: how a mission's bodies map onto ROS 2 topics, and the bridge's safety settings.
 
-The same strict rules as mission files (:mod:`clusterspace.io.missions`): an unknown or misspelled key, a
-wrong type or a bad value raises :class:`~clusterspace.errors.MissionError` with one line
-``<file>: <dotted.key>: expected <what>, got <what was found>``. Every key is optional; see
-``docs/ros2.md`` for the file and :func:`default_bridge_config` for the defaults::
+Each section of the file is a parameter object (:class:`Ros`, :class:`Zenoh`, :class:`Topics`,
+:class:`Monitoring`, :class:`Watchdog`, :class:`Gates`; the whole file :class:`BridgeFile`), read by the
+same reader as mission files (:func:`clusterspace.io.reader.read`): an unknown or misspelled key, a wrong
+type or a bad value raises :class:`~clusterspace.errors.MissionError` with one line
+``<file>: <dotted.key>: expected <what>, got <what was found>``. Every key is optional; ``docs/ros2.md``
+lists them (a test checks its tables against these fields). :meth:`BridgeFile.resolve` turns a file into
+the :class:`BridgeConfig` of one mission: its robots' topics, fully qualified, and the
+:class:`~clusterspace.ros2.transport.Transport`::
 
     transport: zenoh              # or dds (rclpy: the dds extra); zenoh: applies to zenoh only
     ros: {domain_id: 0, humble: false, namespace: /, node_name: clusterspace_bridge}
@@ -23,26 +27,160 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
-from clusterspace.io.reader import Place, Section, as_list, load_yaml, point, read_text
+from clusterspace.io.reader import Place, Section, as_list, load_yaml, read, read_text
 from clusterspace.missions import Mission
-from clusterspace.ros2.transport import MIDDLEWARES, Transport, check_endpoints, default_domain_id
+from clusterspace.parameters import (
+    MAX_TIME,
+    MIN_POSITIVE,
+    POINT,
+    Items,
+    ParameterError,
+    Spec,
+    choice,
+    flag,
+    integer,
+    items,
+    number,
+    text,
+    validate,
+)
+from clusterspace.ros2.transport import (
+    ENDPOINT,
+    MIDDLEWARES,
+    ZENOH_MODES,
+    Transport,
+    check_endpoints,
+    default_domain_id,
+)
 from clusterspace.ros2.wire import POSE_TYPES, WireError, fully_qualified
 
-__all__ = ["BodyTopics", "BridgeConfig", "Gates", "Watchdog", "check_run", "default_bridge_config",
-           "load_bridge_config", "parse_bridge_config"]
+__all__ = ["BodyTopics", "BridgeConfig", "BridgeFile", "Gates", "Monitoring", "Ros", "Topics", "Watchdog",
+           "Zenoh", "check_run", "default_bridge_config", "load_bridge_config", "parse_bridge_config"]
 
-_TOP_KEYS = ("transport", "ros", "zenoh", "robots", "target", "obstacles", "estop_topic", "monitoring",
-             "watchdog", "gates")
-_ROS_KEYS = ("domain_id", "humble", "namespace", "node_name")
-_ZENOH_KEYS = ("mode", "connect", "listen", "config_file")
-_ROBOT_KEYS = ("pose_topic", "pose_type", "cmd_vel_topic")
-_BODY_KEYS = ("pose_topic", "pose_type")
-_MONITORING_KEYS = ("cluster_topic", "desired_topic")
-_WATCHDOG_KEYS = ("pose_timeout", "max_lag")
-_GATES_KEYS = ("workspace", "max_clock_offset")
+_NAME = r"[A-Za-z_][A-Za-z0-9_]*"
+_TOPIC_WORDS = "a ROS topic name (letters, digits, _ and / separators, e.g. /robot1/odom)"
+
+
+def _topic(default: str | None, doc: str) -> Any:
+    """A field that holds a ROS topic name."""
+    return text(default, doc, pattern=rf"/?{_NAME}(/{_NAME})*", words=_TOPIC_WORDS)
+
+_DEFAULT = Transport()
+
+
+@dataclasses.dataclass(frozen=True)
+class Ros:
+    """``ros``: the ROS 2 graph the bridge joins."""
+
+    domain_id: int | None = integer(None, "ROS_DOMAIN_ID (default: the environment's, else 0)", high=232,
+                                    words="a ROS domain id 0..232", why="ROS 2 has 233 domains, 0 to 232")
+    humble: bool = flag(False, "true: rmw_zenoh's Humble wire format (zenoh only)")
+    namespace: str = text("/", "of the bridge node and of relative topic names", pattern=rf"/|(/{_NAME})+",
+                          words="a namespace like / or /fleet")
+    node_name: str = text("clusterspace_bridge", "the bridge node's name", pattern=_NAME,
+                          words="a node name (letters, digits and _)")
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+_ENDPOINTS = Items("a list of Zenoh endpoints like [tcp/localhost:7447]",
+                   Spec("text", "", words="an endpoint like tcp/localhost:7447"), maximum=100, one=True)
+
+
+@dataclasses.dataclass(frozen=True)
+class Zenoh:
+    """``zenoh``: the Zenoh session (zenoh only)."""
+
+    mode: str = choice(_DEFAULT.mode, ZENOH_MODES, "peer (rmw_zenoh's default) or client")
+    connect: tuple[str, ...] = items(_DEFAULT.connect, _ENDPOINTS, "the router (a list, or one endpoint)")
+    listen: tuple[str, ...] = items(_DEFAULT.listen, _ENDPOINTS,
+                                    "peers: where other peers reach this session")
+    config_file: str | None = text(None, "a Zenoh JSON5 file instead (relative to bridge.yaml): it replaces "
+                                   "mode, connect and listen", null="no file")
+
+    def __post_init__(self) -> None:
+        validate(self)
+        for key in ("connect", "listen"):
+            for i, endpoint in enumerate(getattr(self, key)):
+                try:
+                    check_endpoints([endpoint], key)
+                except WireError:
+                    raise ParameterError(f"{key}[{i}]", ENDPOINT, endpoint) from None
+
+
+@dataclasses.dataclass(frozen=True)
+class Topics:
+    """A body's entry of ``robots``, ``target`` or ``obstacles``; a topic left out is the body's default,
+    a relative one is put under ``ros.namespace``."""
+
+    pose_topic: str | None = _topic(None, "its pose (default /robot<i>/odom, /target/odom, "
+                                    "/obstacle<j>/odom)")
+    pose_type: str = choice("odometry", tuple(POSE_TYPES), "`odometry` (nav_msgs/msg/Odometry) or "
+                            "`pose_stamped` (geometry_msgs/msg/PoseStamped)")
+    cmd_vel_topic: str | None = _topic(None, "robots only: its geometry_msgs/msg/Twist commands "
+                                       "(default /robot<i>/cmd_vel)")
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class Monitoring:
+    """``monitoring``: where the bridge publishes the measured and desired cluster state
+    (std_msgs/msg/Float64MultiArray)."""
+
+    cluster_topic: str = _topic("/clusterspace/cluster_state", "the measured cluster state")
+    desired_topic: str = _topic("/clusterspace/desired_state", "the desired cluster state")
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+_WATCHED = "a tick is 1 ms at the fastest control rate, and an hour without a pose is no watchdog"
+
+
+@dataclasses.dataclass(frozen=True)
+class Watchdog:
+    """``watchdog``: when the bridge stops every robot (zero Twist)."""
+
+    pose_timeout: float = number(0.5, "s", "stop every robot when any robot, target or obstacle pose is "
+                                 "older (wall clock)", sign="positive", low=MIN_POSITIVE, high=3600.0,
+                                 why=_WATCHED)
+    max_lag: float = number(0.2, "s", "stop every robot when a control tick publishes this late (the "
+                            "controller fell behind)", sign="positive", low=MIN_POSITIVE, high=3600.0,
+                            why=_WATCHED)
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+
+_WORKSPACE = Items("[[x_min, y_min], [x_max, y_max]] (m)", (POINT, POINT))
+
+
+@dataclasses.dataclass(frozen=True)
+class Gates:
+    """``gates``: which poses the bridge takes; any other is dropped (and counted) before it reaches the
+    controller, and the watchdog sees that body's pose age grow. The speed gate is the mission's (see
+    :func:`clusterspace.ros2.bridge.run_bridge`)."""
+
+    workspace: tuple[tuple[float, float], tuple[float, float]] = items(
+        ((-1e4, -1e4), (1e4, 1e4)), _WORKSPACE, "poses outside are dropped; it must hold the mission's "
+        "poses, target and obstacles")
+    max_clock_offset: float | None = number(
+        1.0, "s", "a pose stamped further ahead of this computer's clock, or older than "
+        "watchdog.pose_timeout by more, is dropped", sign="non-negative", high=MAX_TIME,
+        null="stamps are not compared with the clock (only with each other)")
+
+    def __post_init__(self) -> None:
+        validate(self)
+        (x0, y0), (x1, y1) = self.workspace
+        if not (x0 < x1 and y0 < y1):
+            raise ParameterError("workspace", f"{_WORKSPACE.words} with x_min < x_max and y_min < y_max",
+                                 self.workspace)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,46 +188,25 @@ class BodyTopics:
     """The topics of one tracked body: where its pose is published, and (robots) its command topic."""
 
     pose_topic: str                  # fully qualified, e.g. /robot1/odom
-    pose_type: str = "nav_msgs/msg/Odometry"
-    cmd_vel_topic: str | None = None  # robots: geometry_msgs/msg/Twist commands
-
-
-@dataclasses.dataclass(frozen=True)
-class Watchdog:
-    """When the bridge stops every robot (zero Twist)."""
-
-    pose_timeout: float = 0.5  # s: any robot, target or obstacle pose older than this (wall clock)
-    max_lag: float = 0.2       # s: a control tick that publishes this late (the controller fell behind)
-
-
-@dataclasses.dataclass(frozen=True)
-class Gates:
-    """Which poses the bridge takes; any other is dropped (and counted) before it reaches the controller,
-    and the watchdog sees that body's pose age grow. The speed gate is the mission's (see
-    :func:`clusterspace.ros2.bridge.run_bridge`)."""
-
-    #: ((x_min, y_min), (x_max, y_max)) m: poses outside are dropped
-    workspace: tuple[tuple[float, float], tuple[float, float]] = ((-1e4, -1e4), (1e4, 1e4))
-    #: s: a pose stamped further ahead of this computer's clock, or older than watchdog.pose_timeout by
-    #: more, is dropped; None: stamps are not compared with the clock (only with each other)
-    max_clock_offset: float | None = 1.0
+    pose_type: str                   # e.g. nav_msgs/msg/Odometry
+    cmd_vel_topic: str | None        # robots: geometry_msgs/msg/Twist commands
 
 
 @dataclasses.dataclass(frozen=True)
 class BridgeConfig:
-    """A parsed ``bridge.yaml``."""
+    """A ``bridge.yaml`` for one mission: every name fully qualified (:meth:`BridgeFile.resolve`)."""
 
     transport: Transport
     robots: tuple[BodyTopics, ...]
     target: BodyTopics | None
-    obstacles: tuple[BodyTopics, ...] = ()
-    namespace: str = "/"
-    node_name: str = "clusterspace_bridge"
-    estop_topic: str = "/clusterspace/estop"
-    cluster_topic: str = "/clusterspace/cluster_state"
-    desired_topic: str = "/clusterspace/desired_state"
-    watchdog: Watchdog = Watchdog()
-    gates: Gates = Gates()
+    obstacles: tuple[BodyTopics, ...]
+    namespace: str
+    node_name: str
+    estop_topic: str
+    cluster_topic: str
+    desired_topic: str
+    watchdog: Watchdog
+    gates: Gates
     source: str = "<defaults>"
 
     @property
@@ -98,148 +215,118 @@ class BridgeConfig:
         return (*self.robots, *([self.target] if self.target else []), *self.obstacles)
 
 
+def _doc(doc: str) -> dict[str, Any]:
+    return {"doc": doc}
+
+
+@dataclasses.dataclass(frozen=True)
+class BridgeFile:
+    """A ``bridge.yaml``: every key optional."""
+
+    transport: str = choice(MIDDLEWARES[0], MIDDLEWARES, "`zenoh` or `dds` (docs/ros2.md, section 4); "
+                            "--transport overrides")
+    ros: Ros = dataclasses.field(default=Ros(), metadata=_doc("the ROS 2 graph"))
+    zenoh: Zenoh = dataclasses.field(default=Zenoh(), metadata=_doc("the Zenoh session (zenoh only)"))
+    robots: tuple[Topics, ...] | None = dataclasses.field(
+        default=None, metadata=_doc("one entry per robot, in the mission's order"))
+    target: Topics | None = dataclasses.field(default=None, metadata=_doc("missions with a target"))
+    obstacles: tuple[Topics, ...] | None = dataclasses.field(
+        default=None, metadata=_doc("one entry per mission obstacle"))
+    estop_topic: str = _topic("/clusterspace/estop", "std_msgs/msg/Bool: true stops every robot until a "
+                              "false")
+    monitoring: Monitoring = dataclasses.field(default=Monitoring(), metadata=_doc("the monitoring topics"))
+    watchdog: Watchdog = dataclasses.field(default=Watchdog(), metadata=_doc("when every robot is stopped"))
+    gates: Gates = dataclasses.field(default=Gates(), metadata=_doc("which poses reach the controller"))
+
+    def __post_init__(self) -> None:
+        validate(self)
+        if self.ros.humble and self.transport == "dds":
+            raise ParameterError("ros.humble", "false with transport: dds (DDS names carry no type hashes; "
+                                 "the same messages reach Humble robots)", True)
+
+    def resolve(self, mission: Mission, source: str = "<defaults>") -> BridgeConfig:
+        """The configuration of this file (``source``) for ``mission``: one robot entry per robot, a target
+        only for a mission with one, a workspace that holds the mission, a ``zenoh.config_file`` that exists
+        (relative to ``source``); ParameterError naming the key otherwise."""
+        for key, count in (("robots", len(mission.initial_poses)), ("obstacles", len(mission.obstacles))):
+            given = getattr(self, key)
+            if given is not None and len(given) != count:
+                raise ParameterError(key, f"a list of {count} {key} (the mission has {count})", given,
+                                     f"{len(given)} items")
+        if self.target is not None and mission.target is None:
+            raise ParameterError("target", f"no target (the {mission.mission.type} mission has none)",
+                                 self.target)
+        points = [p[:2] for p in mission.initial_poses]
+        points += [*(mission.target.waypoints if mission.target is not None else ()),
+                   *(ob.position for ob in mission.obstacles)]
+        (x0, y0), (x1, y1) = self.gates.workspace
+        for x, y in points:
+            if not (x0 <= x <= x1 and y0 <= y <= y1):
+                raise ParameterError("gates.workspace", "a workspace that holds the mission's poses, target "
+                                     "and obstacles ([[x_min, y_min], [x_max, y_max]])", self.gates.workspace,
+                                     f"[{x:g}, {y:g}] outside it")
+        config_file = self.zenoh.config_file
+        if config_file is not None:
+            config_file = os.fspath(Path(source).parent / config_file)   # an absolute path stays
+            if not Path(config_file).is_file():
+                raise ParameterError("zenoh.config_file", "an existing Zenoh JSON5 configuration file",
+                                     self.zenoh.config_file)
+        ns = self.ros.namespace
+
+        def body(topics: tuple[Topics, ...] | Topics | None, i: int, pose: str,
+                 cmd: str | None) -> BodyTopics:
+            t = (topics[i] if isinstance(topics, tuple) else topics) or Topics()
+            return BodyTopics(fully_qualified(t.pose_topic or pose, ns), POSE_TYPES[t.pose_type],
+                              fully_qualified(t.cmd_vel_topic or cmd, ns) if cmd is not None else None)
+
+        domain = default_domain_id() if self.ros.domain_id is None else self.ros.domain_id
+        transport = Transport(domain_id=domain,
+                              middleware=self.transport, humble=self.ros.humble,  # type: ignore[arg-type]
+                              mode=self.zenoh.mode, connect=self.zenoh.connect,  # type: ignore[arg-type]
+                              listen=self.zenoh.listen, config_file=config_file)
+        return BridgeConfig(
+            transport=transport,
+            robots=tuple(body(self.robots, i, f"/robot{i + 1}/odom", f"/robot{i + 1}/cmd_vel")
+                         for i in range(len(mission.initial_poses))),
+            target=body(self.target, 0, "/target/odom", None) if mission.target is not None else None,
+            obstacles=tuple(body(self.obstacles, j, f"/obstacle{j + 1}/odom", None)
+                            for j in range(len(mission.obstacles))),
+            namespace=ns, node_name=self.ros.node_name, estop_topic=fully_qualified(self.estop_topic, ns),
+            cluster_topic=fully_qualified(self.monitoring.cluster_topic, ns),
+            desired_topic=fully_qualified(self.monitoring.desired_topic, ns),
+            watchdog=self.watchdog, gates=self.gates, source=source)
+
+
 def default_bridge_config(mission: Mission, transport: Transport | None = None) -> BridgeConfig:
     """The topics used without a bridge.yaml: ``/robot<i>/odom`` (Odometry) and ``/robot<i>/cmd_vel``
     for robot i = 1..n, ``/target/odom`` and ``/obstacle<j>/odom``."""
-    return BridgeConfig(
-        transport=transport or Transport(domain_id=default_domain_id()),
-        robots=tuple(BodyTopics(f"/robot{i}/odom", cmd_vel_topic=f"/robot{i}/cmd_vel")
-                     for i in range(1, len(mission.initial_poses) + 1)),
-        target=BodyTopics("/target/odom") if mission.target is not None else None,
-        obstacles=tuple(BodyTopics(f"/obstacle{j}/odom") for j in range(1, len(mission.obstacles) + 1)))
+    config = BridgeFile().resolve(mission)
+    return dataclasses.replace(config, transport=transport) if transport is not None else config
 
 
-def _topic(sec: Section, key: str, namespace: str, default: str | None = None) -> str:
-    value = sec.string(key, default=default)
-    try:
-        return fully_qualified(value, namespace)
-    except WireError as exc:
-        raise sec.at(key).problem(str(exc)) from None
-
-
-def _endpoints(sec: Section, key: str, default: tuple[str, ...]) -> tuple[str, ...]:
-    if not sec.has(key):
-        return default
-    expected = "a list of Zenoh endpoints like [tcp/localhost:7447]"
-    raw = sec.data[key]
-    items = as_list([raw] if isinstance(raw, str) else raw, sec.at(key), expected, maximum=100)
-    for i, item in enumerate(items):
-        if not isinstance(item, str):
-            raise sec.at(key).child(i).bad("an endpoint like tcp/localhost:7447", item)
-        try:
-            check_endpoints([item], key)
-        except WireError as exc:
-            raise sec.at(key).child(i).problem(str(exc)) from None
-    return tuple(str(item) for item in items)
-
-
-def _gates(sec: Section, mission: Mission) -> Gates:
-    """The ``gates`` section; the workspace must hold the mission's own poses, target and obstacles."""
-    default = Gates()
-    workspace = default.workspace
-    if sec.has("workspace"):
-        expected = "[[x_min, y_min], [x_max, y_max]] (m)"
-        corners = as_list(sec.data["workspace"], sec.at("workspace"), expected, length=2)
-        (x0, y0), (x1, y1) = (point(corner, sec.at("workspace").child(i), expected)
-                              for i, corner in enumerate(corners))
-        if not (x0 < x1 and y0 < y1):
-            raise sec.at("workspace").bad(f"{expected} with x_min < x_max and y_min < y_max",
-                                          sec.data["workspace"])
-        workspace = ((x0, y0), (x1, y1))
-    points = [p[:2] for p in mission.initial_poses]
-    if mission.target is not None:
-        points += list(mission.target.waypoints)
-    points += [ob.position for ob in mission.obstacles]
-    (x0, y0), (x1, y1) = workspace
-    for x, y in points:
-        if not (x0 <= x <= x1 and y0 <= y <= y1):
-            raise sec.at("workspace").error(f"a workspace that holds the mission's poses, target and "
-                                            f"obstacles "
-                                            f"({expected.split(' (')[0]})", f"[{x:g}, {y:g}] outside it")
-    offset = default.max_clock_offset
-    if sec.has("max_clock_offset"):
-        offset = None if sec.data["max_clock_offset"] is None else sec.number(
-            "max_clock_offset", "s", sign="non-negative", high=86400.0)
-    return Gates(workspace=workspace, max_clock_offset=offset)
-
-
-def _body(sec: Section, namespace: str, default: BodyTopics, robot: bool) -> BodyTopics:
-    kind = sec.choice("pose_type", tuple(POSE_TYPES), default="odometry")
-    return BodyTopics(
-        pose_topic=_topic(sec, "pose_topic", namespace, default.pose_topic),
-        pose_type=POSE_TYPES[kind],
-        cmd_vel_topic=_topic(sec, "cmd_vel_topic", namespace, default.cmd_vel_topic) if robot else None)
-
-
-def _bodies(sec: Section, key: str, count: int, what: str, namespace: str,
-            defaults: Sequence[BodyTopics], robot: bool) -> tuple[BodyTopics, ...]:
-    if not sec.has(key):
-        return tuple(defaults)
-    expected = f"a list of {count} {what} (the mission has {count})"
-    items = as_list(sec.data[key], sec.at(key), expected, length=count)
-    keys = _ROBOT_KEYS if robot else _BODY_KEYS
-    return tuple(_body(Section(item, sec.at(key).child(i), keys), namespace, defaults[i], robot)
-                 for i, item in enumerate(items))
+_BODY_KEYS = ("pose_topic", "pose_type")
 
 
 def _config(data: object, file: str, mission: Mission) -> BridgeConfig:
-    top = Place(file, "")
-    sec = Section({} if data is None else data, top, _TOP_KEYS)
-    middleware = sec.choice("transport", MIDDLEWARES, default=MIDDLEWARES[0])
-    ros = sec.section("ros", _ROS_KEYS)
-    domain = ros.integer("domain_id", default=default_domain_id())
-    if domain > 232:
-        raise ros.at("domain_id").bad("a ROS domain id 0..232", domain)
-    namespace = ros.string("namespace", default="/")
-    try:
-        fully_qualified("x", namespace)
-    except WireError as exc:
-        raise ros.at("namespace").problem(str(exc)) from None
-    node_name = ros.string("node_name", default="clusterspace_bridge")
-    if not node_name.isidentifier() or not node_name.isascii():
-        raise ros.at("node_name").bad("a node name (letters, digits and _)", node_name)
+    sec = Section({} if data is None else data, Place(file, ""),
+                  [f.name for f in dataclasses.fields(BridgeFile)])
 
-    z = sec.section("zenoh", _ZENOH_KEYS)
-    d = Transport()
-    config_file = None
-    if z.has("config_file") and z.data["config_file"] is not None:
-        config_file = z.string("config_file")
-        path = Path(file).parent / config_file   # relative to bridge.yaml (an absolute path stays)
-        if not path.is_file():
-            raise z.at("config_file").bad("an existing Zenoh JSON5 configuration file", config_file)
-        config_file = os.fspath(path)
-    humble = ros.boolean("humble", default=False)
-    if humble and middleware == "dds":
-        raise ros.at("humble").bad("false with transport: dds (DDS names carry no type hashes; the same "
-                                   "messages reach Humble robots)", True)
-    transport = Transport(domain_id=domain, middleware=middleware, humble=humble,
-                          mode=z.choice("mode", ("peer", "client"), default="peer"),
-                          connect=_endpoints(z, "connect", d.connect),
-                          listen=_endpoints(z, "listen", d.listen),
-                          config_file=config_file)
+    def bodies(what: str, count: int, keys: tuple[str, ...]) -> Any:
+        def entries(s: Section, key: str) -> tuple[Topics, ...] | None:
+            if not s.has(key):
+                return None
+            listed = as_list(s.data[key], s.at(key), f"a list of {count} {what} (the mission has {count})")
+            return tuple(read(Topics, Section(item, s.at(key).child(i), keys))
+                         for i, item in enumerate(listed))
+        return entries
 
-    defaults = default_bridge_config(mission, transport)
-    robots = _bodies(sec, "robots", len(defaults.robots), "robots", namespace, defaults.robots, robot=True)
-    target = None
-    if mission.target is not None:
-        target = _body(sec.section("target", _BODY_KEYS), namespace, BodyTopics("/target/odom"), robot=False)
-    elif sec.has("target"):
-        raise sec.at("target").bad(f"no target (the {mission.mission.type} mission has none)",
-                                   sec.data["target"])
-    obstacles = _bodies(sec, "obstacles", len(mission.obstacles), "obstacles", namespace,
-                        defaults.obstacles, robot=False)
-    mon = sec.section("monitoring", _MONITORING_KEYS)
-    wd = sec.section("watchdog", _WATCHDOG_KEYS)
-    gates = _gates(sec.section("gates", _GATES_KEYS), mission)
-    w = Watchdog()
-    return BridgeConfig(
-        transport=transport, robots=robots, target=target, obstacles=obstacles, namespace=namespace,
-        node_name=node_name, estop_topic=_topic(sec, "estop_topic", namespace, defaults.estop_topic),
-        cluster_topic=_topic(mon, "cluster_topic", namespace, defaults.cluster_topic),
-        desired_topic=_topic(mon, "desired_topic", namespace, defaults.desired_topic),
-        watchdog=Watchdog(**{key: wd.number(key, "s", sign="positive", default=getattr(w, key), low=1e-3,
-                                            high=3600.0) for key in _WATCHDOG_KEYS}),
-        gates=gates, source=file)
+    bridge = read(BridgeFile, sec, {
+        "robots": bodies("robots", len(mission.initial_poses),
+                         tuple(f.name for f in dataclasses.fields(Topics))),
+        "target": lambda s, k: read(Topics, s.section(k, _BODY_KEYS)) if s.has(k) else None,
+        "obstacles": bodies("obstacles", len(mission.obstacles), _BODY_KEYS)})
+    with sec.checked(BridgeFile):
+        return bridge.resolve(mission, file)  # type: ignore[no-any-return]
 
 
 def parse_bridge_config(text: str, mission: Mission, source: str = "<string>") -> BridgeConfig:

@@ -11,12 +11,19 @@ from typing import Literal
 
 from clusterspace.ros2.wire import WireError
 
-__all__ = ["MIDDLEWARES", "Middleware", "Transport", "ZenohMode", "check_endpoints", "default_domain_id"]
+__all__ = ["ENDPOINT", "MIDDLEWARES", "ZENOH_MODES", "Middleware", "Transport", "ZenohMode",
+           "check_endpoints", "default_domain_id"]
 
 Middleware = Literal["zenoh", "dds"]
 #: The middlewares ``--transport`` and bridge.yaml's ``transport`` accept; the first is the default.
 MIDDLEWARES: tuple[Middleware, ...] = ("zenoh", "dds")
 ZenohMode = Literal["peer", "client"]
+#: The Zenoh session modes bridge.yaml's ``zenoh.mode`` accepts; the first is the default.
+ZENOH_MODES: tuple[ZenohMode, ...] = ("peer", "client")
+
+
+#: What a Zenoh endpoint is, in words.
+ENDPOINT = "a Zenoh endpoint <protocol>/<address>, e.g. tcp/127.0.0.1:7447"
 
 
 def check_endpoints(endpoints: tuple[str, ...] | list[str], key: str = "connect") -> None:
@@ -28,8 +35,7 @@ def check_endpoints(endpoints: tuple[str, ...] | list[str], key: str = "connect"
         try:
             zenoh.Config().insert_json5(f"{key}/endpoints", json.dumps([endpoint]))
         except (zenoh.ZError, TypeError, ValueError):
-            raise WireError(f"expected a Zenoh endpoint <protocol>/<address>, e.g. tcp/127.0.0.1:7447, got "
-                            f"{endpoint!r:.80}") from None
+            raise WireError(f"expected {ENDPOINT}, got {endpoint!r:.80}") from None
 
 
 @dataclasses.dataclass(frozen=True)

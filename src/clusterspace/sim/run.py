@@ -77,7 +77,7 @@ def _batch(mission: Mission | Sequence[Mission], seeds: Sequence[int]) -> _Batch
                              "their number, fields and paths")
     k = len(base.obstacles)
     goals = None
-    if base.mission.type == "move" and base.mission.goal is not None and any(
+    if base.mission.goal is not None and any(
             m.mission.goal != base.mission.goal for m in missions):
         goals = np.array([m.mission.goal for m in missions], dtype=np.float64)
     return _Batch(missions, [int(s) for s in seeds],

@@ -87,8 +87,7 @@ def group_mission(group: str, base: Mission, rng: np.random.Generator) -> Missio
     angle = rng.uniform(0.0, 2.0 * math.pi, len(poses))
     poses[:, 0] += radius * np.cos(angle)
     poses[:, 1] += radius * np.sin(angle)
-    if base.mission.type == "move":
-        assert base.mission.goal is not None
+    if base.mission.goal is not None:
         start = poses[:, :2].mean(axis=0)
         goal = np.asarray(base.mission.goal[:2])
         along = (goal - start) / np.linalg.norm(goal - start)

@@ -227,7 +227,7 @@ def has_target(result: SimResult) -> bool:
 def goal_pose(result: SimResult) -> Array | None:
     """For a ``move`` mission, the robots' places ``(n, 3)`` in the final desired cluster state (the goal
     formation); None for other missions or when it is not known."""
-    if result.mission.mission.type != "move" or len(result.t) == 0:
+    if result.mission.mission.kind.follows_target or len(result.t) == 0:
         return None
     final = result.desired[-1]
     if not np.isfinite(final).all():
@@ -241,7 +241,7 @@ def goal_pose(result: SimResult) -> Array | None:
 def draw_goal(ax: Axes, result: SimResult, legend: Legend) -> None:
     """For a ``move`` mission: the desired centroid's path (dashed) and the goal formation (its polygon
     and robots' outlines at scale, dashed), as the paper's Figs. 3-4 mark the final position."""
-    if result.mission.mission.type != "move":
+    if result.mission.mission.kind.follows_target:
         return
     desired = result.desired[:, :2]
     finite = np.isfinite(desired).all(axis=1)
@@ -293,7 +293,7 @@ def _bounds(result: SimResult, moving: bool) -> list[Array]:
             add(result.obstacles[:1, i], _reach(obstacle.field))
         elif moving:
             add(result.obstacles[obstacle_stations(result, i), i], _reach(obstacle.field))
-    if result.mission.mission.type == "move":
+    if not result.mission.mission.kind.follows_target:
         add(result.desired[:, :2])
         goal = goal_pose(result)
         if goal is not None:
