@@ -48,7 +48,7 @@ from clusterspace.io.reader import (
 from clusterspace.metrics import MetricsParams
 from clusterspace.missions import Mission, MissionSpec, Obstacle, WaypointPath
 from clusterspace.missions.spec import check_spec, headings_rule, poses_rule, shape_rule
-from clusterspace.parameters import Spec, field_spec, rule_of
+from clusterspace.parameters import Items, Spec, field_spec, rule_of
 from clusterspace.reshape import ReshapeParams
 from clusterspace.robots import RobotParams
 from clusterspace.safety import SafetyParams
@@ -62,15 +62,16 @@ def _keys(cls: Any, *extra: str, skip: tuple[str, ...] = ()) -> tuple[str, ...]:
     return (*(f.name for f in dataclasses.fields(cls) if f.name not in skip), *extra)
 
 
-_PATH_KEYS = ("position", "waypoints", "speed", "start_time")
-_GOAL_KEYS = ("xc", "yc", "thetac")
+#: A path as a file writes it: a ``position`` (a static body) or the fields of WaypointPath; a goal's keys.
+_PATH_KEYS = ("position", *_keys(WaypointPath))
+_GOAL_KEYS = cast(Items, rule_of(next(f for f in dataclasses.fields(MissionSpec) if f.name == "goal"))).names
 
 #: Every section of a mission file: its keys in order, and the keys of its nested mappings.
 SECTIONS: dict[str, tuple[tuple[str, ...], dict[str, tuple[str, ...]]]] = {
     "Top level": (_keys(Mission, skip=("initial_poses", "source", "cluster_size")), {}),
     "robots": (_keys(RobotParams, "initial_poses"), {}),
     "target": (_PATH_KEYS, {}),
-    "obstacles": (("position", "velocity", "waypoints", "speed", "start_time", *_keys(ObstacleField)), {}),
+    "obstacles": (("position", "velocity", *_keys(WaypointPath), *_keys(ObstacleField)), {}),
     "tracker": (_keys(TrackerParams), {}),
     "mission": (_keys(MissionSpec), {"goal": _GOAL_KEYS}),
     "avoidance": (_keys(AvoidanceParams), {"target": _keys(ObstacleField), "robots": _keys(ObstacleField)}),

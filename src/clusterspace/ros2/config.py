@@ -304,7 +304,8 @@ def default_bridge_config(mission: Mission, transport: Transport | None = None) 
     return dataclasses.replace(config, transport=transport) if transport is not None else config
 
 
-_BODY_KEYS = ("pose_topic", "pose_type")
+#: The keys of a target's or an obstacle's entry: a robot's but its commands.
+_BODY_KEYS = tuple(f.name for f in dataclasses.fields(Topics) if f.name != "cmd_vel_topic")
 
 
 def _config(data: object, file: str, mission: Mission) -> BridgeConfig:
