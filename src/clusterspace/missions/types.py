@@ -30,6 +30,9 @@ class MissionType:
     pilot: tuple[str, ...] = ("orientation", "shape")   # what a pilot owns from the start (of
                                                         # pilot.reference.GROUPS): what the profile
                                                         # leaves free
+    keeps: tuple[str, str, str] = ("on the target", "constant", "constant")   # what the profile does with
+    # the centroid, the orientation and the shape (pilot.reference.GROUPS) that the pilot does not own, in
+    # the words of the pilot page's help line
 
     def article(self) -> str:
         """``"an escort"``, ``"a patrol"``."""
@@ -39,9 +42,13 @@ class MissionType:
 #: Every mission type by name, in the order of the profile kernel's kinds.
 MISSION_TYPES: Mapping[str, MissionType] = types.MappingProxyType({t.name: t for t in (
     MissionType("escort", 0),
-    MissionType("patrol", 1, keys=("rate",), required=("rate",), turns=True),
-    MissionType("oriented_escort", 2, keys=("min_speed", "turn_rate"), turns=True),
+    MissionType("patrol", 1, keys=("rate",), required=("rate",), turns=True,
+                keeps=("on the target", "turning at the patrol rate", "constant")),
+    MissionType("oriented_escort", 2, keys=("min_speed", "turn_rate"), turns=True,
+                keeps=("on the target", "along the target's velocity", "constant")),
     MissionType("entrapment", 3, keys=("final_shape", "contract_time", "contract_start"),
-                required=("final_shape", "contract_time")),
-    MissionType("move", 4, keys=("goal", "waypoints", "speed"), follows_target=False, pilot=("centroid",)),
+                required=("final_shape", "contract_time"),
+                keeps=("on the target", "constant", "contracting to the final shape")),
+    MissionType("move", 4, keys=("goal", "waypoints", "speed"), follows_target=False, pilot=("centroid",),
+                keeps=("on its path to the goal", "the goal's", "constant")),
 )})
