@@ -332,13 +332,12 @@ def rule_of(field: dataclasses.Field[Any]) -> Spec | Items | None:
     return rule if isinstance(rule, Spec | Items) else None
 
 
-def validate(obj: object, *names: str) -> None:
-    """Raise :class:`ParameterError` for the first field of the dataclass ``obj`` (of ``names``, if given)
-    whose value breaks its rule (None is accepted where the default is None or the field says what null
-    means)."""
+def validate(obj: object) -> None:
+    """Raise :class:`ParameterError` for the first field of the dataclass ``obj`` whose value breaks its
+    rule (None is accepted where the default is None or the field says what null means)."""
     for field in dataclasses.fields(obj):  # type: ignore[arg-type]
         rule = rule_of(field)
-        if rule is None or (names and field.name not in names):
+        if rule is None:
             continue
         value = getattr(obj, field.name)
         if value is None and (field.default is None or "null" in field.metadata):
