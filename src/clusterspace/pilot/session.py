@@ -44,10 +44,8 @@ from clusterspace.clusters import ClusterDefinition
 from clusterspace.missions import Mission
 from clusterspace.pilot.reference import (
     GROUPS,
-    MISSION_KEEPS,
     Axes,
     PilotParams,
-    default_groups,
     describe,
     envelope,
     govern,
@@ -123,7 +121,7 @@ def world_info(mission: Mission, definition: ClusterDefinition) -> dict[str, Any
     m = mission
     return {"mission": {"name": m.name, "type": m.mission.type, "description": m.description},
             "cluster": describe(definition), "groups": list(GROUPS),
-            "mission_keeps": MISSION_KEEPS[m.mission.type], "rate": m.tracker.rate,
+            "mission_keeps": dict(zip(GROUPS, m.mission.kind.keeps, strict=True)), "rate": m.tracker.rate,
             "radius": m.robots.radius, "max_speed": m.robots.max_speed,
             "holonomic": m.robots.model == "holonomic",
             "colors": robot_hex_colors(definition.n_robots),
@@ -233,7 +231,7 @@ def _number(value: object, name: str, low: float, high: float) -> float:
 class Pilot(Pages):
     """The pilot of ``mission`` (cluster ``definition``) for a session whose ticks come from ``source``
     (``"sim"`` or ``"bridge"``). ``groups``: what the pilot owns at the start (default
-    :func:`~clusterspace.pilot.reference.default_groups`); ``stop_on_silence``: stop the controller when
+    :attr:`~clusterspace.missions.MissionType.pilot`); ``stop_on_silence``: stop the controller when
     the heartbeat is lost (real robots); ``clock``: monotonic seconds; ``params``: its tuning (the
     defaults)."""
 
@@ -246,7 +244,7 @@ class Pilot(Pages):
         self.params = params or PilotParams()
         self.envelope = envelope(mission, self.params)
         self.dt = mission.tracker.period
-        self.groups = default_groups(mission.mission.type) if groups is None else groups
+        self.groups = mission.mission.kind.pilot if groups is None else groups
         self.owned = group_mask(definition, self.groups)
         self.values = np.zeros(definition.size)       # the pilot's desired values of what it owns
         self.taken = np.zeros(definition.size, dtype=bool)  # values taken over from the last desired
