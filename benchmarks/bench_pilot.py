@@ -23,6 +23,7 @@ import numpy as np
 
 from clusterspace.io.mcap import RunRecorder
 from clusterspace.io.missions import load_mission
+from clusterspace.pilot.command import LOOPBACK_HOSTS
 from clusterspace.pilot.drivers import run_simulation
 from clusterspace.pilot.server import create_app
 from clusterspace.pilot.session import Pilot
@@ -71,7 +72,8 @@ def page_rates(seconds: float = 5.0) -> tuple[float, float]:
     mission = load_mission("move")
     session = LiveSession(mission)
     pilot = Pilot(mission, session.definition, source="sim")
-    app = create_app(pilot, driver=lambda publish, stop: run_simulation(session, pilot, publish, stop))
+    app = create_app(pilot, hosts=LOOPBACK_HOSTS,
+                     driver=lambda publish, stop: run_simulation(session, pilot, publish, stop))
     sock = listen("127.0.0.1", 0)
     server = uvicorn.Server(uvicorn.Config(app, log_level="warning", ws="websockets-sansio"))
     thread = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)

@@ -42,6 +42,7 @@ from clusterspace.console import (
 from clusterspace.errors import (
     EXIT_FAILED,
     USER_ERRORS,
+    EmptyRunError,
     Interrupted,
     OneLineParser,
     flag_type,
@@ -54,6 +55,7 @@ from clusterspace.ros2.commands import add_commands as _add_ros2_commands
 from clusterspace.studies.commands import add_commands as _add_study_commands
 
 if TYPE_CHECKING:
+    from clusterspace.io.mcap import LiveView
     from clusterspace.missions import Mission
     from clusterspace.result import SimResult
     from clusterspace.sim.batch import Value
@@ -166,6 +168,7 @@ def _summary(result: SimResult) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from clusterspace.io.mcap import LiveView
     from clusterspace.io.reader import read_text
     from clusterspace.io.runs import RUN_FILES, claim_folder, write_run
     from clusterspace.preflight import check_mission
@@ -174,14 +177,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
     mission = load_mission(args, args.mission)
     check_duration(mission, args.duration)
     seed = mission.seed if args.seed is None else args.seed
-    if args.out:   # refuse an earlier run before simulating, not after
-        claim_folder(Path(args.out), RUN_FILES, force=args.force, inputs=[Path(mission.source)])
+    view = LiveView(port=args.port) if args.live else None   # a busy port is said before a folder is made
+    try:
+        if args.out:   # refuse an earlier run before simulating, not after
+            claim_folder(Path(args.out), RUN_FILES, force=args.force, inputs=[Path(mission.source)])
+    except BaseException:
+        if view is not None:
+            view.stop()
+        raise
     bars = show_progress() and not args.live   # a live run shows itself
     for problem in check_mission(mission):
         print(f"clusterspace: warning: {mission.source}: {problem}", file=sys.stderr)
     with compiling():
-        if args.live:
-            result = _simulate_live(mission, args)
+        if view is not None:
+            result = _simulate_live(mission, args, view)
         else:
             result = simulate(mission, seed=args.seed, duration=args.duration,
                               progress=progress_bar(bars))
@@ -363,13 +372,12 @@ _BATCH_SUMMARY = ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "measur
                   "safety_filtered_ticks", "safety_mean_change", "safety_max_change", "status_ticks.unsafe")
 
 
-def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
-    """Simulate at ``args.speed`` times real time, publishing every tick on a Foxglove WebSocket as it is
-    computed. Ctrl-C ends the run early; what ran is kept."""
-    from clusterspace.io.mcap import LiveView, RunRecorder
+def _simulate_live(mission: Mission, args: argparse.Namespace, view: LiveView) -> SimResult:
+    """Simulate at ``args.speed`` times real time, publishing every tick on ``view`` (a Foxglove
+    WebSocket) as it is computed. Ctrl-C ends the run early; what ran is kept."""
+    from clusterspace.io.mcap import RunRecorder
     from clusterspace.sim.live import LiveSession
 
-    view = LiveView(port=args.port)
     try:
         print(f"live view: connect Foxglove to ws://127.0.0.1:{view.port} (Ctrl-C ends the run)", flush=True)
         recorder = RunRecorder(mission, mission.definition(), live=view)
@@ -656,6 +664,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt as exc:
         print(f"clusterspace: interrupted ({Interrupted.name_of(exc)})", file=sys.stderr)
         return Interrupted.status_of(exc)
+    except EmptyRunError as exc:   # a failed run, not the user's error
+        print(f"clusterspace: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except USER_ERRORS as exc:
         return report_user_error(exc)
     return status

@@ -15,7 +15,7 @@ from typing import TYPE_CHECKING, Any
 if TYPE_CHECKING:
     from clusterspace.parameters import Spec
 
-__all__ = ["EXIT_FAILED", "EXIT_USAGE", "USER_ERRORS", "ClusterspaceError", "Interrupted",
+__all__ = ["EXIT_FAILED", "EXIT_USAGE", "USER_ERRORS", "ClusterspaceError", "EmptyRunError", "Interrupted",
            "InverseKinematicsError", "MissionError", "OneLineParser", "OutputError", "PluginError",
            "SingularConfigurationError", "flag_type", "report_user_error"]
 
@@ -76,6 +76,11 @@ class PluginError(ClusterspaceError, ValueError):
     """A plugin that defines clusters (a module, a file or an installed package's entry point) that cannot
     be found or fails as it loads. The message says which and why, without where it was named (a mission
     file's ``plugins`` key, ``--plugin``): the caller puts that in front."""
+
+
+class EmptyRunError(ClusterspaceError):
+    """A run log that holds no tick: the run stopped (or its log breaks off) before its first one. Not the
+    user's error but a failed run, with nothing to replay (exit status 1, :data:`EXIT_FAILED`)."""
 
 
 class OutputError(ClusterspaceError, OSError):

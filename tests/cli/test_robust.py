@@ -17,6 +17,7 @@ from typing import Any
 import pytest
 import yaml
 
+import clusterspace as cs
 from clusterspace.io.missions import mission_path
 from helpers import assert_finite_outputs, assert_promise, invoke, without_compile_notice
 
@@ -148,6 +149,8 @@ def test_what_is_not_a_mission_file_is_named_for_what_it_is(tmp_path: Path,
     (["kinematics", "--cluster-name", "polygon", "--robots", "1000000", "--poses", "0,0,0"],
      "argument --robots"),
     (["run", "escort", "--duration", "100000", "--out", "x"], "--duration"),
+    (["pilot", "move", "--port", "70000"], "argument --port"),     # issue 28: once an OverflowError
+    (["pilot", "move", "--port", "-1"], "argument --port"),
 ])
 def test_flags_are_checked_by_specs(argv: list[str], place: str, capsys: pytest.CaptureFixture[str]) -> None:
     status, _, err = invoke(argv, capsys, seconds=20)
@@ -183,6 +186,31 @@ def test_force_never_removes_the_mission_being_run(tmp_path: Path,
     assert_promise(status, err, f"{mission}: --force would remove it, and this command reads it")
     assert mission.read_text() == text
     assert (folder / "metrics.json").exists()   # nothing of the earlier run was touched either
+
+
+def test_a_busy_live_view_port_is_one_line_and_leaves_no_folder(tmp_path: Path,
+                                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 28: once a Foxglove RuntimeError traceback (exit 1), and `run` left an empty --out."""
+    import socket
+
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen(1)
+        port = str(busy.getsockname()[1])
+        status, _, err = invoke(["run", "escort", "--live", "--port", port, "--out", str(tmp_path / "o")],
+                                capsys)
+    assert_promise(status, err, f"cannot serve the live view on 127.0.0.1:{port}")
+    assert status == 2
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_bridge_log_and_its_mcap_are_never_one_file(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    same = str(tmp_path / "x")
+    status, _, err = invoke(["bridge", "escort", "--log", same, "--mcap", str(tmp_path / "." / "x")], capsys)
+    assert_promise(status, err, "--log and --mcap name the same file")
+    assert status == 2
+    assert not Path(same).exists()
 
 
 def test_a_folder_of_another_kind_of_output_is_refused_even_with_force(
@@ -293,6 +321,33 @@ def test_replay_says_when_a_log_is_truncated(tmp_path: Path, capsys: pytest.Capt
     assert status == 1
     assert json.loads((run / "metrics.json").read_text())["duration"] == pytest.approx(30.0)
     assert json.loads((run / "replay" / "metrics.json").read_text())["duration"] < 30.0
+
+
+def test_replay_refuses_a_damaged_chunk_and_says_a_log_without_ticks_is_a_failed_run(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 28: one flipped byte in the zstd chunk replayed with exit 0 and changed metrics (the CRCs were
+    not checked); a log cut inside its only chunk, or a run stopped before its first tick, exited 2 "no
+    tick messages" (a user's error) instead of 1 (a failed run, as a truncated log)."""
+    from clusterspace.io.mcap import RunRecorder
+
+    run = tmp_path / "run"
+    assert invoke(["run", "escort", "--duration", "2", "--no-plots", "--out", str(run)], capsys)[0] == 0
+    data = (run / "run.mcap").read_bytes()
+    flipped = bytearray(data)
+    flipped[len(data) // 3] ^= 0x01                   # inside the one chunk (the index is at the end)
+    cases = {"flipped.mcap": (bytes(flipped), "crc validation failed in Chunk"),
+             "cut.mcap": (data[:len(data) // 2], "the log is truncated before its first tick")}
+    mission = cs.load_mission("escort")
+    with RunRecorder(mission, mission.definition(), mcap_path=tmp_path / "stopped.mcap") as recorder:
+        recorder.close("interrupted", "interrupted (SIGINT) at t = 0.00 s")
+    cases["stopped.mcap"] = ((tmp_path / "stopped.mcap").read_bytes(),
+                             "the run interrupted before its first tick: interrupted (SIGINT)")
+    for name, (content, reason) in cases.items():
+        (tmp_path / name).write_bytes(content)
+        status, _, err = invoke(["replay", str(tmp_path / name), "--no-plots", "--out", str(tmp_path / "r")],
+                                capsys)
+        assert status == 1, (name, err)
+        assert_promise(status, err, reason)
 
 
 # -- signals (in a subprocess: the command's own handlers; warnings are errors there too) ---------

@@ -13,6 +13,7 @@ from typing import Any
 from starlette.applications import Starlette
 
 from clusterspace.io.missions import load_mission
+from clusterspace.pilot.command import LOOPBACK_HOSTS
 from clusterspace.pilot.drivers import Publish, run_simulation
 from clusterspace.pilot.server import create_app
 from clusterspace.pilot.session import Pilot
@@ -36,7 +37,8 @@ def simulated(mission: str = "move", *, token: str | None = None, **options: Any
     def driver(publish: Publish, stop: threading.Event) -> None:
         run_simulation(live, pilot, publish, stop)
 
-    return Session(create_app(pilot, token=token, driver=driver), pilot, live)
+    app = create_app(pilot, hosts=("testserver", *LOOPBACK_HOSTS), token=token, driver=driver)
+    return Session(app, pilot, live)
 
 
 @contextlib.contextmanager

@@ -292,6 +292,7 @@ def test_a_replay_plays_and_scrubs_on_the_page(browser: Any, tmp_path: Path) -> 
     from test_server import _piloted_log
 
     from clusterspace.io.mcap import read_mcap
+    from clusterspace.pilot.command import served_names
     from clusterspace.pilot.replay import Replay, read_inputs
     from clusterspace.pilot.server import create_app
 
@@ -300,7 +301,7 @@ def test_a_replay_plays_and_scrubs_on_the_page(browser: Any, tmp_path: Path) -> 
     replay = Replay(result, read_inputs(log))
     context = browser.new_context(viewport=VIEWPORT)
     try:
-        with serving(create_app(replay, driver=replay.run)) as base:
+        with serving(create_app(replay, hosts=served_names("127.0.0.1"), driver=replay.run)) as base:
             page = context.new_page()
             errors: list[str] = []
             page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)

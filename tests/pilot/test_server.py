@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 from pilot_helpers import Session, simulated
-from starlette.testclient import TestClient
+from starlette.testclient import TestClient, WebSocketDenialResponse
 from starlette.websockets import WebSocketDisconnect
 
 from clusterspace.io.missions import load_mission
@@ -212,7 +212,9 @@ def test_estop_latches_stops_every_robot_and_releases(move: Session) -> None:
 
 
 @pytest.mark.parametrize(("body", "status"), [
-    (b"{", 400), (b'{"on": 1}', 400), (b'{"on": true, "x": 1}', 400), (b"[true]", 400)])
+    (b"{", 400), (b'{"on": 1}', 400), (b'{"on": true, "x": 1}', 400), (b"[true]", 400),
+    (b"[" * 3000 + b"]" * 3000, 413), (b"[" * 2000 + b"]" * 2000, 400), (b'{"on": ' + b"1" * 30 + b"}", 400),
+    (b"\xff\xfe", 400)])
 def test_estop_refuses_bad_bodies_with_a_reason(move: Session, body: bytes, status: int) -> None:
     with TestClient(move.app) as client:
         response = client.post("/api/estop", content=body)
@@ -230,6 +232,11 @@ def test_bad_messages_are_refused_with_a_reason_counted_and_never_crash(move: Se
         ({"type": "input", "axes": {"x": 1}, "extra": 0}, "key"), ({"type": "estop", "on": "yes"}, "type"),
         ({"type": "mode", "mode": "centroid+warp"}, "range"), ({"type": "speed", "value": 5}, "range"),
         ('{"type": "input", "axes": {"x": NaN}}', "json"), ("x" * (MAX_MESSAGE + 1), "size"),
+        # found by the second adversarial pass (issue 28): each once dropped the connection with a traceback
+        ({"type": []}, "type"), ({"type": {}}, "type"), ({"type": None}, "type"),
+        ("[" * 2000 + "]" * 2000, "json"), ('{"type": "input", "axes": {"x": ' + "9" * 4000 + "}}", "json"),
+        ('{"type": "speed", "value": -' + "1" * 400 + "}", "json"),
+        ('{"type": "input", "axes": {"x": 1e400}}', "type"),
     ]
     with TestClient(move.app) as client, client.websocket_connect("/ws") as ws:
         page = Page(ws)
@@ -244,6 +251,7 @@ def test_bad_messages_are_refused_with_a_reason_counted_and_never_crash(move: Se
         ws.send_bytes(b"\x00\x01")
         state = page.until(lambda s: sum(s["rejected"].values()) == len(bad) + 1)
         assert state["rejected"]["range"] == 3
+        assert state["rejected"]["type"] == 7
         assert state["safety"] == "ok"                     # still flying
         assert page.states(0.3)                            # still streaming
 
@@ -309,6 +317,36 @@ def test_another_sites_page_can_neither_connect_nor_post(move: Session) -> None:
         assert client.post("/api/estop", json={"on": True}, headers=own).status_code == 200
 
 
+def test_a_page_of_another_name_is_refused_even_from_this_machine() -> None:
+    """DNS rebinding: a page served as http://evil.example:PORT whose name then resolves to 127.0.0.1 sends
+    its own name as Host and as Origin; the same-origin test alone let it read the state, release the
+    e-stop and pilot, without a token on a loopback address."""
+    from clusterspace.pilot.command import served_names
+    from clusterspace.pilot.server import create_app
+
+    session = simulated("move")
+    app = create_app(session.pilot, hosts=served_names("127.0.0.1"))
+    evil = {"Host": "evil.example:8765", "Origin": "http://evil.example:8765"}
+    with TestClient(app, base_url="http://evil.example:8765") as client:
+        for response in (client.get("/", headers=evil), client.get("/api/state", headers=evil),
+                         client.post("/api/estop", json={"on": False}, headers=evil)):
+            assert response.status_code == 400
+        with pytest.raises(WebSocketDenialResponse) as denied, \
+                client.websocket_connect("ws://evil.example:8765/ws", headers=evil):
+            pass
+        assert denied.value.status_code == 400
+    for name in ("localhost", "127.0.0.1", "[::1]"):
+        with TestClient(app, base_url=f"http://{name}:8765") as client:
+            own = {"Origin": f"http://{name}:8765"}
+            assert client.get("/api/state", headers=own).status_code == 200, name
+            with client.websocket_connect(f"ws://{name}:8765/ws", headers=own) as ws:
+                assert Page(ws).hello["type"] == "hello"
+    with pytest.raises(ValueError, match="needs a token"):
+        create_app(session.pilot, hosts=("*",))
+    assert served_names("0.0.0.0") == ("*",)              # any name: the token printed guards it
+    assert served_names("127.0.0.2")[-1] == "127.0.0.2"
+
+
 def test_a_replay_plays_pauses_and_seeks_and_refuses_to_drive(tmp_path: Path) -> None:
     from clusterspace.io.mcap import read_mcap
     from clusterspace.pilot.replay import Replay, read_inputs
@@ -320,7 +358,8 @@ def test_a_replay_plays_pauses_and_seeks_and_refuses_to_drive(tmp_path: Path) ->
     assert len(inputs) == len(result.t)                     # one input record per tick
     assert any(i["held"] for i in inputs)
     replay = Replay(result, inputs)
-    with TestClient(create_app(replay, driver=replay.run)) as client, client.websocket_connect("/ws") as ws:
+    with TestClient(create_app(replay, hosts=("testserver",), driver=replay.run)) as client, \
+            client.websocket_connect("/ws") as ws:
         page = Page(ws)
         assert page.hello["source"] == "replay"
         assert page.hello["replay"]["end"] == pytest.approx(result.t[-1])
@@ -330,6 +369,11 @@ def test_a_replay_plays_pauses_and_seeks_and_refuses_to_drive(tmp_path: Path) ->
         page.until(lambda s: not s["replay"]["playing"])
         paused = page.states(0.4)
         assert len({s["t"] for s in paused}) == 1
+        for seek in ('{"type": "replay", "action": "seek", "t": ' + "9" * 4000 + "}",
+                     {"type": "replay", "action": "seek", "t": "0.8"}):
+            page.send(seek) if isinstance(seek, dict) else ws.send_text(seek)
+            page.until(lambda s: any(r.get("kind") in ("json", "type") for r in page.replies))
+            page.replies.clear()
         page.send({"type": "replay", "action": "seek", "t": 0.8})
         seeked = page.until(lambda s: s["t"] == pytest.approx(0.8))
         i = int(np.argmin(np.abs(result.t - 0.8)))

@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 from clusterspace import __version__
 from clusterspace.avoidance import ObstacleField
 from clusterspace.clusters import ClusterDefinition
+from clusterspace.errors import EmptyRunError, MissionError, OutputError
 from clusterspace.missions import Mission
 from clusterspace.result import SimResult
 from clusterspace.status import STATUS_NAMES
@@ -304,7 +305,11 @@ class LiveView:
         import foxglove
 
         self.context = foxglove.Context()
-        self.server = foxglove.start_server(name=name, host=host, port=port, context=self.context)
+        try:
+            self.server = foxglove.start_server(name=name, host=host, port=port, context=self.context)
+        except RuntimeError as exc:   # the port is taken (or not ours to take)
+            raise OutputError(f"cannot serve the live view on {host}:{port}: {exc}; give another --port "
+                              "(0: any free one)") from None
         self.port = int(self.server.port)
 
     def stop(self) -> None:
@@ -361,7 +366,8 @@ def _tick_problem(tick: object, shapes: dict[str, tuple[int, ...]], n: int) -> s
 
 def _records(path: Path) -> tuple[dict[str, str], dict[str, str], list[tuple[int, bytes]], str | None]:
     """The ``clusterspace`` and end metadata, the tick messages (log time, JSON bytes) and, if the file
-    stops early or breaks off, what went wrong; reading as far as it can (no index needed)."""
+    stops early or breaks off, what went wrong; reading as far as it can (no index needed). The CRCs are
+    checked: a chunk whose bytes were changed breaks the log off where it begins."""
     from mcap.records import Channel, Message, Metadata
     from mcap.stream_reader import StreamReader
 
@@ -372,7 +378,8 @@ def _records(path: Path) -> tuple[dict[str, str], dict[str, str], list[tuple[int
     problem = None
     with path.open("rb") as fh:
         try:
-            for record in StreamReader(fh, record_size_limit=max(path.stat().st_size, 1)).records:
+            for record in StreamReader(fh, record_size_limit=max(path.stat().st_size, 1),
+                                       validate_crcs=True).records:
                 if isinstance(record, Metadata):
                     if record.name == "clusterspace":
                         meta = dict(record.metadata)
@@ -398,10 +405,10 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
 
     A run that did not complete has its ``failure`` and ``ended`` from the log's end record; a truncated
     log (no end record, fewer ticks than it says, or bytes that break off) is replayed as far as it goes,
-    with ``failure`` saying where it stops. Raises ``MissionError`` (one line naming the file) for a file
+    with ``failure`` saying where it stops; a log without a tick raises ``EmptyRunError``, saying why.
+    Raises ``MissionError`` (one line naming the file) for a file
     that is not a clusterspace run log or holds a malformed tick. The plugins the run imported are not
     imported: this process must have its cluster (``--plugin``, an entry point)."""
-    from clusterspace.errors import MissionError
     from clusterspace.io.missions import parse_mission
     from clusterspace.io.reader import load_yaml
     from clusterspace.metrics import compute_metrics
@@ -441,8 +448,14 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
             raise MissionError(f"{path}: /clusterspace/tick message {i + 1}: {problem}")
         ticks.append(tick)
     if not ticks:
-        raise MissionError(f"{path}: the log has no /clusterspace/tick messages"
-                           + (f" (it breaks off: {broken})" if broken else ""))
+        state = end.get("state") or ""
+        if broken or not end:
+            raise EmptyRunError(f"{path}: {TRUNCATED} before its first tick: "
+                                + (f"it breaks off ({broken})" if broken else "it has no end record"))
+        if state in ("failed", "interrupted"):
+            raise EmptyRunError(f"{path}: the run {state} before its first tick: "
+                                f"{end.get('reason') or 'no reason given'}")
+        raise MissionError(f"{path}: the log has no /clusterspace/tick messages")
     times = [float(tick["t"]) for tick in ticks]
     if any(b <= a for a, b in itertools.pairwise(times)):
         raise MissionError(f"{path}: /clusterspace/tick: expected increasing times")

@@ -16,7 +16,13 @@ import threading
 from pathlib import Path
 from typing import Any
 
-__all__ = ["add_command", "is_loopback", "listen", "page_url", "session_token"]
+__all__ = ["LOOPBACK_HOSTS", "add_command", "is_loopback", "listen", "page_url", "served_names",
+           "session_token"]
+
+#: The names of a server on a loopback address (the ``Host`` its pages send).
+LOOPBACK_HOSTS = ("localhost", "127.0.0.1", "[::1]")
+#: The pilot's port by default: not the live view's (Foxglove's 8765), so that both can run.
+DEFAULT_PORT = 8766
 
 
 def is_loopback(host: str) -> bool:
@@ -32,6 +38,15 @@ def is_loopback(host: str) -> bool:
 def session_token(host: str, given: str | None) -> str | None:
     """The token of a session on ``host``: ``given``, else none on a loopback address, else a random one."""
     return given or (None if is_loopback(host) else secrets.token_urlsafe(18))
+
+
+def served_names(host: str) -> tuple[str, ...]:
+    """The ``Host`` names a server on ``host`` answers: on a loopback address, the loopback names (and
+    ``host``); on any other, any name (its token guards it)."""
+    if not is_loopback(host):
+        return ("*",)
+    shown = f"[{host}]" if ":" in host else host
+    return tuple(dict.fromkeys((*LOOPBACK_HOSTS, shown)))
 
 
 def listen(host: str, port: int) -> socket.socket:
@@ -77,7 +92,8 @@ def _cmd_pilot(args: argparse.Namespace) -> int:
     try:
         cockpit, driver, recorder, out = _session(args)
         url = page_url(args.host, int(sock.getsockname()[1]), token)
-        app = create_app(cockpit, token=token, driver=driver, on_exit=on_exit)
+        app = create_app(cockpit, hosts=served_names(args.host), token=token, driver=driver,
+                         on_exit=on_exit)
         server = uvicorn.Server(uvicorn.Config(app, log_level="warning", ws="websockets-sansio",
                                                lifespan="on", timeout_graceful_shutdown=2))
         print(f"pilot: {url} (Ctrl-C ends the session)", flush=True)
@@ -164,7 +180,8 @@ def _session(args: argparse.Namespace) -> tuple[Any, Any, Any, Path | None]:
 def add_command(subparsers: Any) -> None:
     """Add ``pilot`` to an ``add_subparsers()`` object (made with ``parser_class=OneLineParser``)."""
     from clusterspace.console import plugin_option
-    from clusterspace.ros2.commands import transport_options
+    from clusterspace.errors import flag_type
+    from clusterspace.ros2.commands import PORT, transport_options
 
     pilot = subparsers.add_parser(
         "pilot", help="drive a cluster from a browser: simulated, real robots (--bridge) or a replay",
@@ -183,8 +200,9 @@ def add_command(subparsers: Any) -> None:
     pilot.add_argument("--host", default="127.0.0.1",
                        help="address to serve on (default 127.0.0.1; any other needs the token printed in "
                             "the URL)")
-    pilot.add_argument("--port", type=int, default=8765,
-                       help="port to serve on (default 8765; 0: a free one)")
+    pilot.add_argument("--port", type=flag_type(PORT), default=DEFAULT_PORT,
+                       help=f"port to serve on (default {DEFAULT_PORT}, beside the live view's 8765; 0: a "
+                            "free one)")
     pilot.add_argument("--no-browser", action="store_true", help="do not open a browser; just print the URL")
     pilot.add_argument("--token", help="the token the API and the websocket require (default: none on "
                                        "127.0.0.1, a random one on any other address)")

@@ -10,9 +10,14 @@ Routes (``docs/pilot.md`` documents the messages):
 - ``/ws``: the websocket: ``hello`` and then every tick's ``state`` to the page; ``heartbeat``,
   ``input``, ``estop``, ``mode``, ``speed``, ``claim`` (and ``replay``) from it.
 
-With a ``token`` (the server is bound to a non-loopback address), the API and the websocket need it as
-``?token=...`` or ``Authorization: Bearer ...``; a request without it gets 401 (the websocket is closed
-with 1008). So does a request that a page of another site sends (its ``Origin`` is not this server).
+A request must name this server in its ``Host``: one of ``hosts``, the names it is reached by (on a
+loopback address: ``localhost``, ``127.0.0.1`` and ``[::1]``; see
+:func:`~clusterspace.pilot.command.served_names`); any other gets 400. A page of another site that made
+its own name resolve to 127.0.0.1 (DNS rebinding) sends its own name, and is refused. With a
+``token`` (the server is bound to a non-loopback address, and reached by any name), the API and the
+websocket need it as ``?token=...`` or ``Authorization: Bearer ...``; a request without it gets 401 (the
+websocket is closed with 1008). So does a request that a page of another site sends (its ``Origin`` is not
+this server).
 Each page receives every state through a queue of one: a slow page skips states instead of delaying the
 others.
 """
@@ -24,13 +29,15 @@ import contextlib
 import json
 import secrets
 import threading
-from collections.abc import AsyncIterator, Awaitable, Callable, Mapping
+from collections.abc import AsyncIterator, Awaitable, Callable, Mapping, Sequence
 from importlib import resources
 from typing import Any, Protocol
 from urllib.parse import urlsplit
 
 from starlette.applications import Starlette
-from starlette.requests import HTTPConnection, Request
+from starlette.middleware import Middleware
+from starlette.middleware.trustedhost import TrustedHostMiddleware
+from starlette.requests import ClientDisconnect, HTTPConnection, Request
 from starlette.responses import HTMLResponse, JSONResponse, Response
 from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
@@ -39,9 +46,9 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from clusterspace.pilot.drivers import Publish
 from clusterspace.pilot.session import MessageError
 
-__all__ = ["MAX_MESSAGE", "Cockpit", "Hub", "create_app"]
+__all__ = ["MAX_MESSAGE", "Cockpit", "Hub", "create_app", "parse"]
 
-#: Largest websocket message taken from a page (bytes of text).
+#: Largest websocket message or request body taken from a page (characters, bytes).
 MAX_MESSAGE = 4096
 
 
@@ -101,12 +108,15 @@ def _authorized(connection: HTTPConnection, token: str | None) -> bool:
     return secrets.compare_digest(given.encode(), token.encode())
 
 
-def create_app(cockpit: Cockpit, *, token: str | None = None,
+def create_app(cockpit: Cockpit, *, hosts: Sequence[str], token: str | None = None,
                driver: Callable[[Publish, threading.Event], None] | None = None,
                on_exit: Callable[[BaseException | None], None] | None = None) -> Starlette:
-    """The web app of ``cockpit``. ``driver(publish, stop)`` runs the session's ticks in a thread from
-    start-up until ``stop`` is set at shut-down; ``on_exit(error)`` is called when it returns (with what
-    it raised)."""
+    """The web app of ``cockpit``, answering requests whose ``Host`` is one of ``hosts`` (``"*"``: any;
+    then give a ``token``). ``driver(publish, stop)`` runs the session's ticks in a thread from start-up
+    until ``stop`` is set at shut-down; ``on_exit(error)`` is called when it returns (with what it
+    raised)."""
+    if "*" in hosts and token is None:
+        raise ValueError("a server that answers any Host needs a token")
     hub = Hub()
     page = resources.files("clusterspace.pilot").joinpath("static/index.html").read_text(encoding="utf-8")
 
@@ -128,10 +138,11 @@ def create_app(cockpit: Cockpit, *, token: str | None = None,
         if not _authorized(request, token):
             return denied()
         try:
-            body = json.loads(await request.body())
-        except (ValueError, UnicodeDecodeError) as exc:
-            return JSONResponse(cockpit.reject(MessageError("json", f"the body is not JSON: {exc}")),
-                                status_code=400)
+            body = parse(await _body(request))
+        except MessageError as exc:
+            return JSONResponse(cockpit.reject(exc), status_code=413 if exc.kind == "size" else 400)
+        except ClientDisconnect:   # the client went away mid-request: nobody to answer
+            return Response(status_code=400)
         on = body.get("on") if isinstance(body, dict) else None
         if not isinstance(body, dict) or set(body) != {"on"} or not isinstance(on, bool):
             error = MessageError("format", 'expected {"on": true} or {"on": false}')
@@ -207,7 +218,18 @@ def create_app(cockpit: Cockpit, *, token: str | None = None,
         Route("/api/hello", api(lambda: cockpit.hello(0))),
         Route("/api/estop", estop, methods=["POST"]), WebSocketRoute("/ws", socket),
         Mount("/static", StaticFiles(packages=[("clusterspace.pilot", "static")]), name="static"),
-    ], lifespan=lifespan)
+    ], lifespan=lifespan, middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=list(hosts),
+                                                 www_redirect=False)])
+
+
+async def _body(request: Request) -> bytes:
+    """A request's body, refused (MessageError, kind ``size``) beyond :data:`MAX_MESSAGE` bytes."""
+    body = b""
+    async for chunk in request.stream():
+        body += chunk
+        if len(body) > MAX_MESSAGE:
+            raise MessageError("size", f"a request body is at most {MAX_MESSAGE} bytes")
+    return body
 
 
 def _reply(cockpit: Cockpit, client: int, message: Mapping[str, Any]) -> dict[str, Any] | None:
@@ -219,11 +241,33 @@ def _reply(cockpit: Cockpit, client: int, message: Mapping[str, Any]) -> dict[st
         return cockpit.reject(MessageError("size", f"a message is at most {MAX_MESSAGE} characters, "
                                            f"got {len(text)}"))
     try:
-        parsed = json.loads(text, parse_constant=_no_constant)
-    except ValueError as exc:
-        return cockpit.reject(MessageError("json", f"not JSON: {exc}"))
+        parsed = parse(text)
+    except MessageError as exc:
+        return cockpit.reject(exc)
     return cockpit.handle(client, parsed)
+
+
+def parse(text: str | bytes) -> object:
+    """A page's JSON, or MessageError (kind ``json``) saying why not: NaN and Infinity are refused (JSON
+    has no such numbers), so are integers of more than :data:`MAX_DIGITS` digits and nesting deeper than
+    Python's parser goes."""
+    try:
+        return json.loads(text, parse_constant=_no_constant, parse_int=_integer)
+    except RecursionError:
+        raise MessageError("json", "not JSON this server takes: nested too deeply") from None
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise MessageError("json", f"not JSON: {exc}") from None
+
+
+#: The most digits an integer in a page's message may have (an axis is in [-1, 1], a time in seconds).
+MAX_DIGITS = 18
 
 
 def _no_constant(name: str) -> float:
     raise ValueError(f"{name} is not a number JSON allows")
+
+
+def _integer(digits: str) -> int:
+    if len(digits.lstrip("-")) > MAX_DIGITS:
+        raise ValueError(f"an integer of {len(digits.lstrip('-'))} digits (at most {MAX_DIGITS})")
+    return int(digits)

@@ -163,9 +163,11 @@ def tick_state(definition: ClusterDefinition, tick: Mapping[str, Any]) -> dict[s
 
 
 def page_message(message: object) -> dict[str, Any]:
-    """A page's message (parsed JSON), refused unless it is a JSON object."""
+    """A page's message (parsed JSON), refused unless it is a JSON object whose ``type`` is a string."""
     if not isinstance(message, dict):
         raise MessageError("format", f"a message is a JSON object, got {type(message).__name__}")
+    if not isinstance(message.get("type"), str):
+        raise MessageError("type", f"a message's type is a string, got {type(message.get('type')).__name__}")
     return message
 
 

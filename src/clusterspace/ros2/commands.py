@@ -107,6 +107,8 @@ def _cmd_bridge(args: argparse.Namespace) -> int:
     from clusterspace.errors import OutputError
     from clusterspace.io.mcap import LiveView, RunRecorder
 
+    if args.log and args.mcap and Path(args.log).resolve() == Path(args.mcap).resolve():
+        raise OutputError(f"--log and --mcap name the same file ({args.log}): one would overwrite the other")
     for option, given in (("--log", args.log), ("--mcap", args.mcap)):
         if given and Path(given).exists() and not args.force:
             raise OutputError(f"{given}: already exists (an earlier run's {option} file?); pass --force to "
