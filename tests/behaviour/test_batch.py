@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
 from pathlib import Path
@@ -15,7 +16,8 @@ import pytest
 import clusterspace as cs
 from clusterspace.cli import main
 from clusterspace.io.missions import load_mission
-from clusterspace.sim.batch import Value, apply_parameters, flatten_metrics, simulate_batch
+from clusterspace.io.runs import write_batch
+from clusterspace.sim.batch import BatchResult, Value, apply_parameters, flatten_metrics, simulate_batch
 from helpers import fresh_plugins, write_plugin
 
 MISSION = load_mission("escort").replace(duration=60.0)
@@ -171,11 +173,40 @@ def test_initial_jitter_moves_the_start_per_episode() -> None:
     ({"robots.model": ["tank"]},
      "vary 'robots.model': expected one of differential_drive, holonomic, got 'tank'"),
     ({"tracker.latency": ["0.1"]}, "vary 'tracker.latency': expected a non-negative number"),
-    ({"seed": [1.5]}, "vary 'seed': expected a non-negative integer"),
+    # issue 28: seeds varied ran seeds 0…N−1 at every point and recorded the varied value as the seed
+    ({"seed": [5, 6]}, "cannot vary 'seed': the seeds are the batch's own axis"),
 ])
 def test_bad_variations_are_explained(vary: dict[str, list[float]], message: str) -> None:
     with pytest.raises((KeyError, ValueError), match=message):
         simulate_batch(MISSION, 2, vary=vary, duration=1.0)
+
+
+def test_seeds_and_durations_are_checked_as_in_a_mission_file_and_kept_exact(tmp_path: Path) -> None:
+    """Issue 28: ``seeds="12"`` ran seeds 1 and 2, ``duration=-1`` ran no tick, NaN and "5" failed in
+    numpy, and the seed column went through float64 (2⁵³ + 1 written as 2⁵³, 2⁶³ − 1 as −2⁶³)."""
+    for seeds, field in (("12", "seeds"), (3.0, "seeds"), (True, "seeds"), ([1.5], "seed"), ([-1], "seed"),
+                         ([2**63], "seed")):
+        with pytest.raises(ValueError, match=f"^{field}: expected"):
+            simulate_batch(MISSION, seeds, duration=0.1)   # type: ignore[arg-type]
+    for duration in (-1.0, math.nan, "5", 86401.0, 0.0):
+        with pytest.raises(ValueError, match=r"^duration: expected a positive number"):
+            simulate_batch(MISSION, 1, duration=duration)   # type: ignore[arg-type]
+        with pytest.raises(ValueError, match=r"^duration: expected a positive number"):
+            cs.simulate(MISSION, duration=duration)         # type: ignore[arg-type]
+    big = [2**63 - 1, 2**53 + 1]
+    batch = simulate_batch(MISSION, big, duration=0.2)
+    assert batch.table()["seed"].tolist() == big
+    write_batch(batch, tmp_path / "b")
+    with (tmp_path / "b" / "episodes.csv").open() as fh:
+        assert [int(row["seed"]) for row in csv.DictReader(fh)] == big
+
+
+def test_a_batch_stopped_before_its_first_episode_has_an_empty_table() -> None:
+    """Issue 28: Ctrl-C inside the first chunk printed "error: episode" (the table had no episode column)."""
+    empty = BatchResult(MISSION, (), (), (), interrupted="interrupted (SIGINT) after 0 of 3 episodes")
+    table = empty.table()
+    assert table["episode"].shape == table["seed"].shape == (0,)
+    assert empty.summary() is not None
 
 
 def test_a_variation_the_mission_rejects_is_a_value_error() -> None:

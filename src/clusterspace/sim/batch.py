@@ -25,9 +25,9 @@ from numpy.typing import NDArray
 
 from clusterspace.errors import Interrupted
 from clusterspace.missions import Mission
-from clusterspace.parameters import MAX_LENGTH, Spec, field_spec, spec_of
+from clusterspace.parameters import MAX_LENGTH, Spec, spec_of
 from clusterspace.result import SimResult
-from clusterspace.sim.run import episode_metrics, run_episodes
+from clusterspace.sim.run import check_run, episode_metrics, run_episodes
 
 __all__ = ["INITIAL_JITTER", "INITIAL_JITTER_SPEC", "MAX_EPISODES", "VARIABLE_KINDS", "BatchResult", "Value",
            "apply_parameters", "flatten_metrics", "parameter_spec", "simulate_batch"]
@@ -67,6 +67,9 @@ def parameter_spec(mission: Mission, key: str) -> Spec:
     and for a field that cannot be varied (a text, a list of values, a section)."""
     if key == INITIAL_JITTER:
         return INITIAL_JITTER_SPEC
+    if key == "seed":
+        raise KeyError("cannot vary 'seed': the seeds are the batch's own axis (--seeds and --first-seed; "
+                       "seeds= in Python), run at every grid point")
     spec = spec_of(_field(mission, key.split("."), key))
     if spec is None or spec.kind not in VARIABLE_KINDS or spec.size is not None:
         what = ("a section" if spec is None else "a list of values" if spec.size is not None
@@ -172,8 +175,12 @@ class BatchResult:
         rows = [{"episode": i, "seed": s, **p, **flatten_metrics(m)}
                 for i, (s, p, m) in enumerate(zip(self.seeds, self.parameters, self.metrics, strict=True))]
         names = list(dict.fromkeys(k for row in rows for k in row))
-        columns: dict[str, NDArray[Any]] = {}
+        # exact, as integers: a seed may be any up to 2⁶³ − 1, beyond what a float holds
+        columns: dict[str, NDArray[Any]] = {"episode": np.arange(len(rows), dtype=np.int64),
+                                            "seed": np.array(self.seeds, dtype=np.int64)}
         for name in names:
+            if name in columns:
+                continue
             if name in self.varied:   # the values as varied: the same in every row
                 kind = parameter_spec(self.mission, name).kind
                 dtype = bool if kind == "flag" else object if kind == "choice" else np.float64
@@ -186,8 +193,6 @@ class BatchResult:
                 columns[name] = np.array([np.nan if v is None else float(v) for v in values])
             else:
                 columns[name] = np.array(["" if v is None else str(v) for v in values], dtype=object)
-        for name in ("episode", "seed"):
-            columns[name] = columns[name].astype(np.int64)
         return columns
 
     @property
@@ -276,16 +281,14 @@ def simulate_batch(mission: Mission, seeds: Sequence[int] | int, *,
     episodes are the Cartesian product of the values times the seeds. ``executor`` spreads chunks of
     ``chunk_size`` episodes over workers. Episode order: grid point by grid point, seed by seed.
     """
-    count = seeds if isinstance(seeds, int) else len(seeds)
-    if count * math.prod(len(v) for v in (vary or {}).values()) > MAX_EPISODES:
+    if isinstance(seeds, int) and seeds > MAX_EPISODES:
         raise ValueError(f"expected a batch of at most {MAX_EPISODES:,} episodes (seeds × grid points)")
-    seed_list = list(range(seeds)) if isinstance(seeds, int) else [int(s) for s in seeds]
+    counted = isinstance(seeds, int) and not isinstance(seeds, bool)
+    seed_list = check_run(mission, range(seeds) if counted else seeds, duration)
+    if len(seed_list) * math.prod(len(v) for v in (vary or {}).values()) > MAX_EPISODES:
+        raise ValueError(f"expected a batch of at most {MAX_EPISODES:,} episodes (seeds × grid points)")
     if not seed_list:
         raise ValueError("a batch needs at least one seed")
-    seed_spec = field_spec(Mission, "seed")
-    for seed in seed_list:
-        if seed_spec.problem(seed) is not None:
-            raise ValueError(f"seed: expected {seed_spec.expected}, got {seed}")
     if chunk_size < 1:
         raise ValueError(f"chunk_size must be at least 1, got {chunk_size}")
     points = _grid(vary)

@@ -26,6 +26,7 @@ from clusterspace.errors import Interrupted
 from clusterspace.metrics import episode_metrics as finish_metrics
 from clusterspace.metrics import new_score, score_model
 from clusterspace.missions import Mission
+from clusterspace.parameters import ParameterError, field_spec
 from clusterspace.result import SimResult
 from clusterspace.sensing.tracker import NOISE_BLOCK, draw_noise
 from clusterspace.sim import loop
@@ -51,6 +52,22 @@ class _Batch:
     obstacle_start: Array         # (B, k, 2) static / constant-velocity obstacles at t = 0
     obstacle_velocity: Array      # (B, k, 2)
     goals: Array | None           # (B, 3) move goals, or None to use the mission's
+
+
+def check_run(mission: Mission, seeds: object, duration: object) -> list[int]:
+    """``seeds`` (a sequence of integers) and ``duration`` (s, or None: the mission's) of a run of
+    ``mission``, checked as a mission file's ``seed`` and ``duration`` are (ParameterError naming the
+    field); returns the seeds as a list."""
+    if isinstance(seeds, str | bytes) or not isinstance(seeds, Sequence | np.ndarray):
+        raise ParameterError("seeds", "a sequence of integer seeds", seeds)
+    listed = [s.item() if isinstance(s, np.integer) else s for s in seeds]
+    spec = field_spec(Mission, "seed")    # an integer in [0, 2⁶³ − 1]
+    for seed in listed:
+        if spec.problem(seed) is not None:
+            raise ParameterError("seed", spec.expected, seed)
+    if duration is not None:
+        mission.replace(duration=duration)   # the duration's spec and the mission's rule on ticks
+    return listed
 
 
 def _batch(mission: Mission | Sequence[Mission], seeds: Sequence[int]) -> _Batch:
@@ -187,6 +204,7 @@ def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
     called after every block of ticks with ``(done, total)``. (A live run, one tick at a time with inputs
     between ticks, is :class:`clusterspace.sim.live.LiveSession`.)
     """
+    seeds = check_run(mission if isinstance(mission, Mission) else mission[0], seeds, duration)
     batch = _batch(mission, seeds)
     definition = batch.missions[0].definition()
     run = _run(batch, duration, progress, True, definition)
