@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -69,6 +70,7 @@ def _parse_numbers(text: str, what: str, names: Sequence[str], units: Sequence[s
     """Parse ``"a,b,c;d,e,f"`` into one number per name of ``names``; the ``rad`` entries may be strings
     like ``60deg``. Errors name the variables expected."""
     from clusterspace.angles import parse_angle
+    from clusterspace.parameters import MAX_ANGLE, MAX_POSITION
 
     fields = [f.strip() for f in text.replace(";", ",").split(",") if f.strip()]
     if len(fields) != len(names):
@@ -86,8 +88,28 @@ def _parse_numbers(text: str, what: str, names: Sequence[str], units: Sequence[s
             except ValueError as exc:
                 raise ValueError(f"{what}: {name}: {exc}") from None
         else:
+            bound = MAX_ANGLE if unit == "rad" else MAX_POSITION if unit == "m" else None
+            if not math.isfinite(number) or (bound is not None and abs(number) > bound.value):
+                within = f" of magnitude at most {bound.value:g} {unit} ({bound.why})" if bound else ""
+                raise ValueError(f"{what}: {name} = {field}: expected a finite number{within}")
             values.append(parse_angle(number) if unit == "rad" else number)
     return values
+
+
+#: The flags whose value is a list of numbers, which may begin with a minus sign ("-1,0,0;..."): argparse
+#: would take it for an option.
+_NUMBER_LISTS = ("--poses", "--cluster")
+
+
+def _attach_number_lists(argv: Sequence[str]) -> list[str]:
+    """``argv`` with ``--poses -1,0,0`` written as ``--poses=-1,0,0``."""
+    out: list[str] = []
+    for arg in argv:
+        if out and out[-1] in _NUMBER_LISTS and re.match(r"-\.?\d", arg):
+            out[-1] = f"{out[-1]}={arg}"
+        else:
+            out.append(arg)
+    return out
 
 
 def _format_rows(names: Sequence[str], values: Sequence[float], units: Sequence[str]) -> str:
@@ -656,7 +678,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = _build_parser()
     try:
         with SIGNALS.installed(), COMPILE_NOTICE.watching():
-            args = parser.parse_args(argv)
+            args = parser.parse_args(_attach_number_lists(sys.argv[1:] if argv is None else argv))
             status: int = args.func(args)
     except BrokenPipeError:  # the reader went away (`clusterspace ... | head`): not an error
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -205,9 +205,15 @@ def load_mission(args: argparse.Namespace, name: str) -> Mission:
 
 def output_folder(args: argparse.Namespace, parent: Path, label: str) -> Path:
     """``--out`` (claimed when written), or a new folder ``parent/<time>-<label>`` with ``parent/latest``."""
-    from clusterspace.io.runs import new_run_folder
+    from clusterspace.io.runs import LATEST, new_run_folder
 
-    return Path(args.out) if args.out else new_run_folder(parent, label)
+    if args.out:
+        return Path(args.out)
+    latest = parent / LATEST
+    if latest.exists() and not latest.is_symlink():
+        print(f"clusterspace: warning: {latest} is not a link (a folder or file of yours?): it is left as "
+              "it is and does not point at this run", file=sys.stderr)
+    return new_run_folder(parent, label)
 
 
 def check_duration(mission: Mission, duration: float | None) -> None:

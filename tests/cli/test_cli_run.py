@@ -96,6 +96,18 @@ def test_every_run_gets_its_own_folder_and_latest_points_at_the_newest(
     assert json.loads((latest / "metrics.json").read_text())["seed"] == 3
 
 
+def test_a_latest_that_is_not_a_link_is_left_and_said(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 28: a `latest` of the user's (a folder, a file) was left pointing nowhere without a word."""
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "runs" / "move" / "latest").mkdir(parents=True)
+    (tmp_path / "runs" / "move" / "latest" / "mine.txt").write_text("keep")
+    assert main(["run", "move", "--duration", "1", "--no-plots"]) == 0
+    err = capsys.readouterr().err
+    assert "runs/move/latest is not a link (a folder or file of yours?)" in err
+    assert (tmp_path / "runs" / "move" / "latest" / "mine.txt").read_text() == "keep"
+
+
 def test_an_explicit_out_holding_a_run_is_refused_without_force(tmp_path: Path,
                                                                 capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "run"

@@ -150,6 +150,8 @@ def test_what_is_not_a_mission_file_is_named_for_what_it_is(tmp_path: Path,
      "argument --robots"),
     (["run", "escort", "--duration", "100000", "--out", "x"], "--duration"),
     (["pilot", "move", "--port", "70000"], "argument --port"),     # issue 28: once an OverflowError
+    (["kinematics", "--poses", "1e308,0,0;1,0,0;0,1,0"], "--poses: x1 = 1e308: expected a finite number"),
+    (["kinematics", "--poses", "1,0,nan;1,0,0;0,1,0"], "--poses: theta1 = nan: expected a finite number"),
     (["pilot", "move", "--port", "-1"], "argument --port"),
 ])
 def test_flags_are_checked_by_specs(argv: list[str], place: str, capsys: pytest.CaptureFixture[str]) -> None:
@@ -186,6 +188,16 @@ def test_force_never_removes_the_mission_being_run(tmp_path: Path,
     assert_promise(status, err, f"{mission}: --force would remove it, and this command reads it")
     assert mission.read_text() == text
     assert (folder / "metrics.json").exists()   # nothing of the earlier run was touched either
+
+
+def test_a_pose_list_may_begin_with_a_minus_sign(capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 28: argparse took ``-1,0,0;...`` for an option."""
+    status, out, err = invoke(["kinematics", "--poses", "-1,0,0;1,0,0;0,1,0"], capsys)
+    assert (status, err) == (0, "")
+    assert "x1          -1.000000 m" in out
+    status, out, err = invoke(["kinematics", "--cluster", "-1,0,0,0,0,0,2,2,1.0"], capsys)
+    assert (status, err) == (0, "")
+    assert "xc          -1.000000 m" in out
 
 
 def test_a_busy_live_view_port_is_one_line_and_leaves_no_folder(tmp_path: Path,

@@ -284,7 +284,7 @@ def simulate_batch(mission: Mission, seeds: Sequence[int] | int, *,
     if isinstance(seeds, int) and seeds > MAX_EPISODES:
         raise ValueError(f"expected a batch of at most {MAX_EPISODES:,} episodes (seeds × grid points)")
     counted = isinstance(seeds, int) and not isinstance(seeds, bool)
-    seed_list = check_run(mission, range(seeds) if counted else seeds, duration)
+    seed_list = check_run(mission, range(seeds) if isinstance(seeds, int) and counted else seeds, duration)
     if len(seed_list) * math.prod(len(v) for v in (vary or {}).values()) > MAX_EPISODES:
         raise ValueError(f"expected a batch of at most {MAX_EPISODES:,} episodes (seeds × grid points)")
     if not seed_list:
