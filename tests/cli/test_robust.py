@@ -362,6 +362,22 @@ def test_replay_refuses_a_damaged_chunk_and_says_a_log_without_ticks_is_a_failed
         assert_promise(status, err, reason)
 
 
+def test_replay_writes_the_stored_mission_file_only_when_it_is_the_mission_run(tmp_path: Path) -> None:
+    """Issue 28: a log whose stored mission_file differs from its mission (forged, or edited) had the file
+    written as the replay's mission.yaml: the mission as run is what a replay must show."""
+    from clusterspace.io.mcap import _mission_text
+    from clusterspace.io.missions import dump_mission, load_mission, mission_path
+
+    mission = load_mission("escort").replace(seed=7)
+    shipped = mission_path("escort").read_text(encoding="utf-8")
+    ran = dump_mission(mission)
+    assert _mission_text({"mission_file": shipped, "mission_yaml": ran}, mission) == shipped   # its comments
+    edited = shipped.replace("duration: 260", "duration: 99")
+    assert edited != shipped
+    for told in (edited, "type: [", "", "plugins: [x]\n"):
+        assert _mission_text({"mission_file": told, "mission_yaml": ran}, mission) == ran
+
+
 # -- signals (in a subprocess: the command's own handlers; warnings are errors there too) ---------
 
 def _start(argv: list[str], cwd: Path) -> subprocess.Popen[str]:

@@ -491,4 +491,23 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
                        ended=ended, origin=origin,
                        **{c.name: np.array([row[c.name] for row in ticks]) for c in CHANNELS})
     result.metrics.update(compute_metrics(result))
-    return result, meta.get("mission_file") or meta["mission_yaml"]
+    return result, _mission_text(meta, mission)
+
+
+def _mission_text(meta: Mapping[str, str], mission: Mission) -> str:
+    """The text a replay writes as ``mission.yaml``: the user's file as the run read it (with its
+    comments), if the log holds one that says what the log's mission says; else the mission as run."""
+    from clusterspace.io.missions import parse_mission
+    from clusterspace.io.reader import load_yaml
+
+    text = meta.get("mission_file") or ""
+    if text:
+        try:
+            data = load_yaml(text, "the log's mission file")
+            data.pop("plugins", None) if isinstance(data, dict) else None
+            told = parse_mission(data if isinstance(data, dict) else text, source=mission.source)
+        except ValueError:
+            told = None
+        if told is not None and told.replace(seed=mission.seed) == mission:
+            return text
+    return meta["mission_yaml"]
