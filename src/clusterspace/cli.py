@@ -242,7 +242,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"clusterspace: error: run failed: {result.failure} (partial results in {out}/)",
               file=sys.stderr)
         return EXIT_FAILED
-    return 0
+    return _collided(result, f"results in {out}/")
 
 
 def _writing(enabled: bool) -> Callable[[str], None] | None:
@@ -441,7 +441,18 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     if result.failure:
         print(f"clusterspace: error: {path}: {result.failure}", file=sys.stderr)
         return EXIT_FAILED
-    return 0
+    return _collided(result, f"replayed from {path}")
+
+
+def _collided(result: SimResult, where: str) -> int:
+    """0, or EXIT_FAILED saying so when the run's robot bodies overlapped: a collision is no success."""
+    from clusterspace.metrics import overlapped
+
+    collided = overlapped(result.metrics)
+    if collided is None:
+        return 0
+    print(f"clusterspace: error: the run completed, but {collided} ({where})", file=sys.stderr)
+    return EXIT_FAILED
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
@@ -476,8 +487,11 @@ def _cmd_compile(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     mission = load_mission("escort")
     if "simulation" in names:
+        from clusterspace.preflight import check_mission
+
         with compiling():
-            simulate(mission, duration=0.5)            # one episode, as `run` does ...
+            check_mission(mission)                     # the checks `validate` and `run` make first ...
+            simulate(mission, duration=0.5)            # ... one episode, as `run` does ...
             simulate_batch(mission, 2, duration=0.5)   # ... and a batch
     controller_kernels(mission)
     print(f"clusterspace: compiled the {' and '.join(names)} kernels in {time.perf_counter() - start:.0f} s "

@@ -31,9 +31,22 @@ if TYPE_CHECKING:
     from clusterspace.missions import Mission
     from clusterspace.result import SimResult
 
-__all__ = ["METRIC_INFO", "SWEEP_METRICS", "TARGET_KEYS", "MetricInfo", "MetricsParams", "Score",
-           "ScoreModel", "check_metrics", "compute_metrics", "episode_metrics", "new_score", "score",
-           "score_model"]
+__all__ = [
+    "METRIC_INFO",
+    "SWEEP_METRICS",
+    "TARGET_KEYS",
+    "MetricInfo",
+    "MetricsParams",
+    "Score",
+    "ScoreModel",
+    "check_metrics",
+    "compute_metrics",
+    "episode_metrics",
+    "new_score",
+    "overlapped",
+    "score",
+    "score_model",
+]
 
 Array = NDArray[np.float64]
 Ints = NDArray[np.int64]
@@ -70,6 +83,7 @@ METRIC_INFO: dict[str, MetricInfo] = {
     "entered_avoidance_region": MetricInfo("avoidance region entered", ""),
     "min_robot_separation": MetricInfo("min. robot separation", "m"),
     "min_body_gap": MetricInfo("min. body gap", "m"),
+    "overlap_time": MetricInfo("time robot bodies overlapped", "s"),
     "settling_time": MetricInfo("settling time", "s"),
     "deformed_time": MetricInfo("time deformed", "s"),
     "recovery_time": MetricInfo("recovery time", "s"),
@@ -84,6 +98,17 @@ METRIC_INFO: dict[str, MetricInfo] = {
 #: The metrics of a sweep's figure when none are chosen (those of them a batch has, that vary).
 SWEEP_METRICS = ("tracking_rmse", "final_position_error", "min_target_distance", "min_obstacle_distance",
                  "min_robot_separation", "stalled_time")
+
+
+def overlapped(metrics: dict[str, Any]) -> str | None:
+    """What a run whose robot bodies overlapped must say (in ``metrics.json``'s end, ``run.log``, the
+    summary), or None: a collision is never a plain success."""
+    time = metrics.get("overlap_time") or 0.0
+    if time <= 0.0:
+        return None
+    gap = metrics.get("min_body_gap")
+    return (f"robot bodies overlapped for {time:.2f} s" + (f" (min. body gap {gap:.3f} m)" if gap is not None
+                                                           else ""))
 
 
 def check_metrics(names: Sequence[str]) -> tuple[str, ...]:
@@ -131,6 +156,7 @@ class ScoreModel(NamedTuple):
     target_field: Array            # (4,) the target's field (R, r, ν, ξ), or zeros
     has_target_field: bool
     obstacle_fields: Array         # (k, 4)
+    contact: float                 # m: two robots' centres closer than this overlap (2 · robots.radius)
 
 
 class Score(NamedTuple):
@@ -148,6 +174,7 @@ class Score(NamedTuple):
     target_distance: Array         # (B,) min² robot-target
     target_clearance: Array        # (B,) min eq. 27 distance to the target (avoidance.ellipsoidal_distance)
     separation: Array              # (B,) min² robot-robot
+    overlap: Ints                  # (B,) ticks at which two robot bodies overlapped
     obstacle_distance: Array       # (B, k)
     obstacle_clearance: Array      # (B, k) min eq. 27 distance
     status: Ints                   # (B, len(STATUS_NAMES)) ticks per status
@@ -186,7 +213,8 @@ def score_model(mission: Mission, definition: ClusterDefinition) -> ScoreModel:
     target = mission.avoidance.target if mission.target is not None else None
     return ScoreModel(params.transient, params.settling_hold, regulated, shape, tolerance, definition.angular,
                       mission.target is not None, field_rows([target])[0] if target else np.zeros(4),
-                      target is not None, field_rows([ob.field for ob in mission.obstacles]))
+                      target is not None, field_rows([ob.field for ob in mission.obstacles]),
+                      2.0 * mission.robots.radius)
 
 
 def new_score(batch: int, size: int, obstacles: int) -> Score:
@@ -200,7 +228,8 @@ def new_score(batch: int, size: int, obstacles: int) -> Score:
     return Score(track=np.zeros((batch, 2)), track_count=counts(2), measured=np.zeros((batch, 2)),
                  measured_count=counts(2), position=np.zeros(batch), position_count=counts(),
                  variable=np.zeros((batch, size)), variable_count=counts(size), target_distance=minima(),
-                 target_clearance=minima(), separation=minima(), obstacle_distance=minima(obstacles),
+                 target_clearance=minima(), separation=minima(), overlap=counts(),
+                 obstacle_distance=minima(obstacles),
                  obstacle_clearance=minima(obstacles), status=counts(len(STATUS_NAMES)), stalled=counts(),
                  stall_run=counts(), longest_stall=counts(), reshaped=counts(), filtered=counts(),
                  change_sum=np.zeros(batch), change_max=np.zeros(batch),
@@ -312,10 +341,14 @@ def score(b: int, tick: int, t: float, model: ScoreModel, kin: abi.Kinematics, s
             _lower(sc.obstacle_distance[b], j, r0 * r0 + r1 * r1)
             _lower(sc.obstacle_clearance[b], j,
                    ellipsoidal_distance(truth[i, 0], truth[i, 1], truth[row, 0], truth[row, 1], nu, xi))
+    overlapping = False
     for i in range(n):
         for other in range(i + 1, n):
             r0, r1 = truth[i, 0] - truth[other, 0], truth[i, 1] - truth[other, 1]
             _lower(sc.separation, b, r0 * r0 + r1 * r1)
+            overlapping = overlapping or r0 * r0 + r1 * r1 < model.contact * model.contact
+    if overlapping:
+        sc.overlap[b] += 1
 
     # Controller status, stalls and conditioning.
     sc.status[b, status] += 1
@@ -384,6 +417,7 @@ def episode_metrics(sc: Score, b: int, mission: Mission, definition: ClusterDefi
                     "entered_avoidance_region": bool(entered)})
     metrics["min_robot_separation"] = least(sc.separation[b])
     metrics["min_body_gap"] = least(sc.separation[b], 2.0 * mission.robots.radius)
+    metrics["overlap_time"] = float(sc.overlap[b]) * mission.tracker.period
     settling: float | None
     if sc.settled[b] >= 0:   # settled and held: deformation counted from then on
         settling = float(sc.settle_time[b])

@@ -190,6 +190,33 @@ def test_force_never_removes_the_mission_being_run(tmp_path: Path,
     assert (folder / "metrics.json").exists()   # nothing of the earlier run was touched either
 
 
+def test_a_run_whose_bodies_overlapped_is_never_a_plain_success(tmp_path: Path,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 28: robots started 0.1 m apart ran to "completed", exit 0, with min_body_gap −0.42 m."""
+    data = builtin("escort")
+    first = data["robots"]["initial_poses"][0]
+    data["robots"]["initial_poses"][1] = [first[0] + 0.1, first[1], 0.0]
+    out = tmp_path / "run"
+    status, _, err = invoke(["run", str(write(tmp_path, data)), "--duration", "10", "--no-plots", "--out",
+                             str(out)], capsys)
+    assert status == 1
+    assert "the run completed, but robot bodies overlapped for " in err
+    assert err.count("\n") == 1 + err.count("warning:")
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["overlap_time"] > 0
+    assert metrics["end"]["state"] == "completed"
+    assert metrics["end"]["collided"] is True
+    assert "robot bodies overlapped" in metrics["end"]["reason"]
+    assert "COLLIDED: robot bodies overlapped" in (out / "run.log").read_text()
+    status, _, err = invoke(["replay", str(out / "run.mcap"), "--no-plots"], capsys)
+    assert status == 1
+    assert "robot bodies overlapped" in err
+    status, _, _ = invoke(["run", "escort", "--duration", "10", "--no-plots", "--out", str(tmp_path / "ok")],
+                          capsys)
+    assert status == 0
+    assert json.loads((tmp_path / "ok" / "metrics.json").read_text())["end"]["collided"] is False
+
+
 def test_a_pose_list_may_begin_with_a_minus_sign(capsys: pytest.CaptureFixture[str]) -> None:
     """Issue 28: argparse took ``-1,0,0;...`` for an option."""
     status, out, err = invoke(["kinematics", "--poses", "-1,0,0;1,0,0;0,1,0"], capsys)

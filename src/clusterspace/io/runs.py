@@ -36,6 +36,7 @@ from clusterspace import __version__
 from clusterspace.channels import columns, csv_cells
 from clusterspace.errors import Interrupted, OutputError
 from clusterspace.io.reader import file_kind
+from clusterspace.metrics import overlapped
 from clusterspace.parameters import show_value
 from clusterspace.result import SimResult
 from clusterspace.status import STATUS_NAMES
@@ -201,7 +202,11 @@ def _end(result: SimResult, files: Sequence[str], interrupted: str | None) -> di
             reason = f"{result.failure}; then {reason}"
     else:
         state, reason = result.ended, result.failure
-    return {"state": state, "t": t, "reason": reason, "files": [*files, "metrics.json", "run.log"]}
+    collided = overlapped(result.metrics)
+    if collided is not None:   # never a plain success
+        reason = f"{reason}; {collided}" if reason else collided
+    return {"state": state, "t": t, "reason": reason, "collided": collided is not None,
+            "files": [*files, "metrics.json", "run.log"]}
 
 
 def write_metrics(result: SimResult, path: Path, end: dict[str, Any] | None = None) -> Path:
@@ -250,6 +255,9 @@ def _run_log(result: SimResult, end: dict[str, Any], notes: Sequence[str]) -> st
         lines.append(f"INTERRUPTED: {end['reason']}")
     else:
         lines.append(f"ended: {end['state']} at t = {end['t']:.2f} s")
+    collided = overlapped(result.metrics)
+    if collided is not None:
+        lines.append(f"COLLIDED: {collided}")
     lines += list(notes)
     lines.append(f"files: {', '.join(end['files'])}")
     return "\n".join(lines) + "\n"
