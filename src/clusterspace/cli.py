@@ -16,6 +16,7 @@ import argparse
 import itertools
 import math
 import os
+import re
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -43,6 +44,7 @@ from clusterspace.console import (
 from clusterspace.errors import (
     EXIT_FAILED,
     USER_ERRORS,
+    EmptyRunError,
     Interrupted,
     OneLineParser,
     flag_type,
@@ -55,6 +57,7 @@ from clusterspace.ros2.commands import add_commands as _add_ros2_commands
 from clusterspace.studies.commands import add_commands as _add_study_commands
 
 if TYPE_CHECKING:
+    from clusterspace.io.mcap import LiveView
     from clusterspace.missions import Mission
     from clusterspace.result import SimResult
     from clusterspace.sim.batch import Value
@@ -68,6 +71,7 @@ def _parse_numbers(text: str, what: str, names: Sequence[str], units: Sequence[s
     """Parse ``"a,b,c;d,e,f"`` into one number per name of ``names``; the ``rad`` entries may be strings
     like ``60deg``. Errors name the variables expected."""
     from clusterspace.angles import parse_angle
+    from clusterspace.parameters import MAX_ANGLE, MAX_POSITION
 
     fields = [f.strip() for f in text.replace(";", ",").split(",") if f.strip()]
     if len(fields) != len(names):
@@ -85,8 +89,28 @@ def _parse_numbers(text: str, what: str, names: Sequence[str], units: Sequence[s
             except ValueError as exc:
                 raise ValueError(f"{what}: {name}: {exc}") from None
         else:
+            bound = MAX_ANGLE if unit == "rad" else MAX_POSITION if unit == "m" else None
+            if not math.isfinite(number) or (bound is not None and abs(number) > bound.value):
+                within = f" of magnitude at most {bound.value:g} {unit} ({bound.why})" if bound else ""
+                raise ValueError(f"{what}: {name} = {field}: expected a finite number{within}")
             values.append(parse_angle(number) if unit == "rad" else number)
     return values
+
+
+#: The flags whose value is a list of numbers, which may begin with a minus sign ("-1,0,0;..."): argparse
+#: would take it for an option.
+_NUMBER_LISTS = ("--poses", "--cluster")
+
+
+def _attach_number_lists(argv: Sequence[str]) -> list[str]:
+    """``argv`` with ``--poses -1,0,0`` written as ``--poses=-1,0,0``."""
+    out: list[str] = []
+    for arg in argv:
+        if out and out[-1] in _NUMBER_LISTS and re.match(r"-\.?\d", arg):
+            out[-1] = f"{out[-1]}={arg}"
+        else:
+            out.append(arg)
+    return out
 
 
 def _format_rows(names: Sequence[str], values: Sequence[float], units: Sequence[str]) -> str:
@@ -167,6 +191,7 @@ def _summary(result: SimResult) -> str:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from clusterspace.io.mcap import LiveView
     from clusterspace.io.reader import read_text
     from clusterspace.io.runs import RUN_FILES, claim_folder, write_run
     from clusterspace.preflight import check_mission
@@ -175,14 +200,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
     mission = load_mission(args, args.mission)
     check_duration(mission, args.duration)
     seed = mission.seed if args.seed is None else args.seed
-    if args.out:   # refuse an earlier run before simulating, not after
-        claim_folder(Path(args.out), RUN_FILES, force=args.force, inputs=[Path(mission.source)])
+    view = LiveView(port=args.port) if args.live else None   # a busy port is said before a folder is made
+    try:
+        if args.out:   # refuse an earlier run before simulating, not after
+            claim_folder(Path(args.out), RUN_FILES, force=args.force, inputs=[Path(mission.source)])
+    except BaseException:
+        if view is not None:
+            view.stop()
+        raise
     bars = show_progress() and not args.live   # a live run shows itself
     for problem in check_mission(mission):
         print(f"clusterspace: warning: {mission.source}: {problem}", file=sys.stderr)
     with compiling():
-        if args.live:
-            result = _simulate_live(mission, args)
+        if view is not None:
+            result = _simulate_live(mission, args, view)
         else:
             result = simulate(mission, seed=args.seed, duration=args.duration,
                               progress=progress_bar(bars))
@@ -212,7 +243,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         print(f"clusterspace: error: run failed: {result.failure} (partial results in {out}/)",
               file=sys.stderr)
         return EXIT_FAILED
-    return 0
+    return _collided(result, f"results in {out}/")
 
 
 def _writing(enabled: bool) -> Callable[[str], None] | None:
@@ -364,15 +395,14 @@ _BATCH_SUMMARY = ("tracking_rmse_x", "tracking_rmse_y", "tracking_rmse", "measur
                   "safety_filtered_ticks", "safety_mean_change", "safety_max_change", "status_ticks.unsafe")
 
 
-def _simulate_live(mission: Mission, args: argparse.Namespace) -> SimResult:
+def _simulate_live(mission: Mission, args: argparse.Namespace, view: LiveView) -> SimResult:
     """Simulate at ``args.speed`` times real time (a step per tick of :func:`clusterspace.clock.ticks`),
-    publishing every tick on a Foxglove WebSocket as it is computed. Ctrl-C ends the run early; what ran is
-    kept."""
+    publishing every tick on ``view`` (a Foxglove WebSocket) as it is computed. Ctrl-C ends the run early;
+    what ran is kept."""
     from clusterspace.clock import ticks
-    from clusterspace.io.mcap import LiveView, RunRecorder
+    from clusterspace.io.mcap import RunRecorder
     from clusterspace.sim.live import LiveSession
 
-    view = LiveView(port=args.port)
     try:
         print(f"live view: connect Foxglove to ws://127.0.0.1:{view.port} (Ctrl-C ends the run)", flush=True)
         recorder = RunRecorder(mission, mission.definition(), live=view)
@@ -410,7 +440,18 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     if result.failure:
         print(f"clusterspace: error: {path}: {result.failure}", file=sys.stderr)
         return EXIT_FAILED
-    return 0
+    return _collided(result, f"replayed from {path}")
+
+
+def _collided(result: SimResult, where: str) -> int:
+    """0, or EXIT_FAILED saying so when the run's robot bodies overlapped: a collision is no success."""
+    from clusterspace.metrics import overlapped
+
+    collided = overlapped(result.metrics)
+    if collided is None:
+        return 0
+    print(f"clusterspace: error: the run completed, but {collided} ({where})", file=sys.stderr)
+    return EXIT_FAILED
 
 
 def _cmd_validate(args: argparse.Namespace) -> int:
@@ -445,8 +486,11 @@ def _cmd_compile(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     mission = load_mission("escort")
     if "simulation" in names:
+        from clusterspace.preflight import check_mission
+
         with compiling():
-            simulate(mission, duration=0.5)            # one episode, as `run` does ...
+            check_mission(mission)                     # the checks `validate` and `run` make first ...
+            simulate(mission, duration=0.5)            # ... one episode, as `run` does ...
             simulate_batch(mission, 2, duration=0.5)   # ... and a batch
     controller_kernels(mission)
     print(f"clusterspace: compiled the {' and '.join(names)} kernels in {time.perf_counter() - start:.0f} s "
@@ -647,7 +691,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = _build_parser()
     try:
         with SIGNALS.installed(), COMPILE_NOTICE.watching():
-            args = parser.parse_args(argv)
+            args = parser.parse_args(_attach_number_lists(sys.argv[1:] if argv is None else argv))
             status: int = args.func(args)
     except BrokenPipeError:  # the reader went away (`clusterspace ... | head`): not an error
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
@@ -655,6 +699,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt as exc:
         print(f"clusterspace: interrupted ({Interrupted.name_of(exc)})", file=sys.stderr)
         return Interrupted.status_of(exc)
+    except EmptyRunError as exc:   # a failed run, not the user's error
+        print(f"clusterspace: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     except USER_ERRORS as exc:
         return report_user_error(exc)
     return status

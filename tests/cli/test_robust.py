@@ -17,6 +17,7 @@ from typing import Any
 import pytest
 import yaml
 
+import clusterspace as cs
 from clusterspace.io.missions import mission_path
 from helpers import assert_finite_outputs, assert_promise, invoke, without_compile_notice
 
@@ -148,6 +149,10 @@ def test_what_is_not_a_mission_file_is_named_for_what_it_is(tmp_path: Path,
     (["kinematics", "--cluster-name", "polygon", "--robots", "1000000", "--poses", "0,0,0"],
      "argument --robots"),
     (["run", "escort", "--duration", "100000", "--out", "x"], "--duration"),
+    (["pilot", "move", "--port", "70000"], "argument --port"),     # issue 28: once an OverflowError
+    (["kinematics", "--poses", "1e308,0,0;1,0,0;0,1,0"], "--poses: x1 = 1e308: expected a finite number"),
+    (["kinematics", "--poses", "1,0,nan;1,0,0;0,1,0"], "--poses: theta1 = nan: expected a finite number"),
+    (["pilot", "move", "--port", "-1"], "argument --port"),
 ])
 def test_flags_are_checked_by_specs(argv: list[str], place: str, capsys: pytest.CaptureFixture[str]) -> None:
     status, _, err = invoke(argv, capsys, seconds=20)
@@ -183,6 +188,68 @@ def test_force_never_removes_the_mission_being_run(tmp_path: Path,
     assert_promise(status, err, f"{mission}: --force would remove it, and this command reads it")
     assert mission.read_text() == text
     assert (folder / "metrics.json").exists()   # nothing of the earlier run was touched either
+
+
+def test_a_run_whose_bodies_overlapped_is_never_a_plain_success(tmp_path: Path,
+                                                                capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 28: robots started 0.1 m apart ran to "completed", exit 0, with min_body_gap −0.42 m."""
+    data = builtin("escort")
+    first = data["robots"]["initial_poses"][0]
+    data["robots"]["initial_poses"][1] = [first[0] + 0.1, first[1], 0.0]
+    out = tmp_path / "run"
+    status, _, err = invoke(["run", str(write(tmp_path, data)), "--duration", "10", "--no-plots", "--out",
+                             str(out)], capsys)
+    assert status == 1
+    assert "the run completed, but robot bodies overlapped for " in err
+    assert err.count("\n") == 1 + err.count("warning:")
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["overlap_time"] > 0
+    assert metrics["end"]["state"] == "completed"
+    assert metrics["end"]["collided"] is True
+    assert "robot bodies overlapped" in metrics["end"]["reason"]
+    assert "COLLIDED: robot bodies overlapped" in (out / "run.log").read_text()
+    status, _, err = invoke(["replay", str(out / "run.mcap"), "--no-plots"], capsys)
+    assert status == 1
+    assert "robot bodies overlapped" in err
+    status, _, _ = invoke(["run", "escort", "--duration", "10", "--no-plots", "--out", str(tmp_path / "ok")],
+                          capsys)
+    assert status == 0
+    assert json.loads((tmp_path / "ok" / "metrics.json").read_text())["end"]["collided"] is False
+
+
+def test_a_pose_list_may_begin_with_a_minus_sign(capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 28: argparse took ``-1,0,0;...`` for an option."""
+    status, out, err = invoke(["kinematics", "--poses", "-1,0,0;1,0,0;0,1,0"], capsys)
+    assert (status, err) == (0, "")
+    assert "x1          -1.000000 m" in out
+    status, out, err = invoke(["kinematics", "--cluster", "-1,0,0,0,0,0,2,2,1.0"], capsys)
+    assert (status, err) == (0, "")
+    assert "xc          -1.000000 m" in out
+
+
+def test_a_busy_live_view_port_is_one_line_and_leaves_no_folder(tmp_path: Path,
+                                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 28: once a Foxglove RuntimeError traceback (exit 1), and `run` left an empty --out."""
+    import socket
+
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen(1)
+        port = str(busy.getsockname()[1])
+        status, _, err = invoke(["run", "escort", "--live", "--port", port, "--out", str(tmp_path / "o")],
+                                capsys)
+    assert_promise(status, err, f"cannot serve the live view on 127.0.0.1:{port}")
+    assert status == 2
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_bridge_log_and_its_mcap_are_never_one_file(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    same = str(tmp_path / "x")
+    status, _, err = invoke(["bridge", "escort", "--log", same, "--mcap", str(tmp_path / "." / "x")], capsys)
+    assert_promise(status, err, "--log and --mcap name the same file")
+    assert status == 2
+    assert not Path(same).exists()
 
 
 def test_a_folder_of_another_kind_of_output_is_refused_even_with_force(
@@ -293,6 +360,49 @@ def test_replay_says_when_a_log_is_truncated(tmp_path: Path, capsys: pytest.Capt
     assert status == 1
     assert json.loads((run / "metrics.json").read_text())["duration"] == pytest.approx(30.0)
     assert json.loads((run / "replay" / "metrics.json").read_text())["duration"] < 30.0
+
+
+def test_replay_refuses_a_damaged_chunk_and_says_a_log_without_ticks_is_a_failed_run(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 28: one flipped byte in the zstd chunk replayed with exit 0 and changed metrics (the CRCs were
+    not checked); a log cut inside its only chunk, or a run stopped before its first tick, exited 2 "no
+    tick messages" (a user's error) instead of 1 (a failed run, as a truncated log)."""
+    from clusterspace.io.mcap import RunRecorder
+
+    run = tmp_path / "run"
+    assert invoke(["run", "escort", "--duration", "2", "--no-plots", "--out", str(run)], capsys)[0] == 0
+    data = (run / "run.mcap").read_bytes()
+    flipped = bytearray(data)
+    flipped[len(data) // 3] ^= 0x01                   # inside the one chunk (the index is at the end)
+    cases = {"flipped.mcap": (bytes(flipped), "crc validation failed in Chunk"),
+             "cut.mcap": (data[:len(data) // 2], "the log is truncated before its first tick")}
+    mission = cs.load_mission("escort")
+    with RunRecorder(mission, mission.definition(), mcap_path=tmp_path / "stopped.mcap") as recorder:
+        recorder.close("interrupted", "interrupted (SIGINT) at t = 0.00 s")
+    cases["stopped.mcap"] = ((tmp_path / "stopped.mcap").read_bytes(),
+                             "the run interrupted before its first tick: interrupted (SIGINT)")
+    for name, (content, reason) in cases.items():
+        (tmp_path / name).write_bytes(content)
+        status, _, err = invoke(["replay", str(tmp_path / name), "--no-plots", "--out", str(tmp_path / "r")],
+                                capsys)
+        assert status == 1, (name, err)
+        assert_promise(status, err, reason)
+
+
+def test_replay_writes_the_stored_mission_file_only_when_it_is_the_mission_run(tmp_path: Path) -> None:
+    """Issue 28: a log whose stored mission_file differs from its mission (forged, or edited) had the file
+    written as the replay's mission.yaml: the mission as run is what a replay must show."""
+    from clusterspace.io.mcap import _mission_text
+    from clusterspace.io.missions import dump_mission, load_mission, mission_path
+
+    mission = load_mission("escort").replace(seed=7)
+    shipped = mission_path("escort").read_text(encoding="utf-8")
+    ran = dump_mission(mission)
+    assert _mission_text({"mission_file": shipped, "mission_yaml": ran}, mission) == shipped   # its comments
+    edited = shipped.replace("duration: 260", "duration: 99")
+    assert edited != shipped
+    for told in (edited, "type: [", "", "plugins: [x]\n"):
+        assert _mission_text({"mission_file": told, "mission_yaml": ran}, mission) == ran
 
 
 # -- signals (in a subprocess: the command's own handlers; warnings are errors there too) ---------

@@ -40,6 +40,7 @@ from clusterspace import __version__
 from clusterspace.avoidance import ObstacleField
 from clusterspace.channels import CHANNELS, Channel, empty_row, shape
 from clusterspace.clusters import ClusterDefinition
+from clusterspace.errors import EmptyRunError, MissionError, OutputError
 from clusterspace.missions import Mission
 from clusterspace.result import SimResult
 from clusterspace.status import STATUS_NAMES
@@ -309,7 +310,11 @@ class LiveView:
         import foxglove
 
         self.context = foxglove.Context()
-        self.server = foxglove.start_server(name=name, host=host, port=port, context=self.context)
+        try:
+            self.server = foxglove.start_server(name=name, host=host, port=port, context=self.context)
+        except RuntimeError as exc:   # the port is taken (or not ours to take)
+            raise OutputError(f"cannot serve the live view on {host}:{port}: {exc}; give another --port "
+                              "(0: any free one)") from None
         self.port = int(self.server.port)
 
     def stop(self) -> None:
@@ -375,7 +380,8 @@ def _tick_values(tick: object, n: int, k: int) -> tuple[dict[str, Any], str | No
 
 def _records(path: Path) -> tuple[dict[str, str], dict[str, str], list[tuple[int, bytes]], str | None]:
     """The ``clusterspace`` and end metadata, the tick messages (log time, JSON bytes) and, if the file
-    stops early or breaks off, what went wrong; reading as far as it can (no index needed)."""
+    stops early or breaks off, what went wrong; reading as far as it can (no index needed). The CRCs are
+    checked: a chunk whose bytes were changed breaks the log off where it begins."""
     from mcap.records import Channel, Message, Metadata
     from mcap.stream_reader import StreamReader
 
@@ -386,7 +392,8 @@ def _records(path: Path) -> tuple[dict[str, str], dict[str, str], list[tuple[int
     problem = None
     with path.open("rb") as fh:
         try:
-            for record in StreamReader(fh, record_size_limit=max(path.stat().st_size, 1)).records:
+            for record in StreamReader(fh, record_size_limit=max(path.stat().st_size, 1),
+                                       validate_crcs=True).records:
                 if isinstance(record, Metadata):
                     if record.name == "clusterspace":
                         meta = dict(record.metadata)
@@ -412,10 +419,10 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
 
     A run that did not complete has its ``failure`` and ``ended`` from the log's end record; a truncated
     log (no end record, fewer ticks than it says, or bytes that break off) is replayed as far as it goes,
-    with ``failure`` saying where it stops. Raises ``MissionError`` (one line naming the file) for a file
+    with ``failure`` saying where it stops; a log without a tick raises ``EmptyRunError``, saying why.
+    Raises ``MissionError`` (one line naming the file) for a file
     that is not a clusterspace run log or holds a malformed tick. The plugins the run imported are not
     imported: this process must have its cluster (``--plugin``, an entry point)."""
-    from clusterspace.errors import MissionError
     from clusterspace.io.missions import parse_mission
     from clusterspace.io.reader import load_yaml
     from clusterspace.metrics import compute_metrics
@@ -454,8 +461,14 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
             raise MissionError(f"{path}: /clusterspace/tick message {i + 1}: {problem}")
         ticks.append(row)
     if not ticks:
-        raise MissionError(f"{path}: the log has no /clusterspace/tick messages"
-                           + (f" (it breaks off: {broken})" if broken else ""))
+        state = end.get("state") or ""
+        if broken or not end:
+            raise EmptyRunError(f"{path}: {TRUNCATED} before its first tick: "
+                                + (f"it breaks off ({broken})" if broken else "it has no end record"))
+        if state in ("failed", "interrupted"):
+            raise EmptyRunError(f"{path}: the run {state} before its first tick: "
+                                f"{end.get('reason') or 'no reason given'}")
+        raise MissionError(f"{path}: the log has no /clusterspace/tick messages")
     times = [float(tick["t"]) for tick in ticks]
     if any(b <= a for a, b in itertools.pairwise(times)):
         raise MissionError(f"{path}: /clusterspace/tick: expected increasing times")
@@ -478,4 +491,23 @@ def read_mcap(path: Path) -> tuple[SimResult, str]:
                        ended=ended, origin=origin,
                        **{c.name: np.array([row[c.name] for row in ticks]) for c in CHANNELS})
     result.metrics.update(compute_metrics(result))
-    return result, meta.get("mission_file") or meta["mission_yaml"]
+    return result, _mission_text(meta, mission)
+
+
+def _mission_text(meta: Mapping[str, str], mission: Mission) -> str:
+    """The text a replay writes as ``mission.yaml``: the user's file as the run read it (with its
+    comments), if the log holds one that says what the log's mission says; else the mission as run."""
+    from clusterspace.io.missions import parse_mission
+    from clusterspace.io.reader import load_yaml
+
+    text = meta.get("mission_file") or ""
+    if text:
+        try:
+            data = load_yaml(text, "the log's mission file")
+            data.pop("plugins", None) if isinstance(data, dict) else None
+            told = parse_mission(data if isinstance(data, dict) else text, source=mission.source)
+        except ValueError:
+            told = None
+        if told is not None and told.replace(seed=mission.seed) == mission:
+            return text
+    return meta["mission_yaml"]
