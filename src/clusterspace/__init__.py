@@ -17,6 +17,7 @@ from __future__ import annotations
 import importlib
 from typing import TYPE_CHECKING, Any
 
+from clusterspace._version import __version__
 from clusterspace.errors import (
     ClusterspaceError,
     InverseKinematicsError,
@@ -55,7 +56,6 @@ __all__ = [
     "wrap",
 ]
 
-__version__ = "0.1.0"
 
 #: Where each public name lives (imported on first access).
 _LAZY = {

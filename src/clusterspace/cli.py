@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from clusterspace import __version__
+from clusterspace._version import __version__
 from clusterspace.console import (
     COMPILE_NOTICE,
     SIGNALS,

@@ -10,7 +10,6 @@ Figures are from the truth unless named ``measured_``; tracking statistics leave
 
 from __future__ import annotations
 
-import dataclasses
 import difflib
 import math
 from collections.abc import Sequence
@@ -23,7 +22,6 @@ from clusterspace._jit import kernel
 from clusterspace.angles import wrap
 from clusterspace.avoidance import ellipsoidal_distance
 from clusterspace.clusters import abi
-from clusterspace.parameters import MAX_LENGTH, MAX_TIME, angle, number, validate
 from clusterspace.status import STATUS_NAMES
 
 if TYPE_CHECKING:
@@ -36,7 +34,6 @@ __all__ = [
     "SWEEP_METRICS",
     "TARGET_KEYS",
     "MetricInfo",
-    "MetricsParams",
     "Score",
     "ScoreModel",
     "check_metrics",
@@ -122,25 +119,6 @@ def check_metrics(names: Sequence[str]) -> tuple[str, ...]:
     if not names:
         raise ValueError(f"expected at least one metric, one of {', '.join(METRIC_INFO)}")
     return tuple(dict.fromkeys(names))
-
-
-@dataclasses.dataclass(frozen=True)
-class MetricsParams:
-    """How a run is scored."""
-
-    transient: float = number(0.0, "s", "ticks with t < transient are left out of the tracking and RMS "
-                              "statistics; less than the duration", sign="non-negative", high=MAX_TIME)
-    settling_position: float = number(0.1, "m", "tolerance of the position and length-shape errors for "
-                                      "settling_time, deformed_time and recovery_time", sign="positive",
-                                      high=MAX_LENGTH)
-    settling_angle: float = angle(0.1, "tolerance of the θc and angle-shape errors for the same figures",
-                                  sign="positive", high=math.pi, why="π: any angle is within π of another")
-    settling_hold: float = number(10.0, "s", "how long the errors must stay inside the tolerances for the "
-                                  "formation to count as acquired (settling_time)", sign="positive",
-                                  high=MAX_TIME)
-
-    def __post_init__(self) -> None:
-        validate(self)
 
 
 class ScoreModel(NamedTuple):

@@ -72,15 +72,3 @@ class SimResult:
     def poses(self) -> Array:
         """True poses reshaped ``(T, n, 3)``."""
         return self.robots.reshape(len(self.t), self.n_robots, 3)
-
-    def plot_paths(self, **kwargs: Any) -> Any:
-        """Figure like the paper's Figs. 6-7 (delegates to :func:`clusterspace.viz.plot_paths`)."""
-        from clusterspace import viz
-
-        return viz.plot_paths(self, **kwargs)
-
-    def plot_errors(self, **kwargs: Any) -> Any:
-        """Cluster-variable errors over time (delegates to :func:`clusterspace.viz.plot_errors`)."""
-        from clusterspace import viz
-
-        return viz.plot_errors(self, **kwargs)

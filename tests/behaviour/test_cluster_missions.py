@@ -14,8 +14,7 @@ import pytest
 import clusterspace as cs
 from clusterspace.clusters import polygon, user
 from clusterspace.io.missions import load_mission
-from clusterspace.metrics import MetricsParams
-from clusterspace.missions import MissionSpec
+from clusterspace.missions import MetricsParams, MissionSpec
 from clusterspace.sim import run_episodes, simulate
 from helpers import tutorial
 

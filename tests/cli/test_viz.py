@@ -23,8 +23,7 @@ from PIL import Image
 from clusterspace import cluster, viz
 from clusterspace.angles import wrap
 from clusterspace.avoidance import AvoidanceParams, ObstacleField
-from clusterspace.metrics import MetricsParams
-from clusterspace.missions import Mission, MissionSpec, Obstacle, WaypointPath
+from clusterspace.missions import MetricsParams, Mission, MissionSpec, Obstacle, WaypointPath
 from clusterspace.result import SimResult
 from clusterspace.robots import RobotParams
 from clusterspace.status import STATUS_NAMES
@@ -196,7 +195,6 @@ def test_plot_paths_into_given_axes(result: SimResult) -> None:
     ax = fig.add_subplot()
     assert viz.plot_paths(result, ax=ax) is fig
     assert ax.get_legend() is not None
-    assert isinstance(result.plot_paths(), Figure)   # SimResult delegates here
 
 
 def test_plot_paths_of_a_move_mission_with_obstacles(move_result: SimResult) -> None:

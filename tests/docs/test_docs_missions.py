@@ -16,8 +16,7 @@ from clusterspace.control import ControlParams, Gains
 from clusterspace.errors import MissionError
 from clusterspace.io import missions as config
 from clusterspace.io.missions import builtin_missions, mission_path, parse_mission
-from clusterspace.metrics import MetricsParams
-from clusterspace.missions import MISSION_TYPES, Mission, MissionSpec, Obstacle, WaypointPath
+from clusterspace.missions import MISSION_TYPES, MetricsParams, Mission, MissionSpec, Obstacle, WaypointPath
 from clusterspace.parameters import Spec, spec_of
 from clusterspace.reshape import ReshapeParams
 from clusterspace.robots import RobotParams

@@ -9,8 +9,15 @@ from contextlib import AbstractContextManager
 import pytest
 
 from clusterspace.avoidance import ObstacleField
-from clusterspace.metrics import MetricsParams
-from clusterspace.missions import MISSION_TYPES, Mission, MissionSpec, Obstacle, WaypointPath, profiles
+from clusterspace.missions import (
+    MISSION_TYPES,
+    MetricsParams,
+    Mission,
+    MissionSpec,
+    Obstacle,
+    WaypointPath,
+    profiles,
+)
 from clusterspace.parameters import ParameterError
 from clusterspace.pilot.reference import GROUPS
 from clusterspace.robots import RobotParams

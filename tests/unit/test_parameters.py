@@ -21,8 +21,7 @@ import clusterspace.safety
 import clusterspace.sensing.tracker
 from clusterspace.avoidance import AvoidanceParams, ObstacleField
 from clusterspace.control import ControlParams, Gains
-from clusterspace.metrics import MetricsParams
-from clusterspace.missions import Mission, MissionSpec, WaypointPath
+from clusterspace.missions import MetricsParams, Mission, MissionSpec, WaypointPath
 from clusterspace.parameters import (
     ParameterError,
     Spec,

@@ -36,7 +36,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from clusterspace import __version__
+from clusterspace._version import __version__
 from clusterspace.avoidance import ObstacleField
 from clusterspace.channels import CHANNELS, Channel, empty_row, shape
 from clusterspace.clusters import ClusterDefinition

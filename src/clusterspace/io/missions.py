@@ -45,8 +45,7 @@ from clusterspace.io.reader import (
     read_text,
     represent,
 )
-from clusterspace.metrics import MetricsParams
-from clusterspace.missions import Mission, MissionSpec, Obstacle, WaypointPath
+from clusterspace.missions import MetricsParams, Mission, MissionSpec, Obstacle, WaypointPath
 from clusterspace.missions.spec import check_spec, headings_rule, poses_rule, shape_rule
 from clusterspace.parameters import Items, Spec, field_spec, rule_of
 from clusterspace.reshape import ReshapeParams

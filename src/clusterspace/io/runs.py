@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from clusterspace import __version__
+from clusterspace._version import __version__
 from clusterspace.channels import columns, csv_cells
 from clusterspace.errors import Interrupted, OutputError
 from clusterspace.io.reader import file_kind

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from clusterspace.missions.spec import (
     MISSION_TYPES,
+    MetricsParams,
     Mission,
     MissionSpec,
     MissionType,
@@ -12,4 +13,5 @@ from clusterspace.missions.spec import (
     WaypointPath,
 )
 
-__all__ = ["MISSION_TYPES", "Mission", "MissionSpec", "MissionType", "Obstacle", "WaypointPath"]
+__all__ = ["MISSION_TYPES", "MetricsParams", "Mission", "MissionSpec", "MissionType", "Obstacle",
+           "WaypointPath"]

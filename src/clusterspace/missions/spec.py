@@ -18,7 +18,6 @@ from clusterspace.clusters import ClusterDefinition
 from clusterspace.clusters.plugins import load_all
 from clusterspace.control.params import ControlParams
 from clusterspace.errors import SingularConfigurationError
-from clusterspace.metrics import MetricsParams
 from clusterspace.missions.types import MISSION_TYPES, MissionType
 from clusterspace.parameters import (
     ANGLE,
@@ -50,8 +49,8 @@ from clusterspace.safety import SafetyParams
 from clusterspace.scalars import clip, maximum
 from clusterspace.sensing.tracker import TrackerParams
 
-__all__ = ["MAX_OBSTACLES", "MAX_PLUGINS", "MAX_TICKS", "MAX_WAYPOINTS", "MISSION_TYPES", "Mission",
-           "MissionSpec", "MissionType", "Obstacle", "WaypointPath", "check_spec", "headings_rule",
+__all__ = ["MAX_OBSTACLES", "MAX_PLUGINS", "MAX_TICKS", "MAX_WAYPOINTS", "MISSION_TYPES", "MetricsParams",
+           "Mission", "MissionSpec", "MissionType", "Obstacle", "WaypointPath", "check_spec", "headings_rule",
            "path_state", "path_states", "poses_rule", "shape_rule"]
 
 Array = NDArray[np.float64]
@@ -157,6 +156,25 @@ def path_states(points: Array, s: Array, speed: float, start: float, t: Array, o
     """:func:`path_state` at every time of ``t (M,)`` into ``out (M, 4)``."""
     for i in range(t.shape[0]):
         out[i, 0], out[i, 1], out[i, 2], out[i, 3] = path_state(points, s, speed, start, t[i])
+
+
+@dataclasses.dataclass(frozen=True)
+class MetricsParams:
+    """How a run is scored."""
+
+    transient: float = number(0.0, "s", "ticks with t < transient are left out of the tracking and RMS "
+                              "statistics; less than the duration", sign="non-negative", high=MAX_TIME)
+    settling_position: float = number(0.1, "m", "tolerance of the position and length-shape errors for "
+                                      "settling_time, deformed_time and recovery_time", sign="positive",
+                                      high=MAX_LENGTH)
+    settling_angle: float = angle(0.1, "tolerance of the θc and angle-shape errors for the same figures",
+                                  sign="positive", high=math.pi, why="π: any angle is within π of another")
+    settling_hold: float = number(10.0, "s", "how long the errors must stay inside the tolerances for the "
+                                  "formation to count as acquired (settling_time)", sign="positive",
+                                  high=MAX_TIME)
+
+    def __post_init__(self) -> None:
+        validate(self)
 
 
 @dataclasses.dataclass(frozen=True)

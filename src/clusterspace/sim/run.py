@@ -26,6 +26,7 @@ from clusterspace.errors import Interrupted
 from clusterspace.metrics import episode_metrics as finish_metrics
 from clusterspace.metrics import new_score, score_model
 from clusterspace.missions import Mission
+from clusterspace.missions.spec import MAX_TICKS
 from clusterspace.parameters import ParameterError, field_spec
 from clusterspace.result import SimResult
 from clusterspace.sensing.tracker import NOISE_BLOCK, draw_noise
@@ -65,8 +66,13 @@ def check_run(mission: Mission, seeds: object, duration: object) -> list[int]:
     for seed in listed:
         if spec.problem(seed) is not None:
             raise ParameterError("seed", spec.expected, seed)
-    if duration is not None:
-        mission.replace(duration=duration)   # the duration's spec and the mission's rule on ticks
+    if duration is not None:   # the duration's spec and the mission's rule on ticks (a run may be shorter
+        spec = field_spec(Mission, "duration")   # than the mission's transient: its statistics are empty)
+        if spec.problem(duration) is not None:
+            raise ParameterError("duration", spec.expected, duration)
+        if mission.ticks(float(duration)) > MAX_TICKS:   # type: ignore[arg-type]
+            raise ParameterError("duration", f"at most {MAX_TICKS:,} control ticks at "
+                                 f"{mission.tracker.rate:g} Hz", duration)
     return listed
 
 
