@@ -87,12 +87,37 @@ watchdog: {pose_timeout: 0.3, max_lag: 0.05}
      "b.yaml: zenoh.config_file: expected an existing Zenoh JSON5 configuration file, got 'missing.json5'"),
     ("ros: {node_name: 3x}", "b.yaml: ros.node_name: expected a node name (letters, digits and _), got '3x'"),
     ("ros: {namespace: lab}", "b.yaml: ros.namespace: expected a namespace like / or /fleet, got 'lab'"),
+    # issue 28: each passed the check, then failed as the session opened (a zenoh.ZError traceback), or
+    # let one topic drive three robots or stop the robots with their own commands
+    ("zenoh: {listen: [tcp/localhost]}", "b.yaml: zenoh.listen[0]: expected a Zenoh endpoint"),
+    ("zenoh: {listen: ['tcp/127.0.0.1:99999']}", "b.yaml: zenoh.listen[0]: expected a Zenoh endpoint"),
+    ("zenoh: {connect: ['foo/bar:1']}", "b.yaml: zenoh.connect[0]: expected a Zenoh endpoint"),
+    ("zenoh: {connect: ['tcp/[::zz]:1']}", "b.yaml: zenoh.connect[0]: expected a Zenoh endpoint"),
+    ("robots: [{cmd_vel_topic: /all}, {cmd_vel_topic: /all}, {}]",
+     "b.yaml: robots[1].cmd_vel_topic: expected a command topic of this robot's own (robot 1 has it)"),
+    ("estop_topic: /robot2/cmd_vel", "b.yaml: estop_topic: expected a topic of its own"),
 ])
 def test_errors_are_one_line(text: str, message: str) -> None:
     with pytest.raises(MissionError) as info:
         parse_bridge_config(text, ESCORT, "b.yaml")
     assert str(info.value).startswith(message)
     assert "\n" not in str(info.value)
+
+
+def test_a_zenoh_file_that_is_not_json5_is_said_before_the_session(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "z.json5").write_text("{ mode: 'peer', connect: [ }")
+    (tmp_path / "bridge.yaml").write_text("zenoh: {config_file: z.json5}\n")
+    with pytest.raises(MissionError, match=r"bridge.yaml: zenoh.config_file: expected a Zenoh JSON5 "
+                                           r"configuration Zenoh takes"):
+        load_bridge_config(tmp_path / "bridge.yaml", ESCORT)
+    (tmp_path / "z.json5").write_text("{ mode: 'peer' }")
+    assert main(["bridge", "escort", "--robots", str(tmp_path / "bridge.yaml"), "--connect",
+                 "tcp/127.0.0.1:7447"]) == 2     # once the file was dropped without a word
+    err = capsys.readouterr().err
+    assert "--connect: " in err
+    assert "names zenoh.config_file" in err
+    assert err.count("\n") == 1
 
 
 def test_target_for_a_move_mission_is_an_error() -> None:

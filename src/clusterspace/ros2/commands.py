@@ -79,7 +79,10 @@ def bridge_config(args: argparse.Namespace, mission: Any, path: str | None) -> A
                 raise ValueError(f"{option} applies to --transport zenoh only (this run uses dds)")
         changes["humble"] = False  # a zenoh bridge.yaml run over dds
     if args.connect:
-        changes.update(connect=tuple(args.connect), config_file=None)
+        if config.transport.config_file is not None:   # the file says where to connect: never drop it
+            raise ValueError(f"--connect: {path} names zenoh.config_file ({config.transport.config_file}), "
+                             "which says where to connect; give the endpoint there, or leave config_file out")
+        changes.update(connect=tuple(args.connect))
     if args.domain is not None:
         changes["domain_id"] = args.domain
     if args.humble:
@@ -158,7 +161,7 @@ def transport_options(p: argparse.ArgumentParser) -> None:
                         "transport, else zenoh")
     p.add_argument("--connect", action="append", metavar="ENDPOINT", type=_endpoint,
                    help="Zenoh endpoint to connect to, e.g. tcp/127.0.0.1:7447 (repeatable; overrides "
-                        "zenoh.connect of the configuration)")
+                        "zenoh.connect of the configuration; refused with a zenoh.config_file)")
     p.add_argument("--domain", type=flag_type(_DOMAIN), metavar="ID", help="ROS domain id (default: the "
                                                                            "configuration's, "
                    "else ROS_DOMAIN_ID, else 0)")

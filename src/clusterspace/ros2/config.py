@@ -54,6 +54,7 @@ from clusterspace.ros2.transport import (
     Transport,
     check_endpoints,
     default_domain_id,
+    load_zenoh_file,
 )
 from clusterspace.ros2.wire import POSE_TYPES, WireError, fully_qualified
 
@@ -271,6 +272,12 @@ class BridgeFile:
             if not Path(config_file).is_file():
                 raise ParameterError("zenoh.config_file", "an existing Zenoh JSON5 configuration file",
                                      self.zenoh.config_file)
+            if self.transport == "zenoh":
+                try:
+                    load_zenoh_file(config_file)
+                except WireError as exc:
+                    raise ParameterError("zenoh.config_file", "a Zenoh JSON5 configuration Zenoh takes",
+                                         self.zenoh.config_file, str(exc).split(": ", 1)[-1]) from None
         ns = self.ros.namespace
 
         def body(topics: tuple[Topics, ...] | Topics | None, i: int, pose: str,
@@ -284,14 +291,24 @@ class BridgeFile:
                               middleware=self.transport, humble=self.ros.humble,  # type: ignore[arg-type]
                               mode=self.zenoh.mode, connect=self.zenoh.connect,  # type: ignore[arg-type]
                               listen=self.zenoh.listen, config_file=config_file)
+        robots = tuple(body(self.robots, i, f"/robot{i + 1}/odom", f"/robot{i + 1}/cmd_vel")
+                       for i in range(len(mission.initial_poses)))
+        commands = [r.cmd_vel_topic for r in robots]
+        for i, topic in enumerate(commands):
+            if topic in commands[:i]:
+                raise ParameterError(f"robots[{i}].cmd_vel_topic", "a command topic of this robot's own "
+                                     f"(robot {commands.index(topic) + 1} has it)", topic)
+        estop = fully_qualified(self.estop_topic, ns)
+        if estop in commands:
+            raise ParameterError("estop_topic", "a topic of its own (a robot's cmd_vel_topic is not an "
+                                 "e-stop)", self.estop_topic)
         return BridgeConfig(
             transport=transport,
-            robots=tuple(body(self.robots, i, f"/robot{i + 1}/odom", f"/robot{i + 1}/cmd_vel")
-                         for i in range(len(mission.initial_poses))),
+            robots=robots,
             target=body(self.target, 0, "/target/odom", None) if mission.target is not None else None,
             obstacles=tuple(body(self.obstacles, j, f"/obstacle{j + 1}/odom", None)
                             for j in range(len(mission.obstacles))),
-            namespace=ns, node_name=self.ros.node_name, estop_topic=fully_qualified(self.estop_topic, ns),
+            namespace=ns, node_name=self.ros.node_name, estop_topic=estop,
             cluster_topic=fully_qualified(self.monitoring.cluster_topic, ns),
             desired_topic=fully_qualified(self.monitoring.desired_topic, ns),
             watchdog=self.watchdog, gates=self.gates, source=source)

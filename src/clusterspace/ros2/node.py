@@ -23,7 +23,7 @@ import time
 import zenoh
 
 from clusterspace.ros2.middleware import DEFAULT_QOS, Callback, RosNode
-from clusterspace.ros2.transport import Transport
+from clusterspace.ros2.transport import Transport, load_zenoh_file
 from clusterspace.ros2.wire import (
     Attachment,
     Codec,
@@ -104,7 +104,14 @@ class Node(RosNode):
         super().__init__(name, transport, namespace, Codec(transport.humble))
         self._entities: list[zenoh.Publisher | zenoh.Subscriber[None] | zenoh.LivelinessToken] = []
         self._next_id = 1
-        self.session = zenoh.open(session_config(transport))
+        try:
+            self.session = zenoh.open(session_config(transport))
+        except zenoh.ZError as exc:   # e.g. an address that does not resolve, a port that is taken
+            detail = " ".join(str(exc).split())[:200]
+            raise WireError(f"cannot open the Zenoh session (connect {', '.join(transport.connect)}, listen "
+                            f"{', '.join(transport.listen)}"
+                            + (f", {transport.config_file}" if transport.config_file else "")
+                            + f"): {detail}") from None
         try:
             self.zid = str(self.session.zid())
             self.node_id = 0
@@ -192,7 +199,7 @@ class Node(RosNode):
 def session_config(transport: Transport) -> zenoh.Config:
     """The Zenoh configuration of a session with ``transport``'s settings."""
     if transport.config_file is not None:
-        return zenoh.Config.from_file(transport.config_file)
+        return load_zenoh_file(transport.config_file)
     config = zenoh.Config()
     config.insert_json5("mode", json.dumps(transport.mode))
     config.insert_json5("connect/endpoints", json.dumps(list(transport.connect)))
