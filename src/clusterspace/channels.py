@@ -35,7 +35,7 @@ if TYPE_CHECKING:
     from clusterspace.clusters import ClusterDefinition
 
 __all__ = ["CHANNELS", "Channel", "Kind", "Source", "by_name", "columns", "csv_cells", "dtype", "empty_row",
-           "shape", "width"]
+           "record_bytes", "shape", "width"]
 
 #: What a channel holds: real numbers (NaN where unknown), flags, or a controller status (its code in
 #: arrays, its name in files).
@@ -132,6 +132,11 @@ def width(channel: Channel, n: int, k: int) -> int:
 def dtype(channel: Channel) -> type[np.generic]:
     """The numpy type of ``channel``'s arrays."""
     return {"float": np.float64, "bool": np.bool_, "status": np.int8}[channel.kind]
+
+
+def record_bytes(n: int, k: int, ticks: int) -> int:
+    """Bytes of memory a recorded run of ``ticks`` ticks of ``n`` robots and ``k`` obstacles holds."""
+    return ticks * sum(width(c, n, k) * np.dtype(dtype(c)).itemsize for c in CHANNELS)
 
 
 def empty_row(n: int, k: int) -> dict[str, NDArray[Any]]:

@@ -43,6 +43,7 @@ from clusterspace.console import (
 )
 from clusterspace.errors import (
     EXIT_FAILED,
+    EXIT_USAGE,
     USER_ERRORS,
     EmptyRunError,
     Interrupted,
@@ -699,6 +700,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt as exc:
         print(f"clusterspace: interrupted ({Interrupted.name_of(exc)})", file=sys.stderr)
         return Interrupted.status_of(exc)
+    except MemoryError:
+        print("clusterspace: error: out of memory: the run is too large for this machine (validate says how "
+              "much a recorded run holds; `batch` keeps no trajectory)", file=sys.stderr)
+        return EXIT_USAGE
     except EmptyRunError as exc:   # a failed run, not the user's error
         print(f"clusterspace: error: {exc}", file=sys.stderr)
         return EXIT_FAILED

@@ -30,6 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace.avoidance import ellipsoidal_distance
+from clusterspace.channels import record_bytes
 from clusterspace.errors import ClusterspaceError
 from clusterspace.missions import Mission
 
@@ -161,7 +162,7 @@ def check_mission(mission: Mission) -> list[str]:
     there is none."""
     places = formation_places(mission)
     if len(places) == 0:
-        return []
+        return _memory(mission)
     problems = []
     spec = mission.mission
     field = mission.avoidance.target
@@ -198,4 +199,19 @@ def check_mission(mission: Mission) -> list[str]:
             problems.append(
                 f"robots {i + 1} and {j + 1} are {gap:.3g} m apart in the formation, less than two "
                 f"robot radii (2 × robots.radius = {contact:g} m): their bodies would overlap")
-    return problems + _feasibility(mission)
+    return problems + _feasibility(mission) + _memory(mission)
+
+
+#: Bytes of a recorded run above which preflight says how much memory it takes.
+_LARGE_RECORD = 4 * 2**30
+
+
+def _memory(mission: Mission) -> list[str]:
+    """A warning when a recorded run (``run``, ``simulate``) of ``mission`` holds more than a few GB."""
+    n, k = len(mission.initial_poses), len(mission.obstacles)
+    size = record_bytes(n, k, mission.ticks())
+    if size <= _LARGE_RECORD:
+        return []
+    return [f"a recorded run of {n} robots and {k} obstacles over {mission.ticks():,} ticks holds about "
+            f"{size / 2**30:.1f} GiB of memory (the trajectory of every channel): shorten the duration, "
+            "lower tracker.rate, or run it with `batch`, which keeps no trajectory"]

@@ -175,6 +175,9 @@ def test_initial_jitter_moves_the_start_per_episode() -> None:
     ({"tracker.latency": ["0.1"]}, "vary 'tracker.latency': expected a non-negative number"),
     # issue 28: seeds varied ran seeds 0…N−1 at every point and recorded the varied value as the seed
     ({"seed": [5, 6]}, "cannot vary 'seed': the seeds are the batch's own axis"),
+    # issue 28: accepted, and did nothing
+    ({"mission.rate": [0.1]}, "cannot vary 'mission.rate': an escort mission does not use it \\(only patrol"),
+    ({"metrics.transient": [500.0]}, "metrics.transient: expected less than the duration"),
 ])
 def test_bad_variations_are_explained(vary: dict[str, list[float]], message: str) -> None:
     with pytest.raises((KeyError, ValueError), match=message):

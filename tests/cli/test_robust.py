@@ -192,12 +192,13 @@ def test_force_never_removes_the_mission_being_run(tmp_path: Path,
 
 def test_a_run_whose_bodies_overlapped_is_never_a_plain_success(tmp_path: Path,
                                                                 capsys: pytest.CaptureFixture[str]) -> None:
-    """Issue 28: robots started 0.1 m apart ran to "completed", exit 0, with min_body_gap −0.42 m."""
-    data = builtin("escort")
-    first = data["robots"]["initial_poses"][0]
-    data["robots"]["initial_poses"][1] = [first[0] + 0.1, first[1], 0.0]
+    """Issue 28: robots that collided ran to "completed", exit 0 (a move whose formation is smaller than
+    the robots' bodies, with the safety filter off)."""
+    data = builtin("move")
+    data["mission"]["shape"] = {"p": 0.3, "q": 0.3, "beta": "60deg"}
+    data["safety"] = {"enabled": False}
     out = tmp_path / "run"
-    status, _, err = invoke(["run", str(write(tmp_path, data)), "--duration", "10", "--no-plots", "--out",
+    status, _, err = invoke(["run", str(write(tmp_path, data)), "--duration", "30", "--no-plots", "--out",
                              str(out)], capsys)
     assert status == 1
     assert "the run completed, but robot bodies overlapped for " in err
@@ -215,6 +216,18 @@ def test_a_run_whose_bodies_overlapped_is_never_a_plain_success(tmp_path: Path,
                           capsys)
     assert status == 0
     assert json.loads((tmp_path / "ok" / "metrics.json").read_text())["end"]["collided"] is False
+
+
+def test_robots_that_start_on_top_of_each_other_are_refused(tmp_path: Path,
+                                                            capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 28: they validated "ok" and ran with a numpy warning to "completed", min_body_gap −0.52 m."""
+    data = builtin("escort")
+    first = data["robots"]["initial_poses"][0]
+    data["robots"]["initial_poses"][2] = [first[0] + 0.1, first[1], 0.0]
+    status, _, err = invoke(["validate", str(write(tmp_path, data))], capsys)
+    assert status == 2
+    assert_promise(status, err, "robots.initial_poses[2]: expected robots whose bodies do not overlap at the "
+                                "start: at least 2 · robots.radius = 0.52 m from robot 1, got 0.1 m from it")
 
 
 def test_a_pose_list_may_begin_with_a_minus_sign(capsys: pytest.CaptureFixture[str]) -> None:

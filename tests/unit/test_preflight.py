@@ -167,3 +167,18 @@ def test_a_corner_of_a_moves_path_is_no_turn_rate_and_a_fast_heading_is() -> Non
     problems = check_mission(spinning)
     assert any("needs a heading rate of up to 0.105 rad/s" in p and "robots.max_turn_rate = 0.05" in p
                for p in problems), problems
+
+
+def test_a_run_too_large_to_record_says_how_much_memory_it_takes(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 28: 100 robots and 100 obstacles over 10⁶ ticks needed about 18 GB, said by a MemoryError."""
+    from clusterspace import preflight
+    from clusterspace.channels import record_bytes
+
+    mission = load_mission("escort")
+    size = record_bytes(3, 0, mission.ticks())
+    assert size == mission.ticks() * record_bytes(3, 0, 1)
+    assert record_bytes(100, 100, 1_000_001) > 15 * 2**30           # the case of the issue
+    assert not any("GiB of memory" in p for p in check_mission(mission))
+    monkeypatch.setattr(preflight, "_LARGE_RECORD", size - 1)
+    [warning] = [p for p in check_mission(mission) if "GiB of memory" in p]
+    assert f"over {mission.ticks():,} ticks holds about {size / 2**30:.1f} GiB" in warning

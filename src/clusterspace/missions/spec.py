@@ -433,6 +433,14 @@ class Mission:
         if not self.metrics.transient < self.duration:
             raise ParameterError("metrics.transient", f"less than the duration ({self.duration:g} s)",
                                  self.metrics.transient)
+        contact = 2.0 * self.robots.radius
+        for i, (x, y, _) in enumerate(self.initial_poses):
+            for j, (u, v, _) in enumerate(self.initial_poses[:i]):
+                if math.hypot(x - u, y - v) < contact:
+                    raise ParameterError(f"initial_poses[{i}]", f"robots whose bodies do not overlap at the "
+                                         f"start: at least 2 · robots.radius = {contact:g} m from robot "
+                                         f"{j + 1}", self.initial_poses[i],
+                                         f"{math.hypot(x - u, y - v):.3g} m from it")
 
     def definition(self) -> ClusterDefinition:
         """The mission's cluster definition (``cs.cluster(cluster, n=cluster_size)``), its plugins loaded

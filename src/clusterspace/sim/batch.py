@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from clusterspace.errors import Interrupted
-from clusterspace.missions import Mission
+from clusterspace.missions import MISSION_TYPES, Mission
 from clusterspace.parameters import MAX_LENGTH, Spec, spec_of
 from clusterspace.result import SimResult
 from clusterspace.sim.run import check_run, episode_metrics, run_episodes
@@ -70,7 +70,14 @@ def parameter_spec(mission: Mission, key: str) -> Spec:
     if key == "seed":
         raise KeyError("cannot vary 'seed': the seeds are the batch's own axis (--seeds and --first-seed; "
                        "seeds= in Python), run at every grid point")
-    spec = spec_of(_field(mission, key.split("."), key))
+    path = key.split(".")
+    kind = mission.mission.kind
+    own = {k for t in MISSION_TYPES.values() for k in t.keys}   # the keys only some types take
+    if path[0] == "mission" and len(path) == 2 and path[1] in own and path[1] not in kind.keys:
+        users = [t.name for t in MISSION_TYPES.values() if path[1] in t.keys]
+        raise KeyError(f"cannot vary {key!r}: {kind.article()} mission does not use it (only "
+                       f"{', '.join(users)} does)")
+    spec = spec_of(_field(mission, path, key))
     if spec is None or spec.kind not in VARIABLE_KINDS or spec.size is not None:
         what = ("a section" if spec is None else "a list of values" if spec.size is not None
                 else f"a {spec.kind}")
