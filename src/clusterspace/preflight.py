@@ -162,7 +162,7 @@ def check_mission(mission: Mission) -> list[str]:
     there is none."""
     places = formation_places(mission)
     if len(places) == 0:
-        return _memory(mission)
+        return _tracker(mission) + _memory(mission)
     problems = []
     spec = mission.mission
     field = mission.avoidance.target
@@ -199,7 +199,25 @@ def check_mission(mission: Mission) -> list[str]:
             problems.append(
                 f"robots {i + 1} and {j + 1} are {gap:.3g} m apart in the formation, less than two "
                 f"robot radii (2 × robots.radius = {contact:g} m): their bodies would overlap")
-    return problems + _feasibility(mission) + _memory(mission)
+    return problems + _feasibility(mission) + _tracker(mission) + _memory(mission)
+
+
+def _tracker(mission: Mission) -> list[str]:
+    """A warning when the tracker is too slow or too late for the safety filter's guarantee: between two
+    measurements, plus their latency, a robot at full speed moves farther than ``safety.margin``
+    (docs/safety.md, "Assumptions of the guarantee", 2). At 0.1–0.5 Hz robots collided with no ``unsafe``
+    tick: the filter checks the constraints at the ticks only."""
+    safety, tracker, speed = mission.safety, mission.tracker, mission.robots.max_speed
+    reach = speed * (tracker.period + tracker.latency)
+    if not safety.enabled or reach <= safety.margin + 1e-9:
+        return []
+    slack = safety.margin - speed * tracker.latency   # what the latency leaves of the margin, m
+    fix = (f"raise tracker.rate to at least {speed / slack:.3g} Hz" if slack > 0 else
+           "the latency alone uses it up: lower tracker.latency")
+    return [f"between measurements a robot moves up to {reach:.3g} m (robots.max_speed {speed:g} m/s × "
+            f"(1 / tracker.rate {tracker.rate:g} Hz + tracker.latency {tracker.latency:g} s)), more than "
+            f"safety.margin ({safety.margin:g} m): the safety filter cannot promise that bodies stay apart "
+            f"({fix}, or raise safety.margin, or lower robots.max_speed)"]
 
 
 #: Bytes of a recorded run above which preflight says how much memory it takes.

@@ -241,8 +241,8 @@ def test_the_kernel_files_are_found_from_the_source(tmp_path: Path) -> None:
                                     "from clusterspace import preflight\n\n\n"
                                     "@kernel()\ndef law(x: float) -> float:\n    return x\n")
     found = {p.relative_to(copy).as_posix() for p in _jit.kernel_files(copy)}
-    # the package's __init__ runs on the import; preflight's own imports are listed already
-    assert found == listed | {"newlaw.py", "__init__.py", "preflight.py"}
+    # the package's __init__ (and its _version) runs on the import; preflight's own imports are listed already
+    assert found == listed | {"newlaw.py", "__init__.py", "_version.py", "preflight.py"}
     before = _jit._source_hash(copy)
     (copy / "preflight.py").write_text("# changed\n")   # a module the new kernel module imports
     assert _jit._source_hash(copy) != before

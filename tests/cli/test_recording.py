@@ -17,7 +17,8 @@ from mcap.reader import make_reader
 import clusterspace as cs
 from clusterspace.cli import main
 from clusterspace.io.mcap import LiveView, RunRecorder, read_mcap, write_mcap
-from clusterspace.io.missions import mission_path
+from clusterspace.io.missions import mission_path, parse_mission
+from clusterspace.io.reader import load_yaml
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +110,10 @@ def test_truth_poses_in_the_log_are_the_results(logged: tuple[cs.SimResult, Path
 def test_replay_gives_the_same_result(logged: tuple[cs.SimResult, Path]) -> None:
     result, path = logged
     replayed, text = read_mcap(path)
-    assert text == mission_path("escort").read_text()
+    # the log holds escort.yaml as its file, but the run added an obstacle: the text is the mission as run
+    assert text != mission_path("escort").read_text()
+    assert parse_mission(load_yaml(text, "log"), source=result.mission.source).replace(
+        seed=result.mission.seed) == result.mission
     np.testing.assert_array_equal(replayed.robots, result.robots)
     np.testing.assert_array_equal(replayed.status, result.status)
     assert replayed.metrics == result.metrics

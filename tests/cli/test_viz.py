@@ -262,7 +262,8 @@ def _circling(n: int) -> SimResult:
     robots = np.stack([1.5 * np.cos(angle), 1.5 * np.sin(angle), angle + np.pi / 2], axis=-1)
     robots = robots.reshape(len(t), 3 * n)
     mission = Mission(name=f"{n} robots", cluster=definition.name, cluster_size=None if n == 2 else n,
-                      duration=10.0, initial_poses=((0.0, 0.0, 0.0),) * n,
+                      duration=10.0,
+                      initial_poses=tuple(tuple(map(float, pose)) for pose in robots[0].reshape(n, 3)),
                       mission=MissionSpec(type="escort", shape=(1.0,) * len(definition.shape_variables)),
                       target=WaypointPath(((0.0, 0.0),)))
     zeros = np.zeros((len(t), 3 * n))
