@@ -489,3 +489,18 @@ def test_unregistered_clusters_are_forgotten(tutorial: dict[str, Any]) -> None:
     with pytest.raises(KeyError,
                        match="unknown cluster 'pair_registered'; known clusters: leader_offset, pair"):
         cs.cluster("pair_registered")
+
+
+def test_an_expression_without_a_numeric_form_is_one_line_naming_the_cluster() -> None:
+    """Issue 28: a user cluster whose expressions numba (or the code printer) cannot take raised a raw
+    TypingError from deep inside the compiler."""
+    x1, y1, t1, x2, y2, t2 = sp.symbols("x1 y1 theta1 x2 y2 theta2")
+    xc, yc, tc, f1, f2, d = sp.symbols("xc yc thetac phi1 phi2 d")
+    forward = [(x1 + x2) / 2, (y1 + y2) / 2, sp.atan2(x2 - x1, y2 - y1), t1, t2,
+               sp.zeta(sp.sqrt((x2 - x1) ** 2 + (y2 - y1) ** 2) + 2)]
+    expected = (r"^cluster 'zeta_pair': its expressions do not compile to a kernel \(.*zeta\); use functions "
+                r"of sympy that have a numeric form")
+    with pytest.raises(ValueError, match=expected) as info:
+        user.define_cluster("zeta_pair", [x1, y1, t1, x2, y2, t2], [xc, yc, tc, f1, f2, d], forward,
+                            units=["m", "m", "rad", "rad", "rad", "m"], shape_variables=["d"])
+    assert "\n" not in str(info.value)

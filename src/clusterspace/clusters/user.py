@@ -223,11 +223,20 @@ def define_cluster(
             if guess.shape != (m,):
                 raise ValueError(f"newton_guess must have shape ({m},); got {guess.shape}")
     # numba compiles C callbacks without its compile event: say so where they are not in the cache yet.
+    from numba.core.errors import NumbaError
+
     with announced(f"user_clusters/{module_name}", f"the kernels of the user cluster {name!r}"):
-        module, source, path = _module(sym, module_name)
-        definition = UserClusterDefinition.compile(
-            vars(module), name=name, n_robots=n, variables=[str(s) for s in cluster], units=units,
-            shape_variables=shape_variables, description=description, newton_guess=guess)
+        try:
+            module, source, path = _module(sym, module_name)
+            definition = UserClusterDefinition.compile(
+                vars(module), name=name, n_robots=n, variables=[str(s) for s in cluster], units=units,
+                shape_variables=shape_variables, description=description, newton_guess=guess)
+        except (NumbaError, NotImplementedError) as exc:   # an expression without a numeric form (sympy's
+            # printer) or that numba cannot type: say which cluster, in one line
+            first = next((line.strip() for line in str(exc).splitlines() if line.strip()), type(exc).__name__)
+            raise ValueError(f"cluster {name!r}: its expressions do not compile to a kernel ({first[:200]}); "
+                             f"use functions of sympy that have a numeric form (sin, cos, atan2, sqrt, "
+                             f"Abs, ...)") from None
     result = dataclasses.replace(definition, source_code=source, module_path=path)
     if guess is not None:
         with np.errstate(all="ignore"):
