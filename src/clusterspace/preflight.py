@@ -203,21 +203,24 @@ def check_mission(mission: Mission) -> list[str]:
 
 
 def _tracker(mission: Mission) -> list[str]:
-    """A warning when the tracker is too slow or too late for the safety filter's guarantee: between two
-    measurements, plus their latency, a robot at full speed moves farther than ``safety.margin``
-    (docs/safety.md, "Assumptions of the guarantee", 2). At 0.1–0.5 Hz robots collided with no ``unsafe``
-    tick: the filter checks the constraints at the ticks only."""
+    """A warning when the tracker is too slow or too late for the safety filter: the filter checks its
+    constraints at the ticks, and when a robot at full speed goes farther than its body's radius between
+    two measurements (plus their latency), two robots closing on each other can meet between two ticks
+    unseen (docs/safety.md, "Assumptions of the guarantee"). At 0.1–0.5 Hz robots of the built-ins (0.5
+    m/s, bodies of 0.26 m) collided with no ``unsafe`` tick."""
     safety, tracker, speed = mission.safety, mission.tracker, mission.robots.max_speed
+    radius = mission.robots.radius
     reach = speed * (tracker.period + tracker.latency)
-    if not safety.enabled or reach <= safety.margin + 1e-9:
+    if not safety.enabled or reach <= radius + 1e-9:
         return []
-    slack = safety.margin - speed * tracker.latency   # what the latency leaves of the margin, m
+    slack = radius - speed * tracker.latency   # what the latency leaves of the radius, m
     fix = (f"raise tracker.rate to at least {speed / slack:.3g} Hz" if slack > 0 else
            "the latency alone uses it up: lower tracker.latency")
     return [f"between measurements a robot moves up to {reach:.3g} m (robots.max_speed {speed:g} m/s × "
-            f"(1 / tracker.rate {tracker.rate:g} Hz + tracker.latency {tracker.latency:g} s)), more than "
-            f"safety.margin ({safety.margin:g} m): the safety filter cannot promise that bodies stay apart "
-            f"({fix}, or raise safety.margin, or lower robots.max_speed)"]
+            f"(1 / tracker.rate {tracker.rate:g} Hz + tracker.latency {tracker.latency:g} s)), more than its "
+            f"body's radius ({radius:g} m): two robots can meet between two ticks, where the safety filter "
+            f"does not look, and it cannot promise that bodies stay apart ({fix}, or lower "
+            "robots.max_speed)"]
 
 
 #: Bytes of a recorded run above which preflight says how much memory it takes.

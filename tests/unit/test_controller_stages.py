@@ -406,7 +406,7 @@ def test_the_robots_expected_velocity_follows_their_limits() -> None:
 def test_no_safe_command_is_unsafe_below_stale_and_singular() -> None:
     # Robots 1 and 2 measured on top of each other, driving apart is not possible within a tick: unsafe.
     poses = ((0.0, 0.0, 0.0), (0.1, 0.0, math.pi), (1.04, -1.6, 0.0))
-    tick = Tick(mission(initial_poses=poses))
+    tick = Tick(mission(initial_poses=((-1.0, 0.0, 0.0), (1.0, 0.0, math.pi), (1.04, -1.6, 0.0))))
     statuses = [tick(poses) for _ in range(3)]
     assert UNSAFE in statuses or SINGULAR in statuses
     assert np.all(np.isfinite(tick.body))

@@ -184,18 +184,19 @@ def test_a_run_too_large_to_record_says_how_much_memory_it_takes(monkeypatch: py
     assert f"over {mission.ticks():,} ticks holds about {size / 2**30:.1f} GiB" in warning
 
 
-@pytest.mark.parametrize(("rate", "latency", "warned"), [(10.0, 0.1, False), (2.0, 0.1, True),
-                                                         (0.5, 0.0, True), (20.0, 0.25, True)])
+@pytest.mark.parametrize(("rate", "latency", "warned"), [(10.0, 0.1, False), (2.5, 0.1, False),
+                                                         (2.0, 0.1, True), (0.5, 0.0, True),
+                                                         (20.0, 0.6, True)])
 def test_a_tracker_too_slow_for_the_safety_filter_is_said(rate: float, latency: float, warned: bool) -> None:
     """Issue 28: at tracker.rate 0.1–0.5 Hz (inside the documented range) robots collided with no unsafe
     tick and the run "completed"; the filter checks its constraints at the ticks only."""
     mission = load_mission("move")
     mission = mission.replace(tracker=dataclasses.replace(mission.tracker, rate=rate, latency=latency))
-    said = [p for p in check_mission(mission) if "safety filter cannot promise" in p]
+    said = [p for p in check_mission(mission) if "cannot promise that bodies stay apart" in p]
     assert bool(said) == warned
     if warned:
         reach = 0.5 * (1 / rate + latency)
         assert f"a robot moves up to {reach:.3g} m" in said[0]
-        assert ("lower tracker.latency" in said[0]) == (0.5 * latency >= 0.1)
+        assert ("lower tracker.latency" in said[0]) == (0.5 * latency >= 0.26)
     off = mission.replace(safety=dataclasses.replace(mission.safety, enabled=False))
     assert not [p for p in check_mission(off) if "safety filter" in p]
