@@ -78,6 +78,15 @@ _REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict = 3, 10, 10, 10
 _REPR.maxstring = _REPR.maxother = _REPR.maxlong = 80
 
 
+def shown(value: object) -> str:
+    """``value`` as an error message quotes it: its repr, cut short (an integer of thousands of digits,
+    which Python will not write out, by its size)."""
+    try:
+        return _REPR.repr(value)
+    except ValueError:   # int → str beyond sys.get_int_max_str_digits()
+        return f"an integer of {abs(value).bit_length() if isinstance(value, int) else '?'} bits"
+
+
 class ParameterError(ValueError):
     """A parameter value that breaks a rule: ``field`` (its dotted path from the object that raises:
     ``max_speed``, ``mission.shape.p``, ``initial_poses[2][1]``), what was ``expected`` and the value;
@@ -86,7 +95,7 @@ class ParameterError(ValueError):
     Its text is ``"<field>: expected <expected>, got <found or value>"``."""
 
     def __init__(self, field: str, expected: str, value: object, found: str | None = None) -> None:
-        super().__init__(f"{field}: expected {expected}, got {_REPR.repr(value) if found is None else found}")
+        super().__init__(f"{field}: expected {expected}, got {shown(value) if found is None else found}")
         self.field, self.expected, self.value, self.found = field, expected, value, found
 
 

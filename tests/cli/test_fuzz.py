@@ -9,6 +9,7 @@ the seconds all fuzzers share: ``CLUSTERSPACE_FUZZ_SECONDS=600 .venv/bin/python 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import shutil
@@ -325,3 +326,91 @@ def _run_log(log: bytes, capsys: pytest.CaptureFixture[str], data: st.DataObject
         event(f"replay: exit {status}")
         if status in (0, 1) and (out / "metrics.json").exists():
             assert_finite_outputs(out)
+
+
+# -- the pilot's messages and the Python API (issue 28) ----------------------------------------------
+
+#: Texts a page might send: JSON of anything, deep nesting, numbers of thousands of digits, broken JSON.
+PAGE_TEXTS = st.one_of(
+    JSON.map(json.dumps),
+    st.fixed_dictionaries({"type": st.sampled_from(["input", "estop", "mode", "speed", "replay", "claim",
+                                                    "start", "heartbeat"])},
+                          optional={"axes": JSON, "on": JSON, "mode": JSON, "value": JSON, "action": JSON,
+                                    "t": JSON, "rate": JSON}).map(json.dumps),
+    st.integers(1, 5000).map(lambda k: "[" * k + "]" * k),
+    st.integers(1, 4000).map(lambda k: '{"type": "speed", "value": ' + "9" * k + "}"),
+    st.text(max_size=40),
+)
+
+
+@pytest.fixture(scope="module")
+def cockpits() -> list[Any]:
+    """A live pilot (its page connected) and a replay, without a server: what the websocket talks to."""
+    from clusterspace.io.mcap import read_mcap, write_mcap
+    from clusterspace.io.missions import load_mission
+    from clusterspace.pilot.replay import Replay
+    from clusterspace.pilot.session import Pilot
+    from clusterspace.sim import simulate
+
+    mission = load_mission("move")
+    pilot = Pilot(mission, mission.definition(), source="sim")
+    with tempfile.TemporaryDirectory() as tmp:
+        result, _ = read_mcap(write_mcap(simulate(mission, duration=1.0), Path(tmp) / "run.mcap"))
+    return [pilot, Replay(result, [])]
+
+
+def test_fuzz_pilot_messages(cockpits: list[Any]) -> None:
+    fuzz(_pilot_message, {"text": PAGE_TEXTS, "which": st.integers(0, 1)}, 200, cockpits)
+
+
+def _pilot_message(cockpits: list[Any], text: str, which: int) -> None:
+    """Every frame gets an error reply or none, never an exception (the connection dropped, 1006)."""
+    from clusterspace.pilot.server import _reply
+
+    cockpit = cockpits[which]
+    client = cockpit.connect()
+    reply = _reply(cockpit, client, {"text": text})
+    assert reply is None or reply["type"] in ("error", "pilot"), reply
+    if reply is not None and reply["type"] == "error":
+        assert reply["reason"]
+        event(f"pilot: refused ({reply['kind']})")
+    json.dumps(reply, allow_nan=False)   # what the server sends back is JSON
+
+
+#: Values a script might pass as a run's seed(s) or duration.
+API_VALUES = st.one_of(VALUES, st.sampled_from(["12", b"1", 86400.0, 86401.0, 2**63 - 1, -0.0]),
+                       st.floats(0.05, 1.0))
+
+
+def test_fuzz_python_api() -> None:
+    fuzz(_python_api, {"seeds": API_VALUES, "duration": st.one_of(st.none(), API_VALUES),
+                       "batch": st.booleans()}, 60)
+
+
+def _python_api(seeds: Any, duration: Any, batch: bool) -> None:
+    """``simulate``/``simulate_batch`` either run or raise a ValueError naming the argument, never a numpy
+    error or a run of other seeds than those given."""
+    from hypothesis import assume
+
+    import clusterspace as cs
+    from clusterspace.sim.batch import simulate_batch
+
+    short = isinstance(duration, float) and 0 < duration <= 1.0
+    assume(duration is None or short or not (isinstance(duration, int | float) and 0 < duration <= 86400))
+    escort = cs.load_mission("escort")
+    mission = escort.replace(duration=1.0, metrics=dataclasses.replace(escort.metrics, transient=0.0))
+    refused: ValueError | None = None
+    try:
+        if batch:
+            result = simulate_batch(mission, seeds if not isinstance(seeds, int) or seeds <= 3 else 3,
+                                    duration=duration)
+            assert len(result) == (min(seeds, 3) if isinstance(seeds, int) else len(seeds))
+        else:
+            run = cs.run_episodes(mission, seeds, duration=duration)
+            assert [r.mission.seed for r in run] == list(seeds)
+    except ValueError as exc:
+        refused = exc
+    if refused is not None:
+        assert str(refused).split(":")[0] in ("seeds", "seed", "duration"), refused
+        assert "\n" not in str(refused)
+        event("api: refused")

@@ -289,13 +289,13 @@ def simulate_batch(mission: Mission, seeds: Sequence[int] | int, *,
     ``chunk_size`` episodes over workers. Episode order: grid point by grid point, seed by seed.
     """
     if isinstance(seeds, int) and seeds > MAX_EPISODES:
-        raise ValueError(f"expected a batch of at most {MAX_EPISODES:,} episodes (seeds × grid points)")
+        raise ValueError(f"seeds: expected a batch of at most {MAX_EPISODES:,} episodes (seeds × grid "
+                         "points)")
     counted = isinstance(seeds, int) and not isinstance(seeds, bool)
     seed_list = check_run(mission, range(seeds) if isinstance(seeds, int) and counted else seeds, duration)
     if len(seed_list) * math.prod(len(v) for v in (vary or {}).values()) > MAX_EPISODES:
-        raise ValueError(f"expected a batch of at most {MAX_EPISODES:,} episodes (seeds × grid points)")
-    if not seed_list:
-        raise ValueError("a batch needs at least one seed")
+        raise ValueError(f"seeds: expected a batch of at most {MAX_EPISODES:,} episodes (seeds × grid "
+                         "points)")
     if chunk_size < 1:
         raise ValueError(f"chunk_size must be at least 1, got {chunk_size}")
     points = _grid(vary)

@@ -62,6 +62,8 @@ def check_run(mission: Mission, seeds: object, duration: object) -> list[int]:
     if isinstance(seeds, str | bytes) or not isinstance(seeds, Sequence | np.ndarray):
         raise ParameterError("seeds", "a sequence of integer seeds", seeds)
     listed = [s.item() if isinstance(s, np.integer) else s for s in seeds]
+    if not listed:
+        raise ParameterError("seeds", "at least one seed", seeds)
     spec = field_spec(Mission, "seed")    # an integer in [0, 2⁶³ − 1]
     for seed in listed:
         if spec.problem(seed) is not None:
