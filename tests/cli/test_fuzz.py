@@ -1,10 +1,11 @@
-"""Fuzzers of mission files, command lines and run logs (issue 16), asserting the promise for each case:
-exit 0 with finite outputs and nothing on stderr, or exit 1/2 with one line naming the place; never a
-traceback or a hang (every command has a deadline); warnings are errors (pytest's filterwarnings).
+"""Fuzzers of mission files, command lines, run logs (issue 16), the pilot's messages and the Python API
+(issue 28), asserting the promise for each case: exit 0 with finite outputs and nothing on stderr, or exit
+1/2 with one line naming the place (a refusal naming the field); never a traceback or a hang (every command
+has a deadline); warnings are errors (pytest's filterwarnings).
 
-In CI each runs a fixed, derandomised set of examples (about ten seconds for all five). For a longer run, give
-the seconds all fuzzers share: ``CLUSTERSPACE_FUZZ_SECONDS=600 .venv/bin/python -m pytest -q -k fuzz``
-(about ten minutes, random examples; see docs/architecture.md).
+In CI each runs a fixed, derandomised set of examples (about fifteen seconds for all seven). For a longer
+run, give the seconds all fuzzers share: ``CLUSTERSPACE_FUZZ_SECONDS=600 .venv/bin/python -m pytest -q -k
+fuzz`` (about ten minutes, random examples; see docs/architecture.md).
 """
 
 from __future__ import annotations
