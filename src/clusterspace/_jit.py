@@ -34,6 +34,7 @@ compile; :func:`compiles` tells when numba really does, whatever the cache.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import itertools
 import os
@@ -52,9 +53,8 @@ from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["COMPILE_EVENT", "JIT", "KERNEL_MODULES", "STALE_CACHE_AGE", "address", "announced", "cache_dir",
-           "compiles", "elementwise", "function_at", "kernel", "kernel_files", "kinematic", "mark_compiled",
-           "needs_compile",
+__all__ = ["JIT", "KERNEL_MODULES", "address", "announced", "cache_dir", "compiles", "elementwise",
+           "function_at", "kernel", "kernel_files", "kinematic", "mark_compiled", "needs_compile",
            "specialised", "split", "threads"]
 
 _F = TypeVar("_F", bound=Callable[..., Any])
@@ -412,7 +412,7 @@ def elementwise() -> Callable[[_F], _F]:
                 return function(*args)
             return vectorised(*args)
 
-        call.__doc__, call.__name__ = function.__doc__, function.__name__
+        functools.update_wrapper(call, function)   # its name, docstring and signature
         return cast(_F, call)
 
     return python

@@ -22,7 +22,29 @@ _ANGLE = re.compile(
 
 @elementwise()
 def wrap(angle: Any) -> Any:
-    """Wrap an angle (rad, any shape) into [-π, π)."""
+    """Wrap an angle into [-π, π).
+
+    A ufunc: it broadcasts over arrays of any shape, and other kernels call it on scalars.
+
+    Parameters
+    ----------
+    angle : float or array_like
+        Angle (rad), any shape.
+
+    Returns
+    -------
+    float or numpy.ndarray
+        The angle (rad) in [-π, π), of the shape of ``angle``.
+
+    Examples
+    --------
+    >>> import math
+    >>> import clusterspace as cs
+    >>> round(float(cs.wrap(3 * math.pi / 2)), 6)
+    -1.570796
+    >>> cs.wrap([0.0, math.pi, -math.pi]).round(6).tolist()
+    [0.0, -3.141593, -3.141593]
+    """
     x = angle + math.pi
     if 0.0 <= x < 2.0 * math.pi:  # the remainder is exact there: the same bits, faster
         return x - math.pi
@@ -34,21 +56,51 @@ def wrap(angle: Any) -> Any:
 
 @elementwise()
 def angle_difference(a: Any, b: Any) -> Any:
-    """The wrapped difference ``a - b`` in [-π, π) (rad, broadcasting)."""
+    """The wrapped difference ``a - b`` in [-π, π) (rad, broadcasting).
+
+    Parameters
+    ----------
+    a, b : float or array_like
+        Angles (rad), broadcasting against each other.
+
+    Returns
+    -------
+    float or numpy.ndarray
+        ``wrap(a - b)`` (rad).
+    """
     return wrap(a - b)
 
 
 def parse_angle(value: object, *, rate: bool = False) -> float:
     """Parse a mission-file angle into radians (or rad/s when ``rate``).
 
-    Accepts a number (already radians) or a string ``"<number>deg"`` / ``"<number>rad"``; with
-    ``rate=True`` the string may end in ``/s`` (``"6deg/s"``). Raises ``ValueError`` naming the
-    accepted forms otherwise.
+    Parameters
+    ----------
+    value : float or str
+        A number (already radians, or rad/s) or a string ``"<number>deg"`` / ``"<number>rad"``; with
+        ``rate=True`` the string may end in ``/s`` (``"6deg/s"``).
+    rate : bool, optional
+        Whether ``value`` is an angular rate (default False).
 
-    >>> round(parse_angle("60deg"), 6)
+    Returns
+    -------
+    float
+        The angle (rad), or the rate (rad/s); finite.
+
+    Raises
+    ------
+    ValueError
+        For any other form (naming the accepted ones), or an angle that is not finite.
+
+    Examples
+    --------
+    >>> import clusterspace as cs
+    >>> round(cs.parse_angle("60deg"), 6)
     1.047198
-    >>> parse_angle(0.5)
+    >>> cs.parse_angle(0.5)
     0.5
+    >>> round(cs.parse_angle("6deg/s", rate=True), 6)
+    0.10472
     """
     if isinstance(value, bool):
         raise ValueError(f"expected an angle, got {value!r}")

@@ -29,21 +29,8 @@ if TYPE_CHECKING:
     from clusterspace.missions import Mission
     from clusterspace.result import SimResult
 
-__all__ = [
-    "METRIC_INFO",
-    "SWEEP_METRICS",
-    "TARGET_KEYS",
-    "MetricInfo",
-    "Score",
-    "ScoreModel",
-    "check_metrics",
-    "compute_metrics",
-    "episode_metrics",
-    "new_score",
-    "overlapped",
-    "score",
-    "score_model",
-]
+__all__ = ["METRIC_INFO", "SWEEP_METRICS", "Score", "ScoreModel", "check_metrics", "compute_metrics",
+           "episode_metrics", "new_score", "overlapped", "score", "score_model"]
 
 Array = NDArray[np.float64]
 Ints = NDArray[np.int64]

@@ -28,14 +28,15 @@ import difflib
 import math
 import re
 import reprlib
+import textwrap
 from collections.abc import Mapping
 from typing import Any, Literal, NamedTuple
 
-__all__ = ["ANGLE", "COORDINATE", "FLAG_WORDS", "MAX_ANGLE", "MAX_ANGULAR_RATE", "MAX_GAIN", "MAX_LENGTH",
-           "MAX_POSITION", "MAX_RATE", "MAX_SPEED", "MAX_TIME", "MIN_POSITIVE", "POINT", "Items", "Kind",
-           "Limit", "ParameterError", "Rule", "Sign", "Spec", "angle", "check", "choice", "field_spec",
-           "flag", "integer", "items", "number", "parse_text", "rate", "rule_of", "show", "show_value",
-           "spec_of", "suggestion", "text", "validate"]
+__all__ = ["ANGLE", "COORDINATE", "MAX_ANGLE", "MAX_GAIN", "MAX_LENGTH", "MAX_POSITION", "MAX_RATE",
+           "MAX_SPEED", "MAX_TIME", "MIN_POSITIVE", "POINT", "Items", "Kind", "ParameterError", "Rule",
+           "Sign", "Spec", "angle", "check", "choice", "field_spec", "flag", "integer", "items", "number",
+           "parameters_doc", "parse_text", "rate", "rule_of", "show", "show_value", "spec_of", "suggestion",
+           "text", "validate"]
 
 Kind = Literal["number", "angle", "rate", "integer", "flag", "choice", "text"]
 Sign = Literal["any", "positive", "non-negative"]
@@ -344,6 +345,43 @@ def validate(obj: object) -> None:
             continue
         check(rule, field.name, value)
 
+
+
+def parameters_doc(cls: Any, **plain: str) -> str:
+    """The numpydoc ``Parameters`` section of the parameter dataclass ``cls``, from its fields' specs.
+
+    Each field's meaning is said once, in its spec (or the ``doc`` of its metadata): the class docstring
+    takes it from there.
+
+    Parameters
+    ----------
+    cls : type
+        A parameter dataclass.
+    **plain : str
+        The meaning of each field declared without a spec or a doc, by name.
+
+    Returns
+    -------
+    str
+        The section: ``name : type`` and its meaning (unit, default) for every field of the constructor.
+    """
+    lines = ["Parameters", "----------"]
+    for field in dataclasses.fields(cls):
+        if not field.init:
+            continue
+        spec = spec_of(field)
+        doc = spec.doc if spec is not None else field.metadata.get("doc", plain.get(field.name))
+        if doc is None:
+            raise TypeError(f"{cls.__name__}.{field.name} has no spec, doc or plain meaning")
+        sentence = doc[:1].upper() + doc[1:] if doc[1:2].isalpha() else doc
+        required = field.default is dataclasses.MISSING and field.default_factory is dataclasses.MISSING
+        scalar = isinstance(field.default, bool | int | float | str) and not required
+        text = (f"{sentence}." + (f" Unit: {spec.unit}." if spec is not None and spec.unit else "")
+                + (f" Default ``{field.default!r}``." if scalar else ""))
+        lines += [f"{field.name} : {field.type}" + ("" if required else ", optional"),
+                  textwrap.fill(text, 106, initial_indent="    ", subsequent_indent="    ",
+                                break_on_hyphens=False)]
+    return "\n".join(lines)
 
 @dataclasses.dataclass(frozen=True)
 class Items:

@@ -25,8 +25,7 @@ from numpy.typing import NDArray
 from clusterspace._jit import kernel
 from clusterspace.scalars import maximum, minimum
 
-__all__ = ["ACCURACY", "EPSILON", "SOFTNESS", "TOLERANCE", "Scratch", "scratch", "solve", "support",
-           "violation"]
+__all__ = ["EPSILON", "SOFTNESS", "TOLERANCE", "Scratch", "scratch", "solve", "support", "violation"]
 
 Array = NDArray[np.float64]
 Ints = NDArray[np.int64]

@@ -59,7 +59,7 @@ from clusterspace.scalars import hypot
 if TYPE_CHECKING:
     from clusterspace.clusters import ClusterDefinition
 
-__all__ = ["ReshapeModel", "ReshapeParams", "ReshapeSearch", "due", "reference", "reshape_model"]
+__all__ = ["ReshapeModel", "ReshapeParams", "due", "reference", "reshape_model"]
 
 Array = NDArray[np.float64]
 Bools = NDArray[np.bool_]

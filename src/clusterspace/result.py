@@ -24,17 +24,39 @@ Array = NDArray[np.float64]
 
 
 class SimResult:
-    """One run: its mission, the times ``t (T,)`` of its control ticks (s), an array ``(T, *shape)`` per
-    recorded channel (:data:`clusterspace.channels.CHANNELS`: ``result.robots``, ``result.desired``,
-    ``result.commands``, ...), its ``metrics`` (the keys of ``metrics.json``), ``failure`` (why it stopped
-    early, if it did), ``origin`` (``"simulated"``, or ``"live"`` for a run on robots — a bridge's
-    run.mcap replayed: there is no truth then, and ``robots``/``target`` hold the measured poses, so
-    "tracking" figures are measured ones) and how it ``ended`` (one of :data:`ENDINGS`). Use
-    :attr:`metrics` for figures and :mod:`clusterspace.viz` for plots.
+    """One run: its mission, the times of its control ticks, an array per recorded channel, and its metrics.
 
-    Built from every channel by name (``SimResult(mission=..., definition=..., t=..., metrics=...,
-    robots=..., ...)``): a channel left out is unknown throughout (NaN, False, ``ok``); another name is a
-    ``TypeError``."""
+    The channels are those of :data:`clusterspace.channels.CHANNELS` (``result.robots``,
+    ``result.desired``, ``result.commands``, ...), each ``(T, *shape)``. Use :attr:`metrics` for figures
+    and :mod:`clusterspace.viz` for plots.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission that ran.
+    definition : ClusterDefinition
+        Its cluster definition.
+    t : array_like
+        The times ``(T,)`` of its control ticks (s).
+    metrics : dict
+        Its figures (the keys of ``metrics.json``).
+    failure : str, optional
+        Why it stopped early, if it did.
+    origin : str, optional
+        ``"simulated"`` (default), or ``"live"`` for a run on robots — a bridge's run.mcap replayed: there is
+        no truth then, and ``robots``/``target`` hold the measured poses, so "tracking" figures are measured
+        ones.
+    ended : str, optional
+        How it ended: one of :data:`ENDINGS` (default ``"completed"``).
+    **channels : array_like
+        Every recorded channel by name, ``(T, *shape)``: a channel left out is unknown throughout (NaN,
+        False, ``ok``).
+
+    Raises
+    ------
+    TypeError
+        For a name that is not a channel.
+    """
 
     def __init__(self, mission: Mission, definition: ClusterDefinition, t: ArrayLike, metrics: dict[str, Any],
                  failure: str | None = None, origin: str = "simulated", ended: str = "completed",
@@ -66,6 +88,8 @@ class SimResult:
 
     @property
     def n_robots(self) -> int:
+        """n, the number of robots.
+        """
         return self.definition.n_robots
 
     @property

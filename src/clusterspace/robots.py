@@ -28,7 +28,7 @@ from clusterspace.angles import wrap
 from clusterspace.parameters import MAX_GAIN, MAX_SPEED, MIN_POSITIVE, choice, flag, number, rate, validate
 from clusterspace.scalars import clip, hypot, maximum, scale_to
 
-__all__ = ["MODELS", "Limits", "RobotParams", "heading_loop", "integrate", "limit_commands", "limit_speed"]
+__all__ = ["Limits", "RobotParams", "heading_loop", "integrate", "limit_commands", "limit_speed"]
 
 Array = NDArray[np.float64]
 Model = Literal["differential_drive", "holonomic"]

@@ -17,7 +17,7 @@ import importlib
 
 from clusterspace.clusters.definition import SINGULAR_TOLERANCE, ClusterDefinition
 
-__all__ = ["BUILTINS", "FIXED", "SINGULAR_TOLERANCE", "SIZED", "ClusterDefinition", "available", "cluster"]
+__all__ = ["BUILTINS", "FIXED", "SINGULAR_TOLERANCE", "ClusterDefinition", "available", "cluster"]
 
 #: Built-ins of one size: name -> module with a cached ``definition()``.
 FIXED = ("pair", "square", "triangle", "triangle_leader")
@@ -28,8 +28,14 @@ BUILTINS = (*FIXED, *SIZED)
 
 
 def available() -> tuple[str, ...]:
-    """Names of the cluster definitions :func:`cluster` knows: built-in, registered, and those of the
-    installed packages' entry points (not loaded until asked for)."""
+    """Names of the cluster definitions :func:`cluster` knows.
+
+    Returns
+    -------
+    tuple of str
+        Sorted: built-in, registered, and those of the installed packages' entry points (not loaded
+        until asked for).
+    """
     from clusterspace.clusters.plugins import entry_point_names
     from clusterspace.clusters.user import registered
 
@@ -39,11 +45,40 @@ def available() -> tuple[str, ...]:
 def cluster(name: str, n: int | None = None) -> ClusterDefinition:
     """The cluster definition called ``name``, e.g. ``cluster("triangle")``, ``cluster("polygon", n=6)``.
 
-    ``n`` (the number of robots) is required for sized definitions and, for the others, must match their
-    size when given. A name that is neither built-in nor registered is looked up among the installed
-    packages' entry points (:func:`clusterspace.clusters.plugins.from_entry_point`). Raises ``KeyError``
-    listing the known names when ``name`` is unknown, ``ValueError`` for a bad ``n`` (and
-    :class:`~clusterspace.errors.PluginError` for an entry point that fails).
+    A name that is neither built-in nor registered is looked up among the installed packages' entry
+    points (:func:`clusterspace.clusters.plugins.from_entry_point`).
+
+    Parameters
+    ----------
+    name : str
+        A built-in (``pair``, ``triangle``, ``triangle_leader``, ``square``, ``polygon``) or a registered
+        user cluster (:func:`available` lists them).
+    n : int, optional
+        The number of robots: required for sized definitions (``polygon``) and, for the others, must
+        match their size when given.
+
+    Returns
+    -------
+    ClusterDefinition
+        The definition (cached: the same object for the same name and ``n``).
+
+    Raises
+    ------
+    KeyError
+        When ``name`` is unknown, listing the known names.
+    ValueError
+        For a bad ``n``.
+    clusterspace.errors.PluginError
+        For an entry point that fails.
+
+    Examples
+    --------
+    >>> import clusterspace as cs
+    >>> tri = cs.cluster("triangle")
+    >>> tri.n_robots, tri.variables[:3]
+    (3, ('xc', 'yc', 'thetac'))
+    >>> cs.cluster("polygon", n=6).size
+    18
     """
     if name in SIZED:
         if n is None:

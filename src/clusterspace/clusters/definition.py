@@ -46,14 +46,44 @@ _FUNCTIONS = {
 
 
 def heading_meaning(i: int | str) -> str:
-    """What ``phi<i>`` is in every built-in cluster (the controller reads ``variables[3:3 + n]`` so)."""
+    """What ``phi<i>`` is in every built-in cluster (the controller reads ``variables[3:3 + n]`` so).
+
+    Parameters
+    ----------
+    i : int or str
+        The robot's number (from 1).
+
+    Returns
+    -------
+    str
+        One line, for the tables of ``docs/clusters.md``.
+    """
     return f"yaw of robot {i} counter-clockwise from the cluster's X_c axis: θ{i} + θc"
 
 
 def validate_vector(x: ArrayLike, size: int, name: str, labels: Sequence[str]) -> Array:
     """``x`` as a float array of shape ``(..., size)``, or ``ValueError`` naming what is wrong.
 
-    ``labels`` name the entries of the last axis (used to point at a NaN or inf).
+    Parameters
+    ----------
+    x : array_like
+        The values, ``(..., size)``.
+    size : int
+        The length of the last axis.
+    name : str
+        What ``x`` is, for the message (``"robot poses R"``).
+    labels : sequence of str
+        The names of the entries of the last axis (used to point at a NaN or inf).
+
+    Returns
+    -------
+    numpy.ndarray
+        ``x`` as float64, ``(..., size)``.
+
+    Raises
+    ------
+    ValueError
+        When ``x`` is not numbers, has another last axis, or holds a NaN or inf.
     """
     try:
         arr = np.asarray(x, dtype=np.float64)
@@ -89,6 +119,40 @@ class ClusterDefinition:
     :func:`clusterspace.cluster`. The public methods validate their input (shape ``(..., 3n)``, finite)
     and raise :class:`~clusterspace.SingularConfigurationError` at singular configurations instead of
     returning NaN; the ``raw_*`` methods do neither (NaN in, NaN out).
+
+    Parameters
+    ----------
+    name : str
+        The cluster's name (``"triangle"``).
+    n_robots : int
+        n, the number of robots.
+    variables : tuple of str
+        The 3n cluster variables, in the order of a cluster-space vector.
+    units : tuple of str
+        Unit of each cluster variable (``"m"`` or ``"rad"``).
+    shape_variables : tuple of str
+        The cluster variables that describe the formation's shape (regulated as the "shape" group).
+    description : str
+        One line saying what the cluster is.
+    robot_conditions : tuple of str
+        The singular robot configurations, by index of ``kinematics.robot_singular`` minus one.
+    cluster_conditions : tuple of str
+        The singular cluster states, likewise.
+    functions : clusterspace.clusters.abi.Kinematics
+        The compiled functions (kept alive here).
+    kinematics : clusterspace.clusters.abi.Kinematics
+        What kernels call them by (their addresses).
+    newton_guess : numpy.ndarray, optional
+        Robot poses ``(3n,)`` (m, rad) Newton's method starts from by default (clusters without a closed-form
+        inverse).
+    meanings : tuple of str, optional
+        What each cluster variable is, one line each (``""`` where the definition does not say).
+
+    Raises
+    ------
+    ValueError
+        When there are not 3n variables, units and meanings, a unit is neither ``"m"`` nor ``"rad"``, or a
+        shape variable is not a variable.
     """
 
     name: str
@@ -126,11 +190,33 @@ class ClusterDefinition:
                 variables: Sequence[str], units: Sequence[str], shape_variables: Sequence[str],
                 description: str, meanings: Sequence[str] | None = None,
                 newton_guess: Array | None = None) -> Self:
-        """A definition from the namespace of a generated module (:mod:`clusterspace.clusters.codegen`):
-        its functions of one configuration (``forward_one``, ``inverse_one``, ...), each compiled with
-        :func:`clusterspace._jit.kinematic`, and its ``ROBOT_CONDITIONS`` and ``CLUSTER_CONDITIONS``.
-        Without ``inverse_one`` the inverse is solved by Newton's method from ``newton_guess``.
-        ``meanings``: one line per variable saying what it is (default: none said)."""
+        """A definition from the namespace of a generated module (:mod:`clusterspace.clusters.codegen`).
+
+        Its functions of one configuration (``forward_one``, ``inverse_one``, ...) are each compiled with
+        :func:`clusterspace._jit.kinematic`. Without ``inverse_one`` the inverse is solved by Newton's method
+        from ``newton_guess``.
+
+        Parameters
+        ----------
+        functions : mapping of str to object
+            The module's namespace: its ``*_one`` functions, ``ROBOT_CONDITIONS`` and ``CLUSTER_CONDITIONS``.
+        name, n_robots, variables, units, shape_variables, description
+            As in :class:`ClusterDefinition`.
+        meanings : sequence of str, optional
+            One line per variable saying what it is (default: none said).
+        newton_guess : numpy.ndarray, optional
+            Robot poses ``(3n,)`` (m, rad) Newton's method starts from.
+
+        Returns
+        -------
+        ClusterDefinition
+            The compiled definition.
+
+        Raises
+        ------
+        ValueError
+            When a function the definition needs is missing.
+        """
         newton = "inverse_one" not in functions
         compiled: dict[str, Any]
         addresses: dict[str, Any]
@@ -181,7 +267,23 @@ class ClusterDefinition:
         return not self.kinematics.newton
 
     def index(self, variable: str) -> int:
-        """Position of a cluster variable in the cluster vector."""
+        """Position of a cluster variable in the cluster vector.
+
+        Parameters
+        ----------
+        variable : str
+            One of :attr:`variables` (``"thetac"``).
+
+        Returns
+        -------
+        int
+            Its index in a cluster-space vector.
+
+        Raises
+        ------
+        KeyError
+            When the cluster has no such variable (the message lists them).
+        """
         try:
             return self.variables.index(variable)
         except ValueError:
@@ -190,16 +292,41 @@ class ClusterDefinition:
 
     # -- raw transforms: any batch shape, no validation --------------------------------------------
     def raw_forward(self, R: ArrayLike) -> Array:
-        """Forward kinematics ``(..., 3n) -> (..., 3n)``, angles unwrapped (NaN where undefined)."""
+        """Forward kinematics ``(..., 3n) -> (..., 3n)``, unvalidated.
+
+        Parameters
+        ----------
+        R : array_like
+            Robot poses ``(..., 3n)`` ordered ``(x1, y1, θ1, ...)`` (m, rad).
+
+        Returns
+        -------
+        numpy.ndarray
+            Cluster state ``(..., 3n)``, angles unwrapped (NaN where undefined).
+        """
         rows = _rows(np.asarray(R), self.size)
         out = np.empty_like(rows)
         abi.map_forward(self.kinematics, rows, out)
         return out.reshape(np.shape(R))
 
     def raw_inverse(self, C: ArrayLike, guess: ArrayLike | None = None) -> tuple[Array, Array]:
-        """Inverse kinematics ``(..., 3n) -> (..., 3n)`` and the residual of each configuration
-        ``(...,)``: NaN poses where Newton's method did not converge. ``guess``: robot poses to start
-        from (default :attr:`newton_guess`; a closed form ignores it)."""
+        """Inverse kinematics ``(..., 3n) -> (..., 3n)`` and the residual of each configuration, unvalidated.
+
+        Parameters
+        ----------
+        C : array_like
+            Cluster state ``(..., 3n)`` ordered as :attr:`variables` (m, rad).
+        guess : array_like, optional
+            Robot poses ``(..., 3n)`` to start Newton's method from (default :attr:`newton_guess`; a closed
+            form ignores it).
+
+        Returns
+        -------
+        R : numpy.ndarray
+            Robot poses ``(..., 3n)``: NaN where Newton's method did not converge.
+        residual : numpy.ndarray
+            The residual of each configuration ``(...,)``.
+        """
         shape = np.shape(C)
         rows = _rows(np.asarray(C), self.size)
         out, residual = np.empty_like(rows), np.empty(rows.shape[0])
@@ -208,14 +335,38 @@ class ClusterDefinition:
         return out.reshape(shape), residual.reshape(shape[:-1])
 
     def raw_jacobian(self, R: ArrayLike) -> Array:
-        """``dC/dR (..., 3n, 3n)`` at robot poses ``(..., 3n)``."""
+        """Jacobian ``dC/dR`` at robot poses, unvalidated.
+
+        Parameters
+        ----------
+        R : array_like
+            Robot poses ``(..., 3n)`` ordered ``(x1, y1, θ1, ...)`` (m, rad).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``dC/dR (..., 3n, 3n)``.
+        """
         rows = _rows(np.asarray(R), self.size)
         out = np.empty((rows.shape[0], self.size, self.size))
         abi.map_jacobian(self.kinematics, rows, out)
         return out.reshape(*np.shape(R), self.size)
 
     def raw_inverse_jacobian(self, C: ArrayLike, guess: ArrayLike | None = None) -> Array:
-        """``dR/dC (..., 3n, 3n)`` at cluster states ``(..., 3n)``."""
+        """Inverse Jacobian ``dR/dC`` at cluster states, unvalidated.
+
+        Parameters
+        ----------
+        C : array_like
+            Cluster state ``(..., 3n)`` ordered as :attr:`variables` (m, rad).
+        guess : array_like, optional
+            Robot poses ``(..., 3n)`` Newton's method starts from (as in :meth:`raw_inverse`).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``dR/dC (..., 3n, 3n)``.
+        """
         shape = np.shape(C)
         rows = _rows(np.asarray(C), self.size)
         out = np.empty((rows.shape[0], self.size, self.size))
@@ -231,9 +382,19 @@ class ClusterDefinition:
                      self.size)
 
     def turn_direction(self, C: ArrayLike) -> float:
-        """How the robots' places turn about the cluster frame's origin (xc, yc) as θc grows, at the cluster
-        state ``C (3n,)``: +1 counter-clockwise, -1 clockwise (every built-in: eq. 5 measures θc clockwise
-        from +y), 0 when they do not turn rigidly with it (or the definition has no θc)."""
+        """How the robots' places turn about the cluster frame's origin (xc, yc) as θc grows.
+
+        Parameters
+        ----------
+        C : array_like
+            A cluster state ``(3n,)`` (m, rad).
+
+        Returns
+        -------
+        float
+            +1 counter-clockwise, -1 clockwise (every built-in: eq. 5 measures θc clockwise from +y), 0 when
+            they do not turn rigidly with it (or the definition has no θc).
+        """
         if len(self.units) < 3 or self.units[2] != "rad":
             return 0.0
         C = np.asarray(C, dtype=np.float64)
@@ -255,13 +416,35 @@ class ClusterDefinition:
         return codes.reshape(np.shape(V)[:-1])
 
     def robot_singularities(self, R: ArrayLike) -> list[tuple[str, NDArray[np.bool_]]]:
-        """``(condition, mask)`` for every singular robot configuration of :attr:`robot_conditions`;
-        ``mask`` (batch shape) is True where the condition holds (the first that holds, per row)."""
+        """Where each singular robot configuration of :attr:`robot_conditions` holds.
+
+        Parameters
+        ----------
+        R : array_like
+            Robot poses ``(..., 3n)`` ordered ``(x1, y1, θ1, ...)`` (m, rad).
+
+        Returns
+        -------
+        list of (str, numpy.ndarray)
+            ``(condition, mask)`` for every condition; ``mask`` (batch shape) is True where the condition
+            holds (the first that holds, per row).
+        """
         codes = self._codes(np.asarray(R, dtype=np.float64), robot=True)
         return [(c, codes == k + 1) for k, c in enumerate(self.robot_conditions)]
 
     def cluster_singularities(self, C: ArrayLike) -> list[tuple[str, NDArray[np.bool_]]]:
-        """Likewise for cluster states and :attr:`cluster_conditions`."""
+        """Where each singular cluster state of :attr:`cluster_conditions` holds.
+
+        Parameters
+        ----------
+        C : array_like
+            Cluster state ``(..., 3n)`` ordered as :attr:`variables` (m, rad).
+
+        Returns
+        -------
+        list of (str, numpy.ndarray)
+            ``(condition, mask)`` as in :meth:`robot_singularities`.
+        """
         codes = self._codes(np.asarray(C, dtype=np.float64), robot=False)
         return [(c, codes == k + 1) for k, c in enumerate(self.cluster_conditions)]
 
@@ -278,36 +461,164 @@ class ClusterDefinition:
 
     # -- transforms ----------------------------------------------------------------------------
     def check_robots(self, R: ArrayLike) -> Array:
-        """Validated robot poses ``(..., 3n)``; raises at singular configurations."""
+        """Validated robot poses; raises at singular configurations.
+
+        Parameters
+        ----------
+        R : array_like
+            Robot poses ``(..., 3n)`` ordered ``(x1, y1, θ1, ...)`` (m, rad).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``R`` as float64 ``(..., 3n)``.
+
+        Raises
+        ------
+        ValueError
+            For a wrong shape, or a NaN or inf (naming the entry).
+        SingularConfigurationError
+            At a singular configuration (naming the condition and the first batch index).
+        """
         arr = validate_vector(R, self.size, "robot poses R", self.robot_labels)
         self._raise_if_singular(arr, robot=True)
         return arr
 
     def check_cluster(self, C: ArrayLike) -> Array:
-        """Validated cluster state ``(..., 3n)``; raises at singular configurations."""
+        """Validated cluster state; raises at singular configurations.
+
+        Parameters
+        ----------
+        C : array_like
+            Cluster state ``(..., 3n)`` ordered as :attr:`variables` (m, rad).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``C`` as float64 ``(..., 3n)``.
+
+        Raises
+        ------
+        ValueError
+            For a wrong shape, or a NaN or inf (naming the variable).
+        SingularConfigurationError
+            At a singular cluster state.
+        """
         arr = validate_vector(C, self.size, "cluster state C", self.variables)
         self._raise_if_singular(arr, robot=False)
         return arr
 
     def wrap_cluster(self, C: ArrayLike) -> Array:
-        """``C`` with its angular variables wrapped to [-π, π) (a new array)."""
+        """``C`` with its angular variables wrapped to [-π, π).
+
+        Parameters
+        ----------
+        C : array_like
+            Cluster state ``(..., 3n)``.
+
+        Returns
+        -------
+        numpy.ndarray
+            A new array ``(..., 3n)``.
+        """
         out = np.array(C, dtype=np.float64, copy=True)
         out[..., self.angular] = wrap(out[..., self.angular])
         return out
 
     def forward(self, R: ArrayLike) -> Array:
-        """Forward position kinematics: robot poses ``(..., 3n)`` -> cluster state ``(..., 3n)``."""
+        """Forward position kinematics: robot poses ``(..., 3n)`` -> cluster state ``(..., 3n)``.
+
+        Parameters
+        ----------
+        R : array_like
+            Robot poses ``(..., 3n)`` ordered ``(x1, y1, θ1, ...)`` (m, rad).
+
+        Returns
+        -------
+        numpy.ndarray
+            Cluster state ``(..., 3n)`` ordered as :attr:`variables`, angles wrapped to [-π, π).
+
+        Raises
+        ------
+        ValueError
+            For a wrong shape or a non-finite pose.
+        SingularConfigurationError
+            At a singular configuration (for the triangle: ``p = 0``, ``q = 0`` or robot 1 at the centroid).
+
+        Examples
+        --------
+        >>> import clusterspace as cs
+        >>> tri = cs.cluster("triangle")
+        >>> C = tri.forward([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0])
+        >>> C.shape
+        (9,)
+        >>> dict(zip(tri.variables, C.round(3).tolist()))  # doctest: +NORMALIZE_WHITESPACE
+        {'xc': 0.333, 'yc': 0.333, 'thetac': -2.356, 'phi1': -2.356, 'phi2': -2.356, 'phi3': -2.356,
+         'p': 1.0, 'q': 1.0, 'beta': 1.571}
+        >>> tri.forward([[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0]] * 4).shape   # a batch
+        (4, 9)
+        """
         return self.wrap_cluster(self.raw_forward(self.check_robots(R)))
 
     def inverse(self, C: ArrayLike) -> Array:
-        """Inverse position kinematics: cluster state ``(..., 3n)`` -> robot poses ``(..., 3n)``
-        (Newton's method from :attr:`newton_guess` where there is no closed form)."""
+        """Inverse position kinematics: cluster state ``(..., 3n)`` -> robot poses ``(..., 3n)``.
+
+        Newton's method from :attr:`newton_guess` where there is no closed form.
+
+        Parameters
+        ----------
+        C : array_like
+            Cluster state ``(..., 3n)`` ordered as :attr:`variables` (m, rad).
+
+        Returns
+        -------
+        numpy.ndarray
+            Robot poses ``(..., 3n)`` ordered ``(x1, y1, θ1, ...)``, yaws wrapped to [-π, π).
+
+        Raises
+        ------
+        ValueError
+            For a wrong shape or a non-finite value.
+        SingularConfigurationError
+            At a singular cluster state.
+        InverseKinematicsError
+            When Newton's method does not converge (clusters without a closed-form inverse).
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> import clusterspace as cs
+        >>> tri = cs.cluster("triangle")
+        >>> R = np.array([0.0, 0.0, 0.1, 1.0, 0.0, 0.2, 0.0, 1.0, 0.3])
+        >>> bool(np.allclose(tri.inverse(tri.forward(R)), R))
+        True
+        """
         return self._inverse(self.check_cluster(C), None)
 
     def inverse_from(self, C: ArrayLike, guess: ArrayLike) -> Array:
-        """Inverse kinematics ``(..., 3n)`` by Newton from ``guess`` robot poses ``(..., 3n)`` (e.g. the
-        current pose); a closed-form inverse validates and ignores ``guess``. Raises
-        :class:`~clusterspace.InverseKinematicsError` when Newton does not converge."""
+        """Inverse kinematics ``(..., 3n)`` by Newton's method from ``guess``.
+
+        A closed-form inverse validates and ignores ``guess``.
+
+        Parameters
+        ----------
+        C : array_like
+            Cluster state ``(..., 3n)`` ordered as :attr:`variables` (m, rad).
+        guess : array_like
+            Robot poses ``(..., 3n)`` to start from (e.g. the current pose), broadcasting against ``C``.
+
+        Returns
+        -------
+        numpy.ndarray
+            Robot poses of the broadcast shape ``(..., 3n)``.
+
+        Raises
+        ------
+        InverseKinematicsError
+            When Newton does not converge.
+        SingularConfigurationError
+            At a singular cluster state.
+        """
         arr = self.check_cluster(C)
         start = validate_vector(guess, self.size, "guess", self.robot_labels)
         shape = np.broadcast_shapes(start.shape, arr.shape)
@@ -331,12 +642,47 @@ class ClusterDefinition:
         return R
 
     def jacobian(self, R: ArrayLike) -> Array:
-        """Jacobian ``J = dC/dR`` ``(..., 3n, 3n)`` at robot poses ``(..., 3n)`` (so Ċ = J Ṙ)."""
+        """Jacobian ``J = dC/dR`` at robot poses (so Ċ = J Ṙ).
+
+        Parameters
+        ----------
+        R : array_like
+            Robot poses ``(..., 3n)`` ordered ``(x1, y1, θ1, ...)`` (m, rad).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``J (..., 3n, 3n)``.
+
+        Raises
+        ------
+        SingularConfigurationError
+            At a singular configuration.
+        """
         return self.raw_jacobian(self.check_robots(R))
 
     def inverse_jacobian(self, C: ArrayLike) -> Array:
-        """Inverse Jacobian ``J⁻¹ = dR/dC`` ``(..., 3n, 3n)`` at cluster state ``(..., 3n)``; for a
-        cluster without a closed-form inverse, ``inv(J)`` at the poses Newton's method finds."""
+        """Inverse Jacobian ``J⁻¹ = dR/dC`` at a cluster state.
+
+        For a cluster without a closed-form inverse, ``inv(J)`` at the poses Newton's method finds.
+
+        Parameters
+        ----------
+        C : array_like
+            Cluster state ``(..., 3n)`` ordered as :attr:`variables` (m, rad).
+
+        Returns
+        -------
+        numpy.ndarray
+            ``J⁻¹ (..., 3n, 3n)``.
+
+        Raises
+        ------
+        SingularConfigurationError
+            At a singular cluster state, or where J is singular at the robot poses ``inverse(C)``.
+        InverseKinematicsError
+            Where Newton's method fails.
+        """
         arr = self.check_cluster(C)
         if self.kinematics.newton:
             self._inverse(arr, None)  # raises where Newton fails
@@ -348,12 +694,28 @@ class ClusterDefinition:
         return result
 
     def condition_number(self, R: ArrayLike) -> Array:
-        """The Frobenius condition number ``κ_F = ‖J‖_F ‖J⁻¹‖_F`` of ``J(R)`` (..., ): the
-        nearness-to-singularity measure the controller watches (``control.condition_threshold``, the
+        """The Frobenius condition number ``κ_F = ‖J‖_F ‖J⁻¹‖_F`` of ``J(R)``.
+
+        The nearness-to-singularity measure the controller watches (``control.condition_threshold``, the
         ``condition`` of a run, ``max_condition_number``). It bounds the 2-norm one, ``κ₂ ≤ κ_F ≤ 3n κ₂``
         (``numpy.linalg.cond(J)``), and grows without bound as the configuration approaches a singularity
         (Mas et al. 2008, paper ref. [20]). J mixes metres and radians, so the number depends on the scale
         of the formation; compare it across configurations of similar size.
+
+        Parameters
+        ----------
+        R : array_like
+            Robot poses ``(..., 3n)`` ordered ``(x1, y1, θ1, ...)`` (m, rad).
+
+        Returns
+        -------
+        numpy.ndarray
+            κ_F ``(...,)`` (dimensionless, at least 1).
+
+        Raises
+        ------
+        SingularConfigurationError
+            At a singular configuration.
         """
         result: Array = np.linalg.cond(self.jacobian(R), "fro")
         return result

@@ -25,8 +25,8 @@ from numpy.typing import NDArray
 from clusterspace._jit import kernel
 from clusterspace.angles import wrap
 
-__all__ = ["CONTINUATION_STAGES", "LINE_SEARCH_HALVINGS", "NEWTON_MAX_ITERATIONS", "NEWTON_TOLERANCE",
-           "apply_inverse", "invert_jacobian", "lu_factor", "lu_solve", "solve", "work_size"]
+__all__ = ["CONTINUATION_STAGES", "NEWTON_MAX_ITERATIONS", "NEWTON_TOLERANCE", "apply_inverse",
+           "invert_jacobian", "solve", "work_size"]
 
 Array = NDArray[np.float64]
 

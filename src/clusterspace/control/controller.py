@@ -35,7 +35,7 @@ class ClusterController:
     :attr:`target_estimate`, :attr:`velocity` and :attr:`stalled` describe it (views, overwritten by the
     next step). A move mission's path starts where and when every robot is first measured (the robots
     stand where they stand, not necessarily at the mission file's initial poses); ``initial_poses``
-    ``(n, 3)`` makes it start there instead, at time 0, as in a simulation.
+    makes it start there instead, at time 0, as in a simulation.
 
     :meth:`override` and :meth:`stop` are the pilot's hook (``clusterspace pilot``): desired cluster
     variables set from outside instead of by the mission's profile, and a stop request;
@@ -46,6 +46,16 @@ class ClusterController:
     hold the robots instead (a watchdog, an e-stop) stops the controller for the step (:meth:`stop`), and
     one that sends zero instead of a step's commands (the step raised, or came too late) says so
     (:meth:`sent_zero`).
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission: its cluster, robots, gains, profile, obstacles and control rate (``tracker.rate``).
+    initial_poses : array_like, optional
+        Robot poses ``(n, 3)`` (m, rad) where a move's path starts, at time 0 (default: where every robot
+        is first measured).
+    definition : ClusterDefinition, optional
+        The cluster definition (default ``mission.definition()``).
     """
 
     def __init__(self, mission: Mission, *, initial_poses: ArrayLike | None = None,
@@ -73,7 +83,39 @@ class ClusterController:
 
     def step(self, t: float, robots: ArrayLike, target: ArrayLike | None = None,
              obstacles: ArrayLike | None = None) -> Array:
-        """One control tick at time ``t`` (s): body commands ``(n, 3)`` (a new array)."""
+        """One control tick at time ``t`` (s): measurements in, body commands out.
+
+        Parameters
+        ----------
+        t : float
+            The time of the tick (s).
+        robots : array_like
+            The measured robot poses ``(n, 3)`` ``(x, y, θ)`` (m, rad); NaN entries count as lost this tick.
+        target : array_like, optional
+            The target's measured position ``(2,)`` (m): required when the mission has a target.
+        obstacles : array_like, optional
+            The obstacles' measured positions ``(k, 2)`` (m): required when the mission has obstacles.
+
+        Returns
+        -------
+        numpy.ndarray
+            The body commands ``(n, 3)`` ``(v_forward, v_lateral, ω)`` (m/s, m/s, rad/s), a new array.
+
+        Raises
+        ------
+        ValueError
+            When ``robots``, ``target`` or ``obstacles`` has another shape, or one the mission needs is
+            missing.
+
+        Examples
+        --------
+        >>> import clusterspace as cs
+        >>> mission = cs.load_mission("escort")
+        >>> controller = cs.ClusterController(mission, initial_poses=mission.initial_poses)
+        >>> commands = controller.step(0.0, mission.initial_poses, target=mission.target.waypoints[0])
+        >>> commands.shape, controller.status.name
+        ((3, 3), 'ok')
+        """
         measured = self._input(robots)
         if measured.shape != (self.n, 3):
             raise ValueError(f"robots must be the measured poses (n, 3) = ({self.n}, 3), "
@@ -101,10 +143,22 @@ class ClusterController:
 
     def row(self, t: float, robots: ArrayLike, target: ArrayLike | None = None,
             obstacles: ArrayLike | None = None) -> dict[str, Any]:
-        """The last step as a *row* (``t`` and every recorded channel, :mod:`clusterspace.channels`, as
-        :class:`~clusterspace.sim.live.LiveSession` steps give them), from the measurements it took: on
-        real robots there is no other truth, so the truth channels hold the measurements and ``cluster``
-        the controller's estimate (new arrays)."""
+        """The last step as a *row*: ``t`` and every recorded channel (:mod:`clusterspace.channels`).
+
+        As :class:`~clusterspace.sim.live.LiveSession` steps give them, from the measurements the step took:
+        on real robots there is no other truth, so the truth channels hold the measurements and ``cluster``
+        the controller's estimate.
+
+        Parameters
+        ----------
+        t, robots, target, obstacles
+            The step's time (s) and measurements, as :meth:`step` took them.
+
+        Returns
+        -------
+        dict of str to object
+            ``t`` (s) and every channel by name (new arrays).
+        """
         n, k = self.n, self.k
         row: dict[str, Any] = {"t": float(t), **empty_row(n, k)}
         for channel in CHANNELS:
@@ -123,19 +177,39 @@ class ClusterController:
         return row
 
     def override(self, owned: ArrayLike, desired: ArrayLike, velocity: ArrayLike) -> None:
-        """From the next step, the cluster variables where ``owned (3n,)`` (bool) is True take their desired
-        value and rate from ``desired (3n,)`` and ``velocity (3n,)`` instead of the mission's profile; an
-        all-False ``owned`` gives them back (:func:`clusterspace.control.step.set_override`)."""
+        """Desired cluster variables set from outside instead of by the mission's profile, from the next step.
+
+        An all-False ``owned`` gives them back (:func:`clusterspace.control.step.set_override`).
+
+        Parameters
+        ----------
+        owned : array_like
+            ``(3n,)`` bool: the cluster variables that take their desired value and rate from here.
+        desired : array_like
+            Their desired values ``(3n,)`` (m, rad).
+        velocity : array_like
+            Their desired rates ``(3n,)`` (m/s, rad/s).
+        """
         control.set_override(self._tick, owned, desired, velocity, variables=self.definition.variables)
 
     def stop(self, on: bool = True) -> None:
-        """Request (``on``) or release a stop: while it is on, every step commands zero velocity to every
-        robot (status ``stopped``) and the PID is paused."""
+        """Request or release a stop.
+
+        While it is on, every step commands zero velocity to every robot (status ``stopped``) and the PID is
+        paused.
+
+        Parameters
+        ----------
+        on : bool, optional
+            True (default) requests the stop, False releases it.
+        """
         self._tick.stop[0] = bool(on)
 
     def sent_zero(self) -> None:
-        """Every robot was sent zero instead of the last step's commands: the next step predicts the robots
-        from that."""
+        """Every robot was sent zero instead of the last step's commands.
+
+        The next step predicts the robots from that.
+        """
         self._state.sent[0] = 0.0
 
     @property
@@ -144,8 +218,11 @@ class ClusterController:
         return bool(self._tick.stop[0])
 
     def restart_path(self) -> None:
-        """A move's path starts again from where the cluster is next measured (every robot), its time
-        from then (:func:`clusterspace.control.step.restart_path`); no effect on other missions."""
+        """A move's path starts again from where the cluster is next measured (every robot).
+
+        Its time starts from then (:func:`clusterspace.control.step.restart_path`); no effect on other
+        missions.
+        """
         control.restart_path(self._state)
 
     @property
@@ -156,8 +233,10 @@ class ClusterController:
 
     @property
     def origin_time(self) -> float:
-        """The time (s) a move's path started from :attr:`origin` (NaN while it is still to be
-        measured)."""
+        """The time (s) a move's path started from :attr:`origin`.
+
+        NaN while it is still to be measured.
+        """
         return math.nan if self._state.origin_pending[0] else float(self._state.origin_time[0])
 
     @property
@@ -219,6 +298,8 @@ class ClusterController:
 
     @property
     def safety_change(self) -> float:
-        """How much the safety filter changed the commands this tick (m/s, 0: not at all;
-        :func:`clusterspace.safety.command_change`)."""
+        """How much the safety filter changed the commands this tick (m/s, 0: not at all).
+
+        See :func:`clusterspace.safety.command_change`.
+        """
         return float(self._tick.safety_change[0])

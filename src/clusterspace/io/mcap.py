@@ -45,7 +45,7 @@ from clusterspace.missions import Mission
 from clusterspace.result import SimResult
 from clusterspace.status import STATUS_NAMES
 
-__all__ = ["END_RECORD", "TICK_SCHEMA", "TRUNCATED", "LiveView", "RunRecorder", "read_mcap", "write_mcap"]
+__all__ = ["TICK_SCHEMA", "LiveView", "RunRecorder", "read_mcap", "write_mcap"]
 
 #: The name of the metadata record that closes a complete log.
 END_RECORD = "clusterspace.end"

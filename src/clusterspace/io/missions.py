@@ -53,8 +53,8 @@ from clusterspace.robots import RobotParams
 from clusterspace.safety import SafetyParams
 from clusterspace.sensing import TrackerParams
 
-__all__ = ["MAX_ROBOTS", "ROBOTS", "SECTIONS", "builtin_missions", "dump_mission", "load_mission",
-           "mission_path", "mission_to_dict", "parse_mission", "with_overrides"]
+__all__ = ["ROBOTS", "SECTIONS", "builtin_missions", "dump_mission", "load_mission", "mission_path",
+           "mission_to_dict", "parse_mission"]
 
 
 def _keys(cls: Any, *extra: str, skip: tuple[str, ...] = ()) -> tuple[str, ...]:
@@ -298,17 +298,39 @@ def load_mission(name_or_path: str | os.PathLike[str], plugins: Sequence[str] = 
                  overrides: Mapping[str, object] | None = None) -> Mission:
     """Read and validate a mission: a built-in name (``"escort"``) or a path to a ``.yaml`` file.
 
-    ``plugins``: modules and ``.py`` files (relative to the current folder) that register clusters, imported
-    before the file is read; the mission carries them after the file's own ``plugins``. ``overrides`` sets
-    keys of the file before it is validated, by dotted path, with the values a mission file takes:
-    ``{"safety.enabled": False, "tracker.latency": 0.2, "mission.shape.beta": "50deg",
-    "obstacles.0.position": [3, 1]}`` (a section the file leaves out is added). ``Mission.source`` is the
-    file's path. Raises ``MissionError`` (one line: file, key path, what was expected) for a missing file,
-    invalid YAML or any invalid value, an overridden one included, ``PluginError`` for a plugin of
-    ``plugins`` that is not found or fails.
+    Parameters
+    ----------
+    name_or_path : str or os.PathLike
+        A built-in mission's name (``clusterspace list``), or a mission file.
+    plugins : sequence of str, optional
+        Modules and ``.py`` files (relative to the current folder) that register clusters, imported before the
+        file is read; the mission carries them after the file's own ``plugins``.
+    overrides : mapping of str to object, optional
+        Keys of the file set before it is validated, by dotted path, with the values a mission file takes:
+        ``{"safety.enabled": False, "tracker.latency": 0.2, "mission.shape.beta": "50deg",
+        "obstacles.0.position": [3, 1]}`` (a section the file leaves out is added).
 
-    >>> load_mission("escort", overrides={"tracker.latency": 0.2}).tracker.latency
-    0.2
+    Returns
+    -------
+    Mission
+        The mission; ``Mission.source`` is the file's path.
+
+    Raises
+    ------
+    MissionError
+        One line (file, key path, what was expected) for a missing file, invalid YAML or any invalid value,
+        an overridden one included.
+    clusterspace.errors.PluginError
+        For a plugin of ``plugins`` that is not found or fails.
+
+    Examples
+    --------
+    >>> import clusterspace as cs
+    >>> mission = cs.load_mission("escort", overrides={"tracker.latency": 0.2})
+    >>> mission.name, mission.cluster, mission.tracker.latency, mission.duration
+    ('escort', 'triangle', 0.2, ...)
+    >>> len(mission.initial_poses)
+    3
     """
     extra = load_all(plugins)
     path = mission_path(name_or_path)

@@ -40,9 +40,8 @@ from clusterspace.parameters import (
     suggestion,
 )
 
-__all__ = ["MAX_DEPTH", "MAX_FILE_SIZE", "MAX_NODES", "LongNumber", "Place", "Section", "as_list",
-           "check_file", "convert", "expected", "file_kind", "load_yaml", "located", "read", "read_text",
-           "represent", "show"]
+__all__ = ["Place", "Section", "as_list", "check_file", "convert", "expected", "file_kind", "load_yaml",
+           "read", "read_text", "represent", "show"]
 
 # -- reading YAML ------------------------------------------------------------------------------------
 

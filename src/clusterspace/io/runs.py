@@ -44,9 +44,8 @@ from clusterspace.status import STATUS_NAMES
 if TYPE_CHECKING:
     from clusterspace.sim.batch import BatchResult
 
-__all__ = ["BATCH_FILES", "REPLAY_FOLDER", "RUN_FILES", "claim_folder", "new_run_folder", "point_label",
-           "status_events", "summary_table", "write_batch", "write_metrics",
-           "write_run", "write_trajectory"]
+__all__ = ["BATCH_FILES", "REPLAY_FOLDER", "RUN_FILES", "claim_folder", "new_run_folder", "summary_table",
+           "write_batch", "write_run", "write_trajectory"]
 
 #: Every file a run folder can hold (``clusterspace run``, ``replay``).
 RUN_FILES = ("metrics.json", "trajectory.csv", "run.log", "mission.yaml", "run.mcap",

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import inspect
 import math
 from typing import Any
 
@@ -38,6 +39,7 @@ from clusterspace.parameters import (
     integer,
     items,
     number,
+    parameters_doc,
     spec_of,
     text,
     validate,
@@ -49,9 +51,8 @@ from clusterspace.safety import SafetyParams
 from clusterspace.scalars import clip, maximum
 from clusterspace.sensing.tracker import TrackerParams
 
-__all__ = ["MAX_OBSTACLES", "MAX_PLUGINS", "MAX_TICKS", "MAX_WAYPOINTS", "MISSION_TYPES", "MetricsParams",
-           "Mission", "MissionSpec", "MissionType", "Obstacle", "WaypointPath", "check_spec", "headings_rule",
-           "path_state", "path_states", "poses_rule", "shape_rule"]
+__all__ = ["MAX_TICKS", "MISSION_TYPES", "MetricsParams", "Mission", "MissionSpec", "MissionType", "Obstacle",
+           "WaypointPath", "check_spec", "headings_rule", "path_state", "poses_rule", "shape_rule"]
 
 Array = NDArray[np.float64]
 
@@ -341,7 +342,12 @@ class MissionSpec:
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Mission:
-    """Everything a run needs, as parsed from a mission file (see ``docs/missions.md``)."""
+    """Everything a run needs, as parsed from a mission file (see ``docs/missions.md``).
+
+    A ``Mission`` built in Python obeys every rule a mission file does: a field out of its range, or fields
+    that disagree, raise :class:`~clusterspace.parameters.ParameterError` naming the field (its dotted path).
+    The parameters below are the fields' specs (:func:`clusterspace.parameters.parameters_doc`).
+    """
 
     name: str = text(dataclasses.MISSING, "the mission's name; the default output directory is runs/<name>/",
                      high=100, pattern=r"(?!\.\.?$)[^/\\\s][^/\\]*",
@@ -435,15 +441,38 @@ class Mission:
                                  self.metrics.transient)
 
     def definition(self) -> ClusterDefinition:
-        """The mission's cluster definition (``cs.cluster(cluster, n=cluster_size)``), its plugins loaded
-        first (in a process that has not yet, such as a batch's worker)."""
+        """The mission's cluster definition (``cs.cluster(cluster, n=cluster_size)``).
+
+        Its plugins are loaded first (in a process that has not yet, such as a batch's worker).
+
+        Returns
+        -------
+        ClusterDefinition
+            The definition of :attr:`cluster`.
+        """
         from clusterspace.clusters import cluster
 
         load_all(self.plugins)
         return cluster(self.cluster, n=self.cluster_size)
 
     def replace(self, **changes: object) -> Mission:
-        """A copy with some fields changed (``dataclasses.replace``)."""
+        """A copy with some fields changed (``dataclasses.replace``), checked by the same rules.
+
+        Parameters
+        ----------
+        **changes : object
+            New values of fields, by name.
+
+        Returns
+        -------
+        Mission
+            The new mission.
+
+        Raises
+        ------
+        clusterspace.parameters.ParameterError
+            When the new mission breaks a rule.
+        """
         return dataclasses.replace(self, **changes)  # type: ignore[arg-type]
 
     @property
@@ -452,5 +481,25 @@ class Mission:
         return max(1, math.ceil(self.physics_rate / self.tracker.rate - 1e-9))
 
     def ticks(self, duration: float | None = None) -> int:
-        """Control ticks of a run of ``duration`` s (default the mission's)."""
+        """Control ticks of a run of ``duration`` s.
+
+        Parameters
+        ----------
+        duration : float, optional
+            The run's duration (s); default the mission's.
+
+        Returns
+        -------
+        int
+            ``floor(duration · tracker.rate) + 1``.
+        """
         return math.floor((self.duration if duration is None else duration) * self.tracker.rate + 1e-9) + 1
+
+
+# The constructor's parameters, from the fields' specs: each meaning is written once.
+Mission.__doc__ = "\n\n".join([
+    inspect.cleandoc(Mission.__doc__ or ""),
+    parameters_doc(Mission, source="The file it came from (``\"<python>\"`` for one built in Python)",
+                   cluster_size="n, for definitions that take one (polygon)"),
+    "Raises\n------\nclusterspace.parameters.ParameterError\n    For a field that breaks its spec or a rule "
+    "tying fields together (a ``ValueError``)."])

@@ -34,8 +34,8 @@ from clusterspace.clusters import ClusterDefinition, abi
 from clusterspace.control.pid import formation_scale
 from clusterspace.missions import Mission
 
-__all__ = ["GROUPS", "MISSION_MODE", "Axes", "Envelope", "Governed", "PilotParams", "describe", "envelope",
-           "govern", "group_mask", "mode_name", "parse_mode", "prepare", "rates"]
+__all__ = ["GROUPS", "Axes", "Envelope", "PilotParams", "describe", "envelope", "govern", "group_mask",
+           "mode_name", "parse_mode", "prepare", "rates"]
 
 Array = NDArray[np.float64]
 

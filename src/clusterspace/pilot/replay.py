@@ -25,7 +25,7 @@ from clusterspace.pilot.session import MessageError, Pages, check_keys, page_mes
 from clusterspace.result import SimResult
 from clusterspace.status import Safety
 
-__all__ = ["RATES", "Replay", "read_inputs"]
+__all__ = ["Replay", "read_inputs"]
 
 #: Play rates a page may choose.
 RATES = (0.25, 0.5, 1.0, 2.0, 4.0, 8.0)

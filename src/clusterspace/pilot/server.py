@@ -46,7 +46,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from clusterspace.pilot.drivers import Publish
 from clusterspace.pilot.session import MessageError
 
-__all__ = ["MAX_MESSAGE", "Cockpit", "Hub", "create_app", "parse"]
+__all__ = ["MAX_MESSAGE", "Cockpit", "create_app", "parse"]
 
 #: Largest websocket message or request body taken from a page (characters, bytes).
 MAX_MESSAGE = 4096

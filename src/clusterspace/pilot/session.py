@@ -56,8 +56,7 @@ from clusterspace.pilot.reference import (
 )
 from clusterspace.status import Safety, Status
 
-__all__ = ["Hook", "MessageError", "Pages", "Pilot", "check_keys", "listed", "measured", "page_message",
-           "tick_state"]
+__all__ = ["MessageError", "Pages", "Pilot", "check_keys", "listed", "measured", "page_message", "tick_state"]
 
 Array = NDArray[np.float64]
 

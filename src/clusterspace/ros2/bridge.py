@@ -67,7 +67,7 @@ from clusterspace.status import Safety
 if TYPE_CHECKING:
     from clusterspace.io.mcap import RunRecorder
 
-__all__ = ["BridgeSummary", "PoseGates", "TickHook", "monitoring_labels", "run_bridge"]
+__all__ = ["PoseGates", "TickHook", "run_bridge"]
 
 Array = NDArray[np.float64]
 log = logging.getLogger("clusterspace.ros2")

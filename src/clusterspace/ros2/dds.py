@@ -40,8 +40,7 @@ if TYPE_CHECKING:
 
     from clusterspace.ros2.transport import Transport
 
-__all__ = ["INSTALL_HINT", "LARK_WARNING", "DdsNode", "DdsPublisher", "DdsUnavailableError", "message_class",
-           "qos_profile", "quiet_rosidl", "rclpy_module"]
+__all__ = ["DdsNode", "DdsUnavailableError", "message_class", "qos_profile", "quiet_rosidl", "rclpy_module"]
 
 log = logging.getLogger("clusterspace.ros2")
 

@@ -36,7 +36,7 @@ from clusterspace.ros2.wire import Attachment, Codec, QoS
 from clusterspace.sensing.tracker import NOISE_BLOCK, draw_noise
 from clusterspace.sim.world import advance, sense, tables, world
 
-__all__ = ["Selection", "parse_selection", "run_fleet"]
+__all__ = ["parse_selection", "run_fleet"]
 
 Array = NDArray[np.float64]
 

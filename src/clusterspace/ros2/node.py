@@ -39,7 +39,7 @@ from clusterspace.ros2.wire import (
     topic_keyexpr,
 )
 
-__all__ = ["RESYNC", "Callback", "Node", "Publisher", "Sequences", "session_config"]
+__all__ = ["RESYNC", "Callback", "Node", "Publisher", "Sequences"]
 
 #: Out-of-order messages in a row from one publisher after which its sequence is followed again.
 RESYNC = 5

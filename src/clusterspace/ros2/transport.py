@@ -11,8 +11,8 @@ from typing import Literal
 
 from clusterspace.ros2.wire import WireError
 
-__all__ = ["ENDPOINT", "MIDDLEWARES", "ZENOH_MODES", "Middleware", "Transport", "ZenohMode",
-           "check_endpoints", "default_domain_id"]
+__all__ = ["ENDPOINT", "MIDDLEWARES", "ZENOH_MODES", "Middleware", "Transport", "check_endpoints",
+           "default_domain_id"]
 
 Middleware = Literal["zenoh", "dds"]
 #: The middlewares ``--transport`` and bridge.yaml's ``transport`` accept; the first is the default.

@@ -34,31 +34,10 @@ import numpy as np
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
-__all__ = [
-    "ADMIN_SPACE",
-    "ATTACHMENT_SIZE",
-    "HUMBLE_TYPE_HASH",
-    "KNOWN_TYPE_HASHES",
-    "MAX_PADDING",
-    "POSE_TYPES",
-    "Attachment",
-    "Codec",
-    "EntityKind",
-    "QoS",
-    "WireError",
-    "dds_type_name",
-    "decode_attachment",
-    "encode_attachment",
-    "entity_gid",
-    "fully_qualified",
-    "liveliness_keyexpr",
-    "mangle",
-    "node_liveliness_keyexpr",
-    "qos_keyexpr",
-    "split_typename",
-    "topic_keyexpr",
-    "type_hash",
-]
+__all__ = ["ATTACHMENT_SIZE", "KNOWN_TYPE_HASHES", "MAX_PADDING", "POSE_TYPES", "Attachment", "Codec",
+           "EntityKind", "QoS", "WireError", "dds_type_name", "decode_attachment", "encode_attachment",
+           "entity_gid", "fully_qualified", "liveliness_keyexpr", "mangle", "node_liveliness_keyexpr",
+           "qos_keyexpr", "split_typename", "topic_keyexpr", "type_hash"]
 
 #: The hermetic admin space of rmw_zenoh's liveliness tokens.
 ADMIN_SPACE = "@ros2_lv"

@@ -42,9 +42,8 @@ from clusterspace.angles import wrap
 from clusterspace.robots import Limits, integrate, limit_commands
 from clusterspace.scalars import copy2, hypot, maximum
 
-__all__ = ["FUSE", "GATE_SIGMAS", "REJECT", "RESTART", "ObserverModel", "TargetModel", "filter_gate",
-           "observe", "observer_model", "plausible", "target_model", "target_moving", "target_predict",
-           "target_update"]
+__all__ = ["FUSE", "REJECT", "RESTART", "ObserverModel", "TargetModel", "filter_gate", "observe",
+           "observer_model", "plausible", "target_model", "target_moving", "target_predict", "target_update"]
 
 #: Standard deviations of tracker noise (per axis) that a measurement may stray beyond the motion a gate
 #: allows: a Gaussian error beyond 6 σ√2 in distance happens once in ~10⁸ measurements.

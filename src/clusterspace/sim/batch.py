@@ -29,8 +29,8 @@ from clusterspace.parameters import MAX_LENGTH, Spec, spec_of
 from clusterspace.result import SimResult
 from clusterspace.sim.run import check_run, episode_metrics, run_episodes
 
-__all__ = ["INITIAL_JITTER", "INITIAL_JITTER_SPEC", "MAX_EPISODES", "VARIABLE_KINDS", "BatchResult", "Value",
-           "apply_parameters", "flatten_metrics", "parameter_spec", "simulate_batch"]
+__all__ = ["MAX_EPISODES", "BatchResult", "Value", "apply_parameters", "flatten_metrics", "parameter_spec",
+           "simulate_batch"]
 
 #: A parameter that is not a mission field: the 1σ (m) of a Gaussian offset added to every robot's initial
 #: position, drawn per episode from its own stream (``numpy.random.default_rng([seed, 1])``).
@@ -151,7 +151,23 @@ def _run_chunk(chunk: _Chunk) -> tuple[list[dict[str, Any]], list[SimResult] | N
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class BatchResult:
-    """Per-episode figures of a batch: episode ``i`` ran ``seeds[i]`` with ``parameters[i]``."""
+    """Per-episode figures of a batch: episode ``i`` ran ``seeds[i]`` with ``parameters[i]``.
+
+    Parameters
+    ----------
+    mission : Mission
+        The batch's mission (before any grid point's changes).
+    seeds : tuple of int
+        The seed of every episode.
+    parameters : tuple of dict
+        The grid point of every episode: dotted field -> value (empty without a grid).
+    metrics : tuple of dict
+        The metrics of every episode (the keys of ``metrics.json``).
+    results : tuple of SimResult, optional
+        The episodes' trajectories, when kept (``keep_trajectories``).
+    interrupted : str, optional
+        ``"interrupted (SIGINT) after N of M episodes"``, or None.
+    """
 
     mission: Mission
     seeds: tuple[int, ...]
@@ -164,9 +180,15 @@ class BatchResult:
         return len(self.seeds)
 
     def table(self) -> dict[str, NDArray[Any]]:
-        """Columns of the per-episode table: ``episode``, ``seed``, the varied parameters (numbers as float
-        arrays, flags as bool arrays, choices as object arrays of their names), the metrics flattened
-        (numbers and flags as float arrays with NaN for missing, text as object arrays)."""
+        """Columns of the per-episode table.
+
+        Returns
+        -------
+        dict of str to numpy.ndarray
+            ``episode``, ``seed``, the varied parameters (numbers as float arrays, flags as bool arrays,
+            choices as object arrays of their names), the metrics flattened (numbers and flags as float
+            arrays with NaN for missing, text as object arrays); copies.
+        """
         return {name: column.copy() for name, column in self._columns.items()}
 
     @functools.cached_property
@@ -206,17 +228,32 @@ class BatchResult:
         return tuple(self.parameters[0]) if self.parameters else ()
 
     def points(self) -> list[dict[str, Value]]:
-        """The grid points, in the order of the episodes, each once."""
+        """The grid points, in the order of the episodes, each once.
+
+        Returns
+        -------
+        list of dict
+            Dotted field -> value, one dict per grid point.
+        """
         seen: dict[tuple[Value, ...], dict[str, Value]] = {}
         for p in self.parameters:
             seen.setdefault(tuple(p.values()), p)
         return list(seen.values())
 
     def summary(self) -> dict[str, Any]:
-        """Mean, standard deviation, extremes and 5/50/95th percentiles of every numeric metric (over the
-        episodes where it is defined), and the failures: of all the episodes together and, for a batch
-        over a grid, of each grid point (``points``: one entry per point, in grid order, with its
-        ``parameters``)."""
+        """Statistics of every numeric metric, and the failures.
+
+        Mean, standard deviation, extremes and 5/50/95th percentiles of every numeric metric (over the
+        episodes where it is defined), and the failures: of all the episodes together and, for a batch over
+        a grid, of each grid point.
+
+        Returns
+        -------
+        dict
+            ``episodes``, ``failures``, ``failed_episodes`` and ``metrics`` (name -> ``count``, ``mean``,
+            ``std``, ``min``, ``p5``, ``p50``, ``p95``, ``max``); over a grid also ``varied`` and ``points``
+            (one entry per point, in grid order, with its ``parameters``).
+        """
         pooled = self._summarise(np.ones(len(self), dtype=bool))
         if not self.varied:
             return pooled
@@ -272,14 +309,56 @@ def simulate_batch(mission: Mission, seeds: Sequence[int] | int, *,
                    executor: Executor | None = None, chunk_size: int = 100,
                    keep_trajectories: bool = False,
                    progress: Callable[[int, int], None] | None = None) -> BatchResult:
-    """Run ``seeds`` (a sequence, or a count meaning ``0 .. N-1``) for every point of the grid ``vary``.
+    """Run ``seeds`` for every point of the grid ``vary``.
 
-    ``vary`` maps dotted mission fields — numbers (``"tracker.position_noise"``, ``"tracker.latency"``,
-    ``"control.position.kp"``, ...), flags (``"safety.enabled": [True, False]``) and choices
-    (``"robots.model": ["differential_drive", "holonomic"]``) — or ``"initial_jitter"`` (m) to lists of
-    values, each checked by the field's spec and the mission's rules (:func:`apply_parameters`); the
-    episodes are the Cartesian product of the values times the seeds. ``executor`` spreads chunks of
-    ``chunk_size`` episodes over workers. Episode order: grid point by grid point, seed by seed.
+    The episodes are the Cartesian product of the values times the seeds. Episode order: grid point by grid
+    point, seed by seed.
+
+    Parameters
+    ----------
+    mission : Mission
+        The mission every episode runs.
+    seeds : sequence of int or int
+        The seeds, or a count meaning ``0 .. N-1``.
+    vary : mapping of str to sequence, optional
+        Dotted mission fields — numbers (``"tracker.position_noise"``, ``"tracker.latency"``,
+        ``"control.position.kp"``, ...), flags (``"safety.enabled": [True, False]``) and choices
+        (``"robots.model": ["differential_drive", "holonomic"]``) — or ``"initial_jitter"`` (m) to lists of
+        values, each checked by the field's spec and the mission's rules (:func:`apply_parameters`).
+    duration : float, optional
+        The simulated time of every episode (s); default the mission's.
+    executor : concurrent.futures.Executor, optional
+        Spreads chunks of ``chunk_size`` episodes over workers (default: run them here).
+    chunk_size : int, optional
+        Episodes simulated together (default 100).
+    keep_trajectories : bool, optional
+        Keep every episode's :class:`SimResult` in ``results`` (default False: metrics only).
+    progress : callable, optional
+        Called after every chunk with ``(done, total)`` episodes.
+
+    Returns
+    -------
+    BatchResult
+        The per-episode seeds, grid points and metrics.
+
+    Raises
+    ------
+    ValueError
+        For no seed, more than 1,000,000 episodes, a ``chunk_size`` below 1, or a value a field rejects.
+    KeyError
+        For a field of ``vary`` that does not exist or cannot be varied.
+
+    Examples
+    --------
+    >>> import clusterspace as cs
+    >>> batch = cs.simulate_batch(cs.load_mission("escort"), 2, vary={"tracker.latency": [0.0, 0.2]},
+    ...                           duration=2.0)
+    >>> len(batch), batch.seeds, batch.varied
+    (4, (0, 1, 0, 1), ('tracker.latency',))
+    >>> batch.points()
+    [{'tracker.latency': 0.0}, {'tracker.latency': 0.2}]
+    >>> batch.summary()["episodes"], batch.failures
+    (4, [])
     """
     if isinstance(seeds, int) and seeds > MAX_EPISODES:
         raise ValueError(f"expected a batch of at most {MAX_EPISODES:,} episodes (seeds × grid points)")

@@ -21,7 +21,7 @@ from clusterspace.metrics import Score, ScoreModel, score
 from clusterspace.scalars import copy2
 from clusterspace.sim.world import Tables, WorldModel, WorldState, advance, bodies, sense
 
-__all__ = ["Loop", "Record", "Sources", "named", "record_arrays", "run", "sources"]
+__all__ = ["Loop", "Record", "named", "record_arrays", "run", "sources"]
 
 Array = NDArray[np.float64]
 

@@ -195,21 +195,59 @@ def result(mission: Mission, definition: ClusterDefinition, t: Array, arrays: di
 
 def episode_metrics(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
                     duration: float | None = None, progress: Progress | None = None) -> list[dict[str, Any]]:
-    """The metrics of :func:`run_episodes` (one dict per seed, the keys of ``metrics.json``) without the
-    trajectories: the loop accumulates them tick by tick and keeps no per-tick arrays, so memory does not
-    grow with the duration."""
+    """The metrics of :func:`run_episodes` without the trajectories.
+
+    The loop accumulates them tick by tick and keeps no per-tick arrays, so memory does not grow with the
+    duration.
+
+    Parameters
+    ----------
+    mission, seeds, duration, progress
+        As in :func:`run_episodes`.
+
+    Returns
+    -------
+    list of dict
+        One dict per seed, the keys of ``metrics.json``.
+
+    Raises
+    ------
+    ValueError, clusterspace.parameters.ParameterError
+        As in :func:`run_episodes`.
+    """
     batch = _batch(mission, seeds)
     return _run(batch, duration, progress, False, batch.missions[0].definition(), partial=False).metrics
 
 
 def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
                  duration: float | None = None, progress: Progress | None = None) -> list[SimResult]:
-    """Simulate episodes together, one per seed; returns one result per seed.
+    """Simulate episodes together, one per seed.
 
-    ``mission`` is one mission for every episode, or one per episode differing only in initial poses,
-    obstacle positions/velocities and move goal (anything else raises ``ValueError``). ``progress`` is
-    called after every block of ticks with ``(done, total)``. (A live run, one tick at a time with inputs
-    between ticks, is :class:`clusterspace.sim.live.LiveSession`.)
+    (A live run, one tick at a time with inputs between ticks, is :class:`clusterspace.sim.live.LiveSession`.)
+
+    Parameters
+    ----------
+    mission : Mission or sequence of Mission
+        One mission for every episode, or one per episode differing only in initial poses, obstacle
+        positions/velocities and move goal.
+    seeds : sequence of int
+        One seed per episode (each in [0, 2⁶³ − 1]).
+    duration : float, optional
+        The simulated time (s); default the mission's.
+    progress : callable, optional
+        Called after every block of ticks with ``(done, total)``.
+
+    Returns
+    -------
+    list of SimResult
+        One result per seed, in order.
+
+    Raises
+    ------
+    ValueError
+        When the missions differ in anything else than what a batch varies.
+    clusterspace.parameters.ParameterError
+        For a seed or a duration that a mission file would reject (naming ``seed`` or ``duration``).
     """
     seeds = check_run(mission if isinstance(mission, Mission) else mission[0], seeds, duration)
     batch = _batch(mission, seeds)
@@ -224,11 +262,41 @@ def run_episodes(mission: Mission | Sequence[Mission], seeds: Sequence[int], *,
 
 def simulate(mission: Mission, seed: int | None = None, *, duration: float | None = None,
              progress: Progress | None = None) -> SimResult:
-    """Run ``mission`` once. ``seed`` overrides the mission's; ``duration`` (s) overrides its duration.
+    """Run ``mission`` once.
 
-    Returns a :class:`SimResult`; ``result.metrics`` holds the figures written to ``metrics.json``. A run
-    that is interrupted returns what it has, with the reason in ``result.failure``. ``progress`` as in
-    :func:`run_episodes`.
+    A run that is interrupted returns what it has, with the reason in ``result.failure``.
+
+    Parameters
+    ----------
+    mission : Mission
+        What to run (:func:`clusterspace.load_mission`).
+    seed : int, optional
+        The seed of the tracker's noise and dropouts; default the mission's.
+    duration : float, optional
+        The simulated time (s); default the mission's duration.
+    progress : callable, optional
+        Called after every block of ticks with ``(done, total)``, as in :func:`run_episodes`.
+
+    Returns
+    -------
+    SimResult
+        The run's arrays; ``result.metrics`` holds the figures written to ``metrics.json``.
+
+    Raises
+    ------
+    clusterspace.parameters.ParameterError
+        For a seed or a duration that a mission file would reject (naming ``seed`` or ``duration``).
+
+    Examples
+    --------
+    >>> import clusterspace as cs
+    >>> result = cs.simulate(cs.load_mission("escort"), duration=2.0)
+    >>> result.t.shape, result.robots.shape, result.poses.shape
+    ((21,), (21, 9), (21, 3, 3))
+    >>> result.ended, result.failure
+    ('completed', None)
+    >>> sorted(result.metrics)[:3]
+    [...]
     """
     return run_episodes(mission, [mission.seed if seed is None else seed], duration=duration,
                         progress=progress)[0]

@@ -33,8 +33,8 @@ from clusterspace.avoidance import ObstacleField
 from clusterspace.missions import Mission, Obstacle
 from clusterspace.reshape import ReshapeParams
 
-__all__ = ["GROUPS", "Episode", "Study", "clearance", "group_mission", "hardest", "hardest_title",
-           "run_study", "scenarios", "summarise", "without_filter", "worst"]
+__all__ = ["GROUPS", "Episode", "clearance", "hardest", "hardest_title", "run_study", "scenarios",
+           "summarise", "without_filter", "worst"]
 
 Array = NDArray[np.float64]
 Progress = Callable[[int, int], None]

@@ -52,7 +52,7 @@ from clusterspace.viz.style import (
     title_of,
 )
 
-__all__ = ["Frames", "animate", "frame_indices"]
+__all__ = ["Frames", "animate"]
 
 Array = NDArray[np.float64]
 

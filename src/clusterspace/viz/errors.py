@@ -36,7 +36,7 @@ from clusterspace.viz.style import (
     variable_style,
 )
 
-__all__ = ["cluster_errors", "plot_errors", "steady_start"]
+__all__ = ["plot_errors"]
 
 Array = NDArray[np.float64]
 

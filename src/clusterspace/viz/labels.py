@@ -25,7 +25,7 @@ from matplotlib.transforms import Bbox
 
 from clusterspace.viz.style import root_figure
 
-__all__ = ["LABEL_SIZE", "NEAR", "SIDES", "Box", "Label", "place_labels"]
+__all__ = ["NEAR", "Box", "Label", "place_labels"]
 
 #: A box in data units (m): ``(x0, y0, x1, y1)``.
 Box = tuple[float, float, float, float]

@@ -49,7 +49,7 @@ from clusterspace.viz.style import (
     title_of,
 )
 
-__all__ = ["DEFAULT_INSTANTS", "draw_field", "draw_plane", "instant_indices", "plot_paths"]
+__all__ = ["draw_field", "instant_indices", "plot_paths"]
 
 Array = NDArray[np.float64]
 

@@ -40,27 +40,9 @@ from clusterspace.viz.style import (
     robot_color,
 )
 
-__all__ = [
-    "Legend",
-    "body_handles",
-    "body_radius",
-    "cross_vertices",
-    "draw_body",
-    "draw_field",
-    "draw_formation",
-    "draw_goal",
-    "draw_path",
-    "draw_track",
-    "extent",
-    "figure_size",
-    "fit_height",
-    "frame",
-    "heading_segments",
-    "obstacle_stations",
-    "place_legend",
-    "robot_radius",
-    "star_vertices",
-]
+__all__ = ["Legend", "body_handles", "body_radius", "cross_vertices", "draw_body", "draw_field",
+           "draw_formation", "draw_goal", "draw_path", "draw_track", "extent", "figure_size", "frame",
+           "heading_segments", "obstacle_stations", "place_legend", "robot_radius", "star_vertices"]
 
 Array = NDArray[np.float64]
 

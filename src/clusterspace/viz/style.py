@@ -23,34 +23,10 @@ from clusterspace.avoidance import ObstacleField
 from clusterspace.missions import Mission
 from clusterspace.status import STATUS_NAMES
 
-__all__ = [
-    "COLUMN",
-    "DPI",
-    "FORMATION_COLOR",
-    "GOAL_COLOR",
-    "OBSTACLE_COLOR",
-    "PAGE",
-    "PAPER",
-    "REGION_COLOR",
-    "ROBOT_COLORS",
-    "STATUS_COLORS",
-    "TARGET_COLOR",
-    "TARGET_FACE",
-    "TRACK_COLOR",
-    "TRANSIENT_COLOR",
-    "VARIABLE_STYLES",
-    "paper_style",
-    "region_label",
-    "robot_color",
-    "robot_hex_colors",
-    "root_figure",
-    "status_color",
-    "status_name",
-    "time_label",
-    "title_of",
-    "variable_label",
-    "variable_style",
-]
+__all__ = ["COLUMN", "DPI", "FORMATION_COLOR", "GOAL_COLOR", "OBSTACLE_COLOR", "PAGE", "PAPER",
+           "REGION_COLOR", "ROBOT_COLORS", "TARGET_COLOR", "TARGET_FACE", "TRACK_COLOR", "TRANSIENT_COLOR",
+           "paper_style", "region_label", "robot_color", "robot_hex_colors", "root_figure", "status_color",
+           "status_name", "time_label", "title_of", "variable_label", "variable_style"]
 
 #: Width (in) of one column of a two-column paper, and of the whole text (IEEE's 3.5 in and 7.16 in).
 COLUMN = 3.5

@@ -29,7 +29,7 @@ from clusterspace.viz.style import COLUMN, DPI, PAGE, paper_style
 if TYPE_CHECKING:
     from clusterspace.sim.batch import BatchResult
 
-__all__ = ["metric_label", "parameter_label", "plot_sweep", "plot_sweep_metrics"]
+__all__ = ["plot_sweep", "plot_sweep_metrics"]
 
 
 Series = list[tuple[str | None, NDArray[np.bool_]]]
