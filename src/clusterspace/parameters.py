@@ -373,12 +373,13 @@ def parameters_doc(cls: Any, **plain: str) -> str:
         doc = spec.doc if spec is not None else field.metadata.get("doc", plain.get(field.name))
         if doc is None:
             raise TypeError(f"{cls.__name__}.{field.name} has no spec, doc or plain meaning")
-        sentence = doc[:1].upper() + doc[1:] if doc[1:2].isalpha() else doc
+        sentence = doc if re.match(r"\w,", doc) else doc[:1].upper() + doc[1:]   # "n, ..." stays a symbol
         required = field.default is dataclasses.MISSING and field.default_factory is dataclasses.MISSING
         scalar = isinstance(field.default, bool | int | float | str) and not required
         text = (f"{sentence}." + (f" Unit: {spec.unit}." if spec is not None and spec.unit else "")
                 + (f" Default ``{field.default!r}``." if scalar else ""))
-        lines += [f"{field.name} : {field.type}" + ("" if required else ", optional"),
+        kind = field.type.__name__ if isinstance(field.type, type) else field.type
+        lines += [f"{field.name} : {kind}" + ("" if required else ", optional"),
                   textwrap.fill(text, 106, initial_indent="    ", subsequent_indent="    ",
                                 break_on_hyphens=False)]
     return "\n".join(lines)

@@ -220,3 +220,22 @@ def test_docstring_examples_run(name: str) -> None:
     write: Callable[[str], object] = out.write
     result = runner.run(DOCTESTS[name], out=write, clear_globs=True)
     assert result.failed == 0, out.getvalue()
+
+
+def test_mission_parameters_come_from_the_fields_specs() -> None:
+    from clusterspace.parameters import field_spec, parameters_doc
+
+    entries = sections(clusterspace.Mission.__doc__ or "")["Parameters"]
+    duration = entries[entries.index("duration : float") + 1]
+    assert field_spec(clusterspace.Mission, "duration").doc[:20].lower() in duration.lower()
+    described = " ".join(line.strip() for line in entries[entries.index("duration : float") + 1:][:2])
+    assert described.endswith("Unit: s.")
+
+    @dataclasses.dataclass(frozen=True)
+    class Undocumented:
+        x: float = 0.0
+
+    with pytest.raises(TypeError, match=r"Undocumented\.x has no spec"):
+        parameters_doc(Undocumented)
+    assert parameters_doc(Undocumented, x="a plain field").splitlines()[2:] == [
+        "x : float, optional", "    A plain field. Default ``0.0``."]
