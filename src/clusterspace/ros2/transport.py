@@ -16,8 +16,8 @@ from clusterspace.ros2.wire import WireError
 if TYPE_CHECKING:
     import zenoh
 
-__all__ = ["ENDPOINT", "MIDDLEWARES", "ZENOH_MODES", "Middleware", "Transport", "ZenohMode",
-           "check_endpoints", "default_domain_id", "endpoint_problem", "load_zenoh_file"]
+__all__ = ["ENDPOINT", "MIDDLEWARES", "ZENOH_MODES", "Middleware", "Transport", "check_endpoints",
+           "default_domain_id", "load_zenoh_file"]
 
 Middleware = Literal["zenoh", "dds"]
 #: The middlewares ``--transport`` and bridge.yaml's ``transport`` accept; the first is the default.
