@@ -161,12 +161,17 @@ def check_mission(mission: Mission) -> list[str]:
     """One line per problem of ``mission`` that the parser cannot reject (see the module doc); empty when
     there is none."""
     places = formation_places(mission)
-    if len(places) == 0:
-        return _tracker(mission) + _memory(mission)
-    problems = []
     spec = mission.mission
-    field = mission.avoidance.target
     name = mission.cluster if mission.cluster_size is None else f"{mission.cluster}({mission.cluster_size})"
+    if len(places) == 0:   # every desired shape: the inverse kinematics found no robot poses
+        shape = ", ".join(f"{v} = {x:g}" for v, x in zip(mission.definition().shape_variables, spec.shape,
+                                                        strict=True))
+        impossible = (f"no shape of the mission has robot poses that make it ({name}'s inverse kinematics "
+                      f"find none, e.g. for {shape}): the formation can never form, and the robots chase it "
+                      "while every tick is ok; choose a shape the robots can take")
+        return [impossible, *_tracker(mission), *_memory(mission)]
+    problems: list[str] = []
+    field = mission.avoidance.target
     if spec.kind.follows_target and field is not None:
         # The mission puts the frame's origin on the target: a place's eq. 27 distance from the origin is
         # the robot's distance from the target when it stands there.

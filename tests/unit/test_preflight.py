@@ -200,3 +200,17 @@ def test_a_tracker_too_slow_for_the_safety_filter_is_said(rate: float, latency: 
         assert ("lower tracker.latency" in said[0]) == (0.5 * latency >= 0.26)
     off = mission.replace(safety=dataclasses.replace(mission.safety, enabled=False))
     assert not [p for p in check_mission(off) if "safety filter" in p]
+
+
+def test_a_shape_no_robot_poses_make_is_said() -> None:
+    """Issue 28: a Newton-inverse cluster asked for a triangle of sides 1, 1, 5 ran with every tick ok."""
+    user.register_cluster(tutorial()["sides"], replace=True)
+    try:
+        mission = load_mission("move").replace(cluster="triangle_sides")
+        possible = mission.replace(mission=dataclasses.replace(mission.mission, shape=(3.0, 4.0, 5.0)))
+        assert not [p for p in check_mission(possible) if "no shape of the mission" in p]
+        impossible = mission.replace(mission=dataclasses.replace(mission.mission, shape=(1.0, 1.0, 5.0)))
+        [said] = [p for p in check_mission(impossible) if "no shape of the mission" in p]
+        assert "triangle_sides's inverse kinematics find none, e.g. for d12 = 1, d23 = 1, d31 = 5" in said
+    finally:
+        user.unregister_cluster("triangle_sides")
