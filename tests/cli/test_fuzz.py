@@ -268,7 +268,8 @@ JSON = st.recursive(st.one_of(st.none(), st.booleans(), st.floats(allow_nan=Fals
 
 
 def _forged(ticks: list[Any], meta: dict[str, str], end: dict[str, str] | None) -> bytes:
-    """An MCAP file with the given metadata and /clusterspace/tick messages (JSON)."""
+    """An MCAP file with the given metadata and /clusterspace/tick messages (JSON, or raw bytes as given),
+    well framed: its CRCs are right, whatever the messages hold."""
     import io
 
     from mcap.writer import Writer
@@ -280,7 +281,8 @@ def _forged(ticks: list[Any], meta: dict[str, str], end: dict[str, str] | None) 
     schema = writer.register_schema("tick", "jsonschema", b"{}")
     channel = writer.register_channel("/clusterspace/tick", "json", schema)
     for i, tick in enumerate(ticks):
-        writer.add_message(channel, log_time=i, publish_time=i, data=json.dumps(tick).encode())
+        data = tick if isinstance(tick, bytes) else json.dumps(tick).encode()
+        writer.add_message(channel, log_time=i, publish_time=i, data=data)
     if end is not None:
         writer.add_metadata("clusterspace.end", end)
     writer.finish()
@@ -294,8 +296,22 @@ def test_fuzz_run_logs(log: bytes, capsys: pytest.CaptureFixture[str]) -> None:
 def _run_log(log: bytes, capsys: pytest.CaptureFixture[str], data: st.DataObject) -> None:
     from mcap.reader import make_reader
 
-    if data.draw(st.booleans()):
+    kind = data.draw(st.sampled_from(["damaged", "forged", "framed"]))
+    if kind == "damaged":
         raw = data.draw(damaged(log))
+    elif kind == "framed":   # bytes of the messages damaged, the file rewritten around them: CRCs right
+        import io
+
+        reader = make_reader(io.BytesIO(log))
+        meta = next(dict(m.metadata) for m in reader.iter_metadata() if m.name == "clusterspace")
+        messages = [bytearray(m.data) for _, _, m in make_reader(io.BytesIO(log)).iter_messages(
+            topics=["/clusterspace/tick"])]
+        for _ in range(data.draw(st.integers(1, 6))):
+            message = messages[data.draw(st.integers(0, len(messages) - 1))]
+            at = data.draw(st.integers(0, len(message) - 1))
+            message[at] = data.draw(st.integers(0, 255))
+        end = {"state": "completed", "ticks": str(len(messages)), "t": "0", "reason": ""}
+        raw = _forged([bytes(m) for m in messages], meta, end)
     else:   # a well-formed file whose metadata and ticks are forged
         import io
 
