@@ -432,7 +432,7 @@ def assert_finite_outputs(folder: Path) -> None:
 #: Seconds of fuzzing asked for (``CLUSTERSPACE_FUZZ_SECONDS``); 0: the fixed CI budget.
 FUZZ_SECONDS = float(os.environ.get("CLUSTERSPACE_FUZZ_SECONDS", "0") or 0)
 #: The fuzz tests that share the budget (one share each).
-FUZZERS = 7
+FUZZERS = 8
 
 
 def fuzz(body: Callable[..., None], strategies: Mapping[str, Any], examples: int, *args: object) -> None:

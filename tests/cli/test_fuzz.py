@@ -3,7 +3,7 @@
 1/2 with one line naming the place (a refusal naming the field); never a traceback or a hang (every command
 has a deadline); warnings are errors (pytest's filterwarnings).
 
-In CI each runs a fixed, derandomised set of examples (about fifteen seconds for all seven). For a longer
+In CI each runs a fixed, derandomised set of examples (about fifteen seconds for all eight). For a longer
 run, give the seconds all fuzzers share: ``CLUSTERSPACE_FUZZ_SECONDS=600 .venv/bin/python -m pytest -q -k
 fuzz`` (about ten minutes, random examples; see docs/architecture.md).
 """
@@ -227,6 +227,70 @@ def _command_line(capsys: pytest.CaptureFixture[str], data: st.DataObject) -> No
         event(f"{argv[0]}: exit {status}")
         if status == 0 and argv[0] == "run":
             assert_finite_outputs(Path(out))
+
+
+# -- paths and folders (issue 28) --------------------------------------------------------------------
+
+#: What a folder a command is pointed at may hold: nothing, a run's files, a batch's, a `latest` link, the
+#: mission file itself, a file of the user's.
+CONTENTS = st.sampled_from(["missing", "empty", "run", "batch", "latest", "mission", "user_file", "file"])
+
+
+def _prepare(root: Path, name: str, contents: str, mission_text: str) -> Path:
+    """``root/name`` made to hold ``contents``; returns it."""
+    path = root / name
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if contents == "file" and not path.is_dir():   # "." is the folder itself
+        path.write_text("not a folder")
+        return path
+    if contents != "missing":
+        path.mkdir(parents=True, exist_ok=True)
+    if contents == "run":
+        (path / "metrics.json").write_text("{}")
+        (path / "run.log").write_text("an earlier run")
+    elif contents == "batch":
+        (path / "summary.json").write_text("{}")
+    elif contents == "latest":
+        (path / "latest").symlink_to(root, target_is_directory=True)
+    elif contents == "mission":
+        (path / "mission.yaml").write_text(mission_text)
+    elif contents == "user_file":
+        (path / "notes.txt").write_text("keep me")
+    return path
+
+
+def test_fuzz_paths_and_folders(capsys: pytest.CaptureFixture[str]) -> None:
+    names = st.sampled_from(["out", "with space", "é", "-dash", "a/b/c", ".", "..x"])
+    fuzz(_paths_and_folders, {"command": st.sampled_from(["run", "batch", "replay"]), "name": names,
+                              "contents": CONTENTS, "force": st.booleans(), "mission_inside": st.booleans()},
+         40, capsys)
+
+
+def _paths_and_folders(capsys: pytest.CaptureFixture[str], command: str, name: str, contents: str,
+                       force: bool, mission_inside: bool) -> None:
+    """``--out`` at a folder of any kind, with or without --force, the mission file perhaps inside it: the
+    promise holds, and the mission file and the user's own files are never removed."""
+    text = mission_path("move").read_text(encoding="utf-8")
+    with folder() as tmp:
+        out = _prepare(tmp, name, contents, text)
+        mission = (out if mission_inside and out.is_dir() else tmp) / "mission.yaml"
+        if not mission.exists():
+            mission.write_text(text)
+        if command == "replay":
+            log = tmp / "log" / "run.mcap"
+            assert invoke(["run", str(mission), "--duration", "1", "--no-plots", "--out", str(log.parent)],
+                          capsys)[0] == 0
+            argv = ["replay", str(log), "--no-plots", "--out", str(out)]
+        elif command == "run":
+            argv = ["run", str(mission), "--duration", "1", "--no-plots", "--out", str(out)]
+        else:
+            argv = ["batch", str(mission), "--seeds", "1", "--duration", "1", "--out", str(out)]
+        status, _, err = invoke([*argv, *(["--force"] if force else [])], capsys, seconds=60)
+        assert_promise(status, err)
+        event(f"{command} into {contents}: exit {status}")
+        assert mission.read_text() == text, "the mission file was changed or removed"
+        if contents == "user_file":
+            assert (out / "notes.txt").read_text() == "keep me", "the user's file was removed"
 
 
 # -- run logs --------------------------------------------------------------------------------------
