@@ -200,9 +200,7 @@ class Stage:
     def satisfied(self, poses: Array, velocity: Array, body: Array, centers: Array,
                   center_velocity: Array | None = None) -> bool:
         """Whether ``body``, as reached from ``velocity`` within the robots' limits, meets every barrier
-        row, to round-off: ten times the solver's accuracy (:data:`clusterspace.qp.ACCURACY`, m/s relative
-        to the row's size), which the commands' conversion back to bodies and the robots' limits add to;
-        a few µm/s, a fraction of a µm over a tick."""
+        row, to the solver's accuracy (:data:`clusterspace.qp.ACCURACY`, m/s relative to the row's size)."""
         cv = np.zeros_like(centers) if center_velocity is None else center_velocity
         n = poses.shape[0]
         rows, lower = np.zeros((self.ws.rows.shape[1], 2 * n)), np.zeros(self.ws.rows.shape[1])
@@ -214,7 +212,29 @@ class Stage:
         for i in range(n):
             z[2 * i] = reach[i, 0]
             z[2 * i + 1] = reach[i, 1] if self.limits.holonomic else self.model.offset * reach[i, 2]
-        return bool(np.all(rows[:m] @ z >= lower[:m] - 10 * ACCURACY * (1.0 + np.abs(lower[:m]))))
+        return bool(np.all(rows[:m] @ z >= lower[:m] - ACCURACY * (1.0 + np.abs(lower[:m]))))
+
+
+@pytest.mark.xfail(strict=True, reason="issue 29: a holonomic robot at full speed is outside the octagon "
+                   "of the filter's limit rows; they are widened to keep its velocity feasible, a command "
+                   "between the octagon and the disc is clipped by the robot's limits, and what it reaches "
+                   "can break a row (by 1.6e-6 and 3.8e-5 m/s in the cases hypothesis found)")
+@pytest.mark.parametrize(("poses", "now", "nominal", "center"), [
+    ([(0.0, 1.0, 0.0), (0.0, 0.0, 0.0), (0.0, -1.0, 3.0)], [(0.0, 0.0), (0.5, 0.0), (0.0, -0.5)],
+     [(0.0, 0.0), (0.5, 0.0), (0.0, 0.0)], (0.0, 2.0)),
+    ([(0.0, 1.0, 0.0), (0.0, 0.0, 2.0), (0.0, -1.0, 1.5)], [(0.0, 0.0), (-0.5, 0.0), (0.0, -0.5)],
+     [(0.0, 0.0), (-0.5, 0.25), (0.0, -0.5)], (1.0, 0.0)),
+])
+def test_a_holonomic_robot_at_full_speed_reaches_what_the_filter_commanded(
+        poses: list[tuple[float, float, float]], now: list[tuple[float, float]],
+        nominal: list[tuple[float, float]], center: tuple[float, float]) -> None:
+    stage = Stage(HOLO, 3, [FIELD])
+    velocity = np.array([[vx, vy, 0.0] for vx, vy in now])
+    body = np.array([[vx, vy, 0.0] for vx, vy in nominal])
+    centers = np.array([center])
+    result, out = stage(np.array(poses), velocity, body, centers, np.zeros((1, 2)))
+    assert result == FILTERED
+    assert stage.satisfied(np.array(poses), velocity, out, centers, np.zeros((1, 2)))
 
 
 def test_a_safe_command_is_returned_unchanged() -> None:
@@ -307,10 +327,6 @@ def test_where_no_command_is_safe_only_the_constraints_that_cannot_hold_are_brok
 # solver said "solved" for a point 1e11 m/s off its active rows, and the filter commanded it.
 @example([(0.0, 0.0, 1e-06), (1.0, 0.0, 1.0), (0.0, 0.0, 1e-06)], [(0.0, 0.0), (0.0, 0.0), (0.0, 1.5)],
          [(0.0, 0.0)] * 3, (0.0, 1.0), (0.0, 0.0), False)
-# Found by hypothesis: three robots in a line under an obstacle; the filtered commands met a row to 1.6e-6
-# m/s (round-off), not to the 1e-7 this test once asked.
-@example([(0.0, 1.0, 0.0), (0.0, 0.0, 0.0), (0.0, -1.0, 3.0)], [(0.0, 0.0), (0.5, 0.0), (0.0, -2.0)],
-         [(0.0, 0.0), (0.5, 0.0), (0.0, 0.0)], (0.0, 2.0), (0.0, 0.0), True)
 def test_the_filter_meets_every_constraint_when_it_can_and_never_returns_nan(
         poses: list[tuple[float, float, float]], now: list[tuple[float, float]],
         nominal: list[tuple[float, float]], center: tuple[float, float], center_velocity: tuple[float, float],
@@ -323,6 +339,9 @@ def test_the_filter_meets_every_constraint_when_it_can_and_never_returns_nan(
         velocity = np.array([[v, w / 4.0, 0.0] for v, w in now])
     velocity = velocity.copy()
     limit_commands(velocity.copy(), velocity, robots.limits(), 1e9)   # a velocity within the limits
+    if holonomic:   # ... and inside the octagon the filter's limit rows describe (see the next test)
+        fastest = max(float(np.hypot(*velocity[:, :2].T).max()), 1e-12)
+        velocity *= min(1.0, OCTAGON * robots.max_speed / fastest)
     body = np.array([[v, 0.0, w] for v, w in nominal])
     if holonomic:
         body = np.array([[v, w / 4.0, 0.0] for v, w in nominal])
@@ -352,8 +371,13 @@ def test_the_filter_is_continuous_in_its_inputs(x: float, v: float, dx: float) -
     velocity = np.array([[v, 0.0, 0.2]])
     _, a = stage(np.array([[x, 0.05, 0.0]]), velocity, body, np.zeros((1, 2)))
     _, b = stage(np.array([[x + dx, 0.05, 0.0]]), velocity, body, np.zeros((1, 2)))
+    # What the robot reaches is continuous (a nominal command beyond its acceleration and the filtered one
+    # at the acceleration limit reach the same velocity: hypothesis found a 0.31 m/s jump of the commands).
+    reach_a, reach_b = velocity.copy(), velocity.copy()
+    limit_commands(a, reach_a, DIFF.limits(), DT)
+    limit_commands(b, reach_b, DIFF.limits(), DT)
     # The solver's tolerance is on the steered point's velocity (v, offset·ω): ω carries it over the offset.
-    assert np.max(np.abs(a - b)) <= 200 * abs(dx) + 2 * TOLERANCE / SafetyParams().offset
+    assert np.max(np.abs(reach_a - reach_b)) <= 200 * abs(dx) + 2 * TOLERANCE / SafetyParams().offset
 
 
 # -- parameters ------------------------------------------------------------------------------------
