@@ -374,7 +374,7 @@ def limit_rows(model: SafetyModel, limits: Limits, dt: float, velocity: Array, r
     that the barrier rows ``rows[:m]`` involve (the others keep their nominal commands), as rows from ``m``;
     returns the count. Differential drive: exact bounds on v and offset·ω (v ≥ 0 without
     ``allow_reverse``). Holonomic: inscribed octagons of the speed and acceleration circles (never tighter
-    than the velocity now, so braking is always feasible)."""
+    than braking from the velocity now, so braking is always feasible)."""
     step, turn = limits.max_acceleration * dt, limits.max_angular_acceleration * dt
     first = m
     for i in range(velocity.shape[0]):
@@ -385,11 +385,16 @@ def limit_rows(model: SafetyModel, limits: Limits, dt: float, velocity: Array, r
             continue
         v0, v1, w = velocity[i, 0], velocity[i, 1], velocity[i, 2]
         if limits.holonomic:
+            reach = OCTAGON * step
+            speed = hypot(v0, v1)
+            # A velocity outside the speed octagon keeps only what braking needs: the braking point
+            # v·(1 − reach/|v|) stays feasible, and no command beyond the speed circle is (whenever
+            # braking ends inside the octagon), so the robot reaches exactly what the filter commands.
+            shrink = maximum(1.0 - reach / speed, 0.0) if speed > 0.0 else 0.0
             for k in range(4):
                 d0, d1 = math.cos(k * math.pi / 4.0), math.sin(k * math.pi / 4.0)
                 along = d0 * v0 + d1 * v1
-                top = maximum(OCTAGON * limits.max_speed, abs(along))
-                reach = OCTAGON * step
+                top = maximum(OCTAGON * limits.max_speed, abs(along) * shrink)
                 m = _limit_row(rows, lower, m, i, d0, d1, maximum(-top, along - reach),
                                minimum(top, along + reach))
         else:

@@ -215,10 +215,10 @@ class Stage:
         return bool(np.all(rows[:m] @ z >= lower[:m] - ACCURACY * (1.0 + np.abs(lower[:m]))))
 
 
-@pytest.mark.xfail(strict=True, reason="issue 29: a holonomic robot at full speed is outside the octagon "
-                   "of the filter's limit rows; they are widened to keep its velocity feasible, a command "
-                   "between the octagon and the disc is clipped by the robot's limits, and what it reaches "
-                   "can break a row (by 1.6e-6 and 3.8e-5 m/s in the cases hypothesis found)")
+# Found by hypothesis: a holonomic robot at full speed was outside the octagon of the filter's limit rows,
+# which were widened to its velocity; a command between the octagon and the speed circle was clipped by the
+# robot's limits, and what it reached broke a row (by 1.6e-6 and 3.8e-5 m/s). The rows now keep only what
+# braking needs.
 @pytest.mark.parametrize(("poses", "now", "nominal", "center"), [
     ([(0.0, 1.0, 0.0), (0.0, 0.0, 0.0), (0.0, -1.0, 3.0)], [(0.0, 0.0), (0.5, 0.0), (0.0, -0.5)],
      [(0.0, 0.0), (0.5, 0.0), (0.0, 0.0)], (0.0, 2.0)),
@@ -339,9 +339,6 @@ def test_the_filter_meets_every_constraint_when_it_can_and_never_returns_nan(
         velocity = np.array([[v, w / 4.0, 0.0] for v, w in now])
     velocity = velocity.copy()
     limit_commands(velocity.copy(), velocity, robots.limits(), 1e9)   # a velocity within the limits
-    if holonomic:   # ... and inside the octagon the filter's limit rows describe (see the next test)
-        fastest = max(float(np.hypot(*velocity[:, :2].T).max()), 1e-12)
-        velocity *= min(1.0, OCTAGON * robots.max_speed / fastest)
     body = np.array([[v, 0.0, w] for v, w in nominal])
     if holonomic:
         body = np.array([[v, w / 4.0, 0.0] for v, w in nominal])
