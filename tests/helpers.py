@@ -161,6 +161,17 @@ class Processes:
         self.running.append(p)
         return p
 
+    def pilot(self, *args: str, cwd: Path) -> tuple[subprocess.Popen[str], str]:
+        """``clusterspace pilot *args --no-browser --port 0 --out session`` in ``cwd``, and the URL it
+        printed first (its stderr in the failure when it printed another line)."""
+        pilot = self.start("-m", "clusterspace", "pilot", *args, "--no-browser", "--port", "0", "--out",
+                           "session", cwd=cwd)
+        assert pilot.stdout is not None
+        line = pilot.stdout.readline()
+        assert line.startswith("pilot: http://127.0.0.1:"), line + (pilot.stderr.read() if pilot.poll()
+                                                                    else "")
+        return pilot, line.split()[1]
+
     def close(self) -> None:
         for p in self.running:
             if p.poll() is None:

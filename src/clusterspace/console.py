@@ -219,13 +219,9 @@ def output_folder(args: argparse.Namespace, parent: Path, label: str) -> Path:
 def check_duration(mission: Mission, duration: float | None) -> None:
     """``--duration`` against the mission's rule on the number of control ticks (its own range is checked
     by :func:`duration_spec` when it is parsed)."""
-    from clusterspace.missions.spec import MAX_TICKS
-
-    if duration is not None and mission.ticks(duration) > MAX_TICKS:
-        raise ValueError(f"--duration: expected at most {MAX_TICKS:,} control ticks (at most "
-                         f"{MAX_TICKS / mission.tracker.rate:g} s at the mission's "
-                         f"{mission.tracker.rate:g} Hz), "
-                         f"got {duration:g} s")
+    expected = None if duration is None else mission.tick_limit(duration)
+    if expected is not None:
+        raise ValueError(f"--duration: expected {expected}, got {duration:g} s")
 
 
 # The flags that mirror a mission field take its spec (clusterspace.errors.flag_type calls these when the

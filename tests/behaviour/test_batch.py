@@ -209,7 +209,8 @@ def test_a_batch_stopped_before_its_first_episode_has_an_empty_table() -> None:
     empty = BatchResult(MISSION, (), (), (), interrupted="interrupted (SIGINT) after 0 of 3 episodes")
     table = empty.table()
     assert table["episode"].shape == table["seed"].shape == (0,)
-    assert empty.summary() is not None
+    summary = empty.summary()
+    assert (summary["episodes"], summary["failures"]) == (0, 0)
 
 
 def test_a_variation_the_mission_rejects_is_a_value_error() -> None:

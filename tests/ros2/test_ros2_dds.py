@@ -242,13 +242,7 @@ def test_the_pilot_holds_robots_that_stand_away_from_the_missions_start(
     lab = procs.start(LAB, "robots", *AWAY, cwd=tmp_path)
     with _test_node(env) as node, contextlib.ExitStack() as pages:
         watch, poses = Watch(node, 3), Poses(node, 3)
-        pilot = procs.start("-m", "clusterspace", "pilot", "move", "--bridge", "--transport", "dds",
-                            "--no-browser", "--port", "0", "--out", "session", cwd=tmp_path)
-        assert pilot.stdout is not None
-        line = pilot.stdout.readline()
-        assert line.startswith("pilot: http://127.0.0.1:"), line + (pilot.stderr.read() if pilot.poll()
-                                                                    else "")
-        url = line.split()[1]
+        pilot, url = procs.pilot("move", "--bridge", "--transport", "dds", cwd=tmp_path)
         until(lambda: pilot_state(url).get("cluster", {}).get("xc") is not None, 30, "the measured cluster")
         page = PilotPage(url, pages)
         page.beating.set()

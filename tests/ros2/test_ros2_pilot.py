@@ -52,13 +52,7 @@ def test_the_page_drives_the_bridge_and_its_heartbeat_is_a_deadman(
     fleet = procs.start("-m", "clusterspace", "fleet", str(mission), "--connect", router, cwd=tmp_path)
     with Node("clusterspace_test", Transport(connect=(router,), listen=("tcp/127.0.0.1:0",))) as node:
         watch = Watch(node, 3)
-        pilot = procs.start("-m", "clusterspace", "pilot", str(mission), "--bridge", "--connect", router,
-                            "--no-browser", "--port", "0", "--out", "session", cwd=tmp_path)
-        assert pilot.stdout is not None
-        line = pilot.stdout.readline()
-        assert line.startswith("pilot: http://127.0.0.1:"), line + (pilot.stderr.read() if pilot.poll()
-                                                                    else "")
-        url = line.split()[1]
+        pilot, url = procs.pilot(str(mission), "--bridge", "--connect", router, cwd=tmp_path)
 
         start = time.monotonic()
         until(lambda: all(len(watch.since(i, start)) > 10 for i in range(3)), 20, "the bridge's commands")

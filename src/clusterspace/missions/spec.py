@@ -432,10 +432,9 @@ class Mission:
             if speed > gate:
                 raise ParameterError(name, f"a body no faster than control.gate_speed ({gate:g} m/s), which "
                                      "the controller's outlier gate assumes", value)
-        if self.ticks() > MAX_TICKS:
-            raise ParameterError("duration", f"at most {MAX_TICKS:,} control ticks (duration × tracker.rate: "
-                                 f"at most {MAX_TICKS / self.tracker.rate:g} s at {self.tracker.rate:g} Hz)",
-                                 self.duration)
+        expected = self.tick_limit(self.duration)
+        if expected is not None:
+            raise ParameterError("duration", expected, self.duration)
         if not self.metrics.transient < self.duration:
             raise ParameterError("metrics.transient", f"less than the duration ({self.duration:g} s)",
                                  self.metrics.transient)
@@ -487,6 +486,27 @@ class Mission:
     def substeps(self) -> int:
         """Physics steps per control tick."""
         return max(1, math.ceil(self.physics_rate / self.tracker.rate - 1e-9))
+
+    def tick_limit(self, duration: float) -> str | None:
+        """The rule on the number of control ticks that a run of ``duration`` s breaks, if any.
+
+        The rule of ``duration``, of ``--duration`` and of ``simulate(duration=)``: at most
+        :data:`MAX_TICKS` ticks.
+
+        Parameters
+        ----------
+        duration : float
+            A run's duration (s).
+
+        Returns
+        -------
+        str or None
+            None when the run has at most :data:`MAX_TICKS` ticks, else the rule it breaks, in words.
+        """
+        if self.ticks(duration) <= MAX_TICKS:
+            return None
+        return (f"at most {MAX_TICKS:,} control ticks (duration × tracker.rate: at most "
+                f"{MAX_TICKS / self.tracker.rate:g} s at {self.tracker.rate:g} Hz)")
 
     def ticks(self, duration: float | None = None) -> int:
         """Control ticks of a run of ``duration`` s.

@@ -26,7 +26,6 @@ from clusterspace.errors import Interrupted
 from clusterspace.metrics import episode_metrics as finish_metrics
 from clusterspace.metrics import new_score, score_model
 from clusterspace.missions import Mission
-from clusterspace.missions.spec import MAX_TICKS
 from clusterspace.parameters import ParameterError, field_spec
 from clusterspace.result import SimResult
 from clusterspace.sensing.tracker import NOISE_BLOCK, draw_noise
@@ -72,9 +71,9 @@ def check_run(mission: Mission, seeds: object, duration: object) -> list[int]:
         spec = field_spec(Mission, "duration")   # than the mission's transient: its statistics are empty)
         if spec.problem(duration) is not None:
             raise ParameterError("duration", spec.expected, duration)
-        if mission.ticks(float(duration)) > MAX_TICKS:   # type: ignore[arg-type]
-            raise ParameterError("duration", f"at most {MAX_TICKS:,} control ticks at "
-                                 f"{mission.tracker.rate:g} Hz", duration)
+        expected = mission.tick_limit(float(duration))   # type: ignore[arg-type]
+        if expected is not None:
+            raise ParameterError("duration", expected, duration)
     return listed
 
 
